@@ -1,0 +1,71 @@
+"""Shape, finiteness and rank checks shared by the inverses (batched, cheap on regular input)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .exceptions import NotPositiveDefiniteError, SingularConfigurationError
+
+#: default bound on sigma_min / sigma_max below which a matrix counts as singular
+RCOND = 1e-8
+
+
+def matrix(value, name: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
+    """``value`` as a finite float array of shape ``(..., rows, cols)``."""
+    try:
+        a = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be a numeric array, got {type(value).__name__}") from err
+    if a.ndim < 2:
+        raise ValueError(f"{name} must have shape (..., rows, cols), got shape {a.shape}")
+    if (rows is not None and a.shape[-2] != rows) or (cols is not None and a.shape[-1] != cols):
+        want = f"(..., {rows if rows is not None else 'rows'}, {cols if cols is not None else 'cols'})"
+        raise ValueError(f"{name} must have shape {want}, got shape {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"{name} must be finite; it holds NaN or inf")
+    return a
+
+
+def jacobian(J) -> np.ndarray:
+    """A task Jacobian of a redundant or square manipulator: shape ``(..., m, n)``, m <= n."""
+    J = matrix(J, "J")
+    if J.shape[-2] > J.shape[-1]:
+        raise ValueError(f"J must be (..., m, n) with m <= n, got shape {J.shape}")
+    return J
+
+
+def full_row_rank(A: np.ndarray, name: str, rcond: float = RCOND) -> None:
+    """Raise :class:`SingularConfigurationError` where sigma_min(A) / sigma_max(A) < rcond.
+
+    A cheap sufficient test clears regular entries: with G = A A^T (m x m),
+    lambda_min / lambda_max >= det G / tr(G)^m; only entries that fail it get an SVD.
+    """
+    m = A.shape[-2]
+    G = A @ np.swapaxes(A, -1, -2)
+    tr = np.trace(G, axis1=-2, axis2=-1)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        bound = np.linalg.det(G) / tr**m
+    suspect = ~(bound >= rcond**2)
+    if not np.any(suspect):
+        return
+    sv = np.linalg.svd(np.broadcast_to(A, suspect.shape + A.shape[-2:])[suspect],
+                       compute_uv=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ratio = np.where(sv[:, 0] > 0, sv[:, -1] / sv[:, 0], 0.0)
+    worst = int(np.argmin(ratio))
+    if ratio[worst] < rcond:
+        index = tuple(int(i) for i in np.argwhere(suspect)[worst])
+        raise SingularConfigurationError(name, index, float(sv[worst, -1]),
+                                         float(ratio[worst]), rcond)
+
+
+def cholesky(G: np.ndarray, name: str) -> np.ndarray:
+    """Lower Cholesky factor L (G = L L^T), or :class:`NotPositiveDefiniteError`."""
+    if not np.allclose(G, np.swapaxes(G, -1, -2), rtol=1e-10, atol=1e-12):
+        raise ValueError(f"{name} must be symmetric")
+    try:
+        return np.linalg.cholesky(G)
+    except np.linalg.LinAlgError:
+        eig = np.linalg.eigvalsh(G)[..., 0]
+        index = tuple(int(i) for i in np.unravel_index(np.argmin(eig), eig.shape))
+        raise NotPositiveDefiniteError(name, index, float(np.min(eig))) from None

@@ -1,0 +1,34 @@
+"""The extended Jacobian inverse (paper eq. (3))."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import checks
+from .checks import RCOND
+
+
+def extended_jacobian(J, Dh) -> np.ndarray:
+    """The square extended Jacobian  J_bar = [J; Dh]  of l = (k, h), shape ``(..., n, n)``."""
+    J = checks.jacobian(J)
+    m, n = J.shape[-2:]
+    Dh = checks.matrix(Dh, "Dh", n - m, n)
+    batch = np.broadcast_shapes(J.shape[:-2], Dh.shape[:-2])
+    return np.concatenate([np.broadcast_to(J, batch + J.shape[-2:]),
+                           np.broadcast_to(Dh, batch + Dh.shape[-2:])], axis=-2)
+
+
+def extended_jacobian_inverse(J, Dh, rcond: float = RCOND) -> np.ndarray:
+    """The m first columns of the inverse extended Jacobian,
+
+    .. math:: J^{E\\#} = \\begin{bmatrix} J \\\\ Dh \\end{bmatrix}^{-1}
+              \\Big|_{m \\text{ first columns}},
+
+    a right inverse of J (J J^E# = I_m) that annihilates Dh (Dh J^E# = 0). Raises
+    :class:`~ikgym.inverses.exceptions.SingularConfigurationError` at extended (algorithmic)
+    singularities, where the rows of Dh fall into the row space of J.
+    """
+    Jbar = extended_jacobian(J, Dh)
+    m, n = np.shape(J)[-2], Jbar.shape[-1]
+    checks.full_row_rank(Jbar, "extended Jacobian [J; Dh]", rcond)
+    return np.linalg.solve(Jbar, np.eye(n)[:, :m])

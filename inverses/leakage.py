@@ -1,0 +1,38 @@
+"""The paper's quality measure of dynamic consistency, and the null-space projectors."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from . import checks
+
+
+def _T(a: np.ndarray) -> np.ndarray:
+    return np.swapaxes(a, -1, -2)
+
+
+def torque_null_space_projector(J, J_inv) -> np.ndarray:
+    """N^T = I_n - J^T J^{\\#T}: maps Gamma_0 to the null-space torque of eq. (5)."""
+    J = checks.jacobian(J)
+    J_inv = checks.matrix(J_inv, "J_inv", J.shape[-1], J.shape[-2])
+    return np.eye(J.shape[-1]) - _T(J) @ _T(J_inv)
+
+
+def velocity_null_space_projector(J, J_inv) -> np.ndarray:
+    """N = I_n - J^# J: maps a joint velocity into the kernel of J."""
+    J = checks.jacobian(J)
+    J_inv = checks.matrix(J_inv, "J_inv", J.shape[-1], J.shape[-2])
+    return np.eye(J.shape[-1]) - J_inv @ J
+
+
+def leakage(J, M, J_inv) -> np.ndarray:
+    """Quality measure of approximation (paper Section 5.2), shape ``(...)``:
+
+    .. math:: \\delta = \\| J M^{-1} (I_n - J^T J^{\\#T}) \\|_F^2 ,
+
+    the end-effector acceleration per unit null-space torque (zero for J^DC#, eq. (8)).
+    """
+    P = torque_null_space_projector(J, J_inv)
+    M = checks.matrix(M, "M", P.shape[-1], P.shape[-1])
+    JMinv = _T(np.linalg.solve(M, _T(np.asarray(J, dtype=float))))  # M symmetric
+    return np.sum((JMinv @ P) ** 2, axis=(-2, -1))

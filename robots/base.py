@@ -1,0 +1,109 @@
+"""The ``Manipulator`` base class: kinematics k(q), J(q) and dynamics M(q), C(q, q')q', D(q).
+
+Batched in numpy.linalg's convention: leading axes are the batch, so ``q`` has shape ``(..., n)``,
+``J`` shape ``(..., m, n)`` and ``M`` shape ``(..., n, n)``.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+
+import numpy as np
+
+from .validation import finite_array
+
+
+class Manipulator(ABC):
+    """A stationary redundant manipulator k: R^n -> R^m with joint-space dynamics (paper eq. (4))
+
+    .. math:: M(q)\\ddot q + C(q, \\dot q)\\dot q + D(q) = \\Gamma .
+
+    Subclasses implement the ``_forward``, ``_jacobian``, ``_jacobian_derivative``, ``_inertia``,
+    ``_inertia_derivative`` and ``_gravity`` kernels on validated arrays; the Coriolis and
+    centrifugal terms follow from the Christoffel symbols of M and need no extra code.
+    """
+
+    n: int  #: degrees of freedom
+    m: int  #: task-space dimension
+
+    @property
+    def s(self) -> int:
+        """Degree of redundancy s = n - m."""
+        return self.n - self.m
+
+    # -- public, validated API ------------------------------------------------------------------
+    def forward(self, q) -> np.ndarray:
+        """Task coordinates y = k(q), shape ``(..., m)``."""
+        return self._forward(self._q(q))
+
+    def jacobian(self, q) -> np.ndarray:
+        """Analytic Jacobian J(q) = dk/dq, shape ``(..., m, n)``."""
+        return self._jacobian(self._q(q))
+
+    def jacobian_derivative(self, q) -> np.ndarray:
+        """dJ/dq, shape ``(..., m, n, n)`` with ``[..., i, j, r] = d J_ij / d q_r``."""
+        return self._jacobian_derivative(self._q(q))
+
+    def jacobian_dot(self, q, qd) -> np.ndarray:
+        """Time derivative J'(q, q') = sum_r dJ/dq_r q'_r, shape ``(..., m, n)``."""
+        q, qd = self._q(q), self._q(qd, "qd")
+        return np.einsum("...ijr,...r->...ij", self._jacobian_derivative(q), qd)
+
+    def inertia(self, q) -> np.ndarray:
+        """Inertia matrix M(q) = M(q)^T > 0, shape ``(..., n, n)``."""
+        return self._inertia(self._q(q))
+
+    def inertia_derivative(self, q) -> np.ndarray:
+        """dM/dq, shape ``(..., n, n, n)`` with ``[..., k, l, r] = d M_kl / d q_r``."""
+        return self._inertia_derivative(self._q(q))
+
+    def coriolis_matrix(self, q, qd) -> np.ndarray:
+        """C(q, q') from the Christoffel symbols of the first kind,
+
+        .. math:: C_{kl} = \\tfrac12 \\sum_r (\\partial_r M_{kl} + \\partial_l M_{kr}
+                  - \\partial_k M_{lr})\\, \\dot q_r,
+
+        so that M' - 2C is skew-symmetric (passivity).
+        """
+        q, qd = self._q(q), self._q(qd, "qd")
+        dM = self._inertia_derivative(q)  # [k, l, r] = d_r M_kl
+        gamma = 0.5 * (dM + np.swapaxes(dM, -1, -2) - np.moveaxis(dM, -1, -3))
+        return np.einsum("...klr,...r->...kl", gamma, qd)
+
+    def coriolis(self, q, qd) -> np.ndarray:
+        """The vector C(q, q') q' of centrifugal and Coriolis forces, shape ``(..., n)``."""
+        qd = self._q(qd, "qd")
+        return np.einsum("...kl,...l->...k", self.coriolis_matrix(q, qd), qd)
+
+    def gravity(self, q) -> np.ndarray:
+        """Gravity force vector D(q) = dV/dq, shape ``(..., n)``."""
+        return self._gravity(self._q(q))
+
+    def acceleration(self, q, qd, tau) -> np.ndarray:
+        """Forward dynamics q'' = M^-1 (Gamma - C q' - D), shape ``(..., n)``."""
+        q, qd = self._q(q), self._q(qd, "qd")
+        tau = finite_array(tau, "tau", self.n)
+        rhs = tau - self.coriolis(q, qd) - self._gravity(q)
+        return np.linalg.solve(self._inertia(q), rhs[..., None])[..., 0]
+
+    # -- kernels --------------------------------------------------------------------------------
+    @abstractmethod
+    def _forward(self, q: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _jacobian(self, q: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _jacobian_derivative(self, q: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _inertia(self, q: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _inertia_derivative(self, q: np.ndarray) -> np.ndarray: ...
+
+    @abstractmethod
+    def _gravity(self, q: np.ndarray) -> np.ndarray: ...
+
+    def _q(self, q, name: str = "q") -> np.ndarray:
+        return finite_array(q, name, self.n)

@@ -1,0 +1,98 @@
+"""Planar n-link arm of uniform rods in a vertical plane (the paper's 3R for n = 3)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import Manipulator
+from .validation import finite_array, positive_vector
+
+
+class PlanarArm(Manipulator):
+    """n revolute joints, link i a uniform rod of length l_i and mass m_i, gravity along -y.
+
+    Joint angles are relative, so link i points along the absolute angle
+    theta_i = q_1 + ... + q_i; the task is the end-effector position (m = 2),
+
+    .. math:: k(q) = \\sum_i l_i (\\cos\\theta_i, \\sin\\theta_i).
+
+    Link i's centre of mass sits at sum_{j<i} l_j u(theta_j) + l_i/2 u(theta_i) and its moment
+    of inertia about it is m_i l_i^2 / 12. For n = 3 the inertia matrix is the paper's (Section
+    5.1), including the entry M23 that the paper leaves out.
+    """
+
+    def __init__(self, lengths=(1.0, 1.0, 1.0), masses=(1.0, 1.0, 1.0), gravity: float = 9.81):
+        lengths = positive_vector(lengths, "lengths")
+        if lengths.size < 2:
+            raise ValueError(f"lengths must give at least 2 links, got {lengths.tolist()!r}")
+        self.lengths = lengths
+        self.masses = positive_vector(masses, "masses", lengths.size)
+        g = finite_array(gravity, "gravity")
+        if g.ndim != 0:
+            raise ValueError(f"gravity must be a scalar, got {gravity!r}")
+        self.g = float(g)
+        self.n, self.m = lengths.size, 2
+        n = self.n
+        # S[j, r] = d theta_j / d q_r = [r <= j]
+        self._S = np.tril(np.ones((n, n)))
+        # A[i, j, k]: d(com_i)/dq_k = sum_j A[i, j, k] l_j u_perp(theta_j), A = a_ij [k <= j <= i]
+        a = np.tril(np.ones((n, n))) - 0.5 * np.eye(n)  # a_ij = 1 (j < i), 1/2 (j = i)
+        A = a[:, :, None] * self._S[None, :, :]
+        # M_kl = sum_{j j'} B[j, j', k, l] l_j l_j' cos(theta_j - theta_j') + sum_i I_i S_ik S_il
+        self._B = np.einsum("i,ijk,iJl->jJkl", self.masses, A, A)
+        rot = self.masses * lengths**2 / 12.0
+        self._I = np.einsum("i,ik,il->kl", rot, self._S, self._S)
+        # D_k = g sum_j G[j, k] l_j cos(theta_j)
+        self._G = np.einsum("i,ijk->jk", self.masses, A)
+
+    def __repr__(self) -> str:
+        return (
+            f"PlanarArm(lengths={self.lengths.tolist()}, masses={self.masses.tolist()}, "
+            f"gravity={self.g})"
+        )
+
+    def _theta(self, q):
+        return np.cumsum(q, axis=-1)
+
+    def _forward(self, q):
+        th = self._theta(q)
+        return np.stack(
+            [(self.lengths * np.cos(th)).sum(-1),
+             (self.lengths * np.sin(th)).sum(-1)], axis=-1
+        )
+
+    def _jacobian(self, q):
+        th = self._theta(q)
+        # column k: sum_{j >= k} l_j (-sin theta_j, cos theta_j)
+        lc, ls = self.lengths * np.cos(th), self.lengths * np.sin(th)
+        return np.stack([-ls @ self._S, lc @ self._S], axis=-2)
+
+    def _jacobian_derivative(self, q):
+        th = self._theta(q)
+        lc, ls = self.lengths * np.cos(th), self.lengths * np.sin(th)
+        # dJ_{:,k}/dq_r = sum_{j >= max(k, r)} l_j (-cos theta_j, -sin theta_j)
+        both = np.einsum("jk,jr->jkr", self._S, self._S)
+        return -np.stack(
+            [np.einsum("...j,jkr->...kr", lc, both), np.einsum("...j,jkr->...kr", ls, both)],
+            axis=-3,
+        )
+
+    def _link_products(self, q):
+        th = self._theta(q)
+        diff = th[..., :, None] - th[..., None, :]
+        ll = np.outer(self.lengths, self.lengths)
+        return ll * np.cos(diff), ll * np.sin(diff)
+
+    def _inertia(self, q):
+        cos_, _ = self._link_products(q)
+        return np.einsum("jJkl,...jJ->...kl", self._B, cos_) + self._I
+
+    def _inertia_derivative(self, q):
+        _, sin_ = self._link_products(q)
+        # d cos(theta_j - theta_J)/dq_r = -sin(theta_j - theta_J) (S_jr - S_Jr)
+        dS = self._S[:, None, :] - self._S[None, :, :]
+        return -np.einsum("jJkl,...jJ,jJr->...klr", self._B, sin_, dS)
+
+    def _gravity(self, q):
+        th = self._theta(q)
+        return self.g * (self.lengths * np.cos(th)) @ self._G

@@ -1,0 +1,31 @@
+"""Argument checks shared by the models: every bad input becomes a ``ValueError`` naming it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def finite_array(value, name: str, last_dim: int | None = None) -> np.ndarray:
+    """``value`` as a float array, checked finite and (optionally) with last axis ``last_dim``."""
+    try:
+        arr = np.asarray(value, dtype=float)
+    except (TypeError, ValueError) as err:
+        raise ValueError(f"{name} must be numeric, got {value!r}") from err
+    if last_dim is not None and (arr.ndim == 0 or arr.shape[-1] != last_dim):
+        raise ValueError(
+            f"{name} must have shape (..., {last_dim}), got shape {arr.shape}"
+        )
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {value!r}")
+    return arr
+
+
+def positive_vector(value, name: str, length: int | None = None) -> np.ndarray:
+    """A 1-D vector of strictly positive finite numbers (link lengths, masses)."""
+    arr = finite_array(value, name)
+    if arr.ndim != 1 or (length is not None and arr.size != length):
+        want = f"{length} values" if length is not None else "a 1-D sequence"
+        raise ValueError(f"{name} must be {want}, got {value!r}")
+    if np.any(arr <= 0):
+        raise ValueError(f"{name} must be positive, got {value!r}")
+    return arr
