@@ -1,1 +1,15 @@
-"""ikgym.fitting."""
+"""The Ritz fit (paper Section 4.2) of an extended Jacobian close to the DC inverse."""
+
+from .augmenting_map import SCHEMA, AugmentingMap
+from .bases import BASES, Basis, Fourier, Linear, Polynomial, from_spec, make_basis
+from .exceptions import IllConditionedError
+from .functional import Integrands, approximation_error, integrands, ritz_matrices
+from .quadrature import gauss_legendre, sobol
+from .regions import Box
+from .ritz import FitReport, fit
+
+__all__ = [
+    "BASES", "SCHEMA", "AugmentingMap", "Basis", "Box", "FitReport", "Fourier",
+    "IllConditionedError", "Integrands", "Linear", "Polynomial", "approximation_error", "fit",
+    "from_spec", "gauss_legendre", "integrands", "make_basis", "ritz_matrices", "sobol",
+]

@@ -19,7 +19,8 @@ def matrix(value, name: str, rows: int | None = None, cols: int | None = None) -
     if a.ndim < 2:
         raise ValueError(f"{name} must have shape (..., rows, cols), got shape {a.shape}")
     if (rows is not None and a.shape[-2] != rows) or (cols is not None and a.shape[-1] != cols):
-        want = f"(..., {rows if rows is not None else 'rows'}, {cols if cols is not None else 'cols'})"
+        r, c = ("rows" if rows is None else rows), ("cols" if cols is None else cols)
+        want = f"(..., {r}, {c})"
         raise ValueError(f"{name} must have shape {want}, got shape {a.shape}")
     if not np.all(np.isfinite(a)):
         raise ValueError(f"{name} must be finite; it holds NaN or inf")
@@ -34,28 +35,50 @@ def jacobian(J) -> np.ndarray:
     return J
 
 
+def _bound_clears(A: np.ndarray, rcond: float) -> np.ndarray:
+    """Cheap sufficient test of sigma_min / sigma_max >= rcond, with G = A A^T (m x m):
+    lambda_min / lambda_max >= det G / tr(G)^m. The computed ratio carries a rounding error of
+    order (m + n) eps, larger than rcond^2 = 1e-16, so it clears only above that margin."""
+    m, n = A.shape[-2:]
+    G = A @ np.swapaxes(A, -1, -2)
+    tr = np.trace(G, axis1=-2, axis2=-1)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        bound = np.linalg.det(G) / tr**m
+    return np.atleast_1d(bound >= rcond**2 + 100.0 * (m + n) * np.finfo(float).eps)
+
+
+def _sigma_ratio(A: np.ndarray):
+    """Smallest singular value and sigma_min / sigma_max (0 for A = 0), batched."""
+    sv = np.linalg.svd(A, compute_uv=False)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        return sv[..., -1], np.where(sv[..., 0] > 0, sv[..., -1] / sv[..., 0], 0.0)
+
+
+def regular_mask(A: np.ndarray, rcond: float = RCOND) -> np.ndarray:
+    """Boolean mask over the batch of A (..., m, n): True where sigma_min / sigma_max >= rcond."""
+    ok = _bound_clears(A, rcond).reshape(A.shape[:-2] or (1,))
+    suspect = ~ok
+    if np.any(suspect):
+        A_ = A.reshape(ok.shape + A.shape[-2:])
+        ok[suspect] = _sigma_ratio(A_[suspect])[1] >= rcond
+    return ok.reshape(A.shape[:-2])
+
+
 def full_row_rank(A: np.ndarray, name: str, rcond: float = RCOND) -> None:
     """Raise :class:`SingularConfigurationError` where sigma_min(A) / sigma_max(A) < rcond.
 
-    A cheap sufficient test clears regular entries: with G = A A^T (m x m),
-    lambda_min / lambda_max >= det G / tr(G)^m; only entries that fail it get an SVD.
+    Only the entries that fail the cheap test of :func:`_bound_clears` get an SVD.
     """
-    m = A.shape[-2]
-    G = A @ np.swapaxes(A, -1, -2)
-    tr = np.trace(G, axis1=-2, axis2=-1)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        bound = np.linalg.det(G) / tr**m
-    suspect = ~(bound >= rcond**2)
-    if not np.any(suspect):
+    clears = _bound_clears(A, rcond)
+    if np.all(clears):
         return
-    sv = np.linalg.svd(np.broadcast_to(A, suspect.shape + A.shape[-2:])[suspect],
-                       compute_uv=False)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(sv[:, 0] > 0, sv[:, -1] / sv[:, 0], 0.0)
+    batch = np.broadcast_shapes(clears.shape, A.shape[:-2]) if A.ndim > 2 else (1,)
+    suspect = ~np.broadcast_to(clears, batch)
+    sigma, ratio = _sigma_ratio(np.broadcast_to(A, batch + A.shape[-2:])[suspect])
     worst = int(np.argmin(ratio))
     if ratio[worst] < rcond:
-        index = tuple(int(i) for i in np.argwhere(suspect)[worst])
-        raise SingularConfigurationError(name, index, float(sv[worst, -1]),
+        index = tuple(int(i) for i in np.argwhere(suspect)[worst]) if A.ndim > 2 else ()
+        raise SingularConfigurationError(name, index, float(sigma[worst]),
                                          float(ratio[worst]), rcond)
 
 

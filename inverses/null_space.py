@@ -6,6 +6,10 @@ import numpy as np
 
 from . import checks
 from .checks import RCOND
+from .pseudo import _right_inverse_qr
+
+#: orientations of W for s = 1 (see :func:`null_space_basis`)
+ORIENTATIONS = ("continuous", "echelon")
 
 
 def _T(a: np.ndarray) -> np.ndarray:
@@ -24,32 +28,65 @@ def kernel_cofactor(S: np.ndarray) -> np.ndarray:
     return sign * np.linalg.det(minors)
 
 
-def null_space_basis(J, M, rcond: float = RCOND) -> np.ndarray:
-    """W(q) = M^{-1} K(q) with J W = 0 (eq. (15)) and W^T M W = I_s (eq. (16)), shape (..., n, s).
+def _orthonormal_kernel(S: np.ndarray, T: np.ndarray) -> np.ndarray:
+    """Z with S Z = 0, Z^T Z = I_s, oriented as documented in :func:`null_space_basis`."""
+    m, n = S.shape[-2:]
+    if n - m == 1:
+        z = kernel_cofactor(S)
+        return (z / np.linalg.norm(z, axis=-1, keepdims=True))[..., None]
+    Z0 = _T(np.linalg.svd(S, full_matrices=True)[2][..., m:, :])  # (..., n, s)
+    U, _, Vh = np.linalg.svd(_T(Z0) @ T @ np.eye(n)[:, m:])
+    return Z0 @ U @ Vh
 
-    Paper Section 4.1: M = T^T T (Cholesky), S = J T^{-1}, Z an orthonormal basis of ker S
-    (eq. (19)), W = T^{-1} Z.
 
-    Orientation, so that W is continuous in q on the regular set:
+def _echelon(W: np.ndarray) -> np.ndarray:
+    """Flip each column so that its last non-negligible component is positive."""
+    scale = np.max(np.abs(W), axis=-2, keepdims=True)
+    significant = np.abs(W) > 1e-12 * scale
+    last = W.shape[-2] - 1 - np.argmax(significant[..., ::-1, :], axis=-2)  # (..., s)
+    sign = np.sign(np.take_along_axis(W, last[..., None, :], axis=-2))
+    return W * np.where(sign == 0, 1.0, sign)
 
-    * s = 1: Z is the normalised generalized cross product of the rows of S, hence
-      det [S; Z^T] > 0 and det [J; W^T M] = det [S; Z^T] det T > 0.
-    * s > 1: Z is the orthonormal basis of ker S closest (in the Frobenius norm) to T E, where
-      E holds the last s columns of I_n, i.e. Z = Z0 U V^T from the SVD Z0^T T E = U Sigma V^T.
-      It is continuous wherever Z0^T T E is non-singular.
+
+def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = "continuous"):
+    """E_2 of eq. (10) in one pass: (J^DC#, W) from a single Cholesky factor M = T^T T.
+
+    With S = J T^{-1}: J^DC# = T^{-1} S^+ and W = T^{-1} Z, Z an orthonormal basis of ker S.
+    Returns ``(J_dc, W)`` of shapes (..., n, m) and (..., n, s).
     """
     J = checks.jacobian(J)
     m, n = J.shape[-2:]
     M = checks.matrix(M, "M", n, n)
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"unknown orientation {orientation!r}; choose one of "
+                         f"{', '.join(ORIENTATIONS)}")
+    if orientation == "echelon" and n - m != 1:
+        raise ValueError(f"orientation='echelon' is defined for s = 1, got s = {n - m}")
     checks.full_row_rank(J, "J", rcond)
     L = checks.cholesky(M, "M")  # M = L L^T, T = L^T
-    S = _T(np.linalg.solve(L, _T(J)))  # S = J T^{-1} = J L^{-T}
-    if n - m == 1:
-        z = kernel_cofactor(S)
-        Z = (z / np.linalg.norm(z, axis=-1, keepdims=True))[..., None]
-    else:
-        Z0 = _T(np.linalg.svd(S, full_matrices=True)[2][..., m:, :])  # (..., n, s)
-        E = np.eye(n)[:, m:]
-        U, _, Vh = np.linalg.svd(_T(Z0) @ _T(L) @ E)
-        Z = Z0 @ U @ Vh
-    return np.linalg.solve(_T(L), Z)
+    St = np.linalg.solve(L, _T(J))  # S^T = T^{-T} J^T
+    Z = _orthonormal_kernel(_T(St), _T(L))
+    X = np.linalg.solve(_T(L), np.concatenate([_right_inverse_qr(St), Z], axis=-1))
+    J_dc, W = X[..., :m], X[..., m:]
+    return J_dc, (_echelon(W) if orientation == "echelon" else W)
+
+
+def null_space_basis(J, M, rcond: float = RCOND, orientation: str = "continuous") -> np.ndarray:
+    """W(q) = M^{-1} K(q) with J W = 0 (eq. (15)) and W^T M W = I_s (eq. (16)), shape (..., n, s).
+
+    Paper Section 4.1: M = T^T T (Cholesky), S = J T^{-1}, Z an orthonormal basis of ker S
+    (eq. (19)), W = T^{-1} Z. W is unique up to W -> W R with R orthogonal (s x s); the choice:
+
+    * s = 1, ``orientation="continuous"`` (default): Z is the normalised generalized cross
+      product of the rows of S, so det [S; Z^T] > 0 and det [J; W^T M] = det [S; Z^T] det T > 0;
+      W is continuous on every connected regular set.
+    * s = 1, ``orientation="echelon"``: the last non-zero component of W is positive, pointwise
+      (the convention of a reduced-row-echelon kernel, e.g. Mathematica's ``NullSpace``). W may
+      jump sign across a surface. The eq. (14) functional depends on this choice; J^E#, J^DC#
+      and the leakage do not.
+    * s > 1: Z is the orthonormal basis of ker S closest (Frobenius) to T E, E the last s columns
+      of I_n: Z = Z0 U V^T from the SVD Z0^T T E = U Sigma V^T. Continuous wherever Z0^T T E is
+      non-singular; that set includes ordinary configurations (for the 4-link planar arm the
+      hyperplanes q2 = 0, pi), across which W jumps.
+    """
+    return dynamically_consistent_frame(J, M, rcond, orientation)[1]

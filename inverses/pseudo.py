@@ -12,14 +12,25 @@ def _T(a: np.ndarray) -> np.ndarray:
     return np.swapaxes(a, -1, -2)
 
 
+def _right_inverse_qr(At: np.ndarray) -> np.ndarray:
+    """A^T (A A^T)^{-1} for full-row-rank A, given A^T, through the QR factorisation A^T = Q R:
+    A^T (A A^T)^{-1} = Q R^{-T}. Accurate to eps cond(A), where forming A A^T would give
+    eps cond(A)^2 (no correct digit left near sigma_min / sigma_max = rcond = 1e-8).
+    """
+    Q, R = np.linalg.qr(At)
+    return _T(np.linalg.solve(R, _T(Q)))
+
+
 def pseudo_inverse(J, rcond: float = RCOND) -> np.ndarray:
     """Moore-Penrose inverse of a full-row-rank Jacobian (paper Section 2),
 
-    .. math:: J^{P\\#} = J^T (J J^T)^{-1}.
+    .. math:: J^{P\\#} = J^T (J J^T)^{-1},
+
+    computed as Q R^{-T} from the QR factorisation J^T = Q R.
     """
     J = checks.jacobian(J)
     checks.full_row_rank(J, "J", rcond)
-    return _T(np.linalg.solve(J @ _T(J), J))
+    return _right_inverse_qr(_T(J))
 
 
 def weighted_pseudo_inverse(J, G, rcond: float = RCOND) -> np.ndarray:
@@ -28,14 +39,19 @@ def weighted_pseudo_inverse(J, G, rcond: float = RCOND) -> np.ndarray:
     .. math:: J^{\\#}_G = G^{-1} J^T (J G^{-1} J^T)^{-1},
 
     computed through the Cholesky factor G = L L^T: with S^T = L^{-1} J^T,
-    J^#_G = L^{-T} S^T (S S^T)^{-1}.
+    J^#_G = L^{-T} S^T (S S^T)^{-1} = L^{-T} Q R^{-T} from the QR factorisation S^T = Q R.
     """
+    return _weighted_right_inverse(J, G, "G", rcond)
+
+
+def _weighted_right_inverse(J, G, name: str, rcond: float) -> np.ndarray:
+    """G^{-1} J^T (J G^{-1} J^T)^{-1}, with errors naming the weight ``name`` ("G" or "M")."""
     J = checks.jacobian(J)
-    G = checks.matrix(G, "G", J.shape[-1], J.shape[-1])
+    G = checks.matrix(G, name, J.shape[-1], J.shape[-1])
     checks.full_row_rank(J, "J", rcond)
-    L = checks.cholesky(G, "G")
+    L = checks.cholesky(G, name)
     St = np.linalg.solve(L, _T(J))
-    return np.linalg.solve(_T(L), _T(np.linalg.solve(_T(St) @ St, _T(St))))
+    return np.linalg.solve(_T(L), _right_inverse_qr(St))
 
 
 def dynamically_consistent_inverse(J, M, rcond: float = RCOND) -> np.ndarray:
@@ -46,10 +62,7 @@ def dynamically_consistent_inverse(J, M, rcond: float = RCOND) -> np.ndarray:
     the only generalized inverse for which null-space torques (I - J^T J^{\\#T}) Gamma_0
     produce no end-effector acceleration (eq. (8)).
     """
-    try:
-        return weighted_pseudo_inverse(J, M, rcond)
-    except ValueError as err:
-        raise ValueError(str(err).replace("G ", "M ", 1)) from None
+    return _weighted_right_inverse(J, M, "M", rcond)
 
 
 def damped_least_squares(J, damping: float) -> np.ndarray:
@@ -57,11 +70,15 @@ def damped_least_squares(J, damping: float) -> np.ndarray:
 
     .. math:: J^{DLS} = J^T (J J^T + \\lambda^2 I_m)^{-1}, \\quad \\lambda = \\text{damping}.
 
-    Not a right inverse: J J^DLS = I only as lambda -> 0.
+    Not a right inverse: J J^DLS = I only as lambda -> 0. Computed from the SVD J = U S V^T as
+    V diag(sigma / (sigma^2 + lambda^2)) U^T, so that it stays finite and accurate at any
+    damping down to ~1e-300 (J J^T + lambda^2 I is numerically singular at a singular J once
+    lambda^2 falls below rounding of |J|^2).
     """
     J = checks.jacobian(J)
     lam = float(damping)
     if not np.isfinite(lam) or lam <= 0:
         raise ValueError(f"damping must be a positive number, got {damping!r}")
-    m = J.shape[-2]
-    return _T(np.linalg.solve(J @ _T(J) + lam**2 * np.eye(m), J))
+    U, sigma, Vh = np.linalg.svd(J, full_matrices=False)
+    h = np.hypot(sigma, lam)  # sigma / (sigma^2 + lam^2) = (sigma / h) / h, no 0/0 on underflow
+    return (_T(Vh) * (sigma / h / h)[..., None, :]) @ _T(U)

@@ -1,0 +1,99 @@
+"""The ``ikgym`` command line: ``ikgym fit`` (more subcommands follow the benchmark issues)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+
+from ..fitting import BASES, Box, fit
+from ..robots import PlanarArm, Puma560, planar3r
+
+ROBOTS = ("planar3r", "puma560", "planar")
+
+
+def _floats(text: str, name: str) -> list[float]:
+    try:
+        return [float(x) for x in text.split(",")]
+    except ValueError:
+        raise ValueError(
+            f"--{name} must be comma-separated numbers, e.g. 1,1,1; got {text!r}"
+        ) from None
+
+
+def make_robot(name: str, lengths: str | None = None, masses: str | None = None):
+    """A robot from command-line words; ``planar`` takes any number of links."""
+    if name == "puma560":
+        if lengths or masses:
+            raise ValueError("--lengths and --masses apply to planar robots, not puma560")
+        return Puma560()
+    if name == "planar3r":
+        kw = {}
+        if lengths:
+            kw["lengths"] = _floats(lengths, "lengths")
+        if masses:
+            kw["masses"] = _floats(masses, "masses")
+        robot = planar3r(**kw)
+        if robot.n != 3:
+            raise ValueError(f"planar3r has 3 links, got {robot.n} lengths; use --robot planar")
+        return robot
+    if name == "planar":
+        if not lengths:
+            raise ValueError("--robot planar needs --lengths (one per link, e.g. 1,1,1,1)")
+        ls = _floats(lengths, "lengths")
+        ms = _floats(masses, "masses") if masses else [1.0] * len(ls)
+        return PlanarArm(ls, ms)
+    raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOTS)}")
+
+
+def _fit(args) -> int:
+    robot = make_robot(args.robot, args.lengths, args.masses)
+    region = Box.parse(args.region) if args.region else None
+    report = fit(robot, args.basis, region, degree=args.degree, points=args.points,
+                 rule=args.rule, tol=args.tol)
+    if args.save:
+        report.map.save(args.save)
+    if args.json:
+        print(json.dumps(report.to_dict()))
+    else:
+        print(f"Ritz fit of h(q) = c^T phi(q), {args.basis} basis, {robot!r}")
+        print(report.summary())
+        if args.save:
+            print(f"  saved to {args.save}")
+    return 0
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="ikgym", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    f = sub.add_parser("fit", help="Ritz-fit an augmenting map h(q) (paper Section 4.2)")
+    f.add_argument("--robot", default="planar3r", help=f"one of {', '.join(ROBOTS)}")
+    f.add_argument("--lengths", help="link lengths for planar robots, e.g. 1,1,1")
+    f.add_argument("--masses", help="link masses for planar robots, e.g. 1,1,1")
+    f.add_argument("--basis", default="linear", help=f"one of {', '.join(BASES)}")
+    f.add_argument("--degree", type=int, default=2,
+                   help="polynomial degree or Fourier order (default 2)")
+    f.add_argument("--region", help="lo:hi per joint, e.g. 0:pi/2,0:pi/2,0:pi/2 "
+                   "(default: the paper's (0, pi/2)^n)")
+    f.add_argument("--points", type=int,
+                   help="quadrature points (default: refine until converged to --tol)")
+    f.add_argument("--rule", default="gauss", help="gauss (tensor Gauss-Legendre) or sobol")
+    f.add_argument("--tol", type=float, default=1e-6,
+                   help="coefficient tolerance of the refinement (default 1e-6)")
+    f.add_argument("--save", help="write the fitted map to this JSON file")
+    f.add_argument("--json", action="store_true", help="print one JSON object")
+    f.set_defaults(run=_fit)
+    return p
+
+
+def main(argv=None) -> int:
+    args = parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except (ValueError, OSError) as err:
+        print(f"ikgym {args.command}: error: {err}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,93 @@
+"""The fitted augmenting kinematics h(q) = c^T phi(q) (eq. (20)) as a frozen, JSON-able value."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..inverses import extended_jacobian_inverse
+from .bases import Basis, from_spec
+from .files import write_atomic
+
+SCHEMA = "ikgym.augmenting_map/1"
+
+
+@dataclass(frozen=True, eq=False)
+class AugmentingMap:
+    """h: R^n -> R^s, h(q) = c^T phi(q) with c of shape (p, s).
+
+    ``Dh(q)`` has shape ``(..., s, n)`` and plugs straight into
+    :func:`ikgym.inverses.extended_jacobian_inverse` (see :meth:`inverse`).
+    """
+
+    basis: Basis
+    coefficients: np.ndarray  #: c, shape (p, s)
+    meta: dict = field(default_factory=dict)  #: provenance: robot, region, fit figures
+
+    def __post_init__(self):
+        c = np.array(self.coefficients, dtype=float)
+        if c.ndim == 1:
+            c = c[:, None]
+        if c.ndim != 2 or c.shape[0] != self.basis.p:
+            raise ValueError(
+                f"coefficients must have shape ({self.basis.p}, s) for a basis of "
+                f"{self.basis.p} functions, got shape {np.shape(self.coefficients)}"
+            )
+        if not np.all(np.isfinite(c)):
+            raise ValueError("coefficients must be finite")
+        c.setflags(write=False)
+        object.__setattr__(self, "coefficients", c)
+
+    @property
+    def n(self) -> int:
+        return self.basis.n
+
+    @property
+    def s(self) -> int:
+        return self.coefficients.shape[1]
+
+    def h(self, q) -> np.ndarray:
+        """h(q), shape (..., s)."""
+        return self.basis.values(q) @ self.coefficients
+
+    def Dh(self, q) -> np.ndarray:
+        """Dh(q) = c^T D phi(q), shape (..., s, n)."""
+        return np.einsum("ps,...pn->...sn", self.coefficients, self.basis.jacobian(q))
+
+    def inverse(self, J, q) -> np.ndarray:
+        """The extended Jacobian inverse J^E#(q) of eq. (3) for this map."""
+        return extended_jacobian_inverse(J, self.Dh(q))
+
+    def with_residual(self, a) -> AugmentingMap:
+        """The map with coefficients c + a (the residual action of the environments)."""
+        a = np.asarray(a, dtype=float).reshape(self.coefficients.shape)
+        return AugmentingMap(self.basis, self.coefficients + a, self.meta)
+
+    # -- JSON -------------------------------------------------------------------------------------
+    def to_dict(self) -> dict:
+        if not hasattr(self.basis, "spec"):
+            raise ValueError(
+                f"basis {type(self.basis).__name__} has no spec(); give it a spec() returning "
+                f"a JSON-able dict to save the map"
+            )
+        return {"schema": SCHEMA, "basis": self.basis.spec(),
+                "coefficients": self.coefficients.tolist(), "meta": self.meta}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> AugmentingMap:
+        if data.get("schema") != SCHEMA:
+            raise ValueError(f"not an augmenting map of schema {SCHEMA!r}: {data.get('schema')!r}")
+        return cls(from_spec(data["basis"]), np.asarray(data["coefficients"]),
+                   data.get("meta", {}))
+
+    def save(self, path) -> Path:
+        """Write JSON atomically (a crash never leaves a half-written file)."""
+        return write_atomic(path, json.dumps(self.to_dict(), indent=2) + "\n")
+
+    @classmethod
+    def load(cls, path) -> AugmentingMap:
+        with open(path) as f:
+            return cls.from_dict(json.load(f))

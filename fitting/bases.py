@@ -1,0 +1,161 @@
+"""Basis functions phi(q) of the Ritz method (eq. (20)), with their Jacobians D phi(q), batched.
+
+A basis is any object with ``n`` (joints), ``p`` (functions), ``values(q) -> (..., p)`` and
+``jacobian(q) -> (..., p, n)``; the built-in ones also give ``spec()``, a JSON-able dict that
+:func:`from_spec` turns back into the basis.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Protocol, runtime_checkable
+
+import numpy as np
+
+
+@runtime_checkable
+class Basis(Protocol):
+    n: int
+    p: int
+
+    def values(self, q: np.ndarray) -> np.ndarray: ...
+
+    def jacobian(self, q: np.ndarray) -> np.ndarray: ...
+
+
+def _positive_int(value, name: str, minimum: int = 1) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    return int(value)
+
+
+@dataclass(frozen=True)
+class Linear:
+    """phi(q) = q: the paper's choice, h(q) = c^T q (Section 5.2). D phi = I_n."""
+
+    n: int
+
+    def __post_init__(self):
+        _positive_int(self.n, "n")
+
+    @property
+    def p(self) -> int:
+        return self.n
+
+    def values(self, q):
+        return np.asarray(q, dtype=float)
+
+    def jacobian(self, q):
+        q = np.asarray(q, dtype=float)
+        return np.broadcast_to(np.eye(self.n), q.shape[:-1] + (self.n, self.n))
+
+    def spec(self) -> dict:
+        return {"name": "linear", "n": self.n}
+
+
+@dataclass(frozen=True)
+class Polynomial:
+    """All monomials q^alpha with 1 <= |alpha| <= degree (no constant: it drops out of Dh).
+
+    Degree 1 is :class:`Linear`; higher degrees contain it, so a richer fit is never worse.
+    """
+
+    n: int
+    degree: int
+
+    def __post_init__(self):
+        _positive_int(self.n, "n")
+        _positive_int(self.degree, "degree")
+
+    @property
+    def exponents(self) -> np.ndarray:
+        """(p, n) integer exponents, ordered by total degree, then lexicographically."""
+        rows = [a for d in range(1, self.degree + 1)
+                for a in itertools.product(range(d + 1), repeat=self.n) if sum(a) == d]
+        rows.sort(key=lambda a: (sum(a), tuple(-x for x in a)))
+        return np.array(rows, dtype=int)
+
+    @property
+    def p(self) -> int:
+        return len(self.exponents)
+
+    def values(self, q):
+        q = np.asarray(q, dtype=float)
+        return np.prod(q[..., None, :] ** self.exponents, axis=-1)
+
+    def jacobian(self, q):
+        q = np.asarray(q, dtype=float)
+        E = self.exponents  # d/dq_j q^a = a_j q^(a - e_j)
+        lowered = np.maximum(E[:, None, :] - np.eye(self.n, dtype=int)[None], 0)  # (p, n, n)
+        return E * np.prod(q[..., None, None, :] ** lowered, axis=-1)
+
+    def spec(self) -> dict:
+        return {"name": "polynomial", "n": self.n, "degree": self.degree}
+
+
+@dataclass(frozen=True)
+class Fourier:
+    """q and sin(k q_j), cos(k q_j) for k = 1..order and every joint j (p = n (1 + 2 order)).
+
+    The linear terms are kept (``linear=True``) so that the basis contains the paper's.
+    """
+
+    n: int
+    order: int
+    linear: bool = True
+
+    def __post_init__(self):
+        _positive_int(self.n, "n")
+        _positive_int(self.order, "order")
+
+    @property
+    def p(self) -> int:
+        return self.n * (2 * self.order + int(self.linear))
+
+    def values(self, q):
+        q = np.asarray(q, dtype=float)
+        kq = np.arange(1, self.order + 1)[:, None] * q[..., None, :]  # (..., order, n)
+        parts = [np.sin(kq).reshape(q.shape[:-1] + (-1,)),
+                 np.cos(kq).reshape(q.shape[:-1] + (-1,))]
+        return np.concatenate(([q] if self.linear else []) + parts, axis=-1)
+
+    def jacobian(self, q):
+        q = np.asarray(q, dtype=float)
+        k = np.arange(1, self.order + 1)[:, None]
+        kq = k * q[..., None, :]
+        eye = np.eye(self.n)  # d/dq_j of a function of q_i alone is diagonal in (i, j)
+        dsin = (k * np.cos(kq))[..., None] * eye  # (..., order, n, n)
+        dcos = (-k * np.sin(kq))[..., None] * eye
+        batch = q.shape[:-1]
+        parts = [dsin.reshape(batch + (-1, self.n)), dcos.reshape(batch + (-1, self.n))]
+        if self.linear:
+            parts.insert(0, np.broadcast_to(eye, batch + (self.n, self.n)))
+        return np.concatenate(parts, axis=-2)
+
+    def spec(self) -> dict:
+        return {"name": "fourier", "n": self.n, "order": self.order, "linear": self.linear}
+
+
+BASES = ("linear", "polynomial", "fourier")
+
+
+def make_basis(name: str, n: int, degree: int = 2) -> Basis:
+    """Basis by name: ``linear``, ``polynomial`` (of ``degree``), ``fourier`` (order ``degree``)."""
+    if name == "linear":
+        return Linear(n)
+    if name == "polynomial":
+        return Polynomial(n, degree)
+    if name == "fourier":
+        return Fourier(n, degree)
+    raise ValueError(f"unknown basis {name!r}; choose one of {', '.join(BASES)}")
+
+
+def from_spec(spec: dict) -> Basis:
+    """Inverse of ``basis.spec()``."""
+    spec = dict(spec)
+    name = spec.pop("name", None)
+    kinds = {"linear": Linear, "polynomial": Polynomial, "fourier": Fourier}
+    if name not in kinds:
+        raise ValueError(f"unknown basis {name!r} in spec; choose one of {', '.join(BASES)}")
+    return kinds[name](**spec)

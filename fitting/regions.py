@@ -1,0 +1,65 @@
+"""Regions of joint space over which the approximation error (13) is integrated."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Box:
+    """The box Q = {q : lo_i < q_i < hi_i} (the paper's regions are (0, pi/2)^n)."""
+
+    lo: tuple[float, ...]
+    hi: tuple[float, ...]
+
+    def __post_init__(self):
+        lo, hi = np.asarray(self.lo, dtype=float), np.asarray(self.hi, dtype=float)
+        if lo.ndim != 1 or lo.shape != hi.shape or lo.size == 0:
+            raise ValueError(
+                f"region bounds must be two non-empty sequences of equal length, got lo={self.lo!r}"
+                f", hi={self.hi!r}"
+            )
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi))):
+            raise ValueError(f"region bounds must be finite, got lo={self.lo!r}, hi={self.hi!r}")
+        bad = np.flatnonzero(hi <= lo)
+        if bad.size:
+            i = int(bad[0])
+            raise ValueError(
+                f"region is empty or inverted on joint {i + 1}: lo={lo[i]} >= hi={hi[i]}; "
+                f"give lo < hi for every joint"
+            )
+        object.__setattr__(self, "lo", tuple(lo.tolist()))
+        object.__setattr__(self, "hi", tuple(hi.tolist()))
+
+    @classmethod
+    def cube(cls, n: int, lo: float = 0.0, hi: float = np.pi / 2) -> Box:
+        return cls((lo,) * n, (hi,) * n)
+
+    @classmethod
+    def parse(cls, text: str) -> Box:
+        """From ``"lo:hi,lo:hi,..."`` (numbers or expressions in ``pi``, e.g. ``0:pi/2``)."""
+        pairs = []
+        for part in text.split(","):
+            try:
+                lo, hi = (float(eval(x, {"__builtins__": {}}, {"pi": np.pi}))  # noqa: S307
+                          for x in part.split(":"))
+            except Exception as err:
+                raise ValueError(
+                    f"cannot read region {text!r}: write lo:hi per joint, comma-separated, "
+                    f"e.g. 0:pi/2,0:pi/2,0:pi/2"
+                ) from err
+            pairs.append((lo, hi))
+        return cls(tuple(p[0] for p in pairs), tuple(p[1] for p in pairs))
+
+    @property
+    def n(self) -> int:
+        return len(self.lo)
+
+    @property
+    def volume(self) -> float:
+        return float(np.prod(np.subtract(self.hi, self.lo)))
+
+    def to_dict(self) -> dict:
+        return {"lo": list(self.lo), "hi": list(self.hi)}
