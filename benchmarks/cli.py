@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 
 from ..fitting import BASES, Box, fit
@@ -46,6 +47,18 @@ def make_robot(name: str, lengths: str | None = None, masses: str | None = None)
     raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOTS)}")
 
 
+def _json_safe(value):
+    """Non-finite floats become null: strict JSON has no NaN or Infinity (e.g. the quadrature
+    error of a fit that had no coarser rule to compare against)."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    return value
+
+
 def _fit(args) -> int:
     robot = make_robot(args.robot, args.lengths, args.masses)
     region = Box.parse(args.region) if args.region else None
@@ -54,7 +67,7 @@ def _fit(args) -> int:
     if args.save:
         report.map.save(args.save)
     if args.json:
-        print(json.dumps(report.to_dict()))
+        print(json.dumps(_json_safe(report.to_dict()), allow_nan=False))
     else:
         print(f"Ritz fit of h(q) = c^T phi(q), {args.basis} basis, {robot!r}")
         print(report.summary())
@@ -77,7 +90,9 @@ def parser() -> argparse.ArgumentParser:
                    "(default: the paper's (0, pi/2)^n)")
     f.add_argument("--points", type=int,
                    help="quadrature points (default: refine until converged to --tol)")
-    f.add_argument("--rule", default="gauss", help="gauss (tensor Gauss-Legendre) or sobol")
+    f.add_argument("--rule", default="auto",
+                   help="auto (default: Gauss where the integrand is smooth, else Sobol), "
+                   "gauss (tensor Gauss-Legendre) or sobol")
     f.add_argument("--tol", type=float, default=1e-6,
                    help="coefficient tolerance of the refinement (default 1e-6)")
     f.add_argument("--save", help="write the fitted map to this JSON file")

@@ -26,8 +26,10 @@ finite-rule value of an integral that diverges wherever [J; Dh] is singular insi
 
 Finding: only H4 reproduces eq. (24), and it does so to every printed digit. The printed model,
 region and weighting give it when W is oriented at each node so that W3 > 0 (equivalently
-Z3 = (T W)3 > 0). That is what a kernel routine returns when it sets the free variable to +1. The
-package instead orients W continuously (det [J; W^T M] > 0). On the 3R box W3 > 0 holds
+Z3 = (T W)3 > 0). That is what a kernel routine returns when it sets the free variable to +1
+(a reduced-row-echelon kernel, as Mathematica's NullSpace gives). The package's fit therefore
+uses this "echelon" orientation by default (``fit(..., orientation=None)``), and offers the
+continuous one (det [J; W^T M] > 0) as ``orientation="continuous"``. On the 3R box W3 > 0 holds
 everywhere, so the two conventions agree on eq. (22). On the PUMA box the null direction
 W ~ (0, r3, -r2, 0) turns through about 160 degrees, and the two conventions part company.
 

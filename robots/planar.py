@@ -51,6 +51,13 @@ class PlanarArm(Manipulator):
             f"gravity={self.g})"
         )
 
+    def joint_positions(self, q) -> np.ndarray:
+        """Base, joints and end-effector in the plane, shape ``(..., n + 1, 2)``."""
+        th = self._theta(self._q(q))
+        steps = self.lengths[..., None] * np.stack([np.cos(th), np.sin(th)], axis=-1)
+        zero = np.zeros(steps.shape[:-2] + (1, 2))
+        return np.concatenate([zero, np.cumsum(steps, axis=-2)], axis=-2)
+
     def _theta(self, q):
         return np.cumsum(q, axis=-1)
 

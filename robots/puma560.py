@@ -61,6 +61,24 @@ class Puma560(Manipulator):
         r23 = -D4 * s23 + A3 * c23
         return r, r2, r3, r22, r23, r23  # r33 = r23
 
+    def skeleton(self, q) -> np.ndarray:
+        """Base, shoulder offset, elbow and wrist centre in 3-D, shape ``(..., 4, 3)``.
+
+        x and y are the printed kinematics; the height z = -a2 s2 + d4 c23 + a3 s23 is the
+        matching in-plane coordinate (for drawing: the paper's task has no z).
+        """
+        q = self._q(q)
+        s1, c1, s2, c2, _, _, s23, c23 = self._trig(q)
+        r = self._reach(q)[0]
+        z0 = np.zeros_like(s1)
+        offset = np.stack([-D_OFFSET * s1, D_OFFSET * c1, z0], axis=-1)
+        radial = np.stack([c1, s1, z0], axis=-1)
+        up = np.array([0.0, 0.0, 1.0])
+        elbow = offset + radial * (A2 * c2)[..., None] + up * (-A2 * s2)[..., None]
+        z_w = -A2 * s2 + D4 * c23 + A3 * s23
+        wrist = offset + radial * r[..., None] + up * z_w[..., None]
+        return np.stack([np.zeros_like(offset), offset, elbow, wrist], axis=-2)
+
     def _forward(self, q):
         s1, c1 = np.sin(q[..., 0]), np.cos(q[..., 0])
         r = self._reach(q)[0]

@@ -1,0 +1,90 @@
+"""The choice of Jacobian inverse as a policy component, and what the action means for it."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..fitting import AugmentingMap, fit
+from ..inverses import (
+    damped_least_squares,
+    dynamically_consistent_inverse,
+    extended_jacobian_inverse,
+    pseudo_inverse,
+)
+from ..inverses.checks import full_row_rank
+from ..robots import Manipulator
+
+INVERSES = ("ej", "dc", "pinv", "dls")
+
+
+class InverseChoice:
+    """J#(q) for one of :data:`INVERSES`, steered by a normalised action a in [-1, 1]^d.
+
+    * ``"ej"``: the extended Jacobian inverse of h(q) = (c* + residual_scale a)^T phi(q), c* the
+      Ritz baseline (``ritz_map``, fitted at construction when not given); a has p s entries.
+      The zero action is exactly the Ritz baseline, and any action keeps J# an extended inverse.
+    * ``"dc"``, ``"pinv"``, ``"dls"``: the plain inverse; a (n entries) is a null-space term
+      scaled by ``null_scale``: a velocity (I - J# J) a in the kinematic envs, a torque
+      (I - J^T J#^T) a in the dynamic envs. The zero action is the plain inverse.
+    """
+
+    def __init__(self, name: str, robot: Manipulator, ritz_map: AugmentingMap | str | None = None,
+                 residual_scale: float = 0.1, null_scale: float = 1.0, damping: float = 0.05,
+                 basis: str = "linear", degree: int = 2):
+        if name not in INVERSES:
+            raise ValueError(f"unknown inverse {name!r}; choose one of {', '.join(INVERSES)}")
+        for label, value in (("residual_scale", residual_scale), ("null_scale", null_scale),
+                             ("damping", damping)):
+            if not (np.isfinite(value) and value > 0):
+                raise ValueError(f"{label} must be a positive number, got {value!r}")
+        self.name, self.robot = name, robot
+        self.residual_scale, self.null_scale, self.damping = residual_scale, null_scale, damping
+        self.map = None
+        if name == "ej":
+            if isinstance(ritz_map, str):
+                ritz_map = AugmentingMap.load(ritz_map)
+            self.map = ritz_map if ritz_map is not None else fit(robot, basis, degree=degree,
+                                                                 tol=1e-4).map
+            if self.map.n != robot.n or self.map.s != robot.s:
+                raise ValueError(
+                    f"ritz_map is for n = {self.map.n}, s = {self.map.s}; the robot has "
+                    f"n = {robot.n}, s = {robot.s}"
+                )
+            self.action_dim = self.map.coefficients.size
+        else:
+            self.action_dim = robot.n
+
+    def coefficients(self, a) -> np.ndarray:
+        """c* + residual_scale a, shape (p, s) (``"ej"`` only)."""
+        return self.map.coefficients + self.residual_scale * np.reshape(
+            a, self.map.coefficients.shape)
+
+    def Dh(self, q, a) -> np.ndarray:
+        return self.coefficients(a).T @ self.map.basis.jacobian(q)
+
+    def matrix(self, q, J, M, a) -> np.ndarray:
+        """J#(q), shape (n, m)."""
+        if self.name == "ej":
+            return extended_jacobian_inverse(J, self.Dh(q, a))
+        if self.name == "dc":
+            return dynamically_consistent_inverse(J, M)
+        if self.name == "pinv":
+            return pseudo_inverse(J)
+        return damped_least_squares(J, self.damping)
+
+    def velocity(self, q, J, v, a) -> np.ndarray:
+        """Joint velocity for task velocity v: J# v, plus the null-space term for non-EJ."""
+        if self.name == "ej":  # [J; Dh] q' = [v; 0]: one solve, no inverse formed
+            Jbar = np.concatenate([J, self.Dh(q, a)])
+            qd = np.linalg.solve(Jbar, np.concatenate([v, np.zeros(self.robot.s)]))
+            if not np.all(np.isfinite(qd)) or np.abs(qd).max() > 1e6:
+                full_row_rank(Jbar, "extended Jacobian [J; Dh]")
+            return qd
+        M = self.robot.inertia(q) if self.name == "dc" else None
+        Jinv = self.matrix(q, J, M, a)
+        return Jinv @ v + self.null_scale * (a - Jinv @ (J @ a))
+
+    def null_torque(self, J, Jinv, gamma0, a) -> np.ndarray:
+        """(I - J^T J#^T) (Gamma_0 + null_scale a); the action adds torque only for non-EJ."""
+        g = gamma0 if self.name == "ej" else gamma0 + self.null_scale * np.asarray(a)
+        return g - J.T @ (Jinv.T @ g)

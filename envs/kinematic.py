@@ -1,0 +1,104 @@
+"""Kinematic closed-loop IK environments: ikgym/Planar3R-v0 and ikgym/Puma560-v0."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .base import IKEnv
+
+
+class KinematicEnv(IKEnv):
+    """Closed-loop inverse kinematics with the Jacobian inverse as a policy component.
+
+    ## Description
+    The paper's algorithm (Section 2): the joints follow
+
+    .. math:: \\dot q = J^{\\#}(q)\\,(\\dot y_d - \\gamma\\,(k(q) - y_d(t))),
+
+    integrated inside each step of ``dt`` seconds by ``substeps`` classical Runge-Kutta (RK4)
+    steps. J# is the inverse chosen by ``inverse``: the Ritz-fitted extended Jacobian (``"ej"``,
+    repeatable), the dynamically consistent (``"dc"``), the pseudo- (``"pinv"``) or damped
+    least-squares (``"dls"``) inverse. Robots: the planar 3R and the 4-DOF PUMA 560.
+
+    ## Action Space
+    ``Box(-1, 1, (d,), float32)``. For ``inverse="ej"`` a residual on the Ritz coefficients,
+    h(q) = (c* + residual_scale a)^T phi(q), d = p s (3 for the 3R, 4 for the PUMA with the
+    linear basis). For the other inverses a null-space velocity
+    (I - J# J) null_scale a, d = n. The zero action is the plain inverse (for "ej", the Ritz
+    baseline). With ``residual_mode="episode"`` the first action of an episode is held for all of
+    it (for "ej" the algorithm then stays a true, repeatable extended Jacobian).
+
+    ## Observation Space
+    ``Box(-high, high, (2n + 2m + 1,), float64)``: sin q and cos q (2n, in [-1, 1]; the
+    unwrapped q, in which drift shows, is ``info["q"]``), the task error e = k(q) - y_d(t) (m;
+    metres, and radians for the PUMA's third entry) and the reference rate y_d'(t) (m), both
+    clipped to +-10, and the episode phase t / T in [0, 1].
+
+    ## Rewards
+    Per step: -(w_error |e|^2 + w_leakage delta) dt, with delta the paper's leakage measure of the
+    inverse in use; in ``task="cycle"``, at the end of every closed cycle also
+    -w_closure |q_end - q_start|^2 (the joint-space closure error: repeatability).
+
+    ## Starting State
+    ``task="reach"``: the paper's q(0) and y_d (Section 5.2; 3R: q(0) = (pi/6, pi/2, pi/3),
+    y_d = (0, 1.6); PUMA: q(0) = (pi/2, pi/2, pi/2, 0), y_d = (-0.13, 0.2, pi/3)), or a random
+    reachable target y_d = k(q), q uniform in (0.05, pi/2 - 0.05)^n, with
+    ``random_target=True``. ``task="cycle"``: q(0) the configuration of corner A of the closed
+    path A -> B -> C -> A (Section 5.3), followed ``cycles`` times with rest-to-rest legs of
+    ``segment_time`` seconds.
+
+    ## Episode End
+    Truncation at T (``duration`` for reach, 3 cycles x legs for cycle). Termination, with
+    reward -100 and ``info["singular"]``, if J# cannot be formed (a singular or extended-singular
+    configuration): the state keeps its last valid value, never NaN.
+
+    ## Info
+    ``task_error`` |e|, ``leakage`` delta(q), ``drift`` |q - q(start of the cycle)|, ``cycle``,
+    ``ee_displacement`` |k(q) - k(q(0))|, ``q``, and ``closure_error`` on the step that ends a
+    cycle.
+
+    ## Arguments
+    ``robot`` ("planar3r", "puma560" or a Manipulator), ``inverse``, ``task`` ("reach",
+    "cycle"), ``ritz_map`` (an AugmentingMap or a JSON path; default: fitted at construction, a
+    fraction of a second), ``basis``/``degree`` for that fit, ``residual_scale``, ``null_scale``,
+    ``damping`` (DLS), ``residual_mode``, ``dt`` (0.05 s), ``substeps`` (1), ``gamma`` (0.5),
+    ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``random_target``,
+    ``w_error``, ``w_leakage``, ``w_closure``, ``render_mode``.
+
+    ## Version History
+    * v0: initial version.
+    """
+
+    tasks = ("reach", "cycle")
+
+    def __init__(self, robot="planar3r", inverse: str = "ej", task: str = "reach", *,
+                 substeps: int = 1, **kwargs):
+        if int(substeps) != substeps or substeps < 1:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        self.substeps = int(substeps)
+        super().__init__(robot, inverse, task, **kwargs)
+
+    def obs_high(self, n: int, m: int) -> np.ndarray:
+        return np.concatenate([np.ones(2 * n), np.full(2 * m, self.TASK_BOUND), [1.0]])
+
+    def _observation(self) -> np.ndarray:
+        y_d, yd_dot = self.reference(self.t)
+        e = self.robot._forward(self.q) - y_d
+        phase = min(self.t / self.reference.duration, 1.0)
+        return self._clip(np.concatenate([np.sin(self.q), np.cos(self.q), e, yd_dot, [phase]]))
+
+    def _qdot(self, t: float, q: np.ndarray, a: np.ndarray) -> np.ndarray:
+        y_d, yd_dot = self.reference(t)
+        v = yd_dot - self.gamma * (self.robot._forward(q) - y_d)
+        return self.inverse.velocity(q, self.robot._jacobian(q), v, a)
+
+    def _advance(self, a: np.ndarray) -> None:
+        h, t, q = self.dt / self.substeps, self.t, self.q
+        for _ in range(self.substeps):  # classical RK4
+            k1 = self._qdot(t, q, a)
+            k2 = self._qdot(t + h / 2, q + h / 2 * k1, a)
+            k3 = self._qdot(t + h / 2, q + h / 2 * k2, a)
+            k4 = self._qdot(t + h, q + h * k3, a)
+            q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            t += h
+        self.q = q

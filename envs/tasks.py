@@ -1,0 +1,80 @@
+"""Task-space references y_d(t) of the paper's experiments (Sections 5.2 and 5.3)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..robots import Manipulator, Puma560
+
+TASKS = ("reach", "cycle", "hold")
+
+#: Section 5.2 IK runs: q(0) and y_d (gamma = 0.5, T = 15 s)
+REACH = {
+    "planar3r": ((np.pi / 6, np.pi / 2, np.pi / 3), (0.0, 1.6)),
+    "puma560": ((np.pi / 2, np.pi / 2, np.pi / 2, 0.0), (-0.13, 0.2, np.pi / 3)),
+}
+#: Section 5.3 repeatability: the closed path A -> B -> C -> A is k of these configurations
+#: (for the PUMA, whose closed path the paper does not give, an equivalent triangle in the box).
+CYCLE = {
+    "planar3r": ((np.pi / 2, np.pi / 4, 0.0), (np.pi / 4, np.pi / 2, np.pi / 3),
+                 (np.pi / 3, np.pi / 4, np.pi / 4)),
+    "puma560": ((np.pi / 4, np.pi / 4, np.pi / 4, 0.0), (np.pi / 3, np.pi / 6, np.pi / 3, 0.3),
+                (np.pi / 6, np.pi / 3, np.pi / 2.5, 0.6)),
+}
+#: Section 5.3 dynamic consistency: the null-space torque Gamma_0 = 2 (q - q_ref), as printed
+#: for the 3R (2(q1 - pi/2), 2(q2 + pi/6), 2(q3 - pi/2)); the PUMA's is the same pattern.
+HOLD_Q_REF = {
+    "planar3r": (np.pi / 2, -np.pi / 6, np.pi / 2),
+    "puma560": (np.pi / 2, -np.pi / 6, np.pi / 2, 0.0),
+}
+HOLD_GAIN = 2.0
+
+
+def robot_key(robot: Manipulator) -> str:
+    """``"puma560"`` or ``"planar3r"`` (any 3-link planar arm uses the 3R's scenarios)."""
+    if isinstance(robot, Puma560):
+        return "puma560"
+    if robot.n == 3 and robot.m == 2:
+        return "planar3r"
+    raise ValueError(f"no paper scenario for {robot!r}; pass q0 and target explicitly")
+
+
+def smoothstep(tau):
+    """s(tau) = 3 tau^2 - 2 tau^3 and s'(tau): rest-to-rest time scaling on [0, 1]."""
+    return tau * tau * (3 - 2 * tau), 6 * tau * (1 - tau)
+
+
+@dataclass(frozen=True)
+class Reference:
+    """A piecewise path through ``waypoints`` (W, m), ``segment_time`` per leg, rest to rest;
+    with one waypoint it is a constant target held for ``duration``."""
+
+    waypoints: np.ndarray
+    segment_time: float
+    duration: float
+
+    @classmethod
+    def constant(cls, y_d, duration: float) -> Reference:
+        return cls(np.atleast_2d(np.asarray(y_d, dtype=float)), duration, duration)
+
+    @classmethod
+    def cycle(cls, corners, cycles: int, segment_time: float) -> Reference:
+        pts = np.asarray(corners, dtype=float)
+        loop = np.concatenate([np.tile(pts, (cycles, 1)), pts[:1]])
+        return cls(loop, segment_time, segment_time * (len(loop) - 1))
+
+    @property
+    def legs(self) -> int:
+        return max(len(self.waypoints) - 1, 0)
+
+    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """y_d(t) and its rate y_d'(t)."""
+        if self.legs == 0:
+            return self.waypoints[0], np.zeros(self.waypoints.shape[1])
+        i = min(int(t // self.segment_time), self.legs - 1)
+        tau = min(max(t / self.segment_time - i, 0.0), 1.0)
+        s, ds = smoothstep(tau)
+        a, b = self.waypoints[i], self.waypoints[i + 1]
+        return a + (b - a) * s, (b - a) * ds / self.segment_time
