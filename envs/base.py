@@ -6,7 +6,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..inverses import InverseError, leakage
+from ..inverses import InverseError
 from ..robots import Manipulator, Puma560, planar3r
 from .inverse_choice import InverseChoice
 from .tasks import CYCLE, REACH, Reference, robot_key
@@ -35,7 +35,7 @@ class IKEnv(gym.Env):
                  residual_scale: float = 0.1, null_scale: float = 1.0, damping: float = 0.05,
                  residual_mode: str = "step", dt: float = 0.05, gamma: float = 0.5,
                  duration: float = 15.0, cycles: int = 3, segment_time: float = 2.0,
-                 random_target: bool = False, w_error: float = 1.0, w_leakage: float = 0.1,
+                 random_target: bool = False, target=None, q0=None, w_error: float = 1.0, w_leakage: float = 0.1,
                  w_closure: float = 10.0, render_mode: str | None = None):
         self.robot = make_robot(robot)
         if task not in self.tasks:
@@ -59,6 +59,14 @@ class IKEnv(gym.Env):
         self.dt, self.gamma, self.duration = float(dt), float(gamma), float(duration)
         self.cycles, self.segment_time = int(cycles), float(segment_time)
         self.random_target = bool(random_target)
+        self.target = None if target is None else np.asarray(target, dtype=float)
+        self.q0 = None if q0 is None else np.asarray(q0, dtype=float)
+        if self.q0 is not None and (self.q0.shape != (self.robot.n,)
+                                    or not np.all(np.isfinite(self.q0))):
+            raise ValueError(f"q0 must be {self.robot.n} finite joint angles, got {q0!r}")
+        if self.target is not None and (self.target.shape != (self.robot.m,)
+                                        or not np.all(np.isfinite(self.target))):
+            raise ValueError(f"target must be {self.robot.m} finite numbers, got {target!r}")
         self.w_error, self.w_leakage, self.w_closure = w_error, w_leakage, w_closure
         n, m = self.robot.n, self.robot.m
         self.action_space = spaces.Box(-1.0, 1.0, (self.inverse.action_dim,), np.float32)
@@ -81,9 +89,14 @@ class IKEnv(gym.Env):
             return np.array(CYCLE[key][0]), Reference.cycle(corners, self.cycles,
                                                             self.segment_time)
         q0, y_d = REACH[key]
-        q0 = np.array(q0)
+        q0 = np.array(q0) if self.q0 is None else self.q0
         if self.random_target:
             y_d = self.robot.forward(self.np_random.uniform(0.05, np.pi / 2 - 0.05, self.robot.n))
+        elif self.target is not None:
+            y_d = self.target
+            if not self.robot.reaches(y_d):
+                raise ValueError(f"target {y_d.tolist()} is outside the workspace of "
+                                 f"{self.robot!r}; give a reachable target")
         return q0, Reference.constant(y_d, self.duration)
 
     # -- gym API --------------------------------------------------------------------------------
@@ -96,7 +109,8 @@ class IKEnv(gym.Env):
         self.y0 = self.robot.forward(self.q)
         self._frozen_action = None
         self.path = [self.y0]
-        return self._observation(), self._info(np.zeros(self.action_space.shape))
+        info = self._info(np.zeros(self.action_space.shape))
+        return self._observation(), info
 
     def step(self, action):
         a = np.asarray(action, dtype=float)
@@ -116,8 +130,8 @@ class IKEnv(gym.Env):
             info["singular"] = str(err)
             return self._observation(), -100.0, True, False, info
         self.t += self.dt
-        self.path.append(self.robot.forward(self.q))
         info = self._info(a)
+        self.path.append(self._y)
         reward = -(self.w_error * info["task_error"] ** 2
                    + self.w_leakage * info["leakage"]) * self.dt
         legs_done = int(round(self.t / self.segment_time, 9)) if self.task == "cycle" else 0
@@ -132,10 +146,11 @@ class IKEnv(gym.Env):
 
     def _info(self, a) -> dict:
         y_d, _ = self.reference(self.t)
-        y = self.robot.forward(self.q)
-        J, M = self.robot.jacobian(self.q), self.robot.inertia(self.q)
+        y, J = self.robot._forward_jacobian(self.q)
+        self._y = y  # k(q) of the current state, shared with the observation
+        M = self.robot._inertia(self.q)
         try:
-            delta = float(leakage(J, M, self.inverse.matrix(self.q, J, M, a)))
+            delta = float(self.inverse.leakage(self.q, J, M, a))
         except InverseError:
             delta = float("inf")
         return {

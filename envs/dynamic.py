@@ -111,7 +111,7 @@ class DynamicEnv(IKEnv):
 
     def _observation(self) -> np.ndarray:
         y_d, yd_dot = self.reference(self.t)
-        e = self.robot._forward(self.q) - y_d
+        e = self._y - y_d
         phase = min(self.t / self.reference.duration, 1.0)
         return self._clip(np.concatenate([np.sin(self.q), np.cos(self.q), self.qd, e, yd_dot,
                                           [phase]]))

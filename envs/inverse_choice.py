@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fitting import AugmentingMap, fit
+from ..fitting import AugmentingMap, Linear, fit
 from ..inverses import (
     damped_least_squares,
     dynamically_consistent_inverse,
@@ -39,7 +39,7 @@ class InverseChoice:
                 raise ValueError(f"{label} must be a positive number, got {value!r}")
         self.name, self.robot = name, robot
         self.residual_scale, self.null_scale, self.damping = residual_scale, null_scale, damping
-        self.map = None
+        self.map, self._cache_key = None, None
         if name == "ej":
             if isinstance(ritz_map, str):
                 ritz_map = AugmentingMap.load(ritz_map)
@@ -60,17 +60,33 @@ class InverseChoice:
             a, self.map.coefficients.shape)
 
     def Dh(self, q, a) -> np.ndarray:
-        return self.coefficients(a).T @ self.map.basis.jacobian(q)
+        """Dh(q) = c^T D phi(q) for c = c* + residual_scale a; constant for the linear basis."""
+        key = a.tobytes()
+        if key != self._cache_key:  # one action per env step: form c (and Dh) once per step
+            c = self.coefficients(a)
+            self._cache_key, self._c = key, c
+            self._Dh = c.T if isinstance(self.map.basis, Linear) else None
+        return self._Dh if self._Dh is not None else self._c.T @ self.map.basis.jacobian(q)
 
     def matrix(self, q, J, M, a) -> np.ndarray:
         """J#(q), shape (n, m)."""
-        if self.name == "ej":
-            return extended_jacobian_inverse(J, self.Dh(q, a))
+        if self.name == "ej":  # eq. (3) without re-validating J; checked where it blows up
+            Jbar = np.concatenate([J, self.Dh(q, a)])
+            Jinv = np.linalg.inv(Jbar)[:, : self.robot.m]
+            if not np.all(np.isfinite(Jinv)) or np.abs(Jinv).max() > 1e6:
+                return extended_jacobian_inverse(J, self.Dh(q, a))  # raises with sigma_min
+            return Jinv
         if self.name == "dc":
             return dynamically_consistent_inverse(J, M)
         if self.name == "pinv":
             return pseudo_inverse(J)
         return damped_least_squares(J, self.damping)
+
+    def leakage(self, q, J, M, a) -> float:
+        """The paper's delta = |J M^-1 (I - J^T J#^T)|_F^2 of the inverse in use (0 for "dc")."""
+        Jinv = self.matrix(q, J, M, a)
+        JMinv = np.linalg.solve(M, J.T).T
+        return float(np.sum((JMinv - (JMinv @ J.T) @ Jinv.T) ** 2))
 
     def velocity(self, q, J, v, a) -> np.ndarray:
         """Joint velocity for task velocity v: J# v, plus the null-space term for non-EJ."""

@@ -43,7 +43,8 @@ class KinematicEnv(IKEnv):
     ``task="reach"``: the paper's q(0) and y_d (Section 5.2; 3R: q(0) = (pi/6, pi/2, pi/3),
     y_d = (0, 1.6); PUMA: q(0) = (pi/2, pi/2, pi/2, 0), y_d = (-0.13, 0.2, pi/3)), or a random
     reachable target y_d = k(q), q uniform in (0.05, pi/2 - 0.05)^n, with
-    ``random_target=True``. ``task="cycle"``: q(0) the configuration of corner A of the closed
+    ``random_target=True``, or ``target`` (an unreachable one raises ``ValueError`` at reset)
+    from ``q0``. ``task="cycle"``: q(0) the configuration of corner A of the closed
     path A -> B -> C -> A (Section 5.3), followed ``cycles`` times with rest-to-rest legs of
     ``segment_time`` seconds.
 
@@ -62,7 +63,7 @@ class KinematicEnv(IKEnv):
     "cycle"), ``ritz_map`` (an AugmentingMap or a JSON path; default: fitted at construction, a
     fraction of a second), ``basis``/``degree`` for that fit, ``residual_scale``, ``null_scale``,
     ``damping`` (DLS), ``residual_mode``, ``dt`` (0.05 s), ``substeps`` (1), ``gamma`` (0.5),
-    ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``random_target``,
+    ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``random_target``, ``target``, ``q0``,
     ``w_error``, ``w_leakage``, ``w_closure``, ``render_mode``.
 
     ## Version History
@@ -83,14 +84,14 @@ class KinematicEnv(IKEnv):
 
     def _observation(self) -> np.ndarray:
         y_d, yd_dot = self.reference(self.t)
-        e = self.robot._forward(self.q) - y_d
+        e = self._y - y_d
         phase = min(self.t / self.reference.duration, 1.0)
         return self._clip(np.concatenate([np.sin(self.q), np.cos(self.q), e, yd_dot, [phase]]))
 
     def _qdot(self, t: float, q: np.ndarray, a: np.ndarray) -> np.ndarray:
         y_d, yd_dot = self.reference(t)
-        v = yd_dot - self.gamma * (self.robot._forward(q) - y_d)
-        return self.inverse.velocity(q, self.robot._jacobian(q), v, a)
+        y, J = self.robot._forward_jacobian(q)
+        return self.inverse.velocity(q, J, yd_dot - self.gamma * (y - y_d), a)
 
     def _advance(self, a: np.ndarray) -> None:
         h, t, q = self.dt / self.substeps, self.t, self.q

@@ -20,8 +20,9 @@ REACH = {
 CYCLE = {
     "planar3r": ((np.pi / 2, np.pi / 4, 0.0), (np.pi / 4, np.pi / 2, np.pi / 3),
                  (np.pi / 3, np.pi / 4, np.pi / 4)),
-    "puma560": ((np.pi / 4, np.pi / 4, np.pi / 4, 0.0), (np.pi / 3, np.pi / 6, np.pi / 3, 0.3),
-                (np.pi / 6, np.pi / 3, np.pi / 2.5, 0.6)),
+    # chosen inside (0, pi/2)^4 and clear of the Ritz map's extended singularity (where
+    # r2 / r3 = c2 / c3); wider triangles in the box make the EJ run into it
+    "puma560": ((1.2, 1.2, 1.2, 0.0), (1.0, 1.4, 1.3, 0.5), (1.4, 1.3, 1.0, 1.0)),
 }
 #: Section 5.3 dynamic consistency: the null-space torque Gamma_0 = 2 (q - q_ref), as printed
 #: for the 3R (2(q1 - pi/2), 2(q2 + pi/6), 2(q3 - pi/2)); the PUMA's is the same pattern.

@@ -86,7 +86,15 @@ class Manipulator(ABC):
         rhs = tau - self.coriolis(q, qd) - self._gravity(q)
         return np.linalg.solve(self._inertia(q), rhs[..., None])[..., 0]
 
-    # -- kernels --------------------------------------------------------------------------------
+    def reaches(self, y) -> bool:
+        """Whether the task point y is in the workspace (models override this)."""
+        raise NotImplementedError(f"{type(self).__name__} does not describe its workspace")
+
+    # -- kernels: validated arrays in, no checks (ikgym's inner loops call them directly) --------
+    def _forward_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """k(q) and J(q) together (models may share work between them)."""
+        return self._forward(q), self._jacobian(q)
+
     @abstractmethod
     def _forward(self, q: np.ndarray) -> np.ndarray: ...
 

@@ -51,6 +51,13 @@ class PlanarArm(Manipulator):
             f"gravity={self.g})"
         )
 
+    def reaches(self, y) -> bool:
+        """Whether the position y lies in the workspace (an annulus about the base)."""
+        y = finite_array(y, "y", 2)
+        total, longest = self.lengths.sum(), self.lengths.max()
+        inner = max(0.0, 2 * longest - total)
+        return bool(inner <= np.linalg.norm(y) <= total)
+
     def joint_positions(self, q) -> np.ndarray:
         """Base, joints and end-effector in the plane, shape ``(..., n + 1, 2)``."""
         th = self._theta(self._q(q))
@@ -60,6 +67,13 @@ class PlanarArm(Manipulator):
 
     def _theta(self, q):
         return np.cumsum(q, axis=-1)
+
+    def _forward_jacobian(self, q):
+        th = np.cumsum(q, axis=-1)
+        lcs = self.lengths * np.stack([np.cos(th), np.sin(th)], axis=-2)  # (..., 2, n)
+        # y = sum_j l_j u_j; column k of J = sum_{j >= k} l_j u_perp(theta_j)
+        cols = lcs @ self._S
+        return cols[..., 0], np.stack([-cols[..., 1, :], cols[..., 0, :]], axis=-2)
 
     def _forward(self, q):
         th = self._theta(q)

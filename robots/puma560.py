@@ -61,6 +61,15 @@ class Puma560(Manipulator):
         r23 = -D4 * s23 + A3 * c23
         return r, r2, r3, r22, r23, r23  # r33 = r23
 
+    def reaches(self, y) -> bool:
+        """Whether (x, y, phi) is reachable: D <= |(x, y)| <= sqrt(D^2 + r_max^2),
+        r_max = a2 + sqrt(d4^2 + a3^2); phi = q4 is free."""
+        y = np.asarray(y, dtype=float)
+        if y.shape != (3,) or not np.all(np.isfinite(y)):
+            raise ValueError(f"y must be 3 finite numbers (x, y, phi), got {y!r}")
+        r_max = A2 + np.hypot(D4, A3)
+        return bool(D_OFFSET <= np.hypot(y[0], y[1]) <= np.hypot(D_OFFSET, r_max))
+
     def skeleton(self, q) -> np.ndarray:
         """Base, shoulder offset, elbow and wrist centre in 3-D, shape ``(..., 4, 3)``.
 
