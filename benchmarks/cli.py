@@ -76,6 +76,20 @@ def _fit(args) -> int:
     return 0
 
 
+def _bench(args) -> int:
+    from .bench import bench
+    from .leaderboard import markdown
+
+    methods = args.methods.split(",") if args.methods else None
+    rows, meta = bench(args.robot, methods, args.quick, args.out, args.workers, args.cycles,
+                       args.seed)
+    print(markdown(rows, meta))
+    print("time per scenario [s]: " + ", ".join(
+        f"{k} {v:.2f}" for k, v in meta["scenario_seconds"].items()))
+    print(f"wrote leaderboard.md, leaderboard.csv, leaderboard.json and figures to {args.out}/")
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="ikgym", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
@@ -98,6 +112,17 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("--save", help="write the fitted map to this JSON file")
     f.add_argument("--json", action="store_true", help="print one JSON object")
     f.set_defaults(run=_fit)
+
+    b = sub.add_parser("bench", help="score every method on the paper's experiments")
+    b.add_argument("--robot", default="all", help="planar3r, puma560 or all (default)")
+    b.add_argument("--methods", help="comma-separated method names (default: all)")
+    b.add_argument("--quick", action="store_true",
+                   help="2 cycles, 2 s hold, coarser fits: well under a minute")
+    b.add_argument("--out", default="results", help="output folder (default results/)")
+    b.add_argument("--workers", type=int, help="parallel processes (default: up to 2)")
+    b.add_argument("--cycles", type=int, help="closed cycles K (default 10, quick 2)")
+    b.add_argument("--seed", type=int, default=0)
+    b.set_defaults(run=_bench)
     return p
 
 

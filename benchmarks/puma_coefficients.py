@@ -216,7 +216,7 @@ WEIGHTS = {
 
 
 def orient(ing: Integrands, M: np.ndarray, how: str) -> Integrands:
-    """Re-orient W pointwise. ``continuous`` is the package's (det [J; W^T M] > 0); ``-W`` flips
+    """Re-orient W pointwise. ``continuous`` is det [J; W^T M] > 0; ``-W`` flips
     it globally; ``Wk>0`` / ``Kk>0`` make component k of W / K = M W positive at every node
     (a kernel routine that normalises its free variable to +1 returns W3 > 0 here, since
     Z = T W with T upper triangular and W4 = 0)."""
@@ -252,7 +252,7 @@ def nodes_for(robot, box: Box, kind: str, size: int):
 
 
 def fit(robot, nodes, w, weight="det JM^-1J^T", orientation="continuous") -> Fit:
-    ing = integrands(robot, nodes)
+    ing = integrands(robot, nodes, orientation="continuous")
     q = nodes[ing.regular]
     J, M = robot.jacobian(q), robot.inertia(q)
     ing = dataclasses.replace(ing, m=WEIGHTS[weight](J, M, ing.m))

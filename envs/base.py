@@ -35,7 +35,8 @@ class IKEnv(gym.Env):
                  residual_scale: float = 0.1, null_scale: float = 1.0, damping: float = 0.05,
                  residual_mode: str = "step", dt: float = 0.05, gamma: float = 0.5,
                  duration: float = 15.0, cycles: int = 3, segment_time: float = 2.0,
-                 random_target: bool = False, target=None, q0=None, w_error: float = 1.0, w_leakage: float = 0.1,
+                 random_target: bool = False, target=None, q0=None,
+                 w_error: float = 1.0, w_leakage: float = 0.1,
                  w_closure: float = 10.0, render_mode: str | None = None):
         self.robot = make_robot(robot)
         if task not in self.tasks:

@@ -59,7 +59,7 @@ class DynamicEnv(IKEnv):
 
     ## Arguments
     Those of :class:`~ikgym.envs.kinematic.KinematicEnv`, plus ``backend``, ``substeps`` (RK4 or
-    pymunk steps per env step; default 10 and 40), ``kp`` (25), ``kd`` (10), ``gamma0_gain``
+    pymunk steps per env step; default 4 and 40), ``kp`` (25), ``kd`` (10), ``gamma0_gain``
     (2), ``max_speed`` (50 rad/s).
 
     ## Version History
@@ -80,7 +80,7 @@ class DynamicEnv(IKEnv):
         super().__init__(robot, inverse, task, dt=dt, duration=duration, **kwargs)
         if backend == "pymunk" and not isinstance(self.robot, PlanarArm):
             raise ValueError(f"backend='pymunk' supports planar arms only, not {self.robot!r}")
-        substeps = (10 if backend == "analytic" else 40) if substeps is None else substeps
+        substeps = (4 if backend == "analytic" else 40) if substeps is None else substeps
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         self.substeps = int(substeps)

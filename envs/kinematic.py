@@ -63,7 +63,8 @@ class KinematicEnv(IKEnv):
     "cycle"), ``ritz_map`` (an AugmentingMap or a JSON path; default: fitted at construction, a
     fraction of a second), ``basis``/``degree`` for that fit, ``residual_scale``, ``null_scale``,
     ``damping`` (DLS), ``residual_mode``, ``dt`` (0.05 s), ``substeps`` (1), ``gamma`` (0.5),
-    ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``random_target``, ``target``, ``q0``,
+    ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``random_target``, ``target``,
+    ``q0``,
     ``w_error``, ``w_leakage``, ``w_closure``, ``render_mode``.
 
     ## Version History

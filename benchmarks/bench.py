@@ -1,0 +1,81 @@
+"""``ikgym bench``: every method on every scenario of the paper, in parallel, to a leaderboard."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from importlib.metadata import version
+from pathlib import Path
+
+from tqdm.auto import tqdm
+
+from ..envs.base import make_robot
+from . import leaderboard, plots
+from .methods import methods as select_methods
+from .scenarios import run_scenario
+
+ROBOT_CHOICES = ("planar3r", "puma560", "all")
+
+
+def scenarios_for(robot: str) -> tuple[str, ...]:
+    return ("ik", "cycle", "hold", "hold-pymunk") if robot == "planar3r" else ("ik", "cycle",
+                                                                                "hold")
+
+
+def check_writable(out: Path) -> Path:
+    """Create ``out`` if needed and prove it writable before any work is done."""
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".probe"):
+            pass
+    except OSError as err:
+        raise OSError(f"output folder {str(out)!r} is not writable ({err.strerror}); "
+                      f"pass --out with a writable folder") from None
+    return out
+
+
+def bench(robot: str = "all", method_names=None, quick: bool = False, out="results",
+          workers: int | None = None, cycles: int | None = None, seed: int = 0,
+          progress: bool = True) -> list[dict]:
+    """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``."""
+    if robot not in ROBOT_CHOICES:
+        raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
+    chosen = select_methods(method_names)
+    cycles = (2 if quick else 10) if cycles is None else cycles
+    if int(cycles) != cycles or cycles < 1:
+        raise ValueError(f"cycles must be a positive integer, got {cycles!r}")
+    workers = workers or min(2, os.cpu_count() or 1)
+    if int(workers) != workers or workers < 1:
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    out = check_writable(Path(out))
+    robots = ("planar3r", "puma560") if robot == "all" else (robot,)
+    t0 = time.perf_counter()
+    tol = 1e-3 if quick else 1e-4
+    maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r in robots for m in chosen}
+    units = [(s, r, m) for r in robots for m in chosen for s in scenarios_for(r)]
+    rows = {(r, m.name): {"robot": r, "method": m.name, "mode": m.mode, "seconds": 0.0}
+            for r in robots for m in chosen}
+    traces, timing = {}, {}
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        futures = {pool.submit(run_scenario, s, r, m, maps[(r, m.name)], quick, cycles, seed):
+                   (s, r, m.name) for s, r, m in units}
+        for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
+                        disable=not progress):
+            s, r, name = futures[fut]
+            figures, trace = fut.result()
+            rows[(r, name)].update(figures)
+            rows[(r, name)]["seconds"] += trace.seconds
+            timing[s] = timing.get(s, 0.0) + trace.seconds
+            traces[(r, s, name)] = trace
+    ranked = leaderboard.rank(list(rows.values()))
+    meta = {"version": version("ikgym"), "seed": seed, "cycles": cycles, "quick": quick,
+            "robots": list(robots), "methods": [m.name for m in chosen], "workers": workers,
+            "seconds": time.perf_counter() - t0,
+            "scenario_seconds": {k: round(v, 3) for k, v in timing.items()},
+            "ritz_maps": {f"{r}/{n}": mp.to_dict() for (r, n), mp in maps.items() if mp}}
+    leaderboard.write(out, ranked, meta)
+    for r in robots:
+        plots.figures(out, r, {(s, n): tr for (rr, s, n), tr in traces.items() if rr == r})
+    return ranked, meta

@@ -1,0 +1,107 @@
+"""The paper's experiments as scenarios, each one rollout of a method's policy in an ikgym env.
+
+1. ``ik``: the IK run of Section 5.2 (Figs. 3-12) in the kinematic env, task "reach".
+2. ``cycle``: repeatability (Section 5.3, Figs. 13-14), K closed cycles A -> B -> C -> A.
+3. ``hold``: dynamic consistency (Section 5.3, Figs. 15-17) in the dynamic env, task "hold";
+   for the 3R also on the pymunk backend (``hold-pymunk``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..envs import DynamicEnv, KinematicEnv
+from .methods import Method
+
+SCENARIOS = ("ik", "cycle", "hold", "hold-pymunk")
+
+
+@dataclass(frozen=True)
+class Trace:
+    """What one rollout recorded, step by step (index 0 is the reset state)."""
+
+    t: np.ndarray
+    q: np.ndarray
+    task_error: np.ndarray
+    leakage: np.ndarray
+    ee_displacement: np.ndarray
+    closures: np.ndarray  #: closure_error at the end of each completed cycle
+    reward: float
+    terminated: bool
+    singular: str | None
+    seconds: float
+
+
+def rollout(env, policy, seed: int = 0) -> Trace:
+    """Run one episode with ``policy.predict(obs, deterministic=True)`` and keep the infos."""
+    t0 = time.perf_counter()
+    obs, info = env.reset(seed=seed)
+    infos, closures, total, terminated = [info], [], 0.0, False
+    while True:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, info = env.step(action)
+        infos.append(info)
+        total += reward
+        if "closure_error" in info:
+            closures.append(info["closure_error"])
+        if terminated or truncated:
+            break
+
+    def col(key):
+        return np.array([i[key] for i in infos])
+
+    return Trace(t=col("t"), q=col("q"), task_error=col("task_error"), leakage=col("leakage"),
+                 ee_displacement=col("ee_displacement"), closures=np.array(closures),
+                 reward=total, terminated=bool(terminated), singular=info.get("singular"),
+                 seconds=time.perf_counter() - t0)
+
+
+def make_env(scenario: str, robot: str, method: Method, ritz_map, quick: bool, cycles: int):
+    common = {"inverse": method.inverse, "ritz_map": ritz_map, **method.env_kwargs}
+    if scenario == "ik":
+        return KinematicEnv(robot, task="reach", **common)
+    if scenario == "cycle":
+        return KinematicEnv(robot, task="cycle", cycles=cycles, **common)
+    backend = "pymunk" if scenario == "hold-pymunk" else "analytic"
+    return DynamicEnv(robot, task="hold", backend=backend, duration=2.0 if quick else 10.0,
+                      **common)
+
+
+def metrics(scenario: str, trace: Trace) -> dict:
+    """The leaderboard figures of one scenario's trace."""
+    if scenario == "ik":
+        below = np.flatnonzero(trace.task_error < 1e-3)
+        return {
+            "final_error": float(trace.task_error[-1]),
+            "time_to_1e-3": float(trace.t[below[0]]) if below.size else None,
+            "leakage_mean": float(np.mean(trace.leakage)),
+            "leakage_max": float(np.max(trace.leakage)),
+        }
+    if scenario == "cycle":
+        done = trace.closures.size
+        return {
+            "repeatability_drift_1": float(trace.closures[0]) if done else None,
+            "repeatability_drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
+            "cycles_completed": int(done),
+            "cycle_tracking_max": float(np.max(trace.task_error[1:])),
+        }
+    key = "gravity_drift_pymunk" if scenario == "hold-pymunk" else "gravity_drift"
+    out = {key: float(np.max(trace.ee_displacement))}
+    if trace.terminated:
+        out[key + "_diverged_at"] = float(trace.t[-1])
+    return out
+
+
+def run_scenario(scenario: str, robot: str, method: Method, ritz_map, quick: bool,
+                 cycles: int, seed: int):
+    """One (scenario, robot, method) unit: (metrics, trace). Picklable for process pools."""
+    env = make_env(scenario, robot, method, ritz_map, quick, cycles)
+    trace = rollout(env, method.make_policy(env), seed)
+    env.close()
+    out = metrics(scenario, trace)
+    if trace.singular:
+        out[f"{scenario}_singular"] = trace.singular
+    return out, trace

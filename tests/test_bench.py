@@ -1,0 +1,85 @@
+"""ikgym bench: a quick 3R run reproduces the paper's qualitative results and writes its files."""
+
+import csv
+import json
+import os
+
+import pytest
+
+from ikgym.benchmarks.cli import main
+
+REQUIRED = ("robot", "method", "final_error", "leakage_mean", "leakage_max",
+            "repeatability_drift_1", "repeatability_drift_K", "gravity_drift", "seconds")
+
+
+@pytest.fixture(scope="module")
+def quick_run(tmp_path_factory):
+    out = tmp_path_factory.mktemp("bench")
+    code = main(["bench", "--quick", "--robot", "planar3r", "--methods", "pinv,dc,ej-ritz",
+                 "--out", str(out)])
+    assert code == 0
+    rows = json.loads((out / "leaderboard.json").read_text())["rows"]
+    return out, {r["method"]: r for r in rows}
+
+
+def test_every_output_file_exists_and_parses(quick_run):
+    out, rows = quick_run
+    data = json.loads((out / "leaderboard.json").read_text())
+    assert data["meta"]["version"] and data["meta"]["seed"] == 0 and data["meta"]["quick"]
+    for row in data["rows"]:
+        assert all(k in row for k in REQUIRED)
+    with open(out / "leaderboard.csv") as f:
+        assert {r["method"] for r in csv.DictReader(f)} == {"pinv", "dc", "ej-ritz"}
+    md = (out / "leaderboard.md").read_text()
+    assert "## planar3r" in md and "Pareto" in md
+    for name in ("ik_joints", "ik_leakage", "cycle_joints", "hold"):
+        png = out / f"planar3r_{name}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_extended_jacobian_is_repeatable_and_the_others_drift(quick_run):
+    _, rows = quick_run
+    assert rows["ej-ritz"]["repeatability_drift_K"] < 1e-6
+    assert rows["pinv"]["repeatability_drift_K"] > 1e-3
+    assert rows["dc"]["repeatability_drift_K"] > 1e-3
+
+
+def test_extended_jacobian_leaks_well_below_the_pseudo_inverse(quick_run):
+    _, rows = quick_run
+    assert rows["ej-ritz"]["leakage_mean"] < 0.5 * rows["pinv"]["leakage_mean"]
+    assert rows["dc"]["leakage_mean"] < 1e-20
+
+
+def test_dynamically_consistent_inverse_holds_the_end_effector(quick_run):
+    _, rows = quick_run
+    assert rows["dc"]["gravity_drift"] < 1e-4  # integration accuracy (RK4, h = 5 ms)
+    assert rows["ej-ritz"]["gravity_drift"] > 1e-3
+    assert rows["pinv"]["gravity_drift"] > rows["ej-ritz"]["gravity_drift"]
+    assert rows["dc"]["pareto"] and rows["ej-ritz"]["pareto"] and not rows["pinv"]["pareto"]
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--robot", "ur5"], "unknown robot"),
+    (["--methods", "pinv,magic"], "unknown method"),
+])
+def test_bad_input_exits_2_and_leaves_results_untouched(tmp_path, capsys, args, message):
+    (tmp_path / "leaderboard.json").write_text("earlier")
+    assert main(["bench", "--quick", "--out", str(tmp_path), *args]) == 2
+    assert message in capsys.readouterr().err
+    assert (tmp_path / "leaderboard.json").read_text() == "earlier"
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write anywhere")
+def test_unwritable_output_folder_exits_2(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    assert main(["bench", "--quick", "--out", str(locked / "sub")]) == 2
+    assert "not writable" in capsys.readouterr().err
+
+
+def test_output_path_that_is_a_file_exits_2(tmp_path, capsys):
+    target = tmp_path / "file"
+    target.write_text("x")
+    assert main(["bench", "--quick", "--robot", "planar3r", "--out", str(target)]) == 2
+    assert "not writable" in capsys.readouterr().err
