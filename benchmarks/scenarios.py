@@ -55,7 +55,8 @@ def rollout(env, policy, seed: int = 0) -> Trace:
 
     return Trace(t=col("t"), q=col("q"), task_error=col("task_error"), leakage=col("leakage"),
                  ee_displacement=col("ee_displacement"), closures=np.array(closures),
-                 reward=total, terminated=bool(terminated), singular=info.get("singular"),
+                 reward=total, terminated=bool(terminated),
+                 singular=info.get("singular", info.get("diverged")),
                  seconds=time.perf_counter() - t0)
 
 

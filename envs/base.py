@@ -15,6 +15,10 @@ ROBOTS = {"planar3r": planar3r, "puma560": Puma560}
 RESIDUAL_MODES = ("step", "episode")
 
 
+class SimulationDiverged(ArithmeticError):
+    """The simulated motion left the bounds of the environment (|q'| > max_speed)."""
+
+
 def make_robot(robot) -> Manipulator:
     if isinstance(robot, Manipulator):
         return robot
@@ -126,9 +130,9 @@ class IKEnv(gym.Env):
             a = self._frozen_action
         try:
             self._advance(a)
-        except InverseError as err:  # state stays at its last valid value
+        except (InverseError, SimulationDiverged) as err:  # state keeps its last valid value
             info = self._info(a)
-            info["singular"] = str(err)
+            info["singular" if isinstance(err, InverseError) else "diverged"] = str(err)
             return self._observation(), -100.0, True, False, info
         self.t += self.dt
         info = self._info(a)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..robots import PlanarArm
-from .base import IKEnv
+from .base import IKEnv, SimulationDiverged
 from .tasks import HOLD_GAIN, HOLD_Q_REF, REACH, Reference, robot_key
 
 BACKENDS = ("analytic", "pymunk")
@@ -152,8 +152,8 @@ class DynamicEnv(IKEnv):
                 qd = qd + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
             t += h
             if not (np.all(np.isfinite(qd)) and np.abs(qd).max() <= self.max_speed):
-                from ..inverses import SingularConfigurationError
-
-                raise SingularConfigurationError("the motion (|q'| > max_speed)", (), float("nan"),
-                                                 float("nan"), 0.0)
+                raise SimulationDiverged(
+                    f"the motion diverged at t = {t:.3f} s: |q'| = {np.abs(qd).max():.3g} rad/s "
+                    f"exceeds max_speed = {self.max_speed}"
+                )
         self.q, self.qd = q, qd
