@@ -12,6 +12,7 @@ import numpy as np
 
 from ..fitting import fit
 from ..inverses import dynamically_consistent_inverse, null_space_basis
+from ..inverses.null_space import dynamically_consistent_frame
 from ..robots import Puma560, planar3r
 
 PAPER_SECONDS = 5.0  # the paper's 3R linear fit in Mathematica on a 2.4 GHz PC
@@ -43,6 +44,7 @@ def models_and_inverses(N: int = 10_000) -> dict:
     J, M = robot.jacobian(q), robot.inertia(q)
     parts["dynamically_consistent_inverse"] = lambda: dynamically_consistent_inverse(J, M)
     parts["null_space_basis"] = lambda: null_space_basis(J, M)
+    parts["dynamically_consistent_frame (both)"] = lambda: dynamically_consistent_frame(J, M)
     out = {name: best_of(f) for name, f in parts.items()}
     out["total"] = best_of(pipeline)
     J1, M1 = J[0], M[0]

@@ -80,15 +80,24 @@ class Polynomial:
     def p(self) -> int:
         return len(self.exponents)
 
-    def values(self, q):
+    def _factors(self, q):
+        """q_j^(a_j) for every monomial a and joint j, (..., p, n), from a table of powers."""
         q = np.asarray(q, dtype=float)
-        return np.prod(q[..., None, :] ** self.exponents, axis=-1)
+        powers = q[..., :, None] ** np.arange(self.degree + 1)  # (..., n, degree + 1)
+        return powers, powers[..., np.arange(self.n), self.exponents]
+
+    def values(self, q):
+        return np.prod(self._factors(q)[1], axis=-1)
 
     def jacobian(self, q):
-        q = np.asarray(q, dtype=float)
-        E = self.exponents  # d/dq_j q^a = a_j q^(a - e_j)
-        lowered = np.maximum(E[:, None, :] - np.eye(self.n, dtype=int)[None], 0)  # (p, n, n)
-        return E * np.prod(q[..., None, None, :] ** lowered, axis=-1)
+        E = self.exponents  # d/dq_j q^a = a_j q_j^(a_j - 1) prod_{i != j} q_i^(a_i)
+        powers, factors = self._factors(q)
+        lowered = powers[..., np.arange(self.n), np.maximum(E - 1, 0)] * E
+        # prod_{i != j} from prefix and suffix products (no division, zeros are fine)
+        ones = np.ones(factors.shape[:-1] + (1,))
+        before = np.cumprod(np.concatenate([ones, factors[..., :-1]], axis=-1), axis=-1)
+        after = np.cumprod(np.concatenate([ones, factors[..., :0:-1]], axis=-1), axis=-1)[..., ::-1]
+        return lowered * before * after
 
     def spec(self) -> dict:
         return {"name": "polynomial", "n": self.n, "degree": self.degree}

@@ -35,12 +35,10 @@ def integrands(robot: Manipulator, nodes: np.ndarray, rcond: float = RCOND,
     m(q) vanishes where J loses rank, so near-singular nodes carry (almost) no weight in (14);
     they are dropped rather than inverted, and counted.
     """
-    J, M = robot.jacobian(nodes), robot.inertia(nodes)
-    JMJ = J @ np.linalg.solve(M, _T(J))
-    m_q = np.linalg.det(JMJ)
+    J = robot.jacobian(nodes)
     regular = regular_mask(J, rcond)
-    J, M, m_q = J[regular], M[regular], m_q[regular]
-    J_dc, W = dynamically_consistent_frame(J, M, rcond, orientation)
+    J, M = J[regular], robot.inertia(nodes[regular])
+    J_dc, W, m_q = dynamically_consistent_frame(J, M, rcond, orientation, with_volume=True)
     P = J_dc @ _T(J_dc) + W @ _T(W)
     return Integrands(P=P, W=W, m=m_q, regular=regular)
 
@@ -54,10 +52,11 @@ def ritz_matrices(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray
 
     with D phi = d phi / dq of shape (p, n). Returns Q (p, p), R (p, s), D (s, s).
     """
-    Dphi = basis.jacobian(nodes[ing.regular])
+    Dphi = basis.jacobian(nodes[ing.regular])  # (N, p, n)
     wm = weights[ing.regular] * ing.m
-    Q = np.einsum("k,kpi,kij,kqj->pq", wm, Dphi, ing.P, Dphi)
-    R = np.einsum("k,kpi,kis->ps", wm, Dphi, ing.W)
+    # sums over the nodes k and joints i as single matrix products (BLAS), not einsum loops
+    Q = np.tensordot(wm[:, None, None] * (Dphi @ ing.P), Dphi, axes=([0, 2], [0, 2]))
+    R = np.tensordot(wm[:, None, None] * Dphi, ing.W, axes=([0, 2], [0, 1]))
     s = ing.W.shape[-1]
     return 0.5 * (Q + Q.T), R, wm.sum() * np.eye(s)
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from . import small
 from .exceptions import NotPositiveDefiniteError, SingularConfigurationError
 
 #: default bound on sigma_min / sigma_max below which a matrix counts as singular
@@ -43,7 +44,7 @@ def _bound_clears(A: np.ndarray, rcond: float) -> np.ndarray:
     G = A @ np.swapaxes(A, -1, -2)
     tr = np.trace(G, axis1=-2, axis2=-1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        bound = np.linalg.det(G) / tr**m
+        bound = small.det(G) / tr**m
     return np.atleast_1d(bound >= rcond**2 + 100.0 * (m + n) * np.finfo(float).eps)
 
 
@@ -84,10 +85,10 @@ def full_row_rank(A: np.ndarray, name: str, rcond: float = RCOND) -> None:
 
 def cholesky(G: np.ndarray, name: str) -> np.ndarray:
     """Lower Cholesky factor L (G = L L^T), or :class:`NotPositiveDefiniteError`."""
-    if not np.allclose(G, np.swapaxes(G, -1, -2), rtol=1e-10, atol=1e-12):
+    if np.max(np.abs(G - np.swapaxes(G, -1, -2))) > 1e-10 * np.max(np.abs(G)) + 1e-12:
         raise ValueError(f"{name} must be symmetric")
     try:
-        return np.linalg.cholesky(G)
+        return small.cholesky(G)
     except np.linalg.LinAlgError:
         eig = np.linalg.eigvalsh(G)[..., 0]
         index = tuple(int(i) for i in np.unravel_index(np.argmin(eig), eig.shape))

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import checks
+from . import checks, small
 from .checks import RCOND
-from .pseudo import _right_inverse_qr
 
 #: orientations of W for s = 1 (see :func:`null_space_basis`)
 ORIENTATIONS = ("continuous", "echelon")
@@ -25,7 +24,7 @@ def kernel_cofactor(S: np.ndarray) -> np.ndarray:
     keep = np.array([[j for j in range(n) if j != i] for i in range(n)])  # (n, m)
     minors = np.moveaxis(S[..., :, keep], -3, -2)  # (..., n, m, m): columns i removed
     sign = (-1.0) ** (m + np.arange(n))  # 0-based i: (-1)^((m+1) + (i+1))
-    return sign * np.linalg.det(minors)
+    return sign * small.det(minors)
 
 
 def _orthonormal_kernel(S: np.ndarray, T: np.ndarray) -> np.ndarray:
@@ -48,11 +47,13 @@ def _echelon(W: np.ndarray) -> np.ndarray:
     return W * np.where(sign == 0, 1.0, sign)
 
 
-def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = "continuous"):
+def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = "continuous",
+                                 with_volume: bool = False):
     """E_2 of eq. (10) in one pass: (J^DC#, W) from a single Cholesky factor M = T^T T.
 
     With S = J T^{-1}: J^DC# = T^{-1} S^+ and W = T^{-1} Z, Z an orthonormal basis of ker S.
-    Returns ``(J_dc, W)`` of shapes (..., n, m) and (..., n, s).
+    Returns ``(J_dc, W)`` of shapes (..., n, m) and (..., n, s); with ``with_volume`` also the
+    volume form m(q) = det(J M^-1 J^T) = det(S S^T) = prod(diag R)^2, from S^T = Q R.
     """
     J = checks.jacobian(J)
     m, n = J.shape[-2:]
@@ -64,11 +65,16 @@ def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = 
         raise ValueError(f"orientation='echelon' is defined for s = 1, got s = {n - m}")
     checks.full_row_rank(J, "J", rcond)
     L = checks.cholesky(M, "M")  # M = L L^T, T = L^T
-    St = np.linalg.solve(L, _T(J))  # S^T = T^{-T} J^T
+    St = small.solve_lower(L, _T(J))  # S^T = T^{-T} J^T
     Z = _orthonormal_kernel(_T(St), _T(L))
-    X = np.linalg.solve(_T(L), np.concatenate([_right_inverse_qr(St), Z], axis=-1))
+    Q, R = small.qr(St)
+    S_pinv = _T(small.solve_upper(R, _T(Q)))  # S^+ = S^T (S S^T)^-1 = Q R^-T
+    X = small.solve_upper(_T(L), np.concatenate([S_pinv, Z], axis=-1))
     J_dc, W = X[..., :m], X[..., m:]
-    return J_dc, (_echelon(W) if orientation == "echelon" else W)
+    W = _echelon(W) if orientation == "echelon" else W
+    if with_volume:
+        return J_dc, W, np.prod(np.diagonal(R, axis1=-2, axis2=-1), axis=-1) ** 2
+    return J_dc, W
 
 
 def null_space_basis(J, M, rcond: float = RCOND, orientation: str = "continuous") -> np.ndarray:

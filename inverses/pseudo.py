@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from . import checks
+from . import checks, small
 from .checks import RCOND
 
 
@@ -17,8 +17,8 @@ def _right_inverse_qr(At: np.ndarray) -> np.ndarray:
     A^T (A A^T)^{-1} = Q R^{-T}. Accurate to eps cond(A), where forming A A^T would give
     eps cond(A)^2 (no correct digit left near sigma_min / sigma_max = rcond = 1e-8).
     """
-    Q, R = np.linalg.qr(At)
-    return _T(np.linalg.solve(R, _T(Q)))
+    Q, R = small.qr(At)
+    return _T(small.solve_upper(R, _T(Q)))
 
 
 def pseudo_inverse(J, rcond: float = RCOND) -> np.ndarray:
@@ -50,8 +50,8 @@ def _weighted_right_inverse(J, G, name: str, rcond: float) -> np.ndarray:
     G = checks.matrix(G, name, J.shape[-1], J.shape[-1])
     checks.full_row_rank(J, "J", rcond)
     L = checks.cholesky(G, name)
-    St = np.linalg.solve(L, _T(J))
-    return np.linalg.solve(_T(L), _right_inverse_qr(St))
+    St = small.solve_lower(L, _T(J))
+    return small.solve_upper(_T(L), _right_inverse_qr(St))
 
 
 def dynamically_consistent_inverse(J, M, rcond: float = RCOND) -> np.ndarray:

@@ -98,18 +98,19 @@ class PlanarArm(Manipulator):
             axis=-3,
         )
 
-    def _link_products(self, q):
+    def _link_products(self, q, trig=np.cos):
+        """l_j l_J trig(theta_j - theta_J), shape (..., n, n)."""
         th = self._theta(q)
-        diff = th[..., :, None] - th[..., None, :]
-        ll = np.outer(self.lengths, self.lengths)
-        return ll * np.cos(diff), ll * np.sin(diff)
+        return np.outer(self.lengths, self.lengths) * trig(th[..., :, None] - th[..., None, :])
 
     def _inertia(self, q):
-        cos_, _ = self._link_products(q)
-        return np.einsum("jJkl,...jJ->...kl", self._B, cos_) + self._I
+        cos_ = self._link_products(q)
+        n = self.n  # M_kl = sum_{jJ} B[j, J, k, l] cos_jJ, as one matrix product over the batch
+        flat = cos_.reshape(cos_.shape[:-2] + (n * n,)) @ self._B.reshape(n * n, n * n)
+        return flat.reshape(cos_.shape[:-2] + (n, n)) + self._I
 
     def _inertia_derivative(self, q):
-        _, sin_ = self._link_products(q)
+        sin_ = self._link_products(q, np.sin)
         # d cos(theta_j - theta_J)/dq_r = -sin(theta_j - theta_J) (S_jr - S_Jr)
         dS = self._S[:, None, :] - self._S[None, :, :]
         return -np.einsum("jJkl,...jJ,jJr->...klr", self._B, sin_, dS)
