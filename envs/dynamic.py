@@ -120,8 +120,8 @@ class DynamicEnv(IKEnv):
         """Gamma = J^T F + (I - J^T J#^T) Gamma_0 at (t, q, q')."""
         r = self.robot
         J, M = r._jacobian(q), r._inertia(q)
-        bias = r.coriolis(q, qd) + r._gravity(q)
-        Jdot_qd = r.jacobian_dot(q, qd) @ qd
+        bias = r._coriolis(q, qd) + r._gravity(q)
+        Jdot_qd = np.einsum("ijr,j,r->i", r._jacobian_derivative(q), qd, qd)
         y_d, yd_dot = self.reference(t)
         ydd_cmd = -self.kd * (J @ qd - yd_dot) - self.kp * (r._forward(q) - y_d)
         MinvJt = np.linalg.solve(M, J.T)
@@ -133,7 +133,7 @@ class DynamicEnv(IKEnv):
     def _accel(self, t, q, qd, a):
         tau = self.torque(t, q, qd, a)
         r = self.robot
-        return np.linalg.solve(r._inertia(q), tau - r.coriolis(q, qd) - r._gravity(q))
+        return np.linalg.solve(r._inertia(q), tau - r._coriolis(q, qd) - r._gravity(q))
 
     def _advance(self, a: np.ndarray) -> None:
         h, t, q, qd = self.dt / self.substeps, self.t, self.q, self.qd

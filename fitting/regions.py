@@ -2,9 +2,31 @@
 
 from __future__ import annotations
 
+import ast
+import operator
 from dataclasses import dataclass
 
 import numpy as np
+
+_OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
+        ast.Div: operator.truediv, ast.USub: operator.neg, ast.UAdd: operator.pos}
+
+
+def _number(text: str) -> float:
+    """A number or an arithmetic expression in ``pi`` (``-pi/2``, ``3*pi/4``); nothing else."""
+
+    def value(node):
+        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
+            return float(node.value)
+        if isinstance(node, ast.Name) and node.id == "pi":
+            return float(np.pi)
+        if isinstance(node, ast.BinOp) and type(node.op) in _OPS:
+            return _OPS[type(node.op)](value(node.left), value(node.right))
+        if isinstance(node, ast.UnaryOp) and type(node.op) in _OPS:
+            return _OPS[type(node.op)](value(node.operand))
+        raise ValueError(f"not a number: {text!r}")
+
+    return value(ast.parse(text.strip(), mode="eval").body)
 
 
 @dataclass(frozen=True)
@@ -43,9 +65,8 @@ class Box:
         pairs = []
         for part in text.split(","):
             try:
-                lo, hi = (float(eval(x, {"__builtins__": {}}, {"pi": np.pi}))  # noqa: S307
-                          for x in part.split(":"))
-            except Exception as err:
+                lo, hi = (_number(x) for x in part.split(":"))
+            except (ValueError, SyntaxError) as err:
                 raise ValueError(
                     f"cannot read region {text!r}: write lo:hi per joint, comma-separated, "
                     f"e.g. 0:pi/2,0:pi/2,0:pi/2"

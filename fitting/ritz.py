@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,7 @@ class FitReport:
     quadrature_error: float  #: max |c*(final rule) - c*(previous, coarser rule)|
     condition: float  #: condition number of Q
     rule: str
+    converged: bool = True  #: False if refinement hit max_points before reaching tol
 
     @property
     def coefficients(self) -> np.ndarray:
@@ -52,6 +54,7 @@ class FitReport:
             "quadrature_error": self.quadrature_error,
             "condition": self.condition,
             "rule": self.rule,
+            "converged": self.converged,
             "basis": self.map.basis.spec() if hasattr(self.map.basis, "spec") else None,
         }
 
@@ -196,6 +199,12 @@ def fit(
             f"least {basis.p} points; ask for more points"
         )
     c, error, trace_d, dropped, cond, n_nodes = result
+    converged = points is not None or change < tol
+    if not converged:
+        warnings.warn(
+            f"Ritz fit not converged: the coefficients still changed by {change:.1e} > tol = "
+            f"{tol:.1e} at {n_nodes} points (max_points = {max_points}); raise max_points or "
+            f"tol, or use rule='sobol'", RuntimeWarning, stacklevel=2)
     meta = {"robot": repr(robot), "region": region.to_dict(), "orientation": orientation}
     return FitReport(
         map=AugmentingMap(basis, c, meta),
@@ -207,4 +216,5 @@ def fit(
         quadrature_error=change,
         condition=cond,
         rule=rule,
+        converged=converged,
     )

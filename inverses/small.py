@@ -20,7 +20,7 @@ def cholesky(A: np.ndarray) -> np.ndarray:
     Raises ``np.linalg.LinAlgError`` where a pivot is not positive, as numpy.linalg does.
     """
     k = A.shape[-1]
-    if k > SMALL:
+    if k > SMALL or A.ndim == 2:  # one matrix: a single LAPACK call is the cheaper
         return np.linalg.cholesky(A)
     L = np.zeros_like(A, dtype=float)
     for j in range(k):
@@ -37,6 +37,8 @@ def cholesky(A: np.ndarray) -> np.ndarray:
 def solve_lower(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     """X with L X = B, L lower triangular (..., k, k), B (..., k, r): forward substitution."""
     k = L.shape[-1]
+    if L.ndim == 2 and B.ndim == 2:
+        return np.linalg.solve(L, B)
     batch = np.broadcast_shapes(L.shape[:-2], B.shape[:-2])
     X = np.zeros(batch + B.shape[-2:])
     for i in range(k):
@@ -48,6 +50,8 @@ def solve_lower(L: np.ndarray, B: np.ndarray) -> np.ndarray:
 def solve_upper(U: np.ndarray, B: np.ndarray) -> np.ndarray:
     """X with U X = B, U upper triangular (..., k, k), B (..., k, r): back substitution."""
     k = U.shape[-1]
+    if U.ndim == 2 and B.ndim == 2:
+        return np.linalg.solve(U, B)
     batch = np.broadcast_shapes(U.shape[:-2], B.shape[:-2])
     X = np.zeros(batch + B.shape[-2:])
     for i in reversed(range(k)):
@@ -62,8 +66,10 @@ def qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     Q (..., n, m), R (..., m, m). Rank deficiency gives zero pivots; callers check rank first.
     """
     n, m = A.shape[-2:]
-    if m > SMALL:
-        return np.linalg.qr(A)
+    if m > SMALL or A.ndim == 2:
+        Q, R = np.linalg.qr(A)
+        sign = np.where(np.diagonal(R, axis1=-2, axis2=-1) < 0, -1.0, 1.0)  # R_jj >= 0
+        return Q * sign[..., None, :], R * sign[..., :, None]
     Q = np.array(A, dtype=float, copy=True)
     R = np.zeros(A.shape[:-2] + (m, m))
     for j in range(m):

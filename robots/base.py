@@ -91,6 +91,12 @@ class Manipulator(ABC):
         raise NotImplementedError(f"{type(self).__name__} does not describe its workspace")
 
     # -- kernels: validated arrays in, no checks (ikgym's inner loops call them directly) --------
+    def _coriolis(self, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        """C(q, q') q' = M' q' - 1/2 d/dq (q'^T M q'), from dM/dq."""
+        dM = self._inertia_derivative(q)  # [k, l, r] = d_r M_kl
+        return (np.einsum("...klr,...l,...r->...k", dM, qd, qd)
+                - 0.5 * np.einsum("...lrk,...l,...r->...k", dM, qd, qd))
+
     def _forward_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """k(q) and J(q) together (models may share work between them)."""
         return self._forward(q), self._jacobian(q)
