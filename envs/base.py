@@ -129,7 +129,11 @@ class IKEnv(gym.Env):
                 self._frozen_action = a
             a = self._frozen_action
         try:
+            q_before, qd_before = self.q, self.qd
             self._advance(a)
+            if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.qd))):
+                self.q, self.qd = q_before, qd_before
+                raise SimulationDiverged(f"the state became non-finite at t = {self.t:.3f} s")
         except (InverseError, SimulationDiverged) as err:  # state keeps its last valid value
             info = self._info(a)
             info["singular" if isinstance(err, InverseError) else "diverged"] = str(err)

@@ -40,6 +40,7 @@ class InverseChoice:
         self.name, self.robot = name, robot
         self.residual_scale, self.null_scale, self.damping = residual_scale, null_scale, damping
         self.map, self._cache_key = None, None
+        self._Jbar, self._rhs = np.zeros((robot.n, robot.n)), np.zeros(robot.n)
         if name == "ej":
             if isinstance(ritz_map, str):
                 ritz_map = AugmentingMap.load(ritz_map)
@@ -91,10 +92,11 @@ class InverseChoice:
     def velocity(self, q, J, v, a) -> np.ndarray:
         """Joint velocity for task velocity v: J# v, plus the null-space term for non-EJ."""
         if self.name == "ej":  # [J; Dh] q' = [v; 0]: one solve, no inverse formed
-            Jbar = np.concatenate([J, self.Dh(q, a)])
-            qd = np.linalg.solve(Jbar, np.concatenate([v, np.zeros(self.robot.s)]))
-            if not np.all(np.isfinite(qd)) or np.abs(qd).max() > 1e6:
-                full_row_rank(Jbar, "extended Jacobian [J; Dh]")
+            m = self.robot.m
+            self._Jbar[:m], self._Jbar[m:], self._rhs[:m] = J, self.Dh(q, a), v
+            qd = np.linalg.solve(self._Jbar, self._rhs)
+            if not qd @ qd < 1e12:  # also catches NaN: then say why, with sigma_min
+                full_row_rank(self._Jbar, "extended Jacobian [J; Dh]")
             return qd
         M = self.robot.inertia(q) if self.name == "dc" else None
         Jinv = self.matrix(q, J, M, a)

@@ -70,10 +70,14 @@ class PlanarArm(Manipulator):
 
     def _forward_jacobian(self, q):
         th = np.cumsum(q, axis=-1)
-        lcs = self.lengths * np.stack([np.cos(th), np.sin(th)], axis=-2)  # (..., 2, n)
-        # y = sum_j l_j u_j; column k of J = sum_{j >= k} l_j u_perp(theta_j)
-        cols = lcs @ self._S
-        return cols[..., 0], np.stack([-cols[..., 1, :], cols[..., 0, :]], axis=-2)
+        # column k of J = sum_{j >= k} l_j u_perp(theta_j); column 0 also gives k(q)
+        J = np.empty(q.shape[:-1] + (2, self.n))
+        np.matmul(self.lengths * np.sin(th), self._S, out=J[..., 0, :])
+        np.negative(J[..., 0, :], out=J[..., 0, :])
+        np.matmul(self.lengths * np.cos(th), self._S, out=J[..., 1, :])
+        y = np.empty(q.shape[:-1] + (2,))
+        y[..., 0], y[..., 1] = J[..., 1, 0], -J[..., 0, 0]
+        return y, J
 
     def _forward(self, q):
         th = self._theta(q)
