@@ -180,7 +180,8 @@ class IKEnv(gym.Env):
             from .rendering import ArmRenderer
 
             self._renderer = ArmRenderer(self.robot, self.render_mode)
-        return self._renderer.draw(self.q, self.reference(self.t)[0], np.array(self.path))
+        frame = self._renderer.draw(self.q, self.reference(self.t)[0], np.array(self.path))
+        return frame if self.render_mode == "rgb_array" else None
 
     def close(self):
         if self._renderer is not None:

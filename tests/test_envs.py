@@ -612,3 +612,14 @@ def test_an_explicit_reachable_target_is_reached():
         if terminated or truncated:
             break
     assert info["task_error"] < 1e-2
+
+
+def test_human_render_mode_draws_and_returns_none():
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        env = gym.make("ikgym/Planar3R-v0", render_mode="human")
+        env.reset(seed=0)
+        env.step(np.zeros(3, np.float32))
+        assert env.render() is None
+        env.close()
+    assert not [w for w in caught if "render" in str(w.message).lower()]
