@@ -48,7 +48,7 @@ def _echelon(W: np.ndarray) -> np.ndarray:
 
 
 def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = "continuous",
-                                 with_volume: bool = False):
+                                 with_volume: bool = False, with_inverse: bool = True):
     """E_2 of eq. (10) in one pass: (J^DC#, W) from a single Cholesky factor M = T^T T.
 
     With S = J T^{-1}: J^DC# = T^{-1} S^+ and W = T^{-1} Z, Z an orthonormal basis of ker S.
@@ -67,6 +67,9 @@ def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = 
     L = checks.cholesky(M, "M")  # M = L L^T, T = L^T
     St = small.solve_lower(L, _T(J))  # S^T = T^{-T} J^T
     Z = _orthonormal_kernel(_T(St), _T(L))
+    if not with_inverse:  # W alone (null_space_basis): no QR, one substitution
+        W = small.solve_upper(_T(L), Z)
+        return None, (_echelon(W) if orientation == "echelon" else W)
     Q, R = small.qr(St)
     S_pinv = _T(small.solve_upper(R, _T(Q)))  # S^+ = S^T (S S^T)^-1 = Q R^-T
     X = small.solve_upper(_T(L), np.concatenate([S_pinv, Z], axis=-1))
@@ -95,4 +98,4 @@ def null_space_basis(J, M, rcond: float = RCOND, orientation: str = "continuous"
       non-singular; that set includes ordinary configurations (for the 4-link planar arm the
       hyperplanes q2 = 0, pi), across which W jumps.
     """
-    return dynamically_consistent_frame(J, M, rcond, orientation)[1]
+    return dynamically_consistent_frame(J, M, rcond, orientation, with_inverse=False)[1]

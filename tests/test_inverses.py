@@ -481,6 +481,8 @@ def loop_calls(J, M, G, Dh):
 def batch_problem(robot, q):
     J, M = robot.jacobian(q), robot.inertia(q)
     G = M @ M + np.eye(robot.n)
+    if robot.s > 1:  # off the set where the s > 1 basis is not defined (see the xfail below)
+        assume(np.all(procrustes_margin(robot, q.reshape(-1, robot.n)) > 0.05))
     W = null_space_basis(J, M)
     Dh = T(W) @ M + 0.1 * np.arange(robot.s * robot.n).reshape(robot.s, robot.n) / robot.n
     assume(np.all(sigma_ratio(extended_jacobian(J, Dh)) > 1e-3))
