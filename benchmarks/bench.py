@@ -24,6 +24,14 @@ def scenarios_for(robot: str) -> tuple[str, ...]:
                                                                                 "hold")
 
 
+def agent_summary(method) -> dict:
+    """What the leaderboard's meta records of an agent (its card without the bulky parts)."""
+    keep = ("algo", "mode", "task", "seed", "timesteps", "agent_steps", "wall_time_s",
+            "steps_per_second", "hyperparameters", "train_env_kwargs", "final_return",
+            "ritz_return", "versions", "model_sha256")
+    return {"path": method.path, **{k: method.card.get(k) for k in keep}}
+
+
 def check_writable(out: Path) -> Path:
     """Create ``out`` if needed and prove it writable before any work is done."""
     try:
@@ -38,11 +46,17 @@ def check_writable(out: Path) -> Path:
 
 def bench(robot: str = "all", method_names=None, quick: bool = False, out="results",
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
-          progress: bool = True) -> list[dict]:
-    """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``."""
+          progress: bool = True, agents_dir=None) -> list[dict]:
+    """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``.
+
+    Trained agents in ``agents_dir`` (default ``<out>/agents``) are methods like the others,
+    each scored on the robot it was trained on; the leaderboard adds their mean and spread over
+    seeds (:func:`ikgym.benchmarks.leaderboard.aggregate`).
+    """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
-    chosen = select_methods(method_names)
+    agents_dir = Path(out) / "agents" if agents_dir is None else Path(agents_dir)
+    chosen = select_methods(method_names, agents_dir)
     cycles = (2 if quick else 10) if cycles is None else cycles
     if int(cycles) != cycles or cycles < 1:
         raise ValueError(f"cycles must be a positive integer, got {cycles!r}")
@@ -53,10 +67,12 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     robots = ("planar3r", "puma560") if robot == "all" else (robot,)
     t0 = time.perf_counter()
     tol = 1e-3 if quick else 1e-4
-    maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r in robots for m in chosen}
-    units = [(s, r, m) for r in robots for m in chosen for s in scenarios_for(r)]
-    rows = {(r, m.name): {"robot": r, "method": m.name, "mode": m.mode, "seconds": 0.0}
-            for r in robots for m in chosen}
+    units = [(r, m) for r in robots for m in chosen if m.robot in (None, r)]
+    maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
+    rows = {(r, m.name): {"robot": r, "method": m.name, "mode": m.mode, "seconds": 0.0,
+                          **({"group": m.group, "seed": m.seed} if getattr(m, "group", "") else {})}
+            for r, m in units}
+    units = [(s, r, m) for r, m in units for s in scenarios_for(r)]
     traces, timing = {}, {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(run_scenario, s, r, m, maps[(r, m.name)], quick, cycles, seed):
@@ -71,7 +87,10 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
             traces[(r, s, name)] = trace
     ranked = leaderboard.rank(list(rows.values()))
     meta = {"version": version("ikgym"), "seed": seed, "cycles": cycles, "quick": quick,
-            "robots": list(robots), "methods": [m.name for m in chosen], "workers": workers,
+            "robots": list(robots), "methods": list(dict.fromkeys(m.name for m in chosen)),
+            "agents": {f"{m.robot}/{m.name}": agent_summary(m) for m in chosen
+                       if getattr(m, "card", None) and m.robot in robots},
+            "workers": workers,
             "seconds": time.perf_counter() - t0,
             "scenario_seconds": {k: round(v, 3) for k, v in timing.items()},
             "ritz_maps": {f"{r}/{n}": mp.to_dict() for (r, n), mp in maps.items() if mp}}

@@ -1,4 +1,4 @@
-"""The ``ikgym`` command line: ``ikgym fit`` (more subcommands follow the benchmark issues)."""
+"""The ``ikgym`` command line: ``ikgym fit``, ``ikgym bench`` and ``ikgym train``."""
 
 from __future__ import annotations
 
@@ -9,6 +9,7 @@ import sys
 
 from ..fitting import BASES, Box, fit
 from ..robots import PlanarArm, Puma560, planar3r
+from .agents import MissingRLExtra
 
 ROBOTS = ("planar3r", "puma560", "planar")
 
@@ -82,11 +83,27 @@ def _bench(args) -> int:
 
     methods = args.methods.split(",") if args.methods else None
     rows, meta = bench(args.robot, methods, args.quick, args.out, args.workers, args.cycles,
-                       args.seed)
+                       args.seed, agents_dir=args.agents)
     print(markdown(rows, meta))
     print("time per scenario [s]: " + ", ".join(
         f"{k} {v:.2f}" for k, v in meta["scenario_seconds"].items()))
     print(f"wrote leaderboard.md, leaderboard.csv, leaderboard.json and figures to {args.out}/")
+    return 0
+
+
+def _train(args) -> int:
+    from .agents import require_rl
+
+    require_rl()  # before any work: says how to install the rl extra
+    from .train import train
+
+    card, folder = train(args.robot, args.algo, args.mode, args.task, args.timesteps, args.seed,
+                         args.out, progress=not args.no_progress)
+    print(f"trained {card['name']}: {card['timesteps']} env steps ({card['agent_steps']} agent "
+          f"steps) in {card['wall_time_s']:.1f} s, {card['steps_per_second']:.0f} steps/s")
+    print(f"deterministic return on the training env: {card['final_return']:.4f} "
+          f"(Ritz baseline {card['ritz_return']:.4f})")
+    print(f"wrote {folder}/{{model.zip,card.json}}; `ikgym bench --agents {args.out}` scores it")
     return 0
 
 
@@ -122,7 +139,31 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--workers", type=int, help="parallel processes (default: up to 2)")
     b.add_argument("--cycles", type=int, help="closed cycles K (default 10, quick 2)")
     b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--agents", help="folder of trained agents to score beside the baselines "
+                   "(default <out>/agents; written by ikgym train)")
     b.set_defaults(run=_bench)
+
+    t = sub.add_parser(
+        "train", help="train an SB3 agent on the residual Ritz coefficients (rl extra)",
+        description="Train a stable-baselines3 agent whose action is a residual on the Ritz "
+        "coefficients, h(q) = (c* + 0.1 a)^T phi(q) (inverse 'ej'), and save the model and a "
+        "JSON card. Needs the rl extra: pip install 'ikgym[rl]'.")
+    t.add_argument("--robot", default="planar3r", help="planar3r (default) or puma560")
+    t.add_argument("--algo", default="ppo", help="ppo (default) or sac")
+    t.add_argument("--mode", default="episode",
+                   help="episode (default): one residual per episode, a true extended Jacobian, "
+                   "repeatable; step: a new residual every step, state-dependent, repeatability "
+                   "not guaranteed")
+    t.add_argument("--task", default="cycle",
+                   help="cycle (default; one closed cycle per training episode, closure "
+                   "penalised) or reach (the paper's IK run)")
+    t.add_argument("--timesteps", type=int,
+                   help="environment steps (default: the table in ikgym.benchmarks.train)")
+    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--out", default="results/agents",
+                   help="agents folder (default results/agents/); one subfolder per agent")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.set_defaults(run=_train)
     return p
 
 
@@ -130,7 +171,7 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
         return args.run(args)
-    except (ValueError, OSError) as err:
+    except (ValueError, OSError, MissingRLExtra) as err:
         print(f"ikgym {args.command}: error: {err}", file=sys.stderr)
         return 2
 

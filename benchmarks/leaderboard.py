@@ -6,6 +6,7 @@ import csv
 import io
 import json
 import math
+import statistics
 
 from ..fitting.files import write_atomic
 
@@ -55,6 +56,49 @@ def rank(rows: list[dict]) -> list[dict]:
     return sorted(rows, key=lambda r: (r["robot"], r["pareto_front"], _key(r, "leakage_mean")))
 
 
+#: the figures averaged over an agent's seeds (aggregate rows)
+AGGREGATED = ("final_error", "leakage_mean", "leakage_max", "cycle_leakage_mean",
+              "repeatability_drift_1", "repeatability_drift_K", "gravity_drift",
+              "gravity_drift_pymunk")
+#: the columns of the agents' table, beside the Ritz baseline
+AGENT_COLUMNS = ("method", "mode", "seeds", "leakage_mean", "cycle_leakage_mean",
+                 "repeatability_drift_1", "repeatability_drift_K", "gravity_drift",
+                 "gravity_drift_pymunk", "pareto")
+AGGREGATION = (
+    "Agents: each trained agent (one seed) is a row of the table above, ranked like every "
+    "method. Below, the rows of one algorithm, mode and task are aggregated over their seeds: "
+    "mean ± sample standard deviation, `pareto` counts the seeds on front 1; ej-ritz (the "
+    "zero residual) for reference. `cycle_leakage_mean` is the mean leakage along the closed "
+    "path of the cycle scenario, the path the agents train on."
+)
+
+
+def aggregate(rows: list[dict]) -> list[dict]:
+    """One row per (robot, agent group): mean, std (ddof 1), min and max of :data:`AGGREGATED`
+    over the seeds; ``failures`` counts seeds whose runs hit a singularity or diverged."""
+    groups: dict[tuple, list[dict]] = {}
+    for r in rows:
+        if r.get("group"):
+            groups.setdefault((r["robot"], r["group"]), []).append(r)
+    out = []
+    for (robot, group), rs in groups.items():
+        k = len(rs)
+        agg = {"robot": robot, "method": f"{group} ({k} seed{'s' if k > 1 else ''})",
+               "group": group, "mode": rs[0].get("mode"), "seeds": k,
+               "seed_list": sorted(r.get("seed") for r in rs),
+               "pareto": f"{sum(bool(r.get('pareto')) for r in rs)}/{k}",
+               "failures": sum(any(key.endswith(("_singular", "_diverged_at")) for key in r)
+                               for r in rs)}
+        for name in AGGREGATED:
+            vals = [float(r[name]) for r in rs if r.get(name) is not None]
+            if vals:
+                agg[name] = statistics.mean(vals)
+                agg[f"{name}_std"] = statistics.stdev(vals) if len(vals) > 1 else 0.0
+                agg[f"{name}_min"], agg[f"{name}_max"] = min(vals), max(vals)
+        out.append(agg)
+    return sorted(out, key=lambda a: (a["robot"], a["group"]))
+
+
 def _fmt(v) -> str:
     if v is None:
         return "-"
@@ -77,7 +121,34 @@ def markdown(rows: list[dict], meta: dict) -> str:
             if r["robot"] == robot:
                 out.append("| " + " | ".join(_fmt(r.get(c)) for c in COLUMNS[1:]) + " |")
         out.append("")
+        out += _agent_table(robot, rows)
     return "\n".join(out)
+
+
+def _pm(row, name) -> str:
+    if row.get(name) is None:
+        return "-"
+    std = row.get(f"{name}_std")
+    return _fmt(row[name]) if not std else f"{_fmt(row[name])} ± {_fmt(std)}"
+
+
+def _agent_table(robot: str, rows: list[dict]) -> list[str]:
+    aggs = [a for a in aggregate(rows) if a["robot"] == robot]
+    if not aggs:
+        return []
+    out = [f"### {robot}: agents over seeds", "", AGGREGATION, "",
+           "| " + " | ".join(AGENT_COLUMNS) + " |", "|" + "---|" * len(AGENT_COLUMNS)]
+    for r in [r for r in rows if r["robot"] == robot and r["method"] == "ej-ritz"] + aggs:
+        cells = [r["method"], r.get("mode", "-"), str(r.get("seeds", "-"))]
+        cells += [_pm(r, c) for c in AGENT_COLUMNS[3:-1]]
+        cells.append(r["pareto"] if isinstance(r["pareto"], str) else _fmt(r["pareto"]))
+        out.append("| " + " | ".join(cells) + " |")
+    failed = [f"{a['method']}: {a['failures']}" for a in aggs if a["failures"]]
+    if failed:
+        out.append("")
+        out.append("Seeds whose runs hit a singularity or diverged: " + ", ".join(failed) + ".")
+    out.append("")
+    return out
 
 
 def to_csv(rows: list[dict]) -> str:
@@ -92,6 +163,8 @@ def to_csv(rows: list[dict]) -> str:
 def write(out_dir, rows: list[dict], meta: dict) -> None:
     """leaderboard.md, .csv and .json, each written atomically."""
     write_atomic(out_dir / "leaderboard.json",
-                 json.dumps({"meta": meta, "ranking": RANKING, "rows": rows}, indent=2) + "\n")
+                 json.dumps({"meta": meta, "ranking": RANKING, "rows": rows,
+                             "aggregation": AGGREGATION, "aggregates": aggregate(rows)},
+                            indent=2) + "\n")
     write_atomic(out_dir / "leaderboard.csv", to_csv(rows))
     write_atomic(out_dir / "leaderboard.md", markdown(rows, meta) + "\n")

@@ -20,6 +20,7 @@ class Method:
     description: str = ""
     mode: str = "-"  #: residual mode (agents: "episode" or "step"; baselines: "-")
     env_kwargs: dict = field(default_factory=dict)
+    robot: str | None = None  #: the one robot the method is for (an agent's), or None: every
 
     def make_policy(self, env):
         """The zero action: the plain inverse, or for EJ methods the Ritz baseline itself."""
@@ -47,13 +48,24 @@ BASELINES = {
 }
 
 
-def methods(names=None) -> list[Method]:
-    """The requested methods by name (default: every baseline)."""
-    available = dict(BASELINES)
+def methods(names=None, agents_dir=None) -> list[Method]:
+    """The requested methods by name (default: every baseline, and every agent found).
+
+    ``agents_dir``: a folder of agents written by ``ikgym train`` (see
+    :mod:`ikgym.benchmarks.agents`); each complete agent in it becomes one more method, named
+    ``<algo>-<mode>-<task>-s<seed>``, for the one robot it was trained on (agents of the same
+    name for two robots are two methods, each scored on its own robot).
+    """
+    available = list(BASELINES.values())
+    if agents_dir is not None:
+        from .agents import discover  # agents.py builds on Method
+
+        available += discover(agents_dir)
     if names is None:
-        return list(available.values())
-    unknown = [n for n in names if n not in available]
+        return available
+    known = {m.name for m in available}
+    unknown = [n for n in names if n not in known]
     if unknown:
         raise ValueError(f"unknown method(s) {', '.join(unknown)}; choose from "
-                         f"{', '.join(available)}")
-    return [available[n] for n in names]
+                         f"{', '.join(dict.fromkeys(m.name for m in available))}")
+    return [m for n in dict.fromkeys(names) for m in available if m.name == n]

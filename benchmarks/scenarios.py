@@ -72,14 +72,16 @@ def make_env(scenario: str, robot: str, method: Method, ritz_map, quick: bool, c
 
 
 def metrics(scenario: str, trace: Trace) -> dict:
-    """The leaderboard figures of one scenario's trace."""
+    """The leaderboard figures of one scenario's trace. Leakage statistics are over the steps
+    (index 1 on): the reset state's info is computed before any action is known."""
+    stepped = trace.leakage[1:]
     if scenario == "ik":
         below = np.flatnonzero(trace.task_error < 1e-3)
         return {
             "final_error": float(trace.task_error[-1]),
             "time_to_1e-3": float(trace.t[below[0]]) if below.size else None,
-            "leakage_mean": float(np.mean(trace.leakage)),
-            "leakage_max": float(np.max(trace.leakage)),
+            "leakage_mean": float(np.mean(stepped)),
+            "leakage_max": float(np.max(stepped)),
         }
     if scenario == "cycle":
         done = trace.closures.size
@@ -88,6 +90,7 @@ def metrics(scenario: str, trace: Trace) -> dict:
             "repeatability_drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
             "cycles_completed": int(done),
             "cycle_tracking_max": float(np.max(trace.task_error[1:])),
+            "cycle_leakage_mean": float(np.mean(stepped)),  # along the closed path
         }
     key = "gravity_drift_pymunk" if scenario == "hold-pymunk" else "gravity_drift"
     out = {key: float(np.max(trace.ee_displacement))}

@@ -1,0 +1,311 @@
+"""``ikgym train``: a stable-baselines3 agent that learns a residual on the Ritz coefficients.
+
+The environment is the kinematic one with ``inverse="ej"``: the action a in [-1, 1]^d sets
+h(q) = (c* + residual_scale a)^T phi(q) around the Ritz fit c* (linear basis), and the reward is
+-(w_error |e|^2 + w_leakage delta) dt per step, minus w_closure |q_end - q_start|^2 at the end of
+every closed cycle (``task="cycle"``). The zero action is the Ritz baseline.
+
+Residual modes
+--------------
+``episode``
+    One residual per episode: the first action is held for the whole episode, so the algorithm
+    stays a true extended Jacobian, h(q) = c^T phi(q) with c constant, and keeps its
+    repeatability (closed task paths give closed joint paths, up to extended singularities).
+    The agent chooses c from the episode's first observation. Trained as the one-step decision
+    that it is: :class:`EpisodeDecision` makes each episode a single agent step whose reward is
+    the episode's return, so no credit is spread over the steps whose actions the env ignores.
+``step``
+    A state-dependent residual, a new c every step. More freedom (c can follow the leakage
+    minimiser along the path), but h is no longer a fixed function of q: repeatability is not
+    guaranteed, and the closure penalty is what keeps the drift down.
+
+What the agent observes: (sin q, cos q, e, y_d'), the env's observation without the phase
+(see :func:`ikgym.benchmarks.agents.observation_indices` for why).
+
+Training episodes and timesteps
+-------------------------------
+``timesteps`` counts environment steps (dt = 0.05 s of simulated motion) in both modes, so
+budgets and steps/s compare across modes; in episode mode the agent makes one decision per
+episode. ``task="cycle"`` trains on one closed cycle A -> B -> C -> A (``cycles=1``, 120 steps)
+instead of the env's default 3 (a stationary policy repeats itself every cycle, and the bench
+scores K = 10); ``task="reach"`` is the paper's 15 s IK run (300 steps). ``ikgym bench`` scores
+the agents on its standard scenarios, with only ``residual_mode`` and ``residual_scale`` (and
+c*) carried over from training.
+
+Hyperparameters (:data:`HYPERPARAMS`, RL Zoo style: one dict per algorithm and mode)
+------------------------------------------------------------------------------------
+Chosen by the short search in :mod:`ikgym.benchmarks.train_search` (3 settings per algorithm
+and mode x 2 seeds, scored by the deterministic return of the trained policy on one closed
+cycle; its results are in that module's docstring). Networks are two hidden layers of 64,
+torch runs on one thread per process, everything on CPU. ``n_timesteps`` is where the learning
+curves (recorded in every card) have flattened on the 3R.
+
+=======  =======  ==========  ==========================================================
+algo     mode     timesteps   settings
+=======  =======  ==========  ==========================================================
+PPO      episode  40 000      n_steps 32 decisions, batch 32, 10 epochs, lr 1e-3,
+                              initial log std 0
+PPO      step     200 000     n_steps 1024, batch 128, 10 epochs, lr 3e-4, gamma 0.99,
+                              GAE 0.95, initial log std -1
+SAC      episode  40 000      lr 1e-3, batch 64, buffer 10^4, learning_starts 64,
+                              ent_coef 0.01 (fixed: "auto" keeps the policy off the
+                              box corner where the best constant residual lies)
+SAC      step     30 000      lr 1e-3, batch 256, train_freq 1; the best of the search
+                              and still below the Ritz baseline: use PPO for step mode
+=======  =======  ==========  ==========================================================
+
+Each agent is written to ``<out>/<robot>-<algo>-<mode>-<task>-s<seed>/`` as ``model.zip`` and
+``card.json``, both atomically, the card last and carrying the model's SHA-256
+(:mod:`ikgym.benchmarks.agents`).
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import math
+import platform
+import time
+from datetime import datetime, timezone
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import gymnasium as gym
+
+from ..envs import KinematicEnv, ZeroPolicy
+from ..envs.base import RESIDUAL_MODES, ROBOTS, make_robot
+from ..fitting import fit
+from ..fitting.files import write_atomic
+from .agents import (
+    ALGOS,
+    CARD,
+    MODEL,
+    SCHEMA,
+    folder_name,
+    observation_indices,
+    require_rl,
+    sha256_bytes,
+)
+
+TASKS = ("cycle", "reach")
+
+#: training-env settings per task (the bench always scores on its standard scenarios)
+TRAIN_ENV = {"cycle": {"cycles": 1}, "reach": {}}
+#: env settings that define the policy's action, carried to the bench with the agent
+RESIDUAL_SCALE = 0.1
+
+#: RL Zoo style: per algorithm and residual mode; ``n_timesteps`` counts env steps
+HYPERPARAMS: dict[str, dict[str, dict]] = {
+    "ppo": {
+        "episode": {"n_timesteps": 40_000, "policy": "MlpPolicy", "n_steps": 32,
+                    "batch_size": 32, "n_epochs": 10, "learning_rate": 1e-3, "gamma": 0.99,
+                    "ent_coef": 0.0,
+                    "policy_kwargs": {"net_arch": [64, 64], "log_std_init": 0.0}},
+        "step": {"n_timesteps": 200_000, "policy": "MlpPolicy", "n_steps": 1024,
+                 "batch_size": 128, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99,
+                 "gae_lambda": 0.95, "ent_coef": 0.0,
+                 "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -1.0}},
+    },
+    "sac": {
+        "episode": {"n_timesteps": 40_000, "policy": "MlpPolicy", "learning_rate": 1e-3,
+                    "batch_size": 64, "buffer_size": 10_000, "learning_starts": 64,
+                    "gamma": 0.99, "ent_coef": 0.01, "policy_kwargs": {"net_arch": [64, 64]}},
+        # the search's best SAC step setting, which still scored below the Ritz baseline (see
+        # the module docstring): PPO is the step-mode algorithm
+        "step": {"n_timesteps": 30_000, "policy": "MlpPolicy", "learning_rate": 1e-3,
+                 "batch_size": 256, "buffer_size": 100_000, "learning_starts": 1000,
+                 "gamma": 0.99, "train_freq": 1, "gradient_steps": 1,
+                 "policy_kwargs": {"net_arch": [64, 64]}},
+    },
+}
+
+
+# -- the training environment -------------------------------------------------------------------
+class AgentObservation(gym.ObservationWrapper):
+    """The env's observation restricted to what an agent sees (no phase, no q')."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        self.indices = observation_indices(env)
+        space = env.observation_space
+        self.observation_space = gym.spaces.Box(space.low[self.indices],
+                                                space.high[self.indices], dtype=space.dtype)
+
+    def observation(self, observation):
+        return observation[self.indices]
+
+
+class EpisodeDecision(gym.Wrapper):
+    """``residual_mode="episode"`` as a one-step decision: one action runs a whole episode.
+
+    ``step(a)`` holds ``a`` until the inner episode ends and returns its return as the reward,
+    with ``terminated=True`` (nothing follows the decision) and ``info["env_steps"]``.
+    """
+
+    def step(self, action):
+        total, steps = 0.0, 0
+        while True:
+            obs, reward, terminated, truncated, info = self.env.step(action)
+            total, steps = total + reward, steps + 1
+            if terminated or truncated:
+                return obs, total, True, False, {**info, "env_steps": steps}
+
+
+def train_env(robot, mode: str, task: str, ritz_map, env_kwargs=None):
+    """The environment an agent trains on (episode mode: wrapped as one-step decisions)."""
+    kwargs = {**TRAIN_ENV[task], "residual_scale": RESIDUAL_SCALE, **(env_kwargs or {})}
+    env = AgentObservation(KinematicEnv(robot, "ej", task, residual_mode=mode,
+                                        ritz_map=ritz_map, **kwargs))
+    return EpisodeDecision(env) if mode == "episode" else env
+
+
+def episode_steps(env) -> int:
+    inner = env.unwrapped
+    inner.reset(seed=0)
+    return int(round(inner.reference.duration / inner.dt))
+
+
+def evaluate(env, policy) -> float:
+    """Return of one deterministic episode of ``policy`` on a training env (either mode)."""
+    obs, _ = env.reset(seed=0)
+    total = 0.0
+    while True:
+        action, _ = policy.predict(obs, deterministic=True)
+        obs, reward, terminated, truncated, _ = env.step(action)
+        total += reward
+        if terminated or truncated:
+            return float(total)
+
+
+# -- progress -----------------------------------------------------------------------------------
+def progress_callback(total: int, label: str, disable: bool, eval_env=None, points: int = 10):
+    """A tqdm bar in environment steps, as an SB3 callback (SB3's own bar needs rich, and counts
+    agent steps, which in episode mode are whole episodes). With ``eval_env`` it also records the
+    learning curve: the deterministic return every ``total / points`` env steps."""
+    from stable_baselines3.common.callbacks import BaseCallback
+    from tqdm.auto import tqdm
+
+    class EnvStepProgress(BaseCallback):
+        env_steps = 0
+
+        def _on_training_start(self):
+            self.bar = tqdm(total=total, desc=label, unit="step", disable=disable,
+                            dynamic_ncols=True)
+            self.curve, self.every = [], max(total // points, 1)
+            self.next = self.every
+
+        def _on_step(self):
+            n = sum(info.get("env_steps", 1) for info in self.locals["infos"])
+            self.env_steps += n
+            self.bar.update(n)
+            if eval_env is not None and self.env_steps >= self.next:
+                self.next += self.every
+                self.curve.append([self.env_steps, round(evaluate(eval_env, self.model), 4)])
+            return True
+
+        def _on_training_end(self):
+            self.bar.close()
+
+    return EnvStepProgress()
+
+
+def versions() -> dict:
+    out = {"python": platform.python_version()}
+    for pkg in ("ikgym", "stable-baselines3", "torch", "gymnasium", "numpy"):
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+# -- training -----------------------------------------------------------------------------------
+def _check(robot, algo, mode, task, timesteps, seed):
+    for label, value, choices in (("robot", robot, tuple(ROBOTS)), ("algo", algo, tuple(ALGOS)),
+                                  ("mode", mode, RESIDUAL_MODES), ("task", task, TASKS)):
+        if value not in choices:
+            raise ValueError(f"unknown {label} {value!r}; choose one of {', '.join(choices)}")
+    if timesteps is not None and (int(timesteps) != timesteps or timesteps < 1):
+        raise ValueError(f"timesteps must be a positive integer, got {timesteps!r}")
+    if int(seed) != seed or seed < 0:
+        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+
+
+def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
+          task: str = "cycle", timesteps: int | None = None, seed: int = 0,
+          out="results/agents", hyperparams: dict | None = None, env_kwargs: dict | None = None,
+          progress: bool = True) -> tuple[dict, Path]:
+    """Train one agent and write it to ``out``; returns (card, folder).
+
+    ``hyperparams`` override entries of :data:`HYPERPARAMS` (``policy_kwargs`` merged);
+    ``env_kwargs`` override the training env (e.g. shorter episodes in the tests;
+    ``residual_scale`` is carried to the bench with the agent). Raises
+    :class:`~ikgym.benchmarks.agents.MissingRLExtra` without stable-baselines3.
+    """
+    sb3 = require_rl()
+    import torch
+
+    _check(robot, algo, mode, task, timesteps, seed)
+    hp = json.loads(json.dumps(HYPERPARAMS[algo][mode]))  # a deep copy
+    for key, value in (hyperparams or {}).items():
+        if key == "policy_kwargs":
+            hp["policy_kwargs"] = {**hp.get("policy_kwargs", {}), **value}
+        else:
+            hp[key] = value
+    timesteps = int(timesteps or hp["n_timesteps"])
+    hp["n_timesteps"] = timesteps
+    from .bench import check_writable
+
+    folder = check_writable(Path(out)) / folder_name(robot, algo, mode, task, seed)
+    ritz = fit(make_robot(robot), "linear", tol=1e-4).map
+    env = train_env(robot, mode, task, ritz, env_kwargs)
+    length = episode_steps(env)
+    decisions = math.ceil(timesteps / length) if mode == "episode" else timesteps
+
+    torch.set_num_threads(1)
+    kwargs = {k: v for k, v in hp.items() if k not in ("n_timesteps", "policy")}
+    model = getattr(sb3, ALGOS[algo])(hp["policy"], env, seed=seed, device="cpu", verbose=0,
+                                       **kwargs)
+    if algo == "ppo":  # PPO collects whole rollouts of n_steps decisions
+        decisions = math.ceil(decisions / model.n_steps) * model.n_steps
+    eval_env = train_env(robot, mode, task, ritz, env_kwargs)
+    bar = progress_callback(decisions * (length if mode == "episode" else 1),
+                            f"{robot} {algo}-{mode}-{task} s{seed}", not progress, eval_env)
+    t0 = time.perf_counter()
+    model.learn(decisions, callback=bar)
+    wall = time.perf_counter() - t0
+
+    score = evaluate(eval_env, model)
+    baseline = evaluate(eval_env, ZeroPolicy(eval_env.action_space, "ej-ritz"))
+    buf = io.BytesIO()
+    model.save(buf)
+    data = buf.getvalue()
+    scale = {**TRAIN_ENV[task], "residual_scale": RESIDUAL_SCALE, **(env_kwargs or {})}
+    card = {
+        "schema": SCHEMA,
+        "name": folder.name,
+        "robot": robot, "algo": algo, "mode": mode, "task": task, "seed": int(seed),
+        "timesteps": int(bar.env_steps),
+        "agent_steps": int(model.num_timesteps),
+        "episodes": int(bar.env_steps // length) if length else None,
+        "episode_steps": length,
+        "wall_time_s": round(wall, 3),
+        "steps_per_second": round(bar.env_steps / wall, 1),
+        "hyperparameters": hp,
+        "train_env_kwargs": {"task": task, "residual_mode": mode, **scale},
+        "eval_env_kwargs": {"residual_mode": mode, "residual_scale": scale["residual_scale"]},
+        "observation": "sin q, cos q, e = k(q) - y_d, y_d' (the env's phase t/T and q' dropped)",
+        "final_return": score,
+        "ritz_return": baseline,
+        "learning_curve": bar.curve,  #: [env steps, deterministic return] (incl. eval time)
+        "ritz_map": ritz.to_dict(),
+        "versions": versions(),
+        "torch_threads": torch.get_num_threads(),
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "model_file": MODEL,
+        "model_sha256": sha256_bytes(data),
+    }
+    folder.mkdir(exist_ok=True)
+    write_atomic(folder / MODEL, data)
+    write_atomic(folder / CARD, json.dumps(card, indent=2) + "\n")
+    return card, folder

@@ -1,0 +1,155 @@
+"""The short hyperparameter search behind :data:`ikgym.benchmarks.train.HYPERPARAMS`.
+
+Run: ``python -m ikgym.benchmarks.train_search [--out DIR] [--workers 2]`` (planar 3R,
+task "cycle"; about 8 minutes on 2 shared cores). For every algorithm and residual mode, three
+settings x two seeds are trained for a fixed budget of environment steps, and each trained
+policy is scored by its deterministic return on the training env (one closed cycle; higher is
+better; the Ritz baseline, the zero action, scores -4.93, and the best constant residual
+found by Nelder-Mead on the same return, -1.77, is the ceiling for episode mode). The setting
+with the best mean over the seeds goes into the table; the search budget is shorter than the
+table's ``n_timesteps``, which the learning curves recorded in the agents' cards justify.
+
+Measured when written (2 shared cores, 2 workers, 24 runs in 509 s; return of the
+deterministic policy on one closed cycle, mean ± std over seeds 0 and 1; `*` chosen):
+
+=====  =======  ======================================  =====  ===============  =======  =====
+algo   mode     setting                                 steps  return           steps/s  wall
+=====  =======  ======================================  =====  ===============  =======  =====
+PPO    episode  lr 1e-3, log_std 0 *                    30720  -1.772 ± 0.004   4572     6.7
+PPO    episode  lr 1e-3, log_std -1                     30720  -1.791 ± 0.006   4156     7.4
+PPO    episode  lr 3e-4, log_std -1                     30720  -1.967 ± 0.012   4052     7.6
+PPO    step     n 1024, b 128, ep 10, lr 3e-4, g 0.99 * 60416  -1.965 ± 0.374   1020     59.3
+PPO    step     n 1024, b 128, ep 10, lr 3e-4, g 0.995  60416  -2.296 ± 0.499   1064     56.8
+PPO    step     n 2048, b 256, ep 5, lr 1e-3, g 0.995   61440  -3.214 ± 0.589   1347     45.6
+SAC    episode  lr 1e-3, ent 0.01 *                     30000  -1.790 ± 0.019   4158     7.2
+SAC    episode  lr 1e-3, ent auto                       30000  -2.232 ± 0.028   3768     8.0
+SAC    episode  lr 3e-4, ent auto                       30000  -3.676 ± 0.846   4051     7.4
+SAC    step     lr 1e-3, train_freq 1 *                 30000  -7.542 ± 0.855   185      162.1
+SAC    step     lr 1e-3, train_freq 4                   30000  -7.590 ± 2.882   452      66.4
+SAC    step     lr 3e-4, train_freq 4                   30000  -32.20 ± 36.71   439      68.3
+=====  =======  ======================================  =====  ===============  =======  =====
+
+Episode mode reaches the constant-residual ceiling (-1.77) with PPO and nearly with SAC; in
+step mode PPO beats the baseline within a minute while SAC, at a fifth of the speed, is still
+below the baseline (-4.93) after 30 000 steps, so step mode is trained with PPO only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+
+from ..fitting.files import write_atomic
+
+#: (algo, mode) -> (search budget in env steps, {setting label: hyperparameter overrides})
+GRID = {
+    ("ppo", "episode"): (30_000, {
+        "lr 1e-3, log_std -1": {"learning_rate": 1e-3, "policy_kwargs": {"log_std_init": -1.0}},
+        "lr 3e-4, log_std -1": {"learning_rate": 3e-4, "policy_kwargs": {"log_std_init": -1.0}},
+        "lr 1e-3, log_std 0": {"learning_rate": 1e-3, "policy_kwargs": {"log_std_init": 0.0}},
+    }),
+    ("sac", "episode"): (30_000, {
+        "lr 1e-3, ent auto": {"learning_rate": 1e-3, "ent_coef": "auto"},
+        "lr 3e-4, ent auto": {"learning_rate": 3e-4, "ent_coef": "auto"},
+        "lr 1e-3, ent 0.01": {"learning_rate": 1e-3, "ent_coef": 0.01},
+    }),
+    ("ppo", "step"): (60_000, {
+        "n 1024, b 128, ep 10, lr 3e-4, g 0.995": {"n_steps": 1024, "batch_size": 128,
+                                                   "n_epochs": 10, "learning_rate": 3e-4},
+        "n 1024, b 128, ep 10, lr 3e-4, g 0.99": {"n_steps": 1024, "batch_size": 128,
+                                                  "n_epochs": 10, "learning_rate": 3e-4,
+                                                  "gamma": 0.99},
+        "n 2048, b 256, ep 5, lr 1e-3, g 0.995": {"n_steps": 2048, "batch_size": 256,
+                                                  "n_epochs": 5, "learning_rate": 1e-3,
+                                                  "gamma": 0.995},
+    }),
+    ("sac", "step"): (30_000, {
+        "lr 1e-3, train_freq 4": {"learning_rate": 1e-3, "train_freq": 4},
+        "lr 3e-4, train_freq 4": {"learning_rate": 3e-4, "train_freq": 4},
+        "lr 1e-3, train_freq 1": {"learning_rate": 1e-3, "train_freq": 1},
+    }),
+}
+SEEDS = (0, 1)
+
+
+def _run(algo: str, mode: str, budget: int, label: str, overrides: dict, seed: int) -> dict:
+    from .train import train
+
+    with tempfile.TemporaryDirectory() as tmp:
+        card, _ = train("planar3r", algo, mode, "cycle", budget, seed, tmp, overrides,
+                        progress=False)
+    return {"algo": algo, "mode": mode, "setting": label, "seed": seed,
+            "timesteps": card["timesteps"], "return": card["final_return"],
+            "ritz_return": card["ritz_return"], "wall_time_s": card["wall_time_s"],
+            "steps_per_second": card["steps_per_second"]}
+
+
+def summarise(runs: list[dict]) -> list[dict]:
+    rows = {}
+    for r in runs:
+        rows.setdefault((r["algo"], r["mode"], r["setting"]), []).append(r)
+    out = []
+    for (algo, mode, setting), rs in rows.items():
+        rets = [r["return"] for r in rs]
+        out.append({"algo": algo, "mode": mode, "setting": setting, "seeds": len(rs),
+                    "timesteps": rs[0]["timesteps"], "return_mean": statistics.mean(rets),
+                    "return_std": statistics.stdev(rets) if len(rets) > 1 else 0.0,
+                    "returns": rets,
+                    "wall_time_s": statistics.mean(r["wall_time_s"] for r in rs),
+                    "steps_per_second": statistics.mean(r["steps_per_second"] for r in rs)})
+    for (algo, mode) in GRID:
+        group = [r for r in out if (r["algo"], r["mode"]) == (algo, mode)]
+        best = max(group, key=lambda r: r["return_mean"])
+        for r in group:
+            r["chosen"] = r is best
+    return out
+
+
+def markdown(rows: list[dict]) -> str:
+    lines = ["| algo | mode | setting | env steps | return (mean ± std, 2 seeds) | per seed | "
+             "wall [s] | steps/s | chosen |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        per_seed = ", ".join(f"{x:.3f}" for x in r["returns"])
+        lines.append(f"| {r['algo']} | {r['mode']} | {r['setting']} | {r['timesteps']} | "
+                     f"{r['return_mean']:.3f} ± {r['return_std']:.3f} | {per_seed} | "
+                     f"{r['wall_time_s']:.1f} | {r['steps_per_second']:.0f} | "
+                     f"{'*' if r['chosen'] else ''} |")
+    return "\n".join(lines)
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.train_search",
+                                description=__doc__.split("\n")[0])
+    p.add_argument("--out", default="results", help="writes train_search.{json,md} here")
+    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    args = p.parse_args(argv)
+    jobs = [(algo, mode, budget, label, overrides, seed)
+            for (algo, mode), (budget, settings) in GRID.items()
+            for label, overrides in settings.items() for seed in SEEDS]
+    jobs.sort(key=lambda j: j[2] * (8 if j[1] == "step" else 1), reverse=True)  # long first
+    t0 = time.perf_counter()
+    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+        runs = list(pool.map(_run, *zip(*jobs, strict=True)))
+    rows = summarise(runs)
+    rows.sort(key=lambda r: (r["algo"], r["mode"], -r["return_mean"]))
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {"seconds": time.perf_counter() - t0, "workers": args.workers, "seeds": SEEDS}
+    write_atomic(out / "train_search.json",
+                 json.dumps({"meta": meta, "rows": rows, "runs": runs}, indent=2) + "\n")
+    table = markdown(rows)
+    write_atomic(out / "train_search.md", table + "\n")
+    print(table)
+    print(f"{len(runs)} runs in {meta['seconds']:.0f} s on {args.workers} workers; "
+          f"wrote {out}/train_search.json and .md")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
