@@ -109,6 +109,16 @@ def _fmt(v) -> str:
     return str(v)
 
 
+DIVERGED = ("`(div t)`: the hold run diverged (|q'| > max_speed) at t seconds; the figure is "
+            "the largest displacement before that.")
+
+
+def _cell(row, column) -> str:
+    text = _fmt(row.get(column))
+    t = row.get(f"{column}_diverged_at")
+    return f"{text} (div {t:.1f})" if t is not None else text
+
+
 def markdown(rows: list[dict], meta: dict) -> str:
     out = ["# ikgym leaderboard", "",
            f"ikgym {meta['version']}, seed {meta['seed']}, K = {meta['cycles']} cycles, "
@@ -119,8 +129,8 @@ def markdown(rows: list[dict], meta: dict) -> str:
                 "|" + "---|" * (len(COLUMNS) - 1)]
         for r in rows:
             if r["robot"] == robot:
-                out.append("| " + " | ".join(_fmt(r.get(c)) for c in COLUMNS[1:]) + " |")
-        out.append("")
+                out.append("| " + " | ".join(_cell(r, c) for c in COLUMNS[1:]) + " |")
+        out += ["", DIVERGED, ""]
         out += _agent_table(robot, rows)
     return "\n".join(out)
 

@@ -15,11 +15,10 @@ REQUIRED = ("robot", "method", "final_error", "leakage_mean", "leakage_max",
 @pytest.fixture(scope="module")
 def quick_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("bench")
-    code = main(["bench", "--quick", "--robot", "planar3r", "--methods", "pinv,dc,ej-ritz",
-                 "--out", str(out)])
+    code = main(["bench", "--quick", "--methods", "pinv,dc,ej-ritz", "--out", str(out)])
     assert code == 0
     rows = json.loads((out / "leaderboard.json").read_text())["rows"]
-    return out, {r["method"]: r for r in rows}
+    return out, {(r["robot"], r["method"]): r for r in rows}
 
 
 def test_every_output_file_exists_and_parses(quick_run):
@@ -31,31 +30,38 @@ def test_every_output_file_exists_and_parses(quick_run):
     with open(out / "leaderboard.csv") as f:
         assert {r["method"] for r in csv.DictReader(f)} == {"pinv", "dc", "ej-ritz"}
     md = (out / "leaderboard.md").read_text()
-    assert "## planar3r" in md and "Pareto" in md
-    for name in ("ik_joints", "ik_leakage", "cycle_joints", "hold"):
-        png = out / f"planar3r_{name}.png"
-        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert "## planar3r" in md and "## puma560" in md and "Pareto" in md
+    for robot in ("planar3r", "puma560"):
+        for name in ("ik_joints", "ik_leakage", "cycle_joints", "hold"):
+            png = out / f"{robot}_{name}.png"
+            assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
 def test_extended_jacobian_is_repeatable_and_the_others_drift(quick_run):
     _, rows = quick_run
-    assert rows["ej-ritz"]["repeatability_drift_K"] < 1e-6
-    assert rows["pinv"]["repeatability_drift_K"] > 1e-3
-    assert rows["dc"]["repeatability_drift_K"] > 1e-3
+    assert rows["planar3r", "ej-ritz"]["repeatability_drift_K"] < 1e-6
+    assert rows["planar3r", "pinv"]["repeatability_drift_K"] > 1e-3
+    assert rows["planar3r", "dc"]["repeatability_drift_K"] > 1e-3
 
 
 def test_extended_jacobian_leaks_well_below_the_pseudo_inverse(quick_run):
     _, rows = quick_run
-    assert rows["ej-ritz"]["leakage_mean"] < 0.5 * rows["pinv"]["leakage_mean"]
-    assert rows["dc"]["leakage_mean"] < 1e-20
+    for robot in ("planar3r", "puma560"):
+        assert rows[robot, "ej-ritz"]["leakage_mean"] < 0.5 * rows[robot, "pinv"]["leakage_mean"]
+        assert rows[robot, "dc"]["leakage_mean"] < 1e-20
+        assert rows[robot, "dc"]["pareto"] and rows[robot, "ej-ritz"]["pareto"]
+        assert not rows[robot, "pinv"]["pareto"]
 
 
 def test_dynamically_consistent_inverse_holds_the_end_effector(quick_run):
+    """3R: DC holds, the others move (with the printed Gamma_0 the 3R's joints leave the fitted
+    region, so EJ vs pinv has no stable order there: see the README). PUMA: the paper's order."""
     _, rows = quick_run
-    assert rows["dc"]["gravity_drift"] < 1e-4  # integration accuracy (RK4, h = 5 ms)
-    assert rows["ej-ritz"]["gravity_drift"] > 1e-3
-    assert rows["pinv"]["gravity_drift"] > rows["ej-ritz"]["gravity_drift"]
-    assert rows["dc"]["pareto"] and rows["ej-ritz"]["pareto"] and not rows["pinv"]["pareto"]
+    assert rows["planar3r", "dc"]["gravity_drift"] < 1e-4  # RK4 accuracy, h = 5 ms
+    assert rows["planar3r", "ej-ritz"]["gravity_drift"] > 1e-3
+    assert rows["planar3r", "pinv"]["gravity_drift"] > 1e-3
+    puma = {m: rows["puma560", m]["gravity_drift"] for m in ("dc", "ej-ritz", "pinv")}
+    assert puma["dc"] < 1e-8 < puma["ej-ritz"] < 0.2 * puma["pinv"]
 
 
 @pytest.mark.parametrize("args, message", [
