@@ -43,13 +43,14 @@ import time
 
 import numpy as np
 
+from ikgym.benchmarks.scenarios import rollout
+from ikgym.envs import KinematicEnv, ZeroPolicy
+from ikgym.fitting import AugmentingMap
 from ikgym.fitting.bases import Linear
 from ikgym.fitting.functional import Integrands, approximation_error, integrands, ritz_matrices
 from ikgym.fitting.quadrature import gauss_legendre, sobol
 from ikgym.fitting.regions import Box
 from ikgym.inverses import (
-    SingularConfigurationError,
-    dynamically_consistent_inverse,
     extended_jacobian_inverse,
     leakage,
     pseudo_inverse,
@@ -477,40 +478,27 @@ def functional_and_leakage():
 
 
 def paper_run(fits):
-    """Section 5.2's PUMA run: q(0) = (pi/2, pi/2, pi/2, 0), y_d = (-0.13, 0.2, pi/3),
-    gamma = 0.5, T = 15 s, q' = -gamma J^#(q) (k(q) - y_d), RK4 with dt = 0.02 s."""
+    """Section 5.2's PUMA run through the kinematic env (the ``ik`` scenario of ikgym bench):
+    q(0) = (pi/2, pi/2, pi/2, 0), y_d = (-0.13, 0.2, pi/3), gamma = 0.5, T = 15 s."""
     print("\nH6: the paper's PUMA run (Figs. 8-12): delta(q(t)) along q' = -0.5 J^#(k(q) - y_d),")
-    print("q(0) = (pi/2, pi/2, pi/2, 0), y_d = (-0.13, 0.2, pi/3), T = 15 s, RK4 dt = 0.02 s:")
-    q0 = np.array([HALF_PI, HALF_PI, HALF_PI, 0.0])
-    yd, gamma, dt, steps = np.array([-0.13, 0.2, np.pi / 3]), 0.5, 0.02, 750
+    print("q(0) = (pi/2, pi/2, pi/2, 0), y_d = (-0.13, 0.2, pi/3), T = 15 s (KinematicEnv):")
 
-    def extended(c):
-        return lambda J, q: extended_jacobian_inverse(J, pad(c).T)
+    def ej(c):
+        return {"inverse": "ej", "ritz_map": AugmentingMap(Linear(4), pad(c))}
 
-    methods = [("J^E#, c* (continuous W)", extended(fits["continuous"].c)),
-               ("J^E#, c_paper (eq. 24)", extended(C_PAPER)),
-               ("J^E#, c* (W3>0)", extended(fits["W3>0"].c)),
-               ("J^P# (pseudo-inverse)", lambda J, q: pseudo_inverse(J)),
-               ("J^DC#", lambda J, q: dynamically_consistent_inverse(J, P.inertia(q)))]
-    for name, inv in methods:
-        def qdot(q, inv=inv):
-            return -gamma * inv(P.jacobian(q), q) @ (P.forward(q) - yd)
-
-        q, deltas, note = q0.copy(), [], ""
-        try:
-            for _ in range(steps):
-                J = P.jacobian(q)
-                deltas.append(leakage(J, P.inertia(q), inv(J, q)))
-                k1 = qdot(q)
-                k2 = qdot(q + dt / 2 * k1)
-                k3 = qdot(q + dt / 2 * k2)
-                k4 = qdot(q + dt * k3)
-                q = q + dt / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-        except SingularConfigurationError:
-            note = f"  (singular at t = {len(deltas) * dt:.2f} s)"
-        err = np.linalg.norm(P.forward(q) - yd)
-        print(f"  {name:25} mean delta = {np.mean(deltas):9.3g}  max = {np.max(deltas):9.3g}  "
-              f"|e(T)| = {err:.1e}  q(T) = ({', '.join(f'{x:+.3f}' for x in q)}){note}")
+    methods = [("J^E#, c* (continuous W)", ej(fits["continuous"].c)),
+               ("J^E#, c_paper (eq. 24)", ej(C_PAPER)),
+               ("J^E#, c* (W3>0)", ej(fits["W3>0"].c)),
+               ("J^P# (pseudo-inverse)", {"inverse": "pinv"}),
+               ("J^DC#", {"inverse": "dc"})]
+    for name, kwargs in methods:
+        env = KinematicEnv("puma560", task="reach", **kwargs)
+        tr = rollout(env, ZeroPolicy(env.action_space))
+        note = f"  (ended at t = {tr.t[-1]:.2f} s: {tr.singular})" if tr.singular else ""
+        d, q = tr.leakage[1:], tr.q[-1]
+        print(f"  {name:25} mean delta = {np.mean(d):9.3g}  max = {np.max(d):9.3g}  "
+              f"|e(T)| = {tr.task_error[-1]:.1e}  q(T) = ({', '.join(f'{x:+.3f}' for x in q)})"
+              f"{note}")
 
 
 def planar_robustness():
