@@ -111,6 +111,28 @@ def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str) 
     return "sobol" if np.any(flips < 0) else "gauss"
 
 
+def _refinements(rule: str, n: int, points: int | None, max_points: int):
+    """Rule sizes, coarse to fine: nodes per axis (Gauss) or total points (Sobol). Given
+    ``points``: that rule and a coarser one (for the error estimate); else a growing sequence."""
+    if rule == "gauss":
+        if points is not None:
+            k = max(1, int(np.ceil(points ** (1 / n) - 1e-9)))
+            yield from (max(1, k - 2), k)
+            return
+        k = 3
+        while k**n <= max_points:
+            yield k
+            k = int(np.ceil(k * 1.25)) + 1
+    else:
+        if points is not None:
+            yield from (max(1, points // 2), points)
+            return
+        N = 256
+        while N <= max_points:
+            yield N
+            N *= 2
+
+
 def fit(
     robot: Manipulator,
     basis: Basis | str = "linear",
@@ -157,34 +179,10 @@ def fit(
     if not (tol > 0):
         raise ValueError(f"tol must be positive, got {tol!r}")
 
-    def sizes():
-        # Gauss: nodes per axis; Sobol: total points. Coarse-to-fine.
-        if rule == "gauss":
-            if points is not None:
-                k = max(1, int(np.ceil(points ** (1 / robot.n) - 1e-9)))
-                yield from (max(1, k - 2), k)
-                return
-            k = 3
-            while k**robot.n <= max_points:
-                yield k
-                k = int(np.ceil(k * 1.25)) + 1
-        else:
-            if points is not None:
-                yield from (max(1, points // 2), points)
-                return
-            N = 256
-            while N <= max_points:
-                yield N
-                N *= 2
-
-    def nodes_for(size):
-        if rule == "gauss":
-            return quadrature.gauss_legendre(region, size)
-        return quadrature.sobol(region, size, seed)
-
     previous, change, result = None, np.inf, None
-    for size in sizes():
-        nodes, weights = nodes_for(size)
+    for size in _refinements(rule, robot.n, points, max_points):
+        nodes, weights = (quadrature.gauss_legendre(region, size) if rule == "gauss"
+                          else quadrature.sobol(region, size, seed))
         if len(nodes) < basis.p and previous is None:
             continue  # coarse rule cannot determine c; go finer
         result = (*_solve(basis, robot, nodes, weights, rcond, orientation), len(nodes))
