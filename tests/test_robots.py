@@ -406,3 +406,24 @@ def test_rejects_bad_qd_and_tau(robot):
         robot.acceleration(q, qd, np.full(n, np.nan))
     with pytest.raises(ValueError, match=r"^qd\b"):
         robot.acceleration(q, np.full(n, np.inf), np.zeros(n))
+
+
+def test_puma_gravity_matches_the_potential_of_the_akb_link_data():
+    """Independent check of D(q) and its sign convention: V = g sum_i m_i z_com_i over the
+    Armstrong-Khatib-Burdick link masses and centres of mass (as tabulated in Corke's
+    puma560akb, rebuilt in benchmarks/puma_coefficients.py), differentiated numerically, agrees
+    with the quoted constants to 0.1 N m (a fit gives -37.23 c2 - 8.48 s23 + 1.02 s2 + 0.249 c23
+    against -37.2, -8.44, 1.02, 0.249: the wrist's share of g2 is the difference)."""
+    from ikgym.benchmarks.puma_coefficients import AKB_COM, AKB_MASS, akb_frames
+
+    def potential(q, g=9.81):
+        F = akb_frames(q)
+        z = [np.einsum("...ij,j->...i", F[..., i, :3, :3], AKB_COM[i])[..., 2] + F[..., i, 2, 3]
+             for i in range(6)]
+        return g * sum(m * zi for m, zi in zip(AKB_MASS, z, strict=True))
+
+    q = np.random.default_rng(560).uniform(-np.pi, np.pi, (50, 4))
+    h = 1e-6
+    D_akb = np.stack([(potential(q + h * e) - potential(q - h * e)) / (2 * h)
+                      for e in np.eye(4)], axis=-1)
+    np.testing.assert_allclose(Puma560().gravity(q), D_akb, atol=0.1)
