@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import time
 import warnings
 from dataclasses import dataclass
@@ -92,37 +93,62 @@ def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation)
     return c, approximation_error(c, Q, R, D), float(np.trace(D)), len(nodes) - regular, cond
 
 
-def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str) -> str:
-    """Gauss-Legendre where the integrand of (14) is smooth, Sobol where it jumps.
+def singular_edge(robot: Manipulator, region: Box, rcond: float = RCOND):
+    """An edge of the box along which J is singular: ((a, b), (upper_a, upper_b)) or None.
+
+    Probes every pair of joints at each of the four corners of their face, with the other joints
+    at a few Sobol points: the edge counts when sigma_min / sigma_max < 1e-6 at all of them (the
+    3R's q2 = q3 = 0 on (0, pi/2)^3: all links aligned, whatever q1).
+    """
+    n = robot.n
+    lo, hi = np.asarray(region.lo), np.asarray(region.hi)
+    probe = quadrature.sobol(region, 8, seed=2)[0]
+    for a, b in itertools.combinations(range(n), 2):
+        for corner in itertools.product((False, True), repeat=2):
+            q = probe.copy()
+            q[:, a] = hi[a] if corner[0] else lo[a]
+            q[:, b] = hi[b] if corner[1] else lo[b]
+            if not np.any(regular_mask(robot.jacobian(q), 1e-6)):
+                return (a, b), corner
+    return None
+
+
+def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str):
+    """Sobol where the integrand of (14) jumps, Duffy-Gauss along a singular edge, else Gauss.
 
     The echelon orientation of W flips sign across surfaces where its last component vanishes
     (on the PUMA box, not on the 3R's); a tensor Gauss rule converges slowly across such jumps,
-    a scrambled Sobol rule does not care. A coarse probe tells which case holds. n > 4: Sobol.
+    a scrambled Sobol rule does not care. Along an edge where J is singular the integrand is
+    bounded but not smooth and plain Gauss converges only algebraically; the Duffy rule restores
+    spectral convergence. n > 4: Sobol. Returns the rule and the singular edge (or None).
     """
     if robot.n > 4:
-        return "sobol"
-    if orientation != "echelon":
-        return "gauss"
-    probe, _ = quadrature.sobol(region, 512, seed=1)
-    probe = probe[regular_mask(robot.jacobian(probe), rcond)]
-    J, M = robot.jacobian(probe), robot.inertia(probe)
-    flips = dynamically_consistent_frame(J, M, rcond, "continuous")[1][..., -2:, 0] * \
-        dynamically_consistent_frame(J, M, rcond, "echelon")[1][..., -2:, 0]
-    return "sobol" if np.any(flips < 0) else "gauss"
+        return "sobol", None
+    if orientation == "echelon":
+        probe, _ = quadrature.sobol(region, 128, seed=1)
+        probe = probe[regular_mask(robot.jacobian(probe), rcond)]
+        J, M = robot.jacobian(probe), robot.inertia(probe)
+        flips = dynamically_consistent_frame(J, M, rcond, "continuous")[1][..., -2:, 0] * \
+            dynamically_consistent_frame(J, M, rcond, "echelon")[1][..., -2:, 0]
+        if np.any(flips < 0):
+            return "sobol", None
+    edge = singular_edge(robot, region, rcond)
+    return ("duffy" if edge else "gauss"), edge
 
 
 def _refinements(rule: str, n: int, points: int | None, max_points: int):
-    """Rule sizes, coarse to fine: nodes per axis (Gauss) or total points (Sobol). Given
+    """Rule sizes, coarse to fine: nodes per axis (Gauss, Duffy) or total points (Sobol). Given
     ``points``: that rule and a coarser one (for the error estimate); else a growing sequence."""
-    if rule == "gauss":
+    if rule in ("gauss", "duffy"):
+        copies = 2 if rule == "duffy" else 1  # the Duffy rule has 2 k^n nodes
         if points is not None:
-            k = max(1, int(np.ceil(points ** (1 / n) - 1e-9)))
+            k = max(1, int(np.ceil((points / copies) ** (1 / n) - 1e-9)))
             yield from (max(1, k - 2), k)
             return
         k = 3
-        while k**n <= max_points:
+        while copies * k**n <= max_points:
             yield k
-            k = int(np.ceil(k * 1.25)) + 1
+            k = max(k + 1, int(np.ceil(k * 1.2)))  # small steps: the rules converge fast
     else:
         if points is not None:
             yield from (max(1, points // 2), points)
@@ -154,10 +180,11 @@ def fit(
     about that many nodes and the quadrature error is estimated against a coarser rule; without,
     the rule is refined until the coefficients change by less than ``tol``.
 
-    ``rule`` is ``"gauss"``, ``"sobol"`` or ``"auto"`` (Gauss for a smooth integrand and
-    n <= 4, else Sobol). ``orientation`` is the sign convention of W in eq. (14) (see
-    ``null_space_basis``); the default is the paper's ``"echelon"`` for s = 1 (it reproduces
-    eq. (24)) and ``"continuous"`` for s > 1.
+    ``rule`` is ``"gauss"``, ``"sobol"``, ``"duffy"`` (Gauss with a Duffy transform towards
+    the edge where J is singular, found automatically) or ``"auto"`` (see ``_auto_rule``).
+    ``orientation`` is the sign convention of W in eq. (14) (see ``null_space_basis``); the
+    default is the paper's ``"echelon"`` for s = 1 (it reproduces eq. (24)) and
+    ``"continuous"`` for s > 1.
     """
     t0 = time.perf_counter()
     if isinstance(basis, str):
@@ -169,11 +196,17 @@ def fit(
     region = Box.cube(robot.n) if region is None else region
     if region.n != robot.n:
         raise ValueError(f"region has {region.n} joints but the robot has n = {robot.n}")
+    edge = None
     if rule == "auto":
-        rule = _auto_rule(robot, region, rcond, orientation)
+        rule, edge = _auto_rule(robot, region, rcond, orientation)
     if rule not in quadrature.RULES:
         raise ValueError(f"unknown quadrature rule {rule!r}; choose one of "
-                         f"{', '.join(quadrature.RULES)}")
+                         f"{', '.join(quadrature.RULES)} or auto")
+    if rule == "duffy" and edge is None:
+        edge = singular_edge(robot, region, rcond)
+    if rule == "duffy" and edge is None:
+        raise ValueError("rule='duffy' needs an edge of the region along which J is singular; "
+                         "there is none here: use rule='gauss'")
     if points is not None and (isinstance(points, bool) or int(points) != points or points < 1):
         raise ValueError(f"points must be a positive integer, got {points!r}")
     if not (tol > 0):
@@ -181,8 +214,12 @@ def fit(
 
     previous, change, result = None, np.inf, None
     for size in _refinements(rule, robot.n, points, max_points):
-        nodes, weights = (quadrature.gauss_legendre(region, size) if rule == "gauss"
-                          else quadrature.sobol(region, size, seed))
+        if rule == "duffy":
+            nodes, weights = quadrature.duffy(region, size, *edge)
+        elif rule == "gauss":
+            nodes, weights = quadrature.gauss_legendre(region, size)
+        else:
+            nodes, weights = quadrature.sobol(region, size, seed)
         if len(nodes) < basis.p and previous is None:
             continue  # coarse rule cannot determine c; go finer
         result = (*_solve(basis, robot, nodes, weights, rcond, orientation), len(nodes))
@@ -204,6 +241,8 @@ def fit(
             f"{tol:.1e} at {n_nodes} points (max_points = {max_points}); raise max_points or "
             f"tol, or use rule='sobol'", RuntimeWarning, stacklevel=2)
     meta = {"robot": repr(robot), "region": region.to_dict(), "orientation": orientation}
+    if edge is not None:
+        meta["duffy_edge"] = {"axes": list(edge[0]), "upper": list(edge[1])}
     return FitReport(
         map=AugmentingMap(basis, c, meta),
         error=error,

@@ -46,7 +46,7 @@ def run_json(capsys, *argv) -> dict:
 def test_fit_json_reproduces_eq22(capsys):
     data = run_json(capsys, "--points", "4096")
     assert np.round(data["coefficients"], 3).tolist() == EQ22
-    assert data["points"] == 4096 and data["rule"] == "gauss"
+    assert data["points"] == 2 * 13**3 and data["rule"] == "duffy"  # 2 k^3 nodes, k = 13
     assert 0 < data["relative_error"] < 1 and data["seconds"] > 0
 
 
@@ -80,6 +80,7 @@ def test_fit_planar_four_links_gives_a_list_of_lists(capsys):
 
 def test_fit_options_reach_the_fit(capsys):
     data = run_json(capsys, "--basis", "polynomial", "--degree", "2", "--points", "216",
+                    "--rule", "gauss",
                     "--region", "0:pi/4,0:pi/4,0:pi/4", "--lengths", "1,0.8,0.6",
                     "--masses", "2,1,1")
     assert len(data["coefficients"]) == 9
@@ -99,7 +100,7 @@ def test_fit_human_readable_output(capsys, tmp_path):
     path = tmp_path / "h.json"
     code, out, err = run(capsys, "--points", "512", "--save", str(path))
     assert code == 0 and err == ""
-    assert "Ritz fit" in out and "h1(q) =" in out and "E(c*)" in out and "gauss rule" in out
+    assert "Ritz fit" in out and "h1(q) =" in out and "E(c*)" in out and "duffy rule" in out
     assert f"saved to {path}" in out
     with pytest.raises(ValueError):
         json.loads(out)

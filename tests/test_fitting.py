@@ -37,6 +37,7 @@ from ikgym.fitting import (
     ritz_matrices,
     sobol,
 )
+from ikgym.fitting.quadrature import duffy as duffy_rule
 from ikgym.fitting.quadrature import rule as quadrature_rule
 from ikgym.inverses import (
     dynamically_consistent_inverse,
@@ -54,7 +55,7 @@ PUMA = Puma560()
 HALF_PI = np.pi / 2
 
 EQ22 = (0.485, -0.064, 0.107)  # paper, 3R, linear basis, (0, pi/2)^3
-EQ22_CONVERGED = (0.48541, -0.06392, 0.10699)  # measured, converged Gauss rule
+EQ22_CONVERGED = (0.48541, -0.06392, 0.10699)  # measured: converged Duffy and Gauss rules
 EQ24 = (-0.0274, -0.1862, 0.04414, 0.0)  # paper, PUMA 560, linear basis, (0, pi/2)^4
 PUMA_CONTINUOUS = (-0.00579, -0.06396, -0.02788, 0.0)  # measured, orientation="continuous"
 
@@ -325,7 +326,8 @@ def test_relative_error_of_the_3r_lies_strictly_between_0_and_1():
 def test_eq22_reproduced_to_the_printed_decimals(kwargs):
     report = fit(R3, **kwargs)
     c = report.coefficients[:, 0]
-    assert report.rule == "gauss"  # "auto": the 3R integrand is smooth on (0, pi/2)^3
+    assert report.rule == "duffy"  # "auto": J is singular on the box edge q2 = q3 = 0
+    assert report.map.meta["duffy_edge"] == {"axes": [1, 2], "upper": [False, False]}
     assert tuple(np.round(c, 3)) == EQ22
 
 
@@ -333,6 +335,29 @@ def test_eq22_converged_value():
     report = fit(R3, tol=1e-5)
     np.testing.assert_allclose(report.coefficients[:, 0], EQ22_CONVERGED, atol=3e-5)
     assert report.quadrature_error < 1e-5
+
+
+def test_duffy_and_plain_gauss_agree_where_both_converge():
+    """Independent rules, same integral: the Duffy rule at 12 per axis (3456 nodes) against plain
+    Gauss at 40 per axis (64000 nodes, converging only algebraically)."""
+    duffy = fit(R3, points=2 * 12**3, rule="duffy").coefficients[:, 0]
+    gauss = fit(R3, points=40**3, rule="gauss").coefficients[:, 0]
+    np.testing.assert_allclose(duffy, gauss, atol=1e-5)
+
+
+def test_duffy_rule_integrates_smooth_functions_and_sums_to_the_volume():
+    box = Box((0.0, -1.0, 0.5), (1.5, 2.0, 3.0))
+    for corner in [(False, False), (True, False), (False, True), (True, True)]:
+        nodes, weights = duffy_rule(box, 12, (1, 2), corner)
+        assert weights.sum() == pytest.approx(box.volume)
+        assert np.all((nodes > np.array(box.lo)) & (nodes < np.array(box.hi)))
+        value = weights @ (nodes[:, 0] ** 2 * nodes[:, 1] * np.exp(nodes[:, 2]))
+        assert value == pytest.approx(1.5**3 / 3 * 1.5 * (np.exp(3) - np.exp(0.5)), rel=1e-12)
+
+
+def test_duffy_without_a_singular_edge_is_refused():
+    with pytest.raises(ValueError, match="no edge|none here"):
+        fit(R3, region=Box((0.2, 0.2, 0.2), (1.5, 1.5, 1.5)), rule="duffy", points=500)
 
 
 @pytest.fixture(scope="module")
@@ -348,11 +373,13 @@ def test_eq24_reproduced_with_echelon_orientation(puma_echelon):
     assert abs(c[3]) < 1e-12  # q4 (the wrist roll) decouples: its coefficient is zero
 
 
-def test_auto_rule_picks_sobol_for_the_puma_and_gauss_for_the_3r():
+def test_auto_rule_picks_sobol_for_the_puma_duffy_for_the_3r_and_gauss_elsewhere():
     # the echelon W of the PUMA flips sign inside the box, so the integrand jumps
     assert fit(PUMA, points=2**10).rule == "sobol"
     assert fit(PUMA, points=2**10, orientation="continuous").rule == "gauss"
-    assert fit(R3, points=2**9).rule == "gauss"
+    # the 3R's J is singular on the box edge q2 = q3 = 0; a box away from it is smooth
+    assert fit(R3, points=2**9).rule == "duffy"
+    assert fit(R3, region=Box((0.2, 0.2, 0.2), (1.5, 1.5, 1.5)), points=2**9).rule == "gauss"
 
 
 def test_continuous_orientation_does_not_give_eq24():
