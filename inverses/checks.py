@@ -41,7 +41,7 @@ def _bound_clears(A: np.ndarray, rcond: float) -> np.ndarray:
     lambda_min / lambda_max >= det G / tr(G)^m. The computed ratio carries a rounding error of
     order (m + n) eps, larger than rcond^2 = 1e-16, so it clears only above that margin."""
     m, n = A.shape[-2:]
-    G = A @ np.swapaxes(A, -1, -2)
+    G = small.gram(A)
     tr = np.trace(G, axis1=-2, axis2=-1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         bound = small.det(G) / tr**m

@@ -14,6 +14,15 @@ import numpy as np
 SMALL = 6
 
 
+def _last(a: np.ndarray) -> np.ndarray:
+    """View with the two matrix axes first, so that entry [i, j] is a whole batch."""
+    return np.moveaxis(a, (-2, -1), (0, 1))
+
+
+def _back(a: np.ndarray) -> np.ndarray:
+    return np.moveaxis(a, (0, 1), (-2, -1))
+
+
 def cholesky(A: np.ndarray) -> np.ndarray:
     """Lower L with A = L L^T (A symmetric positive definite), shape (..., k, k).
 
@@ -22,42 +31,43 @@ def cholesky(A: np.ndarray) -> np.ndarray:
     k = A.shape[-1]
     if k > SMALL or A.ndim == 2:  # one matrix: a single LAPACK call is the cheaper
         return np.linalg.cholesky(A)
-    L = np.zeros_like(A, dtype=float)
+    a = _last(np.asarray(A, dtype=float))
+    L = np.zeros(a.shape)
     for j in range(k):
-        d = A[..., j, j] - np.sum(L[..., j, :j] ** 2, axis=-1)
+        d = a[j, j] - sum(L[j, p] ** 2 for p in range(j))
         if not np.all(d > 0):
             raise np.linalg.LinAlgError("Matrix is not positive definite")
-        L[..., j, j] = np.sqrt(d)
+        L[j, j] = np.sqrt(d)
         for i in range(j + 1, k):
-            L[..., i, j] = (A[..., i, j] - np.sum(L[..., i, :j] * L[..., j, :j], axis=-1)) \
-                / L[..., j, j]
-    return L
+            L[i, j] = (a[i, j] - sum(L[i, p] * L[j, p] for p in range(j))) / L[j, j]
+    return _back(L)
+
+
+def _substitute(T: np.ndarray, B: np.ndarray, order) -> np.ndarray:
+    """X with T X = B for triangular T, solving the rows in ``order``."""
+    batch = np.broadcast_shapes(T.shape[:-2], B.shape[:-2])
+    t, b = _last(T), _last(np.broadcast_to(B, batch + B.shape[-2:]))
+    X = np.empty(b.shape)
+    done = []
+    for i in order:
+        acc = b[i] - sum(t[i, j] * X[j] for j in done)
+        X[i] = acc / t[i, i]
+        done.append(i)
+    return _back(X)
 
 
 def solve_lower(L: np.ndarray, B: np.ndarray) -> np.ndarray:
     """X with L X = B, L lower triangular (..., k, k), B (..., k, r): forward substitution."""
-    k = L.shape[-1]
     if L.ndim == 2 and B.ndim == 2:
         return np.linalg.solve(L, B)
-    batch = np.broadcast_shapes(L.shape[:-2], B.shape[:-2])
-    X = np.zeros(batch + B.shape[-2:])
-    for i in range(k):
-        acc = B[..., i, :] - np.einsum("...j,...jr->...r", L[..., i, :i], X[..., :i, :])
-        X[..., i, :] = acc / L[..., i, i, None]
-    return X
+    return _substitute(L, B, range(L.shape[-1]))
 
 
 def solve_upper(U: np.ndarray, B: np.ndarray) -> np.ndarray:
     """X with U X = B, U upper triangular (..., k, k), B (..., k, r): back substitution."""
-    k = U.shape[-1]
     if U.ndim == 2 and B.ndim == 2:
         return np.linalg.solve(U, B)
-    batch = np.broadcast_shapes(U.shape[:-2], B.shape[:-2])
-    X = np.zeros(batch + B.shape[-2:])
-    for i in reversed(range(k)):
-        acc = B[..., i, :] - np.einsum("...j,...jr->...r", U[..., i, i + 1:], X[..., i + 1:, :])
-        X[..., i, :] = acc / U[..., i, i, None]
-    return X
+    return _substitute(U, B, reversed(range(U.shape[-1])))
 
 
 def qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -70,18 +80,31 @@ def qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         Q, R = np.linalg.qr(A)
         sign = np.where(np.diagonal(R, axis1=-2, axis2=-1) < 0, -1.0, 1.0)  # R_jj >= 0
         return Q * sign[..., None, :], R * sign[..., :, None]
-    Q = np.array(A, dtype=float, copy=True)
-    R = np.zeros(A.shape[:-2] + (m, m))
+    cols = [np.array(c) for c in np.moveaxis(np.asarray(A, dtype=float), -1, 0)]  # (..., n)
+    R = np.zeros((m, m) + A.shape[:-2])
     for j in range(m):
         for _ in range(2):
             for i in range(j):  # MGS: project out the finished columns one by one
-                r = np.sum(Q[..., :, i] * Q[..., :, j], axis=-1)
-                R[..., i, j] += r
-                Q[..., :, j] -= r[..., None] * Q[..., :, i]
-        R[..., j, j] = np.sqrt(np.sum(Q[..., :, j] ** 2, axis=-1))
+                r = np.sum(cols[i] * cols[j], axis=-1)
+                R[i, j] += r
+                cols[j] -= r[..., None] * cols[i]
+        R[j, j] = np.sqrt(np.sum(cols[j] ** 2, axis=-1))
         with np.errstate(divide="ignore", invalid="ignore"):
-            Q[..., :, j] /= R[..., j, j, None]
-    return Q, R
+            cols[j] /= R[j, j][..., None]
+    return np.stack(cols, axis=-1), _back(R)
+
+
+def gram(A: np.ndarray) -> np.ndarray:
+    """A A^T, shape (..., m, m), entry by entry over the batch (A is (..., m, n), m small)."""
+    m, n = A.shape[-2:]
+    if m > SMALL or A.ndim == 2:
+        return A @ np.swapaxes(A, -1, -2)
+    a = _last(A)
+    G = np.empty((m, m) + A.shape[:-2])
+    for i in range(m):
+        for j in range(i + 1):
+            G[i, j] = G[j, i] = sum(a[i, k] * a[j, k] for k in range(n))
+    return _back(G)
 
 
 def det(A: np.ndarray) -> np.ndarray:

@@ -53,3 +53,9 @@ def test_cholesky_of_an_indefinite_matrix_raises_like_numpy():
     A = np.array([[[2.0, 0.0], [0.0, 1.0]], [[1.0, 2.0], [2.0, 1.0]]])
     with pytest.raises(np.linalg.LinAlgError):
         small.cholesky(A)
+
+
+@pytest.mark.parametrize("shape", [(2, 3), (4, 2, 3), (5, 3, 4), (2, 2, 1, 6)])
+def test_gram_matches_the_matrix_product(shape):
+    A = np.random.default_rng(len(shape)).normal(size=shape)
+    np.testing.assert_allclose(small.gram(A), A @ np.swapaxes(A, -1, -2), rtol=1e-12, atol=1e-12)
