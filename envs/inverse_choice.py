@@ -70,18 +70,31 @@ class InverseChoice:
         return self._Dh if self._Dh is not None else self._c.T @ self.map.basis.jacobian(q)
 
     def matrix(self, q, J, M, a) -> np.ndarray:
-        """J#(q), shape (n, m)."""
-        if self.name == "ej":  # eq. (3) without re-validating J; checked where it blows up
-            Jbar = np.concatenate([J, self.Dh(q, a)])
-            Jinv = np.linalg.inv(Jbar)[:, : self.robot.m]
-            if not np.all(np.isfinite(Jinv)) or np.abs(Jinv).max() > 1e6:
-                return extended_jacobian_inverse(J, self.Dh(q, a))  # raises with sigma_min
-            return Jinv
+        """J#(q), shape (n, m).
+
+        The inner loop forms it by one or two LAPACK calls on the (valid) model arrays; where
+        the result blows up, the validated ``ikgym.inverses`` function is called instead, which
+        raises with the smallest singular value.
+        """
+        if self.name == "ej":  # eq. (3): first m columns of [J; Dh]^-1
+            Jinv = np.linalg.inv(np.concatenate([J, self.Dh(q, a)]))[:, : self.robot.m]
+        elif self.name == "dc":  # M^-1 J^T (J M^-1 J^T)^-1
+            MinvJt = np.linalg.solve(M, J.T)
+            Jinv = np.linalg.solve(J @ MinvJt, MinvJt.T).T
+        elif self.name == "pinv":  # J^T (J J^T)^-1
+            Jinv = np.linalg.solve(J @ J.T, J).T
+        else:
+            return damped_least_squares(J, self.damping)
+        if not np.abs(Jinv).max() < 1e6:  # also catches NaN
+            return self._checked(q, J, M, a)
+        return Jinv
+
+    def _checked(self, q, J, M, a) -> np.ndarray:
+        if self.name == "ej":
+            return extended_jacobian_inverse(J, self.Dh(q, a))
         if self.name == "dc":
             return dynamically_consistent_inverse(J, M)
-        if self.name == "pinv":
-            return pseudo_inverse(J)
-        return damped_least_squares(J, self.damping)
+        return pseudo_inverse(J)
 
     def leakage(self, q, J, M, a) -> float:
         """The paper's delta = |J M^-1 (I - J^T J#^T)|_F^2 of the inverse in use (0 for "dc")."""
@@ -98,7 +111,7 @@ class InverseChoice:
             if not qd @ qd < 1e12:  # also catches NaN: then say why, with sigma_min
                 full_row_rank(self._Jbar, "extended Jacobian [J; Dh]")
             return qd
-        M = self.robot.inertia(q) if self.name == "dc" else None
+        M = self.robot._inertia(q) if self.name == "dc" else None
         Jinv = self.matrix(q, J, M, a)
         return Jinv @ v + self.null_scale * (a - Jinv @ (J @ a))
 
