@@ -72,8 +72,7 @@ class Manipulator(ABC):
 
     def coriolis(self, q, qd) -> np.ndarray:
         """The vector C(q, q') q' of centrifugal and Coriolis forces, shape ``(..., n)``."""
-        qd = self._q(qd, "qd")
-        return np.einsum("...kl,...l->...k", self.coriolis_matrix(q, qd), qd)
+        return self._coriolis(self._q(q), self._q(qd, "qd"))
 
     def gravity(self, q) -> np.ndarray:
         """Gravity force vector D(q) = dV/dq, shape ``(..., n)``."""
@@ -83,7 +82,7 @@ class Manipulator(ABC):
         """Forward dynamics q'' = M^-1 (Gamma - C q' - D), shape ``(..., n)``."""
         q, qd = self._q(q), self._q(qd, "qd")
         tau = finite_array(tau, "tau", self.n)
-        rhs = tau - self.coriolis(q, qd) - self._gravity(q)
+        rhs = tau - self._coriolis(q, qd) - self._gravity(q)
         return np.linalg.solve(self._inertia(q), rhs[..., None])[..., 0]
 
     def reaches(self, y) -> bool:
