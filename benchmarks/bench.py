@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from importlib.metadata import version
@@ -11,9 +10,11 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from ..envs.base import make_robot
+from ..fitting.files import output_folder
+from ..robots import make_robot
 from . import leaderboard, plots
-from .methods import methods as select_methods
+from .methods import BASELINES, Method
+from .rl.agents import discover
 from .scenarios import run_scenario
 
 ROBOT_CHOICES = ("planar3r", "puma560", "all")
@@ -32,21 +33,30 @@ def agent_summary(method) -> dict:
     return {"path": method.path, **{k: method.card.get(k) for k in keep}}
 
 
-def check_writable(out: Path) -> Path:
-    """Create ``out`` if needed and prove it writable before any work is done."""
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        with tempfile.NamedTemporaryFile(dir=out, prefix=".probe"):
-            pass
-    except OSError as err:
-        raise OSError(f"output folder {str(out)!r} is not writable ({err.strerror}); "
-                      f"pass --out with a writable folder") from None
-    return out
+def select_methods(names=None, agents_dir=None) -> list[Method]:
+    """The requested methods by name (default: every baseline, and every agent found).
+
+    ``agents_dir``: a folder of agents written by ``ikgym train`` (see
+    :mod:`ikgym.benchmarks.rl.agents`); each complete agent in it becomes one more method, named
+    ``<algo>-<mode>-<task>-s<seed>``, for the one robot it was trained on (agents of the same
+    name for two robots are two methods, each scored on its own robot).
+    """
+    available = list(BASELINES.values())
+    if agents_dir is not None:
+        available += discover(agents_dir)
+    if names is None:
+        return available
+    known = {m.name for m in available}
+    unknown = [n for n in names if n not in known]
+    if unknown:
+        raise ValueError(f"unknown method(s) {', '.join(unknown)}; choose from "
+                         f"{', '.join(dict.fromkeys(m.name for m in available))}")
+    return [m for n in dict.fromkeys(names) for m in available if m.name == n]
 
 
 def bench(robot: str = "all", method_names=None, quick: bool = False, out="results",
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
-          progress: bool = True, agents_dir=None) -> list[dict]:
+          progress: bool = True, agents_dir=None) -> tuple[list[dict], dict]:
     """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``.
 
     Trained agents in ``agents_dir`` (default ``<out>/agents``) are methods like the others,
@@ -63,7 +73,7 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     workers = workers or min(2, os.cpu_count() or 1)
     if int(workers) != workers or workers < 1:
         raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    out = check_writable(Path(out))
+    out = output_folder(out)
     robots = ("planar3r", "puma560") if robot == "all" else (robot,)
     t0 = time.perf_counter()
     tol = 1e-3 if quick else 1e-4

@@ -8,8 +8,7 @@ import math
 import sys
 
 from ..fitting import BASES, Box, fit
-from ..robots import PlanarArm, Puma560, planar3r
-from .agents import MissingRLExtra
+from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
 
 ROBOTS = ("planar3r", "puma560", "planar")
 
@@ -92,10 +91,10 @@ def _bench(args) -> int:
 
 
 def _train(args) -> int:
-    from .agents import require_rl
+    from .rl.agents import require_rl
 
     require_rl()  # before any work: says how to install the rl extra
-    from .train import train
+    from .rl.train import train
 
     card, folder = train(args.robot, args.algo, args.mode, args.task, args.timesteps, args.seed,
                          args.out, progress=not args.no_progress)
@@ -158,7 +157,7 @@ def parser() -> argparse.ArgumentParser:
                    help="cycle (default; one closed cycle per training episode, closure "
                    "penalised) or reach (the paper's IK run)")
     t.add_argument("--timesteps", type=int,
-                   help="environment steps (default: the table in ikgym.benchmarks.train)")
+                   help="environment steps (default: the table in ikgym.benchmarks.rl.train)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", default="results/agents",
                    help="agents folder (default results/agents/); one subfolder per agent")
@@ -171,7 +170,7 @@ def main(argv=None) -> int:
     args = parser().parse_args(argv)
     try:
         return args.run(args)
-    except (ValueError, OSError, MissingRLExtra) as err:
+    except (ValueError, OSError, MissingExtra) as err:
         print(f"ikgym {args.command}: error: {err}", file=sys.stderr)
         return 2
 

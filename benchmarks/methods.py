@@ -17,7 +17,6 @@ class Method:
     inverse: str
     basis: str | None = None  #: Ritz basis for "ej" methods
     degree: int = 1
-    description: str = ""
     mode: str = "-"  #: residual mode (agents: "episode" or "step"; baselines: "-")
     env_kwargs: dict = field(default_factory=dict)
     robot: str | None = None  #: the one robot the method is for (an agent's), or None: every
@@ -35,37 +34,11 @@ class Method:
 BASELINES = {
     m.name: m
     for m in (
-        Method("pinv", "pinv", description="Moore-Penrose pseudo-inverse"),
-        Method("dc", "dc", description="dynamically consistent inverse (Khatib)"),
-        Method("dls", "dls", description="damped least squares, lambda = 0.05"),
-        Method("ej-ritz", "ej", "linear", description="extended Jacobian, Ritz fit, linear basis "
-                                                       "(the paper's)"),
-        Method("ej-ritz-poly2", "ej", "polynomial", 2,
-               description="extended Jacobian, Ritz fit, polynomial degree 2"),
-        Method("ej-ritz-fourier1", "ej", "fourier", 1,
-               description="extended Jacobian, Ritz fit, linear + Fourier order 1"),
+        Method("pinv", "pinv"),
+        Method("dc", "dc"),
+        Method("dls", "dls"),
+        Method("ej-ritz", "ej", "linear"),
+        Method("ej-ritz-poly2", "ej", "polynomial", 2),
+        Method("ej-ritz-fourier1", "ej", "fourier", 1),
     )
 }
-
-
-def methods(names=None, agents_dir=None) -> list[Method]:
-    """The requested methods by name (default: every baseline, and every agent found).
-
-    ``agents_dir``: a folder of agents written by ``ikgym train`` (see
-    :mod:`ikgym.benchmarks.agents`); each complete agent in it becomes one more method, named
-    ``<algo>-<mode>-<task>-s<seed>``, for the one robot it was trained on (agents of the same
-    name for two robots are two methods, each scored on its own robot).
-    """
-    available = list(BASELINES.values())
-    if agents_dir is not None:
-        from .agents import discover  # agents.py builds on Method
-
-        available += discover(agents_dir)
-    if names is None:
-        return available
-    known = {m.name for m in available}
-    unknown = [n for n in names if n not in known]
-    if unknown:
-        raise ValueError(f"unknown method(s) {', '.join(unknown)}; choose from "
-                         f"{', '.join(dict.fromkeys(m.name for m in available))}")
-    return [m for n in dict.fromkeys(names) for m in available if m.name == n]

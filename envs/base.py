@@ -7,25 +7,15 @@ import numpy as np
 from gymnasium import spaces
 
 from ..inverses import InverseError
-from ..robots import Manipulator, Puma560, planar3r
+from ..robots import make_robot
 from .inverse_choice import InverseChoice
 from .tasks import CYCLE, REACH, Reference, robot_key
 
-ROBOTS = {"planar3r": planar3r, "puma560": Puma560}
 RESIDUAL_MODES = ("step", "episode")
 
 
 class SimulationDiverged(ArithmeticError):
     """The simulated motion left the bounds of the environment (|q'| > max_speed)."""
-
-
-def make_robot(robot) -> Manipulator:
-    if isinstance(robot, Manipulator):
-        return robot
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOTS)} "
-                         f"or pass a Manipulator")
-    return ROBOTS[robot]()
 
 
 class IKEnv(gym.Env):

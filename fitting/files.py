@@ -1,4 +1,5 @@
-"""Atomic file writes: a crashed run never leaves a half-written result behind."""
+"""Result files: atomic writes (a crashed run never leaves a half-written result behind) and
+output folders proven writable before any work is done."""
 
 from __future__ import annotations
 
@@ -19,3 +20,16 @@ def write_atomic(path, data: str | bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def output_folder(out) -> Path:
+    """Create ``out`` if needed and prove it writable before any work is done."""
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.NamedTemporaryFile(dir=out, prefix=".probe"):
+            pass
+    except OSError as err:
+        raise OSError(f"output folder {str(out)!r} is not writable ({err.strerror}); "
+                      f"pass --out with a writable folder") from None
+    return out

@@ -411,16 +411,10 @@ def test_rejects_bad_qd_and_tau(robot):
 def test_puma_gravity_matches_the_potential_of_the_akb_link_data():
     """Independent check of D(q) and its sign convention: V = g sum_i m_i z_com_i over the
     Armstrong-Khatib-Burdick link masses and centres of mass (as tabulated in Corke's
-    puma560akb, rebuilt in benchmarks/puma_coefficients.py), differentiated numerically, agrees
+    puma560akb, ikgym.robots.akb), differentiated numerically, agrees
     with the quoted constants to 0.1 N m (a fit gives -37.23 c2 - 8.48 s23 + 1.02 s2 + 0.249 c23
     against -37.2, -8.44, 1.02, 0.249: the wrist's share of g2 is the difference)."""
-    from ikgym.benchmarks.puma_coefficients import AKB_COM, AKB_MASS, akb_frames
-
-    def potential(q, g=9.81):
-        F = akb_frames(q)
-        z = [np.einsum("...ij,j->...i", F[..., i, :3, :3], AKB_COM[i])[..., 2] + F[..., i, 2, 3]
-             for i in range(6)]
-        return g * sum(m * zi for m, zi in zip(AKB_MASS, z, strict=True))
+    from ikgym.robots.akb import akb_potential as potential
 
     q = np.random.default_rng(560).uniform(-np.pi, np.pi, (50, 4))
     h = 1e-6

@@ -1,4 +1,4 @@
-"""``ikgym train`` and agents on the leaderboard (benchmarks/train.py, agents.py, bench wiring).
+"""``ikgym train`` and agents on the leaderboard (benchmarks/rl/, bench wiring).
 
 The smoke runs train tiny agents (one hidden layer of 8, a few hundred env steps of 1 s / 0.5 s
 episodes), save them, reload them from their folders and score them with ``ikgym bench``'s
@@ -16,13 +16,13 @@ import sys
 import numpy as np
 import pytest
 
-from ikgym.benchmarks import agents as agents_mod
 from ikgym.benchmarks import leaderboard
-from ikgym.benchmarks.agents import AgentMethod, discover, observation_indices
+from ikgym.benchmarks.bench import select_methods as methods
 from ikgym.benchmarks.cli import main
-from ikgym.benchmarks.methods import methods
+from ikgym.benchmarks.rl import agents as agents_mod
+from ikgym.benchmarks.rl.agents import AgentMethod, discover, observation_indices
+from ikgym.benchmarks.rl.train import EpisodeDecision, evaluate, train, train_env
 from ikgym.benchmarks.scenarios import make_env, rollout, run_scenario
-from ikgym.benchmarks.train import EpisodeDecision, evaluate, train, train_env
 from ikgym.envs import DynamicEnv, KinematicEnv, ZeroPolicy
 
 TINY = {
@@ -216,7 +216,7 @@ def test_train_without_the_rl_extra_says_how_to_install(monkeypatch, tmp_path, c
 
 def test_bench_without_the_rl_extra_skips_agents_and_says_so(trained, monkeypatch):
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)
-    with pytest.warns(UserWarning, match="stable-baselines3 is not installed"):
+    with pytest.warns(UserWarning, match="rl.*extra"):
         found = methods(agents_dir=trained[0])
     assert [m.name for m in found] == [m.name for m in methods()]
 
@@ -228,11 +228,12 @@ class Block(importlib.abc.MetaPathFinder):
         if name.split('.')[0] in ('torch', 'stable_baselines3'):
             raise ImportError(f'No module named {name!r} (blocked)')
 sys.meta_path.insert(0, Block())
-from ikgym.benchmarks import agents, bench, cli, methods, scenarios, train  # noqa
+from ikgym.benchmarks import bench, cli, methods, scenarios  # noqa
+from ikgym.benchmarks.rl import agents, train  # noqa
 import ikgym.envs  # noqa
 assert cli.main(['fit', '--points', '64', '--json']) == 0
 assert cli.main(['train', '--timesteps', '10']) == 2
-assert len(methods.methods()) >= 6
+assert len(bench.select_methods()) >= 6
 assert 'torch' not in sys.modules and 'stable_baselines3' not in sys.modules
 print('OK')
 """

@@ -1,17 +1,18 @@
 """The paper's IK runs (Section 5.2): mean leakage delta along the run for EJ(Ritz), DC, pinv.
 
-Run: ``python -m ikgym.benchmarks.paper_ik``. The runs are the ``ik`` scenario of ``ikgym bench``
-(the kinematic environment, q' = -gamma J#(q) (k(q) - y_d), gamma = 0.5, T = 15 s), so there is
-one simulation path; this script prints the three inverses side by side with q(T).
+Run: ``python -m ikgym.benchmarks.studies.paper_ik``. The runs are the ``ik`` scenario of
+``ikgym bench`` (the kinematic environment, q' = -gamma J#(q) (k(q) - y_d), gamma = 0.5,
+T = 15 s), so there is one simulation path; this script prints the three inverses side by side
+with q(T).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..envs.base import make_robot
-from .methods import BASELINES
-from .scenarios import run_scenario
+from ...robots import make_robot
+from ..methods import BASELINES
+from ..scenarios import run_scenario
 
 METHODS = ("ej-ritz", "dc", "pinv")
 

@@ -33,7 +33,7 @@ continuous one (det [J; W^T M] > 0) as ``orientation="continuous"``. On the 3R b
 everywhere, so the two conventions agree on eq. (22). On the PUMA box the null direction
 W ~ (0, r3, -r2, 0) turns through about 160 degrees, and the two conventions part company.
 
-Run:  python -m ikgym.benchmarks.puma_coefficients        (about 30 s)
+Run:  python -m ikgym.benchmarks.studies.puma_coefficients        (about 30 s)
 """
 
 from __future__ import annotations
@@ -56,6 +56,7 @@ from ikgym.inverses import (
     pseudo_inverse,
 )
 from ikgym.robots import Puma560, planar3r
+from ikgym.robots.akb import akb_frames, akb_inertia
 
 C_PAPER = np.array([-0.0274, -0.1862, 0.04414, 0.0])  # eq. (24)
 C_3R_PAPER = np.array([0.485, -0.064, 0.107])  # eq. (22)
@@ -121,56 +122,12 @@ class IdentityInertia(Puma560):
         return np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)).copy()
 
 
-# AKB link table in modified DH (alpha_{i-1}, a_{i-1}, d_i), masses, centres of mass in link
-# frames, principal inertias about the centre of mass, motor inertias and gear ratios, as
-# tabulated in Corke's Robotics Toolbox (puma560akb) after Armstrong, Khatib & Burdick (1986).
-AKB_ALPHA = (0.0, -HALF_PI, 0.0, HALF_PI, -HALF_PI, HALF_PI)
-AKB_A = (0.0, 0.0, 0.4318, -0.0203, 0.0, 0.0)
-AKB_D = (0.0, 0.2435, -0.0934, 0.4331, 0.0, 0.0)
-AKB_MASS = (0.0, 17.4, 4.8, 0.82, 0.34, 0.09)
-AKB_COM = ((0, 0, 0), (0.068, 0.006, -0.016), (0, -0.070, 0.014), (0, 0, -0.019), (0, 0, 0),
-           (0, 0, 0.032))
-AKB_INERTIA = ((0, 0, 0.35), (0.13, 0.524, 0.539), (0.066, 0.0125, 0.066), (1.8e-3, 1.8e-3, 1.3e-3),
-               (0.3e-3, 0.3e-3, 0.4e-3), (0.15e-3, 0.15e-3, 0.04e-3))
-AKB_MOTOR = np.array([291e-6, 409e-6, 299e-6, 35e-6]) * np.array(
-    [62.6111, 107.815, 53.7063, 76.0364]) ** 2
-
-
-def akb_frames(q):
-    """Link frames 1..6 of the AKB modified-DH chain at (q1..q4, q5 = q6 = 0): (..., 6, 4, 4)."""
-    theta = np.concatenate([q[..., :4], np.zeros(q.shape[:-1] + (2,))], axis=-1)
-    T, out = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)), []
-    for i in range(6):
-        ca, sa, a, d = np.cos(AKB_ALPHA[i]), np.sin(AKB_ALPHA[i]), AKB_A[i], AKB_D[i]
-        ct, st = np.cos(theta[..., i]), np.sin(theta[..., i])
-        z, one = np.zeros_like(ct), np.ones_like(ct)
-        A = np.stack([np.stack([ct, -st, z, a * one], -1),
-                      np.stack([st * ca, ct * ca, -sa * one, -sa * d * one], -1),
-                      np.stack([st * sa, ct * sa, ca * one, ca * d * one], -1),
-                      np.stack([z, z, z, one], -1)], -2)
-        T = T @ A
-        out.append(T)
-    return np.stack(out, axis=-3)
-
-
 class AKBInertia(Puma560):
     """Printed kinematics; M(q) recomputed from the AKB link parameters (joints 1-4, wrist
     joints 5, 6 locked at 0, motor inertias J_m G^2 on the diagonal) (H5)."""
 
     def _inertia(self, q):
-        F = akb_frames(q)
-        M = np.broadcast_to(np.diag(AKB_MOTOR), q.shape[:-1] + (4, 4)).copy()
-        z = F[..., :4, :3, 2]  # joint axes z_1..z_4, (..., 4, 3)
-        o = F[..., :4, :3, 3]
-        for i in range(6):
-            R = F[..., i, :3, :3]
-            pc = np.einsum("...ij,j->...i", R, AKB_COM[i]) + F[..., i, :3, 3]
-            k = min(i + 1, 4)  # joints moving link i
-            Jw = _T(z[..., :k, :])  # (..., 3, k)
-            Jv = _T(np.cross(z[..., :k, :], pc[..., None, :] - o[..., :k, :]))
-            Ic = R @ np.diag(AKB_INERTIA[i]) @ _T(R)
-            M[..., :k, :k] += AKB_MASS[i] * _T(Jv) @ Jv + _T(Jw) @ Ic @ Jw
-        return M
+        return akb_inertia(q)
 
 
 class PumaXY(Puma560):

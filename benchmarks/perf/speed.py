@@ -1,6 +1,6 @@
 """Speed figures for the README: batched models and inverses, and the Ritz fits.
 
-Run: ``python -m ikgym.benchmarks.speed``. Each figure is the best of several repeats (the
+Run: ``python -m ikgym.benchmarks.perf.speed``. Each figure is the best of several repeats (the
 machine is shared; the best is the least disturbed); ratios compare figures of one run.
 """
 
@@ -10,10 +10,10 @@ import time
 
 import numpy as np
 
-from ..fitting import fit
-from ..inverses import dynamically_consistent_inverse, null_space_basis
-from ..inverses.null_space import dynamically_consistent_frame
-from ..robots import Puma560, planar3r
+from ...fitting import fit
+from ...inverses import dynamically_consistent_inverse, null_space_basis
+from ...inverses.null_space import dynamically_consistent_frame
+from ...robots import Puma560, planar3r
 
 PAPER_SECONDS = 5.0  # the paper's 3R linear fit in Mathematica on a 2.4 GHz PC
 

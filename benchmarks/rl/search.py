@@ -1,6 +1,6 @@
-"""The short hyperparameter search behind :data:`ikgym.benchmarks.train.HYPERPARAMS`.
+"""The short hyperparameter search behind :data:`ikgym.benchmarks.rl.train.HYPERPARAMS`.
 
-Run: ``python -m ikgym.benchmarks.train_search [--out DIR] [--workers 2]`` (planar 3R,
+Run: ``python -m ikgym.benchmarks.rl.search [--out DIR] [--workers 2]`` (planar 3R,
 task "cycle"; about 8 minutes on 2 shared cores). For every algorithm and residual mode, three
 settings x two seeds are trained for a fixed budget of environment steps, and each trained
 policy is scored by its deterministic return on the training env (one closed cycle; higher is
@@ -45,7 +45,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
-from ..fitting.files import write_atomic
+from ...fitting.files import write_atomic
 
 #: (algo, mode) -> (search budget in env steps, {setting label: hyperparameter overrides})
 GRID = {
@@ -124,7 +124,7 @@ def markdown(rows: list[dict]) -> str:
 
 
 def main(argv=None) -> int:
-    p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.train_search",
+    p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.rl.search",
                                 description=__doc__.split("\n")[0])
     p.add_argument("--out", default="results", help="writes train_search.{json,md} here")
     p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))

@@ -1,6 +1,6 @@
 """Steps per second of the ikgym envs beside Gymnasium's Acrobot-v1, measured in one run.
 
-Run: ``python -m ikgym.benchmarks.env_speed``. Unwrapped envs, zero actions, best of 3 runs.
+Run: ``python -m ikgym.benchmarks.perf.env_speed``. Unwrapped envs, zero actions, best of 3 runs.
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Trained agents as leaderboard methods: discovery, loading, and what an agent observes.
 
-An agent is a folder written by ``ikgym train`` (:mod:`ikgym.benchmarks.train`)::
+An agent is a folder written by ``ikgym train`` (:mod:`ikgym.benchmarks.rl.train`)::
 
     <agents_dir>/<robot>-<algo>-<mode>-<task>-s<seed>/
         model.zip    the stable-baselines3 model
@@ -42,30 +42,20 @@ from pathlib import Path
 
 import numpy as np
 
-from ..envs import DynamicEnv
-from ..fitting import AugmentingMap
-from .methods import Method
+from ...envs import DynamicEnv
+from ...fitting import AugmentingMap
+from ...robots import MissingExtra, require_extra
+from ..methods import Method
 
 CARD, MODEL = "card.json", "model.zip"
 SCHEMA = "ikgym.agent/1"
 ALGOS = {"ppo": "PPO", "sac": "SAC"}  #: algo key -> stable-baselines3 class name
-RL_HINT = "pip install 'ikgym[rl]' (stable-baselines3 and torch; see the README's quick start)"
-
-
-class MissingRLExtra(ImportError):
-    """stable-baselines3 (the ``rl`` extra) is not installed."""
 
 
 def require_rl():
-    """Import and return stable_baselines3, or raise :class:`MissingRLExtra` saying how to
-    install it."""
-    try:
-        import stable_baselines3
-        import torch  # noqa: F401
-    except ImportError as err:
-        raise MissingRLExtra(f"training and loading agents needs the rl extra, which is not "
-                             f"installed ({err}); {RL_HINT}") from None
-    return stable_baselines3
+    """Import and return stable_baselines3 (and torch), or raise
+    :class:`~ikgym.robots.MissingExtra` naming the ``rl`` extra."""
+    return require_extra("rl", "stable_baselines3", "torch")
 
 
 def sha256_bytes(data: bytes) -> str:
@@ -154,9 +144,6 @@ def from_card(card: dict, folder: Path) -> AgentMethod:
     return AgentMethod(
         name=name, inverse="ej", basis="linear", degree=1, mode=card["mode"],
         robot=card["robot"],
-        description=(f"{card['algo'].upper()} residual on the Ritz coefficients, {card['mode']} "
-                     f"mode, trained on {card['task']} ({card['timesteps']} steps, seed "
-                     f"{card['seed']})"),
         env_kwargs=dict(card["eval_env_kwargs"]),
         path=str(folder / MODEL), algo=card["algo"], seed=card["seed"],
         group=re.sub(r"-s\d+$", "", name), card=card)
@@ -203,8 +190,7 @@ def discover(agents_dir, robot: str | None = None, check_rl: bool = True) -> lis
     if found and check_rl:
         try:
             require_rl()
-        except MissingRLExtra:
-            warnings.warn(f"skipping {len(found)} agent(s) in {root}: stable-baselines3 is not "
-                          f"installed; {RL_HINT}", stacklevel=2)
+        except MissingExtra as err:
+            warnings.warn(f"skipping {len(found)} agent(s) in {root}: {err}", stacklevel=2)
             return []
     return found

@@ -20,7 +20,7 @@ Residual modes
     guaranteed, and the closure penalty is what keeps the drift down.
 
 What the agent observes: (sin q, cos q, e, y_d'), the env's observation without the phase
-(see :func:`ikgym.benchmarks.agents.observation_indices` for why).
+(see :func:`ikgym.benchmarks.rl.agents.observation_indices` for why).
 
 Training episodes and timesteps
 -------------------------------
@@ -34,7 +34,7 @@ c*) carried over from training.
 
 Hyperparameters (:data:`HYPERPARAMS`, RL Zoo style: one dict per algorithm and mode)
 ------------------------------------------------------------------------------------
-Chosen by the short search in :mod:`ikgym.benchmarks.train_search` (3 settings per algorithm
+Chosen by the short search in :mod:`ikgym.benchmarks.rl.search` (3 settings per algorithm
 and mode x 2 seeds, scored by the deterministic return of the trained policy on one closed
 cycle; its results are in that module's docstring). Networks are two hidden layers of 64,
 torch runs on one thread per process, everything on CPU. ``n_timesteps`` is where the learning
@@ -56,7 +56,7 @@ SAC      step     30 000      lr 1e-3, batch 256, train_freq 1; the best of the 
 
 Each agent is written to ``<out>/<robot>-<algo>-<mode>-<task>-s<seed>/`` as ``model.zip`` and
 ``card.json``, both atomically, the card last and carrying the model's SHA-256
-(:mod:`ikgym.benchmarks.agents`).
+(:mod:`ikgym.benchmarks.rl.agents`).
 """
 
 from __future__ import annotations
@@ -72,10 +72,11 @@ from pathlib import Path
 
 import gymnasium as gym
 
-from ..envs import KinematicEnv, ZeroPolicy
-from ..envs.base import RESIDUAL_MODES, ROBOTS, make_robot
-from ..fitting import fit
-from ..fitting.files import write_atomic
+from ...envs import KinematicEnv, ZeroPolicy
+from ...envs.base import RESIDUAL_MODES
+from ...fitting import fit
+from ...fitting.files import output_folder, write_atomic
+from ...robots import ROBOTS, make_robot
 from .agents import (
     ALGOS,
     CARD,
@@ -240,7 +241,7 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
     ``hyperparams`` override entries of :data:`HYPERPARAMS` (``policy_kwargs`` merged);
     ``env_kwargs`` override the training env (e.g. shorter episodes in the tests;
     ``residual_scale`` is carried to the bench with the agent). Raises
-    :class:`~ikgym.benchmarks.agents.MissingRLExtra` without stable-baselines3.
+    :class:`~ikgym.robots.MissingExtra` without stable-baselines3.
     """
     sb3 = require_rl()
     import torch
@@ -254,9 +255,7 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
             hp[key] = value
     timesteps = int(timesteps or hp["n_timesteps"])
     hp["n_timesteps"] = timesteps
-    from .bench import check_writable
-
-    folder = check_writable(Path(out)) / folder_name(robot, algo, mode, task, seed)
+    folder = output_folder(Path(out)) / folder_name(robot, algo, mode, task, seed)
     ritz = fit(make_robot(robot), "linear", tol=1e-4).map
     env = train_env(robot, mode, task, ritz, env_kwargs)
     length = episode_steps(env)

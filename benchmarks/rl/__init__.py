@@ -1,0 +1,1 @@
+"""Reinforcement learning: trained agents as leaderboard methods, training and its search."""

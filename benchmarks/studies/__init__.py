@@ -1,0 +1,1 @@
+"""One-off studies behind the README: the PUMA coefficients, the paper's IK runs."""

@@ -1,0 +1,29 @@
+"""Optional dependencies (extras): a missing one is a one-line message that names it."""
+
+from __future__ import annotations
+
+import importlib
+
+#: extra -> what it installs (the README's Quick start installs them all)
+EXTRAS = {
+    "rl": "stable-baselines3 and torch",
+    "robots": "pin (Pinocchio), example-robot-data and mujoco",
+    "scale": "ray and optuna",
+}
+
+
+class MissingExtra(ImportError):
+    """An optional dependency is not installed; the message says which extra brings it."""
+
+
+def require_extra(extra: str, *modules: str):
+    """Import ``modules`` (returning the first), or raise :class:`MissingExtra` naming ``extra``."""
+    loaded = []
+    for name in modules:
+        try:
+            loaded.append(importlib.import_module(name))
+        except ImportError as err:
+            raise MissingExtra(
+                f"this needs the {extra} extra ({EXTRAS.get(extra, extra)}), which is not "
+                f"installed ({name}: {err.msg}); pip install 'ikgym[{extra}]'") from None
+    return loaded[0] if loaded else None

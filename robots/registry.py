@@ -1,0 +1,26 @@
+"""The robots known by name: ``make_robot("planar3r")``, ``make_robot("puma560")``."""
+
+from __future__ import annotations
+
+from .base import Manipulator
+from .planar import PlanarArm
+from .puma560 import Puma560
+
+
+def planar3r(**kwargs) -> PlanarArm:
+    """The paper's planar 3R: unit lengths and masses (the reading that reproduces eq. (22))."""
+    return PlanarArm(**{"lengths": (1.0, 1.0, 1.0), "masses": (1.0, 1.0, 1.0), **kwargs})
+
+
+#: name -> constructor of every named robot
+ROBOTS = {"planar3r": planar3r, "puma560": Puma560}
+
+
+def make_robot(robot) -> Manipulator:
+    """The robot of that name, or ``robot`` itself if it is already a Manipulator."""
+    if isinstance(robot, Manipulator):
+        return robot
+    if robot not in ROBOTS:
+        raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOTS)} "
+                         f"or pass a Manipulator")
+    return ROBOTS[robot]()
