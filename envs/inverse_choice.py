@@ -9,9 +9,9 @@ from ..inverses import (
     damped_least_squares,
     dynamically_consistent_inverse,
     extended_jacobian_inverse,
+    full_row_rank,
     pseudo_inverse,
 )
-from ..inverses.checks import full_row_rank
 from ..robots import Manipulator
 
 INVERSES = ("ej", "dc", "pinv", "dls")

@@ -6,13 +6,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..inverses.checks import RCOND, regular_mask
-from ..inverses.null_space import dynamically_consistent_frame
+from ..inverses import RCOND, dynamically_consistent_frame, regular_mask
+from ..inverses import transpose as _T
 from ..robots import Manipulator
-
-
-def _T(a: np.ndarray) -> np.ndarray:
-    return np.swapaxes(a, -1, -2)
 
 
 @dataclass(frozen=True)

@@ -10,8 +10,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
 
-from ..inverses.checks import RCOND, regular_mask
-from ..inverses.null_space import dynamically_consistent_frame
+from ..inverses import RCOND, dynamically_consistent_frame, regular_mask
 from ..robots import Manipulator
 from . import quadrature
 from .augmenting_map import AugmentingMap

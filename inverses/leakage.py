@@ -5,10 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from . import checks
-
-
-def _T(a: np.ndarray) -> np.ndarray:
-    return np.swapaxes(a, -1, -2)
+from .small import transpose as _T
 
 
 def torque_null_space_projector(J, J_inv) -> np.ndarray:

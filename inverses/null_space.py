@@ -6,13 +6,11 @@ import numpy as np
 
 from . import checks, small
 from .checks import RCOND
+from .small import transpose as _T
 
 #: orientations of W for s = 1 (see :func:`null_space_basis`)
 ORIENTATIONS = ("continuous", "echelon")
 
-
-def _T(a: np.ndarray) -> np.ndarray:
-    return np.swapaxes(a, -1, -2)
 
 
 def kernel_cofactor(S: np.ndarray) -> np.ndarray:

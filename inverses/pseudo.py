@@ -6,10 +6,7 @@ import numpy as np
 
 from . import checks, small
 from .checks import RCOND
-
-
-def _T(a: np.ndarray) -> np.ndarray:
-    return np.swapaxes(a, -1, -2)
+from .small import transpose as _T
 
 
 def _right_inverse_qr(At: np.ndarray) -> np.ndarray:

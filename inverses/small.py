@@ -14,6 +14,11 @@ import numpy as np
 SMALL = 6
 
 
+def transpose(a: np.ndarray) -> np.ndarray:
+    """A^T over the batch: the last two axes swapped."""
+    return np.swapaxes(a, -1, -2)
+
+
 def _last(a: np.ndarray) -> np.ndarray:
     """View with the two matrix axes first, so that entry [i, j] is a whole batch."""
     return np.moveaxis(a, (-2, -1), (0, 1))

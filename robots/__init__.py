@@ -1,10 +1,11 @@
 """Manipulator models: kinematics k(q), J(q) and dynamics M(q), C(q, q')q', D(q)."""
 
-from .base import Manipulator
+from .base import Manipulator, Terms
 from .extras import MissingExtra, require_extra
 from .planar import PlanarArm
 from .puma560 import Puma560
 from .registry import ROBOTS, make_robot, planar3r
+from .validation import positive_int
 
-__all__ = ["ROBOTS", "Manipulator", "MissingExtra", "PlanarArm", "Puma560", "make_robot",
-           "planar3r", "require_extra"]
+__all__ = ["ROBOTS", "Manipulator", "MissingExtra", "PlanarArm", "Puma560", "Terms", "make_robot",
+           "planar3r", "positive_int", "require_extra"]

@@ -7,10 +7,24 @@ Batched in numpy.linalg's convention: leading axes are the batch, so ``q`` has s
 from __future__ import annotations
 
 from abc import ABC, abstractmethod
+from typing import NamedTuple
 
 import numpy as np
 
 from .validation import finite_array
+
+
+class Terms(NamedTuple):
+    """Every model quantity of one configuration (batch), computed once: :meth:`Manipulator.terms`.
+
+    ``Jdot_qd`` and ``bias`` are ``None`` when no joint velocity was given.
+    """
+
+    y: np.ndarray  #: k(q), (..., m)
+    J: np.ndarray  #: J(q), (..., m, n)
+    M: np.ndarray  #: M(q), (..., n, n)
+    Jdot_qd: np.ndarray | None = None  #: J'(q, q') q', (..., m)
+    bias: np.ndarray | None = None  #: C(q, q') q' + D(q), (..., n)
 
 
 class Manipulator(ABC):
@@ -85,6 +99,14 @@ class Manipulator(ABC):
         rhs = tau - self._coriolis(q, qd) - self._gravity(q)
         return np.linalg.solve(self._inertia(q), rhs[..., None])[..., 0]
 
+    def terms(self, q, qd=None) -> Terms:
+        """One model pass (the idea of Pinocchio's ``computeAllTerms``): y, J, M and, with qd,
+        J'q' and the bias C(q, q')q' + D(q), each computed once. Inner loops call this."""
+        q = self._q(q)
+        if qd is None:
+            return self._terms(q, None)
+        return self._terms(q, self._q(qd, "qd"))
+
     def reaches(self, y) -> bool:
         """Whether the task point y is in the workspace (models override this)."""
         raise NotImplementedError(f"{type(self).__name__} does not describe its workspace")
@@ -95,6 +117,15 @@ class Manipulator(ABC):
         dM = self._inertia_derivative(q)  # [k, l, r] = d_r M_kl
         return (np.einsum("...klr,...l,...r->...k", dM, qd, qd)
                 - 0.5 * np.einsum("...lrk,...l,...r->...k", dM, qd, qd))
+
+    def _terms(self, q: np.ndarray, qd: np.ndarray | None) -> Terms:
+        """:meth:`terms` on validated arrays (models override it to share work)."""
+        y, J = self._forward_jacobian(q)
+        M = self._inertia(q)
+        if qd is None:
+            return Terms(y, J, M)
+        Jdot_qd = np.einsum("...ijr,...j,...r->...i", self._jacobian_derivative(q), qd, qd)
+        return Terms(y, J, M, Jdot_qd, self._coriolis(q, qd) + self._gravity(q))
 
     def _forward_jacobian(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """k(q) and J(q) together (models may share work between them)."""

@@ -29,3 +29,14 @@ def positive_vector(value, name: str, length: int | None = None) -> np.ndarray:
     if np.any(arr <= 0):
         raise ValueError(f"{name} must be positive, got {value!r}")
     return arr
+
+
+def positive_int(value, name: str, minimum: int = 1, maximum: int | None = None) -> int:
+    """An integer in [minimum, maximum] (bools and non-integral floats refused), as ``int``."""
+    integral = isinstance(value, (int, np.integer)) or (
+        isinstance(value, (float, np.floating)) and float(value).is_integer())
+    if isinstance(value, bool) or not integral or value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be at most {maximum}, got {value!r}")
+    return int(value)

@@ -11,8 +11,11 @@ import time
 import numpy as np
 
 from ...fitting import fit
-from ...inverses import dynamically_consistent_inverse, null_space_basis
-from ...inverses.null_space import dynamically_consistent_frame
+from ...inverses import (
+    dynamically_consistent_frame,
+    dynamically_consistent_inverse,
+    null_space_basis,
+)
 from ...robots import Puma560, planar3r
 
 PAPER_SECONDS = 5.0  # the paper's 3R linear fit in Mathematica on a 2.4 GHz PC
