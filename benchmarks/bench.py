@@ -82,11 +82,12 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     rows = {(r, m.name): {"robot": r, "method": m.name, "mode": m.mode, "seconds": 0.0,
                           **({"group": m.group, "seed": m.seed} if getattr(m, "group", "") else {})}
             for r, m in units}
-    units = [(s, r, m) for r, m in units for s in scenarios_for(r)]
-    traces, timing = {}, {}
+    jobs = [(s, r, m) for r, m in units for s in scenarios_for(r)]
+    traces: dict[tuple, object] = {}
+    timing: dict[str, float] = {}
     with ProcessPoolExecutor(max_workers=workers) as pool:
         futures = {pool.submit(run_scenario, s, r, m, maps[(r, m.name)], quick, cycles, seed):
-                   (s, r, m.name) for s, r, m in units}
+                   (s, r, m.name) for s, r, m in jobs}
         for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
                         disable=not progress):
             s, r, name = futures[fut]

@@ -85,7 +85,7 @@ def aggregate(rows: list[dict]) -> list[dict]:
         k = len(rs)
         agg = {"robot": robot, "method": f"{group} ({k} seed{'s' if k > 1 else ''})",
                "group": group, "mode": rs[0].get("mode"), "seeds": k,
-               "seed_list": sorted(r.get("seed") for r in rs),
+               "seed_list": sorted(r["seed"] for r in rs),
                "pareto": f"{sum(bool(r.get('pareto')) for r in rs)}/{k}",
                "failures": sum(any(key.endswith(("_singular", "_diverged_at")) for key in r)
                                for r in rs)}

@@ -20,13 +20,15 @@ class Method:
     mode: str = "-"  #: residual mode (agents: "episode" or "step"; baselines: "-")
     env_kwargs: dict = field(default_factory=dict)
     robot: str | None = None  #: the one robot the method is for (an agent's), or None: every
+    group: str = ""  #: rows of one group are aggregated over seeds (agents); "" for baselines
+    seed: int | None = None  #: the training seed of an agent
 
     def make_policy(self, env):
         """The zero action: the plain inverse, or for EJ methods the Ritz baseline itself."""
         return ZeroPolicy(env.action_space, self.name)
 
     def ritz_map(self, robot: Manipulator, tol: float) -> AugmentingMap | None:
-        if self.inverse != "ej":
+        if self.inverse != "ej" or self.basis is None:
             return None
         return fit(robot, self.basis, degree=self.degree, tol=tol).map
 

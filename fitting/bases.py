@@ -16,8 +16,11 @@ import numpy as np
 
 @runtime_checkable
 class Basis(Protocol):
-    n: int
-    p: int
+    @property
+    def n(self) -> int: ...
+
+    @property
+    def p(self) -> int: ...
 
     def values(self, q: np.ndarray) -> np.ndarray: ...
 

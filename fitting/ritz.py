@@ -92,12 +92,16 @@ def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation)
     return c, approximation_error(c, Q, R, D), float(np.trace(D)), len(nodes) - regular, cond
 
 
-def singular_edge(robot: Manipulator, region: Box, rcond: float = RCOND):
+#: sigma_min / sigma_max of J below which a probe of :func:`singular_edge` counts as singular
+EDGE_RCOND = 1e-6
+
+
+def singular_edge(robot: Manipulator, region: Box):
     """An edge of the box along which J is singular: ((a, b), (upper_a, upper_b)) or None.
 
     Probes every pair of joints at each of the four corners of their face, with the other joints
-    at a few Sobol points: the edge counts when sigma_min / sigma_max < 1e-6 at all of them (the
-    3R's q2 = q3 = 0 on (0, pi/2)^3: all links aligned, whatever q1).
+    at a few Sobol points: the edge counts when sigma_min / sigma_max < ``EDGE_RCOND`` (1e-6) at
+    all of them (the 3R's q2 = q3 = 0 on (0, pi/2)^3: all links aligned, whatever q1).
     """
     n = robot.n
     lo, hi = np.asarray(region.lo), np.asarray(region.hi)
@@ -107,7 +111,7 @@ def singular_edge(robot: Manipulator, region: Box, rcond: float = RCOND):
             q = probe.copy()
             q[:, a] = hi[a] if corner[0] else lo[a]
             q[:, b] = hi[b] if corner[1] else lo[b]
-            if not np.any(regular_mask(robot.jacobian(q), 1e-6)):
+            if not np.any(regular_mask(robot.jacobian(q), EDGE_RCOND)):
                 return (a, b), corner
     return None
 
@@ -131,7 +135,7 @@ def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str):
             dynamically_consistent_frame(J, M, rcond, "echelon")[1][..., -2:, 0]
         if np.any(flips < 0):
             return "sobol", None
-    edge = singular_edge(robot, region, rcond)
+    edge = singular_edge(robot, region)
     return ("duffy" if edge else "gauss"), edge
 
 
@@ -202,7 +206,7 @@ def fit(
         raise ValueError(f"unknown quadrature rule {rule!r}; choose one of "
                          f"{', '.join(quadrature.RULES)} or auto")
     if rule == "duffy" and edge is None:
-        edge = singular_edge(robot, region, rcond)
+        edge = singular_edge(robot, region)
     if rule == "duffy" and edge is None:
         raise ValueError("rule='duffy' needs an edge of the region along which J is singular; "
                          "there is none here: use rule='gauss'")
@@ -213,7 +217,7 @@ def fit(
 
     previous, change, result = None, np.inf, None
     for size in _refinements(rule, robot.n, points, max_points):
-        if rule == "duffy":
+        if edge is not None:  # the Duffy rule (edge is set exactly when rule == "duffy")
             nodes, weights = quadrature.duffy(region, size, *edge)
         elif rule == "gauss":
             nodes, weights = quadrature.gauss_legendre(region, size)

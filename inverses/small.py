@@ -53,7 +53,7 @@ def _substitute(T: np.ndarray, B: np.ndarray, order) -> np.ndarray:
     batch = np.broadcast_shapes(T.shape[:-2], B.shape[:-2])
     t, b = _last(T), _last(np.broadcast_to(B, batch + B.shape[-2:]))
     X = np.empty(b.shape)
-    done = []
+    done: list[int] = []
     for i in order:
         acc = b[i] - sum(t[i, j] * X[j] for j in done)
         X[i] = acc / t[i, i]

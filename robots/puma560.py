@@ -48,8 +48,7 @@ class Puma560(Manipulator):
         return (np.sin(q1), np.cos(q1), np.sin(q2), np.cos(q2), np.sin(q3), np.cos(q3),
                 np.sin(q2 + q3), np.cos(q2 + q3))
 
-    @staticmethod
-    def _reach(q):
+    def _reach(self, q):
         """r and its partial derivatives up to second order in (q2, q3)."""
         q2, q3 = q[..., 1], q[..., 2]
         s2, c2, s23, c23 = np.sin(q2), np.cos(q2), np.sin(q2 + q3), np.cos(q2 + q3)

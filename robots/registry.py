@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 from .base import Manipulator
 from .planar import PlanarArm
 from .puma560 import Puma560
@@ -13,7 +15,7 @@ def planar3r(**kwargs) -> PlanarArm:
 
 
 #: name -> constructor of every named robot
-ROBOTS = {"planar3r": planar3r, "puma560": Puma560}
+ROBOTS: dict[str, Callable[[], Manipulator]] = {"planar3r": planar3r, "puma560": Puma560}
 
 
 def make_robot(robot) -> Manipulator:

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from ...fitting import fit
+from ...fitting import FitReport, fit
 from ...inverses import (
     dynamically_consistent_frame,
     dynamically_consistent_inverse,
@@ -57,7 +57,7 @@ def models_and_inverses(N: int = 10_000) -> dict:
     return out
 
 
-def fits() -> list[tuple[str, float, object]]:
+def fits() -> list[tuple[str, float, FitReport]]:
     """Ritz fits at the sizes that converge to 1e-4 in the coefficients."""
     rows = []
     for label, robot, basis in (("3R linear", planar3r(), "linear"),

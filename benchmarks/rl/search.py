@@ -48,7 +48,7 @@ from pathlib import Path
 from ...fitting.files import write_atomic
 
 #: (algo, mode) -> (search budget in env steps, {setting label: hyperparameter overrides})
-GRID = {
+GRID: dict[tuple[str, str], tuple[int, dict[str, dict]]] = {
     ("ppo", "episode"): (30_000, {
         "lr 1e-3, log_std -1": {"learning_rate": 1e-3, "policy_kwargs": {"log_std_init": -1.0}},
         "lr 3e-4, log_std -1": {"learning_rate": 3e-4, "policy_kwargs": {"log_std_init": -1.0}},
@@ -91,7 +91,7 @@ def _run(algo: str, mode: str, budget: int, label: str, overrides: dict, seed: i
 
 
 def summarise(runs: list[dict]) -> list[dict]:
-    rows = {}
+    rows: dict[tuple, list[dict]] = {}
     for r in runs:
         rows.setdefault((r["algo"], r["mode"], r["setting"]), []).append(r)
     out = []

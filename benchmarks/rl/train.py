@@ -147,7 +147,7 @@ class EpisodeDecision(gym.Wrapper):
         total, steps = 0.0, 0
         while True:
             obs, reward, terminated, truncated, info = self.env.step(action)
-            total, steps = total + reward, steps + 1
+            total, steps = total + float(reward), steps + 1
             if terminated or truncated:
                 return obs, total, True, False, {**info, "env_steps": steps}
 
@@ -211,7 +211,7 @@ def progress_callback(total: int, label: str, disable: bool, eval_env=None, poin
 
 
 def versions() -> dict:
-    out = {"python": platform.python_version()}
+    out: dict[str, str | None] = {"python": platform.python_version()}
     for pkg in ("ikgym", "stable-baselines3", "torch", "gymnasium", "numpy"):
         try:
             out[pkg] = version(pkg)

@@ -85,7 +85,7 @@ class Reparametrised(Puma560):
         qq = np.array(q, dtype=float, copy=True)
         qq[..., 1] = self.s2 * q[..., 1] + self.o2
         qq[..., 2] = self.s3 * q[..., 2] + self.o3
-        r, r2, r3, r22, r23, r33 = Puma560._reach(qq)
+        r, r2, r3, r22, r23, r33 = super()._reach(qq)
         s2, s3 = self.s2, self.s3
         return r, s2 * r2, s3 * r3, r22, s2 * s3 * r23, r33
 
@@ -220,13 +220,13 @@ def fit(robot, nodes, w, weight="det JM^-1J^T", orientation="continuous") -> Fit
     return Fit(c, approximation_error(c, Q, R, D) / np.trace(D), Q, R, D, ing, nodes, w)
 
 
-def sign_free_fit(f: Fit, starts, iters: int = 50) -> tuple[np.ndarray, float]:
+def sign_free_fit(f: Fit, starts, iters: int = 50) -> tuple[np.ndarray | None, float]:
     """Minimise E_|.|(c) = int (c^T P c - 2 |c^T W| + 1) m dq, the functional with the sign of
     K chosen at every node to suit Dh (J^E# cannot tell Dh from -Dh), by alternating between
     signs sigma = sign(c^T W) and c = Q^-1 R_sigma from several starts. Returns best c, E/D."""
     wm = f.weights[f.ing.regular] * f.ing.m
     Wv = f.ing.W[:, :, 0]
-    best = (None, np.inf)
+    best: tuple[np.ndarray | None, float] = (None, np.inf)
     for c in starts:
         c = np.asarray(c, dtype=float).reshape(-1)
         for _ in range(iters):
@@ -299,13 +299,13 @@ def case_list():
         ("base", "printed model, (0,pi/2)^4", P, CUBE4, "det JM^-1J^T"),
         ("base", "printed model, (0,pi/2)^3, q4 = 0", P, CUBE3, "det JM^-1J^T"),
     ]
-    for label, kw in [("k: q2 -> -q2", dict(s2=-1)), ("k: q3 -> -q3", dict(s3=-1)),
-                      ("k: q2,q3 -> -q2,-q3", dict(s2=-1, s3=-1)),
-                      ("k: q2 -> q2 + pi/2", dict(o2=pi / 2)),
-                      ("k: q2 -> q2 - pi/2", dict(o2=-pi / 2)),
-                      ("k: q3 -> q3 + pi/2", dict(o3=pi / 2)),
-                      ("k: q3 -> q3 - pi/2", dict(o3=-pi / 2)),
-                      ("k: q3 -> q3 + pi (Craig)", dict(o3=pi))]:
+    reparametrisations: list[tuple[str, dict[str, float]]] = [
+        ("k: q2 -> -q2", dict(s2=-1)), ("k: q3 -> -q3", dict(s3=-1)),
+        ("k: q2,q3 -> -q2,-q3", dict(s2=-1, s3=-1)),
+        ("k: q2 -> q2 + pi/2", dict(o2=pi / 2)), ("k: q2 -> q2 - pi/2", dict(o2=-pi / 2)),
+        ("k: q3 -> q3 + pi/2", dict(o3=pi / 2)), ("k: q3 -> q3 - pi/2", dict(o3=-pi / 2)),
+        ("k: q3 -> q3 + pi (Craig)", dict(o3=pi))]
+    for label, kw in reparametrisations:
         rows.append(("H1", label, Reparametrised(**kw), CUBE3, "det JM^-1J^T"))
     for label, box in [("Q = (-pi/2,pi/2)^3", Box.cube(3, -pi / 2, pi / 2)),
                        ("Q = (0,pi)^3", Box.cube(3, 0, pi)),
@@ -417,7 +417,8 @@ def functional_and_leakage():
     d_pinv = leak_stats(P, n_k, w_k)[2]
     J = P.jacobian(n_k)
     for name, c in cands:
-        means = [leak_stats(P, *nodes_for(P, CUBE3, "gauss", k), c)[0] for k in sizes[:-1]]
+        means = [leak_stats(P, nodes, w, c)[0]
+                 for nodes, w in (nodes_for(P, CUBE3, "gauss", k) for k in sizes[:-1])]
         mean_d, med_d, d, ok = leak_stats(P, n_k, w_k, c)
         extra = f"{'-':>11} {'-':>12}"
         if c is not None:
@@ -450,12 +451,16 @@ def paper_run(fits):
                ("J^DC#", {"inverse": "dc"})]
     for name, kwargs in methods:
         env = KinematicEnv("puma560", task="reach", **kwargs)
-        tr = rollout(env, ZeroPolicy(env.action_space))
+        tr = rollout(env, _zero_policy(env))
         note = f"  (ended at t = {tr.t[-1]:.2f} s: {tr.singular})" if tr.singular else ""
         d, q = tr.leakage[1:], tr.q[-1]
         print(f"  {name:25} mean delta = {np.mean(d):9.3g}  max = {np.max(d):9.3g}  "
               f"|e(T)| = {tr.task_error[-1]:.1e}  q(T) = ({', '.join(f'{x:+.3f}' for x in q)})"
               f"{note}")
+
+
+def _zero_policy(env) -> ZeroPolicy:
+    return ZeroPolicy(env.action_space)
 
 
 def planar_robustness():
@@ -465,7 +470,7 @@ def planar_robustness():
         if k == "sobol":
             nodes, w = sobol(Box.cube(3), 2**17, seed=0)
         else:
-            nodes, w = gauss_legendre(Box.cube(3), k)
+            nodes, w = gauss_legendre(Box.cube(3), int(k))
         f = fit(planar3r(), nodes, w)
         g = fit(planar3r(), nodes, w, orientation="W3>0")
         rule = "Sobol 2^17" if k == "sobol" else f"{k:2}/axis"
