@@ -46,8 +46,15 @@ def run_json(capsys, *argv) -> dict:
 def test_fit_json_reproduces_eq22(capsys):
     data = run_json(capsys, "--points", "4096")
     assert np.round(data["coefficients"], 3).tolist() == EQ22
-    assert data["points"] == 2 * 13**3 and data["rule"] == "duffy"  # 2 k^3 nodes, k = 13
+    assert data["rule"] == "duffy"
     assert 0 < data["relative_error"] < 1 and data["seconds"] > 0
+
+
+@pytest.mark.regression
+def test_fit_json_points_of_the_duffy_rule(capsys):
+    """Snapshot, not an independent check: --points 4096 gives today's Duffy rule of 2 k^3
+    nodes with k = 13 (the rounding of ``_refinements``)."""
+    assert run_json(capsys, "--points", "4096")["points"] == 2 * 13**3
 
 
 def test_fit_json_without_a_coarser_rule_is_still_strict_json(capsys):

@@ -30,9 +30,6 @@ import gymnasium as gym
 import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env as gym_check_env
-from stable_baselines3.common.env_checker import check_env as sb3_check_env
-from stable_baselines3.common.evaluation import evaluate_policy
-from stable_baselines3.common.monitor import Monitor
 
 from ikgym.envs import BACKENDS, ENV_IDS, INVERSES, DynamicEnv, KinematicEnv, baseline_policy
 from ikgym.envs.tasks import REACH
@@ -106,7 +103,7 @@ def configurations():
 
 
 # -- the env checkers ---------------------------------------------------------------------------
-@pytest.mark.parametrize("checker", ["gymnasium", "sb3"])
+@pytest.mark.parametrize("checker", ["gymnasium", pytest.param("sb3", marks=pytest.mark.rl)])
 @pytest.mark.parametrize(("env_id", "kwargs"), list(configurations()))
 def test_env_checkers_pass_without_warnings(env_id, kwargs, checker):
     env = make(env_id, **kwargs)
@@ -115,7 +112,8 @@ def test_env_checkers_pass_without_warnings(env_id, kwargs, checker):
         if checker == "gymnasium":
             gym_check_env(env, skip_render_check=True)
         else:
-            sb3_check_env(env)
+            env_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+            env_checker.check_env(env)
     assert [str(w.message) for w in caught] == []
 
 
@@ -577,7 +575,10 @@ def test_baseline_policy_predicts_zeros(env_id, inverse):
     assert batch.shape == (2,) + env.action_space.shape and not np.any(batch)
 
 
+@pytest.mark.rl
 def test_baseline_policy_with_evaluate_policy():
+    evaluate_policy = pytest.importorskip("stable_baselines3.common.evaluation").evaluate_policy
+    Monitor = pytest.importorskip("stable_baselines3.common.monitor").Monitor
     env = Monitor(gym.make(P3R, inverse="ej", duration=1.0))  # 20 steps
     policy = baseline_policy(env)
     with warnings.catch_warnings(record=True) as caught:

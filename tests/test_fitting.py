@@ -14,14 +14,13 @@ from math import comb
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
 from ikgym.fitting import (
     SCHEMA,
     AugmentingMap,
-    Basis,
     Box,
     FitReport,
     Fourier,
@@ -45,16 +44,13 @@ from ikgym.inverses import (
     extended_jacobian_inverse,
     null_space_basis,
 )
-from ikgym.robots import PlanarArm, Puma560, planar3r
 
-PROPERTY = settings(deadline=None, max_examples=10)
+from conftest import PUMA, R3, R4, central_difference
 
-R3 = planar3r()
-R4 = PlanarArm([1, 1, 1, 1], [1, 1, 1, 1])
-PUMA = Puma560()
 HALF_PI = np.pi / 2
 
 EQ22 = (0.485, -0.064, 0.107)  # paper, 3R, linear basis, (0, pi/2)^3
+#: snapshots of our own converged output (regression tests only, not independent checks)
 EQ22_CONVERGED = (0.48541, -0.06392, 0.10699)  # measured: converged Duffy and Gauss rules
 EQ24 = (-0.0274, -0.1862, 0.04414, 0.0)  # paper, PUMA 560, linear basis, (0, pi/2)^4
 PUMA_CONTINUOUS = (-0.00579, -0.06396, -0.02788, 0.0)  # measured, orientation="continuous"
@@ -62,16 +58,6 @@ PUMA_CONTINUOUS = (-0.00579, -0.06396, -0.02788, 0.0)  # measured, orientation="
 
 def configurations(n: int, lo: float = -2.0, hi: float = 2.0):
     return hnp.arrays(float, (n,), elements=st.floats(lo, hi, allow_nan=False))
-
-
-def finite_difference(f, q: np.ndarray, step: float = 1e-6) -> np.ndarray:
-    """Central differences of f: R^n -> R^k, shape (k, n)."""
-    cols = []
-    for j in range(q.size):
-        e = np.zeros_like(q)
-        e[j] = step
-        cols.append((f(q + e) - f(q - e)) / (2 * step))
-    return np.stack(cols, axis=-1)
 
 
 def ritz_at(robot, basis, nodes, weights, orientation="echelon"):
@@ -88,11 +74,10 @@ BASES = [
 
 
 @pytest.mark.parametrize("basis", BASES, ids=repr)
-@PROPERTY
 @given(data=st.data())
 def test_basis_jacobian_matches_finite_differences(basis, data):
     q = data.draw(configurations(basis.n))
-    fd = finite_difference(basis.values, q)
+    fd = central_difference(basis.values, q)
     assert basis.jacobian(q).shape == (basis.p, basis.n)
     np.testing.assert_allclose(basis.jacobian(q), fd, atol=1e-6 * (1 + np.abs(fd).max()))
 
@@ -104,7 +89,6 @@ def test_basis_is_batched(basis):
     assert V.shape == (5, 2, basis.p) and D.shape == (5, 2, basis.p, basis.n)
     np.testing.assert_allclose(V[3, 1], basis.values(q[3, 1]))
     np.testing.assert_allclose(D[3, 1], basis.jacobian(q[3, 1]))
-    assert isinstance(basis, Basis)
 
 
 @pytest.mark.parametrize("n", [2, 3, 4, 6])
@@ -165,7 +149,6 @@ def boxes(draw, n_max: int = 4):
     return Box(tuple(lo), tuple(lo + width))
 
 
-@PROPERTY
 @given(box=boxes(), per_axis=st.integers(1, 6))
 def test_gauss_weights_sum_to_volume_and_nodes_lie_inside(box, per_axis):
     nodes, weights = gauss_legendre(box, per_axis)
@@ -175,7 +158,6 @@ def test_gauss_weights_sum_to_volume_and_nodes_lie_inside(box, per_axis):
     assert (nodes > np.array(box.lo)).all() and (nodes < np.array(box.hi)).all()  # open box
 
 
-@PROPERTY
 @given(box=boxes(), points=st.integers(1, 3000), seed=st.integers(0, 100))
 def test_sobol_weights_sum_to_volume(box, points, seed):
     nodes, weights = sobol(box, points, seed)
@@ -191,7 +173,6 @@ def monomial_integral(box: Box, a) -> float:
     return float(np.prod((hi ** (a + 1) - lo ** (a + 1)) / (a + 1)))
 
 
-@PROPERTY
 @given(box=boxes(3), per_axis=st.integers(1, 5), data=st.data())
 def test_gauss_integrates_polynomials_exactly(box, per_axis, data):
     # k nodes per axis: exact up to degree 2k - 1 in each variable
@@ -255,7 +236,6 @@ def direct_eq13(robot, basis, c, nodes, weights, orientation):
 
 
 @pytest.mark.parametrize("case", FUNCTIONAL_CASES, ids=str)
-@PROPERTY
 @given(seed=st.integers(0, 2**32 - 1), scale=st.sampled_from([0.1, 1.0, 3.0]))
 def test_eq21_equals_direct_quadrature_of_eq13(case, seed, scale):
     robot, basis, orientation, per_axis = FUNCTIONAL_CASES[case]
@@ -303,7 +283,6 @@ def fitted_3r_polynomial():
     return report, ritz_at(R3, report.map.basis, nodes, weights)
 
 
-@PROPERTY
 @given(d=hnp.arrays(float, (9, 1), elements=st.floats(-1, 1)))
 def test_fitted_coefficients_minimise_eq21(fitted_3r_polynomial, d):
     report, (Q, R, D) = fitted_3r_polynomial
@@ -331,7 +310,10 @@ def test_eq22_reproduced_to_the_printed_decimals(kwargs):
     assert tuple(np.round(c, 3)) == EQ22
 
 
+@pytest.mark.regression
 def test_eq22_converged_value():
+    """Snapshot, not an independent check: today's converged 3R coefficients (the independent
+    ones are the paper's digits, above, and Duffy against plain Gauss, below)."""
     report = fit(R3, tol=1e-5)
     np.testing.assert_allclose(report.coefficients[:, 0], EQ22_CONVERGED, atol=3e-5)
     assert report.quadrature_error < 1e-5
@@ -388,8 +370,15 @@ def test_continuous_orientation_does_not_give_eq24():
     report = fit(PUMA, points=2**14, rule="sobol", orientation="continuous")
     c = report.coefficients[:, 0]
     assert abs(c[3]) < 1e-12
-    np.testing.assert_allclose(c, PUMA_CONTINUOUS, atol=1e-4)
     assert np.abs(c - EQ24).max() > 0.1
+
+
+@pytest.mark.regression
+def test_continuous_orientation_value():
+    """Snapshot, not an independent check: today's PUMA coefficients with the continuous W
+    (the README's second PUMA row)."""
+    report = fit(PUMA, points=2**14, rule="sobol", orientation="continuous")
+    np.testing.assert_allclose(report.coefficients[:, 0], PUMA_CONTINUOUS, atol=1e-4)
 
 
 # -- s = 2: the 4-link planar arm ------------------------------------------------------------------
@@ -413,7 +402,6 @@ def test_s2_fit_shapes(fitted_4r):
     assert len(coefficients) == 4
 
 
-@PROPERTY
 @given(q=configurations(4, 0.05, HALF_PI - 0.05))
 def test_s2_fitted_extended_inverse_is_a_right_inverse(fitted_4r, q):
     amap = fitted_4r.map
@@ -485,13 +473,12 @@ def test_with_residual(fourier_map):
 
 @pytest.mark.parametrize("basis,s", [(Linear(3), 1), (Polynomial(3, 3), 1), (Fourier(3, 2), 2),
                                      (Polynomial(4, 2), 2)], ids=repr)
-@PROPERTY
 @given(data=st.data())
 def test_map_h_and_Dh_agree_by_finite_differences(basis, s, data):
     c = data.draw(hnp.arrays(float, (basis.p, s), elements=st.floats(-1, 1)))
     q = data.draw(configurations(basis.n, -1.5, 1.5))
     amap = AugmentingMap(basis, c)
-    fd = finite_difference(amap.h, q)
+    fd = central_difference(amap.h, q)
     np.testing.assert_allclose(amap.Dh(q), fd, atol=1e-6 * (1 + np.abs(fd).max()))
 
 

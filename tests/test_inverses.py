@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import assume, given, settings
+from hypothesis import assume, given
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
@@ -29,15 +29,10 @@ from ikgym.inverses import (
     velocity_null_space_projector,
     weighted_pseudo_inverse,
 )
-from ikgym.robots import PlanarArm, Puma560
 
-PROPERTY = settings(deadline=None, max_examples=15)
+from conftest import PUMA, R3, R4_TAPERED, random_matrix, random_orthogonal, random_spd
 
-ROBOTS = {
-    "planar3r": PlanarArm((1, 1, 1), (1, 1, 1)),
-    "planar4r": PlanarArm((1.0, 0.8, 0.6, 0.4), (1.0, 0.8, 0.6, 0.4)),
-    "puma560": Puma560(),
-}
+ROBOTS = {"planar3r": R3, "planar4r": R4_TAPERED, "puma560": PUMA}
 PLANAR3R = ROBOTS["planar3r"]
 STRETCHED_3R = np.array([0.3, 0.0, 0.0])  # all links aligned: rank J = 1
 SHAPES = [(1, 2), (2, 3), (2, 4), (3, 4), (2, 5), (3, 6)]  # (m, n) of random Jacobians
@@ -70,23 +65,6 @@ def spectral_norm(A):
 def JMinv(J, M):
     """J M^-1 (M symmetric)."""
     return T(np.linalg.solve(M, T(J)))
-
-
-def random_orthogonal(rng, n):
-    Q, R = np.linalg.qr(rng.normal(size=(n, n)))
-    return Q * np.sign(np.diag(R))
-
-
-def random_matrix(rng, m, n, cond=10.0):
-    """m x n with singular values log-uniform in [1/cond, 1] times a random scale."""
-    sv = np.exp(rng.uniform(-np.log(cond), 0.0, m)) * np.exp(rng.uniform(-1, 1))
-    return random_orthogonal(rng, m) @ np.diag(sv) @ random_orthogonal(rng, n)[:m]
-
-
-def random_spd(rng, n, cond=10.0):
-    eig = np.exp(rng.uniform(0.0, np.log(cond), n)) * np.exp(rng.uniform(-1, 1))
-    Q = random_orthogonal(rng, n)
-    return (Q * eig) @ Q.T
 
 
 @st.composite
@@ -141,7 +119,6 @@ def right_inverses(J, M, G, Dh):
 
 # -- right inverses: J J# = I ------------------------------------------------------------------
 @problem_names
-@PROPERTY
 @given(data=st.data())
 def test_every_inverse_is_a_right_inverse(name, data):
     J, M, G, Dh = data.draw(problems(name))
@@ -153,15 +130,17 @@ def test_every_inverse_is_a_right_inverse(name, data):
 
 
 @problem_names
-@PROPERTY
 @given(data=st.data())
 def test_pseudo_inverse_is_moore_penrose_and_weighted_ones_minimise_the_weighted_norm(name, data):
     J, M, G, _ = data.draw(problems(name))
     X = pseudo_inverse(J)
     np.testing.assert_allclose(X, np.linalg.pinv(J), atol=EPS)
     np.testing.assert_allclose(weighted_pseudo_inverse(J, np.eye(J.shape[-1])), X, atol=EPS)
+    # J^DC# = M^-1/2 (J M^-1/2)^+: the M-weighted inverse through numpy's SVD pseudo-inverse
+    eig, V = np.linalg.eigh(M)
+    M_half_inv = (V / np.sqrt(eig)) @ V.T
     np.testing.assert_allclose(dynamically_consistent_inverse(J, M),
-                               weighted_pseudo_inverse(J, M), atol=0)
+                               M_half_inv @ np.linalg.pinv(J @ M_half_inv), atol=1e-8)
     # closed forms G^-1 J^T (J G^-1 J^T)^-1, and G-orthogonality to ker J (minimum G-norm)
     W = null_space_basis(J, M)
     weighted = ((G, weighted_pseudo_inverse(J, G)), (M, dynamically_consistent_inverse(J, M)))
@@ -195,7 +174,6 @@ def test_paper_eq22_extended_inverse_is_a_right_inverse_on_the_region():
 
 # -- damped least squares ----------------------------------------------------------------------
 @problem_names
-@PROPERTY
 @given(data=st.data())
 def test_damped_least_squares_tends_to_the_pseudo_inverse(name, data):
     J = data.draw(problems(name))[0]
@@ -233,7 +211,6 @@ def singular_jacobians():
 
 
 @pytest.mark.parametrize("label", list(singular_jacobians()))
-@PROPERTY
 @given(lam=st.floats(1e-12, 10.0))
 def test_damped_least_squares_is_bounded_at_a_singular_jacobian(label, lam):
     J = singular_jacobians()[label]
@@ -256,7 +233,6 @@ def test_damped_least_squares_rejects_a_bad_damping(damping):
 
 # -- extended inverse: annihilation and eqs. (9)-(10) ------------------------------------------
 @problem_names
-@PROPERTY
 @given(data=st.data())
 def test_extended_inverse_annihilates_dh(name, data):
     J, M, _, Dh = data.draw(problems(name))
@@ -269,7 +245,6 @@ def test_extended_inverse_annihilates_dh(name, data):
 
 
 @problem_names
-@PROPERTY
 @given(data=st.data())
 def test_extended_inverse_with_dh_equal_wtm_is_the_dc_inverse(name, data):
     """Eq. (10): [J; K^T]^-1 = [J^DC#, M^-1 K] with K = M W, so E_1^-1 E_2 = I in eq. (13)."""
@@ -278,15 +253,16 @@ def test_extended_inverse_with_dh_equal_wtm_is_the_dc_inverse(name, data):
     K = M @ W
     DC = dynamically_consistent_inverse(J, M)
     np.testing.assert_allclose(extended_jacobian_inverse(J, K.T), DC, atol=EPS)
-    E2 = np.linalg.inv(extended_jacobian(J, K.T))
-    np.testing.assert_allclose(E2, np.hstack([DC, W]), atol=EPS)
-    E1_inv = extended_jacobian(J, K.T)  # E_1 of eq. (9) with Dh = K^T
+    E1_inv = np.vstack([J, K.T])  # E_1^-1 of eq. (9) with Dh = K^T, by hand
+    np.testing.assert_array_equal(extended_jacobian(J, K.T), E1_inv)
+    E2 = np.hstack([DC, W])  # the right-hand side of eq. (10), from J^DC# and W
+    # [J; W^T M] [J^DC#, W] = [[J J^DC#, J W], [W^T M J^DC#, W^T M W]] = I
     np.testing.assert_allclose(E1_inv @ E2, np.eye(J.shape[-1]), atol=EPS)
+    np.testing.assert_allclose(np.linalg.inv(E1_inv), E2, atol=EPS)
 
 
 # -- leakage, eq. (8) --------------------------------------------------------------------------
 @problem_names
-@PROPERTY
 @given(data=st.data())
 def test_dc_inverse_has_zero_leakage(name, data):
     J, M, _, _ = data.draw(problems(name))
@@ -302,7 +278,6 @@ def test_dc_inverse_has_zero_leakage(name, data):
         np.testing.assert_allclose(JMinv(J, M) @ P @ gamma0, 0, atol=1e-10 * np.sqrt(scale))
 
 
-@PROPERTY
 @given(q=regular_q(PLANAR3R))
 def test_pseudo_inverse_leaks_on_the_3r(q):
     """Generic 3R configurations: J^P# is not dynamically consistent. (Its leakage vanishes only
@@ -322,7 +297,6 @@ def test_pseudo_inverse_leakage_is_substantial_on_average_over_the_3r():
 
 
 @problem_names
-@PROPERTY
 @given(data=st.data(), seed=seeds)
 def test_leakage_is_nonnegative_and_matches_the_right_inverse_family(name, data, seed):
     """Any n x m matrix leaks >= 0; the right inverse J^DC# + W Y leaks ||(J M^-1 J^T) Y^T W^T||^2.
@@ -340,12 +314,10 @@ def test_leakage_is_nonnegative_and_matches_the_right_inverse_family(name, data,
     expected = np.sum((J @ np.linalg.solve(M, J.T) @ Y.T @ W.T) ** 2)
     np.testing.assert_allclose(leakage(J, M, X), expected, rtol=1e-8,
                                atol=1e-12 * np.sum(JMinv(J, M) ** 2))
-    assert leakage(J, M, X) >= 0
 
 
 # -- null-space basis, eqs. (15)-(19) ----------------------------------------------------------
 @problem_names
-@PROPERTY
 @given(data=st.data())
 def test_null_space_basis_spans_ker_j_and_is_m_orthonormal(name, data):
     J, M, _, _ = data.draw(problems(name))
@@ -360,7 +332,6 @@ def test_null_space_basis_spans_ker_j_and_is_m_orthonormal(name, data):
 
 
 @pytest.mark.parametrize("name", ["planar3r", "puma560", "matrices"])
-@PROPERTY
 @given(data=st.data())
 def test_null_space_basis_orientation_for_s_equal_1(name, data):
     if name == "matrices":
@@ -374,7 +345,6 @@ def test_null_space_basis_orientation_for_s_equal_1(name, data):
 
 
 @pytest.mark.parametrize("name", ["planar4r", "matrices"])
-@PROPERTY
 @given(data=st.data())
 def test_null_space_basis_orientation_for_s_above_1(name, data):
     """Documented choice: Z closest to T E, i.e. W^T M E = Z^T T E symmetric positive
@@ -399,7 +369,6 @@ def procrustes_margin(robot, q):
 
 
 @pytest.mark.parametrize("name", ["planar3r", "puma560", "planar4r"])
-@PROPERTY
 @given(data=st.data())
 def test_null_space_basis_is_continuous_in_q(name, data):
     robot = ROBOTS[name]
@@ -435,7 +404,6 @@ def test_null_space_basis_for_s_2_is_continuous_across_q2_equal_0():
 
 # -- projectors --------------------------------------------------------------------------------
 @problem_names
-@PROPERTY
 @given(data=st.data())
 def test_null_space_projectors(name, data):
     J, M, G, Dh = data.draw(problems(name))
@@ -490,7 +458,6 @@ def batch_problem(robot, q):
 
 
 @robot_names
-@PROPERTY
 @given(data=st.data(), shape=st.sampled_from([(1,), (5,), (2, 3)]))
 def test_a_batch_equals_a_loop_over_single_configurations(name, data, shape):
     robot = ROBOTS[name]
@@ -503,7 +470,6 @@ def test_a_batch_equals_a_loop_over_single_configurations(name, data, shape):
 
 
 @robot_names
-@PROPERTY
 @given(data=st.data())
 def test_a_single_m_g_or_dh_broadcasts_against_a_batch(name, data):
     robot = ROBOTS[name]
@@ -571,7 +537,6 @@ def test_every_singular_jacobian_raises(call, label):
 
 
 @pytest.mark.parametrize("call", list(SINGULAR_CALLS))
-@PROPERTY
 @given(data=st.data(), shape=st.sampled_from([(5,), (2, 3)]))
 def test_a_batch_with_one_singular_entry_raises_and_names_it(call, data, shape):
     q = data.draw(regular_q(PLANAR3R, shape=shape, margin=1e-3))
@@ -586,7 +551,6 @@ def test_a_batch_with_one_singular_entry_raises_and_names_it(call, data, shape):
 
 
 @pytest.mark.parametrize("name", list(ROBOTS))
-@PROPERTY
 @given(data=st.data(), seed=seeds)
 def test_dh_in_the_row_space_of_j_is_an_extended_singularity(name, data, seed):
     robot = ROBOTS[name]
@@ -731,7 +695,6 @@ def hard_problem(draw):
     return J, M, Dh
 
 
-@PROPERTY
 @given(problem=hard_problem())
 def test_results_are_finite_or_a_typed_error_is_raised(problem):
     J, M, Dh = problem

@@ -9,20 +9,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from ikgym.robots import Manipulator, PlanarArm, Puma560, planar3r
+from ikgym.robots import Manipulator, PlanarArm, Puma560
 
-ROBOTS = {
-    "3R-unit": planar3r(),
-    "3R-uneven": PlanarArm((0.5, 1.2, 0.8), (2.0, 0.7, 1.5)),
-    "3R-long-light": PlanarArm((2.0, 1.5, 0.3), (0.2, 0.4, 3.0), gravity=3.7),
-    "2R": PlanarArm((1.0, 0.6), (1.0, 3.0)),
-    "4R": PlanarArm((0.4, 0.9, 0.3, 1.1), (1.2, 0.5, 2.0, 0.8)),
-    "puma560": Puma560(),
-}
+from conftest import ROBOTS, H, central_difference
+
 PLANAR = {k: v for k, v in ROBOTS.items() if isinstance(v, PlanarArm)}
 PLANAR_3R = {k: v for k, v in PLANAR.items() if v.n == 3}
 
@@ -31,7 +25,6 @@ planar_robots = pytest.mark.parametrize("robot", PLANAR.values(), ids=PLANAR.key
 planar_3r = pytest.mark.parametrize("robot", PLANAR_3R.values(), ids=PLANAR_3R.keys())
 
 BATCH, N_MAX = 8, 4  # configurations per example; the largest n among ROBOTS
-FAST = settings(deadline=None, max_examples=50)
 
 
 def _batch(lo, hi, **kw):
@@ -44,19 +37,7 @@ q_any = _batch(-np.pi, np.pi)
 q_box = _batch(0.0, np.pi / 2, exclude_min=True, exclude_max=True)  # the paper's region Q
 qd_any = _batch(-5.0, 5.0)
 
-H = 1e-6  # central differences: truncation O(H^2), round-off O(eps / H); both ~1e-10 here
 FD_TOL = 1e-7
-
-
-def central_difference(f, q, h=H):
-    """d f / d q by central differences, the derivative index last: ``f(q).shape + (n,)``."""
-    q = np.asarray(q, dtype=float)
-    cols = []
-    for r in range(q.shape[-1]):
-        e = np.zeros(q.shape[-1])
-        e[r] = h
-        cols.append((f(q + e) - f(q - e)) / (2 * h))
-    return np.stack(cols, axis=-1)
 
 
 def mdot(robot: Manipulator, q, qd):
@@ -66,7 +47,6 @@ def mdot(robot: Manipulator, q, qd):
 
 # -- kinematics ---------------------------------------------------------------------------------
 @robots
-@FAST
 @given(q=q_any)
 def test_jacobian_matches_finite_differences(robot, q):
     q = q[:, : robot.n]
@@ -76,7 +56,6 @@ def test_jacobian_matches_finite_differences(robot, q):
 
 
 @robots
-@FAST
 @given(q=q_any)
 def test_jacobian_derivative_matches_finite_differences(robot, q):
     q = q[:, : robot.n]
@@ -88,7 +67,6 @@ def test_jacobian_derivative_matches_finite_differences(robot, q):
 
 
 @robots
-@FAST
 @given(q=q_any, qd=qd_any)
 def test_jacobian_dot(robot, q, qd):
     q, qd = q[:, : robot.n], qd[:, : robot.n]
@@ -114,7 +92,6 @@ def test_batch_shapes_and_single_configuration():
 
 
 @planar_robots
-@FAST
 @given(q=q_any)
 def test_planar_forward_is_sum_of_link_vectors(robot, q):
     q = q[:, : robot.n]
@@ -124,7 +101,6 @@ def test_planar_forward_is_sum_of_link_vectors(robot, q):
     np.testing.assert_allclose(robot.forward(q), expected, atol=1e-12)
 
 
-@FAST
 @given(q=q_any)
 def test_puma_forward_is_the_printed_expression(q):
     s1, s2, s3 = np.sin(q[:, :3]).T
@@ -136,7 +112,6 @@ def test_puma_forward_is_the_printed_expression(q):
 
 # -- inertia ------------------------------------------------------------------------------------
 @robots
-@FAST
 @given(q=q_any)
 def test_inertia_derivative_matches_finite_differences(robot, q):
     q = q[:, : robot.n]
@@ -153,14 +128,12 @@ def _assert_spd(M):
 
 
 @robots
-@FAST
 @given(q=q_box)
 def test_inertia_spd_on_paper_region(robot, q):
     _assert_spd(robot.inertia(q[:, : robot.n]))
 
 
 @robots
-@FAST
 @given(q=q_any)
 def test_inertia_spd_everywhere(robot, q):
     _assert_spd(robot.inertia(q[:, : robot.n]))
@@ -168,7 +141,6 @@ def test_inertia_spd_everywhere(robot, q):
 
 # -- Coriolis and passivity ---------------------------------------------------------------------
 @robots
-@FAST
 @given(q=q_any, qd=qd_any)
 def test_passivity_mdot_minus_2c_skew(robot, q, qd):
     q, qd = q[:, : robot.n], qd[:, : robot.n]
@@ -180,7 +152,6 @@ def test_passivity_mdot_minus_2c_skew(robot, q, qd):
 
 
 @robots
-@FAST
 @given(q=q_any, qd=qd_any)
 def test_coriolis_is_lagrangian(robot, q, qd):
     """C q' = M' q' - d/dq (1/2 q'^T M q'), the Euler-Lagrange form, by finite differences."""
@@ -195,7 +166,6 @@ def test_coriolis_is_lagrangian(robot, q, qd):
 
 
 @robots
-@FAST
 @given(q=q_any, qd=qd_any, tau=_batch(-10.0, 10.0))
 def test_acceleration_solves_the_equation_of_motion(robot, q, qd, tau):
     q, qd, tau = q[:, : robot.n], qd[:, : robot.n], tau[:, : robot.n]
@@ -215,7 +185,6 @@ def planar_potential(robot: PlanarArm, q):
 
 
 @planar_robots
-@FAST
 @given(q=q_any)
 def test_planar_gravity_is_gradient_of_potential(robot, q):
     q = q[:, : robot.n]
@@ -237,7 +206,6 @@ def test_planar_gravity_zero_hanging_and_scales_with_g(robot):
                                2 * robot.gravity(np.full(robot.n, 0.3)), rtol=1e-12)
 
 
-@FAST
 @given(q=q_any)
 def test_puma_gravity_is_a_gradient(q):
     robot = Puma560()
@@ -281,7 +249,6 @@ def paper_3r_inertia(lengths, masses, q):
 
 
 @planar_3r
-@FAST
 @given(q=q_any)
 def test_3r_inertia_matches_paper(robot, q):
     q = q[:, :3]
@@ -312,14 +279,12 @@ def rod_inertia(robot: PlanarArm, q):
 
 
 @planar_robots
-@FAST
 @given(q=q_any)
 def test_planar_inertia_from_rod_kinetic_energy(robot, q):
     q = q[:, : robot.n]
     np.testing.assert_allclose(robot.inertia(q), rod_inertia(robot, q), atol=1e-7)
 
 
-@FAST
 @given(q=q_any)
 def test_puma_inertia_matches_paper(q):
     s2, s3 = np.sin(q[:, 1]), np.sin(q[:, 2])

@@ -2,25 +2,19 @@
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import given
 from hypothesis import strategies as st
 
 from ikgym.inverses import small
 
-SETTINGS = settings(deadline=None, max_examples=25)
+from conftest import random_spd
 
 
-def spd(rng, batch, k):
-    A = rng.normal(size=batch + (k, k))
-    return A @ np.swapaxes(A, -1, -2) + 0.1 * np.eye(k)
-
-
-@SETTINGS
 @given(k=st.integers(1, 8), seed=st.integers(0, 2**31 - 1), batch=st.sampled_from([(), (5,),
                                                                                    (3, 4)]))
 def test_cholesky_and_substitutions_match_numpy(k, seed, batch):
     rng = np.random.default_rng(seed)
-    A = spd(rng, batch, k)
+    A = random_spd(rng, k, cond=1e4, batch=batch)
     L = small.cholesky(A)
     np.testing.assert_allclose(L, np.linalg.cholesky(A), rtol=1e-9, atol=1e-11)
     B = rng.normal(size=batch + (k, 2))
@@ -29,7 +23,6 @@ def test_cholesky_and_substitutions_match_numpy(k, seed, batch):
     np.testing.assert_allclose(U @ small.solve_upper(U, B), B, atol=1e-8)
 
 
-@SETTINGS
 @given(n=st.integers(1, 7), seed=st.integers(0, 2**31 - 1), log_cond=st.floats(0, 8))
 def test_qr_is_orthonormal_even_when_ill_conditioned(n, seed, log_cond):
     rng = np.random.default_rng(seed)

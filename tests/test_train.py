@@ -38,6 +38,7 @@ CARD_KEYS = {"algo", "hyperparameters", "timesteps", "seed", "wall_time_s", "ste
 @pytest.fixture(scope="module")
 def trained(tmp_path_factory):
     """A PPO step-mode and a SAC episode-mode agent, 256 and 200 env steps, in one folder."""
+    pytest.importorskip("stable_baselines3")
     out = tmp_path_factory.mktemp("results") / "agents"
     cards = {}
     for algo, mode, steps in (("ppo", "step", 256), ("sac", "episode", 200)):
@@ -104,7 +105,13 @@ def test_agent_runs_in_the_dynamic_hold_scenario(trained):
     policy = agent.make_policy(env)
     obs, _ = env.reset(seed=0)
     action, _ = policy.predict(obs)
-    assert action.shape == env.action_space.shape and np.all(np.abs(action) <= 1)
+    # the dynamic observation is (sin q, cos q, q', e, y_d', t/T); the agent, trained on the
+    # kinematic one, sees (sin q, cos q, e, y_d'): n = 3, m = 2 -> entries 0:6 and 9:13
+    seen = np.concatenate([obs[0:6], obs[9:13]])
+    expected, _ = policy.model.predict(seen, deterministic=True)
+    np.testing.assert_array_equal(action, expected)
+    obs, reward, *_ = env.step(action)
+    assert np.all(np.isfinite(obs)) and np.isfinite(reward)
 
 
 def test_ikgym_bench_scores_agents_with_aggregates(trained, tmp_path):
@@ -199,7 +206,9 @@ def test_aggregate_rows_report_mean_and_spread():
     (["--robot", "ur5"], "unknown robot"),
     (["--timesteps", "0"], "timesteps must be a positive integer"),
 ])
+@pytest.mark.rl
 def test_train_bad_input_exits_2_before_training(tmp_path, capsys, args, message):
+    pytest.importorskip("stable_baselines3")  # without it, train says so first
     assert main(["train", "--out", str(tmp_path), "--no-progress", *args]) == 2
     assert message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
