@@ -15,14 +15,9 @@ from ..robots import make_robot
 from . import leaderboard, plots
 from .methods import BASELINES, Method
 from .rl.agents import discover
-from .scenarios import run_scenario
+from .scenarios import run_scenario, scenarios_for
 
 ROBOT_CHOICES = ("planar3r", "puma560", "all")
-
-
-def scenarios_for(robot: str) -> tuple[str, ...]:
-    return ("ik", "cycle", "hold", "hold-pymunk") if robot == "planar3r" else ("ik", "cycle",
-                                                                                "hold")
 
 
 def agent_summary(method) -> dict:

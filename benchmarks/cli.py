@@ -6,6 +6,7 @@ import argparse
 import json
 import math
 import sys
+import warnings
 
 from ..fitting import BASES, Box, fit
 from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
@@ -62,8 +63,14 @@ def _json_safe(value):
 def _fit(args) -> int:
     robot = make_robot(args.robot, args.lengths, args.masses)
     region = Box.parse(args.region) if args.region else None
-    report = fit(robot, args.basis, region, degree=args.degree, points=args.points,
-                 rule=args.rule, tol=args.tol)
+    with warnings.catch_warnings():  # said below in one line, without the warning's source line
+        warnings.filterwarnings("ignore", "Ritz fit not converged", RuntimeWarning)
+        report = fit(robot, args.basis, region, degree=args.degree, points=args.points,
+                     rule=args.rule, tol=args.tol)
+    if not report.converged:
+        print(f"ikgym fit: warning: not converged: the coefficients still change by "
+              f"{report.quadrature_error:.1e} at {report.points} points, more than the "
+              f"tolerance; pass a larger --tol, or --points to fix the rule", file=sys.stderr)
     if args.save:
         report.map.save(args.save)
     if args.json:
@@ -121,10 +128,12 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("--points", type=int,
                    help="quadrature points (default: refine until converged to --tol)")
     f.add_argument("--rule", default="auto",
-                   help="auto (default: Gauss where the integrand is smooth, else Sobol), "
-                   "gauss (tensor Gauss-Legendre) or sobol")
-    f.add_argument("--tol", type=float, default=1e-6,
-                   help="coefficient tolerance of the refinement (default 1e-6)")
+                   help="auto (default: Duffy towards an edge where J is singular, Sobol where "
+                   "the integrand jumps, else Gauss), gauss (tensor Gauss-Legendre), duffy or "
+                   "sobol")
+    f.add_argument("--tol", type=float,
+                   help="coefficient tolerance of the refinement (default 1e-6 for the Gauss "
+                   "and Duffy rules, 1e-5 for Sobol, whose error falls like 1/N)")
     f.add_argument("--save", help="write the fitted map to this JSON file")
     f.add_argument("--json", action="store_true", help="print one JSON object")
     f.set_defaults(run=_fit)

@@ -12,8 +12,8 @@ from ..fitting.files import write_atomic
 
 #: the columns every row carries, in table order
 COLUMNS = ("robot", "method", "mode", "final_error", "time_to_1e-3", "leakage_mean",
-           "leakage_max", "repeatability_drift_1", "repeatability_drift_K", "gravity_drift",
-           "gravity_drift_pymunk", "pareto", "seconds")
+           "leakage_max", "repeatability_drift_1", "repeatability_drift_K", "hold_ee_displacement",
+           "hold_ee_displacement_pymunk", "pareto", "seconds")
 
 RANKING = (
     "Ranking: leakage (the paper's delta, mean along the IK run) and repeatability (joint-space "
@@ -58,12 +58,12 @@ def rank(rows: list[dict]) -> list[dict]:
 
 #: the figures averaged over an agent's seeds (aggregate rows)
 AGGREGATED = ("final_error", "leakage_mean", "leakage_max", "cycle_leakage_mean",
-              "repeatability_drift_1", "repeatability_drift_K", "gravity_drift",
-              "gravity_drift_pymunk")
+              "repeatability_drift_1", "repeatability_drift_K", "hold_ee_displacement",
+              "hold_ee_displacement_pymunk")
 #: the columns of the agents' table, beside the Ritz baseline
 AGENT_COLUMNS = ("method", "mode", "seeds", "leakage_mean", "cycle_leakage_mean",
-                 "repeatability_drift_1", "repeatability_drift_K", "gravity_drift",
-                 "gravity_drift_pymunk", "pareto")
+                 "repeatability_drift_1", "repeatability_drift_K", "hold_ee_displacement",
+                 "hold_ee_displacement_pymunk", "pareto")
 AGGREGATION = (
     "Agents: each trained agent (one seed) is a row of the table above, ranked like every "
     "method. Below, the rows of one algorithm, mode and task are aggregated over their seeds: "
@@ -87,7 +87,7 @@ def aggregate(rows: list[dict]) -> list[dict]:
                "group": group, "mode": rs[0].get("mode"), "seeds": k,
                "seed_list": sorted(r["seed"] for r in rs),
                "pareto": f"{sum(bool(r.get('pareto')) for r in rs)}/{k}",
-               "failures": sum(any(key.endswith(("_singular", "_diverged_at")) for key in r)
+               "failures": sum(any(key.endswith(("_singular", "_diverged")) for key in r)
                                for r in rs)}
         for name in AGGREGATED:
             vals = [float(r[name]) for r in rs if r.get(name) is not None]

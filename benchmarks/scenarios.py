@@ -16,7 +16,13 @@ import numpy as np
 from ..envs import DynamicEnv, KinematicEnv
 from .methods import Method
 
+#: every scenario, in run order (``hold-pymunk`` for the 3R only: see ``scenarios_for``)
 SCENARIOS = ("ik", "cycle", "hold", "hold-pymunk")
+
+
+def scenarios_for(robot: str) -> tuple[str, ...]:
+    """The scenarios a robot runs: all for the 3R, no pymunk hold for the PUMA."""
+    return tuple(s for s in SCENARIOS if robot == "planar3r" or s != "hold-pymunk")
 
 
 @dataclass(frozen=True)
@@ -31,7 +37,8 @@ class Trace:
     closures: np.ndarray  #: closure_error at the end of each completed cycle
     reward: float
     terminated: bool
-    singular: str | None
+    singular: str | None  #: why the episode ended at a singular configuration (the env's message)
+    diverged: str | None  #: why the episode ended with a diverged motion (the env's message)
     seconds: float
 
 
@@ -56,7 +63,7 @@ def rollout(env, policy, seed: int = 0) -> Trace:
     return Trace(t=col("t"), q=col("q"), task_error=col("task_error"), leakage=col("leakage"),
                  ee_displacement=col("ee_displacement"), closures=np.array(closures),
                  reward=total, terminated=bool(terminated),
-                 singular=info.get("singular", info.get("diverged")),
+                 singular=info.get("singular"), diverged=info.get("diverged"),
                  seconds=time.perf_counter() - t0)
 
 
@@ -92,7 +99,8 @@ def metrics(scenario: str, trace: Trace) -> dict:
             "cycle_tracking_max": float(np.max(trace.task_error[1:])),
             "cycle_leakage_mean": float(np.mean(stepped)),  # along the closed path
         }
-    key = "gravity_drift_pymunk" if scenario == "hold-pymunk" else "gravity_drift"
+    # the hold run's figure: the largest end-effector displacement from the held point [m]
+    key = "hold_ee_displacement_pymunk" if scenario == "hold-pymunk" else "hold_ee_displacement"
     out = {key: float(np.max(trace.ee_displacement))}
     if trace.terminated:
         out[key + "_diverged_at"] = float(trace.t[-1])
@@ -108,4 +116,6 @@ def run_scenario(scenario: str, robot: str, method: Method, ritz_map, quick: boo
     out = metrics(scenario, trace)
     if trace.singular:
         out[f"{scenario}_singular"] = trace.singular
+    if trace.diverged:
+        out[f"{scenario}_diverged"] = trace.diverged
     return out, trace

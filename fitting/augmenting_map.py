@@ -61,20 +61,6 @@ class AugmentingMap:
         """The extended Jacobian inverse J^E#(q) of eq. (3) for this map."""
         return extended_jacobian_inverse(J, self.Dh(q))
 
-    def with_residual(self, a) -> AugmentingMap:
-        """The map with coefficients c + a (the residual action of the environments).
-
-        ``a`` is a scalar (added to every coefficient) or has p * s entries (any shape)."""
-        a = np.asarray(a, dtype=float)
-        shape = self.coefficients.shape
-        if a.ndim == 0:
-            a = np.broadcast_to(a, shape)
-        elif a.size != self.coefficients.size:
-            raise ValueError(f"residual must be a scalar or have {shape[0]} x {shape[1]} = "
-                             f"{self.coefficients.size} entries, got shape {a.shape}")
-        a = a.reshape(shape)
-        return AugmentingMap(self.basis, self.coefficients + a, self.meta)
-
     # -- JSON -------------------------------------------------------------------------------------
     def to_dict(self) -> dict:
         if not hasattr(self.basis, "spec"):

@@ -72,12 +72,3 @@ def sobol(box: Box, points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     nodes = qmc.scale(unit, box.lo, box.hi)
     return nodes, np.full(len(nodes), box.volume / len(nodes))
 
-
-def rule(box: Box, kind: str, points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """A rule with about ``points`` nodes: Gauss with ceil(points^(1/n)) per axis, or Sobol
-    (the Duffy rule needs its edge: see :func:`duffy`)."""
-    if kind == "gauss":
-        return gauss_legendre(box, max(1, int(np.ceil(points ** (1 / box.n) - 1e-9))))
-    if kind == "sobol":
-        return sobol(box, points, seed)
-    raise ValueError(f"unknown quadrature rule {kind!r}; choose one of gauss, sobol")

@@ -21,6 +21,10 @@ from .regions import Box
 
 #: condition number of Q above which c* is not trusted
 MAX_CONDITION = 1e12
+#: default coefficient tolerance per rule: the Gauss and Duffy rules converge spectrally; Sobol's
+#: error falls only like 1/N (1e-3 at 2^10 points, 1e-5 at 2^16 on the PUMA), so 1e-6 would
+#: need ~10^6 points
+DEFAULT_TOL = {"gauss": 1e-6, "duffy": 1e-6, "sobol": 1e-5}
 
 
 @dataclass(frozen=True)
@@ -43,9 +47,9 @@ class FitReport:
         return self.map.coefficients
 
     def to_dict(self) -> dict:
-        c = self.coefficients
+        """JSON-able figures; ``coefficients`` is always the (p, s) nested list of c*."""
         return {
-            "coefficients": (c[:, 0] if c.shape[1] == 1 else c).tolist(),
+            "coefficients": self.coefficients.tolist(),
             "error": self.error,
             "relative_error": self.relative_error,
             "points": self.points,
@@ -170,7 +174,7 @@ def fit(
     degree: int = 2,
     points: int | None = None,
     rule: str = "auto",
-    tol: float = 1e-6,
+    tol: float | None = None,
     max_points: int = 200_000,
     rcond: float = RCOND,
     seed: int = 0,
@@ -181,7 +185,9 @@ def fit(
     ``basis`` is a basis object or a name (``linear``, ``polynomial`` and ``fourier``, the last two
     of ``degree``); ``region`` defaults to the paper's (0, pi/2)^n. With ``points`` the rule has
     about that many nodes and the quadrature error is estimated against a coarser rule; without,
-    the rule is refined until the coefficients change by less than ``tol``.
+    the rule is refined until the coefficients change by less than ``tol`` (default
+    :data:`DEFAULT_TOL` of the rule: 1e-6 for Gauss and Duffy, 1e-5 for Sobol); if
+    ``max_points`` comes first, a RuntimeWarning says so and ``converged`` is False.
 
     ``rule`` is ``"gauss"``, ``"sobol"``, ``"duffy"`` (Gauss with a Duffy transform towards
     the edge where J is singular, found automatically) or ``"auto"`` (see ``_auto_rule``).
@@ -212,6 +218,7 @@ def fit(
                          "there is none here: use rule='gauss'")
     if points is not None and (isinstance(points, bool) or int(points) != points or points < 1):
         raise ValueError(f"points must be a positive integer, got {points!r}")
+    tol = DEFAULT_TOL[rule] if tol is None else tol
     if not (tol > 0):
         raise ValueError(f"tol must be positive, got {tol!r}")
 
@@ -241,8 +248,8 @@ def fit(
     if not converged:
         warnings.warn(
             f"Ritz fit not converged: the coefficients still changed by {change:.1e} > tol = "
-            f"{tol:.1e} at {n_nodes} points (max_points = {max_points}); raise max_points or "
-            f"tol, or use rule='sobol'", RuntimeWarning, stacklevel=2)
+            f"{tol:.1e} at {n_nodes} points (max_points = {max_points}); raise tol or "
+            f"max_points, or fix the number of points", RuntimeWarning, stacklevel=2)
     meta = {"robot": repr(robot), "region": region.to_dict(), "orientation": orientation}
     if edge is not None:
         meta["duffy_edge"] = {"axes": list(edge[0]), "upper": list(edge[1])}

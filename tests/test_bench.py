@@ -9,7 +9,7 @@ import pytest
 from ikgym.benchmarks.cli import main
 
 REQUIRED = ("robot", "method", "final_error", "leakage_mean", "leakage_max",
-            "repeatability_drift_1", "repeatability_drift_K", "gravity_drift", "seconds")
+            "repeatability_drift_1", "repeatability_drift_K", "hold_ee_displacement", "seconds")
 
 
 @pytest.fixture(scope="module")
@@ -57,10 +57,10 @@ def test_dynamically_consistent_inverse_holds_the_end_effector(quick_run):
     """3R: DC holds, the others move (with the printed Gamma_0 the 3R's joints leave the fitted
     region, so EJ vs pinv has no stable order there: see the README). PUMA: the paper's order."""
     _, rows = quick_run
-    assert rows["planar3r", "dc"]["gravity_drift"] < 1e-4  # RK4 accuracy, h = 5 ms
-    assert rows["planar3r", "ej-ritz"]["gravity_drift"] > 1e-3
-    assert rows["planar3r", "pinv"]["gravity_drift"] > 1e-3
-    puma = {m: rows["puma560", m]["gravity_drift"] for m in ("dc", "ej-ritz", "pinv")}
+    assert rows["planar3r", "dc"]["hold_ee_displacement"] < 1e-4  # RK4 accuracy, h = 5 ms
+    assert rows["planar3r", "ej-ritz"]["hold_ee_displacement"] > 1e-3
+    assert rows["planar3r", "pinv"]["hold_ee_displacement"] > 1e-3
+    puma = {m: rows["puma560", m]["hold_ee_displacement"] for m in ("dc", "ej-ritz", "pinv")}
     assert puma["dc"] < 1e-8 < puma["ej-ritz"] < 0.2 * puma["pinv"]
 
 

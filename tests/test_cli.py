@@ -45,7 +45,7 @@ def run_json(capsys, *argv) -> dict:
 
 def test_fit_json_reproduces_eq22(capsys):
     data = run_json(capsys, "--points", "4096")
-    assert np.round(data["coefficients"], 3).tolist() == EQ22
+    assert np.round(np.array(data["coefficients"])[:, 0], 3).tolist() == EQ22
     assert data["rule"] == "duffy"
     assert 0 < data["relative_error"] < 1 and data["seconds"] > 0
 
@@ -62,12 +62,12 @@ def test_fit_json_without_a_coarser_rule_is_still_strict_json(capsys):
     # quadrature-error estimate; it must come out as null, not as the non-JSON Infinity
     data = run_json(capsys, "--points", "8")
     assert data["quadrature_error"] is None
-    assert len(data["coefficients"]) == 3
+    assert np.shape(data["coefficients"]) == (3, 1)
 
 
 def test_fit_puma560_with_points(capsys):
     data = run_json(capsys, "--robot", "puma560", "--points", "4096")
-    c = data["coefficients"]
+    c = np.array(data["coefficients"])[:, 0]
     assert len(c) == 4 and abs(c[3]) < 1e-12
     assert data["rule"] == "sobol"  # the default rule is "auto", as in fit()
     np.testing.assert_allclose(c, EQ24, atol=1e-3)
@@ -90,7 +90,7 @@ def test_fit_options_reach_the_fit(capsys):
                     "--rule", "gauss",
                     "--region", "0:pi/4,0:pi/4,0:pi/4", "--lengths", "1,0.8,0.6",
                     "--masses", "2,1,1")
-    assert len(data["coefficients"]) == 9
+    assert np.shape(data["coefficients"]) == (9, 1)
     assert data["basis"] == {"name": "polynomial", "n": 3, "degree": 2}
     assert data["points"] == 216
 
@@ -100,7 +100,7 @@ def test_fit_save_writes_a_loadable_map(capsys, tmp_path):
     data = run_json(capsys, "--points", "512", "--save", str(path))
     amap = AugmentingMap.load(path)
     assert amap.basis == Linear(3) and amap.coefficients.shape == (3, 1)
-    np.testing.assert_allclose(amap.coefficients[:, 0], data["coefficients"])
+    np.testing.assert_allclose(amap.coefficients, data["coefficients"])
 
 
 def test_fit_human_readable_output(capsys, tmp_path):
@@ -165,7 +165,7 @@ def test_console_script_prints_one_json_object():
                           capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     data = strict_json(proc.stdout)
-    assert KEYS <= data.keys() and len(data["coefficients"]) == 3
+    assert KEYS <= data.keys() and np.shape(data["coefficients"]) == (3, 1)
 
 
 def test_module_entry_point_reports_bad_input_without_traceback():
@@ -174,3 +174,19 @@ def test_module_entry_point_reports_bad_input_without_traceback():
     assert proc.returncode == 2
     assert proc.stdout == ""
     assert "unknown robot 'kuka'" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def test_fit_puma560_default_settings_converge_silently(capsys):
+    """The paper's PUMA case with the defaults: Sobol's default tol (1e-5) is reached."""
+    code, out, err = run(capsys, "--robot", "puma560", "--json")
+    assert code == 0 and err == ""
+    data = strict_json(out)
+    assert data["converged"] and data["rule"] == "sobol" and data["quadrature_error"] < 1e-5
+    np.testing.assert_allclose(np.array(data["coefficients"])[:, 0], EQ24, atol=2e-4)
+
+
+def test_fit_not_converged_says_so_in_one_line(capsys):
+    code, out, err = run(capsys, "--rule", "sobol", "--tol", "1e-9", "--json")
+    assert code == 0 and strict_json(out)["converged"] is False
+    assert err.count("\n") == 1 and err.startswith("ikgym fit: warning: not converged")
+    assert "--tol" in err and "Warning" not in err

@@ -37,7 +37,6 @@ from ikgym.fitting import (
     sobol,
 )
 from ikgym.fitting.quadrature import duffy as duffy_rule
-from ikgym.fitting.quadrature import rule as quadrature_rule
 from ikgym.inverses import (
     dynamically_consistent_inverse,
     extended_jacobian,
@@ -192,12 +191,10 @@ def test_sobol_integrates_a_polynomial_approximately():
     assert weights @ f(nodes) == pytest.approx(exact, rel=1e-3)
 
 
-def test_rule_dispatch_and_bad_rules():
+def test_bad_rules():
     box = Box.cube(3)
-    assert len(quadrature_rule(box, "gauss", 1000)[0]) == 10**3
-    assert len(quadrature_rule(box, "sobol", 1000)[0]) == 1024
     with pytest.raises(ValueError, match="unknown quadrature rule 'simpson'"):
-        quadrature_rule(box, "simpson", 100)
+        fit(R3, rule="simpson", points=100)
     with pytest.raises(ValueError, match="per_axis"):
         gauss_legendre(box, 0)
     with pytest.raises(ValueError, match="points"):
@@ -453,24 +450,6 @@ def test_map_load_rejects_a_wrong_schema(tmp_path, fourier_map, schema):
         AugmentingMap.load(path)
 
 
-def test_with_residual(fourier_map):
-    same = fourier_map.with_residual(0)
-    q = np.random.default_rng(5).uniform(-1, 1, (4, 3))
-    np.testing.assert_array_equal(same.coefficients, fourier_map.coefficients)
-    np.testing.assert_array_equal(same.h(q), fourier_map.h(q))
-    np.testing.assert_array_equal(same.Dh(q), fourier_map.Dh(q))
-    assert same.basis == fourier_map.basis and same.meta == fourier_map.meta
-    a = np.full(fourier_map.coefficients.shape, 0.25)
-    np.testing.assert_allclose(fourier_map.with_residual(a).coefficients,
-                               fourier_map.coefficients + 0.25)
-    np.testing.assert_allclose(fourier_map.with_residual(a.ravel()).coefficients,
-                               fourier_map.coefficients + 0.25)
-    np.testing.assert_allclose(fourier_map.with_residual(0.25).coefficients,
-                               fourier_map.coefficients + 0.25)
-    with pytest.raises(ValueError, match="30 entries"):
-        fourier_map.with_residual(np.zeros(7))
-
-
 @pytest.mark.parametrize("basis,s", [(Linear(3), 1), (Polynomial(3, 3), 1), (Fourier(3, 2), 2),
                                      (Polynomial(4, 2), 2)], ids=repr)
 @given(data=st.data())
@@ -568,8 +547,10 @@ def test_report_to_dict_and_summary():
     assert isinstance(report, FitReport)
     d = report.to_dict()
     assert {"coefficients", "error", "relative_error", "points", "seconds"} <= d.keys()
+    # one shape whatever s: the (p, s) nested list (here s = 1)
     assert isinstance(d["coefficients"], list) and len(d["coefficients"]) == 3
-    assert all(isinstance(x, float) for x in d["coefficients"])
+    assert all(isinstance(row, list) and len(row) == 1 and isinstance(row[0], float)
+               for row in d["coefficients"])
     assert d["points"] == report.points and d["seconds"] > 0
     assert json.loads(json.dumps(d)) == d
     # converged: the change against the previous, coarser rule is below tol

@@ -126,8 +126,8 @@ def test_ikgym_bench_scores_agents_with_aggregates(trained, tmp_path):
     assert rows["sac-episode-reach-s1"]["mode"] == "episode"
     for name in ("ppo-step-reach-s1", "sac-episode-reach-s1"):
         assert all(rows[name].get(k) is not None for k in
-                   ("leakage_mean", "repeatability_drift_K", "gravity_drift",
-                    "gravity_drift_pymunk"))
+                   ("leakage_mean", "repeatability_drift_K", "hold_ee_displacement",
+                    "hold_ee_displacement_pymunk"))
     assert {a["method"] for a in data["aggregates"]} == {"ppo-step-reach (1 seed)",
                                                          "sac-episode-reach (1 seed)"}
     summary = data["meta"]["agents"]["planar3r/ppo-step-reach-s1"]

@@ -452,7 +452,8 @@ def paper_run(fits):
     for name, kwargs in methods:
         env = KinematicEnv("puma560", task="reach", **kwargs)
         tr = rollout(env, _zero_policy(env))
-        note = f"  (ended at t = {tr.t[-1]:.2f} s: {tr.singular})" if tr.singular else ""
+        ended_by = tr.singular or tr.diverged
+        note = f"  (ended at t = {tr.t[-1]:.2f} s: {ended_by})" if ended_by else ""
         d, q = tr.leakage[1:], tr.q[-1]
         print(f"  {name:25} mean delta = {np.mean(d):9.3g}  max = {np.max(d):9.3g}  "
               f"|e(T)| = {tr.task_error[-1]:.1e}  q(T) = ({', '.join(f'{x:+.3f}' for x in q)})"
