@@ -21,7 +21,14 @@ from ikgym.benchmarks.bench import select_methods as methods
 from ikgym.benchmarks.cli import main
 from ikgym.benchmarks.rl import agents as agents_mod
 from ikgym.benchmarks.rl.agents import AgentMethod, discover, observation_indices
-from ikgym.benchmarks.rl.train import EpisodeDecision, evaluate, train, train_env
+from ikgym.benchmarks.rl.train import (
+    ENV_ID,
+    EpisodeDecision,
+    evaluate,
+    hyperparameters,
+    train,
+    train_env,
+)
 from ikgym.benchmarks.scenarios import make_env, rollout, run_scenario
 from ikgym.envs import DynamicEnv, KinematicEnv, ZeroPolicy
 
@@ -46,6 +53,26 @@ def trained(tmp_path_factory):
                              hyperparams=TINY[algo], env_kwargs=SHORT[algo], progress=False)
         cards[algo] = (card, folder)
     return out, cards
+
+
+# -- hyperparameters as data ----------------------------------------------------------------------
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+@pytest.mark.parametrize("robot", list(ENV_ID))
+@pytest.mark.parametrize("mode", ["episode", "step"])
+def test_hyperparameters_are_read_from_the_yml_files(algo, robot, mode):
+    import gymnasium as gym
+
+    import ikgym.envs  # noqa: F401  (registers the ids)
+
+    spec = gym.spec(ENV_ID[robot])  # the yml's key is the robot's registered kinematic env
+    assert spec.kwargs["robot"] == robot and spec.entry_point.endswith("KinematicEnv")
+    hp = hyperparameters(algo, robot, mode)
+    assert {"n_timesteps", "policy", "policy_kwargs"} <= hp.keys()
+    assert isinstance(hp["n_timesteps"], int) and hp["n_timesteps"] > 0
+    assert isinstance(hp["learning_rate"], float)  # YAML 1.1 reads 1e-3 as a string: 1.0e-3
+    assert hp["policy_kwargs"]["net_arch"] == [64, 64]
+    hp["policy_kwargs"]["net_arch"].append(1)  # a fresh dict per call: the caller may edit it
+    assert hyperparameters(algo, robot, mode)["policy_kwargs"]["net_arch"] == [64, 64]
 
 
 def test_training_writes_model_and_complete_card(trained):

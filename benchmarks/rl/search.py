@@ -1,37 +1,14 @@
-"""The short hyperparameter search behind :data:`ikgym.benchmarks.rl.train.HYPERPARAMS`.
+"""The short hyperparameter search behind ``hyperparams/{ppo,sac}.yml`` (ikgym.benchmarks.rl).
 
 Run: ``python -m ikgym.benchmarks.rl.search [--out DIR] [--workers 2]`` (planar 3R,
-task "cycle"; about 8 minutes on 2 shared cores). For every algorithm and residual mode, three
-settings x two seeds are trained for a fixed budget of environment steps, and each trained
-policy is scored by its deterministic return on the training env (one closed cycle; higher is
-better; the Ritz baseline, the zero action, scores -4.93, and the best constant residual
-found by Nelder-Mead on the same return, -1.77, is the ceiling for episode mode). The setting
-with the best mean over the seeds goes into the table; the search budget is shorter than the
-table's ``n_timesteps``, which the learning curves recorded in the agents' cards justify.
-
-Measured when written (2 shared cores, 2 workers, 24 runs in 509 s; return of the
-deterministic policy on one closed cycle, mean ± std over seeds 0 and 1; `*` chosen):
-
-=====  =======  ======================================  =====  ===============  =======  =====
-algo   mode     setting                                 steps  return           steps/s  wall
-=====  =======  ======================================  =====  ===============  =======  =====
-PPO    episode  lr 1e-3, log_std 0 *                    30720  -1.772 ± 0.004   4572     6.7
-PPO    episode  lr 1e-3, log_std -1                     30720  -1.791 ± 0.006   4156     7.4
-PPO    episode  lr 3e-4, log_std -1                     30720  -1.967 ± 0.012   4052     7.6
-PPO    step     n 1024, b 128, ep 10, lr 3e-4, g 0.99 * 60416  -1.965 ± 0.374   1020     59.3
-PPO    step     n 1024, b 128, ep 10, lr 3e-4, g 0.995  60416  -2.296 ± 0.499   1064     56.8
-PPO    step     n 2048, b 256, ep 5, lr 1e-3, g 0.995   61440  -3.214 ± 0.589   1347     45.6
-SAC    episode  lr 1e-3, ent 0.01 *                     30000  -1.790 ± 0.019   4158     7.2
-SAC    episode  lr 1e-3, ent auto                       30000  -2.232 ± 0.028   3768     8.0
-SAC    episode  lr 3e-4, ent auto                       30000  -3.676 ± 0.846   4051     7.4
-SAC    step     lr 1e-3, train_freq 1 *                 30000  -7.542 ± 0.855   185      162.1
-SAC    step     lr 1e-3, train_freq 4                   30000  -7.590 ± 2.882   452      66.4
-SAC    step     lr 3e-4, train_freq 4                   30000  -32.20 ± 36.71   439      68.3
-=====  =======  ======================================  =====  ===============  =======  =====
-
-Episode mode reaches the constant-residual ceiling (-1.77) with PPO and nearly with SAC; in
-step mode PPO beats the baseline within a minute while SAC, at a fifth of the speed, is still
-below the baseline (-4.93) after 30 000 steps, so step mode is trained with PPO only.
+task "cycle"). For every algorithm and residual mode, three settings x two seeds are trained for
+a fixed budget of environment steps, on top of the yml's values, and each trained policy is
+scored by its deterministic return on the training env (one closed cycle; higher is better; the
+Ritz baseline is the zero action, and the best constant residual found by Nelder-Mead on the
+same return is the ceiling for episode mode). The setting with the best mean over the seeds
+goes into the yml; the search budget is shorter than the yml's ``n_timesteps``, which the
+learning curves recorded in the agents' cards justify. It writes ``train_search.{json,md}``;
+the results of the run behind today's yml are in ``docs/train_search.md``.
 """
 
 from __future__ import annotations
@@ -61,7 +38,8 @@ GRID: dict[tuple[str, str], tuple[int, dict[str, dict]]] = {
     }),
     ("ppo", "step"): (60_000, {
         "n 1024, b 128, ep 10, lr 3e-4, g 0.995": {"n_steps": 1024, "batch_size": 128,
-                                                   "n_epochs": 10, "learning_rate": 3e-4},
+                                                   "n_epochs": 10, "learning_rate": 3e-4,
+                                                   "gamma": 0.995},
         "n 1024, b 128, ep 10, lr 3e-4, g 0.99": {"n_steps": 1024, "batch_size": 128,
                                                   "n_epochs": 10, "learning_rate": 3e-4,
                                                   "gamma": 0.99},

@@ -32,27 +32,14 @@ scores K = 10); ``task="reach"`` is the paper's 15 s IK run (300 steps). ``ikgym
 the agents on its standard scenarios, with only ``residual_mode`` and ``residual_scale`` (and
 c*) carried over from training.
 
-Hyperparameters (:data:`HYPERPARAMS`, RL Zoo style: one dict per algorithm and mode)
-------------------------------------------------------------------------------------
-Chosen by the short search in :mod:`ikgym.benchmarks.rl.search` (3 settings per algorithm
-and mode x 2 seeds, scored by the deterministic return of the trained policy on one closed
-cycle; its results are in that module's docstring). Networks are two hidden layers of 64,
-torch runs on one thread per process, everything on CPU. ``n_timesteps`` is where the learning
-curves (recorded in every card) have flattened on the 3R.
-
-=======  =======  ==========  ==========================================================
-algo     mode     timesteps   settings
-=======  =======  ==========  ==========================================================
-PPO      episode  40 000      n_steps 32 decisions, batch 32, 10 epochs, lr 1e-3,
-                              initial log std 0
-PPO      step     200 000     n_steps 1024, batch 128, 10 epochs, lr 3e-4, gamma 0.99,
-                              GAE 0.95, initial log std -1
-SAC      episode  40 000      lr 1e-3, batch 64, buffer 10^4, learning_starts 64,
-                              ent_coef 0.01 (fixed: "auto" keeps the policy off the
-                              box corner where the best constant residual lies)
-SAC      step     30 000      lr 1e-3, batch 256, train_freq 1; the best of the search
-                              and still below the Ritz baseline: use PPO for step mode
-=======  =======  ==========  ==========================================================
+Hyperparameters
+---------------
+Data, in the RL Zoo layout: ``hyperparams/ppo.yml`` and ``hyperparams/sac.yml`` beside this
+module, keyed by env id (``ikgym/Planar3R-v0``, ``ikgym/Puma560-v0``) and then residual mode,
+with ``n_timesteps``, ``policy``, ``policy_kwargs`` and the algorithm's keyword arguments
+(:func:`hyperparameters` reads them). They were chosen by the short search in
+:mod:`ikgym.benchmarks.rl.search`; its results are in ``docs/train_search.md``. Torch runs on
+one thread per process, everything on CPU.
 
 Each agent is written to ``<out>/<robot>-<algo>-<mode>-<task>-s<seed>/`` as ``model.zip`` and
 ``card.json``, both atomically, the card last and carrying the model's SHA-256
@@ -67,6 +54,7 @@ import math
 import platform
 import time
 from datetime import datetime, timezone
+from importlib import resources
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
@@ -76,7 +64,7 @@ from ...envs import KinematicEnv, ZeroPolicy
 from ...envs.base import RESIDUAL_MODES
 from ...fitting import fit
 from ...fitting.files import output_folder, write_atomic
-from ...robots import ROBOTS, make_robot
+from ...robots import ROBOTS, make_robot, require_extra
 from .agents import (
     ALGOS,
     CARD,
@@ -95,30 +83,16 @@ TRAIN_ENV = {"cycle": {"cycles": 1}, "reach": {}}
 #: env settings that define the policy's action, carried to the bench with the agent
 RESIDUAL_SCALE = 0.1
 
-#: RL Zoo style: per algorithm and residual mode; ``n_timesteps`` counts env steps
-HYPERPARAMS: dict[str, dict[str, dict]] = {
-    "ppo": {
-        "episode": {"n_timesteps": 40_000, "policy": "MlpPolicy", "n_steps": 32,
-                    "batch_size": 32, "n_epochs": 10, "learning_rate": 1e-3, "gamma": 0.99,
-                    "ent_coef": 0.0,
-                    "policy_kwargs": {"net_arch": [64, 64], "log_std_init": 0.0}},
-        "step": {"n_timesteps": 200_000, "policy": "MlpPolicy", "n_steps": 1024,
-                 "batch_size": 128, "n_epochs": 10, "learning_rate": 3e-4, "gamma": 0.99,
-                 "gae_lambda": 0.95, "ent_coef": 0.0,
-                 "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -1.0}},
-    },
-    "sac": {
-        "episode": {"n_timesteps": 40_000, "policy": "MlpPolicy", "learning_rate": 1e-3,
-                    "batch_size": 64, "buffer_size": 10_000, "learning_starts": 64,
-                    "gamma": 0.99, "ent_coef": 0.01, "policy_kwargs": {"net_arch": [64, 64]}},
-        # the search's best SAC step setting, which still scored below the Ritz baseline (see
-        # the module docstring): PPO is the step-mode algorithm
-        "step": {"n_timesteps": 30_000, "policy": "MlpPolicy", "learning_rate": 1e-3,
-                 "batch_size": 256, "buffer_size": 100_000, "learning_starts": 1000,
-                 "gamma": 0.99, "train_freq": 1, "gradient_steps": 1,
-                 "policy_kwargs": {"net_arch": [64, 64]}},
-    },
-}
+#: the env id of each robot's training env: the keys of hyperparams/<algo>.yml
+ENV_ID = {"planar3r": "ikgym/Planar3R-v0", "puma560": "ikgym/Puma560-v0"}
+
+
+def hyperparameters(algo: str, robot: str, mode: str) -> dict:
+    """The hyperparameters of ``algo`` for ``robot``'s env and residual ``mode``, read from the
+    package's ``hyperparams/<algo>.yml`` (YAML, loaded with ``yaml.safe_load``: data only)."""
+    yaml = require_extra("rl", "yaml")
+    text = (resources.files(__package__) / "hyperparams" / f"{algo}.yml").read_text()
+    return yaml.safe_load(text)[ENV_ID[robot]][mode]
 
 
 # -- the training environment -------------------------------------------------------------------
@@ -238,7 +212,7 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
           progress: bool = True) -> tuple[dict, Path]:
     """Train one agent and write it to ``out``; returns (card, folder).
 
-    ``hyperparams`` override entries of :data:`HYPERPARAMS` (``policy_kwargs`` merged);
+    ``hyperparams`` override entries of :func:`hyperparameters` (``policy_kwargs`` merged);
     ``env_kwargs`` override the training env (e.g. shorter episodes in the tests;
     ``residual_scale`` is carried to the bench with the agent). Raises
     :class:`~ikgym.robots.MissingExtra` without stable-baselines3.
@@ -247,7 +221,7 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
     import torch
 
     _check(robot, algo, mode, task, timesteps, seed)
-    hp = json.loads(json.dumps(HYPERPARAMS[algo][mode]))  # a deep copy
+    hp = hyperparameters(algo, robot, mode)
     for key, value in (hyperparams or {}).items():
         if key == "policy_kwargs":
             hp["policy_kwargs"] = {**hp.get("policy_kwargs", {}), **value}

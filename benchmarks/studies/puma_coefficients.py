@@ -4,8 +4,9 @@ The paper (Section 5.2) prints, for the 4-DOF PUMA 560 sub-manipulator over Q = 
 
     h(q) = -0.0274 q1 - 0.1862 q2 + 0.04414 q3 + 0 q4                                   (24)
 
-while the package's fit of eq. (14) with the linear basis gives c = (-0.0058, -0.0641, -0.0279, 0)
-and E/D = 0.987.  This script tests the hypotheses one at a time, each with numbers:
+while a fit of eq. (14) with the linear basis and a continuous W gives another vector and a
+larger E/D (the figures this script prints are quoted in the README's PUMA section).  This
+script tests the hypotheses one at a time, each with numbers:
 
 H1  joint conventions of k(q) relative to M(q) (sign flips, pi/2 and pi offsets of q2, q3),
     plus an independent check of both printed formulas against the Armstrong-Khatib-Burdick
@@ -24,14 +25,14 @@ same algorithm.  Leakage statistics are over the row's own model and region; ``m
 finite-rule value of an integral that diverges wherever [J; Dh] is singular inside the box
 (delta ~ 1 / dist^2), so the weighted median is the robust figure.
 
-Finding: only H4 reproduces eq. (24), and it does so to every printed digit. The printed model,
+Finding (the printed tables show it): only H4 reproduces eq. (24). The printed model,
 region and weighting give it when W is oriented at each node so that W3 > 0 (equivalently
 Z3 = (T W)3 > 0). That is what a kernel routine returns when it sets the free variable to +1
 (a reduced-row-echelon kernel, as Mathematica's NullSpace gives). The package's fit therefore
 uses this "echelon" orientation by default (``fit(..., orientation=None)``), and offers the
 continuous one (det [J; W^T M] > 0) as ``orientation="continuous"``. On the 3R box W3 > 0 holds
 everywhere, so the two conventions agree on eq. (22). On the PUMA box the null direction
-W ~ (0, r3, -r2, 0) turns through about 160 degrees, and the two conventions part company.
+W ~ (0, r3, -r2, 0) turns far enough that the two conventions part company.
 
 Run:  python -m ikgym.benchmarks.studies.puma_coefficients        (about 30 s)
 """

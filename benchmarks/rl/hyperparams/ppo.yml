@@ -1,0 +1,33 @@
+# PPO hyperparameters for `ikgym train --algo ppo`, RL Zoo layout: env id -> residual mode.
+# Chosen by the short search in ikgym.benchmarks.rl.search (results: docs/train_search.md).
+# n_timesteps counts environment steps (dt = 0.05 s) in both modes, where the learning curves
+# recorded in the agents' cards have flattened on the 3R; the other keys go to
+# stable_baselines3.PPO as they are. No env_wrapper: the wrappers (AgentObservation, and
+# EpisodeDecision in episode mode) are fixed by the residual mode, not tuned.
+ikgym/Planar3R-v0: &ppo
+  episode:  # one decision per episode: n_steps counts decisions (whole episodes)
+    n_timesteps: 40000
+    policy: MlpPolicy
+    n_steps: 32
+    batch_size: 32
+    n_epochs: 10
+    learning_rate: 1.0e-3
+    gamma: 0.99
+    ent_coef: 0.0
+    policy_kwargs:
+      net_arch: [64, 64]
+      log_std_init: 0.0
+  step:
+    n_timesteps: 200000
+    policy: MlpPolicy
+    n_steps: 1024
+    batch_size: 128
+    n_epochs: 10
+    learning_rate: 3.0e-4
+    gamma: 0.99
+    gae_lambda: 0.95
+    ent_coef: 0.0
+    policy_kwargs:
+      net_arch: [64, 64]
+      log_std_init: -1.0
+ikgym/Puma560-v0: *ppo  # not searched on the PUMA: the 3R's settings
