@@ -21,6 +21,25 @@ class AugmentingMap:
 
     ``Dh(q)`` has shape ``(..., s, n)`` and plugs straight into
     :func:`ikgym.inverses.extended_jacobian_inverse` (see :meth:`inverse`).
+
+    The paper's eq. (22) for the 3R, h(q) = 0.485 q1 - 0.064 q2 + 0.107 q3:
+
+    >>> from ikgym.fitting import Linear
+    >>> h = AugmentingMap(Linear(3), [0.485, -0.064, 0.107])
+    >>> h.n, h.s, h.coefficients.shape
+    (3, 1, (3, 1))
+    >>> print(np.round(h.h([1.0, 1.0, 1.0]), 4))
+    [0.528]
+    >>> h.Dh([0.3, 0.4, 0.5])  # constant for the linear basis
+    array([[ 0.485, -0.064,  0.107]])
+    >>> from ikgym.robots import planar3r
+    >>> q = np.array([0.3, 0.4, 0.5])
+    >>> J = planar3r().jacobian(q)
+    >>> X = h.inverse(J, q)  # J^E#: a right inverse of J that Dh annihilates
+    >>> bool(np.allclose(J @ X, np.eye(2)) and np.allclose(h.Dh(q) @ X, 0.0))
+    True
+    >>> AugmentingMap.from_dict(h.to_dict()).coefficients.ravel()  # JSON round trip
+    array([ 0.485, -0.064,  0.107])
     """
 
     basis: Basis

@@ -194,6 +194,17 @@ def fit(
     ``orientation`` is the sign convention of W in eq. (14) (see ``null_space_basis``); the
     default is the paper's ``"echelon"`` for s = 1 (it reproduces eq. (24)) and
     ``"continuous"`` for s > 1.
+
+    The paper's 3R, linear basis, (0, pi/2)^3: eq. (22) to the printed digits,
+
+    >>> from ikgym.robots import planar3r
+    >>> report = fit(planar3r())
+    >>> report.rule, report.converged, bool(report.quadrature_error < 1e-6)
+    ('duffy', True, True)
+    >>> print(np.round(report.coefficients[:, 0], 3))
+    [ 0.485 -0.064  0.107]
+    >>> print(f"E(c*)/D = {report.relative_error:.3f}")
+    E(c*)/D = 0.287
     """
     t0 = time.perf_counter()
     if isinstance(basis, str):

@@ -29,7 +29,13 @@ def matrix(value, name: str, rows: int | None = None, cols: int | None = None) -
 
 
 def jacobian(J) -> np.ndarray:
-    """A task Jacobian of a redundant or square manipulator: shape ``(..., m, n)``, m <= n."""
+    """A task Jacobian of a redundant or square manipulator: shape ``(..., m, n)``, m <= n.
+
+    >>> jacobian(np.zeros((3, 2)))
+    Traceback (most recent call last):
+    ...
+    ValueError: J must be (..., m, n) with m <= n, got shape (3, 2)
+    """
     J = matrix(J, "J")
     if J.shape[-2] > J.shape[-1]:
         raise ValueError(f"J must be (..., m, n) with m <= n, got shape {J.shape}")
@@ -56,7 +62,12 @@ def _sigma_ratio(A: np.ndarray):
 
 
 def regular_mask(A: np.ndarray, rcond: float = RCOND) -> np.ndarray:
-    """Boolean mask over the batch of A (..., m, n): True where sigma_min / sigma_max >= rcond."""
+    """Boolean mask over the batch of A (..., m, n): True where sigma_min / sigma_max >= rcond.
+
+    >>> regular_mask(np.array([[[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]],
+    ...                        [[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]]))
+    array([ True, False])
+    """
     ok = _bound_clears(A, rcond).reshape(A.shape[:-2] or (1,))
     suspect = ~ok
     if np.any(suspect):
@@ -69,6 +80,11 @@ def full_row_rank(A: np.ndarray, name: str, rcond: float = RCOND) -> None:
     """Raise :class:`SingularConfigurationError` where sigma_min(A) / sigma_max(A) < rcond.
 
     Only the entries that fail the cheap test of :func:`_bound_clears` get an SVD.
+
+    >>> full_row_rank(np.array([[1.0, 0.0], [0.0, 1e-9]]), "J")
+    Traceback (most recent call last):
+    ...
+    ikgym.inverses.exceptions.SingularConfigurationError: J is singular: ... 1.000e-09 ...
     """
     clears = _bound_clears(A, rcond)
     if np.all(clears):
@@ -84,7 +100,16 @@ def full_row_rank(A: np.ndarray, name: str, rcond: float = RCOND) -> None:
 
 
 def cholesky(G: np.ndarray, name: str) -> np.ndarray:
-    """Lower Cholesky factor L (G = L L^T), or :class:`NotPositiveDefiniteError`."""
+    """Lower Cholesky factor L (G = L L^T), or :class:`NotPositiveDefiniteError`.
+
+    >>> cholesky(np.diag([4.0, 9.0]), "M")
+    array([[2., 0.],
+           [0., 3.]])
+    >>> cholesky(np.diag([4.0, -1.0]), "M")
+    Traceback (most recent call last):
+    ...
+    ikgym.inverses.exceptions.NotPositiveDefiniteError: M must be ... eigenvalue -1.000e+00
+    """
     if np.max(np.abs(G - np.swapaxes(G, -1, -2))) > 1e-10 * np.max(np.abs(G)) + 1e-12:
         raise ValueError(f"{name} must be symmetric")
     try:

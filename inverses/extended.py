@@ -9,7 +9,13 @@ from .checks import RCOND
 
 
 def extended_jacobian(J, Dh) -> np.ndarray:
-    """The square extended Jacobian  J_bar = [J; Dh]  of l = (k, h), shape ``(..., n, n)``."""
+    """The square extended Jacobian  J_bar = [J; Dh]  of l = (k, h), shape ``(..., n, n)``.
+
+    >>> extended_jacobian([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]], [[0.0, 1.0, -1.0]])
+    array([[ 1.,  0.,  0.],
+           [ 0.,  1.,  1.],
+           [ 0.,  1., -1.]])
+    """
     J = checks.jacobian(J)
     m, n = J.shape[-2:]
     Dh = checks.matrix(Dh, "Dh", n - m, n)
@@ -27,6 +33,15 @@ def extended_jacobian_inverse(J, Dh, rcond: float = RCOND) -> np.ndarray:
     a right inverse of J (J J^E# = I_m) that annihilates Dh (Dh J^E# = 0). Raises
     :class:`~ikgym.inverses.exceptions.SingularConfigurationError` at extended (algorithmic)
     singularities, where the rows of Dh fall into the row space of J.
+
+    >>> J, Dh = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]]), np.array([[0.0, 1.0, -1.0]])
+    >>> X = extended_jacobian_inverse(J, Dh)  # h = q2 - q3 held constant
+    >>> print(np.round(X, 4) + 0.0)
+    [[1.  0. ]
+     [0.  0.5]
+     [0.  0.5]]
+    >>> bool(np.allclose(J @ X, np.eye(2)) and np.allclose(Dh @ X, 0.0))
+    True
     """
     Jbar = extended_jacobian(J, Dh)
     m, n = np.shape(J)[-2], Jbar.shape[-1]

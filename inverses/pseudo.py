@@ -24,6 +24,16 @@ def pseudo_inverse(J, rcond: float = RCOND) -> np.ndarray:
     .. math:: J^{P\\#} = J^T (J J^T)^{-1},
 
     computed as Q R^{-T} from the QR factorisation J^T = Q R.
+
+    >>> J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
+    >>> print(np.round(pseudo_inverse(J), 4) + 0.0)  # the minimum-norm split of y2 over q2, q3
+    [[1.  0. ]
+     [0.  0.5]
+     [0.  0.5]]
+    >>> pseudo_inverse([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]])
+    Traceback (most recent call last):
+    ...
+    ikgym.inverses.exceptions.SingularConfigurationError: J is singular: smallest singular value ...
     """
     J = checks.jacobian(J)
     checks.full_row_rank(J, "J", rcond)
@@ -37,6 +47,12 @@ def weighted_pseudo_inverse(J, G, rcond: float = RCOND) -> np.ndarray:
 
     computed through the Cholesky factor G = L L^T: with S^T = L^{-1} J^T,
     J^#_G = L^{-T} S^T (S S^T)^{-1} = L^{-T} Q R^{-T} from the QR factorisation S^T = Q R.
+
+    >>> J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
+    >>> print(np.round(weighted_pseudo_inverse(J, np.diag([1.0, 2.0, 3.0])), 4) + 0.0)
+    [[1.  0. ]
+     [0.  0.6]
+     [0.  0.4]]
     """
     return _weighted_right_inverse(J, G, "G", rcond)
 
@@ -58,6 +74,17 @@ def dynamically_consistent_inverse(J, M, rcond: float = RCOND) -> np.ndarray:
 
     the only generalized inverse for which null-space torques (I - J^T J^{\\#T}) Gamma_0
     produce no end-effector acceleration (eq. (8)).
+
+    >>> J = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]])
+    >>> M = np.diag([1.0, 2.0, 3.0])
+    >>> X = dynamically_consistent_inverse(J, M)  # the lighter joint 2 takes more of y2
+    >>> print(np.round(X, 4) + 0.0)
+    [[1.  0. ]
+     [0.  0.6]
+     [0.  0.4]]
+    >>> from ikgym.inverses import leakage
+    >>> bool(leakage(J, M, X) < 1e-30)
+    True
     """
     return _weighted_right_inverse(J, M, "M", rcond)
 
@@ -71,6 +98,12 @@ def damped_least_squares(J, damping: float) -> np.ndarray:
     V diag(sigma / (sigma^2 + lambda^2)) U^T, so that it stays finite and accurate at any
     damping down to ~1e-300 (J J^T + lambda^2 I is numerically singular at a singular J once
     lambda^2 falls below rounding of |J|^2).
+
+    >>> J = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # singular: y2 cannot move
+    >>> print(np.round(damped_least_squares(J, 0.1), 4) + 0.0)
+    [[0.9901 0.    ]
+     [0.     0.    ]
+     [0.     0.    ]]
     """
     J = checks.jacobian(J)
     lam = float(damping)

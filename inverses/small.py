@@ -15,7 +15,11 @@ SMALL = 6
 
 
 def transpose(a: np.ndarray) -> np.ndarray:
-    """A^T over the batch: the last two axes swapped."""
+    """A^T over the batch: the last two axes swapped.
+
+    >>> transpose(np.zeros((5, 2, 3))).shape
+    (5, 3, 2)
+    """
     return np.swapaxes(a, -1, -2)
 
 
@@ -32,6 +36,11 @@ def cholesky(A: np.ndarray) -> np.ndarray:
     """Lower L with A = L L^T (A symmetric positive definite), shape (..., k, k).
 
     Raises ``np.linalg.LinAlgError`` where a pivot is not positive, as numpy.linalg does.
+
+    >>> A = np.broadcast_to([[4.0, 2.0], [2.0, 5.0]], (10, 2, 2))  # a batch of ten
+    >>> cholesky(A)[0]
+    array([[2., 0.],
+           [1., 2.]])
     """
     k = A.shape[-1]
     if k > SMALL or A.ndim == 2:  # one matrix: a single LAPACK call is the cheaper
@@ -62,14 +71,26 @@ def _substitute(T: np.ndarray, B: np.ndarray, order) -> np.ndarray:
 
 
 def solve_lower(L: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """X with L X = B, L lower triangular (..., k, k), B (..., k, r): forward substitution."""
+    """X with L X = B, L lower triangular (..., k, k), B (..., k, r): forward substitution.
+
+    >>> L = np.broadcast_to([[2.0, 0.0], [1.0, 2.0]], (3, 2, 2))
+    >>> solve_lower(L, np.array([[2.0], [5.0]]))[0]
+    array([[1.],
+           [2.]])
+    """
     if L.ndim == 2 and B.ndim == 2:
         return np.linalg.solve(L, B)
     return _substitute(L, B, range(L.shape[-1]))
 
 
 def solve_upper(U: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """X with U X = B, U upper triangular (..., k, k), B (..., k, r): back substitution."""
+    """X with U X = B, U upper triangular (..., k, k), B (..., k, r): back substitution.
+
+    >>> U = np.broadcast_to([[2.0, 1.0], [0.0, 2.0]], (3, 2, 2))
+    >>> solve_upper(U, np.array([[4.0], [4.0]]))[0]
+    array([[1.],
+           [2.]])
+    """
     if U.ndim == 2 and B.ndim == 2:
         return np.linalg.solve(U, B)
     return _substitute(U, B, reversed(range(U.shape[-1])))
@@ -79,6 +100,11 @@ def qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Thin QR of a tall A (..., n, m), n >= m, by modified Gram-Schmidt with one
     re-orthogonalisation pass ("twice is enough": Q^T Q = I to rounding, whatever cond(A)).
     Q (..., n, m), R (..., m, m). Rank deficiency gives zero pivots; callers check rank first.
+
+    >>> A = np.random.default_rng(0).normal(size=(4, 3, 2))
+    >>> Q, R = qr(A)
+    >>> bool(np.allclose(Q @ R, A)), bool(np.allclose(transpose(Q) @ Q, np.eye(2)))
+    (True, True)
     """
     n, m = A.shape[-2:]
     if m > SMALL or A.ndim == 2:
@@ -100,7 +126,12 @@ def qr(A: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 def gram(A: np.ndarray) -> np.ndarray:
-    """A A^T, shape (..., m, m), entry by entry over the batch (A is (..., m, n), m small)."""
+    """A A^T, shape (..., m, m), entry by entry over the batch (A is (..., m, n), m small).
+
+    >>> gram(np.broadcast_to([[1.0, 2.0, 0.0], [0.0, 1.0, 1.0]], (4, 2, 3)))[0]
+    array([[5., 2.],
+           [2., 2.]])
+    """
     m, n = A.shape[-2:]
     if m > SMALL or A.ndim == 2:
         return A @ np.swapaxes(A, -1, -2)
@@ -113,7 +144,11 @@ def gram(A: np.ndarray) -> np.ndarray:
 
 
 def det(A: np.ndarray) -> np.ndarray:
-    """Determinant, closed form for k <= 3, numpy.linalg otherwise."""
+    """Determinant, closed form for k <= 3, numpy.linalg otherwise.
+
+    >>> det(np.array([[[2.0, 1.0], [1.0, 3.0]], [[1.0, 2.0], [2.0, 4.0]]]))
+    array([5., 0.])
+    """
     k = A.shape[-1]
     if k == 1:
         return A[..., 0, 0]

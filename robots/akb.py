@@ -25,7 +25,15 @@ AKB_MOTOR = np.array([291e-6, 409e-6, 299e-6, 35e-6]) * np.array(
 
 
 def akb_frames(q):
-    """Link frames 1..6 of the AKB modified-DH chain at (q1..q4, q5 = q6 = 0): (..., 6, 4, 4)."""
+    """Link frames 1..6 of the AKB modified-DH chain at (q1..q4, q5 = q6 = 0): (..., 6, 4, 4).
+
+    The wrist centre's x, y are the printed k(q) of :class:`~ikgym.robots.Puma560`:
+
+    >>> from ikgym.robots import Puma560
+    >>> q = np.array([0.3, 0.4, 0.5, 0.6])
+    >>> bool(np.allclose(akb_frames(q)[3, :2, 3], Puma560().forward(q)[:2], atol=1e-15))
+    True
+    """
     theta = np.concatenate([q[..., :4], np.zeros(q.shape[:-1] + (2,))], axis=-1)
     T, out = np.broadcast_to(np.eye(4), q.shape[:-1] + (4, 4)), []
     for i in range(6):
@@ -43,7 +51,12 @@ def akb_frames(q):
 
 def akb_inertia(q):
     """M(q) of joints 1-4 from the AKB link parameters (wrist joints 5, 6 locked at 0, motor
-    inertias J_m G^2 on the diagonal), shape (..., 4, 4)."""
+    inertias J_m G^2 on the diagonal), shape (..., 4, 4).
+
+    >>> M = akb_inertia(np.array([0.3, 0.4, 0.5, 0.6]))
+    >>> M.shape, bool(np.allclose(M, M.T)), bool(np.all(np.linalg.eigvalsh(M) > 0))
+    ((4, 4), True, True)
+    """
     F = akb_frames(q)
     M = np.broadcast_to(np.diag(AKB_MOTOR), q.shape[:-1] + (4, 4)).copy()
     z = F[..., :4, :3, 2]  # joint axes z_1..z_4, (..., 4, 3)
@@ -61,7 +74,11 @@ def akb_inertia(q):
 
 
 def akb_potential(q, g: float = 9.81):
-    """Gravitational potential V(q) = g sum_i m_i z_com_i of the AKB links, shape (...)."""
+    """Gravitational potential V(q) = g sum_i m_i z_com_i of the AKB links, shape (...).
+
+    >>> akb_potential(np.zeros((5, 4))).shape
+    (5,)
+    """
     F = akb_frames(q)
     z = [np.einsum("...ij,j->...i", F[..., i, :3, :3], AKB_COM[i])[..., 2] + F[..., i, 2, 3]
          for i in range(6)]

@@ -18,6 +18,11 @@ class Terms(NamedTuple):
     """Every model quantity of one configuration (batch), computed once: :meth:`Manipulator.terms`.
 
     ``Jdot_qd`` and ``bias`` are ``None`` when no joint velocity was given.
+
+    >>> from ikgym.robots import planar3r
+    >>> y, J, M, Jdot_qd, bias = planar3r().terms([0.3, 0.4, 0.5])
+    >>> y.shape, J.shape, M.shape, Jdot_qd, bias
+    ((2,), (2, 3), (3, 3), None, None)
     """
 
     y: np.ndarray  #: k(q), (..., m)
@@ -35,6 +40,11 @@ class Manipulator(ABC):
     Subclasses implement the ``_forward``, ``_jacobian``, ``_jacobian_derivative``, ``_inertia``,
     ``_inertia_derivative`` and ``_gravity`` kernels on validated arrays; the Coriolis and
     centrifugal terms follow from the Christoffel symbols of M and need no extra code.
+
+    >>> from ikgym.robots import planar3r
+    >>> robot = planar3r()
+    >>> robot.n, robot.m, robot.s
+    (3, 2, 1)
     """
 
     n: int  #: degrees of freedom
@@ -47,28 +57,66 @@ class Manipulator(ABC):
 
     # -- public, validated API ------------------------------------------------------------------
     def forward(self, q) -> np.ndarray:
-        """Task coordinates y = k(q), shape ``(..., m)``."""
+        """Task coordinates y = k(q), shape ``(..., m)``.
+
+        >>> from ikgym.robots import planar3r
+        >>> planar3r().forward([0.0, 0.0, 0.0])  # stretched along x: three unit links
+        array([3., 0.])
+        >>> planar3r().forward(np.zeros((5, 3))).shape  # batched over leading axes
+        (5, 2)
+        """
         return self._forward(self._q(q))
 
     def jacobian(self, q) -> np.ndarray:
-        """Analytic Jacobian J(q) = dk/dq, shape ``(..., m, n)``."""
+        """Analytic Jacobian J(q) = dk/dq, shape ``(..., m, n)``.
+
+        >>> from ikgym.robots import planar3r
+        >>> planar3r().jacobian([0.0, 0.0, 0.0])  # stretched: J has rank 1 (a singularity)
+        array([[0., 0., 0.],
+               [3., 2., 1.]])
+        """
         return self._jacobian(self._q(q))
 
     def jacobian_derivative(self, q) -> np.ndarray:
-        """dJ/dq, shape ``(..., m, n, n)`` with ``[..., i, j, r] = d J_ij / d q_r``."""
+        """dJ/dq, shape ``(..., m, n, n)`` with ``[..., i, j, r] = d J_ij / d q_r``.
+
+        >>> from ikgym.robots import planar3r
+        >>> planar3r().jacobian_derivative([0.3, 0.4, 0.5]).shape
+        (2, 3, 3)
+        """
         return self._jacobian_derivative(self._q(q))
 
     def jacobian_dot(self, q, qd) -> np.ndarray:
-        """Time derivative J'(q, q') = sum_r dJ/dq_r q'_r, shape ``(..., m, n)``."""
+        """Time derivative J'(q, q') = sum_r dJ/dq_r q'_r, shape ``(..., m, n)``.
+
+        >>> from ikgym.robots import planar3r
+        >>> planar3r().jacobian_dot([0.3, 0.4, 0.5], [0.0, 0.0, 0.0])  # at rest: J' = 0
+        array([[0., 0., 0.],
+               [0., 0., 0.]])
+        """
         q, qd = self._q(q), self._q(qd, "qd")
         return np.einsum("...ijr,...r->...ij", self._jacobian_derivative(q), qd)
 
     def inertia(self, q) -> np.ndarray:
-        """Inertia matrix M(q) = M(q)^T > 0, shape ``(..., n, n)``."""
+        """Inertia matrix M(q) = M(q)^T > 0, shape ``(..., n, n)``.
+
+        >>> from ikgym.robots import planar3r
+        >>> M = planar3r().inertia([0.0, 0.0, 0.0])  # unit rods, stretched: M11 = 27/3 = 9
+        >>> print(np.round(M, 4))
+        [[9.     4.6667 1.3333]
+         [4.6667 2.6667 0.8333]
+         [1.3333 0.8333 0.3333]]
+        """
         return self._inertia(self._q(q))
 
     def inertia_derivative(self, q) -> np.ndarray:
-        """dM/dq, shape ``(..., n, n, n)`` with ``[..., k, l, r] = d M_kl / d q_r``."""
+        """dM/dq, shape ``(..., n, n, n)`` with ``[..., k, l, r] = d M_kl / d q_r``.
+
+        >>> from ikgym.robots import planar3r
+        >>> dM = planar3r().inertia_derivative([0.3, 0.4, 0.5])
+        >>> dM.shape, float(np.abs(dM[..., 0]).max())  # M does not depend on q1
+        ((3, 3, 3), 0.0)
+        """
         return self._inertia_derivative(self._q(q))
 
     def coriolis_matrix(self, q, qd) -> np.ndarray:
@@ -78,6 +126,13 @@ class Manipulator(ABC):
                   - \\partial_k M_{lr})\\, \\dot q_r,
 
         so that M' - 2C is skew-symmetric (passivity).
+
+        >>> from ikgym.robots import planar3r
+        >>> robot, q, qd = planar3r(), np.array([0.3, 0.4, 0.5]), np.array([1.0, -1.0, 0.5])
+        >>> C = robot.coriolis_matrix(q, qd)
+        >>> Mdot = np.einsum("klr,r->kl", robot.inertia_derivative(q), qd)
+        >>> bool(np.allclose(Mdot - 2 * C, -(Mdot - 2 * C).T))
+        True
         """
         q, qd = self._q(q), self._q(qd, "qd")
         dM = self._inertia_derivative(q)  # [k, l, r] = d_r M_kl
@@ -85,15 +140,33 @@ class Manipulator(ABC):
         return np.einsum("...klr,...r->...kl", gamma, qd)
 
     def coriolis(self, q, qd) -> np.ndarray:
-        """The vector C(q, q') q' of centrifugal and Coriolis forces, shape ``(..., n)``."""
+        """The vector C(q, q') q' of centrifugal and Coriolis forces, shape ``(..., n)``.
+
+        >>> from ikgym.robots import planar3r
+        >>> robot, q, qd = planar3r(), np.array([0.3, 0.4, 0.5]), np.array([1.0, -1.0, 0.5])
+        >>> bool(np.allclose(robot.coriolis(q, qd), robot.coriolis_matrix(q, qd) @ qd))
+        True
+        """
         return self._coriolis(self._q(q), self._q(qd, "qd"))
 
     def gravity(self, q) -> np.ndarray:
-        """Gravity force vector D(q) = dV/dq, shape ``(..., n)``."""
+        """Gravity force vector D(q) = dV/dq, shape ``(..., n)``.
+
+        >>> from ikgym.robots import planar3r
+        >>> planar3r().gravity([0.0, 0.0, 0.0])  # horizontal: D1 = g (1/2 + 3/2 + 5/2)
+        array([44.145, 19.62 ,  4.905])
+        """
         return self._gravity(self._q(q))
 
     def acceleration(self, q, qd, tau) -> np.ndarray:
-        """Forward dynamics q'' = M^-1 (Gamma - C q' - D), shape ``(..., n)``."""
+        """Forward dynamics q'' = M^-1 (Gamma - C q' - D), shape ``(..., n)``.
+
+        >>> from ikgym.robots import planar3r
+        >>> robot, q = planar3r(), np.array([0.3, 0.4, 0.5])
+        >>> qdd = robot.acceleration(q, [0.0, 0.0, 0.0], robot.gravity(q))  # gravity held
+        >>> bool(np.allclose(qdd, 0.0))
+        True
+        """
         q, qd = self._q(q), self._q(qd, "qd")
         tau = finite_array(tau, "tau", self.n)
         rhs = tau - self._coriolis(q, qd) - self._gravity(q)
@@ -101,14 +174,26 @@ class Manipulator(ABC):
 
     def terms(self, q, qd=None) -> Terms:
         """One model pass (the idea of Pinocchio's ``computeAllTerms``): y, J, M and, with qd,
-        J'q' and the bias C(q, q')q' + D(q), each computed once. Inner loops call this."""
+        J'q' and the bias C(q, q')q' + D(q), each computed once. Inner loops call this.
+
+        >>> from ikgym.robots import planar3r
+        >>> robot, q, qd = planar3r(), np.array([0.3, 0.4, 0.5]), np.array([1.0, -1.0, 0.5])
+        >>> t = robot.terms(q, qd)
+        >>> t.J.shape, bool(np.allclose(t.bias, robot.coriolis(q, qd) + robot.gravity(q)))
+        ((2, 3), True)
+        """
         q = self._q(q)
         if qd is None:
             return self._terms(q, None)
         return self._terms(q, self._q(qd, "qd"))
 
     def reaches(self, y) -> bool:
-        """Whether the task point y is in the workspace (models override this)."""
+        """Whether the task point y is in the workspace (models override this).
+
+        >>> from ikgym.robots import planar3r
+        >>> planar3r().reaches([1.0, 1.0]), planar3r().reaches([4.0, 0.0])
+        (True, False)
+        """
         raise NotImplementedError(f"{type(self).__name__} does not describe its workspace")
 
     # -- kernels: validated arrays in, no checks (ikgym's inner loops call them directly) --------

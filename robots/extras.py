@@ -17,7 +17,15 @@ class MissingExtra(ImportError):
 
 
 def require_extra(extra: str, *modules: str):
-    """Import ``modules`` (returning the first), or raise :class:`MissingExtra` naming ``extra``."""
+    """Import ``modules`` (returning the first), or raise :class:`MissingExtra` naming ``extra``.
+
+    >>> require_extra("rl", "json").__name__
+    'json'
+    >>> require_extra("rl", "no_such_module")
+    Traceback (most recent call last):
+    ...
+    ikgym.robots.extras.MissingExtra: this needs the rl extra (stable-baselines3 and torch), ...
+    """
     loaded = []
     for name in modules:
         try:

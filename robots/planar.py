@@ -19,6 +19,12 @@ class PlanarArm(Manipulator):
     Link i's centre of mass sits at sum_{j<i} l_j u(theta_j) + l_i/2 u(theta_i) and its moment
     of inertia about it is m_i l_i^2 / 12. For n = 3 the inertia matrix is the paper's (Section
     5.1), including the entry M23 that the paper leaves out.
+
+    >>> arm = PlanarArm(lengths=(1.0, 0.5), masses=(2.0, 1.0))
+    >>> arm, arm.n, arm.s
+    (PlanarArm(lengths=[1.0, 0.5], masses=[2.0, 1.0], gravity=9.81), 2, 0)
+    >>> print(np.round(arm.forward([np.pi / 2, 0.0]), 12) + 0.0)  # straight up
+    [0.  1.5]
     """
 
     def __init__(self, lengths=(1.0, 1.0, 1.0), masses=(1.0, 1.0, 1.0), gravity: float = 9.81):
@@ -52,14 +58,26 @@ class PlanarArm(Manipulator):
         )
 
     def reaches(self, y) -> bool:
-        """Whether the position y lies in the workspace (an annulus about the base)."""
+        """Whether the position y lies in the workspace (an annulus about the base).
+
+        >>> arm = PlanarArm(lengths=(1.0, 0.5), masses=(1.0, 1.0))  # reaches 0.5 <= |y| <= 1.5
+        >>> arm.reaches([0.4, 0.0]), arm.reaches([1.0, 1.0]), arm.reaches([1.6, 0.0])
+        (False, True, False)
+        """
         y = finite_array(y, "y", 2)
         total, longest = self.lengths.sum(), self.lengths.max()
         inner = max(0.0, 2 * longest - total)
         return bool(inner <= np.linalg.norm(y) <= total)
 
     def joint_positions(self, q) -> np.ndarray:
-        """Base, joints and end-effector in the plane, shape ``(..., n + 1, 2)``."""
+        """Base, joints and end-effector in the plane, shape ``(..., n + 1, 2)``.
+
+        >>> PlanarArm().joint_positions([0.0, 0.0, 0.0])
+        array([[0., 0.],
+               [1., 0.],
+               [2., 0.],
+               [3., 0.]])
+        """
         th = self._theta(self._q(q))
         steps = self.lengths[..., None] * np.stack([np.cos(th), np.sin(th)], axis=-1)
         zero = np.zeros(steps.shape[:-2] + (1, 2))

@@ -35,6 +35,14 @@ class Puma560(Manipulator):
 
     with g1 = -37.2, g2 = -8.44, g3 = 1.02, g4 = 0.249 N m. The source's wrist term
     (g5 = -0.028 N m, through joints 5 and 6) is outside the sub-manipulator and is dropped.
+
+    >>> puma = Puma560()
+    >>> puma.n, puma.m, puma.s
+    (4, 3, 1)
+    >>> puma.forward([0.0, 0.0, 0.0, 0.0])  # r = a2 - a3 at q = 0; phi = q4
+    array([0.4115, 0.1501, 0.    ])
+    >>> float(puma.inertia([0.0, 0.0, 0.0, 0.0])[3, 3])  # joint 4 decoupled
+    0.2
     """
 
     n, m = 4, 3
@@ -62,7 +70,11 @@ class Puma560(Manipulator):
 
     def reaches(self, y) -> bool:
         """Whether (x, y, phi) is reachable: D <= |(x, y)| <= sqrt(D^2 + r_max^2),
-        r_max = a2 + sqrt(d4^2 + a3^2); phi = q4 is free."""
+        r_max = a2 + sqrt(d4^2 + a3^2); phi = q4 is free.
+
+        >>> Puma560().reaches([0.4, 0.2, 1.0]), Puma560().reaches([0.0, 0.1, 0.0])
+        (True, False)
+        """
         y = np.asarray(y, dtype=float)
         if y.shape != (3,) or not np.all(np.isfinite(y)):
             raise ValueError(f"y must be 3 finite numbers (x, y, phi), got {y!r}")
@@ -74,6 +86,9 @@ class Puma560(Manipulator):
 
         x and y are the printed kinematics; the height z = -a2 s2 + d4 c23 + a3 s23 is the
         matching in-plane coordinate (for drawing: the paper's task has no z).
+
+        >>> Puma560().skeleton([0.0, 0.0, 0.0, 0.0]).shape
+        (4, 3)
         """
         q = self._q(q)
         s1, c1, s2, c2, _, _, s23, c23 = self._trig(q)

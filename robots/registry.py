@@ -10,7 +10,13 @@ from .puma560 import Puma560
 
 
 def planar3r(**kwargs) -> PlanarArm:
-    """The paper's planar 3R: unit lengths and masses (the reading that reproduces eq. (22))."""
+    """The paper's planar 3R: unit lengths and masses (the reading that reproduces eq. (22)).
+
+    >>> planar3r()
+    PlanarArm(lengths=[1.0, 1.0, 1.0], masses=[1.0, 1.0, 1.0], gravity=9.81)
+    >>> planar3r(gravity=0.0).g
+    0.0
+    """
     return PlanarArm(**{"lengths": (1.0, 1.0, 1.0), "masses": (1.0, 1.0, 1.0), **kwargs})
 
 
@@ -19,7 +25,15 @@ ROBOTS: dict[str, Callable[[], Manipulator]] = {"planar3r": planar3r, "puma560":
 
 
 def make_robot(robot) -> Manipulator:
-    """The robot of that name, or ``robot`` itself if it is already a Manipulator."""
+    """The robot of that name, or ``robot`` itself if it is already a Manipulator.
+
+    >>> make_robot("puma560"), sorted(ROBOTS)
+    (Puma560(), ['planar3r', 'puma560'])
+    >>> make_robot("ur5")
+    Traceback (most recent call last):
+    ...
+    ValueError: unknown robot 'ur5'; choose one of planar3r, puma560 or pass a Manipulator
+    """
     if isinstance(robot, Manipulator):
         return robot
     if robot not in ROBOTS:

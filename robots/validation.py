@@ -6,7 +6,15 @@ import numpy as np
 
 
 def finite_array(value, name: str, last_dim: int | None = None) -> np.ndarray:
-    """``value`` as a float array, checked finite and (optionally) with last axis ``last_dim``."""
+    """``value`` as a float array, checked finite and (optionally) with last axis ``last_dim``.
+
+    >>> finite_array([1, 2], "q", 2)
+    array([1., 2.])
+    >>> finite_array([1.0, float("nan")], "q")
+    Traceback (most recent call last):
+    ...
+    ValueError: q must be finite, got [1.0, nan]
+    """
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as err:
@@ -21,7 +29,13 @@ def finite_array(value, name: str, last_dim: int | None = None) -> np.ndarray:
 
 
 def positive_vector(value, name: str, length: int | None = None) -> np.ndarray:
-    """A 1-D vector of strictly positive finite numbers (link lengths, masses)."""
+    """A 1-D vector of strictly positive finite numbers (link lengths, masses).
+
+    >>> positive_vector([1.0, -0.5], "lengths")
+    Traceback (most recent call last):
+    ...
+    ValueError: lengths must be positive, got [1.0, -0.5]
+    """
     arr = finite_array(value, name)
     if arr.ndim != 1 or (length is not None and arr.size != length):
         want = f"{length} values" if length is not None else "a 1-D sequence"
@@ -32,7 +46,15 @@ def positive_vector(value, name: str, length: int | None = None) -> np.ndarray:
 
 
 def positive_int(value, name: str, minimum: int = 1, maximum: int | None = None) -> int:
-    """An integer in [minimum, maximum] (bools and non-integral floats refused), as ``int``."""
+    """An integer in [minimum, maximum] (bools and non-integral floats refused), as ``int``.
+
+    >>> positive_int(3.0, "cycles")
+    3
+    >>> positive_int(0, "cycles")
+    Traceback (most recent call last):
+    ...
+    ValueError: cycles must be an integer >= 1, got 0
+    """
     integral = isinstance(value, (int, np.integer)) or (
         isinstance(value, (float, np.floating)) and float(value).is_integer())
     if isinstance(value, bool) or not integral or value < minimum:
