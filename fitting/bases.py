@@ -13,6 +13,8 @@ from typing import Protocol
 
 import numpy as np
 
+from ..robots import positive_int
+
 
 class Basis(Protocol):
     @property
@@ -26,10 +28,10 @@ class Basis(Protocol):
     def jacobian(self, q: np.ndarray) -> np.ndarray: ...
 
 
-def _positive_int(value, name: str, minimum: int = 1) -> int:
-    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
-    return int(value)
+def _integers(obj, *names: str) -> None:
+    """Check the named fields of a frozen basis as integers >= 1 and store them as ``int``."""
+    for name in names:
+        object.__setattr__(obj, name, positive_int(getattr(obj, name), name))
 
 
 @dataclass(frozen=True)
@@ -39,7 +41,7 @@ class Linear:
     n: int
 
     def __post_init__(self):
-        _positive_int(self.n, "n")
+        _integers(self, "n")
 
     @property
     def p(self) -> int:
@@ -67,8 +69,7 @@ class Polynomial:
     degree: int
 
     def __post_init__(self):
-        _positive_int(self.n, "n")
-        _positive_int(self.degree, "degree")
+        _integers(self, "n", "degree")
 
     @property
     def exponents(self) -> np.ndarray:
@@ -117,8 +118,7 @@ class Fourier:
     linear: bool = True
 
     def __post_init__(self):
-        _positive_int(self.n, "n")
-        _positive_int(self.order, "order")
+        _integers(self, "n", "order")
 
     @property
     def p(self) -> int:
