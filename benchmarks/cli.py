@@ -166,7 +166,7 @@ def parser() -> argparse.ArgumentParser:
                    help="cycle (default; one closed cycle per training episode, closure "
                    "penalised) or reach (the paper's IK run)")
     t.add_argument("--timesteps", type=int,
-                   help="environment steps (default: the table in ikgym.benchmarks.rl.train)")
+                   help="environment steps (default: n_timesteps in benchmarks/rl/hyperparams)")
     t.add_argument("--seed", type=int, default=0)
     t.add_argument("--out", default="results/agents",
                    help="agents folder (default results/agents/); one subfolder per agent")
