@@ -22,8 +22,7 @@ from .regions import Box
 #: condition number of Q above which c* is not trusted
 MAX_CONDITION = 1e12
 #: default coefficient tolerance per rule: the Gauss and Duffy rules converge spectrally; Sobol's
-#: error falls only like 1/N (1e-3 at 2^10 points, 1e-5 at 2^16 on the PUMA), so 1e-6 would
-#: need ~10^6 points
+#: error falls only like 1/N, so 1e-6 would need ~10^6 points (figures: README, Quick start)
 DEFAULT_TOL = {"gauss": 1e-6, "duffy": 1e-6, "sobol": 1e-5}
 
 
