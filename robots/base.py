@@ -39,6 +39,8 @@ class Manipulator(ABC):
 
     n: int  #: degrees of freedom
     m: int  #: task-space dimension
+    #: (lo, hi) joint-limit arrays, the default fitting region; None: the paper's (0, pi/2)^n
+    joint_limits: tuple[np.ndarray, np.ndarray] | None = None
 
     @property
     def s(self) -> int:

@@ -1,9 +1,12 @@
-"""The robots known by name: ``make_robot("planar3r")``, ``make_robot("puma560")``."""
+"""The robots known by name: ``make_robot("planar3r")``, ``make_robot("puma560")``, and the URDF
+presets ``panda``, ``xarm7``, ``ur5`` (constructing those needs the ``robots`` extra; listing the
+names does not import Pinocchio)."""
 
 from __future__ import annotations
 
 from .base import Manipulator
 from .planar import PlanarArm
+from .presets import PRESETS
 from .puma560 import Puma560
 
 
@@ -13,7 +16,7 @@ def planar3r(**kwargs) -> PlanarArm:
 
 
 #: name -> constructor of every named robot
-ROBOTS = {"planar3r": planar3r, "puma560": Puma560}
+ROBOTS = {"planar3r": planar3r, "puma560": Puma560, **PRESETS}
 
 
 def make_robot(robot) -> Manipulator:

@@ -196,7 +196,7 @@ def test_aggregate_rows_report_mean_and_spread():
     (["--algo", "dqn"], "unknown algo"),
     (["--mode", "sometimes"], "unknown mode"),
     (["--task", "hold"], "unknown task"),
-    (["--robot", "ur5"], "unknown robot"),
+    (["--robot", "iiwa14"], "unknown robot"),
     (["--timesteps", "0"], "timesteps must be a positive integer"),
 ])
 def test_train_bad_input_exits_2_before_training(tmp_path, capsys, args, message):

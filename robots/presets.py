@@ -1,0 +1,52 @@
+"""Arms from the URDFs that the ``example-robot-data`` wheel ships (the ``robots`` extra).
+
+The wheel installs its files under a data prefix and has no Python loader; they are found through
+``importlib.metadata``'s list of the distribution's files.
+"""
+
+from __future__ import annotations
+
+from importlib import metadata
+from pathlib import Path
+
+from .extras import EXTRAS, MissingExtra
+from .urdf import UrdfArm
+
+DISTRIBUTION = "example-robot-data"
+
+
+def shipped_urdf(relative: str) -> Path:
+    """The path of ``robots/<relative>`` in the example-robot-data wheel, e.g.
+    ``"panda_description/urdf/panda.urdf"``."""
+    try:
+        dist = metadata.distribution(DISTRIBUTION)
+    except metadata.PackageNotFoundError:
+        raise MissingExtra(f"this needs the robots extra ({EXTRAS['robots']}), which is not "
+                           f"installed ({DISTRIBUTION}); pip install 'ikgym[robots]'") from None
+    suffix = f"example-robot-data/robots/{relative}"
+    for f in dist.files or ():
+        if str(f).endswith(suffix):
+            return Path(dist.locate_file(f))
+    raise ValueError(f"{DISTRIBUTION} ships no {relative!r}; give the path of a URDF file")
+
+
+def panda(task: str = "pose", **kwargs) -> UrdfArm:
+    """Franka Emika Panda, 7 joints, fingers locked; task of the frame ``panda_hand_tcp``:
+    ``"pose"`` (m = 6, s = 1) or ``"position"`` (m = 3, s = 4)."""
+    return UrdfArm(shipped_urdf("panda_description/urdf/panda.urdf"), "panda_hand_tcp", task,
+                   locked_joints=("panda_finger_joint1", "panda_finger_joint2"), **kwargs)
+
+
+def xarm7(task: str = "pose", **kwargs) -> UrdfArm:
+    """UFactory xArm7, 7 joints; task of the frame ``link_eef`` (pose: s = 1, position: s = 4)."""
+    return UrdfArm(shipped_urdf("xarm_description/urdf/xarm7.urdf"), "link_eef", task, **kwargs)
+
+
+def ur5(task: str = "position", **kwargs) -> UrdfArm:
+    """Universal Robots UR5, 6 joints, joint-limited URDF; position of ``tool0`` (s = 3)."""
+    return UrdfArm(shipped_urdf("ur_description/urdf/ur5_joint_limited_robot.urdf"), "tool0",
+                   task, **kwargs)
+
+
+#: name -> constructor (the registry lists these without importing Pinocchio)
+PRESETS = {"panda": panda, "xarm7": xarm7, "ur5": ur5}

@@ -1,0 +1,298 @@
+"""Any serial arm from a URDF file, through Pinocchio (the ``robots`` extra: PyPI ``pin``).
+
+Loading reads the kinematic tree and the inertias only (``pinocchio.buildModelFromUrdf``): no
+meshes, no code. Every quantity of the Manipulator interface comes from Pinocchio's analytic
+algorithms, one configuration at a time in a Python loop over the batch (about 30 us per
+configuration and call for the Panda; see the README for measured figures).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from .base import Manipulator, Terms
+from .extras import require_extra
+from .validation import finite_array
+
+TASKS = ("position", "pose")
+
+#: relative step of the central differences that give dJ/dq and dM/dq
+FD_STEP = 1e-6
+
+
+def _pin():
+    return require_extra("robots", "pinocchio")
+
+
+class UrdfArm(Manipulator):
+    """A serial arm read from ``urdf``, with the task of the frame ``ee_frame``.
+
+    * ``task="position"``: y = p(q), the frame's origin in the world frame (m = 3), or the
+      coordinates ``axes`` of it (e.g. ``axes=(0, 1)`` for a planar arm in the x-y plane).
+    * ``task="pose"``: y = (p(q), phi(q)) (m = 6), position first, then the orientation error
+
+      .. math:: \\phi(q) = \\log_3\\big(R_{ref}^T R(q)\\big),
+
+      the rotation vector of the frame's rotation R(q) relative to ``R_ref``, the frame's rotation
+      at ``q_ref`` (default: the middle of the joint limits). It is smooth while the relative
+      rotation angle stays below pi; its Jacobian is J_phi = Jlog3(R_ref^T R) J_omega, J_omega
+      the angular part of the frame Jacobian in the frame's own (local) coordinates.
+
+    ``locked_joints`` (names) are fixed at ``locked_values`` (default: 0, or the lower limit if 0
+    is outside it), e.g. the Panda's fingers. Every remaining joint must have one coordinate
+    (revolute or prismatic with limits; lock a continuous or floating joint). ``gravity`` is the
+    world gravity vector (default (0, 0, -9.81)).
+
+    Inertia, gravity and Coriolis terms are Pinocchio's (``crba``, ``computeGeneralizedGravity``,
+    ``nonLinearEffects``); J'q' is the frame's classical acceleration at zero joint
+    acceleration (exact for the position rows; the orientation rows add the derivative of Jlog3
+    along the motion by a central difference of that 3 x 3 function). ``jacobian_derivative``
+    and ``inertia_derivative`` (dJ/dq, dM/dq) are central differences of the analytic J and M
+    (relative error about 1e-9).
+    """
+
+    def __init__(self, urdf, ee_frame: str, task: str = "position", *, locked_joints=(),
+                 locked_values=None, axes=None, q_ref=None, gravity=(0.0, 0.0, -9.81)):
+        pin = _pin()
+        path = Path(urdf)
+        if not path.is_file():
+            raise ValueError(f"URDF file {str(path)!r} does not exist; pass the path of a .urdf "
+                             f"file (robots.presets lists the shipped ones)")
+        try:
+            model = pin.buildModelFromUrdf(str(path))
+        except (RuntimeError, ValueError) as err:
+            raise ValueError(f"cannot read URDF {str(path)!r}: {err}") from None
+        model = self._lock(pin, model, tuple(locked_joints), locked_values)
+        self.urdf, self.ee_frame, self.task = str(path), ee_frame, task
+        bad = [name for j, name in zip(model.joints[1:], model.names[1:], strict=True)
+               if j.nq != 1 or j.nv != 1]
+        if bad:
+            raise ValueError(f"joints {', '.join(bad)} have more than one coordinate "
+                             f"(continuous, planar or floating); lock them with locked_joints")
+        if not model.existFrame(ee_frame):
+            frames = ", ".join(f.name for f in model.frames if f.name != "universe")
+            raise ValueError(f"unknown frame {ee_frame!r} in {path.name}; choose one of {frames}")
+        if task not in TASKS:
+            raise ValueError(f"unknown task {task!r}; choose one of {', '.join(TASKS)}")
+        g = finite_array(gravity, "gravity", 3)
+        if g.shape != (3,):
+            raise ValueError(f"gravity must be 3 numbers, got {gravity!r}")
+        model.gravity.linear = g
+        self._model, self._data, self._frame = model, model.createData(), model.getFrameId(ee_frame)
+        self.joint_names = tuple(model.names[1:])
+        self.n = model.nv
+        rows = np.arange(3) if axes is None else np.asarray(axes, dtype=int)
+        if task == "pose" and axes is not None:
+            raise ValueError("axes selects position coordinates; use it with task='position'")
+        if rows.ndim != 1 or rows.size == 0 or len(set(rows.tolist())) != rows.size \
+                or not np.all((rows >= 0) & (rows < 3)):
+            raise ValueError(f"axes must be distinct coordinates among 0, 1, 2, got {axes!r}")
+        self._rows = rows
+        self.m = rows.size if task == "position" else 6
+        if self.m > self.n:
+            raise ValueError(f"task {task!r} has m = {self.m} coordinates but the arm has only "
+                             f"n = {self.n} joints; use task='position' or a longer chain")
+        lo, hi = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
+        if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
+            raise ValueError(f"{path.name} gives no finite joint limits for every joint")
+        self.joint_limits = (lo, hi)
+        q_ref = (lo + hi) / 2 if q_ref is None else self._q(q_ref, "q_ref")
+        self.q_ref = np.asarray(q_ref, dtype=float)
+        self._R_ref = self._placement(self.q_ref).rotation.copy()
+
+    @staticmethod
+    def _lock(pin, model, names, values):
+        if not names:
+            return model
+        unknown = [n for n in names if not model.existJointName(n)]
+        if unknown:
+            joints = ", ".join(model.names[1:])
+            raise ValueError(f"unknown joint(s) {', '.join(unknown)}; choose among {joints}")
+        ids = [model.getJointId(n) for n in names]
+        q = pin.neutral(model)
+        lo, hi = model.lowerPositionLimit, model.upperPositionLimit
+        for k, j in enumerate(ids):
+            i = model.joints[j].idx_q
+            if values is not None:
+                q[i] = float(np.asarray(values, dtype=float).reshape(-1)[k])
+            elif not lo[i] <= q[i] <= hi[i]:
+                q[i] = lo[i]
+        return pin.buildReducedModel(model, ids, q)
+
+    def __repr__(self) -> str:
+        return f"UrdfArm({Path(self.urdf).name!r}, {self.ee_frame!r}, task={self.task!r})"
+
+    # -- one configuration ------------------------------------------------------------------------
+    def _placement(self, q):
+        pin = _pin()
+        pin.framesForwardKinematics(self._model, self._data, q)
+        return self._data.oMf[self._frame]
+
+    def _task_rows(self, oMf, J6):
+        """y and J of the task from the frame's placement and its LOCAL Jacobian (6 x n)."""
+        pin = _pin()
+        R = oMf.rotation
+        Jp = R @ J6[:3]  # LOCAL_WORLD_ALIGNED linear part
+        if self.task == "position":
+            return oMf.translation[self._rows], Jp[self._rows]
+        R_rel = self._R_ref.T @ R
+        return (np.concatenate([oMf.translation, pin.log3(R_rel)]),
+                np.concatenate([Jp, pin.Jlog3(R_rel) @ J6[3:]]))
+
+    def _one_jacobian(self, q):
+        pin = _pin()
+        pin.computeJointJacobians(self._model, self._data, q)  # also the joint placements
+        oMf = pin.updateFramePlacement(self._model, self._data, self._frame)
+        return self._task_rows(oMf, pin.getFrameJacobian(self._model, self._data, self._frame,
+                                                         pin.LOCAL))
+
+    def _one_terms(self, q, qd):
+        pin, model, data = _pin(), self._model, self._data
+        v = np.zeros(self.n) if qd is None else qd
+        pin.computeAllTerms(model, data, q, v)
+        pin.updateFramePlacement(model, data, self._frame)
+        oMf = data.oMf[self._frame]
+        J6 = pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)
+        y, J = self._task_rows(oMf, J6)
+        M = np.triu(data.M) + np.triu(data.M, 1).T
+        if qd is None:
+            return y, J, M, None, None
+        acc = pin.getFrameClassicalAcceleration(model, data, self._frame, pin.LOCAL)
+        R = oMf.rotation
+        Jdot_qd = R @ acc.linear  # d^2 p / dt^2 at zero joint acceleration
+        if self.task == "position":
+            Jdot_qd = Jdot_qd[self._rows]
+        else:  # d/dt (Jlog3(R_rel) omega) = (d/dt Jlog3) omega + Jlog3 omega'
+            omega = J6[3:] @ qd
+            R_rel = self._R_ref.T @ R
+            h = FD_STEP / max(np.linalg.norm(omega), 1.0)
+            dJlog = (pin.Jlog3(R_rel @ pin.exp3(h * omega))
+                     - pin.Jlog3(R_rel @ pin.exp3(-h * omega))) / (2 * h)
+            Jdot_qd = np.concatenate([Jdot_qd, dJlog @ omega + pin.Jlog3(R_rel) @ acc.angular])
+        return y, J, M, Jdot_qd, data.nle.copy()
+
+    def _inertia_one(self, q):
+        M = _pin().crba(self._model, self._data, q)
+        return np.triu(M) + np.triu(M, 1).T
+
+    # -- batched kernels --------------------------------------------------------------------------
+    def _each(self, q, fn, shape):
+        flat = q.reshape(-1, self.n)
+        out = np.empty((len(flat),) + shape)
+        for k, qk in enumerate(flat):
+            out[k] = fn(qk)
+        return out.reshape(q.shape[:-1] + shape)
+
+    def _forward(self, q):
+        return self._each(q, lambda x: self._task_rows(self._placement(x),
+                                                       np.zeros((6, self.n)))[0], (self.m,))
+
+    def _jacobian(self, q):
+        return self._each(q, lambda x: self._one_jacobian(x)[1], (self.m, self.n))
+
+    def _forward_jacobian(self, q):
+        both = self._each(q, lambda x: np.column_stack(self._one_jacobian(x)),
+                          (self.m, self.n + 1))
+        return both[..., 0], both[..., 1:]
+
+    def _inertia(self, q):
+        return self._each(q, self._inertia_one, (self.n, self.n))
+
+    def _central(self, q, fn, shape):
+        """d fn / dq_r by central differences, stacked on a last axis r."""
+        def one(x):
+            out = np.empty(shape + (self.n,))
+            for r in range(self.n):
+                h = FD_STEP * max(1.0, abs(x[r]))
+                e = np.zeros(self.n)
+                e[r] = h
+                out[..., r] = (fn(x + e) - fn(x - e)) / (2 * h)
+            return out
+        return self._each(q, one, shape + (self.n,))
+
+    def _jacobian_derivative(self, q):
+        return self._central(q, lambda x: self._one_jacobian(x)[1], (self.m, self.n))
+
+    def _inertia_derivative(self, q):
+        return self._central(q, self._inertia_one, (self.n, self.n))
+
+    def _gravity(self, q):
+        pin = _pin()
+        return self._each(q, lambda x: pin.computeGeneralizedGravity(self._model, self._data, x),
+                          (self.n,))
+
+    def _coriolis(self, q, qd):
+        pin = _pin()
+        flat_q, flat_v = np.broadcast_arrays(q, qd)
+        both = np.concatenate([flat_q, flat_v], axis=-1)
+
+        def one(x):
+            a, v = x[: self.n], x[self.n:]
+            return (pin.nonLinearEffects(self._model, self._data, a, v)
+                    - pin.computeGeneralizedGravity(self._model, self._data, a))
+
+        flat = both.reshape(-1, 2 * self.n)
+        out = np.array([one(x) for x in flat]).reshape(both.shape[:-1] + (self.n,))
+        return out
+
+    def _terms(self, q, qd):
+        flat_q = q.reshape(-1, self.n)
+        flat_v = None if qd is None else np.broadcast_to(qd, q.shape).reshape(-1, self.n)
+        N, n, m = len(flat_q), self.n, self.m
+        y, J, M = np.empty((N, m)), np.empty((N, m, n)), np.empty((N, n, n))
+        Jdot_qd, bias = (None, None) if qd is None else (np.empty((N, m)), np.empty((N, n)))
+        for k in range(N):
+            parts = self._one_terms(flat_q[k], None if qd is None else flat_v[k])
+            y[k], J[k], M[k] = parts[:3]
+            if qd is not None:
+                Jdot_qd[k], bias[k] = parts[3:]
+        batch = q.shape[:-1]
+
+        def shaped(a, tail):
+            return None if a is None else a.reshape(batch + tail)
+
+        return Terms(shaped(y, (m,)), shaped(J, (m, n)), shaped(M, (n, n)),
+                     shaped(Jdot_qd, (m,)), shaped(bias, (n,)))
+
+
+def planar_urdf(lengths=(1.0, 1.0, 1.0), masses=(1.0, 1.0, 1.0), name: str = "planar") -> str:
+    """URDF text of :class:`~ikgym.robots.PlanarArm`: uniform rods along x in the x-y plane,
+    joints about z, each rod's centre of mass at its middle with inertia m l^2 / 12 about it
+    (use ``gravity=(0, -g, 0)`` for the PlanarArm's gravity along -y, and ``axes=(0, 1)``)."""
+    links, joints, parent, offset = [], [], "base", 0.0
+    links.append('  <link name="base"/>')
+    for i, (length, mass) in enumerate(zip(lengths, masses, strict=True), start=1):
+        rod = mass * length**2 / 12.0
+        links.append(
+            f'  <link name="link{i}"><inertial><origin xyz="{length / 2!r} 0 0"/>'
+            f'<mass value="{mass!r}"/><inertia ixx="{rod * 1e-3!r}" ixy="0" ixz="0" '
+            f'iyy="{rod!r}" iyz="0" izz="{rod!r}"/></inertial></link>')
+        joints.append(
+            f'  <joint name="joint{i}" type="revolute"><parent link="{parent}"/>'
+            f'<child link="link{i}"/><origin xyz="{offset!r} 0 0"/><axis xyz="0 0 1"/>'
+            f'<limit lower="-3.14159" upper="3.14159" effort="100" velocity="10"/></joint>')
+        parent, offset = f"link{i}", float(length)
+    links.append('  <link name="tip"/>')
+    joints.append(f'  <joint name="tip_joint" type="fixed"><parent link="{parent}"/>'
+                  f'<child link="tip"/><origin xyz="{offset!r} 0 0"/></joint>')
+    return "\n".join([f'<?xml version="1.0"?>\n<robot name="{name}">', *links, *joints,
+                      "</robot>"]) + "\n"
+
+
+def without_geometry(urdf) -> str:
+    """The URDF text of ``urdf`` (a path) without its visual and collision elements, with the
+    compiler options under which MuJoCo keeps every body and the inertias as written
+    (``mujoco.MjModel.from_xml_string`` reads it: no mesh paths to resolve)."""
+    import xml.etree.ElementTree as ET
+
+    root = ET.parse(urdf).getroot()
+    for link in root.iter("link"):
+        for tag in ("visual", "collision"):
+            for element in link.findall(tag):
+                link.remove(element)
+    options = ET.SubElement(root, "mujoco")
+    ET.SubElement(options, "compiler", fusestatic="false", balanceinertia="false",
+                  discardvisual="true")
+    return ET.tostring(root, encoding="unicode")

@@ -1,0 +1,135 @@
+"""UrdfArm (Pinocchio) against PlanarArm, MuJoCo and finite differences; presets; bad input."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from ikgym.robots import ROBOTS, PlanarArm, make_robot
+from ikgym.robots.urdf import planar_urdf, without_geometry
+
+pin = pytest.importorskip("pinocchio")
+from ikgym.robots import UrdfArm, panda, ur5, xarm7  # noqa: E402
+
+LENGTHS, MASSES = (1.0, 0.8, 0.6), (1.0, 2.0, 0.5)
+
+
+@pytest.fixture(scope="module")
+def planar_pair(tmp_path_factory):
+    path = tmp_path_factory.mktemp("urdf") / "planar3r.urdf"
+    path.write_text(planar_urdf(LENGTHS, MASSES))
+    return UrdfArm(path, "tip", axes=(0, 1), gravity=(0, -9.81, 0)), PlanarArm(LENGTHS, MASSES)
+
+
+@pytest.fixture(scope="module")
+def arm():
+    return panda("position")
+
+
+def random_q(robot, shape, seed=0):
+    lo, hi = robot.joint_limits
+    return np.random.default_rng(seed).uniform(lo, hi, shape + (robot.n,))
+
+
+def test_planar_urdf_equals_planar_arm(planar_pair):
+    urdf, ref = planar_pair
+    rng = np.random.default_rng(0)
+    q, qd = rng.uniform(-3, 3, (2, 5, 3)), rng.normal(size=(2, 5, 3))
+    for got, want, name in zip(urdf.terms(q, qd), ref.terms(q, qd), ref.terms(q, qd)._fields,
+                               strict=True):
+        assert got.shape == want.shape, name
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12, err_msg=name)
+    np.testing.assert_allclose(urdf.gravity(q), ref.gravity(q), atol=1e-12)
+    np.testing.assert_allclose(urdf.coriolis(q, qd), ref.coriolis(q, qd), atol=1e-12)
+    np.testing.assert_allclose(urdf.jacobian_derivative(q), ref.jacobian_derivative(q), atol=1e-8)
+    np.testing.assert_allclose(urdf.inertia_derivative(q), ref.inertia_derivative(q), atol=1e-8)
+
+
+@pytest.mark.parametrize("task", ["position", "pose"])
+def test_jacobian_and_jdot_are_derivatives_of_k(task):
+    robot = panda(task)
+    q = random_q(robot, (3,), seed=1)
+    q[:, 5] = 1.5  # keep the relative rotation clear of pi, where log3 is not smooth
+    qd = np.random.default_rng(2).normal(size=q.shape)
+    h, eye = 1e-6, np.eye(robot.n)
+    J_fd = np.stack([(robot.forward(q + h * e) - robot.forward(q - h * e)) / (2 * h)
+                     for e in eye], axis=-1)
+    t = robot.terms(q, qd)
+    np.testing.assert_allclose(t.J, J_fd, atol=1e-7)
+    np.testing.assert_allclose(t.J, robot.jacobian(q), atol=1e-14)
+    np.testing.assert_allclose(t.y, robot.forward(q), atol=1e-14)
+    Jdot_fd = np.einsum("...ij,...j->...i",
+                        (robot.jacobian(q + h * qd) - robot.jacobian(q - h * qd)) / (2 * h), qd)
+    np.testing.assert_allclose(t.Jdot_qd, Jdot_fd, atol=1e-7)
+    np.testing.assert_allclose(t.bias, robot.coriolis(q, qd) + robot.gravity(q), atol=1e-12)
+
+
+def test_panda_against_mujoco(arm):
+    mujoco = pytest.importorskip("mujoco")
+    model = mujoco.MjModel.from_xml_string(without_geometry(arm.urdf))
+    data = mujoco.MjData(model)
+    body = model.body("panda_hand_tcp").id
+    rng = np.random.default_rng(3)
+    for q in random_q(arm, (10,), seed=3):
+        qd = rng.normal(size=7)
+        data.qpos[:], data.qvel[:] = 0.0, 0.0  # fingers at 0, where UrdfArm locks them
+        data.qpos[:7], data.qvel[:7] = q, qd
+        mujoco.mj_forward(model, data)
+        M = np.zeros((model.nv, model.nv))
+        mujoco.mj_fullM(model, data, M)
+        jacp = np.zeros((3, model.nv))
+        mujoco.mj_jac(model, data, jacp, None, data.xpos[body], body)
+        t = arm.terms(q, qd)
+        np.testing.assert_allclose(t.M, M[:7, :7], atol=1e-8)
+        np.testing.assert_allclose(t.bias, data.qfrc_bias[:7], atol=1e-8)
+        np.testing.assert_allclose(t.J, jacp[:, :7], atol=1e-8)
+        np.testing.assert_allclose(t.y, data.xpos[body], atol=1e-12)
+
+
+def test_presets():
+    p, pp, x, u = panda(), panda("position"), xarm7(), ur5()
+    assert (p.n, p.m, p.s, pp.s, x.n, x.s, u.n, u.s) == (7, 6, 1, 4, 7, 1, 6, 3)
+    assert p.urdf.endswith("panda.urdf") and p.ee_frame == "panda_hand_tcp"
+    assert p.joint_limits[0][3] == pytest.approx(-3.0718)
+    assert isinstance(make_robot("ur5"), UrdfArm)
+
+
+def test_listing_the_presets_does_not_import_pinocchio():
+    import subprocess
+
+    code = ("import sys, ikgym.robots as r; assert {'panda', 'xarm7', 'ur5'} <= set(r.ROBOTS); "
+            "import ikgym.fitting, ikgym.inverses; assert 'pinocchio' not in sys.modules")
+    subprocess.run([sys.executable, "-c", code], check=True)
+
+
+def test_missing_extra_is_named(monkeypatch):
+    from ikgym.robots import MissingExtra
+
+    monkeypatch.setitem(sys.modules, "pinocchio", None)
+    with pytest.raises(MissingExtra, match=r"robots extra.*ikgym\[robots\]"):
+        ROBOTS["panda"]()
+
+
+def test_bad_input(tmp_path, arm):
+    with pytest.raises(ValueError, match="does not exist; pass the path"):
+        UrdfArm(tmp_path / "nope.urdf", "tip")
+    path = tmp_path / "p.urdf"
+    path.write_text(planar_urdf())
+    with pytest.raises(ValueError, match="unknown frame 'hand'.*choose one of .*tip"):
+        UrdfArm(path, "hand")
+    with pytest.raises(ValueError, match=r"unknown joint\(s\) elbow; choose among joint1"):
+        UrdfArm(path, "tip", locked_joints=("elbow",))
+    with pytest.raises(ValueError, match="m = 6 coordinates but the arm has only n = 3"):
+        UrdfArm(path, "tip", task="pose")
+    with pytest.raises(ValueError, match="unknown task 'orientation'"):
+        UrdfArm(path, "tip", task="orientation")
+    with pytest.raises(ValueError, match="axes must be distinct"):
+        UrdfArm(path, "tip", axes=(0, 0))
+    bad = tmp_path / "bad.urdf"
+    bad.write_text("<robot name='x'><link name='a'></robot>")
+    with pytest.raises(ValueError, match="cannot read URDF"):
+        UrdfArm(bad, "a")
+    with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., 7\)"):
+        arm.jacobian(np.zeros(6))
