@@ -20,6 +20,7 @@ class Method:
     mode: str = "-"  #: residual mode (agents: "episode" or "step"; baselines: "-")
     env_kwargs: dict = field(default_factory=dict)
     robot: str | None = None  #: the one robot the method is for (an agent's), or None: every
+    weight: str = "inertia"  #: the inverse the Ritz fit approximates: DC ("inertia") or pinv
 
     def make_policy(self, env):
         """The zero action: the plain inverse, or for EJ methods the Ritz baseline itself."""
@@ -28,7 +29,7 @@ class Method:
     def ritz_map(self, robot: Manipulator, tol: float) -> AugmentingMap | None:
         if self.inverse != "ej":
             return None
-        return fit(robot, self.basis, degree=self.degree, tol=tol).map
+        return fit(robot, self.basis, degree=self.degree, tol=tol, weight=self.weight).map
 
 
 BASELINES = {
@@ -40,5 +41,6 @@ BASELINES = {
         Method("ej-ritz", "ej", "linear"),
         Method("ej-ritz-poly2", "ej", "polynomial", 2),
         Method("ej-ritz-fourier1", "ej", "fourier", 1),
+        Method("ej-ritz-pinv", "ej", "linear", weight="identity"),
     )
 }

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..inverses import RCOND, dynamically_consistent_frame, regular_mask
+from ..inverses import RCOND, aligned_to, dynamically_consistent_frame, regular_mask
 from ..inverses import transpose as _T
 from ..robots import Manipulator
+
+#: the weights G(q) of the inverse that the extended Jacobian approximates (or a callable G(q))
+WEIGHTS = ("inertia", "identity")
 
 
 @dataclass(frozen=True)
@@ -21,22 +24,59 @@ class Integrands:
     regular: np.ndarray  #: mask over all nodes; the rest were near-singular and dropped
 
 
+def weight_matrices(robot: Manipulator, nodes: np.ndarray, weight) -> np.ndarray:
+    """G(q) at ``nodes``: M(q) (``"inertia"``: the DC inverse), I (``"identity"``: the
+    pseudo-inverse) or ``weight(nodes)`` for a callable returning (N, n, n)."""
+    if callable(weight):
+        G = np.asarray(weight(nodes), dtype=float)
+        if G.shape != nodes.shape[:-1] + (robot.n, robot.n):
+            raise ValueError(f"weight(q) must return shape (N, {robot.n}, {robot.n}) for N "
+                             f"configurations, got {G.shape}")
+        return G
+    if weight == "inertia":
+        return robot.inertia(nodes)
+    if weight == "identity":
+        return np.broadcast_to(np.eye(robot.n), nodes.shape[:-1] + (robot.n, robot.n))
+    raise ValueError(f"unknown weight {weight!r}; choose one of {', '.join(WEIGHTS)} or pass a "
+                     f"callable G(q) returning symmetric positive definite (N, n, n) matrices")
+
+
 def integrands(robot: Manipulator, nodes: np.ndarray, rcond: float = RCOND,
-               orientation: str = "echelon") -> Integrands:
-    """P^DC(q), W(q) and m(q) at ``nodes``, dropping those where J is near-singular.
+               orientation: str = "echelon", weight="inertia") -> Integrands:
+    """P(q), W(q) and m(q) at ``nodes``, dropping those where J is near-singular.
+
+    ``weight`` is G(q) of the weighted inverse J^G# = G^-1 J^T (J G^-1 J^T)^-1 that is
+    approximated: ``"inertia"`` (M, the DC inverse, the paper's), ``"identity"`` (the
+    pseudo-inverse: the EJ approximating it, as Tchon et al.) or a callable G(q); in eq. (14)
+    M stands for G throughout (W^T G W = I_s, m = det(J G^-1 J^T)).
 
     ``orientation`` picks the sign of W (s = 1; see ``null_space_basis``): ``"echelon"``, the
-    paper's, reproduces eq. (24); ``"continuous"`` orients W continuously over the region.
+    paper's, reproduces eq. (24); ``"continuous"`` orients W continuously over the region;
+    ``"invariant"`` starts from ``"continuous"`` and is realigned by the fit (:func:`align`).
 
     m(q) vanishes where J loses rank, so near-singular nodes carry (almost) no weight in (14);
     they are dropped rather than inverted, and counted.
     """
-    J = robot.jacobian(nodes)
-    regular = regular_mask(J, rcond)
-    J, M = J[regular], robot.inertia(nodes[regular])
-    J_dc, W, m_q = dynamically_consistent_frame(J, M, rcond, orientation, with_volume=True)
-    P = J_dc @ _T(J_dc) + W @ _T(W)
-    return Integrands(P=P, W=W, m=m_q, regular=regular)
+    if weight == "inertia":  # J and M in one model pass
+        _, J, M, *_ = robot.terms(nodes)
+        regular = regular_mask(J, rcond)
+        J, G = J[regular], M[regular]
+    else:
+        J = robot.jacobian(nodes)
+        regular = regular_mask(J, rcond)
+        J, G = J[regular], weight_matrices(robot, nodes[regular], weight)
+    frame = dynamically_consistent_frame(
+        J, G, rcond, "continuous" if orientation == "invariant" else orientation,
+        with_volume=True)
+    P = frame.J_dc @ _T(frame.J_dc) + frame.W @ _T(frame.W)
+    return Integrands(P=P, W=frame.W, m=frame.volume, regular=regular)
+
+
+def align(basis, ing: Integrands, nodes: np.ndarray, c: np.ndarray) -> Integrands:
+    """The integrands with W replaced by the basis aligned to Dh = c^T D phi at every node
+    (``inverses.aligned_to``): the minimiser over W -> W R(q), R(q) orthogonal, of (14)."""
+    Dh = np.einsum("ps,kpn->ksn", c, basis.jacobian(nodes[ing.regular]))
+    return replace(ing, W=aligned_to(ing.W, Dh))
 
 
 def ritz_matrices(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray):
@@ -46,15 +86,22 @@ def ritz_matrices(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray
         Q = \\int D\\phi\\, P^{DC} D\\phi^T m\\, dq, \\quad
         R = \\int D\\phi\\, W\\, m\\, dq, \\quad D = \\int m\\, I_s\\, dq,
 
-    with D phi = d phi / dq of shape (p, n). Returns Q (p, p), R (p, s), D (s, s).
+    with D phi = d phi / dq of shape (p, n). Returns Q (p, p), R (p, s), D (s, s). Q and D
+    depend on W only through W W^T (P^DC = E_2 E_2^T), so only R depends on the choice of W.
     """
     Dphi = basis.jacobian(nodes[ing.regular])  # (N, p, n)
     wm = weights[ing.regular] * ing.m
     # sums over the nodes k and joints i as single matrix products (BLAS), not einsum loops
     Q = np.tensordot(wm[:, None, None] * (Dphi @ ing.P), Dphi, axes=([0, 2], [0, 2]))
-    R = np.tensordot(wm[:, None, None] * Dphi, ing.W, axes=([0, 2], [0, 1]))
     s = ing.W.shape[-1]
-    return 0.5 * (Q + Q.T), R, wm.sum() * np.eye(s)
+    return 0.5 * (Q + Q.T), ritz_rhs(basis, ing, nodes, weights), wm.sum() * np.eye(s)
+
+
+def ritz_rhs(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray) -> np.ndarray:
+    """R of eq. (21) alone, (p, s): the one term of (21) that depends on the choice of W."""
+    wm = weights[ing.regular] * ing.m
+    Dphi = basis.jacobian(nodes[ing.regular])
+    return np.tensordot(wm[:, None, None] * Dphi, ing.W, axes=([0, 2], [0, 1]))
 
 
 def approximation_error(c: np.ndarray, Q: np.ndarray, R: np.ndarray, D: np.ndarray) -> float:

@@ -16,11 +16,15 @@ from . import quadrature
 from .augmenting_map import AugmentingMap
 from .bases import Basis, make_basis
 from .exceptions import IllConditionedError
-from .functional import approximation_error, integrands, ritz_matrices
+from .functional import align, approximation_error, integrands, ritz_matrices, ritz_rhs
 from .regions import Box
 
 #: condition number of Q above which c* is not trusted
 MAX_CONDITION = 1e12
+#: orientations of W in eq. (14): null_space_basis's, and the fit's frame-free one
+FIT_ORIENTATIONS = ("echelon", "continuous", "invariant")
+#: alternating steps (align W to Dh, re-solve c) of the invariant functional, at most
+MAX_ALIGN = 200
 
 
 @dataclass(frozen=True)
@@ -73,8 +77,9 @@ class FitReport:
         )
 
 
-def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation):
-    ing = integrands(robot, nodes, rcond, orientation)
+def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation,
+           weight="inertia", start=None):
+    ing = integrands(robot, nodes, rcond, orientation, weight)
     regular = int(ing.regular.sum())
     if regular < basis.p:
         raise ValueError(
@@ -86,10 +91,67 @@ def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation)
     if not np.isfinite(cond) or cond > MAX_CONDITION:
         raise IllConditionedError(cond, basis.p)
     try:
-        c = cho_solve(cho_factor(Q), R)
+        factor = cho_factor(Q)
     except LinAlgError:
         raise IllConditionedError(cond, basis.p) from None
+    c = cho_solve(factor, R)
+    if orientation == "invariant":
+        c, R = _invariant(basis, ing, nodes, weights, factor, c if start is None else start)
+        c, R = _gauge(c, R, Q)
     return c, approximation_error(c, Q, R, D), float(np.trace(D)), len(nodes) - regular, cond
+
+
+def _invariant(basis, ing, nodes, weights, factor, c):
+    """Minimise (14) over c and over the frame W -> W R(q), R(q) orthogonal, alternately.
+
+    Only R of eq. (21) depends on the frame; for fixed c the best frame at each node is the one
+    aligned to Dh (``inverses.aligned_to``), for a fixed frame the best c is Q^-1 R. Each step
+    lowers E, and the limit depends on W only through W W^T: the functional is
+    E*(c) = int tr(Dh P Dh^T) - 2 ||Dh W||_* + s, ||.||_* the nuclear norm, the same for every
+    choice of W. E*(c A) = E*(c) for A orthogonal (s x s), as J^E# is the same for Dh and A Dh.
+    """
+    for _ in range(MAX_ALIGN):
+        R = ritz_rhs(basis, align(basis, ing, nodes, c), nodes, weights)
+        c_new = cho_solve(factor, R)
+        done = np.max(np.abs(c_new - c)) <= 1e-12 * np.max(np.abs(c_new))
+        c = c_new
+        if done:
+            break
+    return c, ritz_rhs(basis, align(basis, ing, nodes, c), nodes, weights)
+
+
+def _gauge(c, R, Q):
+    """The representative c A (A orthogonal) of the invariant minimiser's orbit with c^T Q c
+    diagonal, decreasing, and the largest entry of each column positive (c A and c give the
+    same J^E#; the gauge makes fits on two rules comparable)."""
+    _, A = np.linalg.eigh(c.T @ Q @ c)
+    A = A[:, ::-1]
+    cA = c @ A
+    big = np.argmax(np.abs(cA), axis=0)
+    A = A * np.sign(cA[big, np.arange(cA.shape[1])])
+    return c @ A, R @ A
+
+
+def default_region(robot: Manipulator) -> Box:
+    """The robot's joint-limit box, or the paper's (0, pi/2)^n for robots without limits."""
+    if robot.joint_limits is None:
+        return Box.cube(robot.n)
+    lo, hi = robot.joint_limits
+    return Box(tuple(lo), tuple(hi))
+
+
+def within_limits(robot: Manipulator, region: Box) -> None:
+    """ValueError if ``region`` leaves the robot's joint limits (where it has them)."""
+    if robot.joint_limits is None:
+        return
+    lo, hi = robot.joint_limits
+    lo_r, hi_r = np.asarray(region.lo), np.asarray(region.hi)
+    out = np.flatnonzero((lo_r < lo - 1e-12) | (hi_r > hi + 1e-12))
+    if out.size:
+        i = int(out[0])
+        raise ValueError(f"region leaves the joint limits on joint {i + 1}: ({region.lo[i]:.4g}, "
+                         f"{region.hi[i]:.4g}) is not inside ({lo[i]:.4g}, {hi[i]:.4g}); pass a "
+                         f"region inside robot.joint_limits (or region=None for all of it)")
 
 
 def singular_edge(robot: Manipulator, region: Box, rcond: float = RCOND):
@@ -127,8 +189,8 @@ def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str):
         probe, _ = quadrature.sobol(region, 128, seed=1)
         probe = probe[regular_mask(robot.jacobian(probe), rcond)]
         J, M = robot.jacobian(probe), robot.inertia(probe)
-        flips = dynamically_consistent_frame(J, M, rcond, "continuous")[1][..., -2:, 0] * \
-            dynamically_consistent_frame(J, M, rcond, "echelon")[1][..., -2:, 0]
+        flips = dynamically_consistent_frame(J, M, rcond, "continuous").W[..., -2:, 0] * \
+            dynamically_consistent_frame(J, M, rcond, "echelon").W[..., -2:, 0]
         if np.any(flips < 0):
             return "sobol", None
     edge = singular_edge(robot, region, rcond)
@@ -171,6 +233,7 @@ def fit(
     rcond: float = RCOND,
     seed: int = 0,
     orientation: str | None = None,
+    weight="inertia",
 ) -> FitReport:
     """Fit h(q) = c^T phi(q) minimising the approximation error (14) over ``region``.
 
@@ -183,18 +246,34 @@ def fit(
     the edge where J is singular, found automatically) or ``"auto"`` (see ``_auto_rule``).
     ``orientation`` is the sign convention of W in eq. (14) (see ``null_space_basis``); the
     default is the paper's ``"echelon"`` for s = 1 (it reproduces eq. (24)) and
-    ``"continuous"`` for s > 1.
+    ``"invariant"`` for s > 1: the functional minimised over the frame W -> W R(q) as well
+    (see ``_invariant``), which makes it independent of the choice of W; every pointwise choice
+    of W jumps somewhere for even s (``null_space_basis``), and (14) with a jumping W is not the
+    approximation problem one means.
+
+    ``weight`` is G(q) of the inverse to approximate: ``"inertia"`` (M, the DC inverse, the
+    paper's), ``"identity"`` (the pseudo-inverse) or a callable G(q) -> (N, n, n); one code
+    path (``functional.integrands``). ``region`` defaults to the robot's ``joint_limits`` if it
+    has them, else the paper's (0, pi/2)^n.
     """
     t0 = time.perf_counter()
     if isinstance(basis, str):
         basis = make_basis(basis, robot.n, degree)
     if basis.n != robot.n:
         raise ValueError(f"basis is for n = {basis.n} joints but the robot has n = {robot.n}")
+    if robot.s < 1:
+        raise ValueError(f"the extended Jacobian needs a redundant arm (s = n - m >= 1); "
+                         f"{robot!r} has n = {robot.n} joints and m = {robot.m} task "
+                         f"coordinates; use a smaller task (e.g. task='position') or more joints")
     if orientation is None:
-        orientation = "echelon" if robot.s == 1 else "continuous"
-    region = Box.cube(robot.n) if region is None else region
+        orientation = "echelon" if robot.s == 1 else "invariant"
+    if orientation not in FIT_ORIENTATIONS:
+        raise ValueError(f"unknown orientation {orientation!r}; choose one of "
+                         f"{', '.join(FIT_ORIENTATIONS)}")
+    region = default_region(robot) if region is None else region
     if region.n != robot.n:
         raise ValueError(f"region has {region.n} joints but the robot has n = {robot.n}")
+    within_limits(robot, region)
     edge = None
     if rule == "auto":
         rule, edge = _auto_rule(robot, region, rcond, orientation)
@@ -221,7 +300,8 @@ def fit(
             nodes, weights = quadrature.sobol(region, size, seed)
         if len(nodes) < basis.p and previous is None:
             continue  # coarse rule cannot determine c; go finer
-        result = (*_solve(basis, robot, nodes, weights, rcond, orientation), len(nodes))
+        result = (*_solve(basis, robot, nodes, weights, rcond, orientation, weight, previous),
+                  len(nodes))
         if previous is not None:
             change = float(np.max(np.abs(result[0] - previous)))
             if points is None and change < tol:
@@ -239,7 +319,8 @@ def fit(
             f"Ritz fit not converged: the coefficients still changed by {change:.1e} > tol = "
             f"{tol:.1e} at {n_nodes} points (max_points = {max_points}); raise max_points or "
             f"tol, or use rule='sobol'", RuntimeWarning, stacklevel=2)
-    meta = {"robot": repr(robot), "region": region.to_dict(), "orientation": orientation}
+    meta = {"robot": repr(robot), "region": region.to_dict(), "orientation": orientation,
+            "weight": weight if isinstance(weight, str) else getattr(weight, "__name__", "G")}
     if edge is not None:
         meta["duffy_edge"] = {"axes": list(edge[0]), "upper": list(edge[1])}
     return FitReport(

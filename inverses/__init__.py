@@ -4,7 +4,13 @@ from .checks import RCOND, full_row_rank, regular_mask
 from .exceptions import InverseError, NotPositiveDefiniteError, SingularConfigurationError
 from .extended import extended_jacobian, extended_jacobian_inverse
 from .leakage import leakage, torque_null_space_projector, velocity_null_space_projector
-from .null_space import ORIENTATIONS, dynamically_consistent_frame, null_space_basis
+from .null_space import (
+    ORIENTATIONS,
+    DCFrame,
+    aligned_to,
+    dynamically_consistent_frame,
+    null_space_basis,
+)
 from .pseudo import (
     damped_least_squares,
     dynamically_consistent_inverse,
@@ -16,9 +22,11 @@ from .small import transpose
 __all__ = [
     "ORIENTATIONS",
     "RCOND",
+    "DCFrame",
     "InverseError",
     "NotPositiveDefiniteError",
     "SingularConfigurationError",
+    "aligned_to",
     "damped_least_squares",
     "dynamically_consistent_frame",
     "dynamically_consistent_inverse",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from . import checks, small
@@ -45,13 +47,23 @@ def _echelon(W: np.ndarray) -> np.ndarray:
     return W * np.where(sign == 0, 1.0, sign)
 
 
+class DCFrame(NamedTuple):
+    """What :func:`dynamically_consistent_frame` returns; ``None`` where not asked for."""
+
+    J_dc: np.ndarray | None  #: J^DC# = M^-1 J^T (J M^-1 J^T)^-1, (..., n, m)
+    W: np.ndarray  #: W = M^-1 K, J W = 0, W^T M W = I_s, (..., n, s)
+    volume: np.ndarray | None  #: m(q) = det(J M^-1 J^T), (...,)
+
+
 def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = "continuous",
-                                 with_volume: bool = False, with_inverse: bool = True):
+                                 with_volume: bool = False, with_inverse: bool = True) -> DCFrame:
     """E_2 of eq. (10) in one pass: (J^DC#, W) from a single Cholesky factor M = T^T T.
 
     With S = J T^{-1}: J^DC# = T^{-1} S^+ and W = T^{-1} Z, Z an orthonormal basis of ker S.
-    Returns ``(J_dc, W)`` of shapes (..., n, m) and (..., n, s); with ``with_volume`` also the
-    volume form m(q) = det(J M^-1 J^T) = det(S S^T) = prod(diag R)^2, from S^T = Q R.
+    Returns a :class:`DCFrame` (J_dc, W, volume) of shapes (..., n, m), (..., n, s), (...,):
+    ``J_dc`` is None without ``with_inverse``, ``volume`` (m(q) = det(J M^-1 J^T) =
+    det(S S^T) = prod(diag R)^2, from S^T = Q R) None without ``with_volume``. Any symmetric
+    positive definite weight G may stand for M: then J_dc is the G-weighted pseudo-inverse.
     """
     J = checks.jacobian(J)
     m, n = J.shape[-2:]
@@ -67,18 +79,27 @@ def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = 
     Z = _orthonormal_kernel(_T(St), _T(L))
     if not with_inverse:  # W alone (null_space_basis): no QR, one substitution
         W = small.solve_upper(_T(L), Z)
-        return None, (_echelon(W) if orientation == "echelon" else W)
+        return DCFrame(None, _echelon(W) if orientation == "echelon" else W, None)
     Q, R = small.qr(St)
     S_pinv = _T(small.solve_upper(R, _T(Q)))  # S^+ = S^T (S S^T)^-1 = Q R^-T
     X = small.solve_upper(_T(L), np.concatenate([S_pinv, Z], axis=-1))
     J_dc, W = X[..., :m], X[..., m:]
     W = _echelon(W) if orientation == "echelon" else W
-    if with_volume:
-        return J_dc, W, np.prod(np.diagonal(R, axis1=-2, axis2=-1), axis=-1) ** 2
-    return J_dc, W
+    volume = np.prod(np.diagonal(R, axis1=-2, axis2=-1), axis=-1) ** 2 if with_volume else None
+    return DCFrame(J_dc, W, volume)
 
 
-def null_space_basis(J, M, rcond: float = RCOND, orientation: str = "continuous") -> np.ndarray:
+def aligned_to(W: np.ndarray, Dh: np.ndarray) -> np.ndarray:
+    """The basis W R (R orthogonal, s x s) of the same null space for which Dh W R is symmetric
+    positive semi-definite: R = V U^T from Dh W = U Sigma V^T (orthogonal Procrustes; it
+    maximises tr(Dh W R)). Depends on W only through W W^T, hence not on the choice of W, and
+    is continuous wherever Dh W is non-singular, i.e. wherever [J; Dh] is (W spans ker J)."""
+    U, _, Vt = np.linalg.svd(Dh @ W)
+    return W @ _T(Vt) @ _T(U)
+
+
+def null_space_basis(J, M, rcond: float = RCOND, orientation: str = "continuous",
+                     reference=None) -> np.ndarray:
     """W(q) = M^{-1} K(q) with J W = 0 (eq. (15)) and W^T M W = I_s (eq. (16)), shape (..., n, s).
 
     Paper Section 4.1: M = T^T T (Cholesky), S = J T^{-1}, Z an orthonormal basis of ker S
@@ -95,5 +116,21 @@ def null_space_basis(J, M, rcond: float = RCOND, orientation: str = "continuous"
       of I_n: Z = Z0 U V^T from the SVD Z0^T T E = U Sigma V^T. Continuous wherever Z0^T T E is
       non-singular; that set includes ordinary configurations (for the 4-link planar arm the
       hyperplanes q2 = 0, pi), across which W jumps.
+    * ``reference`` (an (..., s, n) array Dh, any s): the basis aligned to it, Dh W symmetric
+      positive semi-definite (:func:`aligned_to`): continuous wherever [J; Dh] is regular.
+
+    No rule W = f(J, M) can be continuous on every full-rank J for even s (so for the 4R's
+    s = 2 and the Panda position task's s = 4): with M = I and J(u) = [e_1; ...; e_(m-1);
+    (0, u)], u on the unit sphere S^s of the last s + 1 coordinates, ker J(u) is the tangent
+    space of S^s at u, and the first column of a continuous W would be a nowhere-vanishing
+    tangent field on an even-dimensional sphere, which the hairy ball theorem forbids. Some
+    regular configurations must therefore carry a jump of any pointwise rule; a continuous W
+    needs information beyond (J, M) at q, such as the augmenting map (``reference``). The Ritz
+    fit uses exactly that (``fitting.fit``, orientation ``"invariant"``).
     """
-    return dynamically_consistent_frame(J, M, rcond, orientation, with_inverse=False)[1]
+    J = checks.jacobian(J)
+    W = dynamically_consistent_frame(J, M, rcond, orientation, with_inverse=False).W
+    if reference is None:
+        return W
+    m, n = J.shape[-2:]
+    return aligned_to(W, checks.matrix(reference, "reference", n - m, n))

@@ -22,8 +22,14 @@ TASKS = ("position", "pose")
 FD_STEP = 1e-6
 
 
+_PIN = []
+
+
 def _pin():
-    return require_extra("robots", "pinocchio")
+    """The pinocchio module (imported once), or MissingExtra naming the robots extra."""
+    if not _PIN:
+        _PIN.append(require_extra("robots", "pinocchio"))
+    return _PIN[0]
 
 
 class UrdfArm(Manipulator):
@@ -101,6 +107,8 @@ class UrdfArm(Manipulator):
         q_ref = (lo + hi) / 2 if q_ref is None else self._q(q_ref, "q_ref")
         self.q_ref = np.asarray(q_ref, dtype=float)
         self._R_ref = self._placement(self.q_ref).rotation.copy()
+        M = pin.crba(model, self._data, self.q_ref)
+        self._full_M = bool(np.allclose(M, M.T, rtol=0, atol=1e-14 * np.abs(M).max()))
 
     @staticmethod
     def _lock(pin, model, names, values):
@@ -156,7 +164,7 @@ class UrdfArm(Manipulator):
         oMf = data.oMf[self._frame]
         J6 = pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)
         y, J = self._task_rows(oMf, J6)
-        M = np.triu(data.M) + np.triu(data.M, 1).T
+        M = self._symmetric(data.M)
         if qd is None:
             return y, J, M, None, None
         acc = pin.getFrameClassicalAcceleration(model, data, self._frame, pin.LOCAL)
@@ -173,9 +181,12 @@ class UrdfArm(Manipulator):
             Jdot_qd = np.concatenate([Jdot_qd, dJlog @ omega + pin.Jlog3(R_rel) @ acc.angular])
         return y, J, M, Jdot_qd, data.nle.copy()
 
+    def _symmetric(self, M):
+        """Pinocchio's M (older versions fill the upper triangle only)."""
+        return M.copy() if self._full_M else np.triu(M) + np.triu(M, 1).T
+
     def _inertia_one(self, q):
-        M = _pin().crba(self._model, self._data, q)
-        return np.triu(M) + np.triu(M, 1).T
+        return self._symmetric(_pin().crba(self._model, self._data, q))
 
     # -- batched kernels --------------------------------------------------------------------------
     def _each(self, q, fn, shape):

@@ -402,7 +402,7 @@ def fitted_4r():
 def test_s2_fit_shapes(fitted_4r):
     amap = fitted_4r.map
     assert fitted_4r.coefficients.shape == (4, 2) and amap.s == 2 and amap.n == 4
-    assert amap.meta["orientation"] == "continuous"
+    assert amap.meta["orientation"] == "invariant"
     q = np.random.default_rng(2).uniform(0, HALF_PI, (5, 3, 4))
     assert amap.h(q).shape == (5, 3, 2) and amap.Dh(q).shape == (5, 3, 2, 4)
     assert amap.Dh(q[0, 0]).shape == (2, 4)

@@ -423,14 +423,36 @@ def test_null_space_basis_is_continuous_in_q(name, data):
     assert np.max(np.abs(overlap - np.eye(robot.s))) < 0.2
 
 
-@pytest.mark.xfail(strict=True, reason="known: the s = 2 basis (Procrustes to T E) jumps where "
-                   "Z0^T T E is singular, for the planar 4R the regular hyperplane q2 = 0")
-def test_null_space_basis_for_s_2_is_continuous_across_q2_equal_0():
+def test_null_space_basis_for_s_2_is_continuous_across_q2_equal_0_when_aligned_to_dh():
+    """The pointwise s = 2 basis jumps at the regular hyperplane q2 = 0 of the 4R, and some jump
+    is unavoidable for any pointwise rule W(J, M) at even s (the hairy ball theorem: see
+    ``null_space_basis``). Aligned to an augmenting map's Dh it is continuous wherever [J; Dh]
+    is regular, and still a basis of (15), (16)."""
     robot = ROBOTS["planar4r"]
     q = np.array([1.0, 0.0, 1.0, 1.0]) + np.array([[-1e-6], [1e-6]]) * np.ones(4) / 2
-    assert np.all(sigma_ratio(robot.jacobian(q)) > 0.1)  # well inside the regular set
-    W = null_space_basis(robot.jacobian(q), robot.inertia(q))
-    assert np.linalg.norm(W[1] - W[0]) < 1e-3
+    J, M = robot.jacobian(q), robot.inertia(q)
+    assert np.all(sigma_ratio(J) > 0.1)  # well inside the regular set
+    assert np.linalg.norm(null_space_basis(J, M)[1] - null_space_basis(J, M)[0]) > 0.1
+    Dh = T(null_space_basis(J, M)[0]) @ M[0] + 0.1  # K^T at the first point, perturbed
+    assert np.all(sigma_ratio(extended_jacobian(J, Dh)) > 0.01)
+    W = null_space_basis(J, M, reference=Dh)
+    assert np.linalg.norm(W[1] - W[0]) < 1e-5
+    np.testing.assert_allclose(J @ W, 0, atol=1e-12)
+    np.testing.assert_allclose(T(W) @ M @ W, np.broadcast_to(np.eye(2), (2, 2, 2)), atol=1e-12)
+    X = Dh @ W
+    np.testing.assert_allclose(X, T(X), atol=1e-12)
+    assert np.all(np.linalg.eigvalsh(X) > 0)
+
+
+def test_a_pointwise_s_2_basis_jumps_on_the_sphere():
+    """The hairy ball theorem in action: for J(u) = u^T, u on S^2 (M = I), ker J(u) is the
+    tangent plane at u and no continuous choice of W(u) exists; the pointwise rule jumps
+    between some pair of nearby points of a fine grid."""
+    theta, phi = np.meshgrid(np.linspace(0.05, np.pi - 0.05, 60), np.linspace(0, 2 * np.pi, 120))
+    u = np.stack([np.sin(theta) * np.cos(phi), np.sin(theta) * np.sin(phi), np.cos(theta)], -1)
+    W = null_space_basis(u[..., None, :], np.eye(3))
+    jumps = max(np.abs(np.diff(W, axis=0)).max(), np.abs(np.diff(W, axis=1)).max())
+    assert jumps > 0.5  # neighbouring grid points are < 0.06 apart
 
 
 # -- projectors --------------------------------------------------------------------------------

@@ -105,9 +105,10 @@ def test_listing_the_presets_does_not_import_pinocchio():
 
 
 def test_missing_extra_is_named(monkeypatch):
-    from ikgym.robots import MissingExtra
+    from ikgym.robots import MissingExtra, urdf
 
     monkeypatch.setitem(sys.modules, "pinocchio", None)
+    monkeypatch.setattr(urdf, "_PIN", [])
     with pytest.raises(MissingExtra, match=r"robots extra.*ikgym\[robots\]"):
         ROBOTS["panda"]()
 
