@@ -11,6 +11,7 @@ from .dynamic import BACKENDS, DynamicEnv
 from .inverse_choice import INVERSES, InverseChoice
 from .kinematic import KinematicEnv
 from .policies import ZeroPolicy, baseline_policy
+from .scenarios_panda import PANDA_ENV_IDS
 from .tasks import TASKS
 
 ENV_IDS = {
@@ -24,8 +25,11 @@ for _id, (_entry, _kwargs) in ENV_IDS.items():
     if _id not in registry:
         # episodes end by the task's own truncation at T (its length depends on the task)
         register(id=_id, entry_point=_entry, kwargs=_kwargs, disable_env_checker=False)
+for _id, _entry in PANDA_ENV_IDS.items():  # the Panda's (robots extra), apart from ENV_IDS
+    if _id not in registry:
+        register(id=_id, entry_point=_entry, disable_env_checker=False)
 
 __all__ = [
-    "BACKENDS", "ENV_IDS", "INVERSES", "TASKS", "DynamicEnv", "InverseChoice", "KinematicEnv",
-    "ZeroPolicy", "baseline_policy",
+    "BACKENDS", "ENV_IDS", "INVERSES", "PANDA_ENV_IDS", "TASKS", "DynamicEnv", "InverseChoice",
+    "KinematicEnv", "ZeroPolicy", "baseline_policy",
 ]

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..robots import Manipulator, Puma560
+from . import scenarios_panda
 
 TASKS = ("reach", "cycle", "hold")
 
@@ -31,10 +32,17 @@ HOLD_Q_REF = {
     "puma560": (np.pi / 2, -np.pi / 6, np.pi / 2, 0.0),
 }
 HOLD_GAIN = 2.0
+# the Panda's scenarios (data in scenarios_panda; the URDF presets name them by robot.scenario)
+REACH.update(scenarios_panda.REACH)
+CYCLE.update(scenarios_panda.CYCLE)
+HOLD_Q_REF.update(scenarios_panda.HOLD)
 
 
 def robot_key(robot: Manipulator) -> str:
-    """``"puma560"`` or ``"planar3r"`` (any 3-link planar arm uses the 3R's scenarios)."""
+    """``"puma560"`` or ``"planar3r"`` (any 3-link planar arm uses the 3R's scenarios), or the
+    scenario a URDF preset names (``robot.scenario``, e.g. ``"panda"``)."""
+    if getattr(robot, "scenario", None) in REACH:
+        return robot.scenario
     if isinstance(robot, Puma560):
         return "puma560"
     if robot.n == 3 and robot.m == 2:

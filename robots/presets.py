@@ -9,6 +9,8 @@ from __future__ import annotations
 from importlib import metadata
 from pathlib import Path
 
+import numpy as np
+
 from .extras import EXTRAS, MissingExtra
 from .urdf import UrdfArm
 
@@ -30,11 +32,19 @@ def shipped_urdf(relative: str) -> Path:
     raise ValueError(f"{DISTRIBUTION} ships no {relative!r}; give the path of a URDF file")
 
 
+#: the Panda's "ready" configuration (Franka's default home pose) [rad]
+PANDA_READY = (0.0, -np.pi / 4, 0.0, -3 * np.pi / 4, 0.0, np.pi / 2, np.pi / 4)
+
+
 def panda(task: str = "pose", **kwargs) -> UrdfArm:
     """Franka Emika Panda, 7 joints, fingers locked; task of the frame ``panda_hand_tcp``:
-    ``"pose"`` (m = 6, s = 1) or ``"position"`` (m = 3, s = 4)."""
-    return UrdfArm(shipped_urdf("panda_description/urdf/panda.urdf"), "panda_hand_tcp", task,
-                   locked_joints=("panda_finger_joint1", "panda_finger_joint2"), **kwargs)
+    ``"pose"`` (m = 6, s = 1) or ``"position"`` (m = 3, s = 4). The orientation error is
+    relative to the hand's rotation at the ready pose :data:`PANDA_READY` (``q_ref``)."""
+    kwargs.setdefault("q_ref", PANDA_READY)
+    arm = UrdfArm(shipped_urdf("panda_description/urdf/panda.urdf"), "panda_hand_tcp", task,
+                  locked_joints=("panda_finger_joint1", "panda_finger_joint2"), **kwargs)
+    arm.scenario = "panda" if task == "pose" else "panda-position"
+    return arm
 
 
 def xarm7(task: str = "pose", **kwargs) -> UrdfArm:

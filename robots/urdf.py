@@ -132,6 +132,39 @@ class UrdfArm(Manipulator):
     def __repr__(self) -> str:
         return f"UrdfArm({Path(self.urdf).name!r}, {self.ee_frame!r}, task={self.task!r})"
 
+    #: key of the env scenarios (``ikgym.envs.tasks``) for this arm, set by the presets
+    scenario: str | None = None
+
+    def joint_positions(self, q) -> np.ndarray:
+        """The joint origins and the task frame's origin in the world, ``(..., n + 1, 3)``
+        (what the envs' renderer draws: the x-y top view)."""
+        pin, model, data = _pin(), self._model, self._data
+
+        def one(x):
+            pin.framesForwardKinematics(model, data, x)
+            return np.array([data.oMi[j].translation for j in range(1, model.njoints)]
+                            + [data.oMf[self._frame].translation])
+
+        return self._each(self._q(q), one, (self.n + 1, 3))
+
+    def reaches(self, y) -> bool:
+        """A necessary condition: the task position is no farther from the first joint than the
+        chain's length (the sum of the distances between successive joint and frame origins);
+        orientation entries are not checked."""
+        y = finite_array(y, "y", self.m)
+        pin = _pin()
+        data = self._data
+        pin.framesForwardKinematics(self._model, data, self.q_ref)
+        origins = [data.oMi[j].translation for j in range(1, self._model.njoints)]
+        origins.append(data.oMf[self._frame].translation)
+        length = sum(np.linalg.norm(b - a) for a, b in zip(origins, origins[1:], strict=False))
+        p = np.zeros(3)
+        p[self._rows if self.task == "position" else np.arange(3)] = y[: self._rows.size]
+        base = origins[0].copy()
+        if self.task == "position" and self._rows.size < 3:
+            base[np.setdiff1d(np.arange(3), self._rows)] = 0.0
+        return bool(np.linalg.norm(p - base) <= length)
+
     # -- one configuration ------------------------------------------------------------------------
     def _placement(self, q):
         pin = _pin()

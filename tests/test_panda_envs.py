@@ -1,0 +1,76 @@
+"""ikgym/Panda-v0 and ikgym/Panda-Dynamics-v0: checker-clean, the paper's scenarios on the Panda."""
+
+from __future__ import annotations
+
+import warnings
+
+import gymnasium as gym
+import numpy as np
+import pytest
+
+import ikgym.envs  # noqa: F401  (registers the ids)
+from ikgym.envs import PANDA_ENV_IDS, scenarios_panda
+from ikgym.envs.tasks import REACH, robot_key
+
+pytest.importorskip("pinocchio")
+from ikgym.robots import panda  # noqa: E402
+
+
+def test_scenario_data_is_what_it_says():
+    for task, key in (("pose", "panda"), ("position", "panda-position")):
+        arm = panda(task)
+        assert robot_key(arm) == key
+        q0, y_d = REACH[key]
+        np.testing.assert_allclose(arm.forward(np.array(scenarios_panda.Q_TARGET)), y_d,
+                                   atol=1e-12)  # reachable by construction
+        assert arm.reaches(y_d) and not arm.reaches(np.array(y_d) * 10)
+        lo, hi = arm.joint_limits
+        for q in (q0, *scenarios_panda.CYCLE_Q, scenarios_panda.HOLD_Q_REF):
+            assert np.all((lo < q) & (q < hi))
+        box = scenarios_panda.fit_region(arm)
+        assert np.all(lo <= box.lo) and np.all(np.array(box.hi) <= hi)
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), [
+    ("ikgym/Panda-v0", {}),
+    ("ikgym/Panda-v0", {"robot_task": "position", "inverse": "dc", "task": "cycle"}),
+    ("ikgym/Panda-Dynamics-v0", {"duration": 0.1}),
+])
+def test_checkers(env_id, kwargs):
+    from gymnasium.utils.env_checker import check_env
+    from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+    assert env_id in PANDA_ENV_IDS
+    env = gym.make(env_id, **kwargs)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+        sb3_check_env(env.unwrapped)
+    env.close()
+
+
+@pytest.mark.parametrize("inverse", ["ej", "dc", "pinv"])
+def test_reach_converges_with_every_inverse(inverse):
+    env = gym.make("ikgym/Panda-v0", inverse=inverse, duration=10.0)
+    obs, info = env.reset(seed=0)
+    assert info["task_error"] > 0.1
+    while True:
+        obs, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+        if terminated or truncated:
+            break
+    assert not terminated and info["task_error"] < 0.01  # exp(-0.5 t) decay from 0.4
+    if inverse == "dc":
+        assert info["leakage"] < 1e-20
+
+
+def test_dc_hold_keeps_the_hand_still_and_pinv_does_not():
+    disp = {}
+    for inverse in ("dc", "pinv"):
+        env = gym.make("ikgym/Panda-Dynamics-v0", inverse=inverse, duration=0.3)
+        env.reset(seed=0)
+        while True:
+            *_, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+            if terminated or truncated:
+                break
+        disp[inverse] = info["ee_displacement"]
+    assert disp["dc"] < 1e-6 < 1e-3 < disp["pinv"]
