@@ -17,7 +17,7 @@ from .methods import BASELINES, Method
 from .rl.agents import discover
 from .scenarios import run_scenario
 
-ROBOT_CHOICES = ("planar3r", "puma560", "all")
+ROBOT_CHOICES = ("planar3r", "puma560", "panda", "all")  # "all": the paper's two
 
 
 def scenarios_for(robot: str) -> tuple[str, ...]:

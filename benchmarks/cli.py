@@ -8,9 +8,11 @@ import math
 import sys
 
 from ..fitting import BASES, Box, fit
+from ..robots import ROBOTS as NAMED
 from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
+from ..robots.presets import PRESETS
 
-ROBOTS = ("planar3r", "puma560", "planar")
+ROBOTS = ("planar3r", "puma560", "planar", *PRESETS)
 
 
 def _floats(text: str, name: str) -> list[float]:
@@ -44,6 +46,10 @@ def make_robot(name: str, lengths: str | None = None, masses: str | None = None)
         ls = _floats(lengths, "lengths")
         ms = _floats(masses, "masses") if masses else [1.0] * len(ls)
         return PlanarArm(ls, ms)
+    if name in PRESETS:  # URDF arms (robots extra)
+        if lengths or masses:
+            raise ValueError(f"--lengths and --masses apply to planar robots, not {name}")
+        return NAMED[name]()
     raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOTS)}")
 
 
@@ -130,7 +136,8 @@ def parser() -> argparse.ArgumentParser:
     f.set_defaults(run=_fit)
 
     b = sub.add_parser("bench", help="score every method on the paper's experiments")
-    b.add_argument("--robot", default="all", help="planar3r, puma560 or all (default)")
+    b.add_argument("--robot", default="all",
+                   help="planar3r, puma560, panda (robots extra) or all (default: the 3R and PUMA)")
     b.add_argument("--methods", help="comma-separated method names (default: all)")
     b.add_argument("--quick", action="store_true",
                    help="2 cycles, 2 s hold, coarser fits: well under a minute")

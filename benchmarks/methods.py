@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..envs import ZeroPolicy
+from ..envs.scenarios_panda import fit_region
 from ..fitting import AugmentingMap, fit
 from ..robots import Manipulator
 
@@ -29,7 +30,8 @@ class Method:
     def ritz_map(self, robot: Manipulator, tol: float) -> AugmentingMap | None:
         if self.inverse != "ej":
             return None
-        return fit(robot, self.basis, degree=self.degree, tol=tol, weight=self.weight).map
+        return fit(robot, self.basis, fit_region(robot), degree=self.degree, tol=tol,
+                   weight=self.weight).map
 
 
 BASELINES = {

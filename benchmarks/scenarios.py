@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..envs import DynamicEnv, KinematicEnv
+from ..envs.scenarios_panda import HOLD_KWARGS
 from .methods import Method
 
 SCENARIOS = ("ik", "cycle", "hold", "hold-pymunk")
@@ -68,7 +69,7 @@ def make_env(scenario: str, robot: str, method: Method, ritz_map, quick: bool, c
         return KinematicEnv(robot, task="cycle", cycles=cycles, **common)
     backend = "pymunk" if scenario == "hold-pymunk" else "analytic"
     return DynamicEnv(robot, task="hold", backend=backend, duration=2.0 if quick else 10.0,
-                      **common)
+                      **HOLD_KWARGS.get(robot, {}), **common)
 
 
 def metrics(scenario: str, trace: Trace) -> dict:

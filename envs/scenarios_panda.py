@@ -30,6 +30,8 @@ CYCLE_Q = (READY, Q_TARGET, tuple(_R + (-0.2, 0.3, 0.2, 0.2, -0.2, 0.2, -0.1)))
 #: hold: reference of the null-space torque, and its gain (negative: toward q_ref)
 HOLD_Q_REF = tuple(_R + (0.5, -0.3, 0.5, 0.3, 0.0, 0.0, 0.0))
 HOLD_GAIN = -1.0
+#: what the bench's hold scenario passes to DynamicEnv for these robots
+HOLD_KWARGS = {"panda": {"gamma0_gain": HOLD_GAIN}}
 #: the box over which the envs' and the bench's Ritz maps are fitted
 FIT_REGION = (tuple(_R - 0.5), tuple(_R + 0.5))
 #: quadrature points of the envs' fit (Sobol; coefficients to about 1e-3 relative)
