@@ -74,3 +74,17 @@ def test_dc_hold_keeps_the_hand_still_and_pinv_does_not():
                 break
         disp[inverse] = info["ee_displacement"]
     assert disp["dc"] < 1e-6 < 1e-3 < disp["pinv"]
+
+
+def test_bench_rows_for_the_panda(tmp_path):
+    from ikgym.benchmarks.bench import bench
+
+    rows, meta = bench("panda", ["dc", "ej-ritz"], quick=True, out=tmp_path, workers=1,
+                       cycles=1, progress=False)
+    by = {r["method"]: r for r in rows}
+    assert by["dc"]["leakage_mean"] < 1e-20 < by["ej-ritz"]["leakage_mean"]
+    assert by["ej-ritz"]["repeatability_drift_K"] < 1e-6 < by["dc"]["repeatability_drift_K"]
+    assert by["dc"]["gravity_drift"] < 1e-5
+    assert meta["ritz_maps"]["panda/ej-ritz"]["meta"]["region"]["lo"][3] == pytest.approx(
+        -3 * np.pi / 4 - 0.5)
+    assert (tmp_path / "panda_ik_leakage.png").exists()
