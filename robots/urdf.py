@@ -72,6 +72,7 @@ class UrdfArm(Manipulator):
             raise ValueError(f"cannot read URDF {str(path)!r}: {err}") from None
         model = self._lock(pin, model, tuple(locked_joints), locked_values)
         self.urdf, self.ee_frame, self.task = str(path), ee_frame, task
+        self.locked_joints = tuple(locked_joints)
         bad = [name for j, name in zip(model.joints[1:], model.names[1:], strict=True)
                if j.nq != 1 or j.nv != 1]
         if bad:
@@ -86,6 +87,7 @@ class UrdfArm(Manipulator):
         if g.shape != (3,):
             raise ValueError(f"gravity must be 3 numbers, got {gravity!r}")
         model.gravity.linear = g
+        self.gravity_vector = g.copy()
         self._model, self._data, self._frame = model, model.createData(), model.getFrameId(ee_frame)
         self.joint_names = tuple(model.names[1:])
         self.n = model.nv
@@ -325,13 +327,17 @@ def planar_urdf(lengths=(1.0, 1.0, 1.0), masses=(1.0, 1.0, 1.0), name: str = "pl
                       "</robot>"]) + "\n"
 
 
-def without_geometry(urdf) -> str:
+def without_geometry(urdf, fixed=()) -> str:
     """The URDF text of ``urdf`` (a path) without its visual and collision elements, with the
     compiler options under which MuJoCo keeps every body and the inertias as written
-    (``mujoco.MjModel.from_xml_string`` reads it: no mesh paths to resolve)."""
+    (``mujoco.MjModel.from_xml_string`` reads it: no mesh paths to resolve). The joints named in
+    ``fixed`` become fixed joints at their zero position (UrdfArm's default locked value)."""
     import xml.etree.ElementTree as ET
 
     root = ET.parse(urdf).getroot()
+    for joint in root.iter("joint"):
+        if joint.get("name") in fixed:
+            joint.set("type", "fixed")
     for link in root.iter("link"):
         for tag in ("visual", "collision"):
             for element in link.findall(tag):

@@ -88,3 +88,26 @@ def test_bench_rows_for_the_panda(tmp_path):
     assert meta["ritz_maps"]["panda/ej-ritz"]["meta"]["region"]["lo"][3] == pytest.approx(
         -3 * np.pi / 4 - 0.5)
     assert (tmp_path / "panda_ik_leakage.png").exists()
+
+
+def test_mujoco_backend_follows_the_analytic_model():
+    pytest.importorskip("mujoco")
+    from gymnasium.utils.env_checker import check_env
+
+    runs = {}
+    for backend in ("analytic", "mujoco"):
+        env = gym.make("ikgym/Panda-Dynamics-v0", inverse="dc", backend=backend, duration=0.2)
+        env.reset(seed=0)
+        while True:
+            *_, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+            if terminated or truncated:
+                break
+        runs[backend] = info
+    assert runs["mujoco"]["ee_displacement"] < 1e-4  # DC: the hand stays (zero-order hold)
+    np.testing.assert_allclose(runs["mujoco"]["q"], runs["analytic"]["q"], atol=1e-4)
+    assert not np.allclose(runs["mujoco"]["q"], scenarios_panda.READY, atol=1e-3)  # it moved
+    check_env(gym.make("ikgym/Panda-Dynamics-v0", backend="mujoco", duration=0.1).unwrapped)
+    from ikgym.envs.mujoco_arm import MujocoDynamicEnv
+
+    with pytest.raises(ValueError, match="backend='mujoco' needs a URDF arm"):
+        MujocoDynamicEnv("puma560", inverse="dc")

@@ -1,0 +1,83 @@
+"""MuJoCo as the physics of the dynamic envs of URDF arms (``backend="mujoco"``, robots extra).
+
+MuJoCo reads the arm's own URDF with the meshes dropped (:func:`ikgym.robots.urdf.without_geometry`;
+the inertias are what matter), locked joints made fixed, joint damping, armature and joint-limit
+constraints switched off, and the robot's gravity: the mechanism of :class:`ikgym.robots.UrdfArm`,
+which the tests check to 1e-8 in M, C q' + D and J. MuJoCo integrates the motion (its RK4) with
+the joint torque applied as ``qfrc_applied`` and held over each substep; the controller keeps
+using ikgym's model, as the pymunk backend does for the 3R.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..robots import require_extra
+from ..robots.urdf import without_geometry
+from .base import SimulationDiverged
+from .dynamic import DynamicEnv
+
+
+class MujocoArm:
+    """A URDF arm in MuJoCo, stepped with joint torques: ``step(dt, tau)``, then ``q``, ``qd``."""
+
+    def __init__(self, robot, q0, qd0):
+        mujoco = require_extra("robots", "mujoco")
+        self._mj = mujoco
+        model = mujoco.MjModel.from_xml_string(without_geometry(robot.urdf, robot.locked_joints))
+        names = tuple(model.joint(i).name for i in range(model.njnt))
+        if names != robot.joint_names or model.nv != robot.n:
+            raise ValueError(f"MuJoCo's joints {names} differ from the model's "
+                             f"{robot.joint_names}; backend='mujoco' needs a serial URDF arm")
+        model.dof_damping[:] = 0.0
+        model.dof_armature[:] = 0.0
+        model.jnt_limited[:] = 0
+        model.opt.gravity[:] = robot.gravity_vector
+        model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
+        self.model, self.data = model, mujoco.MjData(model)
+        self.data.qpos[:], self.data.qvel[:] = q0, qd0
+        mujoco.mj_forward(model, self.data)
+
+    def step(self, dt: float, tau) -> None:
+        self.model.opt.timestep = dt
+        self.data.qfrc_applied[:] = tau
+        self._mj.mj_step(self.model, self.data)
+
+    @property
+    def q(self) -> np.ndarray:
+        return self.data.qpos.copy()
+
+    @property
+    def qd(self) -> np.ndarray:
+        return self.data.qvel.copy()
+
+
+class MujocoDynamicEnv(DynamicEnv):
+    """:class:`~ikgym.envs.dynamic.DynamicEnv` whose motion MuJoCo integrates (``backend``
+    ``"mujoco"``; URDF arms). Same spaces, rewards and controller; ``substeps`` MuJoCo RK4 steps
+    per env step (default 4)."""
+
+    def __init__(self, robot, inverse: str = "ej", task: str = "hold", *,
+                 substeps: int | None = None, **kwargs):
+        super().__init__(robot, inverse, task, substeps=4 if substeps is None else substeps,
+                         **kwargs)
+        if not hasattr(self.robot, "urdf"):
+            raise ValueError(f"backend='mujoco' needs a URDF arm (ikgym.robots.UrdfArm), not "
+                             f"{self.robot!r}; use backend='analytic'")
+        self.backend = "mujoco"
+
+    def reset(self, *, seed=None, options=None):
+        obs, info = super().reset(seed=seed, options=options)
+        self.sim = MujocoArm(self.robot, self.q, self.qd)
+        return obs, info
+
+    def _advance(self, a: np.ndarray) -> None:
+        h, t, q, qd = self.dt / self.substeps, self.t, self.q, self.qd
+        for _ in range(self.substeps):
+            self.sim.step(h, self.torque(t, q, qd, a))
+            q, qd, t = self.sim.q, self.sim.qd, t + h
+            if not (np.all(np.isfinite(qd)) and np.abs(qd).max() <= self.max_speed):
+                raise SimulationDiverged(
+                    f"the motion diverged at t = {t:.3f} s: |q'| = {np.abs(qd).max():.3g} rad/s "
+                    f"exceeds max_speed = {self.max_speed}")
+        self.q, self.qd = q, qd
