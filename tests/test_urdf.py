@@ -66,25 +66,28 @@ def test_jacobian_and_jdot_are_derivatives_of_k(task):
     np.testing.assert_allclose(t.bias, robot.coriolis(q, qd) + robot.gravity(q), atol=1e-12)
 
 
-def test_panda_against_mujoco(arm):
+@pytest.mark.parametrize("make", [panda, xarm7, ur5])
+def test_presets_against_mujoco(make):
+    """M, C q' + D and J against MuJoCo reading the same URDF (meshes dropped, locked joints
+    fixed): the Panda, the xArm7 and the UR5."""
     mujoco = pytest.importorskip("mujoco")
-    model = mujoco.MjModel.from_xml_string(without_geometry(arm.urdf))
+    arm = make(task="position")
+    model = mujoco.MjModel.from_xml_string(without_geometry(arm.urdf, arm.locked_joints))
+    assert tuple(model.joint(i).name for i in range(model.njnt)) == arm.joint_names
     data = mujoco.MjData(model)
-    body = model.body("panda_hand_tcp").id
+    body = model.body(arm.ee_frame).id
     rng = np.random.default_rng(3)
     for q in random_q(arm, (10,), seed=3):
-        qd = rng.normal(size=7)
-        data.qpos[:], data.qvel[:] = 0.0, 0.0  # fingers at 0, where UrdfArm locks them
-        data.qpos[:7], data.qvel[:7] = q, qd
+        data.qpos[:], data.qvel[:] = q, rng.normal(size=arm.n)
         mujoco.mj_forward(model, data)
         M = np.zeros((model.nv, model.nv))
         mujoco.mj_fullM(model, data, M)
         jacp = np.zeros((3, model.nv))
         mujoco.mj_jac(model, data, jacp, None, data.xpos[body], body)
-        t = arm.terms(q, qd)
-        np.testing.assert_allclose(t.M, M[:7, :7], atol=1e-8)
-        np.testing.assert_allclose(t.bias, data.qfrc_bias[:7], atol=1e-8)
-        np.testing.assert_allclose(t.J, jacp[:, :7], atol=1e-8)
+        t = arm.terms(q, data.qvel.copy())
+        np.testing.assert_allclose(t.M, M, atol=1e-8)
+        np.testing.assert_allclose(t.bias, data.qfrc_bias, atol=1e-8)
+        np.testing.assert_allclose(t.J, jacp, atol=1e-8)
         np.testing.assert_allclose(t.y, data.xpos[body], atol=1e-12)
 
 
