@@ -1,27 +1,52 @@
-"""MuJoCo as the physics of the dynamic envs of URDF arms (``backend="mujoco"``, robots extra).
+"""MuJoCo as the physics of the dynamic envs of 3-D arms (``backend="mujoco"``, robots extra).
 
 MuJoCo reads the arm's own URDF with the meshes dropped (:func:`ikgym.robots.urdf.without_geometry`;
-the inertias are what matter), locked joints made fixed, joint damping, armature and joint-limit
-constraints switched off, and the robot's gravity: the mechanism of :class:`ikgym.robots.UrdfArm`,
-which the tests check to 1e-8 in M, C q' + D and J. MuJoCo integrates the motion (its RK4) with
-the joint torque applied as ``qfrc_applied`` and held over each substep; the controller keeps
-using ikgym's model, as the pymunk backend does for the 3R.
+the inertias are what matter), locked joints made fixed, joint damping and joint-limit constraints
+switched off, the model's armature and gravity: the mechanism of :class:`ikgym.robots.UrdfArm`,
+which the tests check to 1e-8 in M, C q' + D and J. For the PUMA 560 it reads the URDF built from
+the AKB link table (:func:`ikgym.robots.urdf.akb_puma_urdf`, motor inertias as armature), a model
+independent of the printed one the controller uses (they differ by up to 0.33 kg m^2 in M11).
+MuJoCo integrates the motion (its RK4) with the joint torque applied as ``qfrc_applied`` and held
+over each substep; the controller keeps using ikgym's model, as the pymunk backend does for the 3R.
 """
 
 from __future__ import annotations
 
+import tempfile
+from functools import lru_cache
+from pathlib import Path
+
 import numpy as np
 
-from ..robots import require_extra
-from ..robots.urdf import without_geometry
+from ..robots import Puma560, UrdfArm, require_extra
+from ..robots.akb import AKB_MOTOR
+from ..robots.urdf import akb_puma_urdf, without_geometry
 from .base import SimulationDiverged
 from .dynamic import DynamicEnv
+
+
+@lru_cache(maxsize=1)
+def akb_puma() -> UrdfArm:
+    """The AKB PUMA (joints 1-4, motor inertias) as a URDF arm, written once per process."""
+    path = Path(tempfile.mkdtemp(prefix="ikgym-")) / "puma560_akb.urdf"
+    path.write_text(akb_puma_urdf())
+    return UrdfArm(path, "link4", axes=(0, 1), armature=AKB_MOTOR)
+
+
+def physics_arm(robot) -> UrdfArm:
+    """The URDF arm MuJoCo simulates for ``robot``: itself, or the AKB PUMA for ``Puma560``."""
+    if isinstance(robot, UrdfArm):
+        return robot
+    if isinstance(robot, Puma560):
+        return akb_puma()
+    raise ValueError(f"backend='mujoco' needs a URDF arm (ikgym.robots.UrdfArm) or the PUMA 560, "
+                     f"not {robot!r}; use backend='analytic'")
 
 
 class MujocoArm:
     """A URDF arm in MuJoCo, stepped with joint torques: ``step(dt, tau)``, then ``q``, ``qd``."""
 
-    def __init__(self, robot, q0, qd0):
+    def __init__(self, robot: UrdfArm, q0, qd0):
         mujoco = require_extra("robots", "mujoco")
         self._mj = mujoco
         model = mujoco.MjModel.from_xml_string(without_geometry(robot.urdf, robot.locked_joints))
@@ -30,7 +55,7 @@ class MujocoArm:
             raise ValueError(f"MuJoCo's joints {names} differ from the model's "
                              f"{robot.joint_names}; backend='mujoco' needs a serial URDF arm")
         model.dof_damping[:] = 0.0
-        model.dof_armature[:] = 0.0
+        model.dof_armature[:] = robot.armature
         model.jnt_limited[:] = 0
         model.opt.gravity[:] = robot.gravity_vector
         model.opt.integrator = mujoco.mjtIntegrator.mjINT_RK4
@@ -54,21 +79,19 @@ class MujocoArm:
 
 class MujocoDynamicEnv(DynamicEnv):
     """:class:`~ikgym.envs.dynamic.DynamicEnv` whose motion MuJoCo integrates (``backend``
-    ``"mujoco"``; URDF arms). Same spaces, rewards and controller; ``substeps`` MuJoCo RK4 steps
-    per env step (default 4)."""
+    ``"mujoco"``; URDF arms and the PUMA 560). Same spaces, rewards and controller; ``substeps``
+    MuJoCo RK4 steps per env step (default 4). ``MujocoDynamicEnv("puma560", "dc")``."""
 
     def __init__(self, robot, inverse: str = "ej", task: str = "hold", *,
                  substeps: int | None = None, **kwargs):
         super().__init__(robot, inverse, task, substeps=4 if substeps is None else substeps,
                          **kwargs)
-        if not hasattr(self.robot, "urdf"):
-            raise ValueError(f"backend='mujoco' needs a URDF arm (ikgym.robots.UrdfArm), not "
-                             f"{self.robot!r}; use backend='analytic'")
+        self.physics = physics_arm(self.robot)
         self.backend = "mujoco"
 
     def reset(self, *, seed=None, options=None):
         obs, info = super().reset(seed=seed, options=options)
-        self.sim = MujocoArm(self.robot, self.q, self.qd)
+        self.sim = MujocoArm(self.physics, self.q, self.qd)
         return obs, info
 
     def _advance(self, a: np.ndarray) -> None:

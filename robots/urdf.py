@@ -49,18 +49,21 @@ class UrdfArm(Manipulator):
     ``locked_joints`` (names) are fixed at ``locked_values`` (default: 0, or the lower limit if 0
     is outside it), e.g. the Panda's fingers. Every remaining joint must have one coordinate
     (revolute or prismatic with limits; lock a continuous or floating joint). ``gravity`` is the
-    world gravity vector (default (0, 0, -9.81)).
+    world gravity vector (default (0, 0, -9.81)). ``armature`` (n values, default none) adds
+    rotor inertias J_m G^2 to the diagonal of M (Pinocchio's ``model.armature``; URDF has no
+    field for them).
 
     Inertia, gravity and Coriolis terms are Pinocchio's (``crba``, ``computeGeneralizedGravity``,
     ``nonLinearEffects``); J'q' is the frame's classical acceleration at zero joint
-    acceleration (exact for the position rows; the orientation rows add the derivative of Jlog3
-    along the motion by a central difference of that 3 x 3 function). ``jacobian_derivative``
+    acceleration, and for the orientation rows Hlog3(R_rel, omega) omega + Jlog3(R_rel) omega'
+    (Pinocchio's derivative of Jlog3 along the motion): exact. ``jacobian_derivative``
     and ``inertia_derivative`` (dJ/dq, dM/dq) are central differences of the analytic J and M
     (relative error about 1e-9).
     """
 
     def __init__(self, urdf, ee_frame: str, task: str = "position", *, locked_joints=(),
-                 locked_values=None, axes=None, q_ref=None, gravity=(0.0, 0.0, -9.81)):
+                 locked_values=None, axes=None, q_ref=None, gravity=(0.0, 0.0, -9.81),
+                 armature=None):
         pin = _pin()
         path = Path(urdf)
         if not path.is_file():
@@ -88,7 +91,13 @@ class UrdfArm(Manipulator):
             raise ValueError(f"gravity must be 3 numbers, got {gravity!r}")
         model.gravity.linear = g
         self.gravity_vector = g.copy()
+        self.armature = np.zeros(model.nv) if armature is None else finite_array(
+            armature, "armature", model.nv).copy()
+        if self.armature.shape != (model.nv,) or np.any(self.armature < 0):
+            raise ValueError(f"armature must be {model.nv} non-negative numbers, got {armature!r}")
+        model.armature = self.armature.copy()
         self._model, self._data, self._frame = model, model.createData(), model.getFrameId(ee_frame)
+        self._zero = np.zeros(model.nv)
         self.joint_names = tuple(model.names[1:])
         self.n = model.nv
         rows = np.arange(3) if axes is None else np.asarray(axes, dtype=int)
@@ -173,16 +182,19 @@ class UrdfArm(Manipulator):
         pin.framesForwardKinematics(self._model, self._data, q)
         return self._data.oMf[self._frame]
 
-    def _task_rows(self, oMf, J6):
+    def _task_rows(self, oMf, J6, R_rel=None):
         """y and J of the task from the frame's placement and its LOCAL Jacobian (6 x n)."""
         pin = _pin()
         R = oMf.rotation
-        Jp = R @ J6[:3]  # LOCAL_WORLD_ALIGNED linear part
         if self.task == "position":
-            return oMf.translation[self._rows], Jp[self._rows]
-        R_rel = self._R_ref.T @ R
-        return (np.concatenate([oMf.translation, pin.log3(R_rel)]),
-                np.concatenate([Jp, pin.Jlog3(R_rel) @ J6[3:]]))
+            if self._rows.size == 3:
+                return oMf.translation.copy(), R @ J6[:3]
+            return oMf.translation[self._rows], (R @ J6[:3])[self._rows]
+        R_rel = self._R_ref.T @ R if R_rel is None else R_rel
+        y, J = np.empty(6), np.empty((6, self.n))
+        y[:3], y[3:] = oMf.translation, pin.log3(R_rel)
+        J[:3], J[3:] = R @ J6[:3], pin.Jlog3(R_rel) @ J6[3:]  # LOCAL_WORLD_ALIGNED position
+        return y, J
 
     def _one_jacobian(self, q):
         pin = _pin()
@@ -193,27 +205,22 @@ class UrdfArm(Manipulator):
 
     def _one_terms(self, q, qd):
         pin, model, data = _pin(), self._model, self._data
-        v = np.zeros(self.n) if qd is None else qd
-        pin.computeAllTerms(model, data, q, v)
-        pin.updateFramePlacement(model, data, self._frame)
-        oMf = data.oMf[self._frame]
+        pin.computeAllTerms(model, data, q, self._zero if qd is None else qd)
+        oMf = pin.updateFramePlacement(model, data, self._frame)
         J6 = pin.getFrameJacobian(model, data, self._frame, pin.LOCAL)
-        y, J = self._task_rows(oMf, J6)
+        R_rel = None if self.task == "position" else self._R_ref.T @ oMf.rotation
+        y, J = self._task_rows(oMf, J6, R_rel)
         M = self._symmetric(data.M)
         if qd is None:
             return y, J, M, None, None
         acc = pin.getFrameClassicalAcceleration(model, data, self._frame, pin.LOCAL)
-        R = oMf.rotation
-        Jdot_qd = R @ acc.linear  # d^2 p / dt^2 at zero joint acceleration
+        linear = oMf.rotation @ acc.linear  # d^2 p / dt^2 at zero joint acceleration
         if self.task == "position":
-            Jdot_qd = Jdot_qd[self._rows]
-        else:  # d/dt (Jlog3(R_rel) omega) = (d/dt Jlog3) omega + Jlog3 omega'
-            omega = J6[3:] @ qd
-            R_rel = self._R_ref.T @ R
-            h = FD_STEP / max(np.linalg.norm(omega), 1.0)
-            dJlog = (pin.Jlog3(R_rel @ pin.exp3(h * omega))
-                     - pin.Jlog3(R_rel @ pin.exp3(-h * omega))) / (2 * h)
-            Jdot_qd = np.concatenate([Jdot_qd, dJlog @ omega + pin.Jlog3(R_rel) @ acc.angular])
+            return y, J, M, linear[self._rows], data.nle.copy()
+        omega = J6[3:] @ qd  # d/dt (Jlog3(R_rel) omega) = Hlog3(R_rel, omega) omega + Jlog3 omega'
+        Jdot_qd = np.empty(6)
+        Jdot_qd[:3] = linear
+        Jdot_qd[3:] = pin.Hlog3(R_rel, omega) @ omega + pin.Jlog3(R_rel) @ acc.angular
         return y, J, M, Jdot_qd, data.nle.copy()
 
     def _symmetric(self, M):
@@ -346,3 +353,35 @@ def without_geometry(urdf, fixed=()) -> str:
     ET.SubElement(options, "compiler", fusestatic="false", balanceinertia="false",
                   discardvisual="true")
     return ET.tostring(root, encoding="unicode")
+
+
+def akb_puma_urdf() -> str:
+    """URDF text of joints 1-4 of the PUMA 560 from the AKB link table (``robots.akb``), wrist
+    joints 5 and 6 fixed at 0; give ``armature=robots.akb.AKB_MOTOR`` for the motor inertias.
+
+    Modified DH: T_(i-1, i) = RotX(alpha) TransX(a) RotZ(theta) TransZ(d) = Trans(a, -d sin alpha,
+    d cos alpha) RotX(alpha) RotZ(theta): the joint origin, then a rotation about z. The frame
+    ``link4``'s origin is the wrist centre, whose (x, y) is the paper's printed k(q)[:2].
+    """
+    from .akb import AKB_A, AKB_ALPHA, AKB_COM, AKB_D, AKB_INERTIA, AKB_MASS
+
+    parts = ['<?xml version="1.0"?>\n<robot name="puma560_akb">', '  <link name="base"/>']
+    parent = "base"
+    for i in range(6):
+        alpha, a, d = AKB_ALPHA[i], AKB_A[i], AKB_D[i]
+        (ix, iy, iz), com = AKB_INERTIA[i], AKB_COM[i]
+        if i == 0:  # link 1 only turns about its z axis: the table gives Izz alone; Ixx = Iyy =
+            ix = iy = iz / 2  # Izz / 2 (a physical inertia, as MuJoCo requires) change nothing
+        parts.append(
+            f'  <link name="link{i + 1}"><inertial><origin xyz="{com[0]} {com[1]} {com[2]}"/>'
+            f'<mass value="{max(AKB_MASS[i], 1e-12)}"/><inertia ixx="{ix}" ixy="0" ixz="0" '
+            f'iyy="{iy}" iyz="0" izz="{iz}"/></inertial></link>')
+        kind = "revolute" if i < 4 else "fixed"
+        limit = '<limit lower="-3.14159" upper="3.14159" effort="100" velocity="10"/>' \
+            if i < 4 else ""
+        parts.append(
+            f'  <joint name="joint{i + 1}" type="{kind}"><parent link="{parent}"/>'
+            f'<child link="link{i + 1}"/><origin xyz="{a} {-d * np.sin(alpha)} '
+            f'{d * np.cos(alpha)}" rpy="{alpha} 0 0"/><axis xyz="0 0 1"/>{limit}</joint>')
+        parent = f"link{i + 1}"
+    return "\n".join([*parts, "</robot>"]) + "\n"

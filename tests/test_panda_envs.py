@@ -109,5 +109,4 @@ def test_mujoco_backend_follows_the_analytic_model():
     check_env(gym.make("ikgym/Panda-Dynamics-v0", backend="mujoco", duration=0.1).unwrapped)
     from ikgym.envs.mujoco_arm import MujocoDynamicEnv
 
-    with pytest.raises(ValueError, match="backend='mujoco' needs a URDF arm"):
-        MujocoDynamicEnv("puma560", inverse="dc")
+    assert MujocoDynamicEnv("puma560", inverse="dc").physics.urdf.endswith("puma560_akb.urdf")

@@ -137,3 +137,54 @@ def test_bad_input(tmp_path, arm):
         UrdfArm(bad, "a")
     with pytest.raises(ValueError, match=r"q must have shape \(\.\.\., 7\)"):
         arm.jacobian(np.zeros(6))
+
+
+def test_akb_puma_urdf_is_the_akb_model(tmp_path):
+    """Pinocchio and MuJoCo on the URDF built from the AKB link table give robots.akb's M (motor
+    inertias as armature), the gradient of its potential, and the printed k(q)'s (x, y)."""
+    from ikgym.robots import Puma560
+    from ikgym.robots.akb import AKB_MOTOR, akb_inertia, akb_potential
+    from ikgym.robots.urdf import akb_puma_urdf
+
+    path = tmp_path / "puma.urdf"
+    path.write_text(akb_puma_urdf())
+    arm = UrdfArm(path, "link4", axes=(0, 1), armature=AKB_MOTOR)
+    q = np.random.default_rng(4).uniform(0, np.pi / 2, (6, 4))
+    np.testing.assert_allclose(arm.inertia(q), akb_inertia(q), atol=1e-12)
+    np.testing.assert_allclose(arm.forward(q), Puma560().forward(q)[:, :2], atol=1e-12)
+    h, eye = 1e-6, np.eye(4)
+    D = np.stack([(akb_potential(q + h * e) - akb_potential(q - h * e)) / (2 * h) for e in eye],
+                 axis=-1)
+    np.testing.assert_allclose(arm.gravity(q), D, atol=1e-7)
+    mujoco = pytest.importorskip("mujoco")
+    from ikgym.envs.mujoco_arm import MujocoArm
+
+    sim = MujocoArm(arm, q[0], np.zeros(4))
+    M = np.zeros((4, 4))
+    mujoco.mj_fullM(sim.model, sim.data, M)
+    np.testing.assert_allclose(M, akb_inertia(q[0]), atol=1e-12)
+    with pytest.raises(ValueError, match="armature must be 4 non-negative"):
+        UrdfArm(path, "link4", armature=-AKB_MOTOR)
+
+
+def test_puma_hold_on_mujoco_keeps_the_order_of_the_inverses():
+    """MuJoCo integrates the AKB PUMA, the controller uses the printed model: the DC inverse
+    still holds the hand best, the Ritz EJ next, pinv worst (as on the analytic backend)."""
+    pytest.importorskip("mujoco")
+    from ikgym.envs.mujoco_arm import MujocoDynamicEnv
+
+    disp = {}
+    for inverse in ("dc", "ej", "pinv"):
+        env = MujocoDynamicEnv("puma560", inverse, "hold", duration=2.0)
+        env.reset(seed=0)
+        d = []
+        while True:
+            *_, terminated, truncated, info = env.step(np.zeros(env.action_space.shape))
+            d.append(info["ee_displacement"])
+            if terminated or truncated:
+                break
+        assert not terminated
+        disp[inverse] = max(d)
+    assert disp["dc"] < 1e-3 and disp["dc"] < disp["ej"] < disp["pinv"]
+    with pytest.raises(ValueError, match="backend='mujoco' needs a URDF arm .* or the PUMA"):
+        MujocoDynamicEnv("planar3r", "dc")
