@@ -91,10 +91,14 @@ def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = 
 
 def aligned_to(W: np.ndarray, Dh: np.ndarray) -> np.ndarray:
     """The basis W R (R orthogonal, s x s) of the same null space for which Dh W R is symmetric
-    positive semi-definite: R = V U^T from Dh W = U Sigma V^T (orthogonal Procrustes; it
-    maximises tr(Dh W R)). Depends on W only through W W^T, hence not on the choice of W, and
-    is continuous wherever Dh W is non-singular, i.e. wherever [J; Dh] is (W spans ker J)."""
-    U, _, Vt = np.linalg.svd(Dh @ W)
+    positive semi-definite: R = V U^T from Dh W = U Sigma V^T, the orthogonal polar factor of
+    (Dh W)^T (orthogonal Procrustes; it maximises tr(Dh W R)). Depends on W only through W W^T,
+    hence not on the choice of W, and is continuous wherever Dh W is non-singular, i.e.
+    wherever [J; Dh] is (W spans ker J)."""
+    X = Dh @ W
+    if X.shape[-1] == 1:
+        return W * np.where(X < 0, -1.0, 1.0)
+    U, _, Vt = np.linalg.svd(X)
     return W @ _T(Vt) @ _T(U)
 
 

@@ -63,6 +63,8 @@ def env_speed() -> dict:
         "Panda-v0 ej": lambda: gym.make("ikgym/Panda-v0").unwrapped,
         "Panda-v0 dc": lambda: gym.make("ikgym/Panda-v0", inverse="dc").unwrapped,
         "Panda-Dynamics-v0 ej": lambda: gym.make("ikgym/Panda-Dynamics-v0").unwrapped,
+        "Panda-Dynamics-v0 ej mujoco":
+            lambda: gym.make("ikgym/Panda-Dynamics-v0", backend="mujoco").unwrapped,
         "Planar3R-v0 ej": lambda: gym.make("ikgym/Planar3R-v0").unwrapped,
     }
     out = {f"{k} [steps/s]": steps_per_second(f, 100 if "Dynamics" in k else 600, 2)
