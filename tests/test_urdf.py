@@ -188,3 +188,17 @@ def test_puma_hold_on_mujoco_keeps_the_order_of_the_inverses():
     assert disp["dc"] < 1e-3 and disp["dc"] < disp["ej"] < disp["pinv"]
     with pytest.raises(ValueError, match="backend='mujoco' needs a URDF arm .* or the PUMA"):
         MujocoDynamicEnv("planar3r", "dc")
+
+
+def test_coriolis_is_the_christoffel_form_of_dm(arm):
+    """Pinocchio's C q' (nonLinearEffects - gravity) equals the base class's Christoffel symbols
+    of the finite-difference dM/dq, and M' - 2C is skew-symmetric (passivity)."""
+    from ikgym.robots import Manipulator
+
+    q = random_q(arm, (3,), seed=5)
+    qd = np.random.default_rng(6).normal(size=q.shape)
+    np.testing.assert_allclose(arm.coriolis(q, qd), Manipulator._coriolis(arm, q, qd), atol=1e-7)
+    C = arm.coriolis_matrix(q, qd)
+    Mdot = np.einsum("...klr,...r->...kl", arm.inertia_derivative(q), qd)
+    S = Mdot - 2 * C
+    np.testing.assert_allclose(S, -np.swapaxes(S, -1, -2), atol=1e-7)
