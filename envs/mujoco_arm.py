@@ -49,6 +49,9 @@ class MujocoArm:
     def __init__(self, robot: UrdfArm, q0, qd0):
         mujoco = require_extra("robots", "mujoco")
         self._mj = mujoco
+        if any(v != 0.0 for v in robot.locked_values):
+            raise ValueError(f"backend='mujoco' fixes locked joints at 0, but {robot!r} locks "
+                             f"them at {robot.locked_values}; lock them at 0 (locked_values)")
         model = mujoco.MjModel.from_xml_string(without_geometry(robot.urdf, robot.locked_joints))
         names = tuple(model.joint(i).name for i in range(model.njnt))
         if names != robot.joint_names or model.nv != robot.n:

@@ -73,9 +73,10 @@ class UrdfArm(Manipulator):
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as err:
             raise ValueError(f"cannot read URDF {str(path)!r}: {err}") from None
-        model = self._lock(pin, model, tuple(locked_joints), locked_values)
+        model, locked_q = self._lock(pin, model, tuple(locked_joints), locked_values)
         self.urdf, self.ee_frame, self.task = str(path), ee_frame, task
-        self.locked_joints = tuple(locked_joints)
+        #: names and positions of the locked joints
+        self.locked_joints, self.locked_values = tuple(locked_joints), locked_q
         bad = [name for j, name in zip(model.joints[1:], model.names[1:], strict=True)
                if j.nq != 1 or j.nv != 1]
         if bad:
@@ -124,7 +125,7 @@ class UrdfArm(Manipulator):
     @staticmethod
     def _lock(pin, model, names, values):
         if not names:
-            return model
+            return model, ()
         unknown = [n for n in names if not model.existJointName(n)]
         if unknown:
             joints = ", ".join(model.names[1:])
@@ -138,7 +139,8 @@ class UrdfArm(Manipulator):
                 q[i] = float(np.asarray(values, dtype=float).reshape(-1)[k])
             elif not lo[i] <= q[i] <= hi[i]:
                 q[i] = lo[i]
-        return pin.buildReducedModel(model, ids, q)
+        locked = tuple(float(q[model.joints[j].idx_q]) for j in ids)
+        return pin.buildReducedModel(model, ids, q), locked
 
     def __repr__(self) -> str:
         return f"UrdfArm({Path(self.urdf).name!r}, {self.ee_frame!r}, task={self.task!r})"
