@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from ..envs import ZeroPolicy
+from ..envs.scenarios_panda import fit_region
 from ..fitting import AugmentingMap, fit
 from ..robots import Manipulator
 
@@ -22,6 +23,7 @@ class Method:
     robot: str | None = None  #: the one robot the method is for (an agent's), or None: every
     group: str = ""  #: rows of one group are aggregated over seeds (agents); "" for baselines
     seed: int | None = None  #: the training seed of an agent
+    weight: str = "inertia"  #: the inverse the Ritz fit approximates: DC ("inertia") or pinv
 
     def make_policy(self, env):
         """The zero action: the plain inverse, or for EJ methods the Ritz baseline itself."""
@@ -30,7 +32,8 @@ class Method:
     def ritz_map(self, robot: Manipulator, tol: float) -> AugmentingMap | None:
         if self.inverse != "ej" or self.basis is None:
             return None
-        return fit(robot, self.basis, degree=self.degree, tol=tol).map
+        return fit(robot, self.basis, fit_region(robot), degree=self.degree, tol=tol,
+                   weight=self.weight).map
 
 
 BASELINES = {
@@ -42,5 +45,6 @@ BASELINES = {
         Method("ej-ritz", "ej", "linear"),
         Method("ej-ritz-poly2", "ej", "polynomial", 2),
         Method("ej-ritz-fourier1", "ej", "fourier", 1),
+        Method("ej-ritz-pinv", "ej", "linear", weight="identity"),
     )
 }

@@ -1,4 +1,6 @@
-"""The robots known by name: ``make_robot("planar3r")``, ``make_robot("puma560")``."""
+"""The robots known by name: ``make_robot("planar3r")``, ``make_robot("puma560")``, and the URDF
+presets ``panda``, ``xarm7``, ``ur5`` (constructing those needs the ``robots`` extra; listing the
+names does not import Pinocchio)."""
 
 from __future__ import annotations
 
@@ -6,6 +8,7 @@ from collections.abc import Callable
 
 from .base import Manipulator
 from .planar import PlanarArm
+from .presets import PRESETS
 from .puma560 import Puma560
 
 
@@ -21,18 +24,20 @@ def planar3r(**kwargs) -> PlanarArm:
 
 
 #: name -> constructor of every named robot
-ROBOTS: dict[str, Callable[[], Manipulator]] = {"planar3r": planar3r, "puma560": Puma560}
+ROBOTS: dict[str, Callable[[], Manipulator]] = {"planar3r": planar3r, "puma560": Puma560,
+                                                **PRESETS}
 
 
 def make_robot(robot) -> Manipulator:
     """The robot of that name, or ``robot`` itself if it is already a Manipulator.
 
     >>> make_robot("puma560"), sorted(ROBOTS)
-    (Puma560(), ['planar3r', 'puma560'])
-    >>> make_robot("ur5")
+    (Puma560(), ['panda', 'planar3r', 'puma560', 'ur5', 'xarm7'])
+    >>> make_robot("iiwa14")
     Traceback (most recent call last):
     ...
-    ValueError: unknown robot 'ur5'; choose one of planar3r, puma560 or pass a Manipulator
+    ValueError: unknown robot 'iiwa14'; choose one of planar3r, puma560, panda, xarm7, ur5 or pass
+    a Manipulator
     """
     if isinstance(robot, Manipulator):
         return robot

@@ -25,11 +25,15 @@ def modules(package):
     return [f"{package.__name__}.{m.name}" for m in pkgutil.iter_modules(package.__path__)]
 
 
+#: modules whose examples build URDF arms (the robots extra)
+NEEDS_PINOCCHIO = {"ikgym.robots.urdf", "ikgym.robots.presets"}
 MODULES = modules(ikgym.robots) + modules(ikgym.inverses) + modules(ikgym.fitting)
 
 
 @pytest.mark.parametrize("name", MODULES)
 def test_docstring_examples_run(name):
+    if name in NEEDS_PINOCCHIO:
+        pytest.importorskip("pinocchio", reason="the robots extra is not installed")
     module = importlib.import_module(name)
     result = doctest.testmod(module, optionflags=FLAGS, verbose=False, report=True)
     assert result.failed == 0, f"{result.failed} of {result.attempted} examples failed in {name}"

@@ -230,7 +230,7 @@ def test_aggregate_rows_report_mean_and_spread():
     (["--algo", "dqn"], "unknown algo"),
     (["--mode", "sometimes"], "unknown mode"),
     (["--task", "hold"], "unknown task"),
-    (["--robot", "ur5"], "unknown robot"),
+    (["--robot", "iiwa14"], "unknown robot"),
     (["--timesteps", "0"], "timesteps must be a positive integer"),
 ])
 @pytest.mark.rl

@@ -7,6 +7,7 @@ machine is shared; the best is the least disturbed); ratios compare figures of o
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 
 import numpy as np
 
@@ -40,7 +41,7 @@ def models_and_inverses(N: int = 10_000) -> dict:
         J, M = robot.jacobian(q), robot.inertia(q)
         return dynamically_consistent_inverse(J, M), null_space_basis(J, M)
 
-    parts = {
+    parts: dict[str, Callable[[], object]] = {
         "jacobian": lambda: robot.jacobian(q),
         "inertia": lambda: robot.inertia(q),
     }
