@@ -4,20 +4,23 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from importlib.metadata import version
 from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from ..fitting.files import output_folder
-from ..robots import make_robot
+from ..fitting.files import folder_lock, output_folder, write_atomic
+from ..robots import make_robot, positive_int
 from . import leaderboard, plots
 from .methods import BASELINES, Method
-from .rl.agents import discover
+from .pool import deferred_sigint, stop, worker_pool
+from .rl.agents import AgentMethod, scan
 from .scenarios import run_scenario
 
 ROBOT_CHOICES = ("planar3r", "puma560", "all")
+#: most closed cycles K one bench may ask for (one cycle of the 3R is ~0.3 s per method)
+MAX_CYCLES = 1000
 
 
 def scenarios_for(robot: str) -> tuple[str, ...]:
@@ -27,25 +30,57 @@ def scenarios_for(robot: str) -> tuple[str, ...]:
 
 def agent_summary(method) -> dict:
     """What the leaderboard's meta records of an agent (its card without the bulky parts)."""
-    keep = ("algo", "mode", "task", "seed", "timesteps", "agent_steps", "wall_time_s",
+    keep = ("algo", "mode", "task", "seed", "run", "timesteps", "agent_steps", "wall_time_s",
             "steps_per_second", "hyperparameters", "train_env_kwargs", "final_return",
-            "ritz_return", "versions", "model_sha256")
+            "ritz_return", "versions", "weights_sha256")
     return {"path": method.path, **{k: method.card.get(k) for k in keep}}
 
 
-def select_methods(names=None, agents_dir=None) -> list[Method]:
+def max_workers() -> int:
+    return os.cpu_count() or 1
+
+
+def check_workers(workers, force: bool = False) -> int:
+    """``workers`` (default: up to 2) checked: at most the machine's cores unless ``force``."""
+    if workers is None:
+        return min(2, max_workers())
+    if force:
+        return positive_int(workers, "workers", maximum=4096)
+    try:
+        return positive_int(workers, "workers", maximum=max_workers())
+    except ValueError as err:
+        if "at most" not in str(err):
+            raise
+        raise ValueError(f"workers must be at most {max_workers()}, the cores of this machine "
+                         f"(more processes only compete for them and cost memory), got "
+                         f"{workers!r}; pass --force-workers to override") from None
+
+
+def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> list[Method]:
     """The requested methods by name (default: every baseline, and every agent found).
 
     ``agents_dir``: a folder of agents written by ``ikgym train`` (see
     :mod:`ikgym.benchmarks.rl.agents`); each complete agent in it becomes one more method, named
     ``<algo>-<mode>-<task>-s<seed>``, for the one robot it was trained on (agents of the same
-    name for two robots are two methods, each scored on its own robot).
+    name for two robots are two methods, each scored on its own robot). Folders that are not
+    complete agents are recorded in ``skipped`` ({folder: reason}), or warned about.
     """
     available = list(BASELINES.values())
     if agents_dir is not None:
-        available += discover(agents_dir)
+        if skipped is None:
+            from .rl.agents import discover
+
+            available += discover(agents_dir)
+        else:
+            found, why = scan(agents_dir)
+            available += found
+            skipped.update(why)
     if names is None:
         return available
+    names = list(names)
+    if not names or any(not str(n).strip() for n in names):
+        raise ValueError(f"--methods has an empty name ({','.join(map(str, names))!r}); give "
+                         f"comma-separated names, e.g. pinv,dc,ej-ritz")
     known = {m.name for m in available}
     unknown = [n for n in names if n not in known]
     if unknown:
@@ -54,57 +89,112 @@ def select_methods(names=None, agents_dir=None) -> list[Method]:
     return [m for n in dict.fromkeys(names) for m in available if m.name == n]
 
 
+def _run_units(units, maps, quick, cycles, seed, workers, progress):
+    """Every (scenario, robot, method) unit in the pool: {unit: (figures, trace)}, and
+    {agent path: why it failed} for agents that could not be scored (their units dropped)."""
+    results, failed = {}, {}
+    pool = worker_pool(workers)
+    try:
+        futures = {pool.submit(run_scenario, s, r, m, maps[(r, m.name)], quick, cycles, seed):
+                   (s, r, m) for s, r, m in units}
+        for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
+                        disable=not progress):
+            s, r, m = futures[fut]
+            try:
+                results[(s, r, m.name)] = fut.result()
+            except ValueError as err:  # an agent that does not load or does not fit its env
+                if not isinstance(m, AgentMethod):
+                    raise
+                failed[m.path] = str(err)
+    except BaseException:
+        stop(pool)
+        raise
+    pool.shutdown(wait=True)
+    return results, failed
+
+
 def bench(robot: str = "all", method_names=None, quick: bool = False, out="results",
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
-          progress: bool = True, agents_dir=None) -> tuple[list[dict], dict]:
+          progress: bool = True, agents_dir=None, force_workers: bool = False
+          ) -> tuple[list[dict], dict]:
     """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``.
 
-    Trained agents in ``agents_dir`` (default ``<out>/agents``) are methods like the others,
-    each scored on the robot it was trained on; the leaderboard adds their mean and spread over
-    seeds (:func:`ikgym.benchmarks.leaderboard.aggregate`).
+    Trained agents in ``agents_dir`` (default ``<out>/agents``; an explicit folder must exist)
+    are methods like the others, each scored on the robot it was trained on; the leaderboard
+    adds their mean and spread over seeds (:func:`ikgym.benchmarks.leaderboard.aggregate`) and
+    lists the agent folders it skipped, with why (``meta["skipped_agents"]``).
+
+    Nothing is written unless the run scored something (a run that matches no method is a
+    ValueError); the files are written together at the end, under a lock on ``out`` (a second
+    bench on the same folder is refused, naming the run that holds it); Ctrl-C stops the
+    workers at once and leaves earlier results as they were.
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
-    agents_dir = Path(out) / "agents" if agents_dir is None else Path(agents_dir)
-    chosen = select_methods(method_names, agents_dir)
+    seed = positive_int(seed, "seed", minimum=0, maximum=2**32 - 1)
     cycles = (2 if quick else 10) if cycles is None else cycles
-    if int(cycles) != cycles or cycles < 1:
-        raise ValueError(f"cycles must be a positive integer, got {cycles!r}")
-    workers = workers or min(2, os.cpu_count() or 1)
-    if int(workers) != workers or workers < 1:
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
-    out = output_folder(out)
+    cycles = positive_int(cycles, "cycles", maximum=MAX_CYCLES)
+    workers = check_workers(workers, force_workers)
+    if agents_dir is None:
+        agents_dir = Path(out) / "agents"
+    else:
+        if str(agents_dir).strip() == "" or not Path(agents_dir).is_dir():
+            raise ValueError(f"--agents {str(agents_dir)!r} is not a folder; give the folder "
+                             f"ikgym train wrote (default <out>/agents)")
+        agents_dir = Path(agents_dir)
+    skipped: dict[str, str] = {}
+    chosen = select_methods(method_names, agents_dir, skipped)
     robots = ("planar3r", "puma560") if robot == "all" else (robot,)
+    units = [(r, m) for r in robots for m in chosen if m.robot in (None, r)]
+    if not units:
+        raise ValueError(f"no method to run on {', '.join(robots)}: "
+                         f"{', '.join(m.name for m in chosen)} "
+                         f"{'is' if len(chosen) == 1 else 'are'} for other robots; pick "
+                         f"methods for this robot or another --robot")
+    out = output_folder(out)
+    with folder_lock(out, "ikgym bench"):
+        return _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed,
+                      progress)
+
+
+def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, progress):
     t0 = time.perf_counter()
     tol = 1e-3 if quick else 1e-4
-    units = [(r, m) for r in robots for m in chosen if m.robot in (None, r)]
     maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
-    rows = {(r, m.name): {"robot": r, "method": m.name, "mode": m.mode, "seconds": 0.0,
-                          **({"group": m.group, "seed": m.seed} if getattr(m, "group", "") else {})}
-            for r, m in units}
     units = [(s, r, m) for r, m in units for s in scenarios_for(r)]
-    traces, timing = {}, {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
-        futures = {pool.submit(run_scenario, s, r, m, maps[(r, m.name)], quick, cycles, seed):
-                   (s, r, m.name) for s, r, m in units}
-        for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
-                        disable=not progress):
-            s, r, name = futures[fut]
-            figures, trace = fut.result()
-            rows[(r, name)].update(figures)
-            rows[(r, name)]["seconds"] += trace.seconds
-            timing[s] = timing.get(s, 0.0) + trace.seconds
-            traces[(r, s, name)] = trace
+    results, failed = _run_units(units, maps, quick, cycles, seed, workers, progress)
+    skipped.update(failed)
+    scored = [u for u in units if not (isinstance(u[2], AgentMethod) and u[2].path in failed)]
+    if not scored:
+        raise ValueError("nothing was scored: every method failed ("
+                         + "; ".join(f"{k}: {v}" for k, v in failed.items()) + ")")
+    rows, traces, timing = {}, {}, {}
+    for s, r, m in scored:
+        row = rows.setdefault((r, m.name), {
+            "robot": r, "method": m.name, "mode": m.mode, "seconds": 0.0,
+            **({"group": m.group, "seed": m.seed} if getattr(m, "group", "") else {})})
+        figures, trace = results[(s, r, m.name)]
+        row.update(figures)
+        row["seconds"] += trace.seconds
+        timing[s] = timing.get(s, 0.0) + trace.seconds
+        traces[(r, s, m.name)] = trace
     ranked = leaderboard.rank(list(rows.values()))
+    kept = [m for m in chosen if not isinstance(m, AgentMethod) or m.path not in failed]
     meta = {"version": version("ikgym"), "seed": seed, "cycles": cycles, "quick": quick,
-            "robots": list(robots), "methods": list(dict.fromkeys(m.name for m in chosen)),
-            "agents": {f"{m.robot}/{m.name}": agent_summary(m) for m in chosen
+            "robots": list(robots), "methods": list(dict.fromkeys(m.name for m in kept)),
+            "agents": {f"{m.robot}/{m.name}": agent_summary(m) for m in kept
                        if getattr(m, "card", None) and m.robot in robots},
+            "skipped_agents": skipped,
             "workers": workers,
             "seconds": time.perf_counter() - t0,
             "scenario_seconds": {k: round(v, 3) for k, v in timing.items()},
-            "ritz_maps": {f"{r}/{n}": mp.to_dict() for (r, n), mp in maps.items() if mp}}
-    leaderboard.write(out, ranked, meta)
+            "ritz_maps": {f"{r}/{n}": mp.to_dict() for (r, n), mp in maps.items()
+                          if mp and n in {m.name for m in kept}}}
+    files = leaderboard.files(ranked, meta)
     for r in robots:
-        plots.figures(out, r, {(s, n): tr for (rr, s, n), tr in traces.items() if rr == r})
+        files.update(plots.render(r, {(s, n): tr for (rr, s, n), tr in traces.items()
+                                      if rr == r}))
+    with deferred_sigint():  # all files or none
+        for name, data in files.items():
+            write_atomic(out / name, data)
     return ranked, meta

@@ -5,46 +5,89 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import re
 import sys
+from pathlib import Path
 
 from ..fitting import BASES, Box, fit
 from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
 
 ROBOTS = ("planar3r", "puma560", "planar")
+#: most links a planar robot may have (its inertia tensors grow as n^4)
+MAX_LINKS = 32
+#: exit code of a run stopped by Ctrl-C (128 + SIGINT), as shells report it
+INTERRUPTED = 130
+
+_INT = re.compile(r"[+-]?[0-9]+")
+_FLOAT = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
+
+
+def integer(text: str) -> int:
+    """A plain decimal integer (no ``1_0``, no ``0x10``, no ``1e3``): argparse ``type``."""
+    if not _INT.fullmatch(text.strip()):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a plain decimal integer")
+    return int(text)
+
+
+def number(text: str) -> float:
+    """A plain finite decimal number (no ``1_0``, ``nan``, ``inf``): argparse ``type``."""
+    if not _FLOAT.fullmatch(text.strip()) or not math.isfinite(float(text)):
+        raise argparse.ArgumentTypeError(f"{text!r} is not a plain finite decimal number")
+    return float(text)
 
 
 def _floats(text: str, name: str) -> list[float]:
+    parts = text.split(",")
+    if len(parts) > MAX_LINKS:
+        raise ValueError(f"--{name} gives {len(parts)} values, more than the {MAX_LINKS} links "
+                         f"ikgym models (its inertia tensors grow as n^4); give fewer")
     try:
-        return [float(x) for x in text.split(",")]
-    except ValueError:
+        return [number(x) for x in parts]
+    except argparse.ArgumentTypeError:
         raise ValueError(
-            f"--{name} must be comma-separated numbers, e.g. 1,1,1; got {text!r}"
+            f"--{name} must be comma-separated numbers (plain decimals, e.g. 1,1,1); got {text!r}"
         ) from None
 
 
 def make_robot(name: str, lengths: str | None = None, masses: str | None = None):
     """A robot from command-line words; ``planar`` takes any number of links."""
     if name == "puma560":
-        if lengths or masses:
+        if lengths is not None or masses is not None:
             raise ValueError("--lengths and --masses apply to planar robots, not puma560")
         return Puma560()
     if name == "planar3r":
         kw = {}
-        if lengths:
+        if lengths is not None:
             kw["lengths"] = _floats(lengths, "lengths")
-        if masses:
+        if masses is not None:
             kw["masses"] = _floats(masses, "masses")
         robot = planar3r(**kw)
         if robot.n != 3:
             raise ValueError(f"planar3r has 3 links, got {robot.n} lengths; use --robot planar")
         return robot
     if name == "planar":
-        if not lengths:
+        if lengths is None:
             raise ValueError("--robot planar needs --lengths (one per link, e.g. 1,1,1,1)")
         ls = _floats(lengths, "lengths")
-        ms = _floats(masses, "masses") if masses else [1.0] * len(ls)
+        ms = _floats(masses, "masses") if masses is not None else [1.0] * len(ls)
+        if len(ms) != len(ls):
+            raise ValueError(f"--masses gives {len(ms)} values for {len(ls)} links; give one "
+                             f"per link")
         return PlanarArm(ls, ms)
     raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOTS)}")
+
+
+def _save_path(text: str | None) -> Path | None:
+    """``--save``, checked before any work: a file name in an existing folder."""
+    if text is None:
+        return None
+    path = Path(text)
+    if not text.strip() or text.endswith(("/", "\\")) or path.is_dir():
+        raise ValueError(f"--save {text!r} is not a file name; give a file such as map.json")
+    if not path.parent.is_dir():
+        raise ValueError(f"--save {text!r}: folder {str(path.parent)!r} does not exist; "
+                         f"create it or save elsewhere")
+    return path
 
 
 def _json_safe(value):
@@ -61,17 +104,18 @@ def _json_safe(value):
 
 def _fit(args) -> int:
     robot = make_robot(args.robot, args.lengths, args.masses)
-    region = Box.parse(args.region) if args.region else None
+    save = _save_path(args.save)
+    region = Box.parse(args.region) if args.region is not None else None
     report = fit(robot, args.basis, region, degree=args.degree, points=args.points,
                  rule=args.rule, tol=args.tol)
-    if args.save:
-        report.map.save(args.save)
+    if save is not None:
+        report.map.save(save)
     if args.json:
         print(json.dumps(_json_safe(report.to_dict()), allow_nan=False))
     else:
         print(f"Ritz fit of h(q) = c^T phi(q), {args.basis} basis, {robot!r}")
         print(report.summary())
-        if args.save:
+        if save is not None:
             print(f"  saved to {args.save}")
     return 0
 
@@ -80,10 +124,12 @@ def _bench(args) -> int:
     from .bench import bench
     from .leaderboard import markdown
 
-    methods = args.methods.split(",") if args.methods else None
+    methods = args.methods.split(",") if args.methods is not None else None
     rows, meta = bench(args.robot, methods, args.quick, args.out, args.workers, args.cycles,
-                       args.seed, agents_dir=args.agents)
+                       args.seed, agents_dir=args.agents, force_workers=args.force_workers)
     print(markdown(rows, meta))
+    for folder, reason in meta["skipped_agents"].items():
+        print(f"ikgym bench: skipped agent {folder}: {reason}", file=sys.stderr)
     print("time per scenario [s]: " + ", ".join(
         f"{k} {v:.2f}" for k, v in meta["scenario_seconds"].items()))
     print(f"wrote leaderboard.md, leaderboard.csv, leaderboard.json and figures to {args.out}/")
@@ -102,28 +148,36 @@ def _train(args) -> int:
           f"steps) in {card['wall_time_s']:.1f} s, {card['steps_per_second']:.0f} steps/s")
     print(f"deterministic return on the training env: {card['final_return']:.4f} "
           f"(Ritz baseline {card['ritz_return']:.4f})")
-    print(f"wrote {folder}/{{model.zip,card.json}}; `ikgym bench --agents {args.out}` scores it")
+    print(f"wrote {folder}/{{policy.safetensors,card.json,model.zip}}; "
+          f"`ikgym bench --agents {args.out}` scores it")
     return 0
 
 
+class OneLineParser(argparse.ArgumentParser):
+    """argparse with the CLI's one error style: one line naming the input, exit code 2."""
+
+    def error(self, message):
+        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="ikgym", description=__doc__)
+    p = OneLineParser(prog="ikgym", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     f = sub.add_parser("fit", help="Ritz-fit an augmenting map h(q) (paper Section 4.2)")
     f.add_argument("--robot", default="planar3r", help=f"one of {', '.join(ROBOTS)}")
     f.add_argument("--lengths", help="link lengths for planar robots, e.g. 1,1,1")
     f.add_argument("--masses", help="link masses for planar robots, e.g. 1,1,1")
     f.add_argument("--basis", default="linear", help=f"one of {', '.join(BASES)}")
-    f.add_argument("--degree", type=int, default=2,
+    f.add_argument("--degree", type=integer, default=2,
                    help="polynomial degree or Fourier order (default 2)")
     f.add_argument("--region", help="lo:hi per joint, e.g. 0:pi/2,0:pi/2,0:pi/2 "
                    "(default: the paper's (0, pi/2)^n)")
-    f.add_argument("--points", type=int,
+    f.add_argument("--points", type=integer,
                    help="quadrature points (default: refine until converged to --tol)")
     f.add_argument("--rule", default="auto",
                    help="auto (default: Gauss where the integrand is smooth, else Sobol), "
                    "gauss (tensor Gauss-Legendre) or sobol")
-    f.add_argument("--tol", type=float, default=1e-6,
+    f.add_argument("--tol", type=number, default=1e-6,
                    help="coefficient tolerance of the refinement (default 1e-6)")
     f.add_argument("--save", help="write the fitted map to this JSON file")
     f.add_argument("--json", action="store_true", help="print one JSON object")
@@ -135,9 +189,12 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--quick", action="store_true",
                    help="2 cycles, 2 s hold, coarser fits: well under a minute")
     b.add_argument("--out", default="results", help="output folder (default results/)")
-    b.add_argument("--workers", type=int, help="parallel processes (default: up to 2)")
-    b.add_argument("--cycles", type=int, help="closed cycles K (default 10, quick 2)")
-    b.add_argument("--seed", type=int, default=0)
+    b.add_argument("--workers", type=integer,
+                   help="parallel processes (default: up to 2; at most the machine's cores)")
+    b.add_argument("--force-workers", action="store_true",
+                   help="allow more --workers than the machine has cores")
+    b.add_argument("--cycles", type=integer, help="closed cycles K (default 10, quick 2)")
+    b.add_argument("--seed", type=integer, default=0)
     b.add_argument("--agents", help="folder of trained agents to score beside the baselines "
                    "(default <out>/agents; written by ikgym train)")
     b.set_defaults(run=_bench)
@@ -156,9 +213,9 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--task", default="cycle",
                    help="cycle (default; one closed cycle per training episode, closure "
                    "penalised) or reach (the paper's IK run)")
-    t.add_argument("--timesteps", type=int,
+    t.add_argument("--timesteps", type=integer,
                    help="environment steps (default: the table in ikgym.benchmarks.rl.train)")
-    t.add_argument("--seed", type=int, default=0)
+    t.add_argument("--seed", type=integer, default=0)
     t.add_argument("--out", default="results/agents",
                    help="agents folder (default results/agents/); one subfolder per agent")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -167,12 +224,19 @@ def parser() -> argparse.ArgumentParser:
 
 
 def main(argv=None) -> int:
+    """Run one command; a user-facing error is one line on stderr and exit code 2, Ctrl-C one
+    line and exit code 130 (earlier results are left as they were)."""
     args = parser().parse_args(argv)
     try:
         return args.run(args)
     except (ValueError, OSError, MissingExtra) as err:
-        print(f"ikgym {args.command}: error: {err}", file=sys.stderr)
+        message = " ".join(str(err).split()) or type(err).__name__
+        print(f"ikgym {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print(f"ikgym {args.command}: interrupted; nothing written, earlier results untouched",
+              file=sys.stderr)
+        return INTERRUPTED
 
 
 if __name__ == "__main__":

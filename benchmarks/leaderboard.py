@@ -132,6 +132,10 @@ def markdown(rows: list[dict], meta: dict) -> str:
                 out.append("| " + " | ".join(_cell(r, c) for c in COLUMNS[1:]) + " |")
         out += ["", DIVERGED, ""]
         out += _agent_table(robot, rows)
+    skipped = meta.get("skipped_agents") or {}
+    if skipped:
+        out += ["## Skipped agents", ""]
+        out += [f"- `{folder}`: {reason}" for folder, reason in skipped.items()] + [""]
     return "\n".join(out)
 
 
@@ -170,11 +174,16 @@ def to_csv(rows: list[dict]) -> str:
     return buf.getvalue()
 
 
+def files(rows: list[dict], meta: dict) -> dict[str, str]:
+    """leaderboard.json, .csv and .md by file name (nothing written)."""
+    return {"leaderboard.json": json.dumps({"meta": meta, "ranking": RANKING, "rows": rows,
+                                            "aggregation": AGGREGATION,
+                                            "aggregates": aggregate(rows)}, indent=2) + "\n",
+            "leaderboard.csv": to_csv(rows),
+            "leaderboard.md": markdown(rows, meta) + "\n"}
+
+
 def write(out_dir, rows: list[dict], meta: dict) -> None:
     """leaderboard.md, .csv and .json, each written atomically."""
-    write_atomic(out_dir / "leaderboard.json",
-                 json.dumps({"meta": meta, "ranking": RANKING, "rows": rows,
-                             "aggregation": AGGREGATION, "aggregates": aggregate(rows)},
-                            indent=2) + "\n")
-    write_atomic(out_dir / "leaderboard.csv", to_csv(rows))
-    write_atomic(out_dir / "leaderboard.md", markdown(rows, meta) + "\n")
+    for name, text in files(rows, meta).items():
+        write_atomic(out_dir / name, text)

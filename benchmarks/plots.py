@@ -11,20 +11,22 @@ from ..fitting.files import write_atomic
 FIGURE_METHODS = ("ej-ritz", "dc", "pinv")  # the paper's three algorithms
 
 
-def _save(fig, path) -> None:
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
-    write_atomic(path, buf.getvalue())
-
-
 def figures(out_dir, robot: str, traces: dict) -> list[str]:
     """traces[(scenario, method)] -> Trace; writes PNGs, returns their file names."""
+    pngs = render(robot, traces)
+    for name, data in pngs.items():
+        write_atomic(out_dir / name, data)
+    return list(pngs)
+
+
+def render(robot: str, traces: dict) -> dict[str, bytes]:
+    """traces[(scenario, method)] -> Trace; the PNGs by file name (nothing written)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    names = []
+    names = {}
     shown = [m for m in FIGURE_METHODS if ("ik", m) in traces]
 
     def panel(scenario, fname, title, draw):
@@ -38,9 +40,10 @@ def figures(out_dir, robot: str, traces: dict) -> list[str]:
             ax.set_title(m)
             ax.grid(alpha=0.3)
         fig.suptitle(f"{robot}: {title}")
-        _save(fig, out_dir / fname)
+        buf = io.BytesIO()
+        fig.savefig(buf, format="png", dpi=100, bbox_inches="tight")
         plt.close(fig)
-        names.append(fname)
+        names[fname] = buf.getvalue()
 
     def joints(ax, tr):
         for j in range(min(tr.q.shape[1], 3)):

@@ -13,6 +13,7 @@ from .bases import Basis, from_spec
 from .files import write_atomic
 
 SCHEMA = "ikgym.augmenting_map/1"
+MAX_FILE_BYTES = 1 << 26  #: 64 MiB: a map file of 10^4 functions is well below
 
 
 @dataclass(frozen=True, eq=False)
@@ -87,10 +88,36 @@ class AugmentingMap:
 
     @classmethod
     def from_dict(cls, data: dict) -> AugmentingMap:
+        """The map of :meth:`to_dict`'s output; anything malformed is a ValueError saying
+        what (a map file is data)."""
+        if not isinstance(data, dict):
+            raise ValueError(f"an augmenting map must be a JSON object, got "
+                             f"{type(data).__name__}")
         if data.get("schema") != SCHEMA:
             raise ValueError(f"not an augmenting map of schema {SCHEMA!r}: {data.get('schema')!r}")
-        return cls(from_spec(data["basis"]), np.asarray(data["coefficients"]),
-                   data.get("meta", {}))
+        missing = [k for k in ("basis", "coefficients") if k not in data]
+        if missing:
+            raise ValueError(f"augmenting map lacks {' and '.join(missing)}")
+        spec, meta = data["basis"], data.get("meta", {})
+        if not isinstance(spec, dict) or not all(isinstance(k, str) for k in spec):
+            raise ValueError(f"augmenting map basis must be an object such as "
+                             f"{{\"name\": \"linear\", \"n\": 3}}, got {spec!r:.60}")
+        if not isinstance(meta, dict):
+            raise ValueError(f"augmenting map meta must be an object, got {type(meta).__name__}")
+        try:
+            basis = from_spec(spec)
+        except TypeError:  # keywords the basis does not take
+            raise ValueError(f"augmenting map basis has unknown or missing fields: "
+                             f"{sorted(spec)!r}") from None
+        try:
+            c = np.asarray(data["coefficients"])
+            if c.dtype.kind not in "iuf" or c.size == 0:
+                raise TypeError
+            c = c.astype(float)
+        except (TypeError, ValueError):
+            raise ValueError("augmenting map coefficients must be a list of numbers (or of "
+                             "lists of numbers), one row per basis function") from None
+        return cls(basis, c, meta)
 
     def save(self, path) -> Path:
         """Write JSON atomically (a crash never leaves a half-written file)."""
@@ -98,5 +125,17 @@ class AugmentingMap:
 
     @classmethod
     def load(cls, path) -> AugmentingMap:
-        with open(path) as f:
-            return cls.from_dict(json.load(f))
+        """The map saved at ``path``; a file that is not one is a ValueError naming it."""
+        try:
+            with open(path, "rb") as f:
+                text = f.read(MAX_FILE_BYTES + 1)
+            if len(text) > MAX_FILE_BYTES:
+                raise ValueError(f"{str(path)!r} is larger than {MAX_FILE_BYTES >> 20} MiB; "
+                                 f"it is not an augmenting map")
+            data = json.loads(text)
+        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
+            raise ValueError(f"{str(path)!r} is not a JSON augmenting map ({err})") from None
+        try:
+            return cls.from_dict(data)
+        except ValueError as err:
+            raise ValueError(f"{str(path)!r}: {err}") from None

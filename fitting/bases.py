@@ -8,6 +8,7 @@ A basis is any object with ``n`` (joints), ``p`` (functions), ``values(q) -> (..
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -28,6 +29,20 @@ def _positive_int(value, name: str, minimum: int = 1) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < minimum:
         raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
     return int(value)
+
+
+#: most basis functions p a built-in basis may have: the Ritz matrix Q is p x p and every
+#: quadrature node evaluates D phi, p x n (10^4 functions: Q alone is 800 MB)
+MAX_FUNCTIONS = 10_000
+#: most exponent tuples the polynomial basis may enumerate, (degree + 1)^n (a few seconds)
+MAX_ENUMERATION = 10**7
+
+
+def _bounded(p: int, what: str) -> None:
+    if p > MAX_FUNCTIONS:
+        raise ValueError(f"{what} has p = {p} basis functions, more than {MAX_FUNCTIONS} (the "
+                         f"Ritz matrix is p x p and each quadrature node evaluates p x n "
+                         f"derivatives); lower the degree")
 
 
 @dataclass(frozen=True)
@@ -67,6 +82,13 @@ class Polynomial:
     def __post_init__(self):
         _positive_int(self.n, "n")
         _positive_int(self.degree, "degree")
+        _bounded(math.comb(self.n + self.degree, self.degree) - 1,
+                 f"a polynomial basis of degree {self.degree} in {self.n} joints")
+        if (self.degree + 1) ** self.n > MAX_ENUMERATION:
+            raise ValueError(f"a polynomial basis of degree {self.degree} in {self.n} joints "
+                             f"enumerates (degree + 1)^n = {self.degree + 1}^{self.n} exponent "
+                             f"tuples, more than {MAX_ENUMERATION:.0e}; lower the degree or use "
+                             f"the fourier basis")
 
     @property
     def exponents(self) -> np.ndarray:
@@ -117,6 +139,8 @@ class Fourier:
     def __post_init__(self):
         _positive_int(self.n, "n")
         _positive_int(self.order, "order")
+        _bounded(self.n * (2 * self.order + int(self.linear)),
+                 f"a Fourier basis of order {self.order} in {self.n} joints")
 
     @property
     def p(self) -> int:

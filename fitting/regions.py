@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import ast
 import operator
+import re
 from dataclasses import dataclass
 
 import numpy as np
@@ -12,11 +13,20 @@ _OPS = {ast.Add: operator.add, ast.Sub: operator.sub, ast.Mult: operator.mul,
         ast.Div: operator.truediv, ast.USub: operator.neg, ast.UAdd: operator.pos}
 
 
+#: what a bound may be written with: plain decimal numbers, pi, + - * / and parentheses
+_BOUND = re.compile(r"[0-9.eE+\-*/() \t]*(pi[0-9.eE+\-*/() \t]*)*")
+MAX_BOUND_CHARS = 200
+
+
 def _number(text: str) -> float:
-    """A number or an arithmetic expression in ``pi`` (``-pi/2``, ``3*pi/4``); nothing else."""
+    """A number or an arithmetic expression in ``pi`` (``-pi/2``, ``3*pi/4``); nothing else
+    (no ``1_0``, ``0x10`` or names): ValueError, as for a division by zero."""
+    if len(text) > MAX_BOUND_CHARS or not _BOUND.fullmatch(text):
+        raise ValueError(f"not a number: {text[:40]!r}")
 
     def value(node):
-        if isinstance(node, ast.Constant) and isinstance(node.value, (int, float)):
+        if (isinstance(node, ast.Constant) and isinstance(node.value, (int, float))
+                and not isinstance(node.value, bool)):
             return float(node.value)
         if isinstance(node, ast.Name) and node.id == "pi":
             return float(np.pi)
@@ -26,7 +36,12 @@ def _number(text: str) -> float:
             return _OPS[type(node.op)](value(node.operand))
         raise ValueError(f"not a number: {text!r}")
 
-    return value(ast.parse(text.strip(), mode="eval").body)
+    try:
+        return value(ast.parse(text.strip(), mode="eval").body)
+    except ZeroDivisionError:
+        raise ValueError(f"{text.strip()!r} divides by zero") from None
+    except (OverflowError, RecursionError, MemoryError):
+        raise ValueError(f"{text.strip()[:40]!r} is out of range") from None
 
 
 @dataclass(frozen=True)
@@ -63,14 +78,16 @@ class Box:
     def parse(cls, text: str) -> Box:
         """From ``"lo:hi,lo:hi,..."`` (numbers or expressions in ``pi``, e.g. ``0:pi/2``)."""
         pairs = []
-        for part in text.split(","):
+        for i, part in enumerate(text.split(",")):
             try:
                 lo, hi = (_number(x) for x in part.split(":"))
             except (ValueError, SyntaxError) as err:
+                why = f" ({err})" if not isinstance(err, SyntaxError) and "unpack" not in \
+                    str(err) else ""
                 raise ValueError(
-                    f"cannot read region {text!r}: write lo:hi per joint, comma-separated, "
-                    f"e.g. 0:pi/2,0:pi/2,0:pi/2"
-                ) from err
+                    f"cannot read region {text[:80]!r} at joint {i + 1}{why}: write lo:hi per "
+                    f"joint, comma-separated, e.g. 0:pi/2,0:pi/2,0:pi/2"
+                ) from None
             pairs.append((lo, hi))
         return cls(tuple(p[0] for p in pairs), tuple(p[1] for p in pairs))
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import os
 import time
 import warnings
 from dataclasses import dataclass
@@ -21,6 +22,28 @@ from .regions import Box
 
 #: condition number of Q above which c* is not trusted
 MAX_CONDITION = 1e12
+#: memory a fit's quadrature may take at most: 4 GiB, or half the machine's if that is less
+MEMORY_BUDGET = 4 << 30
+
+
+def memory_budget() -> int:
+    try:
+        return min(MEMORY_BUDGET, os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
+    except (ValueError, OSError, AttributeError):
+        return MEMORY_BUDGET
+
+
+def bytes_per_node(p: int, n: int) -> int:
+    """Floats alive per quadrature node in one solve: D phi and D phi P (p x n each, and the
+    basis's own temporaries), J, M, P, W and the inverses' work arrays (~12 n x n), 8 bytes
+    each."""
+    return 8 * (6 * p * n + 12 * n * n + 64)
+
+
+def point_limit(p: int, n: int) -> int:
+    """Most quadrature points a fit of ``p`` basis functions in ``n`` joints may ask for (the
+    rules round up to at most twice the request: Sobol to a power of 2, Duffy to 2 k^n)."""
+    return max(1, memory_budget() // (2 * bytes_per_node(p, n)))
 
 
 @dataclass(frozen=True)
@@ -206,8 +229,20 @@ def fit(
     if rule == "duffy" and edge is None:
         raise ValueError("rule='duffy' needs an edge of the region along which J is singular; "
                          "there is none here: use rule='gauss'")
-    if points is not None and (isinstance(points, bool) or int(points) != points or points < 1):
-        raise ValueError(f"points must be a positive integer, got {points!r}")
+    if robot.n <= robot.m:
+        raise ValueError(f"{robot!r} has n = {robot.n} joints for m = {robot.m} task "
+                         f"coordinates: no redundancy (s = n - m = 0) for h(q) to resolve; "
+                         f"give a robot with more joints than task coordinates")
+    limit = point_limit(basis.p, robot.n)
+    for label, value in (("points", points), ("max_points", max_points)):
+        if value is not None and (isinstance(value, bool) or int(value) != value or value < 1):
+            raise ValueError(f"{label} must be a positive integer, got {value!r}")
+    if points is not None and points > limit:
+        raise ValueError(
+            f"points = {points} is more than the {limit} quadrature points that fit in "
+            f"{memory_budget() >> 20} MiB for {basis.p} basis functions in {robot.n} joints "
+            f"(~{bytes_per_node(basis.p, robot.n)} bytes per point); ask for fewer points")
+    max_points = min(max_points, limit)  # the refinement stops there (and warns)
     if not (tol > 0):
         raise ValueError(f"tol must be positive, got {tol!r}")
 

@@ -147,7 +147,8 @@ def test_argparse_errors_exit_2(capsys, argv):
     with pytest.raises(SystemExit) as info:
         main(argv)
     assert info.value.code == 2
-    assert "usage: ikgym" in capsys.readouterr().err
+    err = capsys.readouterr().err  # one line in the CLI's error style (no usage block)
+    assert len(err.strip().splitlines()) == 1 and "error:" in err and "--help" in err
 
 
 def test_console_script_prints_one_json_object():

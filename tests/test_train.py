@@ -50,10 +50,11 @@ def trained(tmp_path_factory):
 def test_training_writes_model_and_complete_card(trained):
     out, cards = trained
     for algo, (card, folder) in cards.items():
-        assert folder.parent == out and folder.name == f"planar3r-{algo}-{card['mode']}-reach-s1"
+        assert folder.parent == out and folder.name == f"planar3r-{algo}-{card['mode']}-reach-s1_1"
         on_disk = json.loads((folder / "card.json").read_text())
         assert CARD_KEYS <= on_disk.keys() and on_disk == json.loads(json.dumps(card))
         assert on_disk["model_sha256"] == agents_mod.sha256(folder / "model.zip")
+        assert on_disk["weights_sha256"] == agents_mod.sha256(folder / "policy.safetensors")
         assert on_disk["timesteps"] >= on_disk["hyperparameters"]["n_timesteps"]
         assert on_disk["steps_per_second"] > 0 and on_disk["versions"]["stable-baselines3"]
         assert on_disk["eval_env_kwargs"] == {"residual_mode": card["mode"],
@@ -124,7 +125,7 @@ def test_ikgym_bench_scores_agents_with_aggregates(trained, tmp_path):
     assert {a["method"] for a in data["aggregates"]} == {"ppo-step-reach (1 seed)",
                                                          "sac-episode-reach (1 seed)"}
     summary = data["meta"]["agents"]["planar3r/ppo-step-reach-s1"]
-    assert summary["path"].endswith("planar3r-ppo-step-reach-s1/model.zip")
+    assert summary["path"].endswith("planar3r-ppo-step-reach-s1_1")
     assert summary["timesteps"] == 256 and summary["mode"] == "step"
     assert "agents over seeds" in (tmp_path / "leaderboard.md").read_text()
 
@@ -163,7 +164,7 @@ def test_a_mismatched_or_partial_agent_folder_is_skipped(trained, tmp_path):
     src = trained[1]["ppo"][1]
     bad = tmp_path / "planar3r-ppo-step-reach-s9"
     bad.mkdir()
-    (bad / "model.zip").write_bytes((src / "model.zip").read_bytes() + b"x")
+    (bad / "policy.safetensors").write_bytes((src / "policy.safetensors").read_bytes() + b"x")
     (bad / "card.json").write_text((src / "card.json").read_text())
     partial = tmp_path / "planar3r-ppo-step-reach-s8"
     partial.mkdir()
@@ -197,7 +198,9 @@ def test_aggregate_rows_report_mean_and_spread():
     (["--mode", "sometimes"], "unknown mode"),
     (["--task", "hold"], "unknown task"),
     (["--robot", "ur5"], "unknown robot"),
-    (["--timesteps", "0"], "timesteps must be a positive integer"),
+    (["--timesteps", "0"], "timesteps must be an integer >= 1"),
+    (["--timesteps", "1"], "timesteps 1 is below the minimum of 3840"),
+    (["--seed", "-1"], "seed must be an integer >= 0"),
 ])
 def test_train_bad_input_exits_2_before_training(tmp_path, capsys, args, message):
     assert main(["train", "--out", str(tmp_path), "--no-progress", *args]) == 2

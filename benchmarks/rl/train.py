@@ -54,9 +54,15 @@ SAC      step     30 000      lr 1e-3, batch 256, train_freq 1; the best of the 
                               and still below the Ritz baseline: use PPO for step mode
 =======  =======  ==========  ==========================================================
 
-Each agent is written to ``<out>/<robot>-<algo>-<mode>-<task>-s<seed>/`` as ``model.zip`` and
-``card.json``, both atomically, the card last and carrying the model's SHA-256
-(:mod:`ikgym.benchmarks.rl.agents`).
+Each run is written to a new folder ``<out>/<robot>-<algo>-<mode>-<task>-s<seed>_<run>/`` (run
+1, 2, ... as the RL Zoo numbers its runs: retraining never replaces an agent) as
+``policy.safetensors`` (the weights), ``card.json`` (the policy's spec beside the rest, and the
+weights' SHA-256) and ``model.zip`` (SB3's, for resuming training; never loaded by the bench),
+each atomically, the card last (:mod:`ikgym.benchmarks.rl.agents`).
+
+``timesteps`` below one training unit (an episode; for PPO one rollout of ``n_steps``
+decisions) is refused; above, it is rounded up to whole units and the card records the steps
+actually trained.
 """
 
 from __future__ import annotations
@@ -76,19 +82,24 @@ from ...envs import KinematicEnv, ZeroPolicy
 from ...envs.base import RESIDUAL_MODES
 from ...fitting import fit
 from ...fitting.files import output_folder, write_atomic
-from ...robots import ROBOTS, make_robot
+from ...robots import ROBOTS, make_robot, positive_int
 from .agents import (
     ALGOS,
     CARD,
     MODEL,
     SCHEMA,
+    TASKS,
+    WEIGHTS,
     folder_name,
+    next_run,
     observation_indices,
     require_rl,
     sha256_bytes,
 )
+from .weights import policy_spec, weights_bytes
 
-TASKS = ("cycle", "reach")
+#: most env steps one ``ikgym train`` may ask for
+MAX_TIMESTEPS = 10**9
 
 #: training-env settings per task (the bench always scores on its standard scenarios)
 TRAIN_ENV = {"cycle": {"cycles": 1}, "reach": {}}
@@ -226,10 +237,21 @@ def _check(robot, algo, mode, task, timesteps, seed):
                                   ("mode", mode, RESIDUAL_MODES), ("task", task, TASKS)):
         if value not in choices:
             raise ValueError(f"unknown {label} {value!r}; choose one of {', '.join(choices)}")
-    if timesteps is not None and (int(timesteps) != timesteps or timesteps < 1):
-        raise ValueError(f"timesteps must be a positive integer, got {timesteps!r}")
-    if int(seed) != seed or seed < 0:
-        raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
+    if timesteps is not None:
+        positive_int(timesteps, "timesteps", maximum=MAX_TIMESTEPS)
+    positive_int(seed, "seed", minimum=0, maximum=2**32 - 1)
+
+
+def new_run_folder(out: Path, base: str) -> Path:
+    """A new, empty ``<out>/<base>_<k>`` (k one above the highest run there; mkdir is atomic,
+    so two trainings at once get two numbers)."""
+    while True:
+        folder = out / f"{base}_{next_run(out, base)}"
+        try:
+            folder.mkdir()
+            return folder
+        except FileExistsError:
+            continue
 
 
 def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
@@ -255,7 +277,7 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
             hp[key] = value
     timesteps = int(timesteps or hp["n_timesteps"])
     hp["n_timesteps"] = timesteps
-    folder = output_folder(Path(out)) / folder_name(robot, algo, mode, task, seed)
+    out = output_folder(Path(out))
     ritz = fit(make_robot(robot), "linear", tol=1e-4).map
     env = train_env(robot, mode, task, ritz, env_kwargs)
     length = episode_steps(env)
@@ -265,7 +287,17 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
     kwargs = {k: v for k, v in hp.items() if k not in ("n_timesteps", "policy")}
     model = getattr(sb3, ALGOS[algo])(hp["policy"], env, seed=seed, device="cpu", verbose=0,
                                        **kwargs)
+    unit = length if mode == "episode" else 1  # env steps per decision
     if algo == "ppo":  # PPO collects whole rollouts of n_steps decisions
+        unit *= model.n_steps
+    if timesteps < unit:
+        what = f"one PPO rollout of {model.n_steps} decisions" if algo == "ppo" else \
+            "one decision"
+        raise ValueError(f"timesteps {timesteps} is below the minimum of {unit} for {algo} "
+                         f"{mode} mode on task {task} ({what}"
+                         f"{f' of {length} env steps' if mode == 'episode' else ''}); "
+                         f"pass --timesteps {unit} or more")
+    if algo == "ppo":
         decisions = math.ceil(decisions / model.n_steps) * model.n_steps
     eval_env = train_env(robot, mode, task, ritz, env_kwargs)
     bar = progress_callback(decisions * (length if mode == "episode" else 1),
@@ -278,12 +310,15 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
     baseline = evaluate(eval_env, ZeroPolicy(eval_env.action_space, "ej-ritz"))
     buf = io.BytesIO()
     model.save(buf)
-    data = buf.getvalue()
+    data, weights = buf.getvalue(), weights_bytes(model.policy)
+    folder = new_run_folder(out, folder_name(robot, algo, mode, task, seed))
     scale = {**TRAIN_ENV[task], "residual_scale": RESIDUAL_SCALE, **(env_kwargs or {})}
     card = {
         "schema": SCHEMA,
         "name": folder.name,
-        "robot": robot, "algo": algo, "mode": mode, "task": task, "seed": int(seed),
+        "run": int(folder.name.rsplit("_", 1)[1]),
+        "robot": robot, "inverse": "ej", "algo": algo, "mode": mode, "task": task,
+        "seed": int(seed),
         "timesteps": int(bar.env_steps),
         "agent_steps": int(model.num_timesteps),
         "episodes": int(bar.env_steps // length) if length else None,
@@ -301,10 +336,13 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
         "versions": versions(),
         "torch_threads": torch.get_num_threads(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
-        "model_file": MODEL,
+        "policy": policy_spec(model, algo),
+        "weights_file": WEIGHTS,
+        "weights_sha256": sha256_bytes(weights),
+        "model_file": MODEL,  #: for resuming training only; ikgym bench never loads it
         "model_sha256": sha256_bytes(data),
     }
-    folder.mkdir(exist_ok=True)
     write_atomic(folder / MODEL, data)
+    write_atomic(folder / WEIGHTS, weights)
     write_atomic(folder / CARD, json.dumps(card, indent=2) + "\n")
     return card, folder
