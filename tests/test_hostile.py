@@ -1,0 +1,425 @@
+"""Hostile and careless input (issue 11): agent folders are data, every size is bounded, files
+are only ever regular files written whole, workers die with bench, every error is one line.
+
+The agents are tiny (one hidden layer of 8, a few hundred env steps); the subprocess tests run
+``ikgym bench --quick --methods pinv --robot planar3r`` sized work.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import shutil
+import signal
+import stat
+import subprocess
+import sys
+import time
+import zipfile
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ikgym.benchmarks.cli import main
+from ikgym.benchmarks.rl.agents import WEIGHTS, check_card, discover, load_policy, scan
+from ikgym.benchmarks.rl.train import train
+from ikgym.envs import KinematicEnv
+from ikgym.fitting import AugmentingMap, Box
+from ikgym.fitting.files import FolderLocked, folder_lock, write_atomic
+
+TINY = {"ppo": {"n_steps": 64, "batch_size": 32, "n_epochs": 1, "policy_kwargs": {"net_arch": [8]}},
+        "sac": {"learning_starts": 8, "batch_size": 8, "buffer_size": 200,
+                "policy_kwargs": {"net_arch": [8]}}}
+SHORT = {"ppo": {"duration": 1.0}, "sac": {"duration": 0.5}}
+CLI = [sys.executable, "-m", "ikgym.benchmarks.cli"]
+
+
+@pytest.fixture(scope="module")
+def agents(tmp_path_factory):
+    """PPO step (trained twice: runs _1 and _2, seeds 1) and SAC episode agents."""
+    out = tmp_path_factory.mktemp("hostile") / "agents"
+    folders = {}
+    for key, algo, mode, steps in (("ppo1", "ppo", "step", 64), ("ppo2", "ppo", "step", 64),
+                                   ("sac", "sac", "episode", 100)):
+        _, folders[key] = train("planar3r", algo, mode, "reach", steps, seed=1, out=out,
+                                hyperparams=TINY[algo], env_kwargs=SHORT[algo], progress=False)
+    return out, folders
+
+
+def copy_agent(src: Path, root: Path, name: str | None = None) -> Path:
+    root.mkdir(parents=True, exist_ok=True)
+    dst = root / (name or src.name)
+    shutil.copytree(src, dst)
+    return dst
+
+
+def edit_card(folder: Path, change) -> None:
+    card = json.loads((folder / "card.json").read_text())
+    card = change(card)
+    (folder / "card.json").write_text(json.dumps(card))
+
+
+# -- agents are data ----------------------------------------------------------------------------
+def test_training_numbers_its_runs_and_bench_scores_the_latest(agents):
+    out, folders = agents
+    assert folders["ppo1"].name.endswith("_1") and folders["ppo2"].name.endswith("_2")
+    found, skipped = scan(out)
+    assert {m.path for m in found} == {str(folders["ppo2"]), str(folders["sac"])}
+    assert "superseded" in skipped[str(folders["ppo1"])]
+
+
+def _malicious_zip(src: Path, dst: Path, marker: Path) -> None:
+    """SB3's model.zip with its lr_schedule replaced by a pickle that writes ``marker``."""
+    import pickle
+
+    class Payload:
+        def __reduce__(self):
+            return (exec, (f"open({str(marker)!r}, 'w').write('pwned')",))
+
+    with zipfile.ZipFile(src) as zin:
+        entries = {n: zin.read(n) for n in zin.namelist()}
+    data = json.loads(entries["data"])
+    data["lr_schedule"][":serialized:"] = base64.b64encode(pickle.dumps(Payload())).decode()
+    entries["data"] = json.dumps(data).encode()
+    with zipfile.ZipFile(dst, "w") as zout:
+        for name, blob in entries.items():
+            zout.writestr(name, blob)
+
+
+def test_a_malicious_model_zip_is_never_executed(agents, tmp_path):
+    _, folders = agents
+    marker = tmp_path / "marker"
+    root = tmp_path / "agents"
+    folder = copy_agent(folders["ppo2"], root)
+    _malicious_zip(folders["ppo2"] / "model.zip", folder / "model.zip", marker)
+    # the payload is live: SB3's own loader (which the bench used to call) runs it
+    from stable_baselines3 import PPO
+
+    sandbox = tmp_path / "sandbox.zip"
+    shutil.copy(folder / "model.zip", sandbox)
+    PPO.load(sandbox, device="cpu")
+    assert marker.read_text() == "pwned"
+    marker.unlink()
+    assert main(["bench", "--quick", "--robot", "planar3r", "--methods", "ppo-step-reach-s1",
+                 "--cycles", "1", "--workers", "1", "--out", str(tmp_path / "out"),
+                 "--agents", str(root)]) == 0
+    assert not marker.exists()
+    rows = json.loads((tmp_path / "out" / "leaderboard.json").read_text())["rows"]
+    assert [r["method"] for r in rows] == ["ppo-step-reach-s1"]
+
+
+def test_swapped_weights_are_refused_where_they_are_loaded(agents, tmp_path):
+    _, folders = agents
+    folder = copy_agent(folders["ppo2"], tmp_path / "agents")
+    (method,) = discover(tmp_path / "agents")  # checked here, then the file is swapped
+    shutil.copy(folders["sac"] / WEIGHTS, folder / WEIGHTS)
+    env = KinematicEnv("planar3r", "ej", "reach", **method.env_kwargs)
+    with pytest.raises(ValueError, match="does not match its card"):
+        method.make_policy(env)
+
+
+def test_rebuilt_policy_acts_as_sb3s_model(agents):
+    from stable_baselines3 import PPO, SAC
+
+    _, folders = agents
+    rng = np.random.default_rng(0)
+    for key, cls in (("ppo2", PPO), ("sac", SAC)):
+        card = json.loads((folders[key] / "card.json").read_text())
+        policy = load_policy(card, folders[key])
+        model = cls.load(folders[key] / "model.zip", device="cpu")  # our own: trusted
+        space = model.observation_space
+        obs = rng.uniform(space.low, space.high, (64, *space.shape)).astype(space.dtype)
+        ours, _ = policy.predict(obs, deterministic=True)
+        theirs, _ = model.predict(obs, deterministic=True)
+        np.testing.assert_array_equal(ours, theirs)
+        assert np.ptp(ours) > 0  # not a constant action
+
+
+BAD_CARDS = {
+    "a list": lambda c: [c],
+    "no eval kwargs": lambda c: {k: v for k, v in c.items() if k != "eval_env_kwargs"},
+    "missing eval kwarg": lambda c: {**c, "eval_env_kwargs": {"residual_mode": "step"}},
+    "dt in eval kwargs": lambda c: {**c, "eval_env_kwargs": {**c["eval_env_kwargs"],
+                                                              "dt": 1e-7}},
+    "inverse pinv": lambda c: {**c, "inverse": "pinv"},
+    "algo changed": lambda c: {**c, "algo": "sac"},
+    "scale nan": lambda c: {**c, "eval_env_kwargs": {**c["eval_env_kwargs"],
+                                                      "residual_scale": float("nan")}},
+    "huge layer": lambda c: {**c, "policy": {**c["policy"], "kwargs": {
+        **c["policy"]["kwargs"], "net_arch": [10**9]}}},
+    "unknown policy kwarg": lambda c: {**c, "policy": {**c["policy"], "kwargs": {
+        **c["policy"]["kwargs"], "features_extractor_class": "os.system"}}},
+    "seed a string": lambda c: {**c, "seed": "1"},
+    "ritz map broken": lambda c: {**c, "ritz_map": {"schema": "ikgym.augmenting_map/1"}},
+    "old schema": lambda c: {**c, "schema": "ikgym.agent/1"},
+}
+
+
+def test_malformed_cards_are_refused_with_a_reason(agents):
+    card = json.loads((agents[1]["ppo2"] / "card.json").read_text())
+    check_card(card)
+    for label, change in BAD_CARDS.items():
+        with pytest.raises(ValueError) as info:
+            check_card(change(json.loads(json.dumps(card))))
+        assert "\n" not in str(info.value), label
+
+
+def test_bench_skips_malformed_agents_and_lists_why(agents, tmp_path, capsys):
+    _, folders = agents
+    root = tmp_path / "agents"
+    for i, change in enumerate(BAD_CARDS.values()):
+        edit_card(copy_agent(folders["ppo2"], root, f"bad{i}"), change)
+    # a card the checks pass whose weights do not fit: found when the worker loads it
+    misfit = copy_agent(folders["ppo2"], root, "misfit")
+    edit_card(misfit, lambda c: {**c, "policy": {**c["policy"], "kwargs": {
+        **c["policy"]["kwargs"], "net_arch": [16]}}})
+    copy_agent(folders["sac"], root)
+    out = tmp_path / "out"
+    t0 = time.perf_counter()
+    assert main(["bench", "--quick", "--robot", "planar3r", "--methods",
+                 "pinv,sac-episode-reach-s1", "--cycles", "1", "--workers", "1", "--out",
+                 str(out), "--agents", str(root)]) == 0
+    assert time.perf_counter() - t0 < 60
+    err = capsys.readouterr().err
+    data = json.loads((out / "leaderboard.json").read_text())
+    skipped = data["meta"]["skipped_agents"]
+    assert {Path(k).name for k in skipped} == {f"bad{i}" for i in range(len(BAD_CARDS))}
+    assert {r["method"] for r in data["rows"]} == {"pinv", "sac-episode-reach-s1"}
+    assert "Skipped agents" in (out / "leaderboard.md").read_text()
+    assert err.count("skipped agent") == len(BAD_CARDS)
+    # the misfit is scored only when asked for, and then skipped from the worker
+    out2 = tmp_path / "out2"
+    assert main(["bench", "--quick", "--robot", "planar3r", "--methods",
+                 "pinv,ppo-step-reach-s1", "--cycles", "1", "--workers", "1", "--out",
+                 str(out2), "--agents", str(root)]) == 0
+    data = json.loads((out2 / "leaderboard.json").read_text())
+    assert "do not fit" in data["meta"]["skipped_agents"][str(misfit)]
+    assert [r["method"] for r in data["rows"]] == ["pinv"]
+
+
+def test_a_run_that_matches_no_method_writes_nothing(agents, tmp_path, capsys):
+    (tmp_path / "leaderboard.json").write_text("earlier")
+    code = main(["bench", "--quick", "--robot", "puma560", "--methods", "sac-episode-reach-s1",
+                 "--out", str(tmp_path), "--agents", str(agents[0])])
+    assert code == 2 and "no method to run on puma560" in capsys.readouterr().err
+    assert (tmp_path / "leaderboard.json").read_text() == "earlier"
+
+
+# -- files --------------------------------------------------------------------------------------
+def test_write_atomic_writes_only_regular_files(tmp_path):
+    target = tmp_path / "target"
+    target.write_text("keep")
+    (tmp_path / "link").symlink_to(target)
+    (tmp_path / "dir").mkdir()
+    os.mkfifo(tmp_path / "fifo")
+    for name, kind in (("link", "symlink"), ("dir", "directory"), ("fifo", "FIFO")):
+        with pytest.raises(FileExistsError, match=f"it is a {kind}"):
+            write_atomic(tmp_path / name, "x")
+    assert target.read_text() == "keep" and (tmp_path / "link").is_symlink()
+    if Path("/dev/null").exists():
+        with pytest.raises(FileExistsError, match="device"):
+            write_atomic("/dev/null", "x")
+    assert not list(tmp_path.glob(".*.tmp"))
+
+
+@pytest.mark.parametrize("mask, mode", [(0o022, 0o644), (0o077, 0o600), (0o002, 0o664)])
+def test_write_atomic_follows_the_umask(tmp_path, mask, mode):
+    old = os.umask(mask)
+    try:
+        path = write_atomic(tmp_path / "new.json", "{}")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE(path.stat().st_mode) == mode
+    path.chmod(0o640)  # an existing file keeps its mode
+    write_atomic(path, "[]")
+    assert stat.S_IMODE(path.stat().st_mode) == 0o640 and path.read_text() == "[]"
+
+
+def test_one_bench_per_output_folder(tmp_path, capsys):
+    with folder_lock(tmp_path, "ikgym bench"):
+        with pytest.raises(FolderLocked, match=rf"pid {os.getpid()}, started"):
+            with folder_lock(tmp_path):
+                pass
+        assert main(["bench", "--quick", "--robot", "planar3r", "--methods", "pinv",
+                     "--out", str(tmp_path)]) == 2
+        assert f"in use by ikgym bench (pid {os.getpid()}" in capsys.readouterr().err
+    # a lock file left by a dead run is taken over
+    (tmp_path / ".ikgym.lock").write_text(json.dumps({"pid": 999999, "started": "then"}))
+    with folder_lock(tmp_path) as path:
+        assert json.loads(path.read_text())["pid"] == os.getpid()
+
+
+# -- parsers (hypothesis) -----------------------------------------------------------------------
+@settings(max_examples=150, deadline=None)
+@given(st.text(alphabet="0123456789.:,pi/*+-()e_ xT", max_size=40))
+def test_region_parser_raises_only_value_error(text):
+    try:
+        box = Box.parse(text)
+    except ValueError as err:
+        assert "\n" not in str(err)
+    else:
+        assert np.all(np.isfinite(box.lo)) and np.all(np.subtract(box.hi, box.lo) > 0)
+
+
+@settings(max_examples=100, deadline=None)
+@given(st.lists(st.tuples(st.floats(-10, 10), st.floats(0.01, 10)), min_size=1, max_size=6))
+def test_region_parser_reads_what_it_is_given(pairs):
+    text = ",".join(f"{lo!r}:{lo + w!r}" for lo, w in pairs)
+    box = Box.parse(text)
+    assert box.lo == tuple(lo for lo, _ in pairs)
+
+
+@settings(max_examples=150, deadline=None)
+@given(st.text(alphabet="0123456789.,-+eE_ xn", max_size=30))
+def test_lengths_parser_raises_only_value_error(text):
+    from ikgym.benchmarks.cli import make_robot
+
+    try:
+        robot = make_robot("planar", text)
+    except ValueError as err:
+        assert "\n" not in str(err)
+    else:
+        assert np.all(robot.lengths > 0) and "_" not in text
+
+
+JSON = st.recursive(st.none() | st.booleans() | st.integers(-5, 5) | st.floats(allow_nan=True)
+                    | st.text(max_size=8),
+                    lambda inner: st.lists(inner, max_size=4)
+                    | st.dictionaries(st.text(max_size=12), inner, max_size=4), max_leaves=12)
+GOOD_MAP = {"schema": "ikgym.augmenting_map/1", "basis": {"name": "linear", "n": 3},
+            "coefficients": [0.485, -0.064, 0.107]}
+
+
+@settings(max_examples=200, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.sampled_from(["schema", "basis", "coefficients", "meta", None]), JSON)
+def test_map_loader_raises_only_value_error(key, value):
+    data = value if key is None else {**GOOD_MAP, key: value}
+    try:
+        AugmentingMap.from_dict(data)
+    except ValueError as err:
+        assert "\n" not in str(err)
+
+
+def test_map_files_that_are_not_maps_are_value_errors(tmp_path):
+    for i, text in enumerate(["[]", "{", "null", '{"schema": "ikgym.augmenting_map/1"}',
+                              json.dumps({**GOOD_MAP, "basis": {"name": "linear", "k": 3}})]):
+        (tmp_path / f"{i}.json").write_text(text)
+        with pytest.raises(ValueError, match=f"{i}.json"):
+            AugmentingMap.load(tmp_path / f"{i}.json")
+
+
+# -- the command line, as a user runs it --------------------------------------------------------
+BAD_ARGV = [
+    (["fit", "--region", "0:1/0,0:1,0:1"], "divides by zero"),
+    (["fit", "--robot", "planar", "--lengths", "0,1,1"], "lengths must be positive"),
+    (["fit", "--robot", "planar", "--lengths", "1,1"], "no redundancy"),
+    (["fit", "--robot", "planar", "--lengths", ""], "--lengths"),
+    (["fit", "--lengths", "1_0,1,1"], "plain decimals"),
+    (["fit", "--points", "1_0"], "not a plain decimal integer"),
+    (["fit", "--save", ""], "--save"),
+    (["fit", "--robot", "puma560", "--points", "1000000000"], "ask for fewer points"),
+    (["fit", "--basis", "polynomial", "--degree", "100000"], "lower the degree"),
+    (["bench", "--methods", ""], "--methods has an empty name"),
+    (["bench", "--workers", "0"], "workers must be an integer >= 1"),
+    (["bench", "--workers", "100000"], "--force-workers"),
+    (["bench", "--seed", "-1"], "seed must be an integer >= 0"),
+    (["bench", "--cycles", "10000000"], "cycles must be at most"),
+    (["bench", "--agents", "/nonexistent"], "is not a folder"),
+    (["train", "--timesteps", "1"], "below the minimum"),
+]
+
+
+@pytest.mark.parametrize("argv, message", BAD_ARGV)
+def test_cli_errors_are_one_line_and_exit_2(tmp_path, capsys, argv, message):
+    out = ["--out", str(tmp_path)] if argv[0] != "fit" else []
+    try:
+        code = main([*argv, *out])
+    except SystemExit as exit_:  # argparse's own errors
+        code = exit_.code
+    err = capsys.readouterr().err
+    assert code == 2 and len(err.strip().splitlines()) == 1, err
+    assert err.startswith("ikgym") and message in err, err
+    assert not list(tmp_path.rglob("leaderboard*")) and not list(tmp_path.rglob("*_1"))
+
+
+def test_cli_errors_as_a_user_sees_them(tmp_path):
+    """The same, from a shell: exit code 2, one line, no traceback."""
+    cases = [case for case in BAD_ARGV if case[0][0] != "train"][::3]
+    procs = [(subprocess.Popen([*CLI, *argv, *(["--out", str(tmp_path)] if argv[0] != "fit"
+                                               else [])],
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
+              argv, message) for argv, message in cases]
+    for proc, argv, message in procs:
+        _, err = proc.communicate(timeout=120)
+        assert proc.returncode == 2, (argv, err)
+        assert len(err.strip().splitlines()) == 1 and "Traceback" not in err, (argv, err)
+        assert err.startswith("ikgym") and message in err, (argv, err)
+
+
+# -- processes ----------------------------------------------------------------------------------
+def _children(pid: int) -> list[int]:
+    kids = []
+    for stat_file in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat_file.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            kids.append(int(stat_file.parent.name))
+    return kids
+
+
+def _alive(pid: int) -> bool:
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] != "Z"
+    except OSError:
+        return False
+
+
+def _start_bench(out: Path):
+    proc = subprocess.Popen([*CLI, "bench", "--quick", "--methods", "pinv", "--robot",
+                             "planar3r", "--workers", "2", "--out", str(out)],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+    deadline = time.monotonic() + 60
+    while len(workers := _children(proc.pid)) < 2:
+        assert proc.poll() is None and time.monotonic() < deadline, "bench never started workers"
+        time.sleep(0.05)
+    time.sleep(0.3)  # the workers are in their scenarios
+    return proc, workers
+
+
+needs_proc = pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs /proc")
+
+
+@needs_proc
+def test_killed_bench_leaves_no_worker_behind(tmp_path):
+    proc, workers = _start_bench(tmp_path)
+    proc.kill()
+    proc.wait()
+    deadline = time.monotonic() + 5
+    while any(_alive(w) for w in workers) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(_alive(w) for w in workers)
+
+
+@needs_proc
+def test_ctrl_c_stops_bench_at_once_without_traceback(tmp_path):
+    (tmp_path / "leaderboard.json").write_text("earlier")
+    proc, workers = _start_bench(tmp_path)
+    t0 = time.monotonic()
+    os.killpg(proc.pid, signal.SIGINT)  # as a terminal does: the whole process group
+    _, err = proc.communicate(timeout=30)
+    stopped = time.monotonic() - t0
+    assert proc.returncode == 130, err
+    assert "Traceback" not in err and err.strip().splitlines()[-1].startswith("ikgym bench: "
+                                                                              "interrupted")
+    assert stopped < 2.0, stopped
+    assert (tmp_path / "leaderboard.json").read_text() == "earlier"
+    assert not list(tmp_path.glob("*.png"))
+    time.sleep(0.5)
+    assert not any(_alive(w) for w in workers)
