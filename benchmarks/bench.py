@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 from concurrent.futures import as_completed
 from importlib.metadata import version
@@ -14,7 +13,7 @@ from ..fitting.files import folder_lock, output_folder, write_atomic
 from ..robots import make_robot, positive_int
 from . import leaderboard, plots
 from .methods import BASELINES, Method
-from .pool import deferred_sigint, stop, worker_pool
+from .pool import check_workers, deferred_sigint, stop, worker_pool
 from .rl.agents import AgentMethod, scan
 from .scenarios import run_scenario
 
@@ -34,26 +33,6 @@ def agent_summary(method) -> dict:
             "steps_per_second", "hyperparameters", "train_env_kwargs", "final_return",
             "ritz_return", "versions", "weights_sha256")
     return {"path": method.path, **{k: method.card.get(k) for k in keep}}
-
-
-def max_workers() -> int:
-    return os.cpu_count() or 1
-
-
-def check_workers(workers, force: bool = False) -> int:
-    """``workers`` (default: up to 2) checked: at most the machine's cores unless ``force``."""
-    if workers is None:
-        return min(2, max_workers())
-    if force:
-        return positive_int(workers, "workers", maximum=4096)
-    try:
-        return positive_int(workers, "workers", maximum=max_workers())
-    except ValueError as err:
-        if "at most" not in str(err):
-            raise
-        raise ValueError(f"workers must be at most {max_workers()}, the cores of this machine "
-                         f"(more processes only compete for them and cost memory), got "
-                         f"{workers!r}; pass --force-workers to override") from None
 
 
 def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> list[Method]:

@@ -1,4 +1,5 @@
-"""Worker processes that die with their parent and stop at once on Ctrl-C.
+"""Worker processes: as many as the machine has cores (unless forced), dying with their parent,
+stopping at once on Ctrl-C.
 
 :func:`worker_pool` is a ``ProcessPoolExecutor`` whose workers (1) ask the Linux kernel for
 SIGKILL when their parent dies (``prctl(PR_SET_PDEATHSIG)``), (2) also watch their parent
@@ -19,27 +20,65 @@ import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 
+from ..robots import positive_int
+
 PR_SET_PDEATHSIG = 1
 POLL = 0.2  # s: how often a worker checks that its parent is alive
 
 
-def _watch_parent(parent: int) -> None:
-    while True:
+def _parent_gone(parent: int, direct: bool) -> bool:
+    if direct:  # forked by the parent: orphans are re-parented
+        return os.getppid() != parent
+    try:  # started by a fork server: ask after the parent itself
+        os.kill(parent, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        pass
+    return False
+
+
+def _watch_parent(parent: int, direct: bool) -> None:
+    while not _parent_gone(parent, direct):
         time.sleep(POLL)
-        if os.getppid() != parent:
-            os._exit(1)
+    os._exit(1)
 
 
 def _init_worker(parent: int) -> None:
     """Pool initializer: die with ``parent`` and leave SIGINT to it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    direct = os.getppid() == parent
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
             ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL))
-    if os.getppid() != parent:  # the parent died before the prctl took effect
+    if _parent_gone(parent, direct):  # the parent died before the prctl took effect
         os._exit(1)
-    threading.Thread(target=_watch_parent, args=(parent,), daemon=True,
+    threading.Thread(target=_watch_parent, args=(parent, direct), daemon=True,
                      name="ikgym-parent-watch").start()
+
+
+def max_workers() -> int:
+    """The cores this process may run on (its affinity mask, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def check_workers(workers, force: bool = False) -> int:
+    """``workers`` (default: up to 2) checked: at most the machine's cores unless ``force``."""
+    if workers is None:
+        return min(2, max_workers())
+    if force:
+        return positive_int(workers, "workers", maximum=4096)
+    try:
+        return positive_int(workers, "workers", maximum=max_workers())
+    except ValueError as err:
+        if "at most" not in str(err):
+            raise
+        raise ValueError(f"workers must be at most {max_workers()}, the cores this run has "
+                         f"(more processes only compete for them and cost memory), got "
+                         f"{workers!r}; pass --force-workers to override") from None
 
 
 def worker_pool(workers: int) -> ProcessPoolExecutor:

@@ -38,14 +38,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 import tempfile
 import time
-from concurrent.futures import ProcessPoolExecutor
-from pathlib import Path
 
-from ...fitting.files import write_atomic
+from ...fitting.files import output_folder, write_atomic
+from ..cli import integer
+from ..pool import check_workers, stop, worker_pool
 
 #: (algo, mode) -> (search budget in env steps, {setting label: hyperparameter overrides})
 GRID = {
@@ -127,19 +126,29 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.rl.search",
                                 description=__doc__.split("\n")[0])
     p.add_argument("--out", default="results", help="writes train_search.{json,md} here")
-    p.add_argument("--workers", type=int, default=min(2, os.cpu_count() or 1))
+    p.add_argument("--workers", type=integer, help="parallel processes (default: up to 2; at "
+                   "most the machine's cores)")
+    p.add_argument("--force-workers", action="store_true")
     args = p.parse_args(argv)
+    try:
+        args.workers = check_workers(args.workers, args.force_workers)
+        out = output_folder(args.out)
+    except (ValueError, OSError) as err:
+        p.exit(2, f"{p.prog}: error: {err}\n")
     jobs = [(algo, mode, budget, label, overrides, seed)
             for (algo, mode), (budget, settings) in GRID.items()
             for label, overrides in settings.items() for seed in SEEDS]
     jobs.sort(key=lambda j: j[2] * (8 if j[1] == "step" else 1), reverse=True)  # long first
     t0 = time.perf_counter()
-    with ProcessPoolExecutor(max_workers=args.workers) as pool:
+    pool = worker_pool(args.workers)
+    try:
         runs = list(pool.map(_run, *zip(*jobs, strict=True)))
+    except KeyboardInterrupt:
+        stop(pool)
+        p.exit(130, f"{p.prog}: interrupted; nothing written\n")
+    pool.shutdown()
     rows = summarise(runs)
     rows.sort(key=lambda r: (r["algo"], r["mode"], -r["return_mean"]))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     meta = {"seconds": time.perf_counter() - t0, "workers": args.workers, "seeds": SEEDS}
     write_atomic(out / "train_search.json",
                  json.dumps({"meta": meta, "rows": rows, "runs": runs}, indent=2) + "\n")
