@@ -423,3 +423,21 @@ def test_ctrl_c_stops_bench_at_once_without_traceback(tmp_path):
     assert not list(tmp_path.glob("*.png"))
     time.sleep(0.5)
     assert not any(_alive(w) for w in workers)
+
+
+def test_trusted_old_agents_migrate_to_data(agents, tmp_path):
+    from ikgym.benchmarks.rl.migrate import main as migrate_main
+
+    src = agents[1]["ppo2"]
+    folder = copy_agent(src, tmp_path / "agents")
+    (folder / WEIGHTS).unlink()
+    edit_card(folder, lambda c: {**{k: v for k, v in c.items() if k not in
+                                    ("policy", "weights_file", "weights_sha256", "inverse")},
+                                 "schema": "ikgym.agent/1"})
+    assert "retrain" in next(iter(scan(tmp_path / "agents")[1].values()))
+    with pytest.raises(SystemExit) as refused:  # without --trust: refused
+        migrate_main([str(folder)])
+    assert refused.value.code == 2 and not (folder / WEIGHTS).exists()
+    assert migrate_main(["--trust", str(folder)]) == 0
+    (method,) = discover(tmp_path / "agents")
+    assert (folder / WEIGHTS).read_bytes() == (src / WEIGHTS).read_bytes()
