@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from concurrent.futures import as_completed
+from concurrent.futures.process import BrokenProcessPool
 from importlib.metadata import version
 from pathlib import Path
 
@@ -85,6 +86,10 @@ def _run_units(units, maps, quick, cycles, seed, workers, progress):
                 if not isinstance(m, AgentMethod):
                     raise
                 failed[m.path] = str(err)
+    except BrokenProcessPool:
+        stop(pool)
+        raise OSError("a bench worker process died (killed, or out of memory); nothing "
+                      "written: rerun, with fewer --workers if memory is short") from None
     except BaseException:
         stop(pool)
         raise

@@ -277,7 +277,7 @@ def read_card(folder: Path) -> dict:
     data = read_bounded(folder / CARD, MAX_CARD_BYTES, CARD)
     try:
         card = json.loads(data)
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
         raise ValueError(f"unreadable {CARD} ({err})") from None
     check_card(card)
     if not (folder / WEIGHTS).is_file():

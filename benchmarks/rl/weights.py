@@ -150,8 +150,12 @@ def rebuild(spec: dict, algo: str, data: bytes):
     kwargs = dict(spec["kwargs"])
     if "activation_fn" in kwargs:
         kwargs["activation_fn"] = getattr(torch.nn, kwargs["activation_fn"])
-    policy = cls(_space(spec["observation_space"], "observation_space"),
-                 _space(spec["action_space"], "action_space"), lambda _: 0.0, **kwargs)
+    try:
+        policy = cls(_space(spec["observation_space"], "observation_space"),
+                     _space(spec["action_space"], "action_space"), lambda _: 0.0, **kwargs)
+    except (TypeError, ValueError, RuntimeError, AssertionError) as err:
+        raise ValueError(f"the card's policy cannot be built ({type(err).__name__}: "
+                         f"{str(err)[:120]})") from None
     try:
         state = load(data)
         policy.load_state_dict(state, strict=True)
