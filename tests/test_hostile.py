@@ -441,3 +441,14 @@ def test_trusted_old_agents_migrate_to_data(agents, tmp_path):
     assert migrate_main(["--trust", str(folder)]) == 0
     (method,) = discover(tmp_path / "agents")
     assert (folder / WEIGHTS).read_bytes() == (src / WEIGHTS).read_bytes()
+
+
+@needs_proc
+def test_a_worker_killed_under_bench_is_one_error_line(tmp_path):
+    (tmp_path / "leaderboard.json").write_text("earlier")
+    proc, workers = _start_bench(tmp_path)
+    os.kill(workers[0], signal.SIGKILL)  # e.g. the kernel's out-of-memory killer
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 2 and "Traceback" not in err, err
+    assert err.strip().splitlines()[-1].startswith("ikgym bench: error: a bench worker")
+    assert (tmp_path / "leaderboard.json").read_text() == "earlier"
