@@ -101,16 +101,20 @@ def stop(pool: ProcessPoolExecutor) -> None:
 
 @contextlib.contextmanager
 def deferred_sigint():
-    """Hold SIGINT while the block runs (writing results), then raise it: files are written
-    all or none. Outside the main thread, a no-op."""
+    """Hold SIGINT and SIGTERM while the block runs (writing results), then act on them: the
+    files are written all or none. Outside the main thread, a no-op."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    caught = []
-    previous = signal.signal(signal.SIGINT, lambda *_: caught.append(True))
+    caught: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, lambda sig, _: caught.append(sig)) for sig in held}
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if signal.SIGTERM in caught:
+        signal.raise_signal(signal.SIGTERM)  # now with its own handler
     if caught:
         raise KeyboardInterrupt
