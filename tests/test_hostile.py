@@ -452,3 +452,12 @@ def test_a_worker_killed_under_bench_is_one_error_line(tmp_path):
     assert proc.returncode == 2 and "Traceback" not in err, err
     assert err.strip().splitlines()[-1].startswith("ikgym bench: error: a bench worker")
     assert (tmp_path / "leaderboard.json").read_text() == "earlier"
+
+
+def test_soak_script_runs_its_checks(capsys):
+    from ikgym.benchmarks.perf.soak import main as soak_main
+
+    assert soak_main(["--steps", "400", "--conservation", "300"]) == 0
+    out = capsys.readouterr().out
+    assert "non-finite states: 0" in out and out.strip().endswith("OK")
+    assert all(env_id in out for env_id in ("ikgym/Planar3R-v0", "ikgym/Puma560-Dynamics-v0"))
