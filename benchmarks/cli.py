@@ -217,7 +217,8 @@ def parser() -> argparse.ArgumentParser:
                    help="environment steps (default: the table in ikgym.benchmarks.rl.train)")
     t.add_argument("--seed", type=integer, default=0)
     t.add_argument("--out", default="results/agents",
-                   help="agents folder (default results/agents/); one subfolder per agent")
+                   help="agents folder (default results/agents/); one numbered folder per run, "
+                   "<robot>-<algo>-<mode>-<task>-s<seed>_<k>")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.set_defaults(run=_train)
     return p
