@@ -82,10 +82,13 @@ def _run_units(units, maps, quick, cycles, seed, workers, progress):
             s, r, m = futures[fut]
             try:
                 results[(s, r, m.name)] = fut.result()
-            except ValueError as err:  # an agent that does not load or does not fit its env
+            except BrokenProcessPool:
+                raise
+            except Exception as err:  # an agent that does not load or does not fit its env
                 if not isinstance(m, AgentMethod):
                     raise
-                failed[m.path] = str(err)
+                failed[m.path] = (str(err) if isinstance(err, ValueError)
+                                  else f"{type(err).__name__}: {err}")
     except BrokenProcessPool:
         stop(pool)
         raise OSError("a bench worker process died (killed, or out of memory); nothing "
