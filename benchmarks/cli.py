@@ -144,8 +144,13 @@ def _train(args) -> int:
 
     card, folder = train(args.robot, args.algo, args.mode, args.task, args.timesteps, args.seed,
                          args.out, progress=not args.no_progress)
+    asked = card["hyperparameters"]["n_timesteps"]
+    rounded = (f", {asked} asked for, rounded up to whole "
+               f"{'rollouts' if args.algo == 'ppo' else 'episodes'}"
+               if card["timesteps"] != asked else "")
     print(f"trained {card['name']}: {card['timesteps']} env steps ({card['agent_steps']} agent "
-          f"steps) in {card['wall_time_s']:.1f} s, {card['steps_per_second']:.0f} steps/s")
+          f"steps{rounded}) in {card['wall_time_s']:.1f} s, "
+          f"{card['steps_per_second']:.0f} steps/s")
     print(f"deterministic return on the training env: {card['final_return']:.4f} "
           f"(Ritz baseline {card['ritz_return']:.4f})")
     print(f"wrote {folder}/{{policy.safetensors,card.json,model.zip}}; "
