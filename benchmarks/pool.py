@@ -1,0 +1,120 @@
+"""Worker processes: as many as the machine has cores (unless forced), dying with their parent,
+stopping at once on Ctrl-C.
+
+:func:`worker_pool` is a ``ProcessPoolExecutor`` whose workers (1) ask the Linux kernel for
+SIGKILL when their parent dies (``prctl(PR_SET_PDEATHSIG)``), (2) also watch their parent
+(a thread polling ``os.getppid()``, for other systems and for a parent that died before the
+prctl), and (3) ignore SIGINT: Ctrl-C reaches the whole foreground process group, and only the
+parent should act on it. :func:`stop` cancels the queued work and kills the running workers,
+so an interrupted bench ends within a fraction of a second.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import os
+import signal
+import sys
+import threading
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+from ..robots import positive_int
+
+PR_SET_PDEATHSIG = 1
+POLL = 0.2  # s: how often a worker checks that its parent is alive
+
+
+def _parent_gone(parent: int, direct: bool) -> bool:
+    if direct:  # forked by the parent: orphans are re-parented
+        return os.getppid() != parent
+    try:  # started by a fork server: ask after the parent itself
+        os.kill(parent, 0)
+    except ProcessLookupError:
+        return True
+    except PermissionError:
+        pass
+    return False
+
+
+def _watch_parent(parent: int, direct: bool) -> None:
+    while not _parent_gone(parent, direct):
+        time.sleep(POLL)
+    os._exit(1)
+
+
+def _init_worker(parent: int) -> None:
+    """Pool initializer: die with ``parent`` and leave SIGINT to it."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    direct = os.getppid() == parent
+    if sys.platform.startswith("linux"):
+        with contextlib.suppress(OSError, AttributeError):
+            ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, int(signal.SIGKILL))
+    if _parent_gone(parent, direct):  # the parent died before the prctl took effect
+        os._exit(1)
+    threading.Thread(target=_watch_parent, args=(parent, direct), daemon=True,
+                     name="ikgym-parent-watch").start()
+
+
+def max_workers() -> int:
+    """The cores this process may run on (its affinity mask, else the machine's count)."""
+    try:
+        return len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        return os.cpu_count() or 1
+
+
+def check_workers(workers, force: bool = False) -> int:
+    """``workers`` (default: up to 2) checked: at most the machine's cores unless ``force``."""
+    if workers is None:
+        return min(2, max_workers())
+    if force:
+        return positive_int(workers, "workers", maximum=4096)
+    try:
+        return positive_int(workers, "workers", maximum=max_workers())
+    except ValueError as err:
+        if "at most" not in str(err):
+            raise
+        raise ValueError(f"workers must be at most {max_workers()}, the cores this run has "
+                         f"(more processes only compete for them and cost memory), got "
+                         f"{workers!r}; pass --force-workers to override") from None
+
+
+def worker_pool(workers: int) -> ProcessPoolExecutor:
+    """A pool of ``workers`` processes bound to this one (see the module docstring)."""
+    return ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
+                               initargs=(os.getpid(),))
+
+
+def stop(pool: ProcessPoolExecutor) -> None:
+    """Cancel the queued work and kill the workers now (after Ctrl-C or an error)."""
+    processes = list(getattr(pool, "_processes", {}).values())  # the executor's own table
+    pool.shutdown(wait=False, cancel_futures=True)
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.kill()
+    for p in processes:
+        with contextlib.suppress(Exception):
+            p.join(timeout=1.0)
+
+
+@contextlib.contextmanager
+def deferred_sigint():
+    """Hold SIGINT and SIGTERM while the block runs (writing results), then act on them: the
+    files are written all or none. Outside the main thread, a no-op."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    previous = {sig: signal.signal(sig, lambda sig, _: caught.append(sig)) for sig in held}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    if signal.SIGTERM in caught:
+        signal.raise_signal(signal.SIGTERM)  # now with its own handler
+    if caught:
+        raise KeyboardInterrupt
