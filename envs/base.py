@@ -1,4 +1,4 @@
-"""What the kinematic and dynamic environments share: robot, inverse, task, reward, render."""
+"""What the kinematic and dynamic single environments share: the N = 1 case of the batched core."""
 
 from __future__ import annotations
 
@@ -6,161 +6,94 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from ..inverses import InverseError
-from ..robots import make_robot
-from .inverse_choice import InverseChoice
-from .tasks import CYCLE, REACH, Reference, robot_key
+from .core import RENDER_MODES, RESIDUAL_MODES, TASK_BOUND, ArmCore
+from .tasks import Reference
 
-RESIDUAL_MODES = ("step", "episode")
+__all__ = ["RESIDUAL_MODES", "ArmEnv", "SimulationDiverged", "check_actions"]
 
 
 class SimulationDiverged(ArithmeticError):
     """The simulated motion left the bounds of the environment (|q'| > max_speed)."""
 
 
-class IKEnv(gym.Env):
+def check_actions(action, shape: tuple, rows: bool) -> np.ndarray:
+    """``action`` as a float64 array of ``shape``; a ValueError naming the problem (and, for a
+    batch, the first bad row) otherwise."""
+    raw = np.asarray(action)
+    if raw.dtype.kind not in "fiu":
+        raise ValueError(f"actions must be real numbers (float), got dtype {raw.dtype}")
+    if raw.shape != shape:
+        raise ValueError(f"action{'s' if rows else ''} must have shape {shape}, got {raw.shape}")
+    a = raw.astype(float)
+    if not np.all(np.isfinite(a)):
+        if rows:
+            i = int(np.flatnonzero(~np.all(np.isfinite(a), axis=-1))[0])
+            raise ValueError(f"actions must be finite; row {i} is {raw[i].tolist()!r}")
+        raise ValueError(f"action must be finite, got {action!r}")
+    return a
+
+
+class ArmEnv(gym.Env):
     """Base class; see :class:`~ikgym.envs.kinematic.KinematicEnv` for the documentation."""
 
-    metadata = {"render_modes": ["rgb_array", "human"], "render_fps": 20}
-    tasks: tuple[str, ...] = ("reach", "cycle")
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
+    Core: type[ArmCore] = ArmCore
+    TASK_BOUND = TASK_BOUND
 
-    def __init__(self, robot="planar3r", inverse: str = "ej", task: str = "reach", *,
-                 ritz_map=None, basis: str = "linear", degree: int = 2,
-                 residual_scale: float = 0.1, null_scale: float = 1.0, damping: float = 0.05,
-                 residual_mode: str = "step", dt: float = 0.05, gamma: float = 0.5,
-                 duration: float = 15.0, cycles: int = 3, segment_time: float = 2.0,
-                 random_target: bool = False, target=None, q0=None,
-                 w_error: float = 1.0, w_leakage: float = 0.1,
-                 w_closure: float = 10.0, render_mode: str | None = None):
-        self.robot = make_robot(robot)
-        if task not in self.tasks:
-            raise ValueError(f"unknown task {task!r} for {type(self).__name__}; choose one of "
-                             f"{', '.join(self.tasks)}")
-        if residual_mode not in RESIDUAL_MODES:
-            raise ValueError(f"unknown residual_mode {residual_mode!r}; choose one of "
-                             f"{', '.join(RESIDUAL_MODES)}")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"unknown render_mode {render_mode!r}; choose one of "
-                             f"{', '.join(self.metadata['render_modes'])} or None")
-        for label, value in (("dt", dt), ("gamma", gamma), ("duration", duration),
-                             ("segment_time", segment_time)):
-            if not (np.isfinite(value) and value > 0):
-                raise ValueError(f"{label} must be a positive number, got {value!r}")
-        if int(cycles) != cycles or cycles < 1:
-            raise ValueError(f"cycles must be a positive integer, got {cycles!r}")
-        self.inverse = InverseChoice(inverse, self.robot, ritz_map, residual_scale, null_scale,
-                                     damping, basis, degree)
-        self.task, self.residual_mode, self.render_mode = task, residual_mode, render_mode
-        self.dt, self.gamma, self.duration = float(dt), float(gamma), float(duration)
-        self.cycles, self.segment_time = int(cycles), float(segment_time)
-        self.random_target = bool(random_target)
-        self.target = None if target is None else np.asarray(target, dtype=float)
-        self.q0 = None if q0 is None else np.asarray(q0, dtype=float)
-        if self.q0 is not None and (self.q0.shape != (self.robot.n,)
-                                    or not np.all(np.isfinite(self.q0))):
-            raise ValueError(f"q0 must be {self.robot.n} finite joint angles, got {q0!r}")
-        if self.target is not None and (self.target.shape != (self.robot.m,)
-                                        or not np.all(np.isfinite(self.target))):
-            raise ValueError(f"target must be {self.robot.m} finite numbers, got {target!r}")
-        self.w_error, self.w_leakage, self.w_closure = w_error, w_leakage, w_closure
-        n, m = self.robot.n, self.robot.m
-        self.action_space = spaces.Box(-1.0, 1.0, (self.inverse.action_dim,), np.float32)
-        high = self.obs_high(n, m)
+    def __init__(self, robot="planar3r", inverse: str = "ej", task: str | None = None,
+                 **kwargs):
+        if task is not None:
+            kwargs["task"] = task
+        self.core = self.Core(1, robot, inverse, **kwargs)
+        self.render_mode = self.core.render_mode
+        self.action_space = spaces.Box(-1.0, 1.0, (self.core.inverse.action_dim,), np.float32)
+        high = self.core.obs_high
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
-        self._renderer = None
+        self._renderer, self._needs_reset, self.path = None, True, []
 
-    #: bound on the task-error and reference-rate entries of the observation (clipped to it)
-    TASK_BOUND = 10.0
+    def __getattr__(self, name):  # the configuration: robot, inverse, dt, gamma, task, ...
+        if name == "core" or name.startswith("__"):
+            raise AttributeError(name)
+        return getattr(self.core, name)
 
-    def _clip(self, obs: np.ndarray) -> np.ndarray:
-        return np.clip(obs, self.observation_space.low, self.observation_space.high)
+    # -- the state of the one arm -----------------------------------------------------------------
+    @property
+    def q(self) -> np.ndarray:
+        return self.core.q[0]
 
-    # -- scenario -------------------------------------------------------------------------------
-    def scenario(self) -> tuple[np.ndarray, Reference]:
-        """Initial configuration and task-space reference for this task (paper data)."""
-        key = robot_key(self.robot)
-        if self.task == "cycle":
-            corners = self.robot.forward(np.array(CYCLE[key]))
-            return np.array(CYCLE[key][0]), Reference.cycle(corners, self.cycles,
-                                                            self.segment_time)
-        q0, y_d = REACH[key]
-        q0 = np.array(q0) if self.q0 is None else self.q0
-        if self.random_target:
-            y_d = self.robot.forward(self.np_random.uniform(0.05, np.pi / 2 - 0.05, self.robot.n))
-        elif self.target is not None:
-            y_d = self.target
-            if not self.robot.reaches(y_d):
-                raise ValueError(f"target {y_d.tolist()} is outside the workspace of "
-                                 f"{self.robot!r}; give a reachable target")
-        return q0, Reference.constant(y_d, self.duration)
+    @property
+    def qd(self) -> np.ndarray:
+        return self.core.qd[0]
+
+    @property
+    def t(self) -> float:
+        return float(self.core.t[0])
+
+    @property
+    def reference(self) -> Reference:
+        c = self.core
+        return Reference(c.waypoints[0], c.segment_time, c.reference_duration)
 
     # -- gym API --------------------------------------------------------------------------------
     def reset(self, *, seed=None, options=None):
         super().reset(seed=seed)
-        q0, self.reference = self.scenario()
-        self.t, self.q = 0.0, q0.astype(float)
-        self.qd = np.zeros(self.robot.n)
-        self.cycle_start_q, self.cycle = self.q.copy(), 0
-        self.y0 = self.robot.forward(self.q)
-        self._frozen_action = None
-        self.path = [self.y0]
-        info = self._info(np.zeros(self.action_space.shape))
-        return self._observation(), info
+        self.core.reset_rows([0], [self.np_random], options)
+        self._needs_reset = False
+        self.path = [self.core.y0[0].copy()]
+        info = _row(self.core.info(np.zeros((1, self.core.inverse.action_dim))), 0)
+        return self.core.observation()[0], info
 
     def step(self, action):
-        a = np.asarray(action, dtype=float)
-        if a.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {a.shape}")
-        if not np.all(np.isfinite(a)):
-            raise ValueError(f"action must be finite, got {action!r}")
-        a = np.clip(a, -1.0, 1.0)
-        if self.residual_mode == "episode":
-            if self._frozen_action is None:
-                self._frozen_action = a
-            a = self._frozen_action
-        try:
-            q_before, qd_before = self.q, self.qd
-            self._advance(a)
-            if not (np.all(np.isfinite(self.q)) and np.all(np.isfinite(self.qd))):
-                self.q, self.qd = q_before, qd_before
-                raise SimulationDiverged(f"the state became non-finite at t = {self.t:.3f} s")
-        except (InverseError, SimulationDiverged) as err:  # state keeps its last valid value
-            info = self._info(a)
-            info["singular" if isinstance(err, InverseError) else "diverged"] = str(err)
-            return self._observation(), -100.0, True, False, info
-        self.t += self.dt
-        info = self._info(a)
-        self.path.append(self._y)
-        reward = -(self.w_error * info["task_error"] ** 2
-                   + self.w_leakage * info["leakage"]) * self.dt
-        legs_done = int(round(self.t / self.segment_time, 9)) if self.task == "cycle" else 0
-        if self.task == "cycle" and legs_done >= 3 * (self.cycle + 1):
-            closure = float(np.linalg.norm(self.q - self.cycle_start_q))
-            info["closure_error"] = closure
-            reward -= self.w_closure * closure**2
-            self.cycle += 1
-            self.cycle_start_q = self.q.copy()
-        truncated = self.t >= self.reference.duration - 1e-9
-        return self._observation(), float(reward), False, truncated, info
-
-    def _info(self, a) -> dict:
-        y_d, _ = self.reference(self.t)
-        y, J = self.robot._forward_jacobian(self.q)
-        self._y = y  # k(q) of the current state, shared with the observation
-        M = self.robot._inertia(self.q)
-        try:
-            delta = float(self.inverse.leakage(self.q, J, M, a))
-        except InverseError:
-            delta = float("inf")
-        return {
-            "t": self.t,
-            "task_error": float(np.linalg.norm(y - y_d)),
-            "leakage": delta,
-            "drift": float(np.linalg.norm(self.q - self.cycle_start_q)),
-            "cycle": self.cycle,
-            "ee_displacement": float(np.linalg.norm(y - self.y0)),
-            "q": self.q.copy(),
-        }
+        if self._needs_reset:
+            raise gym.error.ResetNeeded("call reset() before step(): the episode has ended "
+                                        "or not begun")
+        a = check_actions(action, self.action_space.shape, rows=False)
+        obs, reward, terminated, truncated, info = self.core.step(a[None])
+        info = _row(info, 0)
+        if not terminated[0]:
+            self.path.append(self.core.y[0].copy())
+        self._needs_reset = bool(terminated[0] or truncated[0])
+        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
 
     def render(self):
         if self.render_mode is None:
@@ -182,3 +115,18 @@ class IKEnv(gym.Env):
         state = self.__dict__.copy()
         state["_renderer"] = None
         return state
+
+    def __setstate__(self, state):
+        self.__dict__.update(state)
+
+
+def _row(info: dict, i: int) -> dict:
+    """Row i of the batched info as the single env's dict of scalars."""
+    out = {key: (info[key][i].copy() if key == "q" else info[key][i].item())
+           for key in ("t", "task_error", "leakage", "drift", "cycle", "ee_displacement", "q")}
+    if "closure_error" in info and np.isfinite(info["closure_error"][i]):
+        out["closure_error"] = float(info["closure_error"][i])
+    for key in ("singular", "diverged"):
+        if i in info.get(key, ()):
+            out[key] = info[key][i]
+    return out

@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
+from .base import ArmEnv
+from .core import KinematicCore
 
-from .base import IKEnv
 
-
-class KinematicEnv(IKEnv):
+class KinematicEnv(ArmEnv):
     """Closed-loop inverse kinematics with the Jacobian inverse as a policy component.
 
     ## Description
@@ -71,36 +70,8 @@ class KinematicEnv(IKEnv):
     * v0: initial version.
     """
 
-    tasks = ("reach", "cycle")
+    Core = KinematicCore
 
-    def __init__(self, robot="planar3r", inverse: str = "ej", task: str = "reach", *,
-                 substeps: int = 1, **kwargs):
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        self.substeps = int(substeps)
+    def __init__(self, robot="planar3r", inverse: str = "ej", task: str | None = None,
+                 **kwargs):
         super().__init__(robot, inverse, task, **kwargs)
-
-    def obs_high(self, n: int, m: int) -> np.ndarray:
-        return np.concatenate([np.ones(2 * n), np.full(2 * m, self.TASK_BOUND), [1.0]])
-
-    def _observation(self) -> np.ndarray:
-        y_d, yd_dot = self.reference(self.t)
-        e = self._y - y_d
-        phase = min(self.t / self.reference.duration, 1.0)
-        return self._clip(np.concatenate([np.sin(self.q), np.cos(self.q), e, yd_dot, [phase]]))
-
-    def _qdot(self, t: float, q: np.ndarray, a: np.ndarray) -> np.ndarray:
-        y_d, yd_dot = self.reference(t)
-        y, J = self.robot._forward_jacobian(q)
-        return self.inverse.velocity(q, J, yd_dot - self.gamma * (y - y_d), a)
-
-    def _advance(self, a: np.ndarray) -> None:
-        h, t, q = self.dt / self.substeps, self.t, self.q
-        for _ in range(self.substeps):  # classical RK4
-            k1 = self._qdot(t, q, a)
-            k2 = self._qdot(t + h / 2, q + h / 2 * k1, a)
-            k3 = self._qdot(t + h / 2, q + h / 2 * k2, a)
-            k4 = self._qdot(t + h, q + h * k3, a)
-            q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            t += h
-        self.q = q

@@ -8,7 +8,10 @@ import numpy as np
 
 from ..robots import Manipulator, Puma560
 
-TASKS = ("reach", "cycle", "hold")
+#: the tasks of the kinematic envs and of the dynamic envs (hold needs the dynamics)
+KINEMATIC_TASKS = ("reach", "cycle")
+DYNAMIC_TASKS = ("reach", "cycle", "hold")
+TASKS = DYNAMIC_TASKS  #: every task of some env
 
 #: Section 5.2 IK runs: q(0) and y_d (gamma = 0.5, T = 15 s)
 REACH = {
@@ -70,12 +73,23 @@ class Reference:
     def legs(self) -> int:
         return max(len(self.waypoints) - 1, 0)
 
-    def __call__(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """y_d(t) and its rate y_d'(t)."""
-        if self.legs == 0:
-            return self.waypoints[0], np.zeros(self.waypoints.shape[1])
-        i = min(int(t // self.segment_time), self.legs - 1)
-        tau = min(max(t / self.segment_time - i, 0.0), 1.0)
-        s, ds = smoothstep(tau)
-        a, b = self.waypoints[i], self.waypoints[i + 1]
-        return a + (b - a) * s, (b - a) * ds / self.segment_time
+    def __call__(self, t):
+        """y_d(t) and its rate y_d'(t); batched: ``waypoints`` (N, W, m) and t (N,)."""
+        return evaluate(self.waypoints, self.segment_time, t)
+
+
+def evaluate(waypoints: np.ndarray, segment_time: float, t):
+    """The reference through ``waypoints`` (..., W, m) at times t (...): y_d and y_d'."""
+    legs = waypoints.shape[-2] - 1
+    if legs == 0:
+        return waypoints[..., 0, :], np.zeros(waypoints[..., 0, :].shape)
+    t = np.asarray(t, dtype=float)
+    i = np.minimum((t // segment_time).astype(int), legs - 1)
+    tau = np.clip(t / segment_time - i, 0.0, 1.0)[..., None]
+    s, ds = smoothstep(tau)
+    if waypoints.ndim == 2:
+        a, b = waypoints[i], waypoints[i + 1]
+    else:
+        a = np.take_along_axis(waypoints, i[..., None, None], axis=-2)[..., 0, :]
+        b = np.take_along_axis(waypoints, i[..., None, None] + 1, axis=-2)[..., 0, :]
+    return a + (b - a) * s, (b - a) * ds / segment_time

@@ -221,8 +221,8 @@ def test_random_targets_are_reachable(env_id, seed):
     the error not decaying; no termination is raised because J_E stays well-conditioned enough.)
     """
     env = make(env_id, random_target=True, inverse="pinv")
-    env.reset(seed=seed)
-    start = env._info(zeros(env))["task_error"]
+    _, info0 = env.reset(seed=seed)
+    start = info0["task_error"]
     infos = full_episode(env, seed=seed)
     assert infos[-1]["task_error"] < 1e-2 * start
 
@@ -282,6 +282,8 @@ INVERSE_MATRIX = {
     "dc": lambda env, q, J: dynamically_consistent_inverse(J, env.robot.inertia(q)),
     "pinv": lambda env, q, J: pseudo_inverse(J),
     "dls": lambda env, q, J: damped_least_squares(J, 0.05),
+    "blend": lambda env, q, J: 0.5 * (pseudo_inverse(J)
+                                      + dynamically_consistent_inverse(J, env.robot.inertia(q))),
 }
 
 

@@ -1,0 +1,399 @@
+"""The batched simulation behind every env: N arms of one configuration stepped together.
+
+A single env is the N = 1 case (:class:`~ikgym.envs.base.ArmEnv`), a vector env the N-row one
+(:class:`~ikgym.envs.vector.ArmVectorEnv`): one source of the physics, the rewards and the
+observations. Rows are independent: a row that turns singular or diverges ends alone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..inverses import InverseError, full_row_rank, transpose
+from ..robots import PlanarArm, make_robot, positive_int
+from .config import Integrator, Reward, Scenario, grouped, non_negative, positive
+from .inverse_choice import _repair, _safe, make_inverse
+from .tasks import (
+    CYCLE,
+    DYNAMIC_TASKS,
+    HOLD_GAIN,
+    HOLD_Q_REF,
+    KINEMATIC_TASKS,
+    REACH,
+    Reference,
+    evaluate,
+    robot_key,
+)
+
+RESIDUAL_MODES = ("step", "episode")
+BACKENDS = ("analytic", "pymunk")
+RENDER_MODES = ("rgb_array", "human")
+#: bound on the task-error and reference-rate entries of the observation (clipped to it)
+TASK_BOUND = 10.0
+#: bound on the joint-rate entries of the dynamic envs' observation
+MAX_SPEED_BOUND = 100.0
+
+
+def rk4(f, t, x: tuple, h: float) -> tuple:
+    """One classical Runge-Kutta step of x' = f(t, x) for a state tuple of arrays."""
+    k1 = f(t, x)
+    k2 = f(t + h / 2, tuple(xi + h / 2 * ki for xi, ki in zip(x, k1, strict=True)))
+    k3 = f(t + h / 2, tuple(xi + h / 2 * ki for xi, ki in zip(x, k2, strict=True)))
+    k4 = f(t + h, tuple(xi + h * ki for xi, ki in zip(x, k3, strict=True)))
+    return tuple(xi + h / 6 * (a + 2 * b + 2 * c + d)
+                 for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True))
+
+
+def choice(value, name: str, choices) -> str:
+    if value not in choices:
+        raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(choices)}")
+    return value
+
+
+class ArmCore:
+    """State and step of N arms. Subclasses give the physics (``_advance``) and ``tasks``."""
+
+    tasks: tuple[str, ...] = KINEMATIC_TASKS
+    observe_velocity = False
+    defaults = {"scenario": {}, "integrator": {}}
+
+    def __init__(self, num: int, robot="planar3r", inverse: str = "ej", task: str | None = None, *,
+                 scenario: Scenario | None = None, integrator: Integrator | None = None,
+                 reward: Reward | None = None, ritz_map=None, basis: str = "linear",
+                 degree: int = 2, residual_scale: float = 0.1, null_scale: float = 1.0,
+                 damping: float = 0.05, blend: tuple = ("pinv", "dc"),
+                 residual_mode: str = "step", gamma: float = 0.5,
+                 render_mode: str | None = None, **flat):
+        self.num = positive_int(num, "num_envs")
+        self.robot = make_robot(robot)
+        self.given = set(flat) | {k for k, v in (("scenario", scenario),
+                                                 ("integrator", integrator)) if v is not None}
+        if scenario is None and task is not None:
+            flat["task"] = task
+        self.scenario = grouped(Scenario, scenario, flat, self.defaults["scenario"])
+        self.integrator = grouped(Integrator, integrator, flat, self.defaults["integrator"])
+        self.reward_weights = grouped(Reward, reward, flat)
+        self._configure(flat)  # the subclass's own arguments
+        if flat:
+            raise ValueError(f"unknown argument(s) {', '.join(map(repr, flat))} for "
+                             f"{type(self).__name__.replace('Core', 'Env')}")
+        choice(self.scenario.task, "task", self.tasks)
+        self.residual_mode = choice(residual_mode, "residual_mode", RESIDUAL_MODES)
+        if render_mode is not None:
+            choice(render_mode, "render_mode", RENDER_MODES + ("None",))
+        self.render_mode = render_mode
+        self.gamma = positive(gamma, "gamma")
+        n, m = self.robot.n, self.robot.m
+        sc = self.scenario
+        if sc.q0 is not None and len(sc.q0) != n:
+            raise ValueError(f"q0 must be {n} finite joint angles, got {list(sc.q0)!r}")
+        if sc.target is not None and len(sc.target) != m:
+            raise ValueError(f"target must be {m} finite numbers, got {list(sc.target)!r}")
+        self.inverse = make_inverse(inverse, self.robot, ritz_map, residual_scale, null_scale,
+                                    damping, basis, degree, blend)
+        self.dt, self.substeps = self.integrator.dt, self.integrator.substeps
+        self.task, self.duration = sc.task, sc.duration
+        self.cycles, self.segment_time = sc.cycles, sc.segment_time
+        d = self.inverse.action_dim
+        self.obs_high = np.concatenate([np.ones(2 * n)] + (
+            [np.full(n, MAX_SPEED_BOUND)] if self.observe_velocity else []) + [
+            np.full(2 * m, TASK_BOUND), [1.0]])
+        N = self.num
+        self.t = np.zeros(N)
+        self.q, self.qd = np.zeros((N, n)), np.zeros((N, n))
+        self.cycle_start_q, self.cycle = np.zeros((N, n)), np.zeros(N, dtype=int)
+        self.y0, self.y = np.zeros((N, m)), np.zeros((N, m))
+        self.frozen, self.has_frozen = np.zeros((N, d)), np.zeros(N, dtype=bool)
+        self.waypoints = np.zeros((N, 1, m))
+        self.last_action = np.zeros((N, d))
+        self.reference_duration = self.duration
+
+    def _configure(self, flat: dict) -> None:
+        """Take the subclass's own arguments out of ``flat``."""
+
+    # -- scenario -------------------------------------------------------------------------------
+    def _start(self, rng, q0=None, target=None) -> tuple[np.ndarray, np.ndarray, float]:
+        """q(0), the reference's waypoints and its duration for one episode of this task."""
+        sc, robot = self.scenario, self.robot
+        q0 = sc.q0 if q0 is None else q0
+        if self.task == "cycle":
+            key = robot_key(robot)
+            ref = Reference.cycle(robot.forward(np.array(CYCLE[key])), sc.cycles,
+                                  sc.segment_time)
+            q0 = np.array(CYCLE[key][0]) if q0 is None else np.array(q0, dtype=float)
+            return q0, ref.waypoints, ref.duration
+        if self.task == "hold":
+            q0 = np.array(REACH[robot_key(robot)][0] if q0 is None else q0, dtype=float)
+            return q0, robot.forward(q0)[None], sc.duration
+        q0 = np.array(REACH[robot_key(robot)][0] if q0 is None else q0, dtype=float)
+        target = sc.target if target is None else target
+        if sc.random_target and target is None:
+            y_d = robot.forward(rng.uniform(0.05, np.pi / 2 - 0.05, robot.n))
+        elif target is not None:
+            y_d = np.array(target, dtype=float)
+            if not robot.reaches(y_d):
+                raise ValueError(f"target {y_d.tolist()} is outside the workspace of "
+                                 f"{robot!r}; give a reachable target")
+        else:
+            y_d = np.array(REACH[robot_key(robot)][1])
+        return q0, y_d[None], sc.duration
+
+    def _check_start(self, q0: np.ndarray) -> None:
+        """A start where the inverse (or, for the dynamics, J) is singular is refused."""
+        terms = self.robot.terms(q0)
+        errors: dict = {}
+        self.inverse.matrix(q0[None], terms.J[None], terms.M[None],
+                            np.zeros((1, self.inverse.action_dim)), errors)
+        if not errors and self.observe_velocity:
+            try:
+                full_row_rank(terms.J, "J")
+            except InverseError as err:
+                errors[0] = str(err)
+        if errors:
+            raise ValueError(f"q0 = {q0.tolist()} is a singular configuration for inverse "
+                             f"{self.inverse.name!r}: {errors[0]}; choose another q0")
+
+    def reset_rows(self, rows, rngs, options: dict | None = None) -> None:
+        """Start a new episode in ``rows`` (indices), drawing from ``rngs[i]``."""
+        options = dict(options or {})
+        q0, target = options.pop("q0", None), options.pop("target", None)
+        options.pop("reset_mask", None)
+        if options:
+            raise ValueError(f"unknown reset option(s) {', '.join(map(repr, options))}; "
+                             f"use q0 and target")
+        n, m = self.robot.n, self.robot.m
+        for i in rows:
+            qi = None if q0 is None else _row_option(q0, "q0", n, i, self.num)
+            yi = None if target is None else _row_option(target, "target", m, i, self.num)
+            start, waypoints, duration = self._start(rngs[i], qi, yi)
+            if start.shape != (n,) or not np.all(np.isfinite(start)):
+                raise ValueError(f"q0 must be {n} finite joint angles, got {start.tolist()!r}")
+            self._check_start(start)
+            if waypoints.shape[0] != self.waypoints.shape[1]:
+                self.waypoints = np.zeros((self.num,) + waypoints.shape)
+            self.waypoints[i], self.reference_duration = waypoints, duration
+            self.t[i], self.q[i], self.qd[i] = 0.0, start, 0.0
+            self.cycle_start_q[i], self.cycle[i] = start, 0
+            self.has_frozen[i] = False
+            self.last_action[i] = 0.0
+        rows = np.asarray(rows, dtype=int)
+        self.y[rows] = self.robot.forward(self.q[rows])
+        self.y0[rows] = self.y[rows]
+
+    def reference(self, t, rows=slice(None)):
+        return evaluate(self.waypoints[rows], self.segment_time, t)
+
+    # -- step -----------------------------------------------------------------------------------
+    def step(self, a: np.ndarray):
+        """Advance every row by dt under the actions a (N, d) (finite, checked by the caller).
+
+        Returns observations, rewards, terminated, truncated and the info arrays; ``errors``
+        in the info maps a row to its "singular" or "diverged" message."""
+        a = np.clip(a, -1.0, 1.0)
+        if self.residual_mode == "episode":
+            new = ~self.has_frozen
+            self.frozen[new], self.has_frozen[new] = a[new], True
+            a = self.frozen.copy()
+        self.last_action = a
+        singular: dict = {}
+        diverged: dict = {}
+        q_before, qd_before = self.q.copy(), self.qd.copy()
+        q, qd = self._advance(a, singular, diverged)
+        finite = np.all(np.isfinite(q), axis=-1) & np.all(np.isfinite(qd), axis=-1)
+        for i in np.flatnonzero(~finite):
+            if int(i) not in singular:
+                diverged.setdefault(int(i), f"the state became non-finite at t = "
+                                            f"{self.t[i]:.3f} s")
+        failed = np.zeros(self.num, dtype=bool)
+        failed[list(singular) + list(diverged)] = True
+        ok = ~failed
+        self.q = np.where(failed[:, None], q_before, q)
+        self.qd = np.where(failed[:, None], qd_before, qd)
+        self.t[ok] += self.dt
+        info = self.info(a)
+        reward = -(self.reward_weights.w_error * info["task_error"] ** 2
+                   + self.reward_weights.w_leakage * info["leakage"]) * self.dt
+        closure = np.full(self.num, np.nan)
+        if self.task == "cycle":
+            legs_done = np.round(self.t / self.segment_time, 9).astype(int)
+            ends = ok & (legs_done >= 3 * (self.cycle + 1))
+            if ends.any():
+                closure[ends] = np.linalg.norm(self.q[ends] - self.cycle_start_q[ends], axis=-1)
+                reward[ends] -= self.reward_weights.w_closure * closure[ends] ** 2
+                self.cycle[ends] += 1
+                self.cycle_start_q[ends] = self.q[ends]
+        info["closure_error"] = closure
+        reward[failed] = self.reward_weights.singular
+        truncated = ok & (self.t >= self.reference_duration - 1e-9)
+        info["singular"], info["diverged"] = singular, diverged
+        return self.observation(), reward, failed, truncated, info
+
+    def info(self, a) -> dict:
+        """The per-row info of the current state (arrays over the rows)."""
+        terms = self.robot.terms(self.q)
+        self.y = terms.y
+        y_d, _ = self.reference(self.t)
+        errors: dict = {}
+        delta = self.inverse.leakage(self.q, terms.J, terms.M, a, errors)
+        delta[list(errors)] = np.inf
+        return {
+            "t": self.t.copy(),
+            "task_error": np.linalg.norm(terms.y - y_d, axis=-1),
+            "leakage": delta,
+            "drift": np.linalg.norm(self.q - self.cycle_start_q, axis=-1),
+            "cycle": self.cycle.copy(),
+            "ee_displacement": np.linalg.norm(terms.y - self.y0, axis=-1),
+            "q": self.q.copy(),
+        }
+
+    def observation(self) -> np.ndarray:
+        """(sin q, cos q[, q'], e, y_d', t / T), clipped to the observation bounds."""
+        y_d, yd_dot = self.reference(self.t)
+        phase = np.minimum(self.t / self.reference_duration, 1.0)[:, None]
+        parts = [np.sin(self.q), np.cos(self.q)] + ([self.qd] if self.observe_velocity else [])
+        obs = np.concatenate(parts + [self.y - y_d, yd_dot, phase], axis=-1)
+        return np.clip(obs, -self.obs_high, self.obs_high)
+
+    def _advance(self, a, singular: dict, diverged: dict):
+        raise NotImplementedError
+
+
+def _row_option(value, name: str, size: int, i: int, num: int) -> np.ndarray:
+    """Row i of a reset option given for every row (size,) or row by row (num, size)."""
+    arr = np.asarray(value, dtype=float)
+    if arr.shape == (num, size):
+        arr = arr[i]
+    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+        raise ValueError(f"options[{name!r}] must be {size} finite numbers (or {num} rows of "
+                         f"them), got shape {arr.shape}")
+    return arr
+
+
+def _stage_guard(deriv: np.ndarray, failed: dict) -> np.ndarray:
+    """Rows of a stage derivative that are not finite are recorded and zeroed."""
+    bad = ~np.all(np.isfinite(deriv), axis=-1)
+    if bad.any():
+        for i in np.flatnonzero(bad):
+            failed.setdefault(int(i), "the joint rates became non-finite")
+        deriv = np.where(bad[:, None], 0.0, deriv)
+    return deriv
+
+
+class KinematicCore(ArmCore):
+    """q' = J#(q)(y_d' - gamma (k(q) - y_d)) integrated by RK4."""
+
+    tasks = KINEMATIC_TASKS
+    defaults = {"scenario": {}, "integrator": {"dt": 0.05, "substeps": 1}}
+
+    def qdot(self, t, q, a, singular: dict) -> np.ndarray:
+        terms = self.robot.terms(q)
+        y_d, yd_dot = self.reference(t)
+        v = yd_dot - self.gamma * (terms.y - y_d)
+        return self.inverse.velocity(q, terms.J, v, a, terms.M, singular)
+
+    def _advance(self, a, singular, diverged):
+        h, t, q = self.dt / self.substeps, self.t.copy(), self.q
+
+        def f(t, x):
+            return (_stage_guard(self.qdot(t, x[0], a, singular), diverged),)
+
+        for _ in range(self.substeps):
+            (q,) = rk4(f, t, (q,), h)
+            t += h
+        return q, self.qd
+
+
+class DynamicCore(ArmCore):
+    """M q'' + C q' + D = Gamma, Gamma = J^T F + (I - J^T J#^T) Gamma_0 (see DynamicEnv)."""
+
+    tasks = DYNAMIC_TASKS
+    observe_velocity = True
+    defaults = {"scenario": {"task": "hold", "duration": 10.0},
+                "integrator": {"dt": 0.02, "substeps": 4}}
+
+    def _configure(self, flat):
+        backend = choice(flat.pop("backend", "analytic"), "backend", BACKENDS)
+        self.backend = backend
+        if backend == "pymunk":
+            if not isinstance(self.robot, PlanarArm):
+                raise ValueError(f"backend='pymunk' supports planar arms only, not "
+                                 f"{self.robot!r}")
+            if self.num != 1:
+                raise ValueError("backend='pymunk' steps one arm; the vector envs use the "
+                                 "analytic backend")
+            if not {"substeps", "integrator"} & self.given:  # pymunk's default
+                self.integrator = Integrator(self.integrator.dt, 40)
+        self.kp = non_negative(flat.pop("kp", 25.0), "kp")
+        self.kd = non_negative(flat.pop("kd", 10.0), "kd")
+        self.gamma0_gain = float(flat.pop("gamma0_gain", HOLD_GAIN))
+        if not np.isfinite(self.gamma0_gain):
+            raise ValueError(f"gamma0_gain must be finite, got {self.gamma0_gain!r}")
+        self.max_speed = flat.pop("max_speed", 50.0)
+        if isinstance(self.max_speed, bool) or not (
+                np.isfinite(self.max_speed) and 0 < self.max_speed <= MAX_SPEED_BOUND):
+            raise ValueError(f"max_speed must be in (0, {MAX_SPEED_BOUND}], got "
+                             f"{self.max_speed!r}")
+        self.q_ref = np.array(HOLD_Q_REF[robot_key(self.robot)])
+        self.sim = None
+
+    def reset_rows(self, rows, rngs, options=None):
+        super().reset_rows(rows, rngs, options)
+        if self.backend == "pymunk":
+            from .pymunk_arm import PymunkPlanarArm
+
+            r = self.robot
+            self.sim = PymunkPlanarArm(r.lengths, r.masses, r.g, self.q[0], self.qd[0],
+                                       substeps=1)
+
+    def torque(self, t, q, qd, a, singular: dict, terms=None) -> np.ndarray:
+        """Gamma = J^T F + (I - J^T J#^T) Gamma_0 at (t, q, q') for every row."""
+        terms = self.robot.terms(q, qd) if terms is None else terms
+        J, M, bias = terms.J, terms.M, terms.bias
+        y_d, yd_dot = self.reference(t)
+        ydd_cmd = (-self.kd * ((J @ qd[..., None])[..., 0] - yd_dot)
+                   - self.kp * (terms.y - y_d))
+        MinvJt = np.linalg.solve(M, transpose(J))
+        rhs = ydd_cmd - terms.Jdot_qd + (transpose(MinvJt) @ bias[..., None])[..., 0]
+        F = _safe(np.linalg.solve, J @ MinvJt, rhs[..., None])[..., 0]
+        with np.errstate(invalid="ignore"):
+            bad = ~(np.abs(F).max(axis=-1) < 1e12)
+        if bad.any():
+            F = _repair(F, bad, lambda i: (full_row_rank(J[i], "J"), F[i])[1], singular)
+        Jinv = self.inverse.matrix(q, J, M, a, singular)
+        gamma0 = self.gamma0_gain * (q - self.q_ref)
+        return (transpose(J) @ F[..., None])[..., 0] + self.inverse.null_torque(J, Jinv,
+                                                                                gamma0, a)
+
+    def accel(self, t, q, qd, a, singular: dict) -> np.ndarray:
+        terms = self.robot.terms(q, qd)
+        tau = self.torque(t, q, qd, a, singular, terms)
+        return np.linalg.solve(terms.M, (tau - terms.bias)[..., None])[..., 0]
+
+    def _advance(self, a, singular, diverged):
+        h, t, q, qd = self.dt / self.substeps, self.t.copy(), self.q, self.qd
+
+        def f(t, x):
+            return x[1], _stage_guard(self.accel(t, x[0], x[1], a, singular), diverged)
+
+        live = np.ones(self.num, dtype=bool)
+        for _ in range(self.substeps):
+            if self.backend == "pymunk":
+                self.sim.step(h, self.torque(t, q, qd, a, singular)[0])
+                q, qd = self.sim.q[None], self.sim.qd[None]
+            else:
+                q, qd = rk4(f, t, (q, qd), h)
+            t += h
+            speed = np.abs(qd).max(axis=-1)
+            with np.errstate(invalid="ignore"):
+                over = live & ~(speed <= self.max_speed)
+            for i in np.flatnonzero(over):
+                if int(i) not in singular:
+                    diverged.setdefault(int(i), (
+                        f"the motion diverged at t = {t[i]:.3f} s: |q'| = {speed[i]:.3g} "
+                        f"rad/s exceeds max_speed = {self.max_speed}"))
+            failed = list(singular) + list(diverged)
+            if failed:  # rows that ended keep a finite state for the remaining substeps
+                live[failed] = False
+                q, qd = q.copy(), qd.copy()
+                q[failed], qd[failed] = self.q[failed], self.qd[failed]
+        return q, qd
