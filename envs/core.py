@@ -350,8 +350,10 @@ class DynamicCore(ArmCore):
         terms = self.robot.terms(q, qd) if terms is None else terms
         J, M, bias = terms.J, terms.M, terms.bias
         y_d, yd_dot = self.reference(t)
+        # k(q) as robot.forward sums it (not terms.y, equal to rounding): the hold runs that
+        # diverge amplify rounding, and this keeps them bit-identical to the published ones
         ydd_cmd = (-self.kd * ((J @ qd[..., None])[..., 0] - yd_dot)
-                   - self.kp * (terms.y - y_d))
+                   - self.kp * (self.robot.forward(q) - y_d))
         MinvJt = np.linalg.solve(M, transpose(J))
         rhs = ydd_cmd - terms.Jdot_qd + (transpose(MinvJt) @ bias[..., None])[..., 0]
         F = _safe(np.linalg.solve, J @ MinvJt, rhs[..., None])[..., 0]
@@ -367,7 +369,9 @@ class DynamicCore(ArmCore):
     def accel(self, t, q, qd, a, singular: dict) -> np.ndarray:
         terms = self.robot.terms(q, qd)
         tau = self.torque(t, q, qd, a, singular, terms)
-        return np.linalg.solve(terms.M, (tau - terms.bias)[..., None])[..., 0]
+        # Gamma - C q' - D in this order (not Gamma - bias): bit-identical published hold runs
+        rhs = tau - self.robot.coriolis(q, qd) - self.robot.gravity(q)
+        return np.linalg.solve(terms.M, rhs[..., None])[..., 0]
 
     def _advance(self, a, singular, diverged):
         h, t, q, qd = self.dt / self.substeps, self.t.copy(), self.q, self.qd
