@@ -97,7 +97,7 @@ def _train(args) -> int:
     from .rl.train import train
 
     card, folder = train(args.robot, args.algo, args.mode, args.task, args.timesteps, args.seed,
-                         args.out, progress=not args.no_progress)
+                         args.out, progress=not args.no_progress, n_envs=args.n_envs)
     print(f"trained {card['name']}: {card['timesteps']} env steps ({card['agent_steps']} agent "
           f"steps) in {card['wall_time_s']:.1f} s, {card['steps_per_second']:.0f} steps/s")
     print(f"deterministic return on the training env: {card['final_return']:.4f} "
@@ -162,6 +162,8 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default="results/agents",
                    help="agents folder (default results/agents/); one subfolder per agent")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--n-envs", type=int, default=1,
+                   help="envs stepped together in one native vector env (step mode; default 1)")
     t.set_defaults(run=_train)
     return p
 

@@ -250,3 +250,29 @@ def test_ritz_map_is_fitted_once_and_an_explicit_map_wins():
     assert KinematicEnv(robot, inverse="ej", ritz_map=other).inverse.map is other
     heavy = planar3r(masses=(2.0, 1.0, 1.0))
     assert ritz_map_for(heavy) is not first
+
+
+# -- stable-baselines3 --------------------------------------------------------------------------
+def test_sb3_vec_env_runs_ppo_under_vec_check_nan():
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecCheckNan
+
+    from ikgym.envs import KinematicVectorEnv
+    from ikgym.envs.sb3 import SB3VecEnv
+
+    venv = VecCheckNan(SB3VecEnv(KinematicVectorEnv(4, "planar3r", "ej", "cycle", cycles=1,
+                                                    segment_time=0.2)), raise_exception=True)
+    model = PPO("MlpPolicy", venv, n_steps=16, batch_size=32, n_epochs=1, seed=0,
+                device="cpu")
+    model.learn(128)
+    assert model.num_timesteps >= 128
+    obs = venv.reset()
+    ended = []
+    for _ in range(15):  # past the 12-step episode end: SB3's same-step reset
+        obs, rewards, dones, infos = venv.step(np.zeros((4, 3), np.float32))
+        assert np.all(np.isfinite(obs)) and obs.shape == (4, 11)
+        ended += [(obs[i], info) for i, info in enumerate(infos) if dones[i]]
+    assert len(ended) == 4  # every row once, at step 12
+    for first, info in ended:
+        assert info["terminal_observation"].shape == (11,) and info["TimeLimit.truncated"]
+        assert first[-1] == 0.0  # the returned observation is the next episode's first

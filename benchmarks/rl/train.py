@@ -76,7 +76,7 @@ from ...envs import KinematicEnv, ZeroPolicy
 from ...envs.base import RESIDUAL_MODES
 from ...fitting import fit
 from ...fitting.files import output_folder, write_atomic
-from ...robots import ROBOTS, make_robot
+from ...robots import ROBOTS, make_robot, positive_int
 from .agents import (
     ALGOS,
     CARD,
@@ -160,6 +160,19 @@ def train_env(robot, mode: str, task: str, ritz_map, env_kwargs=None):
     return EpisodeDecision(env) if mode == "episode" else env
 
 
+def vector_train_env(robot, mode: str, task: str, ritz_map, env_kwargs, n_envs: int, single):
+    """``n_envs`` training envs in one native vector env, as an SB3 VecEnv (step mode)."""
+    from ...envs import KinematicVectorEnv
+    from ...envs.sb3 import SB3VecEnv
+
+    if mode != "step":
+        raise ValueError(f"n_envs > 1 needs mode='step', got mode={mode!r}")
+    kwargs = {**TRAIN_ENV[task], "residual_scale": RESIDUAL_SCALE, **(env_kwargs or {})}
+    venv = KinematicVectorEnv(n_envs, robot, "ej", task, residual_mode=mode, ritz_map=ritz_map,
+                              **kwargs)
+    return SB3VecEnv(venv, observation_indices(single))
+
+
 def episode_steps(env) -> int:
     inner = env.unwrapped
     inner.reset(seed=0)
@@ -235,12 +248,13 @@ def _check(robot, algo, mode, task, timesteps, seed):
 def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
           task: str = "cycle", timesteps: int | None = None, seed: int = 0,
           out="results/agents", hyperparams: dict | None = None, env_kwargs: dict | None = None,
-          progress: bool = True) -> tuple[dict, Path]:
+          progress: bool = True, n_envs: int = 1) -> tuple[dict, Path]:
     """Train one agent and write it to ``out``; returns (card, folder).
 
     ``hyperparams`` override entries of :data:`HYPERPARAMS` (``policy_kwargs`` merged);
     ``env_kwargs`` override the training env (e.g. shorter episodes in the tests;
-    ``residual_scale`` is carried to the bench with the agent). Raises
+    ``residual_scale`` is carried to the bench with the agent). ``n_envs`` > 1 (step mode)
+    trains on the native vector env through :func:`ikgym.envs.sb3.SB3VecEnv`. Raises
     :class:`~ikgym.robots.MissingExtra` without stable-baselines3.
     """
     sb3 = require_rl()
@@ -259,6 +273,8 @@ def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
     ritz = fit(make_robot(robot), "linear", tol=1e-4).map
     env = train_env(robot, mode, task, ritz, env_kwargs)
     length = episode_steps(env)
+    if positive_int(n_envs, "n_envs") > 1:
+        env = vector_train_env(robot, mode, task, ritz, env_kwargs, n_envs, env)
     decisions = math.ceil(timesteps / length) if mode == "episode" else timesteps
 
     torch.set_num_threads(1)

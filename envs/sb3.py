@@ -1,0 +1,95 @@
+"""A stable-baselines3 ``VecEnv`` over the native vector envs (rl extra, imported lazily).
+
+>>> from ikgym.envs import KinematicVectorEnv
+>>> from ikgym.envs.sb3 import SB3VecEnv
+>>> venv = SB3VecEnv(KinematicVectorEnv(64, "planar3r", "ej", "cycle"))
+
+SB3 resets a finished env within the same step and hands the last observation over as
+``info["terminal_observation"]`` (with ``info["TimeLimit.truncated"]``); the native env's
+next-step autoreset is turned into that here, row by row, in one batched reset call.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from ..robots import require_extra
+from .vector import ArmVectorEnv
+
+
+def _vec_env_base():
+    require_extra("rl", "stable_baselines3")
+    from stable_baselines3.common.vec_env import VecEnv
+
+    return VecEnv
+
+
+def SB3VecEnv(venv: ArmVectorEnv, indices=None):
+    """An SB3 VecEnv stepping all rows of ``venv`` in one call; ``indices`` (optional) selects
+    the observation entries the agent sees."""
+    VecEnv = _vec_env_base()
+
+    class IkgymVecEnv(VecEnv):
+        def __init__(self, venv, indices):
+            self.venv = venv
+            self.indices = None if indices is None else np.asarray(indices)
+            obs_space = venv.single_observation_space
+            if self.indices is not None:
+                obs_space = spaces.Box(obs_space.low[self.indices], obs_space.high[self.indices],
+                                       dtype=obs_space.dtype)
+            super().__init__(venv.num_envs, obs_space, venv.single_action_space)
+            self._actions, self._seed = None, None
+
+        def _obs(self, obs):
+            return obs if self.indices is None else obs[:, self.indices]
+
+        def reset(self):
+            seed = self._seed
+            self._seed = None
+            obs, _ = self.venv.reset(seed=seed)
+            return self._obs(obs)
+
+        def step_async(self, actions):
+            self._actions = np.asarray(actions, dtype=np.float32).reshape(
+                self.venv.action_space.shape)
+
+        def step_wait(self):
+            obs, reward, terminated, truncated, _ = self.venv.step(self._actions)
+            done = terminated | truncated
+            infos = [{} for _ in range(self.num_envs)]
+            rows = np.flatnonzero(done)
+            if rows.size:
+                final = self._obs(obs)[rows].copy()
+                core = self.venv.core
+                core.reset_rows(rows, self.venv._rngs)
+                self.venv._done[rows] = False
+                obs = core.observation()
+                for k, i in enumerate(rows):
+                    infos[i] = {"terminal_observation": final[k],
+                                "TimeLimit.truncated": bool(truncated[i] and not terminated[i])}
+            return self._obs(obs), reward.astype(np.float32), done, infos
+
+        def seed(self, seed=None):
+            self._seed = seed
+            return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+        def close(self):
+            self.venv.close()
+
+        def get_attr(self, attr_name, indices=None):
+            return [getattr(self.venv, attr_name)] * len(self._get_indices(indices))
+
+        def set_attr(self, attr_name, value, indices=None):
+            setattr(self.venv, attr_name, value)
+
+        def env_method(self, method_name, *args, indices=None, **kwargs):
+            raise NotImplementedError("the rows of a native vector env share one object")
+
+        def env_is_wrapped(self, wrapper_class, indices=None):
+            return [False] * len(self._get_indices(indices))
+
+        def get_images(self):
+            return []
+
+    return IkgymVecEnv(venv, indices)
