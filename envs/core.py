@@ -187,14 +187,21 @@ class ArmCore:
     def step(self, a: np.ndarray):
         """Advance every row by dt under the actions a (N, d) (finite, checked by the caller).
 
-        Returns observations, rewards, terminated, truncated and the info arrays; ``errors``
-        in the info maps a row to its "singular" or "diverged" message."""
+        Returns observations, rewards, terminated, truncated and the info arrays; ``singular``
+        and ``diverged`` in the info map a row to its message."""
+        return self._step(self._prepare(a))
+
+    def _prepare(self, a: np.ndarray) -> np.ndarray:
+        """The actions in force: clipped to the box, and held in ``residual_mode="episode"``."""
         a = np.clip(a, -1.0, 1.0)
         if self.residual_mode == "episode":
             new = ~self.has_frozen
             self.frozen[new], self.has_frozen[new] = a[new], True
             a = self.frozen.copy()
         self.last_action = a
+        return a
+
+    def _step(self, a: np.ndarray):
         singular: dict = {}
         diverged: dict = {}
         q_before, qd_before = self.q.copy(), self.qd.copy()
@@ -213,6 +220,11 @@ class ArmCore:
         info = self.info(a)
         reward = -(self.reward_weights.w_error * info["task_error"] ** 2
                    + self.reward_weights.w_leakage * info["leakage"]) * self.dt
+        return self._finish(self.observation(), reward, failed, info, singular, diverged)
+
+    def _finish(self, obs, reward, failed, info, singular, diverged):
+        """Cycle closures, the reward of ended rows, truncation."""
+        ok = ~failed
         closure = np.full(self.num, np.nan)
         if self.task == "cycle":
             legs_done = np.round(self.t / self.segment_time, 9).astype(int)
@@ -226,7 +238,7 @@ class ArmCore:
         reward[failed] = self.reward_weights.singular
         truncated = ok & (self.t >= self.reference_duration - 1e-9)
         info["singular"], info["diverged"] = singular, diverged
-        return self.observation(), reward, failed, truncated, info
+        return obs, reward, failed, truncated, info
 
     def info(self, a) -> dict:
         """The per-row info of the current state (arrays over the rows)."""
@@ -300,7 +312,67 @@ class KinematicCore(ArmCore):
         for _ in range(self.substeps):
             (q,) = rk4(f, t, (q,), h)
             t += h
+        if self._kernel_rows is not None:  # rows the compiled kernel finished keep its values
+            ok, q_compiled = self._kernel_rows
+            q = np.where(ok[:, None], q_compiled, q)
         return q, self.qd
+
+    # -- the compiled path ----------------------------------------------------------------------
+    compiled = True  #: class switch: False runs every step through numpy
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._kernel, self._kernel_rows = self._setup_kernel() or False, None
+
+    def _setup_kernel(self):
+        """The compiled kernel's fixed arguments, or None where it does not apply."""
+        from ..fitting import Linear
+        from .compiled import CODES
+
+        inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
+        if not self.compiled or model is None or inverse.name not in CODES:
+            return None
+        if inverse.name == "ej" and not isinstance(inverse.map.basis, Linear):
+            return None
+        if inverse.name == "blend" and (inverse.first.name, inverse.second.name) != ("pinv",
+                                                                                     "dc"):
+            return None
+        kind, params = model()
+        N, n, m = self.num, self.robot.n, self.robot.m
+        out = (np.empty((N, n)), np.empty((N, m)), np.empty(N), np.empty(N), np.empty(N),
+               np.empty(N), np.empty((N, self.obs_high.size)), np.empty(N),
+               np.empty(N, dtype=np.bool_))
+        return kind, params, CODES[inverse.name], out
+
+    def step(self, a):
+        if not self._kernel:
+            return super().step(a)
+        from .compiled import kinematic_step
+
+        a = self._prepare(a)
+        kind, (P1, P2, P3), code, out = self._kernel
+        q_out, y_out, task_error, leak, drift, ee, obs, reward, ok = out
+        inv = self.inverse
+        Dh = (inv.Dh(self.q, a) if code == 0 else np.zeros((self.num, 1, self.robot.n)))
+        rw = self.reward_weights
+        kinematic_step(kind, P1, P2, P3, code, np.ascontiguousarray(Dh),
+                       inv.null_scale, getattr(inv, "damping", 0.0), self.gamma, self.dt,
+                       self.substeps, self.t, self.q, a, self.waypoints, self.segment_time,
+                       self.reference_duration, self.y0, self.cycle_start_q, rw.w_error,
+                       rw.w_leakage, self.obs_high, *out)
+        if not ok.all():  # redo in numpy, keeping the compiled rows
+            self._kernel_rows = (ok.copy(), q_out.copy())
+            try:
+                return self._step(a)
+            finally:
+                self._kernel_rows = None
+        self.q, self.y = q_out.copy(), y_out.copy()
+        self.t += self.dt
+        info = {"t": self.t.copy(), "task_error": task_error.copy(), "leakage": leak.copy(),
+                "drift": drift.copy(), "cycle": self.cycle.copy(),
+                "ee_displacement": ee.copy(), "q": self.q.copy()}
+        return self._finish(obs.copy(), reward.copy(), np.zeros(self.num, dtype=bool), info,
+                            {}, {})
 
 
 class DynamicCore(ArmCore):

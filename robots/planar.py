@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .base import Manipulator
 from .validation import finite_array, positive_vector
@@ -50,6 +51,13 @@ class PlanarArm(Manipulator):
             f"PlanarArm(lengths={self.lengths.tolist()}, masses={self.masses.tolist()}, "
             f"gravity={self.g})"
         )
+
+    def compiled_model(self) -> tuple[int, tuple]:
+        """(kind, parameters) of this model for the compiled inner loops (:func:`planar_model`,
+        kind 0): the lengths, the flattened inertia tensor B and the rotational part I."""
+        n = self.n
+        return 0, (self.lengths, np.ascontiguousarray(self._B.reshape(n * n, n * n)),
+                   np.ascontiguousarray(self._I))
 
     def reaches(self, y) -> bool:
         """Whether the position y lies in the workspace (an annulus about the base)."""
@@ -122,3 +130,27 @@ class PlanarArm(Manipulator):
     def _gravity(self, q):
         th = self._theta(q)
         return self.g * (self.lengths * np.cos(th)) @ self._G
+
+
+@njit(cache=True)
+def planar_model(q, lengths, B2, I, y, J, M, need_M):
+    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration, into y, J, M: the
+    formulas of :class:`PlanarArm` (column k of J = sum_{j >= k} l_j u_perp(theta_j))."""
+    n = q.shape[0]
+    th = np.cumsum(q)
+    lc, ls = lengths * np.cos(th), lengths * np.sin(th)
+    sx, sy = 0.0, 0.0
+    for k in range(n - 1, -1, -1):
+        sx += lc[k]
+        sy += ls[k]
+        J[0, k], J[1, k] = -sy, sx
+    y[0], y[1] = sx, sy
+    if need_M:
+        c = np.empty(n * n)
+        for j in range(n):
+            for jj in range(n):
+                c[j * n + jj] = lengths[j] * lengths[jj] * np.cos(th[j] - th[jj])
+        flat = c @ B2
+        for k in range(n):
+            for l_ in range(n):
+                M[k, l_] = flat[k * n + l_] + I[k, l_]

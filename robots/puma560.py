@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .base import Manipulator
 
@@ -41,6 +42,10 @@ class Puma560(Manipulator):
 
     def __repr__(self) -> str:
         return "Puma560()"
+
+    def compiled_model(self) -> tuple[int, tuple]:
+        """(kind, parameters) for the compiled inner loops (:func:`puma_model`, kind 1)."""
+        return 1, (np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)))
 
     @staticmethod
     def _trig(q):
@@ -153,3 +158,30 @@ class Puma560(Manipulator):
         z = np.zeros_like(s2)
         d3 = G2 * s23 + G4 * c23
         return np.stack([z, G1 * c2 + G3 * s2 + d3, d3, z], axis=-1)
+
+
+@njit(cache=True)
+def puma_model(q, y, J, M, need_M):
+    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the printed
+    formulas of :class:`Puma560`."""
+    s1, c1 = np.sin(q[0]), np.cos(q[0])
+    s2, c2 = np.sin(q[1]), np.cos(q[1])
+    s3, c3 = np.sin(q[2]), np.cos(q[2])
+    s23, c23 = np.sin(q[1] + q[2]), np.cos(q[1] + q[2])
+    r = A2 * c2 + D4 * s23 - A3 * c23
+    r2 = -A2 * s2 + D4 * c23 + A3 * s23
+    r3 = D4 * c23 + A3 * s23
+    y[0], y[1], y[2] = -D_OFFSET * s1 + c1 * r, D_OFFSET * c1 + s1 * r, q[3]
+    J[:, :] = 0.0
+    J[0, 0], J[0, 1], J[0, 2] = -D_OFFSET * c1 - s1 * r, c1 * r2, c1 * r3
+    J[1, 0], J[1, 1], J[1, 2] = -D_OFFSET * s1 + c1 * r, s1 * r2, s1 * r3
+    J[2, 3] = 1.0
+    if need_M:
+        M[:, :] = 0.0
+        M[0, 0] = 2.57 + 1.38 * c2**2 + 0.3 * s23**2 + 0.744 * c2 * s23
+        M[0, 1] = M[1, 0] = 0.69 * s2 - 0.134 * c23 + 0.0238 * c2
+        M[0, 2] = M[2, 0] = -0.134 * c23 - 0.00397 * s23
+        M[1, 1] = 6.79 + 0.744 * s3
+        M[1, 2] = M[2, 1] = 0.333 + 0.372 * s3 - 0.011 * c3
+        M[2, 2] = 1.16
+        M[3, 3] = 0.2

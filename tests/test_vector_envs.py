@@ -276,3 +276,32 @@ def test_sb3_vec_env_runs_ppo_under_vec_check_nan():
     for first, info in ended:
         assert info["terminal_observation"].shape == (11,) and info["TimeLimit.truncated"]
         assert first[-1] == 0.0  # the returned observation is the next episode's first
+
+
+# -- compiled and numpy kernels -----------------------------------------------------------------
+@pytest.mark.parametrize("robot", ["planar3r", "puma560"])
+@pytest.mark.parametrize("inverse", INVERSES)
+@pytest.mark.parametrize("task", ["reach", "cycle"])
+def test_compiled_step_agrees_with_numpy(robot, inverse, task, monkeypatch):
+    """The numba kernel and the numpy path give the same step from the same state (random
+    actions, 4 rows, an autoreset in the cycle task). The state is copied over after every
+    step: along some random-action runs the null-space flow amplifies rounding by ~100 a step,
+    which is the flow's, not the kernels'."""
+    from ikgym.envs.core import KinematicCore
+    from ikgym.envs.vector import KinematicVectorEnv
+
+    kwargs = {"task": task, "random_target": task == "reach", "cycles": 1, "segment_time": 0.2}
+    fast = KinematicVectorEnv(4, robot, inverse, **kwargs)
+    monkeypatch.setattr(KinematicCore, "compiled", False)
+    slow = KinematicVectorEnv(4, robot, inverse, **kwargs)
+    actions = np.random.default_rng(2).uniform(-1, 1, (15, 4) + fast.single_action_space.shape)
+    fast.reset(seed=1), slow.reset(seed=1)
+    for a in actions:
+        (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) = fast.step(a), slow.step(a)
+        np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-10)
+        np.testing.assert_allclose(r1, r2, rtol=1e-10, atol=1e-10)
+        np.testing.assert_allclose(i1["leakage"], i2["leakage"], rtol=1e-9, atol=1e-10)
+        assert (te1 == te2).all() and (tr1 == tr2).all()
+        for key in ("q", "t", "cycle_start_q", "y", "y0", "waypoints"):
+            setattr(slow.core, key, getattr(fast.core, key).copy())
+    assert fast.core._kernel and not slow.core._kernel
