@@ -20,15 +20,15 @@ from ..robots.puma560 import puma_model
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 
 
-@njit(cache=True)
-def _model(kind, q, P1, P2, P3, y, J, M, need_M):
+@njit(cache=True, error_model="numpy", inline="always")
+def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     if kind == 0:
-        planar_model(q, P1, P2, P3, y, J, M, need_M)
+        planar_model(q, P1, P2, P3, y, J, M, need_M, T)
     else:
         puma_model(q, y, J, M, need_M)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def reference(wp, seg, t, y_d, yd_dot):
     """y_d(t), y_d'(t) through the waypoints wp (W, m), rest to rest (as tasks.evaluate)."""
     legs = wp.shape[0] - 1
@@ -45,94 +45,136 @@ def reference(wp, seg, t, y_d, yd_dot):
         yd_dot[k] = d * ds / seg
 
 
-@njit(cache=True)
-def _matrix(code, J, M, Dh, w, damping, Jinv):
+@njit(cache=True, error_model="numpy", inline="always")
+def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     if code == 0:
-        return inv.extended_jacobian_inverse(J, Dh, Jinv)
+        return inv.extended_jacobian_inverse(J, Dh, Jinv, W)
     if code == 1:
-        return inv.pseudo_inverse(J, Jinv)
+        return inv.pseudo_inverse(J, Jinv, W)
     if code == 2:
-        return inv.dynamically_consistent_inverse(J, M, Jinv)
+        return inv.dynamically_consistent_inverse(J, M, Jinv, W)
     if code == 3:
-        return inv.damped_least_squares(J, damping, Jinv)
-    P = np.empty_like(Jinv)
-    if not inv.pseudo_inverse(J, P) or not inv.dynamically_consistent_inverse(J, M, Jinv):
+        return inv.damped_least_squares(J, damping, Jinv, W)
+    if not inv.pseudo_inverse(J, P, W) or not inv.dynamically_consistent_inverse(J, M, Jinv, W):
         return False
-    Jinv[:, :] = (1 - w) * P + w * Jinv
+    for i in range(Jinv.shape[0]):
+        for j in range(Jinv.shape[1]):
+            Jinv[i, j] = (1 - w) * P[i, j] + w * Jinv[i, j]
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _qdot(kind, P1, P2, P3, code, Dh, a, null_scale, damping, gamma, wp, seg, t, q,
-          y, J, M, Jinv, y_d, yd_dot, out):
-    _model(kind, q, P1, P2, P3, y, J, M, code == 2 or code == 4)
+          y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
+    """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
+    m, n = J.shape
+    _model(kind, q, P1, P2, P3, y, J, M, code == 2 or code == 4, T)
     reference(wp, seg, t, y_d, yd_dot)
-    v = yd_dot - gamma * (y - y_d)
+    for k in range(m):
+        v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
     if code == 0:
-        return inv.extended_velocity(J, Dh, v, out)
-    if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv):
+        return inv.extended_velocity(J, Dh, v, out, W)
+    if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
-    out[:] = Jinv @ v
-    if code != 4:
-        out += null_scale * (a - Jinv @ (J @ a))
-    for x in out:
-        if not np.isfinite(x):
+    for k in range(m):  # v <- v - null_scale J a (the null-space term folded in)
+        if code != 4:
+            s = 0.0
+            for j in range(n):
+                s += J[k, j] * a[j]
+            v[k] -= null_scale * s
+    for i in range(n):
+        s = null_scale * a[i] if code != 4 else 0.0
+        for k in range(m):
+            s += Jinv[i, k] * v[k]
+        if not np.isfinite(s):
             return False
+        out[i] = s
     return True
 
 
-@njit(cache=True)
-def kinematic_step(kind, P1, P2, P3, code, Dh, null_scale, damping, gamma, dt, substeps,
-                   t, q, a, waypoints, seg, duration, y0, start_q, w_error, w_leakage, high,
-                   q_out, y_out, task_error, leak, drift, ee, obs, reward, ok):
-    """One env step of every row; outputs after ``q_out``; ok[i] False: redo row i in numpy."""
+#: indices of the scalar parameters in ``kinematic_step``'s ``fpar``
+FPAR = ("null_scale", "damping", "gamma", "dt", "residual_scale", "segment_time", "duration",
+        "w_error", "w_leakage")
+
+
+@njit(cache=True, error_model="numpy")
+def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, waypoints, y0,
+                   start_q, high, out):
+    """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
+    delta, drift, ee displacement, reward, q(t + dt), k(q), observation. ok 0: redo in numpy.
+    For "ej", C0 (p, s) is the Ritz baseline and Dh = (C0 + residual_scale a)^T."""
     N, n = q.shape
     m = waypoints.shape[2]
-    y, y_d, yd_dot = np.empty(m), np.empty(m), np.empty(m)
-    J, M, Jinv = np.empty((m, n)), np.empty((n, n)), np.empty((n, m))
+    null_scale, damping, gamma, dt, rs, seg, duration, w_error, w_leakage = fpar
+    y, y_d, yd_dot, v = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
     k1, k2, k3, k4, x = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    W, T = np.empty((inv.WORK, n, n)), np.empty((n + 1, n))
+    s_ = n - m
+    Q = np.empty(n)
+    Di = np.zeros((s_, n))
+    ai = np.empty(a_raw.shape[1])
     h = dt / substeps
+    D = high.shape[0]
     for i in range(N):
-        wp, ai, Di = waypoints[i], a[i], Dh[i]
-        qi, ti, good = q[i].copy(), t[i], True
+        for k in range(ai.shape[0]):
+            ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
+        if code == 0:
+            for j in range(n):
+                for k in range(s_):
+                    Di[k, j] = C0[j, k] + rs * ai[j * s_ + k]
+        wp = waypoints[i]
+        qi, ti, good = Q, t[i], True
+        for k in range(n):
+            qi[k] = q[i, k]
         for _ in range(substeps):
             good = _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma, wp, seg,
-                         ti, qi, y, J, M, Jinv, y_d, yd_dot, k1)
-            x[:] = qi + h / 2 * k1
+                         ti, qi, y, J, M, Jinv, y_d, yd_dot, k1, W, P, T, v)
+            for k in range(n):
+                x[k] = qi[k] + h / 2 * k1[k]
             good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k2)
-            x[:] = qi + h / 2 * k2
+                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k2,
+                                  W, P, T, v)
+            for k in range(n):
+                x[k] = qi[k] + h / 2 * k2[k]
             good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k3)
-            x[:] = qi + h * k3
+                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k3,
+                                  W, P, T, v)
+            for k in range(n):
+                x[k] = qi[k] + h * k3[k]
             good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h, x, y, J, M, Jinv, y_d, yd_dot, k4)
+                                  wp, seg, ti + h, x, y, J, M, Jinv, y_d, yd_dot, k4, W, P, T, v)
             if not good:
                 break
-            qi += h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
+            for k in range(n):
+                qi[k] += h / 6 * (k1[k] + 2 * k2[k] + 2 * k3[k] + k4[k])
             ti += h
-        ok[i] = good
+        o = out[i]
+        o[0] = 0.0
         if not good:
             continue
         t_new = t[i] + dt
-        q_out[i] = qi
-        _model(kind, qi, P1, P2, P3, y, J, M, True)
+        _model(kind, qi, P1, P2, P3, y, J, M, True, T)
         reference(wp, seg, t_new, y_d, yd_dot)
-        if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv):
-            ok[i] = False
+        if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue
-        y_out[i] = y
-        e = y - y_d
-        task_error[i] = np.sqrt(np.sum(e * e))
-        leak[i] = inv.leakage(J, M, Jinv)
-        dq = qi - start_q[i]
-        drift[i] = np.sqrt(np.sum(dq * dq))
-        dy = y - y0[i]
-        ee[i] = np.sqrt(np.sum(dy * dy))
-        reward[i] = -(w_error * task_error[i] ** 2 + w_leakage * leak[i]) * dt
-        o = obs[i]
-        o[:n], o[n:2 * n] = np.sin(qi), np.cos(qi)
-        o[2 * n:2 * n + m], o[2 * n + m:2 * n + 2 * m] = e, yd_dot
-        o[-1] = min(t_new / duration, 1.0)
-        for k in range(o.shape[0]):
-            o[k] = min(max(o[k], -high[k]), high[k])
+        b = 6 + n + m
+        ob = o[b:b + D]
+        e2, d2, ee2 = 0.0, 0.0, 0.0
+        for k in range(m):
+            e = y[k] - y_d[k]
+            e2 += e * e
+            ee2 += (y[k] - y0[i, k]) ** 2
+            ob[2 * n + k], ob[2 * n + m + k] = e, yd_dot[k]
+            o[6 + n + k] = y[k]
+        for k in range(n):
+            d2 += (qi[k] - start_q[i, k]) ** 2
+            ob[k], ob[n + k] = np.sin(qi[k]), np.cos(qi[k])
+            o[6 + k] = qi[k]
+        o[1], o[3], o[4] = np.sqrt(e2), np.sqrt(d2), np.sqrt(ee2)
+        o[2] = inv.leakage(J, M, Jinv, W)
+        o[5] = -(w_error * o[1] ** 2 + w_leakage * o[2]) * dt
+        ob[D - 1] = min(t_new / duration, 1.0)
+        for k in range(D):
+            ob[k] = min(max(ob[k], -high[k]), high[k])
+        o[0] = 1.0

@@ -338,41 +338,40 @@ class KinematicCore(ArmCore):
                                                                                      "dc"):
             return None
         kind, params = model()
-        N, n, m = self.num, self.robot.n, self.robot.m
-        out = (np.empty((N, n)), np.empty((N, m)), np.empty(N), np.empty(N), np.empty(N),
-               np.empty(N), np.empty((N, self.obs_high.size)), np.empty(N),
-               np.empty(N, dtype=np.bool_))
-        return kind, params, CODES[inverse.name], out
+        n, m = self.robot.n, self.robot.m
+        C0 = inverse.map.coefficients if inverse.name == "ej" else np.zeros((n, 1))
+        fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.gamma,
+                         self.dt, getattr(inverse, "residual_scale", 0.0), self.segment_time,
+                         0.0, self.reward_weights.w_error, self.reward_weights.w_leakage])
+        out = np.empty((self.num, 6 + n + m + self.obs_high.size))
+        return kind, params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, out
 
     def step(self, a):
         if not self._kernel:
             return super().step(a)
         from .compiled import kinematic_step
 
-        a = self._prepare(a)
-        kind, (P1, P2, P3), code, out = self._kernel
-        q_out, y_out, task_error, leak, drift, ee, obs, reward, ok = out
-        inv = self.inverse
-        Dh = (inv.Dh(self.q, a) if code == 0 else np.zeros((self.num, 1, self.robot.n)))
-        rw = self.reward_weights
-        kinematic_step(kind, P1, P2, P3, code, np.ascontiguousarray(Dh),
-                       inv.null_scale, getattr(inv, "damping", 0.0), self.gamma, self.dt,
-                       self.substeps, self.t, self.q, a, self.waypoints, self.segment_time,
-                       self.reference_duration, self.y0, self.cycle_start_q, rw.w_error,
-                       rw.w_leakage, self.obs_high, *out)
+        if self.residual_mode == "episode":
+            a = self._prepare(a)  # the kernel clips
+        kind, (P1, P2, P3), code, C0, fpar, out = self._kernel
+        fpar[6] = self.reference_duration
+        kinematic_step(kind, P1, P2, P3, code, C0, fpar, self.substeps, self.t, self.q, a,
+                       self.waypoints, self.y0, self.cycle_start_q, self.obs_high, out)
+        n, m = self.robot.n, self.robot.m
+        ok = out[:, 0] > 0
         if not ok.all():  # redo in numpy, keeping the compiled rows
-            self._kernel_rows = (ok.copy(), q_out.copy())
+            self._kernel_rows = (ok, out[:, 6:6 + n].copy())
             try:
-                return self._step(a)
+                return self._step(self._prepare(a))
             finally:
                 self._kernel_rows = None
-        self.q, self.y = q_out.copy(), y_out.copy()
+        self.last_action = a
+        self.q, self.y = out[:, 6:6 + n].copy(), out[:, 6 + n:6 + n + m].copy()
         self.t += self.dt
-        info = {"t": self.t.copy(), "task_error": task_error.copy(), "leakage": leak.copy(),
-                "drift": drift.copy(), "cycle": self.cycle.copy(),
-                "ee_displacement": ee.copy(), "q": self.q.copy()}
-        return self._finish(obs.copy(), reward.copy(), np.zeros(self.num, dtype=bool), info,
-                            {}, {})
+        info = {"t": self.t.copy(), "task_error": out[:, 1].copy(), "leakage": out[:, 2].copy(),
+                "drift": out[:, 3].copy(), "cycle": self.cycle.copy(),
+                "ee_displacement": out[:, 4].copy(), "q": self.q.copy()}
+        return self._finish(out[:, 6 + n + m:].copy(), out[:, 5].copy(), ~ok, info, {}, {})
 
 
 class DynamicCore(ArmCore):

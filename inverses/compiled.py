@@ -1,10 +1,11 @@
 """Compiled (numba) kernels of the inverses for one small matrix at a time, for inner loops.
 
 The same formulas as :mod:`ikgym.inverses.pseudo` and :mod:`ikgym.inverses.extended`, by
-Gaussian elimination with partial pivoting on k <= 7 matrices, with no checks beyond a flag: each
-returns False where a pivot vanishes or the result blows up (|entry| >= ``BLOW_UP``), and the
-caller then takes the validated path, which either gives the value or says why the configuration
-is singular. The tests check these kernels against the numpy ones.
+Gaussian elimination with partial pivoting on small matrices, allocation-free (``W`` is a work
+array of shape (WORK, K, K), K >= n), with no checks beyond a flag: each returns False where a
+pivot vanishes or the result blows up (|entry| >= ``BLOW_UP``); the caller then takes the
+validated path, which gives the value or says why the configuration is singular. The tests check
+these kernels against the numpy ones.
 """
 
 from __future__ import annotations
@@ -14,14 +15,25 @@ from numba import njit
 
 #: a result entry this large counts as blown up (the validated path decides)
 BLOW_UP = 1e6
+#: work matrices the kernels need
+WORK = 6
 
 
-@njit(cache=True)
-def solve(A, B, X):
-    """X = A^-1 B for A (k, k), B (k, r) (A and B left untouched); False if a pivot is 0."""
+def work(n: int) -> np.ndarray:
+    """A work array for matrices up to n x n."""
+    return np.empty((WORK, n, n))
+
+
+@njit(cache=True, error_model="numpy")
+def solve(A, B, X, a):
+    """X = A^-1 B for A (k, k), B (k, r), using ``a`` (>= k x k) as scratch; False if a
+    pivot is 0. X may not alias B's rows... it may be B itself."""
     k, r = A.shape[0], B.shape[1]
-    a = A.copy()
-    X[:, :] = B
+    for i in range(k):
+        for j in range(k):
+            a[i, j] = A[i, j]
+        for j in range(r):
+            X[i, j] = B[i, j]
     for c in range(k):
         p = c
         for i in range(c + 1, k):
@@ -50,88 +62,142 @@ def solve(A, B, X):
     return True
 
 
-@njit(cache=True)
-def _finite_below(X, bound):
-    for v in X.flat:
-        if not abs(v) < bound:  # also NaN
-            return False
+@njit(cache=True, error_model="numpy")
+def _gram(A, B, G):
+    """G = A B^T."""
+    for i in range(A.shape[0]):
+        for j in range(B.shape[0]):
+            s = 0.0
+            for k in range(A.shape[1]):
+                s += A[i, k] * B[j, k]
+            G[i, j] = s
+
+
+@njit(cache=True, error_model="numpy")
+def _transpose_into(X, out):
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            out[j, i] = X[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def _bounded(X):
+    for i in range(X.shape[0]):
+        for j in range(X.shape[1]):
+            if not abs(X[i, j]) < BLOW_UP:  # also NaN
+                return False
     return True
 
 
-@njit(cache=True)
-def pseudo_inverse(J, out):
+@njit(cache=True, error_model="numpy")
+def pseudo_inverse(J, out, W):
     """out = J^T (J J^T)^-1, shape (n, m)."""
-    Xt = np.empty((J.shape[0], J.shape[1]))
-    if not solve(J @ J.T, J, Xt):
+    m, n = J.shape
+    G, Xt = W[0, :m, :m], W[1, :m, :n]
+    _gram(J, J, G)
+    if not solve(G, J, Xt, W[2]):
         return False
-    out[:, :] = Xt.T
-    return _finite_below(out, BLOW_UP)
+    _transpose_into(Xt, out)
+    return _bounded(out)
 
 
-@njit(cache=True)
-def dynamically_consistent_inverse(J, M, out):
+@njit(cache=True, error_model="numpy")
+def dynamically_consistent_inverse(J, M, out, W):
     """out = M^-1 J^T (J M^-1 J^T)^-1, shape (n, m)."""
     m, n = J.shape
-    MinvJt = np.empty((n, m))
-    if not solve(M, np.ascontiguousarray(J.T), MinvJt):
+    Jt, MinvJt = W[0, :n, :m], W[1, :n, :m]
+    _transpose_into(J, Jt)
+    if not solve(M, Jt, MinvJt, W[2]):
         return False
-    Xt = np.empty((m, n))
-    if not solve(J @ MinvJt, np.ascontiguousarray(MinvJt.T), Xt):
+    G, Xt, B = W[3, :m, :m], W[4, :m, :n], W[5, :m, :n]
+    for i in range(m):  # G = J M^-1 J^T, B = (M^-1 J^T)^T
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += J[i, k] * MinvJt[k, j]
+            G[i, j] = s
+        for k in range(n):
+            B[i, k] = MinvJt[k, i]
+    if not solve(G, B, Xt, W[2]):
         return False
-    out[:, :] = Xt.T
-    return _finite_below(out, BLOW_UP)
+    _transpose_into(Xt, out)
+    return _bounded(out)
 
 
-@njit(cache=True)
-def damped_least_squares(J, damping, out):
+@njit(cache=True, error_model="numpy")
+def damped_least_squares(J, damping, out, W):
     """out = J^T (J J^T + damping^2 I)^-1 (defined everywhere)."""
-    m = J.shape[0]
-    G = J @ J.T
+    m, n = J.shape
+    G, Xt = W[0, :m, :m], W[1, :m, :n]
+    _gram(J, J, G)
     for i in range(m):
         G[i, i] += damping * damping
-    Xt = np.empty((m, J.shape[1]))
-    if not solve(G, J, Xt):
+    if not solve(G, J, Xt, W[2]):
         return False
-    out[:, :] = Xt.T
+    _transpose_into(Xt, out)
     return True
 
 
-@njit(cache=True)
-def extended_jacobian_inverse(J, Dh, out):
+@njit(cache=True, error_model="numpy")
+def _extended(J, Dh, Jbar):
+    m, n = J.shape
+    for j in range(n):
+        for i in range(m):
+            Jbar[i, j] = J[i, j]
+        for i in range(n - m):
+            Jbar[m + i, j] = Dh[i, j]
+
+
+@njit(cache=True, error_model="numpy")
+def extended_jacobian_inverse(J, Dh, out, W):
     """out = the m first columns of [J; Dh]^-1, shape (n, m)."""
     m, n = J.shape
-    Jbar = np.empty((n, n))
-    Jbar[:m], Jbar[m:] = J, Dh
-    E = np.zeros((n, m))
+    Jbar, E = W[0, :n, :n], W[1, :n, :m]
+    _extended(J, Dh, Jbar)
+    E[:, :] = 0.0
     for i in range(m):
         E[i, i] = 1.0
-    if not solve(Jbar, E, out):
+    if not solve(Jbar, E, out, W[2]):
         return False
-    return _finite_below(out, BLOW_UP)
+    return _bounded(out)
 
 
-@njit(cache=True)
-def extended_velocity(J, Dh, v, out):
+@njit(cache=True, error_model="numpy")
+def extended_velocity(J, Dh, v, out, W):
     """out = q' with [J; Dh] q' = [v; 0]; False where |q'|^2 >= 1e12 or a pivot vanishes."""
     m, n = J.shape
-    Jbar = np.empty((n, n))
-    Jbar[:m], Jbar[m:] = J, Dh
-    rhs = np.zeros((n, 1))
-    rhs[:m, 0] = v
-    X = np.empty((n, 1))
-    if not solve(Jbar, rhs, X):
+    Jbar, rhs, X = W[0, :n, :n], W[1, :n, :1], W[3, :n, :1]
+    _extended(J, Dh, Jbar)
+    for i in range(n):
+        rhs[i, 0] = v[i] if i < m else 0.0
+    if not solve(Jbar, rhs, X, W[2]):
         return False
-    out[:] = X[:, 0]
-    return np.sum(out * out) < 1e12
+    s = 0.0
+    for i in range(n):
+        out[i] = X[i, 0]
+        s += X[i, 0] * X[i, 0]
+    return s < 1e12
 
 
-@njit(cache=True)
-def leakage(J, M, Jinv):
-    """delta = |J M^-1 (I - J^T J#^T)|_F^2."""
+@njit(cache=True, error_model="numpy")
+def leakage(J, M, Jinv, W):
+    """delta = |J M^-1 (I - J^T J#^T)|_F^2 = |A - (A J^T) J#^T|_F^2 with A = J M^-1."""
     m, n = J.shape
-    MinvJt = np.empty((n, m))
-    if not solve(M, np.ascontiguousarray(J.T), MinvJt):
+    Jt, MinvJt, AJt = W[0, :n, :m], W[1, :n, :m], W[3, :m, :m]
+    _transpose_into(J, Jt)
+    if not solve(M, Jt, MinvJt, W[2]):
         return np.inf
-    JMinv = MinvJt.T
-    R = JMinv - (JMinv @ J.T) @ Jinv.T
-    return np.sum(R * R)
+    for i in range(m):  # A = MinvJt^T; AJt = A J^T
+        for j in range(m):
+            s = 0.0
+            for k in range(n):
+                s += MinvJt[k, i] * J[j, k]
+            AJt[i, j] = s
+    total = 0.0
+    for i in range(m):
+        for k in range(n):
+            s = MinvJt[k, i]
+            for j in range(m):
+                s -= AJt[i, j] * Jinv[k, j]
+            total += s * s
+    return total

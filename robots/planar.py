@@ -132,25 +132,31 @@ class PlanarArm(Manipulator):
         return self.g * (self.lengths * np.cos(th)) @ self._G
 
 
-@njit(cache=True)
-def planar_model(q, lengths, B2, I, y, J, M, need_M):
+@njit(cache=True, error_model="numpy")
+def planar_model(q, lengths, B2, rot, y, J, M, need_M, T):
     """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration, into y, J, M: the
-    formulas of :class:`PlanarArm` (column k of J = sum_{j >= k} l_j u_perp(theta_j))."""
+    formulas of :class:`PlanarArm` (column k of J = sum_{j >= k} l_j u_perp(theta_j);
+    M_kl = sum_{j j'} B[j j', k l] l_j l_j' cos(theta_j - theta_j') + I_kl). T: work array
+    (n + 1, n)."""
     n = q.shape[0]
-    th = np.cumsum(q)
-    lc, ls = lengths * np.cos(th), lengths * np.sin(th)
+    th = 0.0
+    for j in range(n):
+        th += q[j]
+        T[0, j] = th
     sx, sy = 0.0, 0.0
     for k in range(n - 1, -1, -1):
-        sx += lc[k]
-        sy += ls[k]
+        sx += lengths[k] * np.cos(T[0, k])
+        sy += lengths[k] * np.sin(T[0, k])
         J[0, k], J[1, k] = -sy, sx
     y[0], y[1] = sx, sy
     if need_M:
-        c = np.empty(n * n)
         for j in range(n):
             for jj in range(n):
-                c[j * n + jj] = lengths[j] * lengths[jj] * np.cos(th[j] - th[jj])
-        flat = c @ B2
+                T[1 + j, jj] = lengths[j] * lengths[jj] * np.cos(T[0, j] - T[0, jj])
         for k in range(n):
             for l_ in range(n):
-                M[k, l_] = flat[k * n + l_] + I[k, l_]
+                s = 0.0
+                for j in range(n):
+                    for jj in range(n):
+                        s += T[1 + j, jj] * B2[j * n + jj, k * n + l_]
+                M[k, l_] = s + rot[k, l_]

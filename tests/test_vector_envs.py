@@ -298,10 +298,54 @@ def test_compiled_step_agrees_with_numpy(robot, inverse, task, monkeypatch):
     fast.reset(seed=1), slow.reset(seed=1)
     for a in actions:
         (o1, r1, te1, tr1, i1), (o2, r2, te2, tr2, i2) = fast.step(a), slow.step(a)
-        np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-10)
-        np.testing.assert_allclose(r1, r2, rtol=1e-10, atol=1e-10)
-        np.testing.assert_allclose(i1["leakage"], i2["leakage"], rtol=1e-9, atol=1e-10)
+        # one step from the same state; random null-space actions pass near singular
+        # configurations, where rounding grows with the conditioning (the kernels themselves
+        # agree to 1e-13: test_compiled_kernels_agree_with_numpy)
+        np.testing.assert_allclose(o1, o2, rtol=0, atol=1e-8)
+        np.testing.assert_allclose(r1, r2, rtol=1e-8, atol=1e-10)
+        np.testing.assert_allclose(i1["leakage"], i2["leakage"], rtol=1e-8, atol=1e-10)
         assert (te1 == te2).all() and (tr1 == tr2).all()
         for key in ("q", "t", "cycle_start_q", "y", "y0", "waypoints"):
             setattr(slow.core, key, getattr(fast.core, key).copy())
     assert fast.core._kernel and not slow.core._kernel
+
+
+@pytest.mark.parametrize("robot", ["planar3r", "puma560"])
+def test_compiled_kernels_agree_with_numpy(robot):
+    """Model, inverses and leakage of the numba kernels against the numpy ones."""
+    from ikgym.envs.compiled import _model
+    from ikgym.inverses import compiled as C
+    from ikgym.inverses import (
+        damped_least_squares,
+        dynamically_consistent_inverse,
+        extended_jacobian_inverse,
+        leakage,
+        pseudo_inverse,
+    )
+    from ikgym.robots import make_robot
+
+    r = make_robot(robot)
+    kind, (P1, P2, P3) = r.compiled_model()
+    n, m = r.n, r.m
+    W, T = C.work(n), np.empty((n + 1, n))
+    y, J, M, out = np.empty(m), np.empty((m, n)), np.empty((n, n)), np.empty((n, m))
+    rng = np.random.default_rng(5)
+    Dh = rng.normal(size=(n - m, n))
+    for q in rng.uniform(0.1, 1.4, (50, n)):
+        _model(kind, q, P1, P2, P3, y, J, M, True, T)
+        terms = r.terms(q)
+        for got, want in ((y, terms.y), (J, terms.J), (M, terms.M)):
+            np.testing.assert_allclose(got, want, rtol=1e-13, atol=1e-14)
+        for kernel, ref in (
+            (lambda o: C.pseudo_inverse(J, o, W), pseudo_inverse(J)),
+            (lambda o: C.dynamically_consistent_inverse(J, M, o, W),
+             dynamically_consistent_inverse(J, M)),
+            (lambda o: C.damped_least_squares(J, 0.05, o, W), damped_least_squares(J, 0.05)),
+            (lambda o: C.extended_jacobian_inverse(J, Dh, o, W),
+             extended_jacobian_inverse(J, Dh)),
+        ):
+            assert kernel(out)
+            np.testing.assert_allclose(out, ref, rtol=0, atol=1e-12 * np.abs(ref).max())
+            assert C.leakage(J, M, out, W) == pytest.approx(leakage(J, M, ref), rel=1e-11)
+    J[:] = 0.0  # a zero Jacobian: flagged, never NaN
+    assert not C.pseudo_inverse(J, out, W)
