@@ -61,7 +61,10 @@ def rollout(env, policy, seed: int = 0) -> Trace:
 
 
 def make_env(scenario: str, robot: str, method: Method, ritz_map, quick: bool, cycles: int):
-    common = {"inverse": method.inverse, "ritz_map": ritz_map, **method.env_kwargs}
+    # the numpy/LAPACK step: the leaderboard's reference arithmetic (the compiled kernel agrees
+    # to rounding, which shows in the DC leakage, an exact zero printed as 1e-31)
+    common = {"inverse": method.inverse, "ritz_map": ritz_map, "kernel": "numpy",
+              **method.env_kwargs}
     if scenario == "ik":
         return KinematicEnv(robot, task="reach", **common)
     if scenario == "cycle":

@@ -28,6 +28,9 @@ from .tasks import (
 RESIDUAL_MODES = ("step", "episode")
 BACKENDS = ("analytic", "pymunk")
 RENDER_MODES = ("rgb_array", "human")
+#: "numba": the compiled step where it exists (kinematic envs, planar arms and the PUMA), else
+#: numpy; "numpy": always the numpy/LAPACK path (the leaderboard's reference arithmetic)
+KERNELS = ("numba", "numpy")
 #: bound on the task-error and reference-rate entries of the observation (clipped to it)
 TASK_BOUND = 10.0
 #: bound on the joint-rate entries of the dynamic envs' observation
@@ -63,7 +66,7 @@ class ArmCore:
                  degree: int = 2, residual_scale: float = 0.1, null_scale: float = 1.0,
                  damping: float = 0.05, blend: tuple = ("pinv", "dc"),
                  residual_mode: str = "step", gamma: float = 0.5,
-                 render_mode: str | None = None, **flat):
+                 render_mode: str | None = None, kernel: str = "numba", **flat):
         self.num = positive_int(num, "num_envs")
         self.robot = make_robot(robot)
         self.given = set(flat) | {k for k, v in (("scenario", scenario),
@@ -79,6 +82,7 @@ class ArmCore:
                              f"{type(self).__name__.replace('Core', 'Env')}")
         choice(self.scenario.task, "task", self.tasks)
         self.residual_mode = choice(residual_mode, "residual_mode", RESIDUAL_MODES)
+        self.kernel = choice(kernel, "kernel", KERNELS)
         if render_mode is not None:
             choice(render_mode, "render_mode", RENDER_MODES + ("None",))
         self.render_mode = render_mode
@@ -318,8 +322,6 @@ class KinematicCore(ArmCore):
         return q, self.qd
 
     # -- the compiled path ----------------------------------------------------------------------
-    compiled = True  #: class switch: False runs every step through numpy
-
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._kernel, self._kernel_rows = self._setup_kernel() or False, None
@@ -330,7 +332,7 @@ class KinematicCore(ArmCore):
         from .compiled import CODES
 
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
-        if not self.compiled or model is None or inverse.name not in CODES:
+        if self.kernel != "numba" or model is None or inverse.name not in CODES:
             return None
         if inverse.name == "ej" and not isinstance(inverse.map.basis, Linear):
             return None

@@ -282,18 +282,16 @@ def test_sb3_vec_env_runs_ppo_under_vec_check_nan():
 @pytest.mark.parametrize("robot", ["planar3r", "puma560"])
 @pytest.mark.parametrize("inverse", INVERSES)
 @pytest.mark.parametrize("task", ["reach", "cycle"])
-def test_compiled_step_agrees_with_numpy(robot, inverse, task, monkeypatch):
+def test_compiled_step_agrees_with_numpy(robot, inverse, task):
     """The numba kernel and the numpy path give the same step from the same state (random
     actions, 4 rows, an autoreset in the cycle task). The state is copied over after every
     step: along some random-action runs the null-space flow amplifies rounding by ~100 a step,
     which is the flow's, not the kernels'."""
-    from ikgym.envs.core import KinematicCore
     from ikgym.envs.vector import KinematicVectorEnv
 
     kwargs = {"task": task, "random_target": task == "reach", "cycles": 1, "segment_time": 0.2}
     fast = KinematicVectorEnv(4, robot, inverse, **kwargs)
-    monkeypatch.setattr(KinematicCore, "compiled", False)
-    slow = KinematicVectorEnv(4, robot, inverse, **kwargs)
+    slow = KinematicVectorEnv(4, robot, inverse, kernel="numpy", **kwargs)
     actions = np.random.default_rng(2).uniform(-1, 1, (15, 4) + fast.single_action_space.shape)
     fast.reset(seed=1), slow.reset(seed=1)
     for a in actions:
