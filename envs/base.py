@@ -24,8 +24,8 @@ def check_actions(action, shape: tuple, rows: bool) -> np.ndarray:
         raise ValueError(f"actions must be real numbers (float), got dtype {raw.dtype}")
     if raw.shape != shape:
         raise ValueError(f"action{'s' if rows else ''} must have shape {shape}, got {raw.shape}")
-    a = raw.astype(float)
-    if not np.all(np.isfinite(a)):
+    a = raw.astype(np.float64)
+    if not np.isfinite(a).all():
         if rows:
             i = int(np.flatnonzero(~np.all(np.isfinite(a), axis=-1))[0])
             raise ValueError(f"actions must be finite; row {i} is {raw[i].tolist()!r}")
@@ -90,10 +90,11 @@ class ArmEnv(gym.Env):
         a = check_actions(action, self.action_space.shape, rows=False)
         obs, reward, terminated, truncated, info = self.core.step(a[None])
         info = _row(info, 0)
-        if not terminated[0]:
-            self.path.append(self.core.y[0].copy())
-        self._needs_reset = bool(terminated[0] or truncated[0])
-        return obs[0], float(reward[0]), bool(terminated[0]), bool(truncated[0]), info
+        terminated, truncated = bool(terminated[0]), bool(truncated[0])
+        if not terminated:
+            self.path.append(self.core.y[0])
+        self._needs_reset = terminated or truncated
+        return obs[0], float(reward[0]), terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:
@@ -122,10 +123,13 @@ class ArmEnv(gym.Env):
 
 def _row(info: dict, i: int) -> dict:
     """Row i of the batched info as the single env's dict of scalars."""
-    out = {key: (info[key][i].copy() if key == "q" else info[key][i].item())
-           for key in ("t", "task_error", "leakage", "drift", "cycle", "ee_displacement", "q")}
-    if "closure_error" in info and np.isfinite(info["closure_error"][i]):
-        out["closure_error"] = float(info["closure_error"][i])
+    out = {"t": float(info["t"][i]), "task_error": float(info["task_error"][i]),
+           "leakage": float(info["leakage"][i]), "drift": float(info["drift"][i]),
+           "cycle": int(info["cycle"][i]), "ee_displacement": float(info["ee_displacement"][i]),
+           "q": info["q"][i]}
+    closure = info.get("closure_error")
+    if closure is not None and closure[i] == closure[i]:  # not NaN
+        out["closure_error"] = float(closure[i])
     for key in ("singular", "diverged"):
         if i in info.get(key, ()):
             out[key] = info[key][i]

@@ -11,6 +11,7 @@ import numpy as np
 
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
+from .compiled import CODES, kinematic_step
 from .config import Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import _repair, _safe, make_inverse
 from .tasks import (
@@ -229,8 +230,9 @@ class ArmCore:
     def _finish(self, obs, reward, failed, info, singular, diverged):
         """Cycle closures, the reward of ended rows, truncation."""
         ok = ~failed
-        closure = np.full(self.num, np.nan)
+        closure = None
         if self.task == "cycle":
+            closure = np.full(self.num, np.nan)
             legs_done = np.round(self.t / self.segment_time, 9).astype(int)
             ends = ok & (legs_done >= 3 * (self.cycle + 1))
             if ends.any():
@@ -238,8 +240,10 @@ class ArmCore:
                 reward[ends] -= self.reward_weights.w_closure * closure[ends] ** 2
                 self.cycle[ends] += 1
                 self.cycle_start_q[ends] = self.q[ends]
-        info["closure_error"] = closure
-        reward[failed] = self.reward_weights.singular
+        if closure is not None:
+            info["closure_error"] = closure
+        if singular or diverged:
+            reward[failed] = self.reward_weights.singular
         truncated = ok & (self.t >= self.reference_duration - 1e-9)
         info["singular"], info["diverged"] = singular, diverged
         return obs, reward, failed, truncated, info
@@ -325,11 +329,11 @@ class KinematicCore(ArmCore):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._kernel, self._kernel_rows = self._setup_kernel() or False, None
+        self._no_row = np.zeros(self.num, dtype=bool)
 
     def _setup_kernel(self):
         """The compiled kernel's fixed arguments, or None where it does not apply."""
         from ..fitting import Linear
-        from .compiled import CODES
 
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
         if self.kernel != "numba" or model is None or inverse.name not in CODES:
@@ -351,8 +355,6 @@ class KinematicCore(ArmCore):
     def step(self, a):
         if not self._kernel:
             return super().step(a)
-        from .compiled import kinematic_step
-
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
         kind, (P1, P2, P3), code, C0, fpar, out = self._kernel
@@ -360,9 +362,8 @@ class KinematicCore(ArmCore):
         kinematic_step(kind, P1, P2, P3, code, C0, fpar, self.substeps, self.t, self.q, a,
                        self.waypoints, self.y0, self.cycle_start_q, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
-        ok = out[:, 0] > 0
-        if not ok.all():  # redo in numpy, keeping the compiled rows
-            self._kernel_rows = (ok, out[:, 6:6 + n].copy())
+        if out[:, 0].min() <= 0:  # redo in numpy, keeping the compiled rows
+            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy())
             try:
                 return self._step(self._prepare(a))
             finally:
@@ -373,7 +374,8 @@ class KinematicCore(ArmCore):
         info = {"t": self.t.copy(), "task_error": out[:, 1].copy(), "leakage": out[:, 2].copy(),
                 "drift": out[:, 3].copy(), "cycle": self.cycle.copy(),
                 "ee_displacement": out[:, 4].copy(), "q": self.q.copy()}
-        return self._finish(out[:, 6 + n + m:].copy(), out[:, 5].copy(), ~ok, info, {}, {})
+        return self._finish(out[:, 6 + n + m:].copy(), out[:, 5].copy(), self._no_row, info,
+                            {}, {})
 
 
 class DynamicCore(ArmCore):

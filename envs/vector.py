@@ -74,7 +74,8 @@ class ArmVectorEnv(VectorEnv):
             fresh = self.core.info(np.zeros((self.num_envs, self.core.inverse.action_dim)))
             for key in INFO_KEYS:
                 info[key][restart] = fresh[key][restart]
-            info["closure_error"][restart] = np.nan
+            if "closure_error" in info:
+                info["closure_error"][restart] = np.nan
             for key in ("singular", "diverged"):
                 for i in restart:
                     info[key].pop(int(i), None)
@@ -83,7 +84,7 @@ class ArmVectorEnv(VectorEnv):
             terminated[restart] = truncated[restart] = False
         self._done = terminated | truncated
         return obs, reward, terminated, truncated, self._vector_info(
-            info, info["singular"], info["diverged"], info["closure_error"])
+            info, info["singular"], info["diverged"], info.get("closure_error"))
 
     def _vector_info(self, info, singular, diverged, closure) -> dict:
         everywhere = np.ones(self.num_envs, dtype=bool)

@@ -1,96 +1,116 @@
-"""Steps per second of the ikgym envs beside Gymnasium's Acrobot-v1, measured in one run.
+"""Steps per second of the ikgym envs beside Gymnasium's Acrobot-v1 and CartPoleVectorEnv.
 
-Run: ``python -m ikgym.benchmarks.perf.env_speed``. Unwrapped envs, zero actions, best of 3 runs.
+Run: ``python -m ikgym.benchmarks.perf.env_speed`` (about a minute). Prints, from one run:
+single-env steps/s of every id and inverse (unwrapped, zero actions, resets included, best of
+``REPEATS``); native vector-env steps/s at N = 1, 64, 1024, 4096 beside CartPoleVectorEnv; and
+the latency of the first and of later ``gym.make`` / ``gym.make_vec`` calls. Compilation (numba,
+cached on disk) is warmed up before timing.
 """
 
 from __future__ import annotations
 
-import math
 import time
 
 import gymnasium as gym
 import numpy as np
 
-import ikgym.envs  # noqa: F401  (registers the ids)
+from ikgym.envs import ENV_IDS, INVERSES
+
+REPEATS = 2
+SIZES = (1, 64, 1024, 4096)
 
 
-def steps_per_second(make, steps: int, repeats: int = 3) -> float:
+def zero_action(space):
+    return 1 if isinstance(space, gym.spaces.Discrete) else np.zeros(space.shape, space.dtype)
+
+
+def single_rate(env_id: str, steps: int, **kwargs) -> float:
+    env = gym.make(env_id, **kwargs).unwrapped
+    a = zero_action(env.action_space)
     best = 0.0
-    for _ in range(repeats):
-        env = make()
+    for _ in range(REPEATS + 1):  # the first round warms up
         env.reset(seed=0)
-        action = (1 if isinstance(env.action_space, gym.spaces.Discrete)
-                  else np.zeros(env.action_space.shape, env.action_space.dtype))
         t0 = time.perf_counter()
         for _ in range(steps):
-            _, _, terminated, truncated, _ = env.step(action)
+            _, _, terminated, truncated, _ = env.step(a)
             if terminated or truncated:
                 env.reset()
         best = max(best, steps / (time.perf_counter() - t0))
-        env.close()
+    env.close()
     return best
 
 
-CASES = (
-    ("Acrobot-v1", lambda: gym.make("Acrobot-v1").unwrapped, 5000),
-    ("ikgym/Planar3R-v0 ej", lambda: gym.make("ikgym/Planar3R-v0", inverse="ej").unwrapped, 3000),
-    ("ikgym/Planar3R-v0 dc", lambda: gym.make("ikgym/Planar3R-v0", inverse="dc").unwrapped, 3000),
-    ("ikgym/Puma560-v0 ej", lambda: gym.make("ikgym/Puma560-v0", inverse="ej").unwrapped, 3000),
-    ("ikgym/Planar3R-Dynamics-v0 analytic",
-     lambda: gym.make("ikgym/Planar3R-Dynamics-v0", inverse="ej").unwrapped, 300),
-    ("ikgym/Planar3R-Dynamics-v0 pymunk",
-     lambda: gym.make("ikgym/Planar3R-Dynamics-v0", inverse="ej", backend="pymunk").unwrapped,
-     300),
-)
+def vector_rate(make, num: int, seconds: float = 0.5) -> float:
+    env = make(num)
+    env.reset(seed=0)
+    a = np.zeros(env.action_space.shape, env.action_space.dtype)
+    if isinstance(env.single_action_space, gym.spaces.Discrete):
+        a = np.ones(num, dtype=env.action_space.dtype)
+    env.step(a)
+    best = 0.0
+    for _ in range(REPEATS):
+        steps, t0 = 0, time.perf_counter()
+        while steps == 0 or time.perf_counter() - t0 < seconds:
+            env.step(a)
+            steps += 1
+        best = max(best, steps * num / (time.perf_counter() - t0))
+    env.close()
+    return best
 
 
-def pure_python_rk4_floor(steps: int = 20_000) -> float:
-    """Microseconds per RK4 step of the 3R extended-Jacobian loop in plain Python floats (unit
-    links, eq. (22)'s c, no leakage, observation or Gymnasium overhead): a floor for any
-    numpy-free step, to compare with Acrobot's whole step."""
-    c = (0.485, -0.064, 0.107)
+def native(env_id: str, **kwargs):
+    return lambda num: gym.make_vec(env_id, num_envs=num,
+                                    vectorization_mode="vector_entry_point", **kwargs)
 
-    def qdot(q, y_d=(0.0, 1.6), gamma=0.5):
-        th, cs = 0.0, []
-        for qi in q:  # unit links: u(theta_i)
-            th += qi
-            cs.append((math.cos(th), math.sin(th)))
-        x = y = 0.0
-        jx, jy = [0.0] * 3, [0.0] * 3
-        for k in (2, 1, 0):  # column k of J = sum_{j >= k} u_perp(theta_j)
-            x, y = x + cs[k][0], y + cs[k][1]
-            jx[k], jy[k] = -y, x
-        A = [jx + [-gamma * (x - y_d[0])], jy + [-gamma * (y - y_d[1])], list(c) + [0.0]]
-        for i in range(3):  # Gauss-Jordan on [J; Dh | v]
-            p = max(range(i, 3), key=lambda r: abs(A[r][i]))
-            A[i], A[p] = A[p], A[i]
-            for r in range(3):
-                if r != i:
-                    f = A[r][i] / A[i][i]
-                    A[r] = [a - f * b for a, b in zip(A[r], A[i], strict=True)]
-        return [A[i][3] / A[i][i] for i in range(3)]
 
-    q, h = [0.5, 1.5, 1.0], 0.05
+def latency(fn) -> float:
     t0 = time.perf_counter()
-    for _ in range(steps):
-        k1 = qdot(q)
-        k2 = qdot([a + h / 2 * b for a, b in zip(q, k1, strict=True)])
-        k3 = qdot([a + h / 2 * b for a, b in zip(q, k2, strict=True)])
-        k4 = qdot([a + h * b for a, b in zip(q, k3, strict=True)])
-        q = [a + h / 6 * (b1 + 2 * b2 + 2 * b3 + b4)
-             for a, b1, b2, b3, b4 in zip(q, k1, k2, k3, k4, strict=True)]
-    return (time.perf_counter() - t0) / steps * 1e6
+    fn()
+    return (time.perf_counter() - t0) * 1e3
 
 
 def main() -> None:
-    rates = {name: steps_per_second(make, n) for name, make, n in CASES}
-    base = rates["Acrobot-v1"]
-    print(f"{'environment':40s} {'steps/s':>9s} {'vs Acrobot':>11s}")
-    for name, rate in rates.items():
-        print(f"{name:40s} {rate:9.0f} {rate / base:10.2f}x")
-    floor = pure_python_rk4_floor()
-    print(f"\nAcrobot-v1 step: {1e6 / base:.0f} us; a bare pure-Python RK4 step of the 3R EJ "
-          f"loop: {floor:.0f} us")
+    first_make = latency(lambda: gym.make("ikgym/Puma560-v0"))
+    later_make = min(latency(lambda: gym.make("ikgym/Puma560-v0")) for _ in range(5))
+    make_vec = latency(lambda: native("ikgym/Puma560-v0")(8))
+    make_vec_sync = latency(lambda: gym.make_vec("ikgym/Puma560-v0", num_envs=8,
+                                                 vectorization_mode="sync"))
+    print("latency [ms]: first gym.make('ikgym/Puma560-v0') after import "
+          f"{first_make:.0f}, later makes {later_make:.1f}; make_vec of 8 PUMA envs: native "
+          f"{make_vec:.1f}, sync {make_vec_sync:.1f}\n")
+
+    acrobot = single_rate("Acrobot-v1", 5000)
+    print(f"{'single env (unwrapped, zero action)':44s} {'steps/s':>9s} {'vs Acrobot':>11s}")
+    print(f"{'Acrobot-v1':44s} {acrobot:9.0f} {1.0:10.2f}x")
+    for env_id in ENV_IDS:
+        dynamic = "Dynamics" in env_id
+        for inverse in INVERSES:
+            for backend in (("analytic", "pymunk") if env_id == "ikgym/Planar3R-Dynamics-v0"
+                            else ("",)):
+                kwargs = {"inverse": inverse, **({"backend": backend} if backend else {})}
+                rate = single_rate(env_id, 150 if dynamic else 2000, **kwargs)
+                label = f"{env_id} {inverse} {backend}".strip()
+                print(f"{label:44s} {rate:9.0f} {rate / acrobot:10.2f}x")
+
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    cases = {
+        "CartPoleVectorEnv": CartPoleVectorEnv,
+        "ikgym/Planar3R-v0 ej": native("ikgym/Planar3R-v0", inverse="ej"),
+        "ikgym/Planar3R-v0 ej cycle": native("ikgym/Planar3R-v0", inverse="ej", task="cycle"),
+        "ikgym/Puma560-v0 ej": native("ikgym/Puma560-v0", inverse="ej"),
+        "ikgym/Planar3R-Dynamics-v0 ej": native("ikgym/Planar3R-Dynamics-v0", inverse="ej"),
+    }
+    print(f"\n{'native vector env, steps/s in total':32s}"
+          + "".join(f"{'N = ' + str(n):>13s}" for n in SIZES))
+    rates = {name: [vector_rate(make, n) for n in SIZES] for name, make in cases.items()}
+    for name, row in rates.items():
+        print(f"{name:32s}" + "".join(f"{r:13.0f}" for r in row))
+    cart = rates["CartPoleVectorEnv"]
+    for name, row in rates.items():
+        if name != "CartPoleVectorEnv":
+            print(f"{name:32s}" + "".join(f"{r / c:12.3f}x" for r, c in zip(row, cart,
+                                                                             strict=True)))
 
 
 if __name__ == "__main__":
