@@ -132,7 +132,7 @@ class PlanarArm(Manipulator):
         return self.g * (self.lengths * np.cos(th)) @ self._G
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", inline="always")
 def planar_model(q, lengths, B2, rot, y, J, M, need_M, T):
     """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration, into y, J, M: the
     formulas of :class:`PlanarArm` (column k of J = sum_{j >= k} l_j u_perp(theta_j);
