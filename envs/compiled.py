@@ -1,5 +1,6 @@
-"""The kinematic env's step compiled with numba: RK4, inverse, reward terms and observation of
-every row in one call (the same equations as :class:`~ikgym.envs.core.KinematicCore`).
+"""The env steps compiled with numba: RK4, inverse, reward terms and observation of every row
+in one call (the equations of :class:`~ikgym.envs.core.KinematicCore` and, for planar arms,
+:class:`~ikgym.envs.core.DynamicCore`).
 
 Rows the kernel cannot finish cleanly (a vanishing pivot or a blown-up J#) come back flagged;
 the core then steps them through the numpy path, which gives the value or the reason. Robots
@@ -13,7 +14,7 @@ import numpy as np
 from numba import njit
 
 from ..inverses import compiled as inv
-from ..robots.planar import planar_model
+from ..robots.planar import planar_dynamics, planar_model
 from ..robots.puma560 import puma_model
 
 #: inverse codes of the kernel
@@ -171,6 +172,160 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
             d2 += (qi[k] - start_q[i, k]) ** 2
             ob[k], ob[n + k] = np.sin(qi[k]), np.cos(qi[k])
             o[6 + k] = qi[k]
+        o[1], o[3], o[4] = np.sqrt(e2), np.sqrt(d2), np.sqrt(ee2)
+        o[2] = inv.leakage(J, M, Jinv, W)
+        o[5] = -(w_error * o[1] ** 2 + w_leakage * o[2]) * dt
+        ob[D - 1] = min(t_new / duration, 1.0)
+        for k in range(D):
+            ob[k] = min(max(ob[k], -high[k]), high[k])
+        o[0] = 1.0
+
+
+#: indices of the scalar parameters in ``dynamic_step``'s ``fpar``
+DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segment_time",
+            "duration", "w_error", "w_leakage", "gamma0_gain", "max_speed")
+
+
+@njit(cache=True, error_model="numpy")
+def _accel(P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref, wp, seg,
+           t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3):
+    """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
+    m, n = J.shape
+    planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
+    reference(wp, seg, t, y_d, yd_dot)
+    Jt, MJ, Lam, rhs, F = B1[:n, :m], B2_[:n, :m], B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
+    for i in range(n):
+        for k in range(m):
+            Jt[i, k] = J[k, i]
+    if not inv.solve(M, Jt, MJ, S):
+        return False
+    for k in range(m):
+        jq = 0.0
+        for j in range(n):
+            jq += J[k, j] * qd[j]
+        r = -kd * (jq - yd_dot[k]) - kp * (y[k] - y_d[k]) - Jdq[k]
+        for j in range(n):
+            r += MJ[j, k] * bias[j]
+        rhs[k, 0] = r
+        for kk in range(m):
+            s_ = 0.0
+            for j in range(n):
+                s_ += J[k, j] * MJ[j, kk]
+            Lam[k, kk] = s_
+    if not inv.solve(Lam, rhs, F, S):
+        return False
+    if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
+        return False
+    g, tau, X = B3[3, :n, 0], B3[4, :n, :1], B3[5, :n, :1]
+    for i in range(n):
+        g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= code <= 3 else 0.0)
+    for k in range(m):  # Jinv^T g
+        s_ = 0.0
+        for i in range(n):
+            s_ += Jinv[i, k] * g[i]
+        rhs[k, 0] = s_
+    for i in range(n):
+        s_ = g[i] - bias[i]
+        for k in range(m):
+            s_ += J[k, i] * (F[k, 0] - rhs[k, 0])
+        tau[i, 0] = s_
+    if not inv.solve(M, tau, X, S):
+        return False
+    for i in range(n):
+        if not np.isfinite(X[i, 0]):
+            return False
+        qdd[i] = X[i, 0]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, waypoints, y0,
+                 start_q, q_ref, high, out):
+    """One env step of every row of a planar arm (analytic backend). ``out`` (N, 6 + 2n + m +
+    D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
+    N, n = q.shape
+    m = waypoints.shape[2]
+    (null_scale, damping, kp, kd, dt, rs, seg, duration, w_error, w_leakage, gain,
+     max_speed) = fpar
+    y, y_d, yd_dot, Jdq = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
+    bias = np.empty(n)
+    W, T, S = np.empty((inv.WORK, n, n)), np.empty((2 * n + 2, n)), np.empty((n, n))
+    B1, B2_, B3 = np.empty((n, n)), np.empty((n, n)), np.empty((6, n, n))
+    K = np.empty((8, n))  # k1q k1v k2q k2v k3q k4v ... and the stage state
+    Q, V, xq, xv = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    a1, a2, a3, a4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    s_ = n - m
+    Di = np.zeros((s_, n))
+    ai = np.empty(a_raw.shape[1])
+    h = dt / substeps
+    D = high.shape[0]
+    for i in range(N):
+        for k in range(ai.shape[0]):
+            ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
+        if code == 0:
+            for j in range(n):
+                for k in range(s_):
+                    Di[k, j] = C0[j, k] + rs * ai[j * s_ + k]
+        wp = waypoints[i]
+        ti, good = t[i], True
+        for k in range(n):
+            Q[k], V[k] = q[i, k], qd[i, k]
+        for _ in range(substeps):
+            good = _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd, gain,
+                          q_ref, wp, seg, ti, Q, V, a1, y, J, M, Jinv, y_d, yd_dot, Jdq, bias,
+                          W, P, T, S, B1, B2_, B3)
+            for k in range(n):
+                xq[k], xv[k] = Q[k] + h / 2 * V[k], V[k] + h / 2 * a1[k]
+            K[0] = xv  # k2q
+            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+                                   gain, q_ref, wp, seg, ti + h / 2, xq, xv, a2, y, J, M,
+                                   Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+            for k in range(n):
+                xq[k], xv[k] = Q[k] + h / 2 * K[0, k], V[k] + h / 2 * a2[k]
+            K[1] = xv  # k3q
+            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+                                   gain, q_ref, wp, seg, ti + h / 2, xq, xv, a3, y, J, M,
+                                   Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+            for k in range(n):
+                xq[k], xv[k] = Q[k] + h * K[1, k], V[k] + h * a3[k]
+            K[2] = xv  # k4q
+            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+                                   gain, q_ref, wp, seg, ti + h, xq, xv, a4, y, J, M, Jinv,
+                                   y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+            if not good:
+                break
+            top = 0.0
+            for k in range(n):
+                Q[k] += h / 6 * (V[k] + 2 * K[0, k] + 2 * K[1, k] + K[2, k])
+                V[k] += h / 6 * (a1[k] + 2 * a2[k] + 2 * a3[k] + a4[k])
+                top = max(top, abs(V[k]))
+            ti += h
+            if not top <= max_speed:
+                good = False
+                break
+        o = out[i]
+        o[0] = 0.0
+        if not good:
+            continue
+        t_new = t[i] + dt
+        planar_model(Q, P1, P2, P3, y, J, M, True, T)
+        reference(wp, seg, t_new, y_d, yd_dot)
+        if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
+            continue
+        b = 6 + 2 * n + m
+        ob = o[b:b + D]
+        e2, d2, ee2 = 0.0, 0.0, 0.0
+        for k in range(m):
+            e = y[k] - y_d[k]
+            e2 += e * e
+            ee2 += (y[k] - y0[i, k]) ** 2
+            ob[3 * n + k], ob[3 * n + m + k] = e, yd_dot[k]
+            o[6 + 2 * n + k] = y[k]
+        for k in range(n):
+            d2 += (Q[k] - start_q[i, k]) ** 2
+            ob[k], ob[n + k], ob[2 * n + k] = np.sin(Q[k]), np.cos(Q[k]), V[k]
+            o[6 + k], o[6 + n + k] = Q[k], V[k]
         o[1], o[3], o[4] = np.sqrt(e2), np.sqrt(d2), np.sqrt(ee2)
         o[2] = inv.leakage(J, M, Jinv, W)
         o[5] = -(w_error * o[1] ** 2 + w_leakage * o[2]) * dt

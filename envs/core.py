@@ -11,7 +11,7 @@ import numpy as np
 
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
-from .compiled import CODES, kinematic_step
+from .compiled import CODES, dynamic_step, kinematic_step
 from .config import Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import _repair, _safe, make_inverse
 from .tasks import (
@@ -112,6 +112,8 @@ class ArmCore:
         self.waypoints = np.zeros((N, 1, m))
         self.last_action = np.zeros((N, d))
         self.reference_duration = self.duration
+        self._kernel, self._kernel_rows = False, None
+        self._no_row = np.zeros(N, dtype=bool)
 
     def _configure(self, flat: dict) -> None:
         """Take the subclass's own arguments out of ``flat``."""
@@ -211,6 +213,12 @@ class ArmCore:
         diverged: dict = {}
         q_before, qd_before = self.q.copy(), self.qd.copy()
         q, qd = self._advance(a, singular, diverged)
+        if self._kernel_rows is not None:  # rows the compiled kernel finished keep its values
+            ok_rows, q_compiled, qd_compiled = self._kernel_rows
+            q = np.where(ok_rows[:, None], q_compiled, q)
+            qd = np.where(ok_rows[:, None], qd_compiled, qd)
+            for i in np.flatnonzero(ok_rows):
+                singular.pop(int(i), None), diverged.pop(int(i), None)
         finite = np.all(np.isfinite(q), axis=-1) & np.all(np.isfinite(qd), axis=-1)
         for i in np.flatnonzero(~finite):
             if int(i) not in singular:
@@ -320,16 +328,12 @@ class KinematicCore(ArmCore):
         for _ in range(self.substeps):
             (q,) = rk4(f, t, (q,), h)
             t += h
-        if self._kernel_rows is not None:  # rows the compiled kernel finished keep its values
-            ok, q_compiled = self._kernel_rows
-            q = np.where(ok[:, None], q_compiled, q)
         return q, self.qd
 
     # -- the compiled path ----------------------------------------------------------------------
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self._kernel, self._kernel_rows = self._setup_kernel() or False, None
-        self._no_row = np.zeros(self.num, dtype=bool)
+        self._kernel = self._setup_kernel() or False
 
     def _setup_kernel(self):
         """The compiled kernel's fixed arguments, or None where it does not apply."""
@@ -357,13 +361,13 @@ class KinematicCore(ArmCore):
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
-        kind, (P1, P2, P3), code, C0, fpar, out = self._kernel
+        kind, (P1, P2, P3, _), code, C0, fpar, out = self._kernel
         fpar[6] = self.reference_duration
         kinematic_step(kind, P1, P2, P3, code, C0, fpar, self.substeps, self.t, self.q, a,
                        self.waypoints, self.y0, self.cycle_start_q, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
         if out[:, 0].min() <= 0:  # redo in numpy, keeping the compiled rows
-            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy())
+            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), self.qd)
             try:
                 return self._step(self._prepare(a))
             finally:
@@ -410,6 +414,63 @@ class DynamicCore(ArmCore):
                              f"{self.max_speed!r}")
         self.q_ref = np.array(HOLD_Q_REF[robot_key(self.robot)])
         self.sim = None
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._kernel = self._setup_kernel() or False
+
+    def _setup_kernel(self):
+        """The compiled kernel's fixed arguments (planar arms, analytic backend), or None."""
+        from ..fitting import Linear
+
+        inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
+        if (self.kernel != "numba" or self.backend != "analytic" or model is None
+                or inverse.name not in CODES):
+            return None
+        if inverse.name == "ej" and not isinstance(inverse.map.basis, Linear):
+            return None
+        if inverse.name == "blend" and (inverse.first.name, inverse.second.name) != ("pinv",
+                                                                                     "dc"):
+            return None
+        kind, params = model()
+        if kind != 0:
+            return None
+        n, m = self.robot.n, self.robot.m
+        C0 = inverse.map.coefficients if inverse.name == "ej" else np.zeros((n, 1))
+        fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.kp,
+                         self.kd, self.dt, getattr(inverse, "residual_scale", 0.0),
+                         self.segment_time, 0.0, self.reward_weights.w_error,
+                         self.reward_weights.w_leakage, self.gamma0_gain, self.max_speed])
+        out = np.empty((self.num, 6 + 2 * n + m + self.obs_high.size))
+        return params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, out
+
+    def step(self, a):
+        if not self._kernel:
+            return super().step(a)
+        if self.residual_mode == "episode":
+            a = self._prepare(a)  # the kernel clips
+        (P1, P2, P3, P4), code, C0, fpar, out = self._kernel
+        fpar[7] = self.reference_duration
+        dynamic_step(P1, P2, P3, P4, code, C0, fpar, self.substeps, self.t, self.q, self.qd,
+                     np.asarray(a, dtype=np.float64), self.waypoints, self.y0,
+                     self.cycle_start_q, self.q_ref, self.obs_high, out)
+        n, m = self.robot.n, self.robot.m
+        if out[:, 0].min() <= 0:  # redo in numpy, keeping the compiled rows
+            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(),
+                                 out[:, 6 + n:6 + 2 * n].copy())
+            try:
+                return self._step(self._prepare(a))
+            finally:
+                self._kernel_rows = None
+        self.last_action = a
+        self.q, self.qd = out[:, 6:6 + n].copy(), out[:, 6 + n:6 + 2 * n].copy()
+        self.y = out[:, 6 + 2 * n:6 + 2 * n + m].copy()
+        self.t += self.dt
+        info = {"t": self.t.copy(), "task_error": out[:, 1].copy(), "leakage": out[:, 2].copy(),
+                "drift": out[:, 3].copy(), "cycle": self.cycle.copy(),
+                "ee_displacement": out[:, 4].copy(), "q": self.q.copy()}
+        return self._finish(out[:, 6 + 2 * n + m:].copy(), out[:, 5].copy(), self._no_row,
+                            info, {}, {})
 
     def reset_rows(self, rows, rngs, options=None):
         super().reset_rows(rows, rngs, options)

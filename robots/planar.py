@@ -54,10 +54,11 @@ class PlanarArm(Manipulator):
 
     def compiled_model(self) -> tuple[int, tuple]:
         """(kind, parameters) of this model for the compiled inner loops (:func:`planar_model`,
-        kind 0): the lengths, the flattened inertia tensor B and the rotational part I."""
+        :func:`planar_dynamics`, kind 0): the lengths, the flattened inertia tensor B, the
+        rotational part I and g G (the gravity torque D_k = g sum_j G_jk l_j cos theta_j)."""
         n = self.n
         return 0, (self.lengths, np.ascontiguousarray(self._B.reshape(n * n, n * n)),
-                   np.ascontiguousarray(self._I))
+                   np.ascontiguousarray(self._I), self.g * self._G)
 
     def reaches(self, y) -> bool:
         """Whether the position y lies in the workspace (an annulus about the base)."""
@@ -160,3 +161,48 @@ def planar_model(q, lengths, B2, rot, y, J, M, need_M, T):
                     for jj in range(n):
                         s += T[1 + j, jj] * B2[j * n + jj, k * n + l_]
                 M[k, l_] = s + rot[k, l_]
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def planar_dynamics(q, qd, lengths, B2, rot, gG, y, J, M, Jdq, bias, T):
+    """Compiled :func:`planar_model` plus J'q' and the bias C(q, q')q' + D(q), from the angles
+    theta_j and rates w_j = theta_j' of the links (s_jj' = l_j l_j' sin(theta_j - theta_j')):
+
+    J'q' = -sum_j l_j u(theta_j) w_j^2,
+    (C q')_k = -sum_{jj'} s_jj' (w_j - w_j') sum_l B[jj', kl] q'_l
+               + 1/2 sum_{jj'} s_jj' (q'^T B[jj'] q') ([k <= j] - [k <= j']),
+    D_k = sum_j gG_jk l_j cos theta_j.  T: work array (2n + 2, n)."""
+    n = q.shape[0]
+    planar_model(q, lengths, B2, rot, y, J, M, True, T)  # T[0]: theta
+    w = 0.0
+    for j in range(n):
+        w += qd[j]
+        T[n + 1, j] = w
+    Jdq[0], Jdq[1] = 0.0, 0.0
+    for j in range(n):
+        c, s_ = lengths[j] * np.cos(T[0, j]), lengths[j] * np.sin(T[0, j])
+        Jdq[0] -= c * T[n + 1, j] ** 2
+        Jdq[1] -= s_ * T[n + 1, j] ** 2
+    for k in range(n):
+        acc = 0.0
+        for j in range(n):
+            acc += gG[j, k] * lengths[j] * np.cos(T[0, j])
+        bias[k] = acc
+    for j in range(n):
+        for jj in range(n):
+            if j == jj:
+                continue
+            sjj = lengths[j] * lengths[jj] * np.sin(T[0, j] - T[0, jj])
+            dw = T[n + 1, j] - T[n + 1, jj]
+            row = j * n + jj
+            quad = 0.0
+            for l_ in range(n):
+                for r in range(n):
+                    quad += B2[row, l_ * n + r] * qd[l_] * qd[r]
+            for k in range(n):
+                acc = 0.0
+                for l_ in range(n):
+                    acc += B2[row, k * n + l_] * qd[l_]
+                bias[k] -= sjj * dw * acc
+                bias[k] += 0.5 * sjj * quad * ((1.0 if k <= j else 0.0)
+                                               - (1.0 if k <= jj else 0.0))

@@ -45,7 +45,7 @@ class Puma560(Manipulator):
 
     def compiled_model(self) -> tuple[int, tuple]:
         """(kind, parameters) for the compiled inner loops (:func:`puma_model`, kind 1)."""
-        return 1, (np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)))
+        return 1, (np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)))
 
     @staticmethod
     def _trig(q):

@@ -279,7 +279,7 @@ def test_sb3_vec_env_runs_ppo_under_vec_check_nan():
 
 
 # -- compiled and numpy kernels -----------------------------------------------------------------
-@pytest.mark.parametrize("robot", ["planar3r", "puma560"])
+@pytest.mark.parametrize("robot", ["planar3r", "puma560", "planar3r-dynamics"])
 @pytest.mark.parametrize("inverse", INVERSES)
 @pytest.mark.parametrize("task", ["reach", "cycle"])
 def test_compiled_step_agrees_with_numpy(robot, inverse, task):
@@ -287,11 +287,15 @@ def test_compiled_step_agrees_with_numpy(robot, inverse, task):
     actions, 4 rows, an autoreset in the cycle task). The state is copied over after every
     step: along some random-action runs the null-space flow amplifies rounding by ~100 a step,
     which is the flow's, not the kernels'."""
-    from ikgym.envs.vector import KinematicVectorEnv
+    from ikgym.envs.vector import DynamicVectorEnv, KinematicVectorEnv
 
     kwargs = {"task": task, "random_target": task == "reach", "cycles": 1, "segment_time": 0.2}
-    fast = KinematicVectorEnv(4, robot, inverse, **kwargs)
-    slow = KinematicVectorEnv(4, robot, inverse, kernel="numpy", **kwargs)
+    cls = KinematicVectorEnv
+    if robot.endswith("-dynamics"):
+        robot, cls = "planar3r", DynamicVectorEnv
+        kwargs.update(segment_time=0.08, duration=0.2)
+    fast = cls(4, robot, inverse, **kwargs)
+    slow = cls(4, robot, inverse, kernel="numpy", **kwargs)
     actions = np.random.default_rng(2).uniform(-1, 1, (15, 4) + fast.single_action_space.shape)
     fast.reset(seed=1), slow.reset(seed=1)
     for a in actions:
@@ -303,7 +307,7 @@ def test_compiled_step_agrees_with_numpy(robot, inverse, task):
         np.testing.assert_allclose(r1, r2, rtol=1e-8, atol=1e-10)
         np.testing.assert_allclose(i1["leakage"], i2["leakage"], rtol=1e-8, atol=1e-10)
         assert (te1 == te2).all() and (tr1 == tr2).all()
-        for key in ("q", "t", "cycle_start_q", "y", "y0", "waypoints"):
+        for key in ("q", "qd", "t", "cycle_start_q", "y", "y0", "waypoints"):
             setattr(slow.core, key, getattr(fast.core, key).copy())
     assert fast.core._kernel and not slow.core._kernel
 
@@ -323,7 +327,7 @@ def test_compiled_kernels_agree_with_numpy(robot):
     from ikgym.robots import make_robot
 
     r = make_robot(robot)
-    kind, (P1, P2, P3) = r.compiled_model()
+    kind, (P1, P2, P3, _) = r.compiled_model()
     n, m = r.n, r.m
     W, T = C.work(n), np.empty((n + 1, n))
     y, J, M, out = np.empty(m), np.empty((m, n)), np.empty((n, n)), np.empty((n, m))
