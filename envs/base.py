@@ -88,7 +88,7 @@ class ArmEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset() before step(): the episode has ended "
                                         "or not begun")
         a = check_actions(action, self.action_space.shape, rows=False)
-        obs, reward, terminated, truncated, info = self.core.step(a[None])
+        obs, reward, terminated, truncated, info = self.core.step(a.reshape(1, -1))
         info = _row(info, 0)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
         if not terminated:

@@ -237,7 +237,7 @@ class ArmCore:
 
     def _finish(self, obs, reward, failed, info, singular, diverged):
         """Cycle closures, the reward of ended rows, truncation."""
-        ok = ~failed
+        ok = True if failed is self._no_row else ~failed
         closure = None
         if self.task == "cycle":
             closure = np.full(self.num, np.nan)
@@ -353,33 +353,33 @@ class KinematicCore(ArmCore):
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.gamma,
                          self.dt, getattr(inverse, "residual_scale", 0.0), self.segment_time,
                          0.0, self.reward_weights.w_error, self.reward_weights.w_leakage])
-        out = np.empty((self.num, 6 + n + m + self.obs_high.size))
-        return kind, params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, out
+        shape = (self.num, 6 + n + m + self.obs_high.size)
+        return kind, params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
 
     def step(self, a):
         if not self._kernel:
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
-        kind, (P1, P2, P3, _), code, C0, fpar, out = self._kernel
+        kind, (P1, P2, P3, _), code, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
+        out = np.empty(shape)  # fresh each step: the info and state below are views of it
         kinematic_step(kind, P1, P2, P3, code, C0, fpar, self.substeps, self.t, self.q, a,
                        self.waypoints, self.y0, self.cycle_start_q, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
-        if out[:, 0].min() <= 0:  # redo in numpy, keeping the compiled rows
+        if not out[:, 0].all():  # redo in numpy, keeping the compiled rows
             self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), self.qd)
             try:
                 return self._step(self._prepare(a))
             finally:
                 self._kernel_rows = None
         self.last_action = a
-        self.q, self.y = out[:, 6:6 + n].copy(), out[:, 6 + n:6 + n + m].copy()
+        self.q, self.y = out[:, 6:6 + n].copy(), out[:, 6 + n:6 + n + m]
         self.t += self.dt
-        info = {"t": self.t.copy(), "task_error": out[:, 1].copy(), "leakage": out[:, 2].copy(),
-                "drift": out[:, 3].copy(), "cycle": self.cycle.copy(),
-                "ee_displacement": out[:, 4].copy(), "q": self.q.copy()}
-        return self._finish(out[:, 6 + n + m:].copy(), out[:, 5].copy(), self._no_row, info,
-                            {}, {})
+        info = {"t": self.t.copy(), "task_error": out[:, 1], "leakage": out[:, 2],
+                "drift": out[:, 3], "cycle": self.cycle.copy(), "ee_displacement": out[:, 4],
+                "q": self.q.copy()}
+        return self._finish(out[:, 6 + n + m:], out[:, 5], self._no_row, info, {}, {})
 
 
 class DynamicCore(ArmCore):
@@ -441,21 +441,22 @@ class DynamicCore(ArmCore):
                          self.kd, self.dt, getattr(inverse, "residual_scale", 0.0),
                          self.segment_time, 0.0, self.reward_weights.w_error,
                          self.reward_weights.w_leakage, self.gamma0_gain, self.max_speed])
-        out = np.empty((self.num, 6 + 2 * n + m + self.obs_high.size))
-        return params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, out
+        shape = (self.num, 6 + 2 * n + m + self.obs_high.size)
+        return params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
 
     def step(self, a):
         if not self._kernel:
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
-        (P1, P2, P3, P4), code, C0, fpar, out = self._kernel
+        (P1, P2, P3, P4), code, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
+        out = np.empty(shape)  # fresh each step: the info and state below are views of it
         dynamic_step(P1, P2, P3, P4, code, C0, fpar, self.substeps, self.t, self.q, self.qd,
                      np.asarray(a, dtype=np.float64), self.waypoints, self.y0,
                      self.cycle_start_q, self.q_ref, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
-        if out[:, 0].min() <= 0:  # redo in numpy, keeping the compiled rows
+        if not out[:, 0].all():  # redo in numpy, keeping the compiled rows
             self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(),
                                  out[:, 6 + n:6 + 2 * n].copy())
             try:
@@ -464,13 +465,12 @@ class DynamicCore(ArmCore):
                 self._kernel_rows = None
         self.last_action = a
         self.q, self.qd = out[:, 6:6 + n].copy(), out[:, 6 + n:6 + 2 * n].copy()
-        self.y = out[:, 6 + 2 * n:6 + 2 * n + m].copy()
+        self.y = out[:, 6 + 2 * n:6 + 2 * n + m]
         self.t += self.dt
-        info = {"t": self.t.copy(), "task_error": out[:, 1].copy(), "leakage": out[:, 2].copy(),
-                "drift": out[:, 3].copy(), "cycle": self.cycle.copy(),
-                "ee_displacement": out[:, 4].copy(), "q": self.q.copy()}
-        return self._finish(out[:, 6 + 2 * n + m:].copy(), out[:, 5].copy(), self._no_row,
-                            info, {}, {})
+        info = {"t": self.t.copy(), "task_error": out[:, 1], "leakage": out[:, 2],
+                "drift": out[:, 3], "cycle": self.cycle.copy(), "ee_displacement": out[:, 4],
+                "q": self.q.copy()}
+        return self._finish(out[:, 6 + 2 * n + m:], out[:, 5], self._no_row, info, {}, {})
 
     def reset_rows(self, rows, rngs, options=None):
         super().reset_rows(rows, rngs, options)
