@@ -40,8 +40,16 @@ class DynamicEnv(ArmEnv):
     the plain controller.
 
     ## Observation Space
-    ``Box(-high, high, (3n + 2m + 1,), float64)``: sin q, cos q (2n), q' [rad/s] (n, within
-    +-100), e = k(q) - y_d (m) and y_d' (m) clipped to +-10, phase t / T.
+    ``Box(-high, high, (3n + 2m + 1,), float64)``:
+
+    | Num              | Observation                        | Min   | Max  |
+    |------------------|------------------------------------|-------|------|
+    | 0 .. n-1         | sin q_i                            | -1    | 1    |
+    | n .. 2n-1        | cos q_i                            | -1    | 1    |
+    | 2n .. 3n-1       | joint rate q'_i [rad/s]            | -100  | 100  |
+    | 3n .. 3n+m-1     | task error e = k(q) - y_d          | -10   | 10   |
+    | 3n+m .. 3n+2m-1  | reference rate y_d'                | -10   | 10   |
+    | 3n+2m            | episode phase t / T                | 0     | 1    |
 
     ## Rewards
     As the kinematic envs: -(w_error |e|^2 + w_leakage delta) dt (for hold, e is the
@@ -58,7 +66,8 @@ class DynamicEnv(ArmEnv):
     ## Arguments
     Those of :class:`~ikgym.envs.kinematic.KinematicEnv`, plus ``backend``, ``substeps`` (RK4 or
     pymunk steps per env step; default 4 and 40), ``kp`` (25), ``kd`` (10), ``gamma0_gain``
-    (2), ``max_speed`` (50 rad/s).
+    (2), ``max_speed`` (50 rad/s). The vector version (analytic backend):
+    :class:`~ikgym.envs.vector.DynamicVectorEnv`.
 
     ## Version History
     * v0: initial version.

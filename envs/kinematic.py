@@ -28,10 +28,18 @@ class KinematicEnv(ArmEnv):
     it (for "ej" the algorithm then stays a true, repeatable extended Jacobian).
 
     ## Observation Space
-    ``Box(-high, high, (2n + 2m + 1,), float64)``: sin q and cos q (2n, in [-1, 1]; the
-    unwrapped q, in which drift shows, is ``info["q"]``), the task error e = k(q) - y_d(t) (m;
-    metres, and radians for the PUMA's third entry) and the reference rate y_d'(t) (m), both
-    clipped to +-10, and the episode phase t / T in [0, 1].
+    ``Box(-high, high, (2n + 2m + 1,), float64)`` (the unwrapped q, in which drift shows, is
+    ``info["q"]``):
+
+    | Num              | Observation                                   | Min  | Max |
+    |------------------|-----------------------------------------------|------|-----|
+    | 0 .. n-1         | sin q_i                                       | -1   | 1   |
+    | n .. 2n-1        | cos q_i                                       | -1   | 1   |
+    | 2n .. 2n+m-1     | task error e = k(q) - y_d(t) (m; rad for phi) | -10  | 10  |
+    | 2n+m .. 2n+2m-1  | reference rate y_d'(t)                        | -10  | 10  |
+    | 2n+2m            | episode phase t / T                           | 0    | 1   |
+
+    (e and y_d' are clipped to +-10.)
 
     ## Rewards
     Per step: -(w_error |e|^2 + w_leakage delta) dt, with delta the paper's leakage measure of the
@@ -64,7 +72,17 @@ class KinematicEnv(ArmEnv):
     ``damping`` (DLS), ``residual_mode``, ``dt`` (0.05 s), ``substeps`` (1), ``gamma`` (0.5),
     ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``random_target``, ``target``,
     ``q0``,
-    ``w_error``, ``w_leakage``, ``w_closure``, ``render_mode``.
+    ``w_error``, ``w_leakage``, ``w_closure``, ``render_mode``, ``kernel`` ("numba", the
+    compiled step where it exists, or "numpy", the reference path). The scenario, integrator
+    and reward arguments may instead be given grouped: ``scenario=Scenario(...)``,
+    ``integrator=Integrator(...)``, ``reward=Reward(...)`` (:mod:`ikgym.envs.config`).
+    ``reset(options={"q0": ..., "target": ...})`` overrides the start and the target for
+    one episode. A q0 where the inverse is singular is a ``ValueError`` at reset; stepping
+    after the episode ended raises ``gymnasium.error.ResetNeeded``.
+
+    ## Vector version
+    ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point", **kwargs)``:
+    :class:`~ikgym.envs.vector.KinematicVectorEnv`, all rows in one batched call.
 
     ## Version History
     * v0: initial version.
