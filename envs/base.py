@@ -9,7 +9,7 @@ from gymnasium import spaces
 from .core import RENDER_MODES, RESIDUAL_MODES, TASK_BOUND, ArmCore
 from .tasks import Reference
 
-__all__ = ["RESIDUAL_MODES", "ArmEnv", "SimulationDiverged", "check_actions"]
+__all__ = ["RESIDUAL_MODES", "ArmEnv", "IKEnv", "SimulationDiverged", "check_actions"]
 
 
 class SimulationDiverged(ArithmeticError):
@@ -134,3 +134,7 @@ def _row(info: dict, i: int) -> dict:
         if i in info.get(key, ()):
             out[key] = info[key][i]
     return out
+
+
+#: the former name of :class:`ArmEnv`
+IKEnv = ArmEnv

@@ -84,8 +84,9 @@ class ArmCore:
         choice(self.scenario.task, "task", self.tasks)
         self.residual_mode = choice(residual_mode, "residual_mode", RESIDUAL_MODES)
         self.kernel = choice(kernel, "kernel", KERNELS)
-        if render_mode is not None:
-            choice(render_mode, "render_mode", RENDER_MODES + ("None",))
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"unknown render_mode {render_mode!r}; choose one of "
+                             f"{', '.join(RENDER_MODES)} or None")
         self.render_mode = render_mode
         self.gamma = positive(gamma, "gamma")
         n, m = self.robot.n, self.robot.m

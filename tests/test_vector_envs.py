@@ -351,3 +351,15 @@ def test_compiled_kernels_agree_with_numpy(robot):
             assert C.leakage(J, M, out, W) == pytest.approx(leakage(J, M, ref), rel=1e-11)
     J[:] = 0.0  # a zero Jacobian: flagged, never NaN
     assert not C.pseudo_inverse(J, out, W)
+
+
+def test_train_with_n_envs_steps_the_native_vector_env(tmp_path):
+    from ikgym.benchmarks.rl.train import train
+
+    card, folder = train("planar3r", "ppo", "step", "cycle", timesteps=64, out=tmp_path,
+                         hyperparams={"n_steps": 16, "batch_size": 32, "n_epochs": 1},
+                         env_kwargs={"segment_time": 0.2}, progress=False, n_envs=4)
+    assert card["agent_steps"] >= 64 and (folder / "card.json").exists()
+    with pytest.raises(ValueError, match="mode='step'"):
+        train("planar3r", "ppo", "episode", "cycle", timesteps=64, out=tmp_path, n_envs=4,
+              progress=False)
