@@ -21,7 +21,7 @@ from ..robots.puma560 import puma_model
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     if kind == 0:
         planar_model(q, P1, P2, P3, y, J, M, need_M, T)
@@ -29,7 +29,7 @@ def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
         puma_model(q, y, J, M, need_M)
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def reference(wp, seg, t, y_d, yd_dot):
     """y_d(t), y_d'(t) through the waypoints wp (W, m), rest to rest (as tasks.evaluate)."""
     legs = wp.shape[0] - 1
@@ -46,7 +46,7 @@ def reference(wp, seg, t, y_d, yd_dot):
         yd_dot[k] = d * ds / seg
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     if code == 0:
         return inv.extended_jacobian_inverse(J, Dh, Jinv, W)
@@ -64,7 +64,7 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     return True
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(cache=True, error_model="numpy")
 def _qdot(kind, P1, P2, P3, code, Dh, a, null_scale, damping, gamma, wp, seg, t, q,
           y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
