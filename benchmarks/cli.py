@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import re
 import sys
 import warnings
 from pathlib import Path
@@ -14,30 +13,13 @@ from ..fitting import BASES, Box, fit
 from ..robots import ROBOTS as NAMED
 from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
 from ..robots.presets import PRESETS
+from .arguments import integer, number
 
 ROBOTS = ("planar3r", "puma560", "planar", *PRESETS)
 #: most links a planar robot may have (its inertia tensors grow as n^4)
 MAX_LINKS = 32
 #: exit code of a run stopped by Ctrl-C (128 + SIGINT), as shells report it
 INTERRUPTED = 130
-
-_INT = re.compile(r"[+-]?[0-9]+")
-_FLOAT = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
-
-
-def integer(text: str) -> int:
-    """A plain decimal integer (no ``1_0``, no ``0x10``, no ``1e3``): argparse ``type``."""
-    if not _INT.fullmatch(text.strip()):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a plain decimal integer")
-    return int(text)
-
-
-def number(text: str) -> float:
-    """A plain finite decimal number (no ``1_0``, ``nan``, ``inf``): argparse ``type``."""
-    if not _FLOAT.fullmatch(text.strip()) or not math.isfinite(float(text)):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a plain finite decimal number")
-    return float(text)
-
 
 def _floats(text: str, name: str) -> list[float]:
     parts = text.split(",")
@@ -156,7 +138,7 @@ def _train(args) -> int:
     from .rl.train import train
 
     card, folder = train(args.robot, args.algo, args.mode, args.task, args.timesteps, args.seed,
-                         args.out, progress=not args.no_progress)
+                         args.out, progress=not args.no_progress, n_envs=args.n_envs)
     asked = card["hyperparameters"]["n_timesteps"]
     rounded = (f", {asked} asked for, rounded up to whole "
                f"{'rollouts' if args.algo == 'ppo' else 'episodes'}"
@@ -241,6 +223,8 @@ def parser() -> argparse.ArgumentParser:
                    help="agents folder (default results/agents/); one numbered folder per run, "
                    "<robot>-<algo>-<mode>-<task>-s<seed>_<k>")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--n-envs", type=integer, default=1,
+                   help="envs stepped together in one native vector env (step mode; default 1)")
     t.set_defaults(run=_train)
     return p
 

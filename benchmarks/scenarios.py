@@ -69,14 +69,18 @@ def rollout(env, policy, seed: int = 0) -> Trace:
 
 
 def make_env(scenario: str, robot: str, method: Method, ritz_map, quick: bool, cycles: int):
-    common = {"inverse": method.inverse, "ritz_map": ritz_map, **method.env_kwargs}
+    # the numpy/LAPACK step: the leaderboard's reference arithmetic (the compiled kernel agrees
+    # to rounding, which shows in the DC leakage, an exact zero printed as 1e-31)
+    common = {"inverse": method.inverse, "ritz_map": ritz_map, "kernel": "numpy",
+              **method.env_kwargs}
     if scenario == "ik":
         return KinematicEnv(robot, task="reach", **common)
     if scenario == "cycle":
         return KinematicEnv(robot, task="cycle", cycles=cycles, **common)
     backend = "pymunk" if scenario == "hold-pymunk" else "analytic"
-    return DynamicEnv(robot, task="hold", backend=backend, duration=2.0 if quick else 10.0,
-                      **HOLD_KWARGS.get(robot, {}), **common)
+    hold: dict = {"backend": backend, "duration": 2.0 if quick else 10.0,
+                  **HOLD_KWARGS.get(robot, {})}
+    return DynamicEnv(robot, task="hold", **hold, **common)
 
 
 def metrics(scenario: str, trace: Trace) -> dict:

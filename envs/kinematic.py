@@ -2,12 +2,11 @@
 
 from __future__ import annotations
 
-import numpy as np
+from .base import ArmEnv
+from .core import KinematicCore
 
-from .base import IKEnv
 
-
-class KinematicEnv(IKEnv):
+class KinematicEnv(ArmEnv):
     """Closed-loop inverse kinematics with the Jacobian inverse as a policy component.
 
     ## Description
@@ -29,10 +28,18 @@ class KinematicEnv(IKEnv):
     it (for "ej" the algorithm then stays a true, repeatable extended Jacobian).
 
     ## Observation Space
-    ``Box(-high, high, (2n + 2m + 1,), float64)``: sin q and cos q (2n, in [-1, 1]; the
-    unwrapped q, in which drift shows, is ``info["q"]``), the task error e = k(q) - y_d(t) (m;
-    metres, and radians for the PUMA's third entry) and the reference rate y_d'(t) (m), both
-    clipped to +-10, and the episode phase t / T in [0, 1].
+    ``Box(-high, high, (2n + 2m + 1,), float64)`` (the unwrapped q, in which drift shows, is
+    ``info["q"]``):
+
+    | Num              | Observation                                   | Min  | Max |
+    |------------------|-----------------------------------------------|------|-----|
+    | 0 .. n-1         | sin q_i                                       | -1   | 1   |
+    | n .. 2n-1        | cos q_i                                       | -1   | 1   |
+    | 2n .. 2n+m-1     | task error e = k(q) - y_d(t) (m; rad for phi) | -10  | 10  |
+    | 2n+m .. 2n+2m-1  | reference rate y_d'(t)                        | -10  | 10  |
+    | 2n+2m            | episode phase t / T                           | 0    | 1   |
+
+    (e and y_d' are clipped to +-10.)
 
     ## Rewards
     Per step: -(w_error |e|^2 + w_leakage delta) dt, with delta the paper's leakage measure of the
@@ -65,42 +72,24 @@ class KinematicEnv(IKEnv):
     ``damping`` (DLS), ``residual_mode``, ``dt`` (0.05 s), ``substeps`` (1), ``gamma`` (0.5),
     ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``random_target``, ``target``,
     ``q0``,
-    ``w_error``, ``w_leakage``, ``w_closure``, ``render_mode``.
+    ``w_error``, ``w_leakage``, ``w_closure``, ``render_mode``, ``kernel`` ("numba", the
+    compiled step where it exists, or "numpy", the reference path). The scenario, integrator
+    and reward arguments may instead be given grouped: ``scenario=Scenario(...)``,
+    ``integrator=Integrator(...)``, ``reward=Reward(...)`` (:mod:`ikgym.envs.config`).
+    ``reset(options={"q0": ..., "target": ...})`` overrides the start and the target for
+    one episode. A q0 where the inverse is singular is a ``ValueError`` at reset; stepping
+    after the episode ended raises ``gymnasium.error.ResetNeeded``.
+
+    ## Vector version
+    ``gym.make_vec(id, num_envs=N, vectorization_mode="vector_entry_point", **kwargs)``:
+    :class:`~ikgym.envs.vector.KinematicVectorEnv`, all rows in one batched call.
 
     ## Version History
     * v0: initial version.
     """
 
-    tasks = ("reach", "cycle")
+    Core = KinematicCore
 
-    def __init__(self, robot="planar3r", inverse: str = "ej", task: str = "reach", *,
-                 substeps: int = 1, **kwargs):
-        if int(substeps) != substeps or substeps < 1:
-            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
-        self.substeps = int(substeps)
+    def __init__(self, robot="planar3r", inverse: str = "ej", task: str | None = None,
+                 **kwargs):
         super().__init__(robot, inverse, task, **kwargs)
-
-    def obs_high(self, n: int, m: int) -> np.ndarray:
-        return np.concatenate([np.ones(2 * n), np.full(2 * m, self.TASK_BOUND), [1.0]])
-
-    def _observation(self) -> np.ndarray:
-        y_d, yd_dot = self.reference(self.t)
-        e = self._y - y_d
-        phase = min(self.t / self.reference.duration, 1.0)
-        return self._clip(np.concatenate([np.sin(self.q), np.cos(self.q), e, yd_dot, [phase]]))
-
-    def _qdot(self, t: float, q: np.ndarray, a: np.ndarray) -> np.ndarray:
-        y_d, yd_dot = self.reference(t)
-        y, J = self.robot._forward_jacobian(q)
-        return self.inverse.velocity(q, J, yd_dot - self.gamma * (y - y_d), a)
-
-    def _advance(self, a: np.ndarray) -> None:
-        h, t, q = self.dt / self.substeps, self.t, self.q
-        for _ in range(self.substeps):  # classical RK4
-            k1 = self._qdot(t, q, a)
-            k2 = self._qdot(t + h / 2, q + h / 2 * k1, a)
-            k3 = self._qdot(t + h / 2, q + h / 2 * k2, a)
-            k4 = self._qdot(t + h, q + h * k3, a)
-            q = q + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            t += h
-        self.q = q

@@ -238,8 +238,16 @@ class UrdfArm(Manipulator):
         omega = J6[3:] @ qd  # d/dt (Jlog3(R_rel) omega) = Hlog3(R_rel, omega) omega + Jlog3 omega'
         Jdot_qd = np.empty(6)
         Jdot_qd[:3] = linear
-        Jdot_qd[3:] = pin.Hlog3(R_rel, omega) @ omega + pin.Jlog3(R_rel) @ acc.angular
+        # Hlog3 is 0/0 at R_rel = I, where Jlog3 = I + [phi]x / 2 + O(phi^2) makes the term
+        # (omega x omega) / 2 = 0: take that limit below a tiny angle
+        bend = pin.Hlog3(R_rel, omega) @ omega if self._angle(R_rel) > 1e-6 else np.zeros(3)
+        Jdot_qd[3:] = bend + pin.Jlog3(R_rel) @ acc.angular
         return y, J, M, Jdot_qd, data.nle.copy()
+
+    @staticmethod
+    def _angle(R) -> float:
+        """The rotation angle of R in [0, pi]."""
+        return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
 
     def _symmetric(self, M):
         """Pinocchio's M (older versions fill the upper triangle only)."""

@@ -18,7 +18,24 @@ from ikgym.envs.scenarios_panda import FIT_REGION
 from ikgym.fitting import Box, fit
 from ikgym.robots import Puma560, panda, planar3r
 
-from .env_speed import steps_per_second
+from .env_speed import zero_action
+
+
+def steps_per_second(make, steps: int, repeats: int = 3) -> float:
+    """Best steps/s over ``repeats`` fresh envs from ``make`` (zero action, resets included)."""
+    best = 0.0
+    for _ in range(repeats):
+        env = make()
+        env.reset(seed=0)
+        action = zero_action(env.action_space)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        best = max(best, steps / (time.perf_counter() - t0))
+        env.close()
+    return best
 
 
 def best_of(f, repeats: int = 3) -> float:

@@ -20,7 +20,7 @@ import tempfile
 import time
 
 from ...fitting.files import output_folder, write_atomic
-from ..cli import integer
+from ..arguments import integer
 from ..pool import check_workers, stop, worker_pool
 
 #: (algo, mode) -> (search budget in env steps, {setting label: hyperparameter overrides})

@@ -1,0 +1,335 @@
+"""The env steps compiled with numba: RK4, inverse, reward terms and observation of every row
+in one call (the equations of :class:`~ikgym.envs.core.KinematicCore` and, for planar arms,
+:class:`~ikgym.envs.core.DynamicCore`).
+
+Rows the kernel cannot finish cleanly (a vanishing pivot or a blown-up J#) come back flagged;
+the core then steps them through the numpy path, which gives the value or the reason. Robots
+with a ``compiled_model()`` (the planar arms, the PUMA) and the inverses pinv, dc, dls, ej with
+the linear basis and the pinv/dc blend run here; anything else runs in numpy.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ..inverses import compiled as inv
+from ..robots.planar import planar_dynamics, planar_model
+from ..robots.puma560 import puma_model
+
+#: inverse codes of the kernel
+CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
+
+
+@njit(cache=True, error_model="numpy")
+def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
+    if kind == 0:
+        planar_model(q, P1, P2, P3, y, J, M, need_M, T)
+    else:
+        puma_model(q, y, J, M, need_M)
+
+
+@njit(cache=True, error_model="numpy")
+def reference(wp, seg, t, y_d, yd_dot):
+    """y_d(t), y_d'(t) through the waypoints wp (W, m), rest to rest (as tasks.evaluate)."""
+    legs = wp.shape[0] - 1
+    if legs == 0:
+        y_d[:] = wp[0]
+        yd_dot[:] = 0.0
+        return
+    i = min(int(t // seg), legs - 1)
+    tau = min(max(t / seg - i, 0.0), 1.0)
+    s, ds = tau * tau * (3 - 2 * tau), 6 * tau * (1 - tau)
+    for k in range(wp.shape[1]):
+        d = wp[i + 1, k] - wp[i, k]
+        y_d[k] = wp[i, k] + d * s
+        yd_dot[k] = d * ds / seg
+
+
+@njit(cache=True, error_model="numpy")
+def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
+    if code == 0:
+        return inv.extended_jacobian_inverse(J, Dh, Jinv, W)
+    if code == 1:
+        return inv.pseudo_inverse(J, Jinv, W)
+    if code == 2:
+        return inv.dynamically_consistent_inverse(J, M, Jinv, W)
+    if code == 3:
+        return inv.damped_least_squares(J, damping, Jinv, W)
+    if not inv.pseudo_inverse(J, P, W) or not inv.dynamically_consistent_inverse(J, M, Jinv, W):
+        return False
+    for i in range(Jinv.shape[0]):
+        for j in range(Jinv.shape[1]):
+            Jinv[i, j] = (1 - w) * P[i, j] + w * Jinv[i, j]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _qdot(kind, P1, P2, P3, code, Dh, a, null_scale, damping, gamma, wp, seg, t, q,
+          y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
+    """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
+    m, n = J.shape
+    _model(kind, q, P1, P2, P3, y, J, M, code == 2 or code == 4, T)
+    reference(wp, seg, t, y_d, yd_dot)
+    for k in range(m):
+        v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
+    if code == 0:
+        return inv.extended_velocity(J, Dh, v, out, W)
+    if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
+        return False
+    for k in range(m):  # v <- v - null_scale J a (the null-space term folded in)
+        if code != 4:
+            s = 0.0
+            for j in range(n):
+                s += J[k, j] * a[j]
+            v[k] -= null_scale * s
+    for i in range(n):
+        s = null_scale * a[i] if code != 4 else 0.0
+        for k in range(m):
+            s += Jinv[i, k] * v[k]
+        if not np.isfinite(s):
+            return False
+        out[i] = s
+    return True
+
+
+#: indices of the scalar parameters in ``kinematic_step``'s ``fpar``
+FPAR = ("null_scale", "damping", "gamma", "dt", "residual_scale", "segment_time", "duration",
+        "w_error", "w_leakage")
+
+
+@njit(cache=True, error_model="numpy")
+def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, waypoints, y0,
+                   start_q, high, out):
+    """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
+    delta, drift, ee displacement, reward, q(t + dt), k(q), observation. ok 0: redo in numpy.
+    For "ej", C0 (p, s) is the Ritz baseline and Dh = (C0 + residual_scale a)^T."""
+    N, n = q.shape
+    m = waypoints.shape[2]
+    null_scale, damping, gamma, dt, rs, seg, duration, w_error, w_leakage = fpar
+    y, y_d, yd_dot, v = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
+    k1, k2, k3, k4, x = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    W, T = np.empty((inv.WORK, n, n)), np.empty((n + 1, n))
+    s_ = n - m
+    Q = np.empty(n)
+    Di = np.zeros((s_, n))
+    ai = np.empty(a_raw.shape[1])
+    h = dt / substeps
+    D = high.shape[0]
+    for i in range(N):
+        for k in range(ai.shape[0]):
+            ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
+        if code == 0:
+            for j in range(n):
+                for k in range(s_):
+                    Di[k, j] = C0[j, k] + rs * ai[j * s_ + k]
+        wp = waypoints[i]
+        qi, ti, good = Q, t[i], True
+        for k in range(n):
+            qi[k] = q[i, k]
+        for _ in range(substeps):
+            good = _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma, wp, seg,
+                         ti, qi, y, J, M, Jinv, y_d, yd_dot, k1, W, P, T, v)
+            for k in range(n):
+                x[k] = qi[k] + h / 2 * k1[k]
+            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
+                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k2,
+                                  W, P, T, v)
+            for k in range(n):
+                x[k] = qi[k] + h / 2 * k2[k]
+            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
+                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k3,
+                                  W, P, T, v)
+            for k in range(n):
+                x[k] = qi[k] + h * k3[k]
+            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
+                                  wp, seg, ti + h, x, y, J, M, Jinv, y_d, yd_dot, k4, W, P, T, v)
+            if not good:
+                break
+            for k in range(n):
+                qi[k] += h / 6 * (k1[k] + 2 * k2[k] + 2 * k3[k] + k4[k])
+            ti += h
+        o = out[i]
+        o[0] = 0.0
+        if not good:
+            continue
+        t_new = t[i] + dt
+        _model(kind, qi, P1, P2, P3, y, J, M, True, T)
+        reference(wp, seg, t_new, y_d, yd_dot)
+        if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
+            continue
+        b = 6 + n + m
+        ob = o[b:b + D]
+        e2, d2, ee2 = 0.0, 0.0, 0.0
+        for k in range(m):
+            e = y[k] - y_d[k]
+            e2 += e * e
+            ee2 += (y[k] - y0[i, k]) ** 2
+            ob[2 * n + k], ob[2 * n + m + k] = e, yd_dot[k]
+            o[6 + n + k] = y[k]
+        for k in range(n):
+            d2 += (qi[k] - start_q[i, k]) ** 2
+            ob[k], ob[n + k] = np.sin(qi[k]), np.cos(qi[k])
+            o[6 + k] = qi[k]
+        o[1], o[3], o[4] = np.sqrt(e2), np.sqrt(d2), np.sqrt(ee2)
+        o[2] = inv.leakage(J, M, Jinv, W)
+        o[5] = -(w_error * o[1] ** 2 + w_leakage * o[2]) * dt
+        ob[D - 1] = min(t_new / duration, 1.0)
+        for k in range(D):
+            ob[k] = min(max(ob[k], -high[k]), high[k])
+        o[0] = 1.0
+
+
+#: indices of the scalar parameters in ``dynamic_step``'s ``fpar``
+DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segment_time",
+            "duration", "w_error", "w_leakage", "gamma0_gain", "max_speed")
+
+
+@njit(cache=True, error_model="numpy")
+def _accel(P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref, wp, seg,
+           t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3):
+    """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
+    m, n = J.shape
+    planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
+    reference(wp, seg, t, y_d, yd_dot)
+    Jt, MJ, Lam, rhs, F = B1[:n, :m], B2_[:n, :m], B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
+    for i in range(n):
+        for k in range(m):
+            Jt[i, k] = J[k, i]
+    if not inv.solve(M, Jt, MJ, S):
+        return False
+    for k in range(m):
+        jq = 0.0
+        for j in range(n):
+            jq += J[k, j] * qd[j]
+        r = -kd * (jq - yd_dot[k]) - kp * (y[k] - y_d[k]) - Jdq[k]
+        for j in range(n):
+            r += MJ[j, k] * bias[j]
+        rhs[k, 0] = r
+        for kk in range(m):
+            s_ = 0.0
+            for j in range(n):
+                s_ += J[k, j] * MJ[j, kk]
+            Lam[k, kk] = s_
+    if not inv.solve(Lam, rhs, F, S):
+        return False
+    if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
+        return False
+    g, tau, X = B3[3, :n, 0], B3[4, :n, :1], B3[5, :n, :1]
+    for i in range(n):
+        g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= code <= 3 else 0.0)
+    for k in range(m):  # Jinv^T g
+        s_ = 0.0
+        for i in range(n):
+            s_ += Jinv[i, k] * g[i]
+        rhs[k, 0] = s_
+    for i in range(n):
+        s_ = g[i] - bias[i]
+        for k in range(m):
+            s_ += J[k, i] * (F[k, 0] - rhs[k, 0])
+        tau[i, 0] = s_
+    if not inv.solve(M, tau, X, S):
+        return False
+    for i in range(n):
+        if not np.isfinite(X[i, 0]):
+            return False
+        qdd[i] = X[i, 0]
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, waypoints, y0,
+                 start_q, q_ref, high, out):
+    """One env step of every row of a planar arm (analytic backend). ``out`` (N, 6 + 2n + m +
+    D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
+    N, n = q.shape
+    m = waypoints.shape[2]
+    (null_scale, damping, kp, kd, dt, rs, seg, duration, w_error, w_leakage, gain,
+     max_speed) = fpar
+    y, y_d, yd_dot, Jdq = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
+    J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
+    bias = np.empty(n)
+    W, T, S = np.empty((inv.WORK, n, n)), np.empty((2 * n + 2, n)), np.empty((n, n))
+    B1, B2_, B3 = np.empty((n, n)), np.empty((n, n)), np.empty((6, n, n))
+    K = np.empty((8, n))  # k1q k1v k2q k2v k3q k4v ... and the stage state
+    Q, V, xq, xv = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    a1, a2, a3, a4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    s_ = n - m
+    Di = np.zeros((s_, n))
+    ai = np.empty(a_raw.shape[1])
+    h = dt / substeps
+    D = high.shape[0]
+    for i in range(N):
+        for k in range(ai.shape[0]):
+            ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
+        if code == 0:
+            for j in range(n):
+                for k in range(s_):
+                    Di[k, j] = C0[j, k] + rs * ai[j * s_ + k]
+        wp = waypoints[i]
+        ti, good = t[i], True
+        for k in range(n):
+            Q[k], V[k] = q[i, k], qd[i, k]
+        for _ in range(substeps):
+            good = _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd, gain,
+                          q_ref, wp, seg, ti, Q, V, a1, y, J, M, Jinv, y_d, yd_dot, Jdq, bias,
+                          W, P, T, S, B1, B2_, B3)
+            for k in range(n):
+                xq[k], xv[k] = Q[k] + h / 2 * V[k], V[k] + h / 2 * a1[k]
+            K[0] = xv  # k2q
+            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+                                   gain, q_ref, wp, seg, ti + h / 2, xq, xv, a2, y, J, M,
+                                   Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+            for k in range(n):
+                xq[k], xv[k] = Q[k] + h / 2 * K[0, k], V[k] + h / 2 * a2[k]
+            K[1] = xv  # k3q
+            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+                                   gain, q_ref, wp, seg, ti + h / 2, xq, xv, a3, y, J, M,
+                                   Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+            for k in range(n):
+                xq[k], xv[k] = Q[k] + h * K[1, k], V[k] + h * a3[k]
+            K[2] = xv  # k4q
+            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+                                   gain, q_ref, wp, seg, ti + h, xq, xv, a4, y, J, M, Jinv,
+                                   y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+            if not good:
+                break
+            top = 0.0
+            for k in range(n):
+                Q[k] += h / 6 * (V[k] + 2 * K[0, k] + 2 * K[1, k] + K[2, k])
+                V[k] += h / 6 * (a1[k] + 2 * a2[k] + 2 * a3[k] + a4[k])
+                top = max(top, abs(V[k]))
+            ti += h
+            if not top <= max_speed:
+                good = False
+                break
+        o = out[i]
+        o[0] = 0.0
+        if not good:
+            continue
+        t_new = t[i] + dt
+        planar_model(Q, P1, P2, P3, y, J, M, True, T)
+        reference(wp, seg, t_new, y_d, yd_dot)
+        if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
+            continue
+        b = 6 + 2 * n + m
+        ob = o[b:b + D]
+        e2, d2, ee2 = 0.0, 0.0, 0.0
+        for k in range(m):
+            e = y[k] - y_d[k]
+            e2 += e * e
+            ee2 += (y[k] - y0[i, k]) ** 2
+            ob[3 * n + k], ob[3 * n + m + k] = e, yd_dot[k]
+            o[6 + 2 * n + k] = y[k]
+        for k in range(n):
+            d2 += (Q[k] - start_q[i, k]) ** 2
+            ob[k], ob[n + k], ob[2 * n + k] = np.sin(Q[k]), np.cos(Q[k]), V[k]
+            o[6 + k], o[6 + n + k] = Q[k], V[k]
+        o[1], o[3], o[4] = np.sqrt(e2), np.sqrt(d2), np.sqrt(ee2)
+        o[2] = inv.leakage(J, M, Jinv, W)
+        o[5] = -(w_error * o[1] ** 2 + w_leakage * o[2]) * dt
+        ob[D - 1] = min(t_new / duration, 1.0)
+        for k in range(D):
+            ob[k] = min(max(ob[k], -high[k]), high[k])
+        o[0] = 1.0

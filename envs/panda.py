@@ -1,0 +1,63 @@
+"""The ``ikgym/Panda-v0`` and ``ikgym/Panda-Dynamics-v0`` makers (scenario data in
+:mod:`ikgym.envs.scenarios_panda`). Constructing the envs needs the ``robots`` extra."""
+
+from __future__ import annotations
+
+from functools import lru_cache
+
+from .scenarios_panda import FIT_POINTS, HOLD_GAIN, fit_region
+
+
+@lru_cache(maxsize=16)
+def ritz_map(robot_task: str = "pose", basis: str = "linear", degree: int = 1,
+             weight: str = "inertia"):
+    """The Ritz map of the Panda envs (fitted once per process and kept: maps are immutable)."""
+    from ..fitting import fit
+    from ..robots import panda
+
+    robot = panda(robot_task)
+    return fit(robot, basis, fit_region(robot), degree=degree, points=FIT_POINTS,
+               weight=weight).map
+
+
+def _panda_env(cls, robot_task, inverse, task, ritz_map_, basis, degree, kwargs):
+    from ..robots import panda
+
+    if inverse == "ej" and ritz_map_ is None:
+        ritz_map_ = ritz_map(robot_task, basis, degree)
+    return cls(panda(robot_task), inverse, task, ritz_map=ritz_map_, basis=basis,
+               degree=degree, **kwargs)
+
+
+def make_kinematic(inverse: str = "ej", task: str = "reach", *, robot_task: str = "pose",
+                   ritz_map=None, basis: str = "linear", degree: int = 1, **kwargs):
+    """``ikgym/Panda-v0``: :class:`~ikgym.envs.kinematic.KinematicEnv` on the Panda."""
+    from .kinematic import KinematicEnv
+
+    return _panda_env(KinematicEnv, robot_task, inverse, task, ritz_map, basis, degree, kwargs)
+
+
+def make_dynamic(inverse: str = "ej", task: str = "hold", *, robot_task: str = "pose",
+                 ritz_map=None, basis: str = "linear", degree: int = 1,
+                 gamma0_gain: float = HOLD_GAIN, backend: str = "analytic", **kwargs):
+    """``ikgym/Panda-Dynamics-v0``: :class:`~ikgym.envs.dynamic.DynamicEnv` (torque control
+    through Pinocchio's dynamics) on the Panda, Gamma_0 toward :data:`HOLD_Q_REF`;
+    ``backend="mujoco"``: MuJoCo integrates the motion
+    (:class:`~ikgym.envs.mujoco_arm.MujocoDynamicEnv`)."""
+    from .dynamic import DynamicEnv
+
+    kwargs["gamma0_gain"] = gamma0_gain
+    if backend == "mujoco":
+        from .mujoco_arm import MujocoDynamicEnv
+
+        return _panda_env(MujocoDynamicEnv, robot_task, inverse, task, ritz_map, basis, degree,
+                          kwargs)
+    kwargs["backend"] = backend
+    return _panda_env(DynamicEnv, robot_task, inverse, task, ritz_map, basis, degree, kwargs)
+
+
+#: env id -> entry point (registered by ``ikgym.envs``, apart from the 3R/PUMA ENV_IDS)
+PANDA_ENV_IDS = {
+    "ikgym/Panda-v0": "ikgym.envs.panda:make_kinematic",
+    "ikgym/Panda-Dynamics-v0": "ikgym.envs.panda:make_dynamic",
+}
