@@ -27,7 +27,7 @@ from .tasks import (
 )
 
 RESIDUAL_MODES = ("step", "episode")
-BACKENDS = ("analytic", "pymunk")
+BACKENDS = ("analytic", "pymunk", "mujoco")
 RENDER_MODES = ("rgb_array", "human")
 #: "numba": the compiled step where it exists (kinematic envs, planar arms and the PUMA), else
 #: numpy; "numpy": always the numpy/LAPACK path (the leaderboard's reference arithmetic)
@@ -403,6 +403,13 @@ class DynamicCore(ArmCore):
                                  "analytic backend")
             if not {"substeps", "integrator"} & self.given:  # pymunk's default
                 self.integrator = Integrator(self.integrator.dt, 40)
+        if backend == "mujoco":
+            from .mujoco_arm import physics_arm
+
+            if self.num != 1:
+                raise ValueError("backend='mujoco' steps one arm; the vector envs use the "
+                                 "analytic backend")
+            self.physics = physics_arm(self.robot)  # the URDF arm MuJoCo integrates
         self.kp = non_negative(flat.pop("kp", 25.0), "kp")
         self.kd = non_negative(flat.pop("kd", 10.0), "kd")
         self.gamma0_gain = float(flat.pop("gamma0_gain", HOLD_GAIN))
@@ -481,6 +488,10 @@ class DynamicCore(ArmCore):
             r = self.robot
             self.sim = PymunkPlanarArm(r.lengths, r.masses, r.g, self.q[0], self.qd[0],
                                        substeps=1)
+        elif self.backend == "mujoco":
+            from .mujoco_arm import MujocoArm
+
+            self.sim = MujocoArm(self.physics, self.q[0], self.qd[0])
 
     def torque(self, t, q, qd, a, singular: dict, terms=None) -> np.ndarray:
         """Gamma = J^T F + (I - J^T J#^T) Gamma_0 at (t, q, q') for every row."""
@@ -518,7 +529,7 @@ class DynamicCore(ArmCore):
 
         live = np.ones(self.num, dtype=bool)
         for _ in range(self.substeps):
-            if self.backend == "pymunk":
+            if self.backend != "analytic":  # pymunk or MuJoCo integrates, torque held over h
                 self.sim.step(h, self.torque(t, q, qd, a, singular)[0])
                 q, qd = self.sim.q[None], self.sim.qd[None]
             else:

@@ -21,8 +21,6 @@ import numpy as np
 from ..robots import Puma560, UrdfArm, require_extra
 from ..robots.akb import AKB_MOTOR
 from ..robots.urdf import akb_puma_urdf, without_geometry
-from .base import SimulationDiverged
-from .dynamic import DynamicEnv
 
 
 @lru_cache(maxsize=1)
@@ -78,32 +76,3 @@ class MujocoArm:
     @property
     def qd(self) -> np.ndarray:
         return self.data.qvel.copy()
-
-
-class MujocoDynamicEnv(DynamicEnv):
-    """:class:`~ikgym.envs.dynamic.DynamicEnv` whose motion MuJoCo integrates (``backend``
-    ``"mujoco"``; URDF arms and the PUMA 560). Same spaces, rewards and controller; ``substeps``
-    MuJoCo RK4 steps per env step (default 4). ``MujocoDynamicEnv("puma560", "dc")``."""
-
-    def __init__(self, robot, inverse: str = "ej", task: str = "hold", *,
-                 substeps: int | None = None, **kwargs):
-        super().__init__(robot, inverse, task, substeps=4 if substeps is None else substeps,
-                         **kwargs)
-        self.physics = physics_arm(self.robot)
-        self.backend = "mujoco"
-
-    def reset(self, *, seed=None, options=None):
-        obs, info = super().reset(seed=seed, options=options)
-        self.sim = MujocoArm(self.physics, self.q, self.qd)
-        return obs, info
-
-    def _advance(self, a: np.ndarray) -> None:
-        h, t, q, qd = self.dt / self.substeps, self.t, self.q, self.qd
-        for _ in range(self.substeps):
-            self.sim.step(h, self.torque(t, q, qd, a))
-            q, qd, t = self.sim.q, self.sim.qd, t + h
-            if not (np.all(np.isfinite(qd)) and np.abs(qd).max() <= self.max_speed):
-                raise SimulationDiverged(
-                    f"the motion diverged at t = {t:.3f} s: |q'| = {np.abs(qd).max():.3g} rad/s "
-                    f"exceeds max_speed = {self.max_speed}")
-        self.q, self.qd = q, qd

@@ -42,17 +42,10 @@ def make_dynamic(inverse: str = "ej", task: str = "hold", *, robot_task: str = "
                  gamma0_gain: float = HOLD_GAIN, backend: str = "analytic", **kwargs):
     """``ikgym/Panda-Dynamics-v0``: :class:`~ikgym.envs.dynamic.DynamicEnv` (torque control
     through Pinocchio's dynamics) on the Panda, Gamma_0 toward :data:`HOLD_Q_REF`;
-    ``backend="mujoco"``: MuJoCo integrates the motion
-    (:class:`~ikgym.envs.mujoco_arm.MujocoDynamicEnv`)."""
+    ``backend="mujoco"``: MuJoCo integrates the motion (:mod:`ikgym.envs.mujoco_arm`)."""
     from .dynamic import DynamicEnv
 
-    kwargs["gamma0_gain"] = gamma0_gain
-    if backend == "mujoco":
-        from .mujoco_arm import MujocoDynamicEnv
-
-        return _panda_env(MujocoDynamicEnv, robot_task, inverse, task, ritz_map, basis, degree,
-                          kwargs)
-    kwargs["backend"] = backend
+    kwargs["gamma0_gain"], kwargs["backend"] = gamma0_gain, backend
     return _panda_env(DynamicEnv, robot_task, inverse, task, ritz_map, basis, degree, kwargs)
 
 

@@ -107,6 +107,5 @@ def test_mujoco_backend_follows_the_analytic_model():
     np.testing.assert_allclose(runs["mujoco"]["q"], runs["analytic"]["q"], atol=1e-4)
     assert not np.allclose(runs["mujoco"]["q"], scenarios_panda.READY, atol=1e-3)  # it moved
     check_env(gym.make("ikgym/Panda-Dynamics-v0", backend="mujoco", duration=0.1).unwrapped)
-    from ikgym.envs.mujoco_arm import MujocoDynamicEnv
-
-    assert MujocoDynamicEnv("puma560", inverse="dc").physics.urdf.endswith("puma560_akb.urdf")
+    puma = gym.make("ikgym/Puma560-Dynamics-v0", inverse="dc", backend="mujoco").unwrapped
+    assert puma.core.physics.urdf.endswith("puma560_akb.urdf")

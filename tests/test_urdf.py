@@ -171,11 +171,11 @@ def test_puma_hold_on_mujoco_keeps_the_order_of_the_inverses():
     """MuJoCo integrates the AKB PUMA, the controller uses the printed model: the DC inverse
     still holds the hand best, the Ritz EJ next, pinv worst (as on the analytic backend)."""
     pytest.importorskip("mujoco")
-    from ikgym.envs.mujoco_arm import MujocoDynamicEnv
+    from ikgym.envs import DynamicEnv
 
     disp = {}
     for inverse in ("dc", "ej", "pinv"):
-        env = MujocoDynamicEnv("puma560", inverse, "hold", duration=2.0)
+        env = DynamicEnv("puma560", inverse, "hold", backend="mujoco", duration=2.0)
         env.reset(seed=0)
         d = []
         while True:
@@ -185,9 +185,11 @@ def test_puma_hold_on_mujoco_keeps_the_order_of_the_inverses():
                 break
         assert not terminated
         disp[inverse] = max(d)
-    assert disp["dc"] < 1e-3 and disp["dc"] < disp["ej"] < disp["pinv"]
+    # MuJoCo moves the AKB arm, not the printed model the controller uses: the DC hold is no
+    # longer exact (on the analytic backend it holds to ~1e-13 m)
+    assert 1e-8 < disp["dc"] < 1e-3 and disp["dc"] < disp["ej"] < disp["pinv"]
     with pytest.raises(ValueError, match="backend='mujoco' needs a URDF arm .* or the PUMA"):
-        MujocoDynamicEnv("planar3r", "dc")
+        DynamicEnv("planar3r", "dc", backend="mujoco")
 
 
 def test_coriolis_is_the_christoffel_form_of_dm(arm):
