@@ -40,6 +40,9 @@ from ikgym.inverses import (
     pseudo_inverse,
 )
 
+#: the backends of the planar 3R (MuJoCo is for URDF arms and the PUMA: tests/test_urdf.py)
+PLANAR_BACKENDS = ("analytic", "pymunk")
+
 P3R, PUMA = "ikgym/Planar3R-v0", "ikgym/Puma560-v0"
 P3R_DYN, PUMA_DYN = "ikgym/Planar3R-Dynamics-v0", "ikgym/Puma560-Dynamics-v0"
 SHORT = {"duration": 0.2}  # 10 steps of the dynamic envs
@@ -95,7 +98,7 @@ def configurations():
     for env_id in ENV_IDS:
         for inverse in INVERSES:
             if env_id == P3R_DYN:
-                for backend in BACKENDS:
+                for backend in PLANAR_BACKENDS:
                     yield pytest.param(env_id, {"inverse": inverse, "backend": backend},
                                        id=f"{env_id}-{inverse}-{backend}")
             else:
@@ -510,7 +513,7 @@ def test_render_without_render_mode_warns_and_returns_none():
     (KinematicEnv, {"task": "wave"}, ("reach", "cycle")),
     (KinematicEnv, {"task": "hold"}, ("reach", "cycle")),
     (DynamicEnv, {"task": "wave"}, ("reach", "cycle", "hold")),
-    (DynamicEnv, {"backend": "mujoco"}, BACKENDS),
+    (DynamicEnv, {"backend": "bullet"}, BACKENDS),
     (KinematicEnv, {"robot": "iiwa14"}, ("planar3r", "puma560")),
     (DynamicEnv, {"robot": "iiwa14"}, ("planar3r", "puma560")),
     (KinematicEnv, {"residual_mode": "sometimes"}, ("step", "episode")),
