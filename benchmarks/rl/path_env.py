@@ -1,0 +1,92 @@
+"""The path-conditioned cycle environment: a new closed path every episode, observed by the agent.
+
+:class:`PathCycleEnv` is :class:`ikgym.envs.KinematicEnv` with ``task="cycle"`` whose closed path
+comes from ``reset(options={"path": ...})`` (a :class:`~.paths.ClosedPath` or a dict, checked:
+degenerate, unreachable or unfollowable paths raise ValueError), from the ``path`` given at
+construction, or else is drawn from the training distribution (:class:`~.paths.PathSampler`,
+seeded by ``reset(seed=...)``). :class:`PathObservation` appends the path's features
+(``FEATURE_POINTS`` points along it, m coordinates each) to what an agent sees of the kinematic
+env's observation (no phase), so a policy can map the path to a residual on the Ritz
+coefficients; :func:`make_path_env` builds both.
+"""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+
+from ...envs import KinematicEnv
+from .paths import FEATURE_POINTS, ClosedPath, PathSampler, parse_path
+
+#: seconds per loop (the bench's triangle: 3 legs of 2 s)
+PERIOD = 6.0
+
+
+class PathCycleEnv(KinematicEnv):
+    """Closed-loop IK along a closed path chosen per episode (see the module docstring).
+
+    Arguments beyond :class:`~ikgym.envs.KinematicEnv`'s: ``path`` (fixed path for every
+    episode), ``sampler`` (a PathSampler; default: both families in the paper's region, with
+    the map of ``inverse="ej"``), ``period`` (seconds per loop). The task is always ``cycle``.
+    """
+
+    def __init__(self, robot="planar3r", inverse: str = "ej", *, path=None, sampler=None,
+                 period: float = PERIOD, **kwargs):
+        kwargs.pop("task", None)
+        if not (np.isfinite(period) and period > 0):
+            raise ValueError(f"period must be a positive number of seconds, got {period!r}")
+        self.period = float(period)
+        super().__init__(robot, inverse, "cycle", **kwargs)
+        ritz = self.inverse.map
+        self.sampler = sampler or PathSampler(self.robot, ritz)
+        if self.sampler.robot.n != self.robot.n or self.sampler.robot.m != self.robot.m:
+            raise ValueError("sampler is for another robot")
+        self.fixed = None if path is None else self._check(path)
+        self.current: ClosedPath | None = None
+
+    def _check(self, path) -> ClosedPath:
+        return parse_path(self.robot, self.sampler.ritz_map, path, self.sampler.region)
+
+    def scenario(self):
+        return np.array(self.current.q0), self.current.reference(self.cycles, self.period)
+
+    def reset(self, *, seed=None, options=None):
+        gym.Env.reset(self, seed=seed)  # seeds np_random before the path is drawn
+        if seed is not None:
+            self.sampler.clear()  # the same seed, the same path
+        given = (options or {}).get("path")
+        if given is not None:
+            self.current = self._check(given)
+        elif self.fixed is not None:
+            self.current = self.fixed
+        else:
+            self.current = self.sampler.sample(self.np_random)[0]
+        obs, info = super().reset(seed=None, options=options)
+        info["path"] = self.current.to_dict()
+        return obs, info
+
+
+class PathObservation(gym.ObservationWrapper):
+    """(sin q, cos q, e, y_d', path features): the env's observation without the phase t / T
+    (as :func:`ikgym.benchmarks.rl.agents.observation_indices`), plus the current path."""
+
+    def __init__(self, env):
+        super().__init__(env)
+        inner = env.unwrapped
+        n, m = inner.robot.n, inner.robot.m
+        self.keep = np.arange(2 * n + 2 * m)
+        space = env.observation_space
+        bound = np.full(FEATURE_POINTS * m, inner.TASK_BOUND)
+        self.observation_space = gym.spaces.Box(np.concatenate([space.low[self.keep], -bound]),
+                                                np.concatenate([space.high[self.keep], bound]),
+                                                dtype=space.dtype)
+
+    def observation(self, observation):
+        features = self.env.unwrapped.current.features()
+        return np.clip(np.concatenate([observation[self.keep], features]),
+                       self.observation_space.low, self.observation_space.high)
+
+
+def make_path_env(robot="planar3r", inverse: str = "ej", **kwargs) -> PathObservation:
+    """A :class:`PathCycleEnv` as an agent sees it (:class:`PathObservation`)."""
+    return PathObservation(PathCycleEnv(robot, inverse, **kwargs))

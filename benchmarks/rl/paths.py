@@ -1,0 +1,351 @@
+"""A distribution of closed task paths in the fitted region, and a fixed held-out test set.
+
+Two families, both sampled from joint-space configurations mapped by k(q), so that every path
+starts at a configuration q0 with k(q0) on the path:
+
+* ``triangle``: corners k(q_A), k(q_B), k(q_C), with q_A uniform in the region (shrunk by
+  ``margin``) and q_B, q_C = q_A + uniform(-spread, spread)^n; followed A -> B -> C -> A with
+  rest-to-rest legs (the bench's cycle, :class:`ikgym.envs.tasks.Reference`).
+* ``ellipse``: y(theta) = y0 + U (cos theta - 1) + V sin theta, a smooth closed curve through
+  y0 = k(q0), with U = J(q0) du, V = J(q0) dv for joint displacements du, dv uniform in
+  (-spread / 2, spread / 2)^n; followed with a rest-to-rest time scaling theta = 2 pi s(t / T)
+  per cycle.
+
+A path is kept only if the Ritz map's extended Jacobian can follow it
+(:func:`follow`): the joint path {q : k(q) = y(sigma), h(q) = h(q0)} is continued by Newton's
+method along the path (batched over candidate paths), and must converge at every point, stay
+inside the region, keep J well conditioned (sigma_min / sigma_max of J >= ``rcond``), keep clear
+of the Ritz map's extended singularity (sigma_min of [J; Dh] >= ``ext_rcond``), move
+continuously (no branch switch) and close. A user-given path that fails any of these raises a
+ValueError that names the check.
+
+The agent observes a path by :meth:`ClosedPath.features`: ``FEATURE_POINTS`` points equally
+spaced in the path parameter (a triangle's corners and edge midpoints), the same size for both
+families.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy.optimize import least_squares
+
+from ...envs.tasks import Reference, smoothstep
+from ...fitting import AugmentingMap, Box, fit
+from ...fitting.files import write_atomic
+from ...robots import ROBOTS, Manipulator, make_robot
+
+FAMILIES = ("triangle", "ellipse")
+FEATURE_POINTS = 6
+SCHEMA = "ikgym.paths/1"
+#: the held-out test set's seed (training envs draw from their own reset seeds)
+TEST_SEED = 20_261_213
+
+
+@dataclass(frozen=True)
+class ClosedPath:
+    """One closed task path: its family, its start configuration q0 and its parameters.
+
+    ``points`` holds the corners (3, m) of a triangle, or (y0, U, V) (3, m) of an ellipse.
+    """
+
+    family: str
+    q0: tuple[float, ...]
+    points: tuple[tuple[float, ...], ...]
+
+    @property
+    def array(self) -> np.ndarray:
+        return np.asarray(self.points, dtype=float)
+
+    def point(self, sigma) -> np.ndarray:
+        """y(sigma) for sigma in [0, 1] along one loop (batched), shape (..., m)."""
+        sigma = np.asarray(sigma, dtype=float)[..., None]
+        P = self.array
+        if self.family == "ellipse":
+            theta = 2 * np.pi * sigma
+            return P[0] + P[1] * (np.cos(theta) - 1) + P[2] * np.sin(theta)
+        loop = np.concatenate([P, P[:1]])
+        x = np.clip(sigma * 3, 0, 3)
+        i = np.minimum(x.astype(int), 2)
+        tau = x - i
+        return loop[i[..., 0]] + (loop[i[..., 0] + 1] - loop[i[..., 0]]) * tau
+
+    def features(self) -> np.ndarray:
+        """What the agent observes of the path: FEATURE_POINTS points y(i / FEATURE_POINTS)."""
+        return self.point(np.arange(FEATURE_POINTS) / FEATURE_POINTS).ravel()
+
+    def reference(self, cycles: int, period: float):
+        """y_d(t) for ``cycles`` loops of ``period`` seconds each (rest to rest per leg)."""
+        if self.family == "triangle":
+            return Reference.cycle(self.array, cycles, period / 3)
+        return EllipseReference(self.array, period, period * cycles)
+
+    def to_dict(self) -> dict:
+        return {"family": self.family, "q0": list(self.q0), "points": [list(p) for p in
+                                                                         self.points]}
+
+    @classmethod
+    def from_dict(cls, data: dict) -> ClosedPath:
+        return cls(str(data["family"]), tuple(float(x) for x in data["q0"]),
+                   tuple(tuple(float(x) for x in p) for p in data["points"]))
+
+
+@dataclass(frozen=True)
+class EllipseReference:
+    """y_d(t) on an ellipse, theta = 2 pi s(tau) per cycle (s the smoothstep), and its rate.
+
+    ``segment_time`` is a third of the period: the environment counts a closed cycle every
+    three legs (the triangle's), so a cycle ends exactly when theta returns to 0.
+    """
+
+    points: np.ndarray  #: y0, U, V
+    period: float
+    duration: float
+
+    @property
+    def segment_time(self) -> float:
+        return self.period / 3
+
+    @property
+    def waypoints(self) -> np.ndarray:
+        return self.points[:1]
+
+    def __call__(self, t: float):
+        y0, U, V = self.points
+        k = min(int(t // self.period), max(int(round(self.duration / self.period)) - 1, 0))
+        tau = min(max(t / self.period - k, 0.0), 1.0)
+        s, ds = smoothstep(tau)
+        theta, rate = 2 * np.pi * s, 2 * np.pi * ds / self.period
+        y = y0 + U * (np.cos(theta) - 1) + V * np.sin(theta)
+        return y, (-U * np.sin(theta) + V * np.cos(theta)) * rate
+
+
+# -- following a path with the extended Jacobian ------------------------------------------------
+@dataclass(frozen=True)
+class Followed:
+    """What :func:`follow` found for a batch of paths."""
+
+    ok: np.ndarray  #: (B,) the path passed every check
+    reason: list  #: per path: None, or the first check it failed
+    q: np.ndarray  #: (B, S + 1, n) the joint path at sigma = 0, 1/S, ..., 1
+
+
+def follow(robot: Manipulator, ritz_map: AugmentingMap, paths: list[ClosedPath],
+           region: Box, samples: int = 48, rcond: float = 0.05, ext_rcond: float = 0.05,
+           max_step: float = 0.5, newton: int = 6) -> Followed:
+    """Continue the extended Jacobian's joint path along each path (batched Newton steps on
+    k(q) = y(sigma), h(q) = h(q0)) and check it (see the module docstring)."""
+    B, n = len(paths), robot.n
+    q = np.array([p.q0 for p in paths], dtype=float)
+    h0 = ritz_map.h(q)
+    lo, hi = np.asarray(region.lo), np.asarray(region.hi)
+    sig = np.arange(samples + 1) / samples
+    targets = np.stack([p.point(sig) for p in paths], axis=1)  # (S+1, B, m)
+    out = np.empty((B, samples + 1, n))
+    reason: list = [None] * B
+
+    def fail(mask, why):
+        for i in np.flatnonzero(mask):
+            if reason[i] is None:
+                reason[i] = why
+
+    start_error = np.linalg.norm(robot.forward(q) - targets[0], axis=-1)
+    fail(start_error > 1e-6, "k(q0) is not the path's start point")
+    for k in range(samples + 1):
+        prev = q.copy()
+        for _ in range(newton):
+            y, J = robot.forward(q), robot.jacobian(q)
+            F = np.concatenate([y - targets[k], ritz_map.h(q) - h0], axis=-1)
+            Jbar = np.concatenate([J, ritz_map.Dh(q)], axis=-2)
+            bad = ~(np.abs(np.linalg.det(Jbar)) > 1e-12)  # also NaN
+            fail(bad, "it passes through an extended singularity of [J; Dh] of the Ritz map")
+            Jbar[bad], F[bad] = np.eye(n), 0.0
+            dq = np.linalg.solve(Jbar, F[..., None])[..., 0]
+            q = q - np.clip(dq, -0.3, 0.3)
+        y, J = robot.forward(q), robot.jacobian(q)
+        residual = np.linalg.norm(np.concatenate([y - targets[k], ritz_map.h(q) - h0], -1), axis=-1)
+        fail(~(residual < 1e-8), "the extended Jacobian cannot follow it (no solution of "
+             "k(q) = y, h(q) = h(q0) nearby)")
+        fail(np.linalg.norm(q - prev, axis=-1) > max_step, "the joint path jumps (a branch "
+             "switch near a singularity)")
+        fail(np.any((q < lo) | (q > hi), axis=-1), "the joint path leaves the fitted region")
+        sv = np.linalg.svd(J, compute_uv=False)
+        fail(sv[..., -1] < rcond * sv[..., 0], "it passes near a singularity of J")
+        Jbar = np.concatenate([J, ritz_map.Dh(q)], axis=-2)
+        fail(np.linalg.svd(Jbar, compute_uv=False)[..., -1] < ext_rcond,
+             "it passes near an extended singularity of [J; Dh] of the Ritz map")
+        out[:, k] = q
+    fail(np.linalg.norm(out[:, -1] - out[:, 0], axis=-1) > 1e-6, "the joint path does not close")
+    ok = np.array([r is None for r in reason])
+    return Followed(ok, reason, out)
+
+
+# -- the distribution ---------------------------------------------------------------------------
+@dataclass
+class PathSampler:
+    """Closed paths of both families, drawn from ``rng`` and kept if the Ritz map follows them.
+
+    ``ritz_map`` defaults to the linear Ritz fit over ``region`` (the paper's (0, pi/2)^n), the
+    map the environments' ``inverse="ej"`` starts from.
+    """
+
+    robot: Manipulator
+    ritz_map: AugmentingMap | None = None
+    region: Box | None = None
+    margin: float = 0.1
+    spread: float = 0.6
+    families: tuple[str, ...] = FAMILIES
+
+    def __post_init__(self):
+        self.robot = make_robot(self.robot)
+        self.region = self.region or Box.cube(self.robot.n)
+        if self.ritz_map is None:
+            self.ritz_map = fit(self.robot, "linear", self.region, tol=1e-4).map
+        unknown = [f for f in self.families if f not in FAMILIES]
+        if unknown or not self.families:
+            raise ValueError(f"unknown path families {unknown}; choose from {', '.join(FAMILIES)}")
+        self._queue: list[ClosedPath] = []
+
+    def clear(self) -> None:
+        """Forget the paths drawn but not yet handed out (after reseeding)."""
+        self._queue.clear()
+
+    def candidates(self, rng: np.random.Generator, count: int) -> list[ClosedPath]:
+        n = self.robot.n
+        lo = np.asarray(self.region.lo) + self.margin
+        hi = np.asarray(self.region.hi) - self.margin
+        out = []
+        for _ in range(count):
+            family = self.families[rng.integers(len(self.families))]
+            q0 = rng.uniform(lo, hi)
+            if family == "triangle":
+                qs = np.clip(q0 + rng.uniform(-self.spread, self.spread, (2, n)), lo, hi)
+                pts = self.robot.forward(np.vstack([q0, qs]))
+            else:
+                d = rng.uniform(-self.spread, self.spread, (2, n)) / 2
+                J = self.robot.jacobian(q0)
+                pts = np.vstack([self.robot.forward(q0), J @ d[0], J @ d[1]])
+            out.append(ClosedPath(family, tuple(q0.tolist()), tuple(map(tuple, pts.tolist()))))
+        return [p for p in out if not degenerate(p)]
+
+    def sample(self, rng: np.random.Generator, count: int = 1, batch: int = 16,
+               max_batches: int = 1000) -> list[ClosedPath]:
+        """``count`` paths that pass every check, in the order drawn (deterministic in rng)."""
+        found: list[ClosedPath] = []
+        for _ in range(max_batches):
+            while self._queue and len(found) < count:
+                found.append(self._queue.pop(0))
+            if len(found) == count:
+                return found
+            cands = self.candidates(rng, batch)
+            if cands:
+                res = follow(self.robot, self.ritz_map, cands, self.region)
+                self._queue += [p for p, ok in zip(cands, res.ok, strict=True) if ok]
+        raise ValueError(f"could not sample {count} followable paths for {self.robot!r} in "
+                         f"{max_batches} batches; widen the region or lower spread")
+
+
+def degenerate(path: ClosedPath, tol: float = 1e-3) -> str | None:
+    """Why ``path`` is degenerate (no area: repeated or collinear corners, flat ellipse), or
+    None. ``tol`` is in task units (m) squared for the area."""
+    P = path.array
+    a, b = (P[1] - P[0], P[2] - P[0]) if path.family == "triangle" else (P[1], P[2])
+    area = np.sqrt(max(float(a @ a * (b @ b) - (a @ b) ** 2), 0.0))
+    if area < tol:
+        what = ("corners are repeated or collinear" if path.family == "triangle"
+                else "axes U and V are parallel or zero")
+        return f"its {what} (area {area:.1e} < {tol:.0e})"
+    return None
+
+
+def parse_path(robot: Manipulator, ritz_map: AugmentingMap, given, region: Box) -> ClosedPath:
+    """A user-given path (a ClosedPath, or a dict: ``family``, ``points`` and optionally
+    ``q0``), checked: degenerate, unreachable or unfollowable paths raise ValueError."""
+    if isinstance(given, ClosedPath):
+        path = given
+    else:
+        if not isinstance(given, dict) or given.get("family") not in FAMILIES:
+            raise ValueError(f"options['path'] must be a ClosedPath or a dict with family "
+                             f"({' or '.join(FAMILIES)}) and points, got {given!r}")
+        pts = np.asarray(given.get("points"), dtype=float)
+        if pts.shape != (3, robot.m) or not np.all(np.isfinite(pts)):
+            raise ValueError(f"path points must be 3 finite points of {robot.m} task "
+                             f"coordinates, got {given.get('points')!r}")
+        q0 = given.get("q0")
+        if q0 is None:
+            q0 = inverse_point(robot, pts[0], region)
+        path = ClosedPath(given["family"], tuple(np.asarray(q0, float).tolist()),
+                          tuple(map(tuple, pts.tolist())))
+    if len(path.q0) != robot.n or np.shape(path.points) != (3, robot.m):
+        raise ValueError(f"path is for n = {len(path.q0)} joints and m = "
+                         f"{np.shape(path.points)[-1]} task coordinates; {robot!r} has n = "
+                         f"{robot.n}, m = {robot.m}")
+    why = degenerate(path)
+    if why:
+        raise ValueError(f"degenerate path: {why}; give a path that encloses an area")
+    samples = path.point(np.linspace(0, 1, 13))
+    if not all(robot.reaches(y) for y in samples):
+        raise ValueError(f"unreachable path: part of it is outside the workspace of {robot!r}")
+    res = follow(robot, ritz_map, [path], region)
+    if not res.ok[0]:
+        raise ValueError(f"path not followable in the fitted region: {res.reason[0]}; give "
+                         f"a smaller path inside k(region)")
+    return path
+
+
+def inverse_point(robot: Manipulator, y, region: Box, starts: int = 8) -> np.ndarray:
+    """A configuration q in ``region`` with k(q) = y (bounded least squares from a few
+    starts), or ValueError if there is none."""
+    lo, hi = np.asarray(region.lo), np.asarray(region.hi)
+    rng = np.random.default_rng(0)
+    best = None
+    for x0 in [(lo + hi) / 2, *rng.uniform(lo, hi, (starts - 1, robot.n))]:
+        r = least_squares(lambda q: robot.forward(q) - y, x0, jac=robot.jacobian,
+                          bounds=(lo, hi))
+        if best is None or r.cost < best.cost:
+            best = r
+    if not best.cost < 1e-14:
+        raise ValueError(f"unreachable path: its start {np.asarray(y).tolist()} is k(q) for no "
+                         f"q in the fitted region {region.to_dict()}")
+    return best.x
+
+
+# -- the held-out test set, as a file beside the leaderboard ------------------------------------
+def robot_name(robot) -> str:
+    if isinstance(robot, str):
+        return robot
+    for name, make in ROBOTS.items():
+        if repr(make()) == repr(robot):
+            return name
+    raise ValueError(f"{robot!r} is not a named robot ({', '.join(ROBOTS)})")
+
+
+def test_set(robot: str, count: int = 64, seed: int = TEST_SEED) -> list[ClosedPath]:
+    """The fixed held-out test paths of ``robot`` (deterministic in ``seed``)."""
+    return PathSampler(make_robot(robot)).sample(np.random.default_rng(seed), count)
+
+
+def save_paths(path, robot: str, paths: list[ClosedPath], seed: int | None = None) -> Path:
+    data = {"schema": SCHEMA, "robot": robot, "seed": seed,
+            "paths": [p.to_dict() for p in paths]}
+    return write_atomic(path, json.dumps(data, indent=1) + "\n")
+
+
+def load_paths(path, robot: str) -> list[ClosedPath]:
+    """The paths in a test-set file; ValueError if it is not one, or of another robot."""
+    try:
+        data = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError) as err:
+        raise ValueError(f"unreadable test set {str(path)!r} ({err})") from None
+    if not isinstance(data, dict) or data.get("schema") != SCHEMA:
+        raise ValueError(f"{str(path)!r} is not a test set of schema {SCHEMA!r}")
+    if data.get("robot") != robot:
+        raise ValueError(f"test set {str(path)!r} is for robot {data.get('robot')!r}, not "
+                         f"{robot!r}; pass the test set of {robot!r}")
+    try:
+        return [ClosedPath.from_dict(p) for p in data["paths"]]
+    except (KeyError, TypeError, ValueError) as err:
+        raise ValueError(f"malformed path in test set {str(path)!r} ({err})") from None
