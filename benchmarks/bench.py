@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
+from concurrent.futures import as_completed
 from importlib.metadata import version
 from pathlib import Path
 
@@ -13,6 +13,7 @@ from tqdm.auto import tqdm
 from ..fitting.files import output_folder
 from ..robots import make_robot
 from . import leaderboard, plots
+from .executors import make_executor
 from .methods import BASELINES, Method
 from .rl.agents import discover
 from .scenarios import run_scenario
@@ -56,12 +57,15 @@ def select_methods(names=None, agents_dir=None) -> list[Method]:
 
 def bench(robot: str = "all", method_names=None, quick: bool = False, out="results",
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
-          progress: bool = True, agents_dir=None) -> tuple[list[dict], dict]:
+          progress: bool = True, agents_dir=None, executor: str = "local",
+          address: str | None = None) -> tuple[list[dict], dict]:
     """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``.
 
     Trained agents in ``agents_dir`` (default ``<out>/agents``) are methods like the others,
     each scored on the robot it was trained on; the leaderboard adds their mean and spread over
-    seeds (:func:`ikgym.benchmarks.leaderboard.aggregate`).
+    seeds (:func:`ikgym.benchmarks.leaderboard.aggregate`). The (scenario, robot, method) units
+    run on ``executor`` (:mod:`ikgym.benchmarks.executors`: ``local`` processes, or ``ray`` with
+    ``address``).
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
@@ -84,7 +88,7 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
             for r, m in units}
     units = [(s, r, m) for r, m in units for s in scenarios_for(r)]
     traces, timing = {}, {}
-    with ProcessPoolExecutor(max_workers=workers) as pool:
+    with make_executor(executor, workers, address) as pool:
         futures = {pool.submit(run_scenario, s, r, m, maps[(r, m.name)], quick, cycles, seed):
                    (s, r, m.name) for s, r, m in units}
         for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
@@ -100,7 +104,7 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
             "robots": list(robots), "methods": list(dict.fromkeys(m.name for m in chosen)),
             "agents": {f"{m.robot}/{m.name}": agent_summary(m) for m in chosen
                        if getattr(m, "card", None) and m.robot in robots},
-            "workers": workers,
+            "workers": workers, "executor": executor,
             "seconds": time.perf_counter() - t0,
             "scenario_seconds": {k: round(v, 3) for k, v in timing.items()},
             "ritz_maps": {f"{r}/{n}": mp.to_dict() for (r, n), mp in maps.items() if mp}}

@@ -82,7 +82,8 @@ def _bench(args) -> int:
 
     methods = args.methods.split(",") if args.methods else None
     rows, meta = bench(args.robot, methods, args.quick, args.out, args.workers, args.cycles,
-                       args.seed, agents_dir=args.agents)
+                       args.seed, agents_dir=args.agents, executor=args.executor,
+                       address=args.address)
     print(markdown(rows, meta))
     print("time per scenario [s]: " + ", ".join(
         f"{k} {v:.2f}" for k, v in meta["scenario_seconds"].items()))
@@ -104,6 +105,13 @@ def _train(args) -> int:
           f"(Ritz baseline {card['ritz_return']:.4f})")
     print(f"wrote {folder}/{{model.zip,card.json}}; `ikgym bench --agents {args.out}` scores it")
     return 0
+
+
+def _executor_options(p) -> None:
+    p.add_argument("--executor", default="local", choices=("local", "ray"),
+                   help="local process pool (default) or ray (the scale extra)")
+    p.add_argument("--address", help="Ray cluster to join: auto, host:port or ray://host:port "
+                   "(default with --executor ray: a local Ray instance of --workers CPUs)")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -140,6 +148,7 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--agents", help="folder of trained agents to score beside the baselines "
                    "(default <out>/agents; written by ikgym train)")
+    _executor_options(b)
     b.set_defaults(run=_bench)
 
     t = sub.add_parser(

@@ -1,0 +1,130 @@
+"""Where the units of a sweep run: a local process pool (default) or a Ray cluster.
+
+``make_executor("local" | "ray", workers, address)`` gives a context manager with ``submit(fn,
+*args) -> concurrent.futures.Future`` and ``map(fn, iterable_of_args) -> list`` (in order), so a
+sweep is written once and runs on either. ``fn`` must be a module-level function (both pickle
+it by reference) and its arguments plain, picklable values.
+
+* ``local``: :class:`concurrent.futures.ProcessPoolExecutor` with ``workers`` processes; needs no
+  extra.
+* ``ray``: each unit is a Ray task of one CPU (Ray's ``ObjectRef.future()`` is a concurrent
+  future, so callers' ``as_completed`` loops are unchanged). Without ``address`` a local Ray
+  instance of ``workers`` CPUs is started for the sweep and shut down after it; with
+  ``address`` (``auto``, ``host:port`` or ``ray://host:port``) the sweep joins a running
+  cluster (``ray start --head`` on the head node, ``ray start --address=<head>:6379`` on the
+  others). An address that does not answer within :data:`PROBE_TIMEOUT` seconds is a
+  ConnectionError that says so, never a hang. Needs the ``scale`` extra.
+"""
+
+from __future__ import annotations
+
+import os
+import socket
+from concurrent.futures import Future, ProcessPoolExecutor
+
+from ..robots import require_extra
+
+EXECUTORS = ("local", "ray")
+#: seconds to wait for a Ray address to answer
+PROBE_TIMEOUT = 3.0
+
+
+def default_workers() -> int:
+    return min(2, os.cpu_count() or 1)
+
+
+class LocalExecutor:
+    """A process pool of ``workers`` processes."""
+
+    kind = "local"
+
+    def __init__(self, workers: int | None = None):
+        self.workers = workers or default_workers()
+        self.pool = ProcessPoolExecutor(max_workers=self.workers)
+
+    def submit(self, fn, *args) -> Future:
+        return self.pool.submit(fn, *args)
+
+    def map(self, fn, arguments) -> list:
+        return [f.result() for f in [self.submit(fn, *a) for a in arguments]]
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.pool.shutdown(cancel_futures=exc[0] is not None)
+
+
+def probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
+    """Raise ConnectionError unless the Ray address answers (TCP) within ``timeout`` s.
+
+    ``auto`` is left to Ray, which finds a running local cluster or fails at once.
+    """
+    if address == "auto":
+        return
+    hostport = address.removeprefix("ray://")
+    host, sep, port = hostport.rpartition(":")
+    if not sep or not port.isdigit() or not host:
+        raise ValueError(f"Ray address {address!r} must be auto, host:port or ray://host:port "
+                         f"(e.g. 127.0.0.1:6379)")
+    try:
+        socket.create_connection((host, int(port)), timeout=timeout).close()
+    except OSError as err:
+        raise ConnectionError(
+            f"Ray address {address!r} does not answer within {timeout:g} s ({err}); start a "
+            f"cluster with `ray start --head` (then --address auto), or use --executor local"
+        ) from None
+
+
+class RayExecutor:
+    """Ray tasks of one CPU each, on a local instance or a running cluster."""
+
+    kind = "ray"
+
+    def __init__(self, workers: int | None = None, address: str | None = None):
+        self.ray = require_extra("scale", "ray")
+        if address is not None:
+            probe(address)
+        self.owns = not self.ray.is_initialized()
+        if self.owns:
+            kwargs = {"include_dashboard": False, "log_to_driver": False,
+                      "configure_logging": False}
+            if address is None:
+                kwargs["num_cpus"] = workers or default_workers()
+            try:
+                self.ray.init(address=address, **kwargs)
+            except ConnectionError as err:
+                raise ConnectionError(f"cannot join the Ray cluster at {address!r} ({err}); "
+                                      f"start one with `ray start --head`") from None
+        self.workers = int(self.ray.cluster_resources().get("CPU", 1))
+        self._remote: dict = {}
+
+    def submit(self, fn, *args) -> Future:
+        if fn not in self._remote:
+            self._remote[fn] = self.ray.remote(num_cpus=1, max_retries=0)(fn)
+        return self._remote[fn].remote(*args).future()
+
+    def map(self, fn, arguments) -> list:
+        return [f.result() for f in [self.submit(fn, *a) for a in arguments]]
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        if self.owns:
+            self.ray.shutdown()
+
+
+def make_executor(kind: str = "local", workers: int | None = None,
+                  address: str | None = None):
+    """A :class:`LocalExecutor` or :class:`RayExecutor` (see the module docstring)."""
+    if kind not in EXECUTORS:
+        raise ValueError(f"unknown executor {kind!r}; choose one of {', '.join(EXECUTORS)}")
+    if workers is not None and (isinstance(workers, bool) or int(workers) != workers
+                                or workers < 1):
+        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if kind == "local":
+        if address is not None:
+            raise ValueError("--address applies to --executor ray only")
+        return LocalExecutor(workers)
+    return RayExecutor(workers, address)
