@@ -4,7 +4,7 @@ functional fitted over the training paths' distribution.
 * :func:`oracle_residual`: on one path, the best constant residual a in [-1, 1]^d (bounded
   Nelder-Mead on the mean leakage of one closed cycle, from a = 0, the Ritz map). A
   path-conditioned episode-mode agent chooses one constant residual per path from the same box,
-  so this is its ceiling.
+  so this is its ceiling. A residual whose cycle does not close (< 1e-4 rad) is infeasible.
 * :func:`fit_over_paths`: eq. (21) with the nodes of the quadrature replaced by the joint
   configurations the extended Jacobian visits along training paths (uniform weights, m(q)
   kept): the Ritz functional over the training distribution instead of the box. The joint paths
@@ -37,15 +37,22 @@ class ConstantPolicy:
         return self.action, state
 
 
+#: a closure error above this (rad) means the joint path did not close: not repeatable
+CLOSURE = 1e-4
+
+
 def cycle_leakage(env: PathCycleEnv, action) -> float:
-    """Mean leakage delta along the env's cycle(s) under a constant residual (SINGULAR if the
-    run hits a singularity)."""
+    """Mean leakage delta along the env's cycle(s) under a constant residual; SINGULAR if the
+    run hits a singularity or a cycle does not close (the joint path switched branches near an
+    extended singularity, so the next cycle would differ)."""
     trace = rollout(env, ConstantPolicy(np.clip(action, -1, 1)))
-    return SINGULAR if trace.terminated else float(np.mean(trace.leakage[1:]))
+    if trace.terminated or not np.all(trace.closures < CLOSURE):
+        return SINGULAR
+    return float(np.mean(trace.leakage[1:]))
 
 
 def oracle_residual(robot, ritz_map: AugmentingMap, path: ClosedPath, residual_scale: float,
-                    maxfev: int = 120, **env_kwargs) -> tuple[np.ndarray, float, float]:
+                    maxfev: int = 100, **env_kwargs) -> tuple[np.ndarray, float, float]:
     """(a*, leakage at a*, leakage at a = 0) on one cycle of ``path``; never worse than a = 0."""
     env = PathCycleEnv(robot, "ej", path=path, ritz_map=ritz_map, cycles=1,
                        residual_scale=residual_scale, **env_kwargs)

@@ -27,7 +27,9 @@ class PathCycleEnv(KinematicEnv):
 
     Arguments beyond :class:`~ikgym.envs.KinematicEnv`'s: ``path`` (fixed path for every
     episode), ``sampler`` (a PathSampler; default: both families in the paper's region, with
-    the map of ``inverse="ej"``), ``period`` (seconds per loop). The task is always ``cycle``.
+    the linear Ritz map), ``period`` (seconds per loop). The task is always ``cycle``. Paths
+    are checked against the sampler's map (the linear Ritz fit), whatever ``inverse`` and
+    ``ritz_map`` the env runs.
     """
 
     def __init__(self, robot="planar3r", inverse: str = "ej", *, path=None, sampler=None,
@@ -37,8 +39,7 @@ class PathCycleEnv(KinematicEnv):
             raise ValueError(f"period must be a positive number of seconds, got {period!r}")
         self.period = float(period)
         super().__init__(robot, inverse, "cycle", **kwargs)
-        ritz = self.inverse.map
-        self.sampler = sampler or PathSampler(self.robot, ritz)
+        self.sampler = sampler or PathSampler(self.robot)
         if self.sampler.robot.n != self.robot.n or self.sampler.robot.m != self.robot.m:
             raise ValueError("sampler is for another robot")
         self.fixed = None if path is None else self._check(path)

@@ -189,7 +189,8 @@ class PathSampler:
     """Closed paths of both families, drawn from ``rng`` and kept if the Ritz map follows them.
 
     ``ritz_map`` defaults to the linear Ritz fit over ``region`` (the paper's (0, pi/2)^n), the
-    map the environments' ``inverse="ej"`` starts from.
+    map the environments' ``inverse="ej"`` starts from: the distribution is defined by it,
+    whatever map or inverse a method then runs on the paths.
     """
 
     robot: Manipulator
@@ -203,7 +204,7 @@ class PathSampler:
         self.robot = make_robot(self.robot)
         self.region = self.region or Box.cube(self.robot.n)
         if self.ritz_map is None:
-            self.ritz_map = fit(self.robot, "linear", self.region, tol=1e-4).map
+            self.ritz_map = reference_map(self.robot, self.region)
         unknown = [f for f in self.families if f not in FAMILIES]
         if unknown or not self.families:
             raise ValueError(f"unknown path families {unknown}; choose from {', '.join(FAMILIES)}")
@@ -246,6 +247,17 @@ class PathSampler:
                 self._queue += [p for p, ok in zip(cands, res.ok, strict=True) if ok]
         raise ValueError(f"could not sample {count} followable paths for {self.robot!r} in "
                          f"{max_batches} batches; widen the region or lower spread")
+
+
+_MAPS: dict = {}
+
+
+def reference_map(robot: Manipulator, region: Box) -> AugmentingMap:
+    """The linear Ritz fit over ``region`` that defines which paths are followable (cached)."""
+    key = (repr(robot), region)
+    if key not in _MAPS:
+        _MAPS[key] = fit(robot, "linear", region, tol=1e-4).map
+    return _MAPS[key]
 
 
 def degenerate(path: ClosedPath, tol: float = 1e-3) -> str | None:

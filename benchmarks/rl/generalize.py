@@ -1,0 +1,231 @@
+"""Agents that must generalize: an episode-mode residual chosen from the observed closed path.
+
+Each training episode draws a new closed path from the training distribution
+(:class:`~.path_env.PathCycleEnv`); the agent sees the start state and the path's features and
+chooses one residual a in [-1, 1]^d on the Ritz coefficients of ``basis``, held for the whole
+episode (``residual_mode="episode"``), so h(q) = (c* + residual_scale a)^T phi(q) stays a true
+extended Jacobian and keeps its repeatability on every path. Trained, as in
+:mod:`~.train`, as the one-step decision it is (:class:`~.train.EpisodeDecision`): a
+contextual bandit from path to residual. Learning curves come from SB3's ``EvalCallback`` on a
+fixed validation set of training-distribution paths (never the held-out test set).
+
+An agent is written to ``<out>/<robot>-<algo>-<basis>-s<seed>/`` as ``policy.safetensors``
+(the policy's tensors only: loading runs no pickle) and ``card.json`` (schema
+:data:`SCHEMA`: algorithm, hyperparameters, policy_kwargs, timesteps, seed, wall time, steps/s,
+the Ritz map, residual_scale, the learning curve and the weights' SHA-256), the card last.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import time
+from dataclasses import dataclass
+from datetime import datetime, timezone
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+
+from ...fitting import AugmentingMap, fit
+from ...fitting.files import output_folder, write_atomic
+from ...robots import make_robot, require_extra
+from .agents import ALGOS, require_rl, sha256_bytes
+from .path_env import make_path_env
+from .paths import PathSampler
+from .train import EpisodeDecision, versions
+
+SCHEMA = "ikgym.path-agent/1"
+WEIGHTS, CARD = "policy.safetensors", "card.json"
+#: the residual box of the path study: wider than ikgym train's 0.1, whose box corner binds
+RESIDUAL_SCALE = 0.3
+#: validation paths (training distribution, fixed seed) for the learning curves
+VALIDATION_SEED, VALIDATION_PATHS = 7, 16
+
+#: one decision per episode: a contextual bandit (gamma is irrelevant, every decision ends)
+HYPERPARAMS = {
+    "ppo": {"n_decisions": 3000, "n_steps": 64, "batch_size": 64, "n_epochs": 10,
+            "learning_rate": 1e-3, "gamma": 0.0, "ent_coef": 0.0,
+            "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -0.5}},
+    "sac": {"n_decisions": 3000, "learning_rate": 1e-3, "batch_size": 64, "buffer_size": 10_000,
+            "learning_starts": 64, "gamma": 0.0, "ent_coef": 0.01,
+            "policy_kwargs": {"net_arch": [64, 64]}},
+}
+
+
+class PathList:
+    """A fixed list of paths handed out in turn (a sampler for validation envs)."""
+
+    def __init__(self, sampler: PathSampler, paths):
+        self.robot, self.ritz_map, self.region = sampler.robot, sampler.ritz_map, sampler.region
+        self.paths, self.i = list(paths), 0
+
+    def clear(self) -> None:
+        self.i = 0
+
+    def sample(self, rng, count: int = 1):
+        out = [self.paths[(self.i + k) % len(self.paths)] for k in range(count)]
+        self.i += count
+        return out
+
+
+def base_map(robot, basis: str) -> AugmentingMap:
+    return fit(make_robot(robot), basis, degree=2 if basis == "polynomial" else 1, tol=1e-4).map
+
+
+def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE):
+    """One closed cycle per decision, on paths from ``sampler`` (default: the distribution)."""
+    env = make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1, residual_mode="episode",
+                        residual_scale=residual_scale, sampler=sampler)
+    return EpisodeDecision(env)
+
+
+def _hyperparams(algo: str, overrides: dict | None) -> dict:
+    if algo not in HYPERPARAMS:
+        raise ValueError(f"unknown algo {algo!r}; choose one of {', '.join(HYPERPARAMS)}")
+    hp = json.loads(json.dumps(HYPERPARAMS[algo]))
+    for key, value in (overrides or {}).items():
+        if key == "policy_kwargs":
+            hp[key] = {**hp[key], **value}
+        else:
+            hp[key] = value
+    return hp
+
+
+def build(algo: str, env, hp: dict, seed: int):
+    sb3 = require_rl()
+    kwargs = {k: v for k, v in hp.items() if k != "n_decisions"}
+    return getattr(sb3, ALGOS[algo])("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
+                                     **kwargs)
+
+
+def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
+                     basis: str = "linear", decisions: int | None = None, out="results/paths",
+                     hyperparams: dict | None = None, evals: int = 10,
+                     report=None, save: bool = True) -> tuple[dict, Path]:
+    """Train one path-conditioned agent; returns (card, folder). ``report(decisions,
+    mean_validation_return)`` is called after each of the ``evals`` evaluations (the Optuna
+    pruner's hook; returning False stops training); ``save=False`` writes nothing."""
+    require_rl()
+    st = require_extra("rl", "safetensors.torch")
+    import torch
+    from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
+    from stable_baselines3.common.monitor import Monitor
+
+    class Curve(BaseCallback):  # after each evaluation: [decisions, mean validation return]
+        def __init__(self):
+            super().__init__()
+            self.points = []
+
+        def _on_step(self):
+            point = [int(self.num_timesteps), float(evaluation.last_mean_reward)]
+            self.points.append(point)
+            return True if report is None else report(*point) is not False
+
+    torch.set_num_threads(1)
+    hp = _hyperparams(algo, hyperparams)
+    decisions = int(decisions or hp["n_decisions"])
+    hp["n_decisions"] = decisions
+    folder = (output_folder(Path(out)) if save else Path(out)) / f"{robot}-{algo}-{basis}-s{seed}"
+    ritz = base_map(robot, basis)
+    sampler = PathSampler(make_robot(robot), ritz)
+    env = decision_env(robot, ritz, sampler)
+    validation = sampler.sample(np.random.default_rng(VALIDATION_SEED), VALIDATION_PATHS)
+    sampler.clear()
+    eval_env = Monitor(decision_env(robot, ritz, PathList(sampler, validation)))
+    model = build(algo, env, hp, seed)
+    every = max(decisions // evals, 1)
+    curve = Curve()
+    evaluation = EvalCallback(eval_env, n_eval_episodes=len(validation), eval_freq=every,
+                              deterministic=True, verbose=0, callback_after_eval=curve)
+    t0 = time.perf_counter()
+    model.learn(decisions, callback=evaluation)
+    wall = time.perf_counter() - t0
+    inner = env.unwrapped
+    steps = int(model.num_timesteps) * int(round(inner.period / inner.dt))  # a cycle each
+    tensors = {k: v.detach().contiguous() for k, v in model.policy.state_dict().items()}
+    data = st.save(tensors)
+    card = {
+        "schema": SCHEMA, "name": folder.name, "robot": robot, "algo": algo, "seed": int(seed),
+        "basis": basis, "decisions": int(model.num_timesteps), "env_steps": steps,
+        "wall_time_s": round(wall, 3), "steps_per_second": round(steps / wall, 1),
+        "hyperparameters": hp, "residual_scale": RESIDUAL_SCALE,
+        "observation": "sin q, cos q, e, y_d', 6 points along the path",
+        "learning_curve": curve.points,  #: [decisions, mean validation return] (EvalCallback)
+        "validation": {"seed": VALIDATION_SEED, "paths": len(validation)},
+        "ritz_map": ritz.to_dict(), "versions": versions(),
+        "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
+        "weights_file": WEIGHTS, "weights_sha256": sha256_bytes(data),
+    }
+    if not save:
+        return card, folder
+    folder.mkdir(exist_ok=True)
+    write_atomic(folder / WEIGHTS, data)
+    write_atomic(folder / CARD, json.dumps(card, indent=2) + "\n")
+    return card, folder
+
+
+# -- loading -----------------------------------------------------------------------------------
+@dataclass(frozen=True)
+class PathAgent:
+    """A trained path agent on the held-out benchmark: picklable, loads in the worker."""
+
+    name: str  #: <algo>-<basis>-s<seed>
+    group: str  #: <algo>-<basis>
+    folder: str
+    card_text: str
+
+    @property
+    def card(self) -> dict:
+        return json.loads(self.card_text)
+
+
+def read_agent(folder: Path) -> PathAgent:
+    """The agent in ``folder``; ValueError if its card is missing, of another schema, or does
+    not match its weights."""
+    try:
+        text = (folder / CARD).read_text()
+        card = json.loads(text)
+        data = (folder / WEIGHTS).read_bytes()
+    except (OSError, json.JSONDecodeError) as err:
+        raise ValueError(f"agent folder {str(folder)!r} is incomplete ({err})") from None
+    if card.get("schema") != SCHEMA or card.get("algo") not in ALGOS:
+        raise ValueError(f"{folder / CARD} is not a path agent of schema {SCHEMA!r}")
+    if card.get("weights_sha256") != sha256_bytes(data):
+        raise ValueError(f"{folder / WEIGHTS} does not match its card (interrupted run?)")
+    name = f"{card['algo']}-{card['basis']}-s{card['seed']}"
+    return PathAgent(name, re.sub(r"-s\d+$", "", name), str(folder), text)
+
+
+def discover(root, robot: str) -> list[PathAgent]:
+    root = Path(root)
+    if not root.is_dir():
+        return []
+    found = []
+    for folder in sorted(p for p in root.iterdir() if (p / CARD).exists()):
+        agent = read_agent(folder)
+        if agent.card["robot"] == robot:
+            found.append(agent)
+    return found
+
+
+@lru_cache(maxsize=16)
+def load_policy(folder: str, card_text: str):
+    """The SB3 model of an agent, its policy tensors loaded from safetensors (no pickle)."""
+    require_rl()
+    st = require_extra("rl", "safetensors.torch")
+    import torch
+
+    torch.set_num_threads(1)
+    card = json.loads(card_text)
+    data = (Path(folder) / WEIGHTS).read_bytes()
+    if sha256_bytes(data) != card["weights_sha256"]:
+        raise ValueError(f"{folder}/{WEIGHTS} changed since its card was written")
+    ritz = AugmentingMap.from_dict(card["ritz_map"])
+    env = decision_env(card["robot"], ritz, residual_scale=card["residual_scale"])
+    hp = {"policy_kwargs": card["hyperparameters"]["policy_kwargs"]}
+    if card["algo"] == "sac":
+        hp["buffer_size"] = 1
+    model = build(card["algo"], env, hp, 0)
+    model.policy.load_state_dict(st.load(data))
+    return model

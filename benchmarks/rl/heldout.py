@@ -1,0 +1,241 @@
+"""The held-out benchmark: every method on closed paths it has not seen.
+
+Scores, per method and robot, over the fixed test set (:func:`~.paths.test_set`, saved as
+``heldout_paths_<robot>.json`` beside the leaderboard and reused from there), each path followed
+for ``cycles`` closed cycles in :class:`~.path_env.PathCycleEnv`:
+
+``heldout_leakage``
+    the mean over test paths of the mean leakage delta along the path;
+``heldout_drift_K``
+    the mean over test paths of |q(end of cycle K) - q(0)| (repeatability);
+``oracle_fraction``
+    (L_ritz - L) / (L_ritz - L_oracle): the share of the per-path oracle's leakage gain over
+    the linear Ritz map (box fit, zero residual) that the method captures (1: as good as the best
+    constant residual chosen with hindsight on each path; 0: no better than the Ritz map;
+    negative: worse).
+
+Methods: the Ritz maps with no training (linear, polynomial(2): ``ej-ritz``, ``ej-ritz-poly2``),
+the same functional fitted over the training paths' distribution (``ej-ritz-paths``,
+``ej-ritz-paths-poly2``; :func:`~.oracle.fit_over_paths`), the per-path oracle (``oracle``),
+the DC inverse and the pseudo-inverse for reference, and every path agent found
+(:mod:`~.generalize`), per seed and as groups with mean and 95 % t-interval over seeds.
+Results are written (atomically, at the end) to ``heldout.json`` and ``heldout.md``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+from scipy import stats
+
+from ...fitting import AugmentingMap
+from ...fitting.files import output_folder, write_atomic
+from ...robots import make_robot
+from ..executors import make_executor
+from ..scenarios import rollout
+from .generalize import RESIDUAL_SCALE, PathAgent, base_map, discover, load_policy
+from .oracle import ConstantPolicy, fit_over_paths, oracle_residual
+from .path_env import make_path_env
+from .paths import ClosedPath, PathSampler, load_paths, save_paths, test_set
+
+CYCLES = 3
+TEST_PATHS = 64
+#: seed and size of the training-distribution sample the ``ej-ritz-paths`` maps are fitted on
+FIT_SEED, FIT_PATHS = 1, 256
+COLUMNS = ("method", "seeds", "heldout_leakage", "heldout_drift_K", "oracle_fraction",
+           "failures", "train_decisions", "train_seconds")
+
+
+@dataclass(frozen=True)
+class HeldoutMethod:
+    """One method on the held-out set; ``kind``: zero residual, per-path oracle, or agent."""
+
+    name: str
+    inverse: str = "ej"
+    ritz: dict | None = None  #: AugmentingMap.to_dict() of an "ej" method
+    kind: str = "zero"
+    agent: PathAgent | None = None
+
+
+def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
+    """The untrained methods and what the distribution fits were fitted on."""
+    r = make_robot(robot)
+    linear, poly = base_map(robot, "linear"), base_map(robot, "polynomial")
+    sampler = PathSampler(r, linear)
+    train = sampler.sample(np.random.default_rng(FIT_SEED), FIT_PATHS)
+    on_paths, info = fit_over_paths(r, train, linear, sampler.region, "linear")
+    on_paths2, info2 = fit_over_paths(r, train, poly, sampler.region, "polynomial", 2)
+    methods = [HeldoutMethod("ej-ritz", ritz=linear.to_dict()),
+               HeldoutMethod("ej-ritz-poly2", ritz=poly.to_dict()),
+               HeldoutMethod("ej-ritz-paths", ritz=on_paths.to_dict()),
+               HeldoutMethod("ej-ritz-paths-poly2", ritz=on_paths2.to_dict()),
+               HeldoutMethod("oracle", ritz=linear.to_dict(), kind="oracle"),
+               HeldoutMethod("dc", "dc"), HeldoutMethod("pinv", "pinv")]
+    return methods, {"ej-ritz-paths": {**info, "c": on_paths.coefficients.ravel().tolist()},
+                     "ej-ritz-paths-poly2": info2, "seed": FIT_SEED}
+
+
+def agent_methods(agents_dir, robot: str) -> list[HeldoutMethod]:
+    return [HeldoutMethod(a.name, ritz=a.card["ritz_map"], kind="agent", agent=a)
+            for a in discover(agents_dir, robot)]
+
+
+class AgentPathPolicy:
+    def __init__(self, model):
+        self.model = model
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.model.predict(observation, deterministic=deterministic)
+
+
+def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> dict:
+    """One (method, test path) unit: leakage, drift and what happened. Picklable."""
+    p = ClosedPath.from_dict(path)
+    ritz = AugmentingMap.from_dict(method.ritz) if method.ritz else None
+    scale = method.agent.card["residual_scale"] if method.agent else RESIDUAL_SCALE
+    env = make_path_env(robot, method.inverse, path=p, ritz_map=ritz, cycles=cycles,
+                        residual_mode="episode", residual_scale=scale)
+    action = None
+    if method.kind == "oracle":
+        action = oracle_residual(robot, ritz, p, scale)[0]
+        policy = ConstantPolicy(action)
+    elif method.kind == "agent":
+        policy = AgentPathPolicy(load_policy(method.agent.folder, method.agent.card_text))
+    else:
+        policy = ConstantPolicy(np.zeros(env.action_space.shape))
+    t0 = time.perf_counter()
+    trace = rollout(env, policy)
+    return {"leakage": float(np.mean(trace.leakage[1:])),
+            "drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
+            "cycles": int(trace.closures.size), "singular": trace.singular,
+            "action": None if action is None else np.asarray(action).tolist(),
+            "seconds": time.perf_counter() - t0}
+
+
+def interval(values) -> tuple[float, float | None]:
+    """Mean and the half-width of its 95 % Student-t interval (None for one value)."""
+    v = np.asarray(values, dtype=float)
+    if v.size < 2:
+        return float(v.mean()), None
+    return float(v.mean()), float(stats.t.ppf(0.975, v.size - 1) * stats.sem(v))
+
+
+def oracle_fraction(leakage: float, ritz: float, oracle: float) -> float | None:
+    """(L_ritz - L) / (L_ritz - L_oracle); None when the oracle gains nothing."""
+    gain = ritz - oracle
+    return None if not gain > 0 else (ritz - leakage) / gain
+
+
+def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> list[dict]:
+    """One row per method, then one per agent group (mean ± 95 % CI over its seeds)."""
+    def mean(name, key):
+        return float(np.mean([u[key] for u in per_path[name]]))
+
+    ritz, oracle = mean("ej-ritz", "leakage"), mean("oracle", "leakage")
+    rows = []
+    for m in methods:
+        L = mean(m.name, "leakage")
+        row = {"method": m.name, "seeds": 1 if m.agent else None, "heldout_leakage": L,
+               "heldout_drift_K": mean(m.name, "drift_K"),
+               "oracle_fraction": oracle_fraction(L, ritz, oracle),
+               "failures": sum(1 for u in per_path[m.name] if u["singular"])}
+        if m.agent:
+            card = m.agent.card
+            row.update(group=m.agent.group, train_decisions=card["decisions"],
+                       train_seconds=card["wall_time_s"])
+        rows.append(row)
+    groups: dict[str, list[dict]] = {}
+    for row in rows:
+        if row.get("group"):
+            groups.setdefault(row["group"], []).append(row)
+    for name, members in groups.items():
+        agg = {"method": name, "seeds": len(members), "group_of": [r["method"] for r in members],
+               "failures": sum(r["failures"] for r in members)}
+        for key in ("heldout_leakage", "heldout_drift_K", "oracle_fraction", "train_decisions",
+                    "train_seconds"):
+            vals = [r[key] for r in members if r[key] is not None]
+            agg[key], agg[key + "_ci95"] = interval(vals) if vals else (None, None)
+        rows.append(agg)
+    return rows
+
+
+def _fmt(value, ci=None) -> str:
+    if value is None:
+        return "-"
+    text = f"{value:.3g}" if isinstance(value, float) else str(value)
+    return text if ci is None else f"{text} ± {ci:.2g}"
+
+
+def markdown(robot: str, rows: list[dict], meta: dict) -> str:
+    lines = [f"## {robot}: {meta['paths']} held-out paths, {meta['cycles']} cycles each", "",
+             "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c), r.get(c + "_ci95")) for c in COLUMNS)
+                     + " |")
+    return "\n".join(lines) + "\n"
+
+
+def test_set_for(out: Path, robot: str, count: int, given=None) -> tuple[list[ClosedPath], Path]:
+    """The held-out paths: ``given`` (a file), or ``<out>/heldout_paths_<robot>.json`` (created
+    on first use)."""
+    path = Path(given) if given else out / f"heldout_paths_{robot}.json"
+    if path.exists():
+        paths = load_paths(path, robot)
+        if not given and len(paths) != count:
+            raise ValueError(f"{path} holds {len(paths)} paths, not {count}; pass --paths "
+                             f"{len(paths)} or delete it")
+        return paths, path
+    if given:
+        raise ValueError(f"no test set at {str(path)!r}")
+    paths = test_set(robot, count)
+    save_paths(path, robot, paths)
+    return paths, path
+
+
+def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
+            count: int = TEST_PATHS, cycles: int = CYCLES, executor: str = "local",
+            workers: int | None = None, address: str | None = None, test_file=None,
+            methods: list[str] | None = None, progress: bool = True) -> tuple[list[dict], dict]:
+    """Score every method on the held-out paths; writes heldout.{json,md} to ``out``."""
+    from tqdm.auto import tqdm
+
+    out = output_folder(out)
+    paths, file = test_set_for(out, robot, count, test_file)
+    chosen, fits = baselines(robot)
+    chosen += agent_methods(agents_dir, robot)
+    if methods:
+        keep = {"ej-ritz", "oracle", *methods}
+        chosen = [m for m in chosen if m.name in keep or (m.agent and m.agent.group in keep)]
+    t0 = time.perf_counter()
+    units = [(m, i) for m in chosen for i in range(len(paths))]
+    results: dict[str, list] = {m.name: [None] * len(paths) for m in chosen}
+    with make_executor(executor, workers, address) as pool:
+        futures = {pool.submit(score_unit, robot, m, paths[i].to_dict(), cycles): (m.name, i)
+                   for m, i in units}
+        from concurrent.futures import as_completed
+
+        for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym heldout",
+                        disable=not progress):
+            name, i = futures[fut]
+            results[name][i] = fut.result()
+        workers = pool.workers
+    rows = summarise(results, chosen)
+    seconds = {m.name: round(sum(u["seconds"] for u in results[m.name]), 2) for m in chosen}
+    meta = {"robot": robot, "paths": len(paths), "cycles": cycles, "test_set": str(file),
+            "test_set_sha256": hashlib.sha256(Path(file).read_bytes()).hexdigest(),
+            "families": {f: sum(p.family == f for p in paths) for f in ("triangle", "ellipse")},
+            "residual_scale": RESIDUAL_SCALE, "distribution_fits": fits,
+            "executor": executor, "workers": workers,
+            "seconds": round(time.perf_counter() - t0, 2), "rollout_seconds": seconds}
+    result_file = out / "heldout.json"
+    previous = json.loads(result_file.read_text()) if result_file.exists() else {}
+    previous[robot] = {"meta": meta, "rows": rows, "per_path": results}
+    write_atomic(result_file, json.dumps(previous, indent=1) + "\n")
+    write_atomic(out / "heldout.md", "\n".join(markdown(r, v["rows"], v["meta"])
+                                               for r, v in previous.items()))
+    return rows, meta
