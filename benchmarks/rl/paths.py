@@ -275,22 +275,30 @@ def degenerate(path: ClosedPath, tol: float = 1e-3) -> str | None:
 
 def parse_path(robot: Manipulator, ritz_map: AugmentingMap, given, region: Box) -> ClosedPath:
     """A user-given path (a ClosedPath, or a dict: ``family``, ``points`` and optionally
-    ``q0``), checked: degenerate, unreachable or unfollowable paths raise ValueError."""
+    ``q0``), checked: degenerate, unreachable or unfollowable paths raise ValueError.
+
+    Without ``q0`` the start configuration is solved for: the robot is redundant, so many q in
+    the region have k(q) = the start point, and each gives another joint path (the level set
+    h(q) = h(q0)); the first one from which the extended Jacobian follows the path is taken.
+    """
     if isinstance(given, ClosedPath):
-        path = given
+        starts = [given]
     else:
         if not isinstance(given, dict) or given.get("family") not in FAMILIES:
             raise ValueError(f"options['path'] must be a ClosedPath or a dict with family "
                              f"({' or '.join(FAMILIES)}) and points, got {given!r}")
-        pts = np.asarray(given.get("points"), dtype=float)
+        try:
+            pts = np.asarray(given.get("points"), dtype=float)
+        except (TypeError, ValueError):
+            pts = np.empty(0)
         if pts.shape != (3, robot.m) or not np.all(np.isfinite(pts)):
             raise ValueError(f"path points must be 3 finite points of {robot.m} task "
                              f"coordinates, got {given.get('points')!r}")
-        q0 = given.get("q0")
-        if q0 is None:
-            q0 = inverse_point(robot, pts[0], region)
-        path = ClosedPath(given["family"], tuple(np.asarray(q0, float).tolist()),
-                          tuple(map(tuple, pts.tolist())))
+        q0s = ([np.asarray(given["q0"], float)] if given.get("q0") is not None
+               else start_configurations(robot, pts[0], region))
+        starts = [ClosedPath(given["family"], tuple(q.tolist()), tuple(map(tuple, pts.tolist())))
+                  for q in q0s]
+    path = starts[0]
     if len(path.q0) != robot.n or np.shape(path.points) != (3, robot.m):
         raise ValueError(f"path is for n = {len(path.q0)} joints and m = "
                          f"{np.shape(path.points)[-1]} task coordinates; {robot!r} has n = "
@@ -301,28 +309,28 @@ def parse_path(robot: Manipulator, ritz_map: AugmentingMap, given, region: Box) 
     samples = path.point(np.linspace(0, 1, 13))
     if not all(robot.reaches(y) for y in samples):
         raise ValueError(f"unreachable path: part of it is outside the workspace of {robot!r}")
-    res = follow(robot, ritz_map, [path], region)
-    if not res.ok[0]:
+    res = follow(robot, ritz_map, starts, region)
+    if not res.ok.any():
         raise ValueError(f"path not followable in the fitted region: {res.reason[0]}; give "
                          f"a smaller path inside k(region)")
-    return path
+    return starts[int(np.argmax(res.ok))]
 
 
-def inverse_point(robot: Manipulator, y, region: Box, starts: int = 8) -> np.ndarray:
-    """A configuration q in ``region`` with k(q) = y (bounded least squares from a few
-    starts), or ValueError if there is none."""
+def start_configurations(robot: Manipulator, y, region: Box, starts: int = 16) -> list:
+    """Configurations q in ``region`` with k(q) = y (bounded least squares from several
+    starts, distinct ones kept), or ValueError if there is none."""
     lo, hi = np.asarray(region.lo), np.asarray(region.hi)
     rng = np.random.default_rng(0)
-    best = None
+    found: list[np.ndarray] = []
     for x0 in [(lo + hi) / 2, *rng.uniform(lo, hi, (starts - 1, robot.n))]:
         r = least_squares(lambda q: robot.forward(q) - y, x0, jac=robot.jacobian,
                           bounds=(lo, hi))
-        if best is None or r.cost < best.cost:
-            best = r
-    if not best.cost < 1e-14:
+        if r.cost < 1e-14 and all(np.linalg.norm(r.x - q) > 1e-3 for q in found):
+            found.append(r.x)
+    if not found:
         raise ValueError(f"unreachable path: its start {np.asarray(y).tolist()} is k(q) for no "
                          f"q in the fitted region {region.to_dict()}")
-    return best.x
+    return found
 
 
 # -- the held-out test set, as a file beside the leaderboard ------------------------------------
