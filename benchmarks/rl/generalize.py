@@ -102,7 +102,8 @@ def build(algo: str, env, hp: dict, seed: int):
 def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
                      basis: str = "linear", decisions: int | None = None, out="results/paths",
                      hyperparams: dict | None = None, evals: int = 10,
-                     report=None, save: bool = True) -> tuple[dict, Path]:
+                     report=None, save: bool = True,
+                     validation: int = VALIDATION_PATHS) -> tuple[dict, Path]:
     """Train one path-conditioned agent; returns (card, folder). ``report(decisions,
     mean_validation_return)`` is called after each of the ``evals`` evaluations (the Optuna
     pruner's hook; returning False stops training); ``save=False`` writes nothing."""
@@ -130,7 +131,7 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
     env = decision_env(robot, ritz, sampler)
-    validation = sampler.sample(np.random.default_rng(VALIDATION_SEED), VALIDATION_PATHS)
+    validation = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
     eval_env = Monitor(decision_env(robot, ritz, PathList(sampler, validation)))
     model = build(algo, env, hp, seed)

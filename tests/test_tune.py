@@ -1,0 +1,60 @@
+"""ikgym tune: an Optuna study over path agents, shared through its storage; bad storages."""
+
+import json
+import sqlite3
+import time
+
+import pytest
+
+from ikgym.benchmarks.rl.generalize import discover, load_policy, read_agent, train_path_agent
+from ikgym.benchmarks.rl.tune import open_study, tune
+
+pytest.importorskip("optuna")
+pytest.importorskip("stable_baselines3")
+
+TINY = {"decisions": 16, "evals": 2, "validation": 2}
+
+
+def test_a_tiny_study_runs_and_writes_its_best_setting(tmp_path):
+    url = f"sqlite:///{tmp_path / 'tune.db'}"
+    summary = tune("planar3r", "ppo", n_trials=2, storage=url, out=tmp_path, **TINY)
+    assert summary["trials"] == 2 and summary["complete"] + summary["pruned"] == 2
+    saved = json.loads((tmp_path / "planar3r-ppo-paths.json").read_text())
+    assert saved["best_params"] == summary["best_params"] and "learning_rate" in saved[
+        "best_params"]
+    again = tune("planar3r", "ppo", n_trials=1, storage=url, out=tmp_path, **TINY)
+    assert again["trials"] == 3  # the same study, continued from its storage
+    with pytest.raises(ValueError, match="is a study of 'planar3r' / 'ppo'.*not 'planar3r' / "
+                                         "'sac'"):
+        open_study("planar3r-ppo-paths", url, "planar3r", "sac")
+    with pytest.raises(ValueError, match="several workers need a storage"):
+        tune("planar3r", "ppo", workers=2, out=tmp_path)
+
+
+def test_a_locked_storage_is_a_clear_error(tmp_path):
+    db = tmp_path / "locked.db"
+    holder = sqlite3.connect(db)
+    holder.execute("CREATE TABLE x (a)")
+    holder.execute("BEGIN EXCLUSIVE")
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="is locked by another process"):
+        open_study("s", f"sqlite:///{db}", "planar3r", "ppo")
+    assert time.perf_counter() - t0 < 15
+    holder.rollback()
+    holder.close()
+
+
+def test_a_path_agent_round_trips_through_safetensors(tmp_path):
+    card, folder = train_path_agent("planar3r", "sac", 0, decisions=16, out=tmp_path,
+                                    hyperparams={"learning_starts": 8, "batch_size": 8},
+                                    evals=1, validation=2)
+    assert (folder / "policy.safetensors").is_file() and card["learning_curve"]
+    (agent,) = discover(tmp_path, "planar3r")
+    model = load_policy(agent.folder, agent.card_text)
+    assert model.observation_space.shape == (22,)
+    assert discover(tmp_path, "puma560") == []
+    data = bytearray((folder / "policy.safetensors").read_bytes())
+    data[-1] ^= 1
+    (folder / "policy.safetensors").write_bytes(bytes(data))
+    with pytest.raises(ValueError, match="does not match its card"):
+        read_agent(folder)
