@@ -97,6 +97,14 @@ def _train(args) -> int:
     require_rl()  # before any work: says how to install the rl extra
     from .rl.train import train
 
+    if args.seeds:
+        from .rl.commands import train_seeds
+
+        for card, folder in train_seeds(args, train):
+            print(f"trained {card['name']}: {card['timesteps']} env steps in "
+                  f"{card['wall_time_s']:.1f} s; return {card['final_return']:.4f} (Ritz "
+                  f"{card['ritz_return']:.4f}); wrote {folder}")
+        return 0
     card, folder = train(args.robot, args.algo, args.mode, args.task, args.timesteps, args.seed,
                          args.out, progress=not args.no_progress)
     print(f"trained {card['name']}: {card['timesteps']} env steps ({card['agent_steps']} agent "
@@ -171,7 +179,14 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default="results/agents",
                    help="agents folder (default results/agents/); one subfolder per agent")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--seeds", help="train one agent per seed (e.g. 0,1,2,3,4 or 0-4) on "
+                   "--executor instead of --seed")
+    _executor_options(t)
+    t.add_argument("--workers", type=int, help="parallel workers for --seeds (default: up to 2)")
     t.set_defaults(run=_train)
+    from .rl.commands import add_commands
+
+    add_commands(sub)
     return p
 
 
