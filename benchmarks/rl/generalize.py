@@ -25,6 +25,7 @@ from datetime import datetime, timezone
 from functools import lru_cache
 from pathlib import Path
 
+import gymnasium as gym
 import numpy as np
 
 from ...fitting import AugmentingMap, fit
@@ -51,6 +52,24 @@ HYPERPARAMS = {
             "learning_starts": 64, "gamma": 0.0, "ent_coef": 0.01,
             "policy_kwargs": {"net_arch": [64, 64]}},
 }
+
+
+class Timed(gym.Wrapper):
+    """Accumulates the wall time spent in ``reset`` and ``step`` (the evaluations' cost)."""
+
+    seconds = 0.0
+
+    def reset(self, **kwargs):
+        t0 = time.perf_counter()
+        out = self.env.reset(**kwargs)
+        self.seconds += time.perf_counter() - t0
+        return out
+
+    def step(self, action):
+        t0 = time.perf_counter()
+        out = self.env.step(action)
+        self.seconds += time.perf_counter() - t0
+        return out
 
 
 class PathList:
@@ -133,7 +152,8 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     env = decision_env(robot, ritz, sampler)
     validation = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
-    eval_env = Monitor(decision_env(robot, ritz, PathList(sampler, validation)))
+    timed = Timed(decision_env(robot, ritz, PathList(sampler, validation)))
+    eval_env = Monitor(timed)
     model = build(algo, env, hp, seed)
     every = max(decisions // evals, 1)
     curve = Curve()
@@ -149,7 +169,8 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     card = {
         "schema": SCHEMA, "name": folder.name, "robot": robot, "algo": algo, "seed": int(seed),
         "basis": basis, "decisions": int(model.num_timesteps), "env_steps": steps,
-        "wall_time_s": round(wall, 3), "steps_per_second": round(steps / wall, 1),
+        "wall_time_s": round(wall, 3), "eval_seconds": round(timed.seconds, 3),
+        "steps_per_second": round(steps / max(wall - timed.seconds, 1e-9), 1),  # training only
         "hyperparameters": hp, "residual_scale": RESIDUAL_SCALE,
         "observation": "sin q, cos q, e, y_d', 6 points along the path",
         "learning_curve": curve.points,  #: [decisions, mean validation return] (EvalCallback)
