@@ -9,7 +9,13 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from ikgym.benchmarks.rl.heldout import interval, oracle_fraction, summarise
-from ikgym.benchmarks.rl.oracle import ConstantPolicy, fit_over_paths, oracle_residual
+from ikgym.benchmarks.rl.oracle import (
+    ConstantPolicy,
+    cycle_leakage,
+    fit_over_paths,
+    oracle_residual,
+    quasi_static_leakage,
+)
 from ikgym.benchmarks.rl.path_env import PathCycleEnv, make_path_env
 from ikgym.benchmarks.rl.paths import (
     FEATURE_POINTS,
@@ -104,7 +110,7 @@ def test_a_test_set_of_another_robot_is_refused(tmp_path, sampler3r):
 
 def test_the_oracle_beats_or_equals_the_ritz_map_on_a_path(sampler3r):
     path = sampler3r.sample(np.random.default_rng(3), 1)[0]
-    a, best, zero = oracle_residual("planar3r", sampler3r.ritz_map, path, 0.3, maxfev=40)
+    a, best, zero = oracle_residual("planar3r", sampler3r.ritz_map, path, 0.3, starts=1)
     assert best <= zero and np.all(np.abs(a) <= 1)
     env = make_path_env("planar3r", path=path, cycles=2, residual_mode="episode",
                         residual_scale=0.3)
@@ -157,3 +163,13 @@ def test_summary_rows_aggregate_agents_over_seeds():
     assert group["seeds"] == 2 and group["oracle_fraction"] == 0.625
     assert group["failures"] == 1
     assert group["oracle_fraction_ci95"] == pytest.approx(12.7062 * 0.125, rel=1e-4)
+
+
+def test_the_oracles_surrogate_is_the_envs_leakage(sampler3r):
+    """The Newton continuation's mean leakage equals the RK4 env's along the same cycle."""
+    path = sampler3r.sample(np.random.default_rng(6), 1)[0]
+    env = PathCycleEnv("planar3r", path=path, cycles=1, residual_mode="episode",
+                       residual_scale=0.3)
+    actions = np.array([[0.0, 0.0, 0.0], [0.5, -0.5, -0.3]])
+    fast = quasi_static_leakage(env.robot, env.inverse.map, path, actions, 0.3)
+    np.testing.assert_allclose(fast, [cycle_leakage(env, a) for a in actions], rtol=1e-5)
