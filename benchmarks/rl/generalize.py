@@ -120,7 +120,7 @@ def build(algo: str, env, hp: dict, seed: int):
 
 def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
                      basis: str = "linear", decisions: int | None = None, out="results/paths",
-                     hyperparams: dict | None = None, evals: int = 10,
+                     hyperparams: dict | None = None, evals: int = 8,
                      report=None, save: bool = True,
                      validation: int = VALIDATION_PATHS) -> tuple[dict, Path]:
     """Train one path-conditioned agent; returns (card, folder). ``report(decisions,

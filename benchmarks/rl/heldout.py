@@ -12,7 +12,10 @@ for ``cycles`` closed cycles in :class:`~.path_env.PathCycleEnv`:
     (L_ritz - L) / (L_ritz - L_oracle): the share of the per-path oracle's leakage gain over
     the linear Ritz map (box fit, zero residual) that the method captures (1: as good as the best
     constant residual chosen with hindsight on each path; 0: no better than the Ritz map;
-    negative: worse).
+    negative: worse);
+``unclosed``, ``failures``
+    how many test paths (summed over seeds) end further than 1e-3 rad from q(0) after K cycles
+    (not repeatable there), and how many runs stopped at a singularity.
 
 Methods: the Ritz maps with no training (linear, polynomial(2): ``ej-ritz``, ``ej-ritz-poly2``),
 the same functional fitted over the training paths' distribution (``ej-ritz-paths``,
@@ -48,7 +51,9 @@ TEST_PATHS = 64
 #: seed and size of the training-distribution sample the ``ej-ritz-paths`` maps are fitted on
 FIT_SEED, FIT_PATHS = 1, 256
 COLUMNS = ("method", "seeds", "heldout_leakage", "heldout_drift_K", "oracle_fraction",
-           "failures", "train_decisions", "train_seconds")
+           "unclosed", "failures", "train_decisions", "train_seconds")
+#: a path whose joint path ends further than this from q(0) after K cycles is ``unclosed``
+UNCLOSED = 1e-3
 
 
 @dataclass(frozen=True)
@@ -143,6 +148,7 @@ def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> 
         row = {"method": m.name, "seeds": 1 if m.agent else None, "heldout_leakage": L,
                "heldout_drift_K": mean(m.name, "drift_K"),
                "oracle_fraction": oracle_fraction(L, ritz, oracle),
+               "unclosed": sum(1 for u in per_path[m.name] if u["drift_K"] > UNCLOSED),
                "failures": sum(1 for u in per_path[m.name] if u["singular"])}
         if m.agent:
             card = m.agent.card
@@ -155,6 +161,7 @@ def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> 
             groups.setdefault(row["group"], []).append(row)
     for name, members in groups.items():
         agg = {"method": name, "seeds": len(members), "group_of": [r["method"] for r in members],
+               "unclosed": sum(r["unclosed"] for r in members),
                "failures": sum(r["failures"] for r in members)}
         for key in ("heldout_leakage", "heldout_drift_K", "oracle_fraction", "train_decisions",
                     "train_seconds"):

@@ -1,0 +1,116 @@
+"""The path study: does learning beat fitting on closed paths it has not seen, at what cost?
+
+``python -m ikgym.benchmarks.studies.path_study --decisions 600 --seeds 0-4`` runs, in order:
+
+1. ``train``: path-conditioned episode-mode agents (linear basis), every algorithm x seed x
+   robot, mapped over the executor (``results/paths/``);
+2. ``heldout``: every method on the held-out paths of each robot (``results/heldout.*``);
+3. ``curves``: the learning-curve figures (``docs/path_learning_curves_<robot>.png``);
+4. ``timing``: the same small bench sweep (``ikgym bench --quick``, 3R, four deterministic
+   methods) on the local executor and on a local Ray instance, wall times and whether the
+   leaderboards agree (``results/scale_timing.json``).
+
+``--steps`` picks a subset (e.g. ``--steps heldout,curves``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from ...fitting.files import output_folder, write_atomic
+from ..executors import make_executor
+from ..rl.commands import seeds as parse_seeds
+
+STEPS = ("train", "heldout", "curves", "timing")
+
+
+def train_all(args) -> dict:
+    from ..rl.generalize import train_path_agent
+
+    units = [(r, a, s, "linear", args.decisions, str(Path(args.out) / "paths"))
+             for r in args.robots for a in args.algos for s in args.seeds]
+    t0 = time.perf_counter()
+    with make_executor(args.executor, args.workers, args.address) as pool:
+        cards = [c for c, _ in pool.map(train_path_agent, units)]
+    return {"wall_s": round(time.perf_counter() - t0, 1), "agents": len(cards),
+            "decisions": args.decisions,
+            "steps_per_second": {c["name"]: c["steps_per_second"] for c in cards},
+            "seconds": {c["name"]: c["wall_time_s"] for c in cards}}
+
+
+def heldout_all(args) -> dict:
+    from ..rl.heldout import heldout
+
+    out = {}
+    for r in args.robots:
+        rows, meta = heldout(r, Path(args.out) / "paths", args.out, args.paths, args.cycles,
+                             args.executor, args.workers, args.address, progress=False)
+        out[r] = {"seconds": meta["seconds"], "rows": len(rows)}
+    return out
+
+
+def curves_all(args) -> dict:
+    from ..rl.curves import plot
+
+    data = json.loads((Path(args.out) / "heldout.json").read_text())
+    out = {}
+    for r in args.robots:
+        c = data.get(r, {}).get("meta", {}).get("distribution_fits", {}).get("ej-ritz-paths", {})
+        out[r] = str(plot(r, Path(args.out) / "paths", Path(args.docs) /
+                          f"path_learning_curves_{r}.png", c.get("c")))
+    return out
+
+
+def timing(args) -> dict:
+    from ..bench import bench
+
+    methods = ["pinv", "dc", "ej-ritz", "ej-ritz-poly2"]
+    result, boards = {}, {}
+    for kind in ("local", "ray"):
+        t0 = time.perf_counter()
+        rows, _ = bench("planar3r", methods, quick=True, out=Path(args.out) / f"timing-{kind}",
+                        workers=args.workers or 2, progress=False, agents_dir="/nonexistent",
+                        executor=kind)
+        result[kind + "_s"] = round(time.perf_counter() - t0, 2)
+        boards[kind] = {r["method"]: {k: v for k, v in r.items() if k != "seconds"}
+                        for r in rows}
+    result["identical"] = boards["local"] == boards["ray"]
+    result["sweep"] = "ikgym bench --quick --robot planar3r --methods " + ",".join(methods)
+    return result
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--robots", default="planar3r,puma560")
+    p.add_argument("--algos", default="ppo,sac")
+    p.add_argument("--seeds", default="0-4")
+    p.add_argument("--decisions", type=int, default=600)
+    p.add_argument("--paths", type=int, default=64)
+    p.add_argument("--cycles", type=int, default=3)
+    p.add_argument("--out", default="results")
+    p.add_argument("--docs", default="docs")
+    p.add_argument("--steps", default=",".join(STEPS))
+    p.add_argument("--executor", default="local")
+    p.add_argument("--address")
+    p.add_argument("--workers", type=int)
+    args = p.parse_args(argv)
+    args.robots, args.algos = args.robots.split(","), args.algos.split(",")
+    args.seeds = parse_seeds(args.seeds)
+    output_folder(args.out)
+    summary_file = Path(args.out) / "path_study.json"
+    summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
+    for step in args.steps.split(","):
+        fn = {"train": train_all, "heldout": heldout_all, "curves": curves_all,
+              "timing": timing}[step]
+        t0 = time.perf_counter()
+        summary[step] = {**fn(args), "step_wall_s": round(time.perf_counter() - t0, 1)}
+        write_atomic(summary_file, json.dumps(summary, indent=2) + "\n")
+        print(step, json.dumps(summary[step])[:400], flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
