@@ -173,3 +173,27 @@ def test_the_oracles_surrogate_is_the_envs_leakage(sampler3r):
     actions = np.array([[0.0, 0.0, 0.0], [0.5, -0.5, -0.3]])
     fast = quasi_static_leakage(env.robot, env.inverse.map, path, actions, 0.3)
     np.testing.assert_allclose(fast, [cycle_leakage(env, a) for a in actions], rtol=1e-5)
+
+
+def test_the_blend_is_a_right_inverse_whose_leakage_is_alpha_squared(sampler3r):
+    from ikgym.benchmarks.rl.blend import BlendChoice, InverseBlend
+
+    path = sampler3r.sample(np.random.default_rng(8), 1)[0]
+    env = InverseBlend(make_path_env("planar3r", path=path, cycles=1, residual_mode="step"))
+    blend, ej = env.unwrapped.inverse, env.unwrapped.inverse.ej
+    assert isinstance(blend, BlendChoice) and env.action_space.shape == (1,)
+    robot = env.unwrapped.robot
+    for q in np.random.default_rng(0).uniform(0.2, 1.3, (5, 3)):
+        J, M = robot.jacobian(q), robot.inertia(q)
+        for a in (-1.0, -0.3, 0.4, 1.0):
+            alpha = (a + 1) / 2
+            np.testing.assert_allclose(J @ blend.matrix(q, J, M, [a]), np.eye(2), atol=1e-10)
+            assert blend.leakage(q, J, M, [a]) == pytest.approx(
+                alpha**2 * ej.leakage(q, J, M, np.zeros(3)), rel=1e-9, abs=1e-20)
+    for a, inverse in ((1.0, "ej"), (-1.0, "dc")):
+        blended = rollout(env, ConstantPolicy([a]))
+        plain = rollout(make_path_env("planar3r", inverse, path=path, cycles=1),
+                        ConstantPolicy(np.zeros(3)))
+        np.testing.assert_allclose(blended.q, plain.q, atol=1e-10)
+    with pytest.raises(ValueError, match="residual_mode='step'"):
+        InverseBlend(make_path_env("planar3r", path=path, cycles=1, residual_mode="episode"))

@@ -20,7 +20,8 @@ for ``cycles`` closed cycles in :class:`~.path_env.PathCycleEnv`:
 Methods: the Ritz maps with no training (linear, polynomial(2): ``ej-ritz``, ``ej-ritz-poly2``),
 the same functional fitted over the training paths' distribution (``ej-ritz-paths``,
 ``ej-ritz-paths-poly2``; :func:`~.oracle.fit_over_paths`), the per-path oracle (``oracle``),
-the DC inverse and the pseudo-inverse for reference, and every path agent found
+the DC inverse and the pseudo-inverse for reference, constant blends alpha J^E# +
+(1 - alpha) J^DC# (``blend-<alpha>``, :mod:`~.blend`), and every path agent found
 (:mod:`~.generalize`), per seed and as groups with mean and 95 % t-interval over seeds.
 Results are written (atomically, at the end) to ``heldout.json`` and ``heldout.md``.
 """
@@ -40,7 +41,9 @@ from ...fitting import AugmentingMap
 from ...fitting.files import output_folder, write_atomic
 from ...robots import make_robot
 from ..executors import make_executor
+from ..leaderboard import pareto_fronts
 from ..scenarios import rollout
+from .blend import InverseBlend
 from .generalize import RESIDUAL_SCALE, PathAgent, base_map, discover, load_policy
 from .oracle import ConstantPolicy, fit_over_paths, oracle_residual
 from .path_env import make_path_env
@@ -50,8 +53,10 @@ CYCLES = 3
 TEST_PATHS = 64
 #: seed and size of the training-distribution sample the ``ej-ritz-paths`` maps are fitted on
 FIT_SEED, FIT_PATHS = 1, 256
+#: constant blends alpha J^E# + (1 - alpha) J^DC# scored beside the others
+BLENDS = (0.25, 0.5, 0.75)
 COLUMNS = ("method", "seeds", "heldout_leakage", "heldout_drift_K", "oracle_fraction",
-           "unclosed", "failures", "train_decisions", "train_seconds")
+           "unclosed", "failures", "pareto", "train_decisions", "train_seconds")
 #: a path whose joint path ends further than this from q(0) after K cycles is ``unclosed``
 UNCLOSED = 1e-3
 
@@ -65,6 +70,7 @@ class HeldoutMethod:
     ritz: dict | None = None  #: AugmentingMap.to_dict() of an "ej" method
     kind: str = "zero"
     agent: PathAgent | None = None
+    alpha: float | None = None  #: kind "blend": alpha J^E# + (1 - alpha) J^DC#, constant
 
 
 def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
@@ -80,7 +86,9 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
                HeldoutMethod("ej-ritz-paths", ritz=on_paths.to_dict()),
                HeldoutMethod("ej-ritz-paths-poly2", ritz=on_paths2.to_dict()),
                HeldoutMethod("oracle", ritz=linear.to_dict(), kind="oracle"),
-               HeldoutMethod("dc", "dc"), HeldoutMethod("pinv", "pinv")]
+               HeldoutMethod("dc", "dc"), HeldoutMethod("pinv", "pinv"),
+               *(HeldoutMethod(f"blend-{al:g}", ritz=linear.to_dict(), kind="blend", alpha=al)
+                 for al in BLENDS)]
     return methods, {"ej-ritz-paths": {**info, "c": on_paths.coefficients.ravel().tolist()},
                      "ej-ritz-paths-poly2": info2, "seed": FIT_SEED}
 
@@ -104,9 +112,13 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> di
     ritz = AugmentingMap.from_dict(method.ritz) if method.ritz else None
     scale = method.agent.card["residual_scale"] if method.agent else RESIDUAL_SCALE
     env = make_path_env(robot, method.inverse, path=p, ritz_map=ritz, cycles=cycles,
-                        residual_mode="episode", residual_scale=scale)
+                        residual_mode="step" if method.kind == "blend" else "episode",
+                        residual_scale=scale)
     action = None
-    if method.kind == "oracle":
+    if method.kind == "blend":
+        env = InverseBlend(env)
+        policy = ConstantPolicy([2 * method.alpha - 1])
+    elif method.kind == "oracle":
         action = oracle_residual(robot, ritz, p, scale)[0]
         policy = ConstantPolicy(action)
     elif method.kind == "agent":
@@ -168,6 +180,13 @@ def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> 
             vals = [r[key] for r in members if r[key] is not None]
             agg[key], agg[key + "_ci95"] = interval(vals) if vals else (None, None)
         rows.append(agg)
+    singles = [r for r in rows if r.get("seeds") in (None, 1)]
+    for r in singles:
+        r["robot"] = "-"
+    for r, front in zip(singles, pareto_fronts(singles, ("heldout_leakage", "heldout_drift_K")),
+                        strict=True):
+        r["pareto"] = "*" if front == 1 else ""
+        del r["robot"]
     return rows
 
 
