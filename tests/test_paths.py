@@ -197,3 +197,23 @@ def test_the_blend_is_a_right_inverse_whose_leakage_is_alpha_squared(sampler3r):
         np.testing.assert_allclose(blended.q, plain.q, atol=1e-10)
     with pytest.raises(ValueError, match="residual_mode='step'"):
         InverseBlend(make_path_env("planar3r", path=path, cycles=1, residual_mode="episode"))
+
+
+def test_ikgym_heldout_scores_and_refuses_another_robots_test_set(tmp_path, capsys):
+    from ikgym.benchmarks.cli import main
+
+    args = ["heldout", "--robot", "planar3r", "--paths", "2", "--cycles", "1", "--methods",
+            "dc", "--agents", str(tmp_path / "none"), "--out", str(tmp_path)]
+    assert main(args) == 0
+    data = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
+    rows = {r["method"]: r for r in data["rows"]}
+    assert set(rows) == {"ej-ritz", "oracle", "dc"}
+    assert rows["oracle"]["oracle_fraction"] == 1.0 and rows["ej-ritz"]["oracle_fraction"] == 0
+    assert rows["oracle"]["heldout_leakage"] <= rows["ej-ritz"]["heldout_leakage"]
+    assert rows["dc"]["heldout_leakage"] < 1e-20 and rows["dc"]["unclosed"] == 2
+    assert len(load_paths(tmp_path / "heldout_paths_planar3r.json", "planar3r")) == 2
+    before = (tmp_path / "heldout.json").read_bytes()
+    code = main([*args[:2], "puma560", *args[3:], "--test-set",
+                 str(tmp_path / "heldout_paths_planar3r.json")])
+    assert code == 2 and "not 'puma560'" in capsys.readouterr().err
+    assert (tmp_path / "heldout.json").read_bytes() == before  # nothing written over it
