@@ -212,6 +212,10 @@ def test_ikgym_heldout_scores_and_refuses_another_robots_test_set(tmp_path, caps
     assert rows["oracle"]["heldout_leakage"] <= rows["ej-ritz"]["heldout_leakage"]
     assert rows["dc"]["heldout_leakage"] < 1e-20 and rows["dc"]["unclosed"] == 2
     assert len(load_paths(tmp_path / "heldout_paths_planar3r.json", "planar3r")) == 2
+    assert main(args) == 0  # a rerun reuses every unit and gives the same table
+    again = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
+    assert again["meta"]["units_computed"] == 0 and again["meta"]["units_reused"] == 6
+    assert again["rows"] == data["rows"]
     before = (tmp_path / "heldout.json").read_bytes()
     code = main([*args[:2], "puma560", *args[3:], "--test-set",
                  str(tmp_path / "heldout_paths_planar3r.json")])

@@ -23,7 +23,9 @@ the same functional fitted over the training paths' distribution (``ej-ritz-path
 the DC inverse and the pseudo-inverse for reference, constant blends alpha J^E# +
 (1 - alpha) J^DC# (``blend-<alpha>``, :mod:`~.blend`), and every path agent found
 (:mod:`~.generalize`), per seed and as groups with mean and 95 % t-interval over seeds.
-Results are written (atomically, at the end) to ``heldout.json`` and ``heldout.md``.
+Results are written (atomically, at the end) to ``heldout.json`` and ``heldout.md``; the
+per-path results are kept there under a key of everything they depend on
+(:func:`unit_key`), so a rerun with new agents computes only the new units.
 """
 
 from __future__ import annotations
@@ -134,6 +136,16 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> di
             "seconds": time.perf_counter() - t0}
 
 
+def unit_key(method: HeldoutMethod, test_digest: str, cycles: int) -> str:
+    """What a (method, path) result depends on: the method's definition (its map, blend,
+    agent weights), the test set's bytes and the cycles; results are reused under this key."""
+    spec = {"name": method.name, "inverse": method.inverse, "ritz": method.ritz,
+            "kind": method.kind, "alpha": method.alpha, "scale": RESIDUAL_SCALE,
+            "agent": method.agent.card.get("weights_sha256") if method.agent else None,
+            "test": test_digest, "cycles": cycles}
+    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+
+
 def interval(values) -> tuple[float, float | None]:
     """Mean and the half-width of its 95 % Student-t interval (None for one value)."""
     v = np.asarray(values, dtype=float)
@@ -238,8 +250,18 @@ def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
         keep = {"ej-ritz", "oracle", *methods}
         chosen = [m for m in chosen if m.name in keep or (m.agent and m.agent.group in keep)]
     t0 = time.perf_counter()
-    units = [(m, i) for m in chosen for i in range(len(paths))]
-    results: dict[str, list] = {m.name: [None] * len(paths) for m in chosen}
+    result_file = out / "heldout.json"
+    try:
+        previous = json.loads(result_file.read_text()) if result_file.exists() else {}
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{result_file} is not valid JSON ({err}); move it away") from None
+    digest = hashlib.sha256(Path(file).read_bytes()).hexdigest()
+    cache = previous.get(robot, {}).get("cache", {})
+    keys = {m.name: unit_key(m, digest, cycles) for m in chosen}
+    results: dict[str, list] = {m.name: list(cache.get(keys[m.name], [None] * len(paths)))
+                                for m in chosen}
+    units = [(m, i) for m in chosen for i in range(len(paths)) if results[m.name][i] is None]
+    reused = len(chosen) * len(paths) - len(units)
     with make_executor(executor, workers, address) as pool:
         futures = {pool.submit(score_unit, robot, m, paths[i].to_dict(), cycles): (m.name, i)
                    for m, i in units}
@@ -253,14 +275,13 @@ def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
     rows = summarise(results, chosen)
     seconds = {m.name: round(sum(u["seconds"] for u in results[m.name]), 2) for m in chosen}
     meta = {"robot": robot, "paths": len(paths), "cycles": cycles, "test_set": str(file),
-            "test_set_sha256": hashlib.sha256(Path(file).read_bytes()).hexdigest(),
+            "test_set_sha256": digest, "units_computed": len(units), "units_reused": reused,
             "families": {f: sum(p.family == f for p in paths) for f in ("triangle", "ellipse")},
             "residual_scale": RESIDUAL_SCALE, "distribution_fits": fits,
             "executor": executor, "workers": workers,
             "seconds": round(time.perf_counter() - t0, 2), "rollout_seconds": seconds}
-    result_file = out / "heldout.json"
-    previous = json.loads(result_file.read_text()) if result_file.exists() else {}
-    previous[robot] = {"meta": meta, "rows": rows, "per_path": results}
+    cache.update({keys[m.name]: results[m.name] for m in chosen})
+    previous[robot] = {"meta": meta, "rows": rows, "per_path": results, "cache": cache}
     write_atomic(result_file, json.dumps(previous, indent=1) + "\n")
     write_atomic(out / "heldout.md", "\n".join(markdown(r, v["rows"], v["meta"])
                                                for r, v in previous.items()))
