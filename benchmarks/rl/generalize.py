@@ -3,8 +3,9 @@
 Each training episode draws a new closed path from the training distribution
 (:class:`~.path_env.PathCycleEnv`); the agent sees the start state and the path's features and
 chooses one residual a in [-1, 1]^d on the Ritz coefficients of ``basis``, held for the whole
-episode (``residual_mode="episode"``), so h(q) = (c* + residual_scale a)^T phi(q) stays a true
-extended Jacobian and keeps its repeatability on every path. Trained, as in
+episode (``residual_mode="episode"``; trained at dt = :data:`TRAIN_DT`), so
+h(q) = (c* + residual_scale a)^T phi(q) stays a true extended Jacobian and keeps its
+repeatability on every path. Trained, as in
 :mod:`~.train`, as the one-step decision it is (:class:`~.train.EpisodeDecision`): a
 contextual bandit from path to residual. Learning curves come from SB3's ``EvalCallback`` on a
 fixed validation set of training-distribution paths (never the held-out test set).
@@ -40,6 +41,10 @@ SCHEMA = "ikgym.path-agent/1"
 WEIGHTS, CARD = "policy.safetensors", "card.json"
 #: the residual box of the path study: wider than ikgym train's 0.1, whose box corner binds
 RESIDUAL_SCALE = 0.3
+#: training step (s): the one-cycle return at 0.1 s agrees with 0.05 s (the bench's) to 4-5
+#: digits wherever the run stays regular, at half the cost; agents are scored at 0.05 s
+TRAIN_DT = 0.1
+RETURN_FLOOR = -100.0
 #: validation paths (training distribution, fixed seed) for the learning curves
 VALIDATION_SEED, VALIDATION_PATHS = 7, 16
 
@@ -92,11 +97,13 @@ def base_map(robot, basis: str) -> AugmentingMap:
     return fit(make_robot(robot), basis, degree=2 if basis == "polynomial" else 1, tol=1e-4).map
 
 
-def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE):
-    """One closed cycle per decision, on paths from ``sampler`` (default: the distribution)."""
+def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, dt=TRAIN_DT):
+    """One closed cycle per decision, on paths from ``sampler`` (default: the distribution);
+    the return is clipped at -100, the env's penalty for a singularity (near one, the tracking
+    and closure terms of a run that did not stop can reach -1e7 and swamp the critic)."""
     env = make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1, residual_mode="episode",
-                        residual_scale=residual_scale, sampler=sampler)
-    return EpisodeDecision(env)
+                        residual_scale=residual_scale, sampler=sampler, dt=dt)
+    return gym.wrappers.TransformReward(EpisodeDecision(env), lambda r: max(r, RETURN_FLOOR))
 
 
 def _hyperparams(algo: str, overrides: dict | None) -> dict:
@@ -171,7 +178,7 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         "basis": basis, "decisions": int(model.num_timesteps), "env_steps": steps,
         "wall_time_s": round(wall, 3), "eval_seconds": round(timed.seconds, 3),
         "steps_per_second": round(steps / max(wall - timed.seconds, 1e-9), 1),  # training only
-        "hyperparameters": hp, "residual_scale": RESIDUAL_SCALE,
+        "hyperparameters": hp, "residual_scale": RESIDUAL_SCALE, "train_dt": TRAIN_DT,
         "observation": "sin q, cos q, e, y_d', 6 points along the path",
         "learning_curve": curve.points,  #: [decisions, mean validation return] (EvalCallback)
         "validation": {"seed": VALIDATION_SEED, "paths": len(validation)},
