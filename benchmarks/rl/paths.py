@@ -209,18 +209,23 @@ class PathSampler:
         if unknown or not self.families:
             raise ValueError(f"unknown path families {unknown}; choose from {', '.join(FAMILIES)}")
         self._queue: list[ClosedPath] = []
+        self._turn = 0
 
     def clear(self) -> None:
         """Forget the paths drawn but not yet handed out (after reseeding)."""
         self._queue.clear()
+        self._turn = 0
 
-    def candidates(self, rng: np.random.Generator, count: int) -> list[ClosedPath]:
+    def candidates(self, rng: np.random.Generator, count: int,
+                   family: str | None = None) -> list[ClosedPath]:
+        """``count`` unchecked paths of ``family`` (default: each of a random family)."""
         n = self.robot.n
         lo = np.asarray(self.region.lo) + self.margin
         hi = np.asarray(self.region.hi) - self.margin
         out = []
+        pick = family
         for _ in range(count):
-            family = self.families[rng.integers(len(self.families))]
+            family = pick or self.families[rng.integers(len(self.families))]
             q0 = rng.uniform(lo, hi)
             if family == "triangle":
                 qs = np.clip(q0 + rng.uniform(-self.spread, self.spread, (2, n)), lo, hi)
@@ -234,14 +239,22 @@ class PathSampler:
 
     def sample(self, rng: np.random.Generator, count: int = 1, batch: int = 16,
                max_batches: int = 1000) -> list[ClosedPath]:
-        """``count`` paths that pass every check, in the order drawn (deterministic in rng)."""
+        """``count`` paths that pass every check, the families taken in turn (so both are
+        equally frequent, although ellipses pass the checks less often), deterministic in
+        ``rng``."""
         found: list[ClosedPath] = []
         for _ in range(max_batches):
-            while self._queue and len(found) < count:
-                found.append(self._queue.pop(0))
+            while len(found) < count:
+                family = self.families[self._turn % len(self.families)]
+                queue = [p for p in self._queue if p.family == family]
+                if not queue:
+                    break
+                self._queue.remove(queue[0])
+                found.append(queue[0])
+                self._turn += 1
             if len(found) == count:
                 return found
-            cands = self.candidates(rng, batch)
+            cands = self.candidates(rng, batch, family)
             if cands:
                 res = follow(self.robot, self.ritz_map, cands, self.region)
                 self._queue += [p for p, ok in zip(cands, res.ok, strict=True) if ok]
