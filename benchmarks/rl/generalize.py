@@ -14,6 +14,9 @@ An agent is written to ``<out>/<robot>-<algo>-<basis>-s<seed>/`` as ``policy.saf
 (the policy's tensors only: loading runs no pickle) and ``card.json`` (schema
 :data:`SCHEMA`: algorithm, hyperparameters, policy_kwargs, timesteps, seed, wall time, steps/s,
 the Ritz map, residual_scale, the learning curve and the weights' SHA-256), the card last.
+
+``basis="blend"`` trains the other kind of agent the issue asks for: the inverse itself as the
+choice, alpha J^E# + (1 - alpha) J^DC# every step (:mod:`~.blend`), from the state and the path.
 """
 
 from __future__ import annotations
@@ -33,11 +36,15 @@ from ...fitting import AugmentingMap, fit
 from ...fitting.files import output_folder, write_atomic
 from ...robots import make_robot, require_extra
 from .agents import ALGOS, require_rl, sha256_bytes
+from .blend import InverseBlend
 from .path_env import make_path_env
 from .paths import PathSampler
 from .train import EpisodeDecision, versions
 
 SCHEMA = "ikgym.path-agent/1"
+#: what the agent chooses: a residual on the linear or polynomial(2) Ritz coefficients (once per
+#: path), or the blend of the extended Jacobian and the DC inverse (every step)
+BASES = ("linear", "polynomial", "blend")
 WEIGHTS, CARD = "policy.safetensors", "card.json"
 #: the residual box of the path study: wider than ikgym train's 0.1, whose box corner binds
 RESIDUAL_SCALE = 0.3
@@ -55,6 +62,17 @@ HYPERPARAMS = {
             "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -0.5}},
     "sac": {"n_decisions": 3000, "learning_rate": 1e-3, "batch_size": 64, "buffer_size": 10_000,
             "learning_starts": 64, "gamma": 0.0, "ent_coef": 0.01,
+            "policy_kwargs": {"net_arch": [64, 64]}},
+}
+
+
+#: the blend decides every step: the RL Zoo's usual step-mode settings
+BLEND_HYPERPARAMS = {
+    "ppo": {"n_decisions": 60_000, "n_steps": 1024, "batch_size": 128, "n_epochs": 10,
+            "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0,
+            "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -1.0}},
+    "sac": {"n_decisions": 30_000, "learning_rate": 1e-3, "batch_size": 256,
+            "buffer_size": 100_000, "learning_starts": 1000, "gamma": 0.99,
             "policy_kwargs": {"net_arch": [64, 64]}},
 }
 
@@ -94,22 +112,35 @@ class PathList:
 
 
 def base_map(robot, basis: str) -> AugmentingMap:
+    """The box Ritz fit the residual is added to (the blend mixes the linear one with DC)."""
+    basis = "linear" if basis == "blend" else basis
     return fit(make_robot(robot), basis, degree=2 if basis == "polynomial" else 1, tol=1e-4).map
 
 
-def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, dt=TRAIN_DT):
+def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, dt=TRAIN_DT,
+                 blend: bool = False):
     """One closed cycle per decision, on paths from ``sampler`` (default: the distribution);
     the return is clipped at -100, the env's penalty for a singularity (near one, the tracking
-    and closure terms of a run that did not stop can reach -1e7 and swamp the critic)."""
-    env = make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1, residual_mode="episode",
-                        residual_scale=residual_scale, sampler=sampler, dt=dt)
-    return gym.wrappers.TransformReward(EpisodeDecision(env), lambda r: max(r, RETURN_FLOOR))
+    and closure terms of a run that did not stop can reach -1e7 and swamp the critic).
+
+    ``blend``: instead, one cycle per episode with a decision every step, the blend
+    alpha J^E# + (1 - alpha) J^DC# (:class:`~.blend.InverseBlend`), rewards clipped alike."""
+    if blend:
+        env = InverseBlend(make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1,
+                                         residual_mode="step", sampler=sampler, dt=dt))
+    else:
+        env = EpisodeDecision(make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1,
+                                            residual_mode="episode",
+                                            residual_scale=residual_scale, sampler=sampler,
+                                            dt=dt))
+    return gym.wrappers.TransformReward(env, lambda r: max(r, RETURN_FLOOR))
 
 
-def _hyperparams(algo: str, overrides: dict | None) -> dict:
-    if algo not in HYPERPARAMS:
-        raise ValueError(f"unknown algo {algo!r}; choose one of {', '.join(HYPERPARAMS)}")
-    hp = json.loads(json.dumps(HYPERPARAMS[algo]))
+def _hyperparams(algo: str, overrides: dict | None, blend: bool = False) -> dict:
+    table = BLEND_HYPERPARAMS if blend else HYPERPARAMS
+    if algo not in table:
+        raise ValueError(f"unknown algo {algo!r}; choose one of {', '.join(table)}")
+    hp = json.loads(json.dumps(table[algo]))
     for key, value in (overrides or {}).items():
         if key == "policy_kwargs":
             hp[key] = {**hp[key], **value}
@@ -150,16 +181,19 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
             return True if report is None else report(*point) is not False
 
     torch.set_num_threads(1)
-    hp = _hyperparams(algo, hyperparams)
+    if basis not in BASES:
+        raise ValueError(f"unknown basis {basis!r}; choose one of {', '.join(BASES)}")
+    blend = basis == "blend"
+    hp = _hyperparams(algo, hyperparams, blend)
     decisions = int(decisions or hp["n_decisions"])
     hp["n_decisions"] = decisions
     folder = (output_folder(Path(out)) if save else Path(out)) / f"{robot}-{algo}-{basis}-s{seed}"
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
-    env = decision_env(robot, ritz, sampler)
+    env = decision_env(robot, ritz, sampler, blend=blend)
     validation = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
-    timed = Timed(decision_env(robot, ritz, PathList(sampler, validation)))
+    timed = Timed(decision_env(robot, ritz, PathList(sampler, validation), blend=blend))
     eval_env = Monitor(timed)
     model = build(algo, env, hp, seed)
     every = max(decisions // evals, 1)
@@ -170,7 +204,8 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     model.learn(decisions, callback=evaluation)
     wall = time.perf_counter() - t0
     inner = env.unwrapped
-    steps = int(model.num_timesteps) * int(round(inner.period / inner.dt))  # a cycle each
+    per = 1 if blend else int(round(inner.period / inner.dt))  # episode mode: a cycle each
+    steps = int(model.num_timesteps) * per
     tensors = {k: v.detach().contiguous() for k, v in model.policy.state_dict().items()}
     data = st.save(tensors)
     card = {
@@ -251,7 +286,8 @@ def load_policy(folder: str, card_text: str):
     if sha256_bytes(data) != card["weights_sha256"]:
         raise ValueError(f"{folder}/{WEIGHTS} changed since its card was written")
     ritz = AugmentingMap.from_dict(card["ritz_map"])
-    env = decision_env(card["robot"], ritz, residual_scale=card["residual_scale"])
+    env = decision_env(card["robot"], ritz, residual_scale=card["residual_scale"],
+                       blend=card["basis"] == "blend")
     hp = {"policy_kwargs": card["hyperparameters"]["policy_kwargs"]}
     if card["algo"] == "sac":
         hp["buffer_size"] = 1
