@@ -20,7 +20,9 @@ from __future__ import annotations
 
 import os
 import socket
+import tempfile
 from concurrent.futures import Future, ProcessPoolExecutor
+from pathlib import Path
 
 from ..robots import require_extra
 
@@ -55,12 +57,38 @@ class LocalExecutor:
         self.pool.shutdown(cancel_futures=exc[0] is not None)
 
 
+#: where ``ray start`` records the address of the cluster it started (Ray's default temp dir)
+CURRENT_CLUSTER = Path(tempfile.gettempdir()) / "ray" / "ray_current_cluster"
+
+
+def resolve(address: str) -> str | None:
+    """``auto`` as Ray resolves it: $RAY_ADDRESS, else the last cluster ``ray start`` started
+    on this machine; None if there is none (then Ray itself fails at once)."""
+    if address != "auto":
+        return address
+    if os.environ.get("RAY_ADDRESS"):
+        return os.environ["RAY_ADDRESS"]
+    try:
+        return CURRENT_CLUSTER.read_text().strip() or None
+    except OSError:
+        return None
+
+
 def probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
     """Raise ConnectionError unless the Ray address answers (TCP) within ``timeout`` s.
 
-    ``auto`` is left to Ray, which finds a running local cluster or fails at once.
+    ``auto`` is resolved first (:func:`resolve`): a cluster file left by a head that has since
+    stopped would otherwise make Ray retry for minutes.
     """
-    if address == "auto":
+    resolved = resolve(address)
+    if resolved is None or resolved == "auto":
+        return
+    if resolved != address:
+        try:
+            probe(resolved, timeout)
+        except ConnectionError as err:
+            raise ConnectionError(f"Ray address 'auto' (= {resolved}) does not answer: "
+                                  f"{err}") from None
         return
     hostport = address.removeprefix("ray://")
     host, sep, port = hostport.rpartition(":")
@@ -89,10 +117,10 @@ class RayExecutor:
         if self.owns:
             kwargs = {"include_dashboard": False, "log_to_driver": False,
                       "configure_logging": False}
-            if address is None:
+            if address is None:  # "local": a new instance, even if a cluster is running
                 kwargs["num_cpus"] = workers or default_workers()
             try:
-                self.ray.init(address=address, **kwargs)
+                self.ray.init(address=address or "local", **kwargs)
             except ConnectionError as err:
                 raise ConnectionError(f"cannot join the Ray cluster at {address!r} ({err}); "
                                       f"start one with `ray start --head`") from None

@@ -58,3 +58,12 @@ def test_bad_executor_arguments():
         make_executor("dask")
     with pytest.raises(ValueError, match="--executor ray only"):
         make_executor("local", address="auto")
+
+
+def test_auto_pointing_at_a_stopped_cluster_fails_fast(tmp_path, monkeypatch, capsys):
+    """A cluster file or $RAY_ADDRESS left by a head that has stopped: no minutes of retries."""
+    monkeypatch.setenv("RAY_ADDRESS", f"127.0.0.1:{_closed_port()}")
+    t0 = time.perf_counter()
+    code = main([*ARGS, "--out", str(tmp_path), "--executor", "ray", "--address", "auto"])
+    assert code == 2 and time.perf_counter() - t0 < 15
+    assert "'auto' (= 127.0.0.1:" in capsys.readouterr().err
