@@ -6,9 +6,11 @@
    robot, mapped over the executor (``results/paths/``);
 2. ``heldout``: every method on the held-out paths of each robot (``results/heldout.*``);
 3. ``curves``: the learning-curve figures (``docs/path_learning_curves_<robot>.png``);
-4. ``timing``: the same small bench sweep (``ikgym bench --quick``, 3R, four deterministic
-   methods) on the local executor and on a local Ray instance, wall times and whether the
-   leaderboards agree (``results/scale_timing.json``).
+4. ``timing``: the same small bench sweep (``ikgym bench --quick``: both robots, the six
+   deterministic baselines) on the local executor and on a local Ray instance, wall times (and
+   Ray's start-up and shut-down alone) and whether the leaderboards agree.
+
+Everything measured is written to ``results/path_study.json``.
 
 ``--steps`` picks a subset (e.g. ``--steps heldout,curves``).
 """
@@ -67,18 +69,22 @@ def curves_all(args) -> dict:
 def timing(args) -> dict:
     from ..bench import bench
 
-    methods = ["pinv", "dc", "ej-ritz", "ej-ritz-poly2"]
-    result, boards = {}, {}
+    workers = args.workers or 2
+    t0 = time.perf_counter()
+    with make_executor("ray", workers):
+        pass
+    result, boards = {"ray_start_stop_s": round(time.perf_counter() - t0, 2)}, {}
     for kind in ("local", "ray"):
         t0 = time.perf_counter()
-        rows, _ = bench("planar3r", methods, quick=True, out=Path(args.out) / f"timing-{kind}",
-                        workers=args.workers or 2, progress=False, agents_dir="/nonexistent",
+        rows, _ = bench("all", None, quick=True, out=Path(args.out) / f"timing-{kind}",
+                        workers=workers, progress=False, agents_dir="/nonexistent",
                         executor=kind)
         result[kind + "_s"] = round(time.perf_counter() - t0, 2)
-        boards[kind] = {r["method"]: {k: v for k, v in r.items() if k != "seconds"}
-                        for r in rows}
+        boards[kind] = {(r["robot"], r["method"]): {k: v for k, v in r.items()
+                                                    if k != "seconds"} for r in rows}
     result["identical"] = boards["local"] == boards["ray"]
-    result["sweep"] = "ikgym bench --quick --robot planar3r --methods " + ",".join(methods)
+    result["sweep"] = (f"ikgym bench --quick (both robots, the six baselines, {workers} "
+                       f"workers)")
     return result
 
 
