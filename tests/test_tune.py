@@ -58,3 +58,5 @@ def test_a_path_agent_round_trips_through_safetensors(tmp_path):
     (folder / "policy.safetensors").write_bytes(bytes(data))
     with pytest.raises(ValueError, match="does not match its card"):
         read_agent(folder)
+    with pytest.warns(UserWarning, match="skipping path agent"):
+        assert discover(tmp_path, "planar3r") == []

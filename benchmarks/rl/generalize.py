@@ -24,6 +24,7 @@ from __future__ import annotations
 import json
 import re
 import time
+import warnings
 from dataclasses import dataclass
 from datetime import datetime, timezone
 from functools import lru_cache
@@ -262,12 +263,20 @@ def read_agent(folder: Path) -> PathAgent:
 
 
 def discover(root, robot: str) -> list[PathAgent]:
+    """The complete path agents of ``robot`` in ``root``; incomplete or inconsistent folders
+    (a crash between the two writes) are skipped with a warning, never scored."""
     root = Path(root)
     if not root.is_dir():
         return []
     found = []
-    for folder in sorted(p for p in root.iterdir() if (p / CARD).exists()):
-        agent = read_agent(folder)
+    for folder in sorted(p for p in root.iterdir() if p.is_dir()):
+        if not (folder / CARD).exists() and not (folder / WEIGHTS).exists():
+            continue
+        try:
+            agent = read_agent(folder)
+        except ValueError as err:
+            warnings.warn(f"skipping path agent: {err}", stacklevel=2)
+            continue
         if agent.card["robot"] == robot:
             found.append(agent)
     return found
