@@ -27,6 +27,7 @@ from ..executors import make_executor
 from ..rl.commands import seeds as parse_seeds
 
 STEPS = ("train", "heldout", "curves", "timing")
+#: also available: ``tune`` (a short Optuna study of the SAC path agent on 2 workers)
 
 
 def train_all(args) -> dict:
@@ -88,6 +89,19 @@ def timing(args) -> dict:
     return result
 
 
+def tune_short(args) -> dict:
+    from ..rl.tune import tune
+
+    out = Path(args.out) / "tune"
+    output_folder(out)
+    t0 = time.perf_counter()
+    summary = tune(args.robots[0], "sac", n_trials=args.trials, study="study-sac",
+                   storage=f"sqlite:///{out / 'study.db'}", workers=args.workers or 2,
+                   executor=args.executor, address=args.address, decisions=args.decisions,
+                   out=out)
+    return {**summary, "wall_s": round(time.perf_counter() - t0, 1)}
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--robots", default="planar3r,puma560")
@@ -102,6 +116,7 @@ def main(argv=None) -> int:
     p.add_argument("--executor", default="local")
     p.add_argument("--address")
     p.add_argument("--workers", type=int)
+    p.add_argument("--trials", type=int, default=6, help="Optuna trials of the tune step")
     args = p.parse_args(argv)
     args.robots, args.algos = args.robots.split(","), args.algos.split(",")
     args.seeds = parse_seeds(args.seeds)
@@ -110,7 +125,7 @@ def main(argv=None) -> int:
     summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
     for step in args.steps.split(","):
         fn = {"train": train_all, "heldout": heldout_all, "curves": curves_all,
-              "timing": timing}[step]
+              "timing": timing, "tune": tune_short}[step]
         t0 = time.perf_counter()
         summary[step] = {**fn(args), "step_wall_s": round(time.perf_counter() - t0, 1)}
         write_atomic(summary_file, json.dumps(summary, indent=2) + "\n")
