@@ -133,9 +133,10 @@ def main(argv=None) -> int:
         fn = {"train": train_all, "heldout": heldout_all, "curves": curves_all,
               "timing": timing, "tune": tune_short}[step]
         t0 = time.perf_counter()
-        summary[step] = {**fn(args), "step_wall_s": round(time.perf_counter() - t0, 1)}
+        key = step if step == "timing" else f"{step}:{','.join(args.robots)}"
+        summary[key] = {**fn(args), "step_wall_s": round(time.perf_counter() - t0, 1)}
         write_atomic(summary_file, json.dumps(summary, indent=2) + "\n")
-        print(step, json.dumps(summary[step])[:400], flush=True)
+        print(key, json.dumps(summary[key])[:400], flush=True)
     return 0
 
 
