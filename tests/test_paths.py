@@ -221,3 +221,23 @@ def test_ikgym_heldout_scores_and_refuses_another_robots_test_set(tmp_path, caps
                  str(tmp_path / "heldout_paths_planar3r.json")])
     assert code == 2 and "not 'puma560'" in capsys.readouterr().err
     assert (tmp_path / "heldout.json").read_bytes() == before  # nothing written over it
+
+
+def test_the_repeatability_term_charges_leaving_the_ritz_level_set(sampler3r):
+    from ikgym.benchmarks.rl.blend import RepeatabilityTerm
+
+    path = sampler3r.sample(np.random.default_rng(9), 1)[0]
+    plain = make_path_env("planar3r", path=path, cycles=1, residual_mode="step")
+    env = RepeatabilityTerm(make_path_env("planar3r", path=path, cycles=1, residual_mode="step"))
+    for a, moves in ((np.zeros(3), False), (np.full(3, 0.5), True)):
+        obs, _ = env.reset()
+        plain.reset()
+        for _ in range(10):
+            _, r, *_, info = env.step(a)
+            _, r0, *_ = plain.step(a)
+        h = env.map.h(info["q"])
+        assert info["level_set_gap"] == pytest.approx(float(np.sum((h - env.h0) ** 2)))
+        assert (info["level_set_gap"] > 1e-8) == moves
+        assert r == pytest.approx(r0 - 10.0 * info["level_set_gap"] * 0.05)
+    with pytest.raises(ValueError, match="residual_mode='step'"):
+        RepeatabilityTerm(make_path_env("planar3r", path=path, cycles=1, residual_mode="episode"))

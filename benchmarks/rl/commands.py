@@ -86,8 +86,9 @@ def add_commands(sub) -> None:
     t.add_argument("--robot", default="planar3r")
     t.add_argument("--algo", default="ppo", help="ppo, sac or ppo,sac")
     t.add_argument("--seeds", default="0", help="e.g. 0,1,2 or 0-4")
-    t.add_argument("--basis", default="linear", help="linear (default), polynomial (degree 2) "
-                   "or blend (the inverse alpha J^E# + (1 - alpha) J^DC#, every step)")
+    t.add_argument("--basis", default="linear", help="linear (default), polynomial (degree "
+                   "2), blend (the inverse alpha J^E# + (1 - alpha) J^DC#, every step) or step "
+                   "(a residual every step, with an explicit repeatability term)")
     t.add_argument("--decisions", type=int, help="training episodes (one decision each)")
     t.add_argument("--out", default="results/paths", help="agents folder (results/paths)")
     executor_options(t)

@@ -37,15 +37,18 @@ from ...fitting import AugmentingMap, fit
 from ...fitting.files import output_folder, write_atomic
 from ...robots import make_robot, require_extra
 from .agents import ALGOS, require_rl, sha256_bytes
-from .blend import InverseBlend
+from .blend import InverseBlend, RepeatabilityTerm
 from .path_env import make_path_env
 from .paths import PathSampler
 from .train import EpisodeDecision, versions
 
 SCHEMA = "ikgym.path-agent/1"
 #: what the agent chooses: a residual on the linear or polynomial(2) Ritz coefficients (once per
-#: path), or the blend of the extended Jacobian and the DC inverse (every step)
-BASES = ("linear", "polynomial", "blend")
+#: path), the blend of the extended Jacobian and the DC inverse (every step), or a residual on
+#: the linear coefficients every step with an explicit repeatability term (``step``)
+BASES = ("linear", "polynomial", "blend", "step")
+#: weight of the explicit repeatability term of the ``step`` agents (:class:`RepeatabilityTerm`)
+W_LEVEL_SET = 10.0
 WEIGHTS, CARD = "policy.safetensors", "card.json"
 #: the residual box of the path study: wider than ikgym train's 0.1, whose box corner binds
 RESIDUAL_SCALE = 0.3
@@ -67,7 +70,7 @@ HYPERPARAMS = {
 }
 
 
-#: the blend decides every step: the RL Zoo's usual step-mode settings
+#: the blend and step agents decide every step: the RL Zoo's usual step-mode settings
 BLEND_HYPERPARAMS = {
     "ppo": {"n_decisions": 60_000, "n_steps": 1024, "batch_size": 128, "n_epochs": 10,
             "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0,
@@ -113,20 +116,26 @@ class PathList:
 
 
 def base_map(robot, basis: str) -> AugmentingMap:
-    """The box Ritz fit the residual is added to (the blend mixes the linear one with DC)."""
-    basis = "linear" if basis == "blend" else basis
+    """The box Ritz fit the residual is added to (linear for the blend and step agents)."""
+    basis = "linear" if basis in ("blend", "step") else basis
     return fit(make_robot(robot), basis, degree=2 if basis == "polynomial" else 1, tol=1e-4).map
 
 
 def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, dt=TRAIN_DT,
-                 blend: bool = False):
+                 blend: bool = False, step: bool = False):
     """One closed cycle per decision, on paths from ``sampler`` (default: the distribution);
     the return is clipped at -100, the env's penalty for a singularity (near one, the tracking
     and closure terms of a run that did not stop can reach -1e7 and swamp the critic).
 
     ``blend``: instead, one cycle per episode with a decision every step, the blend
-    alpha J^E# + (1 - alpha) J^DC# (:class:`~.blend.InverseBlend`), rewards clipped alike."""
-    if blend:
+    alpha J^E# + (1 - alpha) J^DC# (:class:`~.blend.InverseBlend`), rewards clipped alike;
+    ``step``: a residual every step, with :class:`~.blend.RepeatabilityTerm`."""
+    if step:
+        env = RepeatabilityTerm(make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1,
+                                              residual_mode="step",
+                                              residual_scale=residual_scale, sampler=sampler,
+                                              dt=dt), W_LEVEL_SET)
+    elif blend:
         env = InverseBlend(make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1,
                                          residual_mode="step", sampler=sampler, dt=dt))
     else:
@@ -184,17 +193,18 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     torch.set_num_threads(1)
     if basis not in BASES:
         raise ValueError(f"unknown basis {basis!r}; choose one of {', '.join(BASES)}")
-    blend = basis == "blend"
-    hp = _hyperparams(algo, hyperparams, blend)
+    blend, step = basis == "blend", basis == "step"
+    hp = _hyperparams(algo, hyperparams, blend or step)
     decisions = int(decisions or hp["n_decisions"])
     hp["n_decisions"] = decisions
     folder = (output_folder(Path(out)) if save else Path(out)) / f"{robot}-{algo}-{basis}-s{seed}"
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
-    env = decision_env(robot, ritz, sampler, blend=blend)
+    env = decision_env(robot, ritz, sampler, blend=blend, step=step)
     validation = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
-    timed = Timed(decision_env(robot, ritz, PathList(sampler, validation), blend=blend))
+    timed = Timed(decision_env(robot, ritz, PathList(sampler, validation), blend=blend,
+                               step=step))
     eval_env = Monitor(timed)
     model = build(algo, env, hp, seed)
     every = max(decisions // evals, 1)
@@ -205,7 +215,7 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     model.learn(decisions, callback=evaluation)
     wall = time.perf_counter() - t0
     inner = env.unwrapped
-    per = 1 if blend else int(round(inner.period / inner.dt))  # episode mode: a cycle each
+    per = 1 if blend or step else int(round(inner.period / inner.dt))  # episode mode: a cycle each
     steps = int(model.num_timesteps) * per
     tensors = {k: v.detach().contiguous() for k, v in model.policy.state_dict().items()}
     data = st.save(tensors)
@@ -296,7 +306,7 @@ def load_policy(folder: str, card_text: str):
         raise ValueError(f"{folder}/{WEIGHTS} changed since its card was written")
     ritz = AugmentingMap.from_dict(card["ritz_map"])
     env = decision_env(card["robot"], ritz, residual_scale=card["residual_scale"],
-                       blend=card["basis"] == "blend")
+                       blend=card["basis"] == "blend", step=card["basis"] == "step")
     hp = {"policy_kwargs": card["hyperparameters"]["policy_kwargs"]}
     if card["algo"] == "sac":
         hp["buffer_size"] = 1

@@ -113,9 +113,11 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> di
     p = ClosedPath.from_dict(path)
     ritz = AugmentingMap.from_dict(method.ritz) if method.ritz else None
     scale = method.agent.card["residual_scale"] if method.agent else RESIDUAL_SCALE
-    blended = method.kind == "blend" or (method.agent and method.agent.card["basis"] == "blend")
+    basis = method.agent.card["basis"] if method.agent else None
+    blended = method.kind == "blend" or basis == "blend"
     env = make_path_env(robot, method.inverse, path=p, ritz_map=ritz, cycles=cycles,
-                        residual_mode="step" if blended else "episode", residual_scale=scale)
+                        residual_mode="step" if blended or basis == "step" else "episode",
+                        residual_scale=scale)
     if blended:
         env = InverseBlend(env)
     action = None

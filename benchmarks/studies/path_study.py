@@ -36,13 +36,13 @@ def train_all(args) -> dict:
     folder = str(Path(args.out) / "paths")
     units = [(r, a, s, "linear", args.decisions, folder)
              for r in args.robots for a in args.algos for s in args.seeds]
-    units += [(r, "ppo", s, "blend", args.blend_steps, folder)
-              for r in args.robots for s in args.blend_seeds]
+    units += [(r, "ppo", s, kind, args.step_steps, folder) for r in args.robots
+              for kind in args.step_agents for s in args.step_seeds]
     t0 = time.perf_counter()
     with make_executor(args.executor, args.workers, args.address) as pool:
         cards = [c for c, _ in pool.map(train_path_agent, units)]
     return {"wall_s": round(time.perf_counter() - t0, 1), "agents": len(cards),
-            "decisions": args.decisions, "blend_steps": args.blend_steps,
+            "decisions": args.decisions, "step_steps": args.step_steps,
             "steps_per_second": {c["name"]: c["steps_per_second"] for c in cards},
             "seconds": {c["name"]: c["wall_time_s"] for c in cards}}
 
@@ -120,12 +120,15 @@ def main(argv=None) -> int:
     p.add_argument("--address")
     p.add_argument("--workers", type=int)
     p.add_argument("--trials", type=int, default=6, help="Optuna trials of the tune step")
-    p.add_argument("--blend-seeds", default="", help="seeds of PPO blend agents (default none)")
-    p.add_argument("--blend-steps", type=int, default=30_000, help="their env steps")
+    p.add_argument("--step-agents", default="blend,step",
+                   help="step-mode PPO agents to train beside: blend and/or step")
+    p.add_argument("--step-seeds", default="", help="their seeds (default: none)")
+    p.add_argument("--step-steps", type=int, default=30_000, help="their env steps")
     args = p.parse_args(argv)
     args.robots, args.algos = args.robots.split(","), args.algos.split(",")
     args.seeds = parse_seeds(args.seeds)
-    args.blend_seeds = parse_seeds(args.blend_seeds) if args.blend_seeds else []
+    args.step_seeds = parse_seeds(args.step_seeds) if args.step_seeds else []
+    args.step_agents = args.step_agents.split(",")
     output_folder(args.out)
     summary_file = Path(args.out) / "path_study.json"
     summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}
