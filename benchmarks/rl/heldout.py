@@ -13,6 +13,9 @@ for ``cycles`` closed cycles in :class:`~.path_env.PathCycleEnv`:
     the linear Ritz map (box fit, zero residual) that the method captures (1: as good as the best
     constant residual chosen with hindsight on each path; 0: no better than the Ritz map;
     negative: worse);
+``leakage_median``
+    the median over test paths (the mean is dominated by the few paths that pass close to an
+    extended singularity);
 ``unclosed``, ``failures``
     how many test paths (summed over seeds) end further than 1e-3 rad from q(0) after K cycles
     (not repeatable there), and how many runs stopped at a singularity.
@@ -57,8 +60,8 @@ TEST_PATHS = 64
 FIT_SEED, FIT_PATHS = 1, 256
 #: constant blends alpha J^E# + (1 - alpha) J^DC# scored beside the others
 BLENDS = (0.25, 0.5, 0.75)
-COLUMNS = ("method", "seeds", "heldout_leakage", "heldout_drift_K", "oracle_fraction",
-           "unclosed", "failures", "pareto", "train_decisions", "train_seconds")
+COLUMNS = ("method", "seeds", "heldout_leakage", "leakage_median", "heldout_drift_K",
+           "oracle_fraction", "unclosed", "failures", "pareto", "train_decisions", "train_seconds")
 #: a path whose joint path ends further than this from q(0) after K cycles is ``unclosed``
 UNCLOSED = 1e-3
 
@@ -173,6 +176,7 @@ def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> 
     for m in methods:
         L = mean(m.name, "leakage")
         row = {"method": m.name, "seeds": 1 if m.agent else None, "heldout_leakage": L,
+               "leakage_median": float(np.median([u["leakage"] for u in per_path[m.name]])),
                "heldout_drift_K": mean(m.name, "drift_K"),
                "oracle_fraction": oracle_fraction(L, ritz, oracle),
                "unclosed": sum(1 for u in per_path[m.name] if u["drift_K"] > UNCLOSED),
@@ -190,8 +194,8 @@ def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> 
         agg = {"method": name, "seeds": len(members), "group_of": [r["method"] for r in members],
                "unclosed": sum(r["unclosed"] for r in members),
                "failures": sum(r["failures"] for r in members)}
-        for key in ("heldout_leakage", "heldout_drift_K", "oracle_fraction", "train_decisions",
-                    "train_seconds"):
+        for key in ("heldout_leakage", "leakage_median", "heldout_drift_K", "oracle_fraction",
+                    "train_decisions", "train_seconds"):
             vals = [r[key] for r in members if r[key] is not None]
             agg[key], agg[key + "_ci95"] = interval(vals) if vals else (None, None)
         rows.append(agg)
