@@ -41,8 +41,10 @@ def plot(robot: str, agents_dir, path, distribution_c=None) -> Path:
 
     agents = discover_agents(agents_dir, robot)
     groups: dict[str, list] = {}
-    for a in agents:
-        groups.setdefault(a.group, []).append(np.array(a.card["learning_curve"], dtype=float))
+    for a in agents:  # x: env steps (episode mode: a decision is a whole cycle)
+        curve = np.array(a.card["learning_curve"], dtype=float)
+        curve[:, 0] *= a.card["env_steps"] / a.card["decisions"]
+        groups.setdefault(a.group, []).append(curve)
     fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=120)
     for name, curves in sorted(groups.items()):
         steps = min(len(c) for c in curves)
@@ -56,7 +58,8 @@ def plot(robot: str, agents_dir, path, distribution_c=None) -> Path:
         fitted = AugmentingMap(Linear(make_robot(robot).n), np.asarray(distribution_c))
         ax.axhline(validation_return(robot, fitted), color="gray", ls=":",
                    label="ej-ritz-paths (fit over training paths)")
-    ax.set_xlabel("training decisions (one closed path each)")
+    ax.set_xlabel("training env steps (dt = 0.1 s; episode mode: 60 per path)")
+    ax.set_xscale("log")
     ax.set_ylabel(f"mean validation return ({VALIDATION_PATHS} paths)")
     ax.set_title(f"{robot}: path-conditioned episode-mode agents")
     ax.legend(fontsize=7)
