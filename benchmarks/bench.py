@@ -13,8 +13,9 @@ from tqdm.auto import tqdm
 from ..fitting.files import folder_lock, output_folder, write_atomic
 from ..robots import make_robot, positive_int
 from . import leaderboard, plots
+from .executors import make_executor
 from .methods import BASELINES, Method
-from .pool import check_workers, deferred_sigint, stop, worker_pool
+from .pool import check_workers, deferred_sigint
 from .rl.agents import AgentMethod, scan
 from .scenarios import run_scenario, scenarios_for
 
@@ -64,11 +65,12 @@ def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> 
     return [m for n in dict.fromkeys(names) for m in available if m.name == n]
 
 
-def _run_units(units, maps, quick, cycles, seed, workers, progress):
+def _run_units(units, maps, quick, cycles, seed, workers, progress, executor="local",
+               address=None):
     """Every (scenario, robot, method) unit in the pool: {unit: (figures, trace)}, and
     {agent path: why it failed} for agents that could not be scored (their units dropped)."""
     results, failed = {}, {}
-    pool = worker_pool(workers)
+    pool = make_executor(executor, workers, address)
     try:
         futures = {pool.submit(run_scenario, s, r, m, maps[(r, m.name)], quick, cycles, seed):
                    (s, r, m) for s, r, m in units}
@@ -85,20 +87,20 @@ def _run_units(units, maps, quick, cycles, seed, workers, progress):
                 failed[m.path] = (str(err) if isinstance(err, ValueError)
                                   else f"{type(err).__name__}: {err}")
     except BrokenProcessPool:
-        stop(pool)
+        pool.stop()
         raise OSError("a bench worker process died (killed, or out of memory); nothing "
                       "written: rerun, with fewer --workers if memory is short") from None
     except BaseException:
-        stop(pool)
+        pool.stop()
         raise
-    pool.shutdown(wait=True)
+    pool.close()
     return results, failed
 
 
 def bench(robot: str = "all", method_names=None, quick: bool = False, out="results",
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
-          progress: bool = True, agents_dir=None, force_workers: bool = False
-          ) -> tuple[list[dict], dict]:
+          progress: bool = True, agents_dir=None, force_workers: bool = False,
+          executor: str = "local", address: str | None = None) -> tuple[list[dict], dict]:
     """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``.
 
     Trained agents in ``agents_dir`` (default ``<out>/agents``; an explicit folder must exist)
@@ -109,7 +111,9 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     Nothing is written unless the run scored something (a run that matches no method is a
     ValueError); the files are written together at the end, under a lock on ``out`` (a second
     bench on the same folder is refused, naming the run that holds it); Ctrl-C stops the
-    workers at once and leaves earlier results as they were.
+    workers at once and leaves earlier results as they were. The (scenario, robot, method)
+    units run on ``executor`` (:mod:`ikgym.benchmarks.executors`: ``local`` processes, or
+    ``ray`` with ``address``).
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
@@ -136,15 +140,17 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     out = output_folder(out)
     with folder_lock(out, "ikgym bench"):
         return _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed,
-                      progress)
+                      progress, executor, address)
 
 
-def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, progress):
+def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, progress,
+           executor="local", address=None):
     t0 = time.perf_counter()
     tol = 1e-3 if quick else 1e-4
     maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
     units = [(s, r, m) for r, m in units for s in scenarios_for(r)]
-    results, failed = _run_units(units, maps, quick, cycles, seed, workers, progress)
+    results, failed = _run_units(units, maps, quick, cycles, seed, workers, progress,
+                                 executor, address)
     skipped.update(failed)
     scored = [u for u in units if not (isinstance(u[2], AgentMethod) and u[2].path in failed)]
     if not scored:
@@ -169,7 +175,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
             "agents": {f"{m.robot}/{m.name}": agent_summary(m) for m in kept
                        if getattr(m, "card", None) and m.robot in robots},
             "skipped_agents": skipped,
-            "workers": workers,
+            "workers": workers, "executor": executor,
             "seconds": time.perf_counter() - t0,
             "scenario_seconds": {k: round(v, 3) for k, v in timing.items()},
             "ritz_maps": {f"{r}/{n}": mp.to_dict() for (r, n), mp in maps.items()

@@ -121,7 +121,8 @@ def _bench(args) -> int:
 
     methods = args.methods.split(",") if args.methods is not None else None
     rows, meta = bench(args.robot, methods, args.quick, args.out, args.workers, args.cycles,
-                       args.seed, agents_dir=args.agents, force_workers=args.force_workers)
+                       args.seed, agents_dir=args.agents, force_workers=args.force_workers,
+                       executor=args.executor, address=args.address)
     print(markdown(rows, meta))
     for folder, reason in meta["skipped_agents"].items():
         print(f"ikgym bench: skipped agent {folder}: {reason}", file=sys.stderr)
@@ -137,6 +138,14 @@ def _train(args) -> int:
     require_rl()  # before any work: says how to install the rl extra
     from .rl.train import train
 
+    if args.seeds:
+        from .rl.commands import train_seeds
+
+        for card, folder in train_seeds(args, train):
+            print(f"trained {card['name']}: {card['timesteps']} env steps in "
+                  f"{card['wall_time_s']:.1f} s; return {card['final_return']:.4f} (Ritz "
+                  f"{card['ritz_return']:.4f}); wrote {folder}")
+        return 0
     card, folder = train(args.robot, args.algo, args.mode, args.task, args.timesteps, args.seed,
                          args.out, progress=not args.no_progress, n_envs=args.n_envs)
     asked = card["hyperparameters"]["n_timesteps"]
@@ -158,6 +167,13 @@ class OneLineParser(argparse.ArgumentParser):
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+
+
+def _executor_options(p) -> None:
+    p.add_argument("--executor", default="local", choices=("local", "ray"),
+                   help="local process pool (default) or ray (the scale extra)")
+    p.add_argument("--address", help="Ray cluster to join: auto, host:port or ray://host:port "
+                   "(default with --executor ray: a local Ray instance of --workers CPUs)")
 
 
 def parser() -> argparse.ArgumentParser:
@@ -200,6 +216,7 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=integer, default=0)
     b.add_argument("--agents", help="folder of trained agents to score beside the baselines "
                    "(default <out>/agents; written by ikgym train)")
+    _executor_options(b)
     b.set_defaults(run=_bench)
 
     t = sub.add_parser(
@@ -225,7 +242,15 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
     t.add_argument("--n-envs", type=integer, default=1,
                    help="envs stepped together in one native vector env (step mode; default 1)")
+    t.add_argument("--seeds", help="train one agent per seed (e.g. 0,1,2,3,4 or 0-4) on "
+                   "--executor instead of --seed")
+    _executor_options(t)
+    t.add_argument("--workers", type=integer,
+                   help="parallel workers for --seeds (default: up to 2)")
     t.set_defaults(run=_train)
+    from .rl.commands import add_commands
+
+    add_commands(sub)
     return p
 
 

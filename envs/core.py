@@ -111,6 +111,7 @@ class ArmCore:
         self.y0, self.y = np.zeros((N, m)), np.zeros((N, m))
         self.frozen, self.has_frozen = np.zeros((N, d)), np.zeros(N, dtype=bool)
         self.waypoints = np.zeros((N, 1, m))
+        self.custom_reference = None  #: a callable y_d(t) -> (y_d, y_d') given at reset
         self.last_action = np.zeros((N, d))
         self.reference_duration = self.duration
         self._kernel, self._kernel_rows = False, None
@@ -165,15 +166,20 @@ class ArmCore:
         """Start a new episode in ``rows`` (indices), drawing from ``rngs[i]``."""
         options = dict(options or {})
         q0, target = options.pop("q0", None), options.pop("target", None)
+        reference = options.pop("reference", None)
         options.pop("reset_mask", None)
         if options:
             raise ValueError(f"unknown reset option(s) {', '.join(map(repr, options))}; "
-                             f"use q0 and target")
+                             f"use q0, target and reference")
+        self.custom_reference = None if reference is None else self._custom(reference)
         n, m = self.robot.n, self.robot.m
         for i in rows:
             qi = None if q0 is None else _row_option(q0, "q0", n, i, self.num)
             yi = None if target is None else _row_option(target, "target", m, i, self.num)
             start, waypoints, duration = self._start(rngs[i], qi, yi)
+            if reference is not None:  # the episode follows the given reference instead
+                waypoints = np.asarray(reference.waypoints, dtype=float)
+                duration = float(reference.duration)
             if start.shape != (n,) or not np.all(np.isfinite(start)):
                 raise ValueError(f"q0 must be {n} finite joint angles, got {start.tolist()!r}")
             self._check_start(start)
@@ -188,7 +194,37 @@ class ArmCore:
         self.y[rows] = self.robot.forward(self.q[rows])
         self.y0[rows] = self.y[rows]
 
+    def _custom(self, reference):
+        """Check a reset option ``reference``: a :class:`~ikgym.envs.tasks.Reference` (any
+        rows), or for a single env any y_d(t) -> (y_d, y_d') with ``waypoints`` (its start),
+        ``segment_time`` (the env's: a cycle closes every three legs) and ``duration``."""
+        m = self.robot.m
+        for attr in ("waypoints", "segment_time", "duration"):
+            if not hasattr(reference, attr):
+                raise ValueError(f"options['reference'] needs a {attr!r} attribute (e.g. an "
+                                 f"ikgym.envs.tasks.Reference), got {reference!r}")
+        wp = np.asarray(reference.waypoints, dtype=float)
+        if wp.ndim != 2 or wp.shape[1] != m or not np.all(np.isfinite(wp)):
+            raise ValueError(f"options['reference'].waypoints must be (W, {m}) finite numbers")
+        if not np.isclose(reference.segment_time, self.segment_time):
+            raise ValueError(f"options['reference'].segment_time = {reference.segment_time} "
+                             f"differs from the env's segment_time = {self.segment_time}; make "
+                             f"the env with segment_time={reference.segment_time}")
+        if not (np.isfinite(reference.duration) and reference.duration > 0):
+            raise ValueError("options['reference'].duration must be a positive number")
+        if isinstance(reference, Reference):
+            return None  # its waypoints are the core's own representation
+        if self.num != 1 or not callable(reference):
+            raise ValueError("a callable options['reference'] is for a single env; vector envs "
+                             "take a Reference (waypoints)")
+        return reference
+
     def reference(self, t, rows=slice(None)):
+        if self.custom_reference is not None:  # single env: y_d(t) of the given reference
+            t = np.asarray(t, dtype=float)
+            y, rate = self.custom_reference(float(t.reshape(-1)[0]))
+            shape = t.shape + (self.robot.m,)
+            return np.broadcast_to(y, shape).copy(), np.broadcast_to(rate, shape).copy()
         return evaluate(self.waypoints[rows], self.segment_time, t)
 
     # -- step -----------------------------------------------------------------------------------
@@ -358,7 +394,7 @@ class KinematicCore(ArmCore):
         return kind, params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
 
     def step(self, a):
-        if not self._kernel:
+        if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
@@ -453,7 +489,7 @@ class DynamicCore(ArmCore):
         return params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
 
     def step(self, a):
-        if not self._kernel:
+        if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
