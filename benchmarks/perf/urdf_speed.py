@@ -18,24 +18,7 @@ from ikgym.envs.scenarios_panda import FIT_REGION
 from ikgym.fitting import Box, fit
 from ikgym.robots import Puma560, panda, planar3r
 
-from .env_speed import zero_action
-
-
-def steps_per_second(make, steps: int, repeats: int = 3) -> float:
-    """Best steps/s over ``repeats`` fresh envs from ``make`` (zero action, resets included)."""
-    best = 0.0
-    for _ in range(repeats):
-        env = make()
-        env.reset(seed=0)
-        action = zero_action(env.action_space)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            _, _, terminated, truncated, _ = env.step(action)
-            if terminated or truncated:
-                env.reset()
-        best = max(best, steps / (time.perf_counter() - t0))
-        env.close()
-    return best
+from .env_speed import single_rate
 
 
 def best_of(f, repeats: int = 3) -> float:
@@ -77,15 +60,14 @@ def fit_to_relative(robot, rel: float = 1e-3, start: int = 1024, max_points: int
 
 def env_speed() -> dict:
     cases = {
-        "Panda-v0 ej": lambda: gym.make("ikgym/Panda-v0").unwrapped,
-        "Panda-v0 dc": lambda: gym.make("ikgym/Panda-v0", inverse="dc").unwrapped,
-        "Panda-Dynamics-v0 ej": lambda: gym.make("ikgym/Panda-Dynamics-v0").unwrapped,
-        "Panda-Dynamics-v0 ej mujoco":
-            lambda: gym.make("ikgym/Panda-Dynamics-v0", backend="mujoco").unwrapped,
-        "Planar3R-v0 ej": lambda: gym.make("ikgym/Planar3R-v0").unwrapped,
+        "Panda-v0 ej": ("ikgym/Panda-v0", {}),
+        "Panda-v0 dc": ("ikgym/Panda-v0", {"inverse": "dc"}),
+        "Panda-Dynamics-v0 ej": ("ikgym/Panda-Dynamics-v0", {}),
+        "Panda-Dynamics-v0 ej mujoco": ("ikgym/Panda-Dynamics-v0", {"backend": "mujoco"}),
+        "Planar3R-v0 ej": ("ikgym/Planar3R-v0", {}),
     }
-    out = {f"{k} [steps/s]": steps_per_second(f, 100 if "Dynamics" in k else 600, 2)
-           for k, f in cases.items()}
+    out = {f"{k} [steps/s]": single_rate(env_id, 100 if "Dynamics" in k else 600, **kwargs)
+           for k, (env_id, kwargs) in cases.items()}
     for env_id in ("ikgym/Panda-v0", "ikgym/Planar3R-v0"):
         vec = gym.make_vec(env_id, num_envs=8, vectorization_mode="sync")
         vec.reset(seed=0)
