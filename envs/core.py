@@ -117,6 +117,24 @@ class ArmCore:
         self._kernel, self._kernel_rows = False, None
         self._no_row = np.zeros(N, dtype=bool)
 
+    def _compiled_model(self):
+        """(kind, parameters, C0) of the robot's compiled model for this inverse, or None where
+        the compiled kernels do not apply (``kernel="numpy"``, a model without one, an inverse
+        or Ritz basis they lack); C0 is the Ritz baseline c* (zeros for other inverses)."""
+        from ..fitting import Linear
+
+        inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
+        if self.kernel != "numba" or model is None or inverse.name not in CODES:
+            return None
+        if inverse.name == "ej" and not isinstance(inverse.map.basis, Linear):
+            return None
+        if inverse.name == "blend" and (inverse.first.name, inverse.second.name) != ("pinv",
+                                                                                     "dc"):
+            return None
+        kind, params = model()
+        C0 = inverse.map.coefficients if inverse.name == "ej" else np.zeros((self.robot.n, 1))
+        return kind, params, C0
+
     def _configure(self, flat: dict) -> None:
         """Take the subclass's own arguments out of ``flat``."""
 
@@ -374,19 +392,11 @@ class KinematicCore(ArmCore):
 
     def _setup_kernel(self):
         """The compiled kernel's fixed arguments, or None where it does not apply."""
-        from ..fitting import Linear
-
-        inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
-        if self.kernel != "numba" or model is None or inverse.name not in CODES:
+        compiled = self._compiled_model()
+        if compiled is None:
             return None
-        if inverse.name == "ej" and not isinstance(inverse.map.basis, Linear):
-            return None
-        if inverse.name == "blend" and (inverse.first.name, inverse.second.name) != ("pinv",
-                                                                                     "dc"):
-            return None
-        kind, params = model()
-        n, m = self.robot.n, self.robot.m
-        C0 = inverse.map.coefficients if inverse.name == "ej" else np.zeros((n, 1))
+        kind, params, C0 = compiled
+        inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.gamma,
                          self.dt, getattr(inverse, "residual_scale", 0.0), self.segment_time,
                          0.0, self.reward_weights.w_error, self.reward_weights.w_leakage])
@@ -465,22 +475,11 @@ class DynamicCore(ArmCore):
 
     def _setup_kernel(self):
         """The compiled kernel's fixed arguments (planar arms, analytic backend), or None."""
-        from ..fitting import Linear
-
-        inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
-        if (self.kernel != "numba" or self.backend != "analytic" or model is None
-                or inverse.name not in CODES):
+        compiled = None if self.backend != "analytic" else self._compiled_model()
+        if compiled is None or compiled[0] != 0:  # planar arms only
             return None
-        if inverse.name == "ej" and not isinstance(inverse.map.basis, Linear):
-            return None
-        if inverse.name == "blend" and (inverse.first.name, inverse.second.name) != ("pinv",
-                                                                                     "dc"):
-            return None
-        kind, params = model()
-        if kind != 0:
-            return None
-        n, m = self.robot.n, self.robot.m
-        C0 = inverse.map.coefficients if inverse.name == "ej" else np.zeros((n, 1))
+        _, params, C0 = compiled
+        inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.kp,
                          self.kd, self.dt, getattr(inverse, "residual_scale", 0.0),
                          self.segment_time, 0.0, self.reward_weights.w_error,
