@@ -40,7 +40,7 @@ from .agents import ALGOS, require_rl, sha256_bytes
 from .blend import RepeatabilityTerm, blend_kwargs
 from .path_env import make_path_env
 from .paths import PathSampler
-from .train import EpisodeDecision, versions
+from .train import EpisodeDecision, hyperparameters, versions
 
 SCHEMA = "ikgym.path-agent/1"
 #: what the agent chooses: a residual on the linear or polynomial(2) Ritz coefficients (once per
@@ -59,26 +59,12 @@ RETURN_FLOOR = -100.0
 #: validation paths (training distribution, fixed seed) for the learning curves
 VALIDATION_SEED, VALIDATION_PATHS = 7, 16
 
-#: one decision per episode: a contextual bandit (gamma is irrelevant, every decision ends)
-HYPERPARAMS = {
-    "ppo": {"n_decisions": 3000, "n_steps": 64, "batch_size": 64, "n_epochs": 10,
-            "learning_rate": 1e-3, "gamma": 0.0, "ent_coef": 0.0,
-            "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -0.5}},
-    "sac": {"n_decisions": 3000, "learning_rate": 1e-3, "batch_size": 64, "buffer_size": 10_000,
-            "learning_starts": 64, "gamma": 0.0, "ent_coef": 0.01,
-            "policy_kwargs": {"net_arch": [64, 64]}},
-}
-
-
-#: the blend and step agents decide every step: the RL Zoo's usual step-mode settings
-BLEND_HYPERPARAMS = {
-    "ppo": {"n_decisions": 60_000, "n_steps": 1024, "batch_size": 128, "n_epochs": 10,
-            "learning_rate": 3e-4, "gamma": 0.99, "gae_lambda": 0.95, "ent_coef": 0.0,
-            "policy_kwargs": {"net_arch": [64, 64], "log_std_init": -1.0}},
-    "sac": {"n_decisions": 30_000, "learning_rate": 1e-3, "batch_size": 256,
-            "buffer_size": 100_000, "learning_starts": 1000, "gamma": 0.99,
-            "policy_kwargs": {"net_arch": [64, 64]}},
-}
+#: the mode key of the path agents in ``hyperparams/<algo>.yml``, under the robot's env id
+MODE_KEY = "paths-{basis}"
+#: the leakage term of the reward is weighted per robot so that the Ritz map (zero residual)
+#: costs this much per cycle on the validation paths: rewards of one scale on every robot (the
+#: PUMA leaks ~1000x less than the 3R, which left SAC's entropy term in charge there)
+LEAKAGE_RETURN = 5.0
 
 
 class Timed(gym.Wrapper):
@@ -122,49 +108,62 @@ def base_map(robot, basis: str) -> AugmentingMap:
 
 
 def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, dt=TRAIN_DT,
-                 blend: bool = False, step: bool = False):
+                 blend: bool = False, step: bool = False, w_leakage: float | None = None):
     """One closed cycle per decision, on paths from ``sampler`` (default: the distribution);
     the return is clipped at -100, the env's penalty for a singularity (near one, the tracking
     and closure terms of a run that did not stop can reach -1e7 and swamp the critic).
+    ``w_leakage``: the reward's leakage weight (default :func:`leakage_weight` of ``robot``).
 
     ``blend``: instead, one cycle per episode with a decision every step, the blend
     alpha J^E# + (1 - alpha) J^DC# (``inverse="blend"``, :data:`~.blend.BLEND`), rewards
     clipped alike;
     ``step``: a residual every step, with :class:`~.blend.RepeatabilityTerm`."""
-    if step:
-        env = RepeatabilityTerm(make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1,
-                                              residual_mode="step",
-                                              residual_scale=residual_scale, sampler=sampler,
-                                              dt=dt), W_LEVEL_SET)
-    elif blend:
-        env = make_path_env(robot, ritz_map=ritz_map, cycles=1, sampler=sampler, dt=dt,
-                            **blend_kwargs())
+    common = {"ritz_map": ritz_map, "cycles": 1, "sampler": sampler, "dt": dt,
+              "w_leakage": leakage_weight(robot) if w_leakage is None else w_leakage}
+    if blend:
+        env = make_path_env(robot, **common, **blend_kwargs())
     else:
-        env = EpisodeDecision(make_path_env(robot, "ej", ritz_map=ritz_map, cycles=1,
-                                            residual_mode="episode",
-                                            residual_scale=residual_scale, sampler=sampler,
-                                            dt=dt))
+        mode = "step" if step else "episode"
+        env = make_path_env(robot, "ej", residual_mode=mode, residual_scale=residual_scale,
+                            **common)
+        env = RepeatabilityTerm(env, W_LEVEL_SET) if step else EpisodeDecision(env)
     return gym.wrappers.TransformReward(env, lambda r: max(r, RETURN_FLOOR))
 
 
-def _hyperparams(algo: str, overrides: dict | None, blend: bool = False) -> dict:
-    table = BLEND_HYPERPARAMS if blend else HYPERPARAMS
-    if algo not in table:
-        raise ValueError(f"unknown algo {algo!r}; choose one of {', '.join(table)}")
-    hp = json.loads(json.dumps(table[algo]))
+@lru_cache(maxsize=8)
+def leakage_weight(robot: str) -> float:
+    """w_leakage such that the linear Ritz map's mean leakage over one cycle of the validation
+    paths costs :data:`LEAKAGE_RETURN` (delta is in different units on every robot)."""
+    from ..scenarios import rollout
+    from .oracle import ConstantPolicy
+
+    ritz = base_map(robot, "linear")
+    sampler = PathSampler(make_robot(robot), ritz)
+    paths = sampler.sample(np.random.default_rng(VALIDATION_SEED), VALIDATION_PATHS)
+    leak = []
+    for p in paths:
+        env = make_path_env(robot, "ej", ritz_map=ritz, path=p, cycles=1, dt=TRAIN_DT)
+        trace = rollout(env, ConstantPolicy(np.zeros(env.action_space.shape)))
+        leak.append(float(np.mean(trace.leakage[1:])) * env.unwrapped.period)
+    return LEAKAGE_RETURN / float(np.mean(leak))
+
+
+def path_hyperparameters(algo: str, robot: str, basis: str, overrides: dict | None = None):
+    """The settings of a path agent: ``hyperparams/<algo>.yml`` under the robot's env id and
+    the mode ``paths-<basis>`` (RL Zoo layout), then ``overrides`` (a search's trial)."""
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; choose one of {', '.join(ALGOS)}")
+    hp = hyperparameters(algo, robot, MODE_KEY.format(basis=basis))
     for key, value in (overrides or {}).items():
-        if key == "policy_kwargs":
-            hp[key] = {**hp[key], **value}
-        else:
-            hp[key] = value
+        hp[key] = {**hp[key], **value} if key == "policy_kwargs" else value
     return hp
 
 
 def build(algo: str, env, hp: dict, seed: int):
     sb3 = require_rl()
-    kwargs = {k: v for k, v in hp.items() if k != "n_decisions"}
-    return getattr(sb3, ALGOS[algo])("MlpPolicy", env, seed=seed, device="cpu", verbose=0,
-                                     **kwargs)
+    kwargs = {k: v for k, v in hp.items() if k not in ("n_timesteps", "policy")}
+    return getattr(sb3, ALGOS[algo])(hp.get("policy", "MlpPolicy"), env, seed=seed,
+                                     device="cpu", verbose=0, **kwargs)
 
 
 def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
@@ -195,9 +194,9 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     if basis not in BASES:
         raise ValueError(f"unknown basis {basis!r}; choose one of {', '.join(BASES)}")
     blend, step = basis == "blend", basis == "step"
-    hp = _hyperparams(algo, hyperparams, blend or step)
-    decisions = int(decisions or hp["n_decisions"])
-    hp["n_decisions"] = decisions
+    hp = path_hyperparameters(algo, robot, basis, hyperparams)
+    decisions = int(decisions or hp["n_timesteps"])
+    hp["n_timesteps"] = decisions
     folder = (output_folder(Path(out)) if save else Path(out)) / f"{robot}-{algo}-{basis}-s{seed}"
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
@@ -226,6 +225,7 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         "wall_time_s": round(wall, 3), "eval_seconds": round(timed.seconds, 3),
         "steps_per_second": round(steps / max(wall - timed.seconds, 1e-9), 1),  # training only
         "hyperparameters": hp, "residual_scale": RESIDUAL_SCALE, "train_dt": TRAIN_DT,
+        "w_leakage": leakage_weight(robot),
         "observation": "sin q, cos q, e, y_d', 6 points along the path",
         "learning_curve": curve.points,  #: [decisions, mean validation return] (EvalCallback)
         "validation": {"seed": VALIDATION_SEED, "paths": len(validation)},
@@ -307,7 +307,8 @@ def load_policy(folder: str, card_text: str):
         raise ValueError(f"{folder}/{WEIGHTS} changed since its card was written")
     ritz = AugmentingMap.from_dict(card["ritz_map"])
     env = decision_env(card["robot"], ritz, residual_scale=card["residual_scale"],
-                       blend=card["basis"] == "blend", step=card["basis"] == "step")
+                       blend=card["basis"] == "blend", step=card["basis"] == "step",
+                       w_leakage=card.get("w_leakage", 0.1))
     hp = {"policy_kwargs": card["hyperparameters"]["policy_kwargs"]}
     if card["algo"] == "sac":
         hp["buffer_size"] = 1

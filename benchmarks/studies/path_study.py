@@ -1,9 +1,11 @@
 """The path study: does learning beat fitting on closed paths it has not seen, at what cost?
 
-``python -m ikgym.benchmarks.studies.path_study --decisions 600 --seeds 0-4`` runs, in order:
+``python -m ikgym.benchmarks.studies.path_study --seeds 0-4`` runs, in order:
 
-1. ``train``: path-conditioned episode-mode agents (linear basis), every algorithm x seed x
-   robot, mapped over the executor (``results/paths/``);
+1. ``train``: path agents of every kind (``--bases``: episode-mode residuals on the linear and
+   polynomial(2) Ritz coefficients, the EJ/DC blend and the step-mode residual with its
+   repeatability term), every algorithm x seed x robot, mapped over the executor
+   (``results/paths/``; budgets from ``hyperparams/<algo>.yml`` unless ``--decisions``);
 2. ``heldout``: every method on the held-out paths of each robot (``results/heldout.*``);
 3. ``curves``: the learning-curve figures (``docs/path_learning_curves_<robot>.png``);
 4. ``timing``: the same small bench sweep (``ikgym bench --quick``: both robots, the six
@@ -34,15 +36,13 @@ def train_all(args) -> dict:
     from ..rl.generalize import train_path_agent
 
     folder = str(Path(args.out) / "paths")
-    units = [(r, a, s, "linear", args.decisions, folder)
-             for r in args.robots for a in args.algos for s in args.seeds]
-    units += [(r, "ppo", s, kind, args.step_steps, folder) for r in args.robots
-              for kind in args.step_agents for s in args.step_seeds]
+    units = [(r, a, s, b, args.decisions, folder)
+             for r in args.robots for b in args.bases for a in args.algos for s in args.seeds]
     t0 = time.perf_counter()
     with make_executor(args.executor, args.workers, args.address) as pool:
         cards = [c for c, _ in pool.map(train_path_agent, units)]
     return {"wall_s": round(time.perf_counter() - t0, 1), "agents": len(cards),
-            "decisions": args.decisions, "step_steps": args.step_steps,
+            "bases": args.bases, "decisions": {c["name"]: c["decisions"] for c in cards},
             "steps_per_second": {c["name"]: c["steps_per_second"] for c in cards},
             "seconds": {c["name"]: c["wall_time_s"] for c in cards}}
 
@@ -110,7 +110,10 @@ def main(argv=None) -> int:
     p.add_argument("--robots", default="planar3r,puma560")
     p.add_argument("--algos", default="ppo,sac")
     p.add_argument("--seeds", default="0-4")
-    p.add_argument("--decisions", type=int, default=600)
+    p.add_argument("--bases", default="linear,polynomial,blend,step",
+                   help="the path agents' kinds (ikgym train-paths --basis)")
+    p.add_argument("--decisions", type=int, help="training budget of every agent (default: "
+                   "n_timesteps of hyperparams/<algo>.yml)")
     p.add_argument("--paths", type=int, default=64)
     p.add_argument("--cycles", type=int, default=3)
     p.add_argument("--out", default="results")
@@ -120,15 +123,10 @@ def main(argv=None) -> int:
     p.add_argument("--address")
     p.add_argument("--workers", type=int)
     p.add_argument("--trials", type=int, default=6, help="Optuna trials of the tune step")
-    p.add_argument("--step-agents", default="blend,step",
-                   help="step-mode PPO agents to train beside: blend and/or step")
-    p.add_argument("--step-seeds", default="", help="their seeds (default: none)")
-    p.add_argument("--step-steps", type=int, default=30_000, help="their env steps")
     args = p.parse_args(argv)
     args.robots, args.algos = args.robots.split(","), args.algos.split(",")
     args.seeds = parse_seeds(args.seeds)
-    args.step_seeds = parse_seeds(args.step_seeds) if args.step_seeds else []
-    args.step_agents = args.step_agents.split(",")
+    args.bases = args.bases.split(",")
     output_folder(args.out)
     summary_file = Path(args.out) / "path_study.json"
     summary = json.loads(summary_file.read_text()) if summary_file.exists() else {}

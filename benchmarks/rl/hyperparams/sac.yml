@@ -30,4 +30,29 @@ ikgym/Planar3R-v0: &sac
     gradient_steps: 1
     policy_kwargs:
       net_arch: [64, 64]
+  # path agents (ikgym train-paths), as in ppo.yml: n_timesteps counts decisions in
+  # paths-linear and paths-polynomial (gamma 0: one decision per path), env steps otherwise
+  paths-linear: &sac-paths
+    n_timesteps: 2000
+    policy: MlpPolicy
+    learning_rate: 1.0e-3
+    batch_size: 64
+    buffer_size: 10000
+    learning_starts: 64
+    gamma: 0.0
+    ent_coef: 0.01
+    policy_kwargs:
+      net_arch: [64, 64]
+  paths-polynomial: *sac-paths
+  paths-blend: &sac-paths-step
+    n_timesteps: 30000
+    policy: MlpPolicy
+    learning_rate: 1.0e-3
+    batch_size: 256
+    buffer_size: 100000
+    learning_starts: 1000
+    gamma: 0.99
+    policy_kwargs:
+      net_arch: [64, 64]
+  paths-step: *sac-paths-step
 ikgym/Puma560-v0: *sac  # not searched on the PUMA: the 3R's settings
