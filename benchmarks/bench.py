@@ -100,7 +100,8 @@ def _run_units(units, maps, quick, cycles, seed, workers, progress, executor="lo
 def bench(robot: str = "all", method_names=None, quick: bool = False, out="results",
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
           progress: bool = True, agents_dir=None, force_workers: bool = False,
-          executor: str = "local", address: str | None = None) -> tuple[list[dict], dict]:
+          executor: str = "local", address: str | None = None, heldout: int = 0,
+          paths_dir=None) -> tuple[list[dict], dict]:
     """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``.
 
     Trained agents in ``agents_dir`` (default ``<out>/agents``; an explicit folder must exist)
@@ -114,6 +115,12 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     workers at once and leaves earlier results as they were. The (scenario, robot, method)
     units run on ``executor`` (:mod:`ikgym.benchmarks.executors`: ``local`` processes, or
     ``ray`` with ``address``).
+
+    ``heldout``: also score every method that runs on closed paths on that many held-out paths
+    (:mod:`ikgym.benchmarks.rl.heldout`, with the path agents in ``paths_dir``, default
+    ``<out>/paths``), adding the columns ``heldout_leakage``, ``heldout_drift_K`` and
+    ``oracle_fraction`` (and rows for the methods that exist only there); ``heldout.json`` and
+    ``.md`` are written with the leaderboard. 0 (default): not scored.
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
@@ -137,14 +144,22 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
                          f"{', '.join(m.name for m in chosen)} "
                          f"{'is' if len(chosen) == 1 else 'are'} for other robots; pick "
                          f"methods for this robot or another --robot")
+    if heldout:
+        from .rl.heldout import MAX_TEST_PATHS, ROBOTS
+
+        heldout = positive_int(heldout, "heldout", maximum=MAX_TEST_PATHS)
+        if not set(robots) <= set(ROBOTS):
+            raise ValueError(f"--heldout scores closed paths of {', '.join(ROBOTS)}; drop it "
+                             f"for --robot {robot}")
+    paths_dir = Path(out) / "paths" if paths_dir is None else Path(paths_dir)
     out = output_folder(out)
     with folder_lock(out, "ikgym bench"):
         return _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed,
-                      progress, executor, address)
+                      progress, executor, address, heldout, paths_dir)
 
 
 def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, progress,
-           executor="local", address=None):
+           executor="local", address=None, heldout=0, paths_dir=None):
     t0 = time.perf_counter()
     tol = 1e-3 if quick else 1e-4
     maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
@@ -180,7 +195,22 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
             "scenario_seconds": {k: round(v, 3) for k, v in timing.items()},
             "ritz_maps": {f"{r}/{n}": mp.to_dict() for (r, n), mp in maps.items()
                           if mp and n in {m.name for m in kept}}}
-    files: dict[str, str | bytes] = dict(leaderboard.files(ranked, meta))
+    files: dict[str, str | bytes] = {}
+    if heldout:
+        from .rl import heldout as held
+
+        results = held.read_results(out)
+        for r in robots:
+            rows_r, meta_r, results = held.score(r, paths_dir, out, heldout, executor=executor,
+                                                 workers=workers, address=address,
+                                                 progress=progress, results=results)
+            ranked = leaderboard.join_heldout(ranked, r, rows_r, meta_r)
+        files.update(held.files(results))
+        meta["heldout"] = {r: {k: results[r]["meta"][k] for k in
+                               ("paths", "cycles", "test_set", "test_set_sha256", "seconds")}
+                           for r in robots}
+        meta["seconds"] = time.perf_counter() - t0
+    files.update(leaderboard.files(ranked, meta))
     for r in robots:
         files.update(plots.render(r, {(s, n): tr for (rr, s, n), tr in traces.items()
                                       if rr == r}))

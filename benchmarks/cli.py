@@ -122,7 +122,8 @@ def _bench(args) -> int:
     methods = args.methods.split(",") if args.methods is not None else None
     rows, meta = bench(args.robot, methods, args.quick, args.out, args.workers, args.cycles,
                        args.seed, agents_dir=args.agents, force_workers=args.force_workers,
-                       executor=args.executor, address=args.address)
+                       executor=args.executor, address=args.address, heldout=args.heldout,
+                       paths_dir=args.path_agents)
     print(markdown(rows, meta))
     for folder, reason in meta["skipped_agents"].items():
         print(f"ikgym bench: skipped agent {folder}: {reason}", file=sys.stderr)
@@ -216,6 +217,11 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--seed", type=integer, default=0)
     b.add_argument("--agents", help="folder of trained agents to score beside the baselines "
                    "(default <out>/agents; written by ikgym train)")
+    b.add_argument("--heldout", type=integer, default=0, metavar="N",
+                   help="also score every method on N held-out closed paths (64: the path "
+                   "study's set; adds heldout_leakage, heldout_drift_K, oracle_fraction)")
+    b.add_argument("--path-agents", help="path agents scored with --heldout (default "
+                   "<out>/paths; written by ikgym train-paths)")
     _executor_options(b)
     b.set_defaults(run=_bench)
 

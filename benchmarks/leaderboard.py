@@ -13,7 +13,24 @@ from ..fitting.files import write_atomic
 #: the columns every row carries, in table order
 COLUMNS = ("robot", "method", "mode", "final_error", "time_to_1e-3", "leakage_mean",
            "leakage_max", "repeatability_drift_1", "repeatability_drift_K", "hold_ee_displacement",
-           "hold_ee_displacement_pymunk", "pareto", "seconds")
+           "hold_ee_displacement_pymunk", "heldout_leakage", "heldout_drift_K", "oracle_fraction",
+           "pareto", "seconds")
+#: the held-out benchmark's scores (:mod:`ikgym.benchmarks.rl.heldout`), joined by method name
+HELDOUT_COLUMNS = ("heldout_leakage", "heldout_drift_K", "oracle_fraction")
+#: the held-out table of each robot
+HELDOUT_TABLE = ("method", "mode", "seeds", "heldout_leakage", "leakage_median",
+                 "heldout_drift_K", "oracle_fraction", "unclosed", "heldout_pareto")
+HELDOUT = (
+    "Held-out closed paths (`ikgym bench --heldout N`): every method on N closed task paths "
+    "no method was fitted or trained on, K = {cycles} cycles each. `heldout_leakage`: mean "
+    "over the paths of the mean delta; `heldout_drift_K`: mean |q(K cycles) - q(0)|; "
+    "`oracle_fraction`: (L_ritz - L) / (L_ritz - L_oracle), the share of the per-path "
+    "oracle's leakage gain over ej-ritz that the method captures; `unclosed`: paths (summed "
+    "over seeds) that end further than 1e-3 rad from q(0). Mode `paths`: methods that exist "
+    "only here (the oracle, the fits over the training paths, constant EJ/DC blends and the "
+    "path agents of `ikgym train-paths`, each seed and their mean ± 95 % CI over seeds); "
+    "`heldout_pareto` marks the single methods no other beats on both leakage and drift."
+)
 
 RANKING = (
     "Ranking: leakage (the paper's delta, mean along the IK run) and repeatability (joint-space "
@@ -99,6 +116,27 @@ def aggregate(rows: list[dict]) -> list[dict]:
     return sorted(out, key=lambda a: (a["robot"], a["group"]))
 
 
+def join_heldout(rows: list[dict], robot: str, heldout_rows: list[dict], meta: dict) -> list[dict]:
+    """``rows`` with the held-out scores of ``robot`` (``heldout_rows``: rows of
+    :func:`ikgym.benchmarks.rl.heldout.summarise`) joined by method name; the held-out methods
+    that are no leaderboard row become rows of their own (mode ``paths``), after the others."""
+    mine = {r["method"]: r for r in rows if r["robot"] == robot}
+    extra = []
+    for h in heldout_rows:
+        row = mine.get(h["method"])
+        if row is None:
+            row = {"robot": robot, "method": h["method"], "mode": "paths", "pareto": None,
+                   "pareto_front": None, "seeds": h.get("seeds")}
+            extra.append(row)
+        for c in (*HELDOUT_COLUMNS, "leakage_median", "unclosed"):
+            row[c if c in HELDOUT_COLUMNS else f"heldout_{c}"] = h.get(c)
+            if h.get(c + "_ci95") is not None:
+                row[f"{c}_ci95"] = h[c + "_ci95"]
+        row["heldout_pareto"] = h.get("pareto") == "*" if h.get("pareto") != "-" else None
+        row["heldout_paths"], row["heldout_cycles"] = meta["paths"], meta["cycles"]
+    return rows + extra
+
+
 def _fmt(v) -> str:
     if v is None:
         return "-"
@@ -128,10 +166,11 @@ def markdown(rows: list[dict], meta: dict) -> str:
         out += [f"## {robot}", "", "| " + " | ".join(COLUMNS[1:]) + " |",
                 "|" + "---|" * (len(COLUMNS) - 1)]
         for r in rows:
-            if r["robot"] == robot:
+            if r["robot"] == robot and r.get("mode") != "paths":
                 out.append("| " + " | ".join(_cell(r, c) for c in COLUMNS[1:]) + " |")
         out += ["", DIVERGED, ""]
         out += _agent_table(robot, rows)
+        out += _heldout_table(robot, rows)
     skipped = meta.get("skipped_agents") or {}
     if skipped:
         out += ["## Skipped agents", ""]
@@ -163,6 +202,24 @@ def _agent_table(robot: str, rows: list[dict]) -> list[str]:
         out.append("Seeds whose runs hit a singularity or diverged: " + ", ".join(failed) + ".")
     out.append("")
     return out
+
+
+def _heldout_table(robot: str, rows: list[dict]) -> list[str]:
+    mine = [r for r in rows if r["robot"] == robot and "heldout_leakage" in r]
+    if not mine:
+        return []
+    out = [f"### {robot}: held-out closed paths ({mine[0]['heldout_paths']} paths)", "",
+           HELDOUT.format(cycles=mine[0]["heldout_cycles"]), "",
+           "| " + " | ".join(HELDOUT_TABLE) + " |", "|" + "---|" * len(HELDOUT_TABLE)]
+    for r in mine:
+        cells = []
+        for c in HELDOUT_TABLE:
+            name = c if c in r or c in ("method", "mode", "seeds") else f"heldout_{c}"
+            text = _fmt(r.get(name))
+            ci = r.get(f"{c}_ci95")
+            cells.append(text if ci is None else f"{text} ± {_fmt(ci)}")
+        out.append("| " + " | ".join(cells) + " |")
+    return out + [""]
 
 
 def to_csv(rows: list[dict]) -> str:

@@ -225,6 +225,34 @@ def test_ikgym_heldout_scores_and_refuses_another_robots_test_set(tmp_path, caps
     assert (tmp_path / "heldout.json").read_bytes() == before  # nothing written over it
 
 
+def test_bench_heldout_adds_the_columns_and_the_path_only_methods(tmp_path):
+    from ikgym.benchmarks.bench import bench
+    from ikgym.benchmarks.leaderboard import HELDOUT_COLUMNS
+
+    rows, meta = bench("planar3r", ["pinv", "ej-ritz"], quick=True, out=tmp_path, workers=1,
+                       cycles=1, progress=False, heldout=2, paths_dir=tmp_path / "none")
+    by = {r["method"]: r for r in rows}
+    held = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
+    scored = {r["method"]: r for r in held["rows"]}
+    for name in ("pinv", "ej-ritz"):  # leaderboard rows carry the held-out scores
+        assert by[name]["mode"] == "-" and by[name]["leakage_mean"] > 0
+        for c in HELDOUT_COLUMNS:
+            assert by[name][c] == scored[name][c]
+    assert by["ej-ritz"]["oracle_fraction"] == 0
+    # methods that exist only on closed paths are rows of their own, outside the ranking
+    assert by["oracle"]["mode"] == "paths" and by["oracle"]["oracle_fraction"] == 1
+    assert by["oracle"]["pareto"] is None and "leakage_mean" not in by["oracle"]
+    assert {"dc", "ej-ritz-paths", "blend-0.5"} <= set(by)
+    assert meta["heldout"]["planar3r"]["paths"] == 2
+    text = (tmp_path / "leaderboard.md").read_text()
+    assert "held-out closed paths (2 paths)" in text and "| oracle | paths |" in text
+    assert "heldout_leakage" in (tmp_path / "leaderboard.csv").read_text().splitlines()[0]
+    with pytest.raises(ValueError, match="--heldout scores closed paths"):
+        bench("panda", quick=True, out=tmp_path / "p", heldout=2)
+    with pytest.raises(ValueError, match="heldout"):
+        bench("planar3r", quick=True, out=tmp_path / "p", heldout=10**6)
+
+
 def test_the_repeatability_term_charges_leaving_the_ritz_level_set(sampler3r):
     from ikgym.benchmarks.rl.blend import RepeatabilityTerm
 

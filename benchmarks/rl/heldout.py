@@ -20,10 +20,11 @@ for ``cycles`` closed cycles in :class:`~.path_env.PathCycleEnv`:
     how many test paths (summed over seeds) end further than 1e-3 rad from q(0) after K cycles
     (not repeatable there), and how many runs stopped at a singularity.
 
-Methods: the Ritz maps with no training (linear, polynomial(2): ``ej-ritz``, ``ej-ritz-poly2``),
+Methods: every baseline of the leaderboard (:data:`~..methods.BASELINES`: the Ritz maps with
+no training, ``ej-ritz``, ``ej-ritz-poly2``, ..., and the plain inverses),
 the same functional fitted over the training paths' distribution (``ej-ritz-paths``,
 ``ej-ritz-paths-poly2``; :func:`~.oracle.fit_over_paths`), the per-path oracle (``oracle``),
-the DC inverse and the pseudo-inverse for reference, constant blends alpha J^E# +
+constant blends alpha J^E# +
 (1 - alpha) J^DC# (``blend-<alpha>``, :mod:`~.blend`), and every path agent found
 (:mod:`~.generalize`), per seed and as groups with mean and 95 % t-interval over seeds.
 Results are written (atomically, at the end) to ``heldout.json`` and ``heldout.md``; the
@@ -44,9 +45,10 @@ from scipy import stats
 
 from ...fitting import AugmentingMap
 from ...fitting.files import output_folder, write_atomic
-from ...robots import make_robot
+from ...robots import make_robot, positive_int
 from ..executors import make_executor
 from ..leaderboard import pareto_fronts
+from ..methods import BASELINES
 from ..scenarios import rollout
 from .blend import blend_kwargs
 from .generalize import RESIDUAL_SCALE, PathAgent, base_map, discover, load_policy
@@ -56,6 +58,12 @@ from .paths import ClosedPath, PathSampler, load_paths, save_paths, test_set
 
 CYCLES = 3
 TEST_PATHS = 64
+#: most test paths and cycles one run may ask for (a 3R path-cycle is ~0.1 s per method)
+MAX_TEST_PATHS, MAX_CYCLES = 4096, 100
+#: the Ritz fits' tolerance (the full bench's; the agents' base maps use it too)
+FIT_TOL = 1e-4
+#: the robots with a closed-path distribution (the paper's region, :mod:`~.paths`)
+ROBOTS = ("planar3r", "puma560")
 #: seed and size of the training-distribution sample the ``ej-ritz-paths`` maps are fitted on
 FIT_SEED, FIT_PATHS = 1, 256
 #: constant blends alpha J^E# + (1 - alpha) J^DC# scored beside the others
@@ -79,21 +87,21 @@ class HeldoutMethod:
 
 
 def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
-    """The untrained methods and what the distribution fits were fitted on."""
+    """The untrained methods (every leaderboard baseline, :data:`~..methods.BASELINES`, then
+    the ones of this benchmark) and what the distribution fits were fitted on."""
     r = make_robot(robot)
+    methods = [HeldoutMethod(m.name, m.inverse, None if mp is None else mp.to_dict())
+               for m in BASELINES.values() for mp in [m.ritz_map(r, FIT_TOL)]]
     linear, poly = base_map(robot, "linear"), base_map(robot, "polynomial")
     sampler = PathSampler(r, linear)
     train = sampler.sample(np.random.default_rng(FIT_SEED), FIT_PATHS)
     on_paths, info = fit_over_paths(r, train, linear, sampler.region, "linear")
     on_paths2, info2 = fit_over_paths(r, train, poly, sampler.region, "polynomial", 2)
-    methods = [HeldoutMethod("ej-ritz", ritz=linear.to_dict()),
-               HeldoutMethod("ej-ritz-poly2", ritz=poly.to_dict()),
-               HeldoutMethod("ej-ritz-paths", ritz=on_paths.to_dict()),
-               HeldoutMethod("ej-ritz-paths-poly2", ritz=on_paths2.to_dict()),
-               HeldoutMethod("oracle", ritz=linear.to_dict(), kind="oracle"),
-               HeldoutMethod("dc", "dc"), HeldoutMethod("pinv", "pinv"),
-               *(HeldoutMethod(f"blend-{al:g}", ritz=linear.to_dict(), kind="blend", alpha=al)
-                 for al in BLENDS)]
+    methods += [HeldoutMethod("ej-ritz-paths", ritz=on_paths.to_dict()),
+                HeldoutMethod("ej-ritz-paths-poly2", ritz=on_paths2.to_dict()),
+                HeldoutMethod("oracle", ritz=linear.to_dict(), kind="oracle"),
+                *(HeldoutMethod(f"blend-{al:g}", ritz=linear.to_dict(), kind="blend", alpha=al)
+                  for al in BLENDS)]
     return methods, {"ej-ritz-paths": {**info, "c": on_paths.coefficients.ravel().tolist()},
                      "ej-ritz-paths-poly2": info2, "seed": FIT_SEED}
 
@@ -232,8 +240,8 @@ def test_set_for(out: Path, robot: str, count: int, given=None) -> tuple[list[Cl
     if path.exists():
         paths = load_paths(path, robot)
         if not given and len(paths) != count:
-            raise ValueError(f"{path} holds {len(paths)} paths, not {count}; pass --paths "
-                             f"{len(paths)} or delete it")
+            raise ValueError(f"{path} holds {len(paths)} paths, not {count}; ask for "
+                             f"{len(paths)} paths (--paths, --heldout) or delete it")
         return paths, path
     if given:
         raise ValueError(f"no test set at {str(path)!r}")
@@ -247,9 +255,45 @@ def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
             workers: int | None = None, address: str | None = None, test_file=None,
             methods: list[str] | None = None, progress: bool = True) -> tuple[list[dict], dict]:
     """Score every method on the held-out paths; writes heldout.{json,md} to ``out``."""
+    out = output_folder(out)
+    rows, meta, results = score(robot, agents_dir, out, count, cycles, executor, workers,
+                                address, test_file, methods, progress)
+    for name, text in files(results).items():
+        write_atomic(out / name, text)
+    return rows, meta
+
+
+def read_results(out: Path) -> dict:
+    """What ``<out>/heldout.json`` holds ({} before the first run)."""
+    result_file = Path(out) / "heldout.json"
+    try:
+        return json.loads(result_file.read_text()) if result_file.exists() else {}
+    except json.JSONDecodeError as err:
+        raise ValueError(f"{result_file} is not valid JSON ({err}); move it away") from None
+
+
+def files(results: dict) -> dict[str, str]:
+    """heldout.json and heldout.md of ``results`` ({robot: rows, meta, per-path, cache})."""
+    return {"heldout.json": json.dumps(results, indent=1) + "\n",
+            "heldout.md": "\n".join(markdown(r, v["rows"], v["meta"])
+                                     for r, v in results.items())}
+
+
+def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: int = CYCLES,
+          executor: str = "local", workers: int | None = None, address: str | None = None,
+          test_file=None, methods: list[str] | None = None, progress: bool = True,
+          results: dict | None = None) -> tuple[list[dict], dict, dict]:
+    """:func:`heldout` without writing the results: (rows, meta, results), ``results`` (default
+    :func:`read_results` of ``out``) updated with this robot's (the test set itself is written
+    on first use)."""
+    from concurrent.futures import as_completed
+
     from tqdm.auto import tqdm
 
-    out = output_folder(out)
+    if robot not in ROBOTS:
+        raise ValueError(f"held-out paths exist for {', '.join(ROBOTS)}, not {robot!r}")
+    count = positive_int(count, "paths", maximum=MAX_TEST_PATHS)
+    cycles = positive_int(cycles, "cycles", maximum=MAX_CYCLES)
     paths, file = test_set_for(out, robot, count, test_file)
     chosen, fits = baselines(robot)
     chosen += agent_methods(agents_dir, robot)
@@ -257,11 +301,7 @@ def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
         keep = {"ej-ritz", "oracle", *methods}
         chosen = [m for m in chosen if m.name in keep or (m.agent and m.agent.group in keep)]
     t0 = time.perf_counter()
-    result_file = out / "heldout.json"
-    try:
-        previous = json.loads(result_file.read_text()) if result_file.exists() else {}
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{result_file} is not valid JSON ({err}); move it away") from None
+    previous = read_results(out) if results is None else results
     digest = hashlib.sha256(Path(file).read_bytes()).hexdigest()
     cache = previous.get(robot, {}).get("cache", {})
     keys = {m.name: unit_key(m, digest, cycles) for m in chosen}
@@ -269,27 +309,22 @@ def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
                                 for m in chosen}
     units = [(m, i) for m in chosen for i in range(len(paths)) if results[m.name][i] is None]
     reused = len(chosen) * len(paths) - len(units)
-    with make_executor(executor, workers, address) as pool:
-        futures = {pool.submit(score_unit, robot, m, paths[i].to_dict(), cycles): (m.name, i)
+    with make_executor(executor, workers, address) as runner:
+        futures = {runner.submit(score_unit, robot, m, paths[i].to_dict(), cycles): (m.name, i)
                    for m, i in units}
-        from concurrent.futures import as_completed
-
-        for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym heldout",
-                        disable=not progress):
+        for fut in tqdm(as_completed(futures), total=len(futures),
+                        desc=f"ikgym heldout {robot}", disable=not progress):
             name, i = futures[fut]
             results[name][i] = fut.result()
-        workers = pool.workers
+        workers = runner.workers
     rows = summarise(results, chosen)
     seconds = {m.name: round(sum(u["seconds"] for u in results[m.name]), 2) for m in chosen}
     meta = {"robot": robot, "paths": len(paths), "cycles": cycles, "test_set": str(file),
             "test_set_sha256": digest, "units_computed": len(units), "units_reused": reused,
             "families": {f: sum(p.family == f for p in paths) for f in ("triangle", "ellipse")},
-            "residual_scale": RESIDUAL_SCALE, "distribution_fits": fits,
+            "residual_scale": RESIDUAL_SCALE, "fit_tol": FIT_TOL, "distribution_fits": fits,
             "executor": executor, "workers": workers,
             "seconds": round(time.perf_counter() - t0, 2), "rollout_seconds": seconds}
     cache.update({keys[m.name]: results[m.name] for m in chosen})
     previous[robot] = {"meta": meta, "rows": rows, "per_path": results, "cache": cache}
-    write_atomic(result_file, json.dumps(previous, indent=1) + "\n")
-    write_atomic(out / "heldout.md", "\n".join(markdown(r, v["rows"], v["meta"])
-                                               for r, v in previous.items()))
-    return rows, meta
+    return rows, meta, previous
