@@ -45,24 +45,29 @@ def plot(robot: str, agents_dir, path, distribution_c=None) -> Path:
         curve = np.array(a.card["learning_curve"], dtype=float)
         curve[:, 0] *= a.card["env_steps"] / a.card["decisions"]
         groups.setdefault(a.group, []).append(curve)
-    fig, ax = plt.subplots(figsize=(6.4, 3.8), dpi=120)
+    fig, axes = plt.subplots(1, 2, figsize=(11, 3.8), dpi=120)
     for name, curves in sorted(groups.items()):
+        ax = axes[1 if name.endswith(("-blend", "-step")) else 0]
         steps = min(len(c) for c in curves)
         x = curves[0][:steps, 0]
         y = np.stack([c[:steps, 1] for c in curves])
         line, = ax.plot(x, y.mean(0), label=f"{name} (mean of {len(curves)} seeds)")
         ax.fill_between(x, y.min(0), y.max(0), color=line.get_color(), alpha=0.2)
     ritz = base_map(robot, "linear")
-    ax.axhline(validation_return(robot, ritz), color="k", ls="--", label="ej-ritz (box fit)")
+    axes[0].axhline(validation_return(robot, ritz), color="k", ls="--",
+                    label="ej-ritz (box fit)")
     if distribution_c is not None:
         fitted = AugmentingMap(Linear(make_robot(robot).n), np.asarray(distribution_c))
-        ax.axhline(validation_return(robot, fitted), color="gray", ls=":",
-                   label="ej-ritz-paths (fit over training paths)")
-    ax.set_xlabel("training env steps (dt = 0.1 s; episode mode: 60 per path)")
-    ax.set_xscale("log")
-    ax.set_ylabel(f"mean validation return ({VALIDATION_PATHS} paths)")
-    ax.set_title(f"{robot}: path-conditioned episode-mode agents")
-    ax.legend(fontsize=7)
+        axes[0].axhline(validation_return(robot, fitted), color="gray", ls=":",
+                        label="ej-ritz-paths (fit over training paths)")
+    axes[0].set_title(f"{robot}: one residual per path (episode mode)", fontsize=9)
+    axes[1].set_title(f"{robot}: a decision every step (blend; step: with its "
+                      "repeatability term)", fontsize=9)
+    for ax in axes:
+        ax.set_xlabel("training env steps (dt = 0.1 s; 60 per path)")
+        ax.set_xscale("log")
+        ax.set_ylabel(f"mean validation return ({VALIDATION_PATHS} paths)")
+        ax.legend(fontsize=7)
     fig.tight_layout()
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
