@@ -71,6 +71,7 @@ from ...envs.base import RESIDUAL_MODES
 from ...fitting import fit
 from ...fitting.files import output_folder, write_atomic
 from ...robots import ROBOTS, make_robot, positive_int, require_extra
+from ..scenarios import rollout
 from .agents import (
     ALGOS,
     CARD,
@@ -166,14 +167,7 @@ def episode_steps(env) -> int:
 
 def evaluate(env, policy) -> float:
     """Return of one deterministic episode of ``policy`` on a training env (either mode)."""
-    obs, _ = env.reset(seed=0)
-    total = 0.0
-    while True:
-        action, _ = policy.predict(obs, deterministic=True)
-        obs, reward, terminated, truncated, _ = env.step(action)
-        total += reward
-        if terminated or truncated:
-            return float(total)
+    return float(rollout(env, policy).reward)
 
 
 # -- progress -----------------------------------------------------------------------------------
