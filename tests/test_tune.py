@@ -60,3 +60,23 @@ def test_a_path_agent_round_trips_through_safetensors(tmp_path):
         read_agent(folder)
     with pytest.warns(UserWarning, match="skipping path agent"):
         assert discover(tmp_path, "planar3r") == []
+
+
+def test_path_agent_hyperparameters_are_yaml_per_env_id_and_mode():
+    from ikgym.benchmarks.rl.generalize import BASES, leakage_weight, path_hyperparameters
+
+    for robot in ("planar3r", "puma560"):
+        for algo in ("ppo", "sac"):
+            for basis in BASES:
+                hp = path_hyperparameters(algo, robot, basis)
+                assert hp["n_timesteps"] > 0 and hp["policy"] == "MlpPolicy"
+                # one decision per path is a bandit: nothing after it to discount
+                assert (hp["gamma"] == 0) == (basis in ("linear", "polynomial"))
+    hp = path_hyperparameters("ppo", "planar3r", "linear",
+                              {"learning_rate": 5e-4, "policy_kwargs": {"net_arch": [8]}})
+    assert hp["learning_rate"] == 5e-4 and hp["policy_kwargs"]["net_arch"] == [8]
+    assert "log_std_init" in hp["policy_kwargs"]  # overrides merge into policy_kwargs
+    with pytest.raises(ValueError, match="unknown algo 'a2c'"):
+        path_hyperparameters("a2c", "planar3r", "linear")
+    # the leakage weight puts both robots' rewards on one scale: the PUMA leaks far less
+    assert leakage_weight("puma560") > 100 * leakage_weight("planar3r")

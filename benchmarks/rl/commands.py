@@ -89,7 +89,9 @@ def add_commands(sub) -> None:
     t.add_argument("--basis", default="linear", help="linear (default), polynomial (degree "
                    "2), blend (the inverse alpha J^E# + (1 - alpha) J^DC#, every step) or step "
                    "(a residual every step, with an explicit repeatability term)")
-    t.add_argument("--decisions", type=int, help="training episodes (one decision each)")
+    t.add_argument("--decisions", type=int, help="training budget: paths (one decision each) "
+                   "for linear/polynomial, env steps for blend/step (default: n_timesteps of "
+                   "hyperparams/<algo>.yml under paths-<basis>)")
     t.add_argument("--out", default="results/paths", help="agents folder (results/paths)")
     executor_options(t)
     t.set_defaults(run=_train_paths)
