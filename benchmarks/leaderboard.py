@@ -163,11 +163,12 @@ def markdown(rows: list[dict], meta: dict) -> str:
            f"{'quick' if meta['quick'] else 'full'} run, {meta['seconds']:.1f} s.", "",
            RANKING, ""]
     for robot in dict.fromkeys(r["robot"] for r in rows):
-        out += [f"## {robot}", "", "| " + " | ".join(COLUMNS[1:]) + " |",
-                "|" + "---|" * (len(COLUMNS) - 1)]
+        held = any("heldout_leakage" in r for r in rows if r["robot"] == robot)
+        cols = [c for c in COLUMNS[1:] if held or c not in HELDOUT_COLUMNS]
+        out += [f"## {robot}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for r in rows:
             if r["robot"] == robot and r.get("mode") != "paths":
-                out.append("| " + " | ".join(_cell(r, c) for c in COLUMNS[1:]) + " |")
+                out.append("| " + " | ".join(_cell(r, c) for c in cols) + " |")
         out += ["", DIVERGED, ""]
         out += _agent_table(robot, rows)
         out += _heldout_table(robot, rows)
