@@ -2,12 +2,17 @@
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
 from .core import RENDER_MODES, RESIDUAL_MODES, TASK_BOUND, ArmCore
 from .tasks import Reference
+
+if TYPE_CHECKING:
+    from .rendering import ArmRenderer
 
 __all__ = ["RESIDUAL_MODES", "ArmEnv", "IKEnv", "SimulationDiverged", "check_actions"]
 
@@ -39,6 +44,7 @@ class ArmEnv(gym.Env):
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 20}
     Core: type[ArmCore] = ArmCore
     TASK_BOUND = TASK_BOUND
+    action_space: spaces.Box
 
     def __init__(self, robot="planar3r", inverse: str = "ej", task: str | None = None,
                  **kwargs):
@@ -49,7 +55,9 @@ class ArmEnv(gym.Env):
         self.action_space = spaces.Box(-1.0, 1.0, (self.core.inverse.action_dim,), np.float32)
         high = self.core.obs_high
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
-        self._renderer, self._needs_reset, self.path = None, True, []
+        self._renderer: ArmRenderer | None = None
+        self._needs_reset = True
+        self.path: list[np.ndarray] = []  #: the end-effector positions of the episode
 
     def __getattr__(self, name):  # the configuration: robot, inverse, dt, gamma, task, ...
         if name == "core" or name.startswith("__"):

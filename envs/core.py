@@ -7,13 +7,15 @@ observations. Rows are independent: a row that turns singular or diverges ends a
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Literal
+
 import numpy as np
 
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
 from .compiled import CODES, dynamic_step, kinematic_step
 from .config import Integrator, Reward, Scenario, grouped, non_negative, positive
-from .inverse_choice import _repair, _safe, make_inverse
+from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
 from .tasks import (
     CYCLE,
     DYNAMIC_TASKS,
@@ -25,6 +27,10 @@ from .tasks import (
     evaluate,
     robot_key,
 )
+
+if TYPE_CHECKING:
+    from .mujoco_arm import MujocoArm
+    from .pymunk_arm import PymunkPlanarArm
 
 RESIDUAL_MODES = ("step", "episode")
 BACKENDS = ("analytic", "pymunk", "mujoco")
@@ -59,7 +65,7 @@ class ArmCore:
 
     tasks: tuple[str, ...] = KINEMATIC_TASKS
     observe_velocity = False
-    defaults = {"scenario": {}, "integrator": {}}
+    defaults: dict[str, dict] = {"scenario": {}, "integrator": {}}
 
     def __init__(self, num: int, robot="planar3r", inverse: str = "ej", task: str | None = None, *,
                  scenario: Scenario | None = None, integrator: Integrator | None = None,
@@ -114,7 +120,10 @@ class ArmCore:
         self.custom_reference = None  #: a callable y_d(t) -> (y_d, y_d') given at reset
         self.last_action = np.zeros((N, d))
         self.reference_duration = self.duration
-        self._kernel, self._kernel_rows = False, None
+        #: the compiled kernel's fixed arguments (set by the subclasses), False where it is off
+        self._kernel: tuple | Literal[False] = False
+        #: (rows the kernel finished, their q, their q') while a step is redone in numpy
+        self._kernel_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._no_row = np.zeros(N, dtype=bool)
 
     def _compiled_model(self):
@@ -126,13 +135,14 @@ class ArmCore:
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
         if self.kernel != "numba" or model is None or inverse.name not in CODES:
             return None
-        if inverse.name == "ej" and not isinstance(inverse.map.basis, Linear):
+        if isinstance(inverse, ExtendedJacobian) and not isinstance(inverse.map.basis, Linear):
             return None
-        if inverse.name == "blend" and (inverse.first.name, inverse.second.name) != ("pinv",
-                                                                                     "dc"):
+        if isinstance(inverse, Blend) and (inverse.first.name, inverse.second.name) != ("pinv",
+                                                                                        "dc"):
             return None
         kind, params = model()
-        C0 = inverse.map.coefficients if inverse.name == "ej" else np.zeros((self.robot.n, 1))
+        C0 = (inverse.map.coefficients if isinstance(inverse, ExtendedJacobian)
+              else np.zeros((self.robot.n, 1)))
         return kind, params, C0
 
     def _configure(self, flat: dict) -> None:
@@ -390,7 +400,7 @@ class KinematicCore(ArmCore):
         super().__init__(*args, **kwargs)
         self._kernel = self._setup_kernel() or False
 
-    def _setup_kernel(self):
+    def _setup_kernel(self) -> tuple | None:
         """The compiled kernel's fixed arguments, or None where it does not apply."""
         compiled = self._compiled_model()
         if compiled is None:
@@ -467,13 +477,13 @@ class DynamicCore(ArmCore):
             raise ValueError(f"max_speed must be in (0, {MAX_SPEED_BOUND}], got "
                              f"{self.max_speed!r}")
         self.q_ref = np.array(HOLD_Q_REF[robot_key(self.robot)])
-        self.sim = None
+        self.sim: PymunkPlanarArm | MujocoArm | None = None  #: the pymunk or MuJoCo arm
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self._kernel = self._setup_kernel() or False
 
-    def _setup_kernel(self):
+    def _setup_kernel(self) -> tuple | None:
         """The compiled kernel's fixed arguments (planar arms, analytic backend), or None."""
         compiled = None if self.backend != "analytic" else self._compiled_model()
         if compiled is None or compiled[0] != 0:  # planar arms only
@@ -521,6 +531,7 @@ class DynamicCore(ArmCore):
             from .pymunk_arm import PymunkPlanarArm
 
             r = self.robot
+            assert isinstance(r, PlanarArm)  # _configure admits planar arms only
             self.sim = PymunkPlanarArm(r.lengths, r.masses, r.g, self.q[0], self.qd[0],
                                        substeps=1)
         elif self.backend == "mujoco":
@@ -543,7 +554,10 @@ class DynamicCore(ArmCore):
         with np.errstate(invalid="ignore"):
             bad = ~(np.abs(F).max(axis=-1) < 1e12)
         if bad.any():
-            F = _repair(F, bad, lambda i: (full_row_rank(J[i], "J"), F[i])[1], singular)
+            def checked(i):
+                full_row_rank(J[i], "J")
+                return F[i]
+            F = _repair(F, bad, checked, singular)
         Jinv = self.inverse.matrix(q, J, M, a, singular)
         gamma0 = self.gamma0_gain * (q - self.q_ref)
         return (transpose(J) @ F[..., None])[..., 0] + self.inverse.null_torque(J, Jinv,
@@ -565,6 +579,7 @@ class DynamicCore(ArmCore):
         live = np.ones(self.num, dtype=bool)
         for _ in range(self.substeps):
             if self.backend != "analytic":  # pymunk or MuJoCo integrates, torque held over h
+                assert self.sim is not None  # reset_rows made it
                 self.sim.step(h, self.torque(t, q, qd, a, singular)[0])
                 q, qd = self.sim.q[None], self.sim.qd[None]
             else:

@@ -2,9 +2,17 @@
 
 from __future__ import annotations
 
+from typing import Protocol, cast
+
 import numpy as np
 
 from ..robots import Manipulator, PlanarArm, Puma560
+
+
+class _Jointed(Protocol):
+    """The arms drawn as a chain of joints (PlanarArm, UrdfArm)."""
+
+    def joint_positions(self, q) -> np.ndarray: ...
 
 
 class ArmRenderer:
@@ -48,13 +56,14 @@ class ArmRenderer:
             top.plot(*np.asarray(target)[:2], "x", ms=12, mew=3, color="tab:red")
         else:
             ax = self.axes[0]
-            pts = self.robot.joint_positions(q)
+            pts = cast(_Jointed, self.robot).joint_positions(q)
             ax.plot(pts[:, 0], pts[:, 1], "o-", lw=4, color="tab:blue")
             if len(path):
                 ax.plot(path[:, 0], path[:, 1], "-", color="tab:orange", lw=1)
             ax.plot(*np.asarray(target)[:2], "x", ms=12, mew=3, color="tab:red")
         self.fig.canvas.draw()
-        rgb = np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()
+        # every backend drawn here is Agg-based; matplotlib types fig.canvas as the base canvas
+        rgb = np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
         if self.mode == "human":
             self.plt.pause(1e-3)
         return rgb

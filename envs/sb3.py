@@ -18,17 +18,11 @@ from ..robots import require_extra
 from .vector import ArmVectorEnv
 
 
-def _vec_env_base():
-    require_extra("rl", "stable_baselines3")
-    from stable_baselines3.common.vec_env import VecEnv
-
-    return VecEnv
-
-
 def SB3VecEnv(venv: ArmVectorEnv, indices=None):
     """An SB3 VecEnv stepping all rows of ``venv`` in one call; ``indices`` (optional) selects
     the observation entries the agent sees."""
-    VecEnv = _vec_env_base()
+    require_extra("rl", "stable_baselines3")
+    from stable_baselines3.common.vec_env import VecEnv
 
     class IkgymVecEnv(VecEnv):
         def __init__(self, venv, indices):
@@ -57,7 +51,7 @@ def SB3VecEnv(venv: ArmVectorEnv, indices=None):
         def step_wait(self):
             obs, reward, terminated, truncated, _ = self.venv.step(self._actions)
             done = terminated | truncated
-            infos = [{} for _ in range(self.num_envs)]
+            infos: list[dict] = [{} for _ in range(self.num_envs)]
             rows = np.flatnonzero(done)
             if rows.size:
                 final = self._obs(obs)[rows].copy()
@@ -77,8 +71,12 @@ def SB3VecEnv(venv: ArmVectorEnv, indices=None):
         def close(self):
             self.venv.close()
 
+        def _count(self, indices) -> int:
+            # SB3 types _get_indices as an Iterable; it returns a range or the list given
+            return len(self._get_indices(indices))  # type: ignore[arg-type]
+
         def get_attr(self, attr_name, indices=None):
-            return [getattr(self.venv, attr_name)] * len(self._get_indices(indices))
+            return [getattr(self.venv, attr_name)] * self._count(indices)
 
         def set_attr(self, attr_name, value, indices=None):
             setattr(self.venv, attr_name, value)
@@ -87,7 +85,7 @@ def SB3VecEnv(venv: ArmVectorEnv, indices=None):
             raise NotImplementedError("the rows of a native vector env share one object")
 
         def env_is_wrapped(self, wrapper_class, indices=None):
-            return [False] * len(self._get_indices(indices))
+            return [False] * self._count(indices)
 
         def get_images(self):
             return []

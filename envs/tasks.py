@@ -44,8 +44,9 @@ HOLD_Q_REF.update(scenarios_panda.HOLD)
 def robot_key(robot: Manipulator) -> str:
     """``"puma560"`` or ``"planar3r"`` (any 3-link planar arm uses the 3R's scenarios), or the
     scenario a URDF preset names (``robot.scenario``, e.g. ``"panda"``)."""
-    if getattr(robot, "scenario", None) in REACH:
-        return robot.scenario
+    scenario = getattr(robot, "scenario", None)
+    if scenario in REACH:
+        return scenario
     if isinstance(robot, Puma560):
         return "puma560"
     if robot.n == 3 and robot.m == 2:

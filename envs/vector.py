@@ -31,6 +31,7 @@ class ArmVectorEnv(VectorEnv):
 
     metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
     Core: type[ArmCore] = ArmCore
+    single_action_space: spaces.Box
 
     def __init__(self, num_envs: int = 1, robot="planar3r", inverse: str = "ej",
                  task: str | None = None, **kwargs):
@@ -46,7 +47,7 @@ class ArmVectorEnv(VectorEnv):
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.render_mode = None
-        self._rngs = None
+        self._rngs: list[np.random.Generator] | None = None
         self._done = np.zeros(self.num_envs, dtype=bool)
 
     def reset(self, *, seed=None, options=None):
@@ -66,7 +67,7 @@ class ArmVectorEnv(VectorEnv):
         return self.core.observation(), self._vector_info(info, {}, {}, None)
 
     def step(self, actions):
-        a = check_actions(actions, self.action_space.shape, rows=True)
+        a = check_actions(actions, (self.num_envs, *self.single_action_space.shape), rows=True)
         obs, reward, terminated, truncated, info = self.core.step(a)
         restart = np.flatnonzero(self._done)
         if restart.size:  # next-step autoreset: these rows ended on the previous step
