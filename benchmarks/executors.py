@@ -124,7 +124,7 @@ class RayExecutor:
             probe(address)
         self.owns = not self.ray.is_initialized()
         if self.owns:
-            kwargs = {"include_dashboard": False, "log_to_driver": False,
+            kwargs: dict[str, bool | int] = {"include_dashboard": False, "log_to_driver": False,
                       "configure_logging": False}
             if address is None:  # "local": a new instance, even if a cluster is running
                 kwargs["num_cpus"] = workers or default_workers()

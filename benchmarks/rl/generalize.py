@@ -120,6 +120,7 @@ def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, d
     ``step``: a residual every step, with :class:`~.blend.RepeatabilityTerm`."""
     common = {"ritz_map": ritz_map, "cycles": 1, "sampler": sampler, "dt": dt,
               "w_leakage": leakage_weight(robot) if w_leakage is None else w_leakage}
+    env: gym.Env
     if blend:
         env = make_path_env(robot, **common, **blend_kwargs())
     else:
@@ -127,7 +128,8 @@ def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, d
         env = make_path_env(robot, "ej", residual_mode=mode, residual_scale=residual_scale,
                             **common)
         env = RepeatabilityTerm(env, W_LEVEL_SET) if step else EpisodeDecision(env)
-    return gym.wrappers.TransformReward(env, lambda r: max(r, RETURN_FLOOR))
+    return gym.wrappers.TransformReward(  # max(r, RETURN_FLOOR), for any SupportsFloat r
+        env, lambda r: RETURN_FLOOR if RETURN_FLOOR > float(r) else r)
 
 
 @lru_cache(maxsize=8)
@@ -144,7 +146,7 @@ def leakage_weight(robot: str) -> float:
     for p in paths:
         env = make_path_env(robot, "ej", ritz_map=ritz, path=p, cycles=1, dt=TRAIN_DT)
         trace = rollout(env, ConstantPolicy(np.zeros(env.action_space.shape)))
-        leak.append(float(np.mean(trace.leakage[1:])) * env.unwrapped.period)
+        leak.append(float(np.mean(trace.leakage[1:])) * env.cycle_env.period)
     return LEAKAGE_RETURN / float(np.mean(leak))
 
 
@@ -201,15 +203,15 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
     env = decision_env(robot, ritz, sampler, blend=blend, step=step)
-    validation = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
+    val_paths = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
-    timed = Timed(decision_env(robot, ritz, PathList(sampler, validation), blend=blend,
+    timed = Timed(decision_env(robot, ritz, PathList(sampler, val_paths), blend=blend,
                                step=step))
     eval_env = Monitor(timed)
     model = build(algo, env, hp, seed)
     every = max(decisions // evals, 1)
     curve = Curve()
-    evaluation = EvalCallback(eval_env, n_eval_episodes=len(validation), eval_freq=every,
+    evaluation = EvalCallback(eval_env, n_eval_episodes=len(val_paths), eval_freq=every,
                               deterministic=True, verbose=0, callback_after_eval=curve)
     t0 = time.perf_counter()
     model.learn(decisions, callback=evaluation)
@@ -228,7 +230,7 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         "w_leakage": leakage_weight(robot),
         "observation": "sin q, cos q, e, y_d', 6 points along the path",
         "learning_curve": curve.points,  #: [decisions, mean validation return] (EvalCallback)
-        "validation": {"seed": VALIDATION_SEED, "paths": len(validation)},
+        "validation": {"seed": VALIDATION_SEED, "paths": len(val_paths)},
         "ritz_map": ritz.to_dict(), "versions": versions(),
         "created": datetime.now(timezone.utc).isoformat(timespec="seconds"),
         "weights_file": WEIGHTS, "weights_sha256": sha256_bytes(data),

@@ -95,8 +95,10 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
     linear, poly = base_map(robot, "linear"), base_map(robot, "polynomial")
     sampler = PathSampler(r, linear)
     train = sampler.sample(np.random.default_rng(FIT_SEED), FIT_PATHS)
-    on_paths, info = fit_over_paths(r, train, linear, sampler.region, "linear")
-    on_paths2, info2 = fit_over_paths(r, train, poly, sampler.region, "polynomial", 2)
+    region = sampler.region
+    assert region is not None  # __post_init__ set it
+    on_paths, info = fit_over_paths(r, train, linear, region, "linear")
+    on_paths2, info2 = fit_over_paths(r, train, poly, region, "polynomial", 2)
     methods += [HeldoutMethod("ej-ritz-paths", ritz=on_paths.to_dict()),
                 HeldoutMethod("ej-ritz-paths-poly2", ritz=on_paths2.to_dict()),
                 HeldoutMethod("oracle", ritz=linear.to_dict(), kind="oracle"),
@@ -132,12 +134,16 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> di
     env = make_path_env(robot, path=p, ritz_map=ritz, cycles=cycles, residual_scale=scale,
                         **kind)
     action = None
+    policy: ConstantPolicy | AgentPathPolicy
     if method.kind == "blend":
+        assert method.alpha is not None  # every "blend" method has its alpha
         policy = ConstantPolicy([2 * method.alpha - 1])
     elif method.kind == "oracle":
+        assert ritz is not None  # the oracle starts from the linear Ritz map
         action = oracle_residual(robot, ritz, p, scale)[0]
         policy = ConstantPolicy(action)
     elif method.kind == "agent":
+        assert method.agent is not None  # agent_methods sets it
         policy = AgentPathPolicy(load_policy(method.agent.folder, method.agent.card_text))
     else:
         policy = ConstantPolicy(np.zeros(env.action_space.shape))
@@ -305,9 +311,9 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
     digest = hashlib.sha256(Path(file).read_bytes()).hexdigest()
     cache = previous.get(robot, {}).get("cache", {})
     keys = {m.name: unit_key(m, digest, cycles) for m in chosen}
-    results: dict[str, list] = {m.name: list(cache.get(keys[m.name], [None] * len(paths)))
-                                for m in chosen}
-    units = [(m, i) for m in chosen for i in range(len(paths)) if results[m.name][i] is None]
+    per_path: dict[str, list] = {m.name: list(cache.get(keys[m.name], [None] * len(paths)))
+                                 for m in chosen}
+    units = [(m, i) for m in chosen for i in range(len(paths)) if per_path[m.name][i] is None]
     reused = len(chosen) * len(paths) - len(units)
     with make_executor(executor, workers, address) as runner:
         futures = {runner.submit(score_unit, robot, m, paths[i].to_dict(), cycles): (m.name, i)
@@ -315,16 +321,16 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
         for fut in tqdm(as_completed(futures), total=len(futures),
                         desc=f"ikgym heldout {robot}", disable=not progress):
             name, i = futures[fut]
-            results[name][i] = fut.result()
+            per_path[name][i] = fut.result()
         workers = runner.workers
-    rows = summarise(results, chosen)
-    seconds = {m.name: round(sum(u["seconds"] for u in results[m.name]), 2) for m in chosen}
+    rows = summarise(per_path, chosen)
+    seconds = {m.name: round(sum(u["seconds"] for u in per_path[m.name]), 2) for m in chosen}
     meta = {"robot": robot, "paths": len(paths), "cycles": cycles, "test_set": str(file),
             "test_set_sha256": digest, "units_computed": len(units), "units_reused": reused,
             "families": {f: sum(p.family == f for p in paths) for f in ("triangle", "ellipse")},
             "residual_scale": RESIDUAL_SCALE, "fit_tol": FIT_TOL, "distribution_fits": fits,
             "executor": executor, "workers": workers,
             "seconds": round(time.perf_counter() - t0, 2), "rollout_seconds": seconds}
-    cache.update({keys[m.name]: results[m.name] for m in chosen})
-    previous[robot] = {"meta": meta, "rows": rows, "per_path": results, "cache": cache}
+    cache.update({keys[m.name]: per_path[m.name] for m in chosen})
+    previous[robot] = {"meta": meta, "rows": rows, "per_path": per_path, "cache": cache}
     return rows, meta, previous

@@ -12,6 +12,8 @@ coefficients; :func:`make_path_env` builds both.
 
 from __future__ import annotations
 
+from typing import cast
+
 import gymnasium as gym
 import numpy as np
 
@@ -47,7 +49,9 @@ class PathCycleEnv(KinematicEnv):
         self.current: ClosedPath | None = None
 
     def _check(self, path) -> ClosedPath:
-        return parse_path(self.robot, self.sampler.ritz_map, path, self.sampler.region)
+        ritz_map, region = self.sampler.ritz_map, self.sampler.region
+        assert ritz_map is not None and region is not None  # a sampler's __post_init__ sets them
+        return parse_path(self.robot, ritz_map, path, region)
 
     def reset(self, *, seed=None, options=None):
         gym.Env.reset(self, seed=seed)  # seeds np_random before the path is drawn
@@ -79,14 +83,20 @@ class PathObservation(gym.ObservationWrapper):
         self.keep = np.arange(2 * n + 2 * m)
         space = env.observation_space
         bound = np.full(FEATURE_POINTS * m, inner.TASK_BOUND)
-        self.observation_space = gym.spaces.Box(np.concatenate([space.low[self.keep], -bound]),
-                                                np.concatenate([space.high[self.keep], bound]),
-                                                dtype=space.dtype)
+        box = gym.spaces.Box(np.concatenate([space.low[self.keep], -bound]),
+                             np.concatenate([space.high[self.keep], bound]), dtype=space.dtype)
+        self.observation_space, self.bounds = box, (box.low, box.high)
+
+    @property
+    def cycle_env(self) -> PathCycleEnv:
+        """The wrapped :class:`PathCycleEnv` (gymnasium types ``unwrapped`` as a plain Env)."""
+        return cast(PathCycleEnv, self.env.unwrapped)
 
     def observation(self, observation):
-        features = self.env.unwrapped.current.features()
-        return np.clip(np.concatenate([observation[self.keep], features]),
-                       self.observation_space.low, self.observation_space.high)
+        path = self.cycle_env.current
+        assert path is not None  # reset drew it before observing
+        features = path.features()
+        return np.clip(np.concatenate([observation[self.keep], features]), *self.bounds)
 
 
 def make_path_env(robot="planar3r", inverse: str = "ej", **kwargs) -> PathObservation:

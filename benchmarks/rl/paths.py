@@ -220,6 +220,7 @@ class PathSampler:
                    family: str | None = None) -> list[ClosedPath]:
         """``count`` unchecked paths of ``family`` (default: each of a random family)."""
         n = self.robot.n
+        assert self.region is not None  # __post_init__ set it
         lo = np.asarray(self.region.lo) + self.margin
         hi = np.asarray(self.region.hi) - self.margin
         out = []
@@ -256,6 +257,7 @@ class PathSampler:
                 return found
             cands = self.candidates(rng, batch, family)
             if cands:
+                assert self.ritz_map is not None and self.region is not None  # __post_init__
                 res = follow(self.robot, self.ritz_map, cands, self.region)
                 self._queue += [p for p, ok in zip(cands, res.ok, strict=True) if ok]
         raise ValueError(f"could not sample {count} followable paths for {self.robot!r} in "

@@ -77,7 +77,9 @@ def timing(args) -> dict:
     t0 = time.perf_counter()
     with make_executor("ray", workers):
         pass
-    result, boards = {"ray_start_stop_s": round(time.perf_counter() - t0, 2)}, {}
+    result: dict[str, float | bool | str] = {"ray_start_stop_s": round(time.perf_counter() - t0,
+                                                                      2)}
+    boards = {}
     for kind in ("local", "ray"):
         t0 = time.perf_counter()
         rows, _ = bench("all", None, quick=True, out=Path(args.out) / f"timing-{kind}",
