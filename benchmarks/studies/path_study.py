@@ -77,8 +77,8 @@ def timing(args) -> dict:
     t0 = time.perf_counter()
     with make_executor("ray", workers):
         pass
-    result: dict[str, float | bool | str] = {"ray_start_stop_s": round(time.perf_counter() - t0,
-                                                                      2)}
+    start_stop = round(time.perf_counter() - t0, 2)
+    result: dict[str, float | bool | str] = {"ray_start_stop_s": start_stop}
     boards = {}
     for kind in ("local", "ray"):
         t0 = time.perf_counter()
