@@ -120,7 +120,8 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     (:mod:`ikgym.benchmarks.rl.heldout`, with the path agents in ``paths_dir``, default
     ``<out>/paths``), adding the columns ``heldout_leakage``, ``heldout_drift_K`` and
     ``oracle_fraction`` (and rows for the methods that exist only there); ``heldout.json`` and
-    ``.md`` are written with the leaderboard. 0 (default): not scored.
+    ``.md`` are written with the leaderboard. 0 (default): not scored. The held-out scores
+    always use the full run's Ritz fits (tol 1e-4, also with ``quick``) and K = 3 cycles.
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
