@@ -225,6 +225,23 @@ def test_ikgym_heldout_scores_and_refuses_another_robots_test_set(tmp_path, caps
     assert (tmp_path / "heldout.json").read_bytes() == before  # nothing written over it
 
 
+def test_the_guard_falls_back_to_the_ritz_map_where_the_chosen_map_cannot_follow(sampler3r):
+    from ikgym.benchmarks.rl.heldout import guarded
+
+    path = sampler3r.sample(np.random.default_rng(5), 1)[0]
+    ritz = sampler3r.ritz_map
+    env = make_path_env("planar3r", path=path, ritz_map=ritz, cycles=1, residual_scale=0.3)
+    zero = ConstantPolicy(np.zeros(3))
+    assert guarded(env, zero, ritz, path) == (zero, False)  # the Ritz map follows every path
+    # a residual that puts c = c* + 0.3 a in the row space of J(q0): [J; Dh] singular at q0
+    J = sampler3r.robot.jacobian(np.array(path.q0))
+    null = np.linalg.svd(J)[2][-1]
+    a = -(null @ ritz.coefficients.ravel()) * null / 0.3
+    assert np.abs(a).max() <= 1
+    policy, fell_back = guarded(env, ConstantPolicy(a), ritz, path)
+    assert fell_back and np.all(policy.predict(None)[0] == 0)
+
+
 def test_bench_heldout_adds_the_columns_and_the_path_only_methods(tmp_path):
     from ikgym.benchmarks.bench import bench
     from ikgym.benchmarks.leaderboard import HELDOUT_COLUMNS

@@ -53,6 +53,12 @@ def test_a_path_agent_round_trips_through_safetensors(tmp_path):
     model = load_policy(agent.folder, agent.card_text)
     assert model.observation_space.shape == (22,)
     assert discover(tmp_path, "puma560") == []
+    from ikgym.benchmarks.rl.heldout import agent_methods
+
+    plain, guard = agent_methods(tmp_path, "planar3r")  # episode mode: also guarded
+    assert (plain.name, plain.group, plain.guard) == ("sac-linear-s0", "sac-linear", False)
+    assert (guard.name, guard.group, guard.guard) == ("sac-linear+guard-s0", "sac-linear+guard",
+                                                      True)
     data = bytearray((folder / "policy.safetensors").read_bytes())
     data[-1] ^= 1
     (folder / "policy.safetensors").write_bytes(bytes(data))

@@ -54,7 +54,7 @@ from .blend import blend_kwargs
 from .generalize import RESIDUAL_SCALE, PathAgent, base_map, discover, load_policy
 from .oracle import ConstantPolicy, fit_over_paths, oracle_residual
 from .path_env import make_path_env
-from .paths import ClosedPath, PathSampler, load_paths, save_paths, test_set
+from .paths import ClosedPath, PathSampler, follow, load_paths, save_paths, test_set
 
 CYCLES = 3
 TEST_PATHS = 64
@@ -66,10 +66,13 @@ FIT_TOL = 1e-4
 ROBOTS = ("planar3r", "puma560")
 #: seed and size of the training-distribution sample the ``ej-ritz-paths`` maps are fitted on
 FIT_SEED, FIT_PATHS = 1, 256
+#: the agent kinds that choose one residual per path (and so can be guarded, :func:`guarded`)
+EPISODE_BASES = ("linear", "polynomial")
 #: constant blends alpha J^E# + (1 - alpha) J^DC# scored beside the others
 BLENDS = (0.25, 0.5, 0.75)
 COLUMNS = ("method", "seeds", "heldout_leakage", "leakage_median", "heldout_drift_K",
-           "oracle_fraction", "unclosed", "failures", "pareto", "train_decisions", "train_seconds")
+           "oracle_fraction", "unclosed", "fell_back", "failures", "pareto", "train_decisions",
+           "train_seconds")
 #: a path whose joint path ends further than this from q(0) after K cycles is ``unclosed``
 UNCLOSED = 1e-3
 
@@ -84,6 +87,15 @@ class HeldoutMethod:
     kind: str = "zero"
     agent: PathAgent | None = None
     alpha: float | None = None  #: kind "blend": alpha J^E# + (1 - alpha) J^DC#, constant
+    #: an episode-mode agent whose residual is checked on the observed path first (:func:`guarded`)
+    guard: bool = False
+
+    @property
+    def group(self) -> str | None:
+        """The agent group the method's row is aggregated in (None: no agent)."""
+        if self.agent is None:
+            return None
+        return self.agent.group + ("+guard" if self.guard else "")
 
 
 def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
@@ -109,8 +121,30 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
 
 
 def agent_methods(agents_dir, robot: str) -> list[HeldoutMethod]:
-    return [HeldoutMethod(a.name, ritz=a.card["ritz_map"], kind="agent", agent=a)
-            for a in discover(agents_dir, robot)]
+    """Every path agent, and each episode-mode agent once more with :func:`guarded`."""
+    out = []
+    for a in discover(agents_dir, robot):
+        out.append(HeldoutMethod(a.name, ritz=a.card["ritz_map"], kind="agent", agent=a))
+        if a.card["basis"] in EPISODE_BASES:
+            name = a.name.replace(a.group, a.group + "+guard")
+            out.append(HeldoutMethod(name, ritz=a.card["ritz_map"], kind="agent", agent=a,
+                                     guard=True))
+    return out
+
+
+def guarded(env, policy, ritz: AugmentingMap, path: ClosedPath):
+    """The guard of an episode-mode agent, decided before the run from what it observes:
+    if the extended Jacobian of its chosen residual cannot follow the path (the check every
+    path passed for the Ritz map: :func:`~.paths.follow`, clear of extended singularities and
+    inside the fitted box), run the zero residual (the Ritz map) instead. Returns (policy,
+    whether it fell back)."""
+    obs, _ = env.reset(seed=0)
+    action = np.clip(policy.predict(obs, deterministic=True)[0], -1.0, 1.0)
+    inner = env.unwrapped
+    chosen = AugmentingMap(ritz.basis, inner.inverse.coefficients(action))
+    if follow(inner.robot, chosen, [path], inner.sampler.region).ok[0]:
+        return policy, False
+    return ConstantPolicy(np.zeros(env.action_space.shape)), True
 
 
 class AgentPathPolicy:
@@ -133,7 +167,7 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> di
              "residual_mode": "step" if basis == "step" else "episode"})
     env = make_path_env(robot, path=p, ritz_map=ritz, cycles=cycles, residual_scale=scale,
                         **kind)
-    action = None
+    action, fell_back = None, None
     policy: ConstantPolicy | AgentPathPolicy
     if method.kind == "blend":
         assert method.alpha is not None  # every "blend" method has its alpha
@@ -145,6 +179,9 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> di
     elif method.kind == "agent":
         assert method.agent is not None  # agent_methods sets it
         policy = AgentPathPolicy(load_policy(method.agent.folder, method.agent.card_text))
+        if method.guard:
+            assert ritz is not None  # an agent carries its Ritz map
+            policy, fell_back = guarded(env, policy, ritz, p)
     else:
         policy = ConstantPolicy(np.zeros(env.action_space.shape))
     t0 = time.perf_counter()
@@ -153,6 +190,7 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> di
             "drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
             "cycles": int(trace.closures.size), "singular": trace.singular,
             "action": None if action is None else np.asarray(action).tolist(),
+            **({} if fell_back is None else {"fell_back": fell_back}),
             "seconds": time.perf_counter() - t0}
 
 
@@ -163,6 +201,8 @@ def unit_key(method: HeldoutMethod, test_digest: str, cycles: int) -> str:
             "kind": method.kind, "alpha": method.alpha, "scale": RESIDUAL_SCALE,
             "agent": method.agent.card.get("weights_sha256") if method.agent else None,
             "test": test_digest, "cycles": cycles}
+    if method.guard:  # (absent otherwise: the keys of the other methods stay as they were)
+        spec["guard"] = True
     return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
 
 
@@ -197,7 +237,9 @@ def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> 
                "failures": sum(1 for u in per_path[m.name] if u["singular"])}
         if m.agent:
             card = m.agent.card
-            row.update(group=m.agent.group, train_decisions=card["decisions"],
+            if m.guard:
+                row["fell_back"] = sum(bool(u.get("fell_back")) for u in per_path[m.name])
+            row.update(group=m.group, train_decisions=card["decisions"],
                        train_seconds=card["wall_time_s"])
         rows.append(row)
     groups: dict[str, list[dict]] = {}
@@ -208,6 +250,8 @@ def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> 
         agg = {"method": name, "seeds": len(members), "group_of": [r["method"] for r in members],
                "unclosed": sum(r["unclosed"] for r in members),
                "failures": sum(r["failures"] for r in members)}
+        if "fell_back" in members[0]:
+            agg["fell_back"] = sum(r["fell_back"] for r in members)
         for key in ("heldout_leakage", "leakage_median", "heldout_drift_K", "oracle_fraction",
                     "train_decisions", "train_seconds"):
             vals = [r[key] for r in members if r[key] is not None]
@@ -305,7 +349,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
     chosen += agent_methods(agents_dir, robot)
     if methods:
         keep = {"ej-ritz", "oracle", *methods}
-        chosen = [m for m in chosen if m.name in keep or (m.agent and m.agent.group in keep)]
+        chosen = [m for m in chosen if m.name in keep or m.group in keep]
     t0 = time.perf_counter()
     previous = read_results(out) if results is None else results
     digest = hashlib.sha256(Path(file).read_bytes()).hexdigest()
