@@ -80,17 +80,17 @@ def timing(args) -> dict:
     start_stop = round(time.perf_counter() - t0, 2)
     result: dict[str, float | bool | str] = {"ray_start_stop_s": start_stop}
     boards = {}
+    none = output_folder(Path(args.out) / "timing-no-agents")  # the baselines only
     for kind in ("local", "ray"):
         t0 = time.perf_counter()
         rows, _ = bench("all", None, quick=True, out=Path(args.out) / f"timing-{kind}",
-                        workers=workers, progress=False, agents_dir="/nonexistent",
-                        executor=kind)
+                        workers=workers, progress=False, agents_dir=none, executor=kind)
         result[kind + "_s"] = round(time.perf_counter() - t0, 2)
         boards[kind] = {(r["robot"], r["method"]): {k: v for k, v in r.items()
                                                     if k != "seconds"} for r in rows}
     result["identical"] = boards["local"] == boards["ray"]
-    result["sweep"] = (f"ikgym bench --quick (both robots, the six baselines, {workers} "
-                       f"workers)")
+    result["sweep"] = (f"ikgym bench --quick (both robots, the {len(rows) // 2} baselines, "
+                       f"{workers} workers)")
     return result
 
 
