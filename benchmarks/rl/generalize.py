@@ -59,6 +59,8 @@ RETURN_FLOOR = -100.0
 #: validation paths (training distribution, fixed seed) for the learning curves
 VALIDATION_SEED, VALIDATION_PATHS = 7, 16
 
+#: the tolerance of the box Ritz fits the residuals are added to (the full bench's)
+FIT_TOL = 1e-4
 #: the mode key of the path agents in ``hyperparams/<algo>.yml``, under the robot's env id
 MODE_KEY = "paths-{basis}"
 #: the leakage term of the reward is weighted per robot so that the Ritz map (zero residual)
@@ -104,7 +106,8 @@ class PathList:
 def base_map(robot, basis: str) -> AugmentingMap:
     """The box Ritz fit the residual is added to (linear for the blend and step agents)."""
     basis = "linear" if basis in ("blend", "step") else basis
-    return fit(make_robot(robot), basis, degree=2 if basis == "polynomial" else 1, tol=1e-4).map
+    return fit(make_robot(robot), basis, degree=2 if basis == "polynomial" else 1,
+               tol=FIT_TOL).map
 
 
 def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, dt=TRAIN_DT,

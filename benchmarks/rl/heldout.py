@@ -51,7 +51,7 @@ from ..leaderboard import pareto_fronts
 from ..methods import BASELINES
 from ..scenarios import rollout
 from .blend import blend_kwargs
-from .generalize import RESIDUAL_SCALE, PathAgent, base_map, discover, load_policy
+from .generalize import FIT_TOL, RESIDUAL_SCALE, PathAgent, discover, load_policy
 from .oracle import ConstantPolicy, fit_over_paths, oracle_residual
 from .path_env import make_path_env
 from .paths import ClosedPath, PathSampler, follow, load_paths, save_paths, test_set
@@ -60,8 +60,6 @@ CYCLES = 3
 TEST_PATHS = 64
 #: most test paths and cycles one run may ask for (a 3R path-cycle is ~0.1 s per method)
 MAX_TEST_PATHS, MAX_CYCLES = 4096, 100
-#: the Ritz fits' tolerance (the full bench's; the agents' base maps use it too)
-FIT_TOL = 1e-4
 #: the robots with a closed-path distribution (the paper's region, :mod:`~.paths`)
 ROBOTS = ("planar3r", "puma560")
 #: seed and size of the training-distribution sample the ``ej-ritz-paths`` maps are fitted on
@@ -102,9 +100,10 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
     """The untrained methods (every leaderboard baseline, :data:`~..methods.BASELINES`, then
     the ones of this benchmark) and what the distribution fits were fitted on."""
     r = make_robot(robot)
+    maps = {m.name: m.ritz_map(r, FIT_TOL) for m in BASELINES.values()}
     methods = [HeldoutMethod(m.name, m.inverse, None if mp is None else mp.to_dict())
-               for m in BASELINES.values() for mp in [m.ritz_map(r, FIT_TOL)]]
-    linear, poly = base_map(robot, "linear"), base_map(robot, "polynomial")
+               for m, mp in zip(BASELINES.values(), maps.values(), strict=True)]
+    linear, poly = maps["ej-ritz"], maps["ej-ritz-poly2"]  # = base_map(robot, basis)
     sampler = PathSampler(r, linear)
     train = sampler.sample(np.random.default_rng(FIT_SEED), FIT_PATHS)
     region = sampler.region
