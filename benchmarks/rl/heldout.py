@@ -104,6 +104,7 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
     methods = [HeldoutMethod(m.name, m.inverse, None if mp is None else mp.to_dict())
                for m, mp in zip(BASELINES.values(), maps.values(), strict=True)]
     linear, poly = maps["ej-ritz"], maps["ej-ritz-poly2"]  # = base_map(robot, basis)
+    assert linear is not None and poly is not None  # both are "ej" methods with a basis
     sampler = PathSampler(r, linear)
     train = sampler.sample(np.random.default_rng(FIT_SEED), FIT_PATHS)
     region = sampler.region
