@@ -1,4 +1,5 @@
-"""The ``ikgym`` command line: ``ikgym fit``, ``ikgym bench`` and ``ikgym train``."""
+"""The ``ikgym`` command line: ``fit``, ``bench``, ``train``, ``train-paths``, ``heldout`` and
+``tune`` (``python -m ikgym`` is the same)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ from ..fitting import BASES, Box, fit
 from ..robots import ROBOTS as NAMED
 from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
 from ..robots.presets import PRESETS
+from . import __version__
 from .arguments import integer, number
 
 ROBOTS = ("planar3r", "puma560", "planar", *PRESETS)
@@ -177,10 +179,22 @@ def _executor_options(p) -> None:
                    "(default with --executor ray: a local Ray instance of --workers CPUs)")
 
 
+DESCRIPTION = ("Gymnasium environments and benchmarks for redundancy resolution: fit an extended "
+               "Jacobian that approximates the dynamically consistent inverse (Ritz method), "
+               "score every inverse on the paper's experiments, train agents that choose it.")
+EPILOG = "Run ikgym COMMAND --help for the options of a command."
+
+
 def parser() -> argparse.ArgumentParser:
-    p = OneLineParser(prog="ikgym", description=__doc__)
-    sub = p.add_subparsers(dest="command", required=True)
-    f = sub.add_parser("fit", help="Ritz-fit an augmenting map h(q) (paper Section 4.2)")
+    p = OneLineParser(prog="ikgym", description=DESCRIPTION, epilog=EPILOG)
+    p.add_argument("--version", action="version", version=f"ikgym {__version__}")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND",
+                           title="commands")
+    f = sub.add_parser("fit", help="Ritz-fit an augmenting map h(q) (paper Section 4.2)",
+                       description="Fit h(q) = c^T phi(q) by the Ritz method so that the "
+                       "extended Jacobian [J; Dh] approximates the dynamically consistent "
+                       "inverse over a box of joints (paper Section 4.2, eq. (21)); print c and "
+                       "the fit's report.")
     f.add_argument("--robot", default="planar3r", help=f"one of {', '.join(ROBOTS)}")
     f.add_argument("--lengths", help="link lengths for planar robots, e.g. 1,1,1")
     f.add_argument("--masses", help="link masses for planar robots, e.g. 1,1,1")
@@ -199,10 +213,15 @@ def parser() -> argparse.ArgumentParser:
                    help="coefficient tolerance of the refinement (default 1e-6 for the Gauss "
                    "and Duffy rules, 1e-5 for Sobol, whose error falls like 1/N)")
     f.add_argument("--save", help="write the fitted map to this JSON file")
-    f.add_argument("--json", action="store_true", help="print one JSON object")
+    f.add_argument("--json", action="store_true",
+                   help="print one JSON object (coefficients as the (p, s) nested list of c) "
+                   "instead of the summary")
     f.set_defaults(run=_fit)
 
-    b = sub.add_parser("bench", help="score every method on the paper's experiments")
+    b = sub.add_parser("bench", help="score every method on the paper's experiments",
+                       description="Score every method (the inverses, the Ritz maps, trained "
+                       "agents) on the paper's IK run, closed cycles and hold (Section 5) and "
+                       "write the leaderboard (md, csv, json) and figures to --out.")
     b.add_argument("--robot", default="all",
                    help="planar3r, puma560, panda (robots extra) or all (default: the 3R and PUMA)")
     b.add_argument("--methods", help="comma-separated method names (default: all)")
@@ -214,7 +233,8 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--force-workers", action="store_true",
                    help="allow more --workers than the machine has cores")
     b.add_argument("--cycles", type=integer, help="closed cycles K (default 10, quick 2)")
-    b.add_argument("--seed", type=integer, default=0)
+    b.add_argument("--seed", type=integer, default=0,
+                   help="seed of the scenarios' random draws, in [0, 2^32) (default 0)")
     b.add_argument("--agents", help="folder of trained agents to score beside the baselines "
                    "(default <out>/agents; written by ikgym train)")
     b.add_argument("--heldout", type=integer, default=0, metavar="N",
@@ -229,7 +249,7 @@ def parser() -> argparse.ArgumentParser:
         "train", help="train an SB3 agent on the residual Ritz coefficients (rl extra)",
         description="Train a stable-baselines3 agent whose action is a residual on the Ritz "
         "coefficients, h(q) = (c* + 0.1 a)^T phi(q) (inverse 'ej'), and save the model and a "
-        "JSON card. Needs the rl extra: pip install 'ikgym[rl]'.")
+        "JSON card. Needs the rl extra (in a checkout: pip install -e '.[rl]').")
     t.add_argument("--robot", default="planar3r", help="planar3r (default) or puma560")
     t.add_argument("--algo", default="ppo", help="ppo (default) or sac")
     t.add_argument("--mode", default="episode",
@@ -241,7 +261,8 @@ def parser() -> argparse.ArgumentParser:
                    "penalised) or reach (the paper's IK run)")
     t.add_argument("--timesteps", type=integer,
                    help="environment steps (default: n_timesteps in benchmarks/rl/hyperparams)")
-    t.add_argument("--seed", type=integer, default=0)
+    t.add_argument("--seed", type=integer, default=0,
+                   help="seed of the agent and its environment, in [0, 2^32) (default 0)")
     t.add_argument("--out", default="results/agents",
                    help="agents folder (default results/agents/); one numbered folder per run, "
                    "<robot>-<algo>-<mode>-<task>-s<seed>_<k>")

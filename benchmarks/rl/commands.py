@@ -24,7 +24,8 @@ def executor_options(p) -> None:
                    help="local process pool (default) or ray (the scale extra)")
     p.add_argument("--address", help="Ray cluster to join: auto, host:port or ray://host:port "
                    "(default with --executor ray: a local Ray instance of --workers CPUs)")
-    p.add_argument("--workers", type=int, help="parallel workers (default: up to 2)")
+    p.add_argument("--workers", type=int,
+                   help="parallel workers (default: up to 2; at most the machine's cores)")
 
 
 def train_seeds(args, train) -> list:
@@ -83,9 +84,10 @@ def _tune(args) -> int:
 def add_commands(sub) -> None:
     t = sub.add_parser("train-paths", help="train path-conditioned episode-mode agents "
                        "(rl extra): one residual per closed path, chosen from the path")
-    t.add_argument("--robot", default="planar3r")
-    t.add_argument("--algo", default="ppo", help="ppo, sac or ppo,sac")
-    t.add_argument("--seeds", default="0", help="e.g. 0,1,2 or 0-4")
+    t.add_argument("--robot", default="planar3r", help="planar3r (default) or puma560")
+    t.add_argument("--algo", default="ppo", help="ppo (default), sac or ppo,sac (one agent per "
+                   "algorithm and seed)")
+    t.add_argument("--seeds", default="0", help="seeds, e.g. 0,1,2 or 0-4 (default 0)")
     t.add_argument("--basis", default="linear", help="linear (default), polynomial (degree "
                    "2), blend (the inverse alpha J^E# + (1 - alpha) J^DC#, every step) or step "
                    "(a residual every step, with an explicit repeatability term)")
@@ -97,7 +99,7 @@ def add_commands(sub) -> None:
     t.set_defaults(run=_train_paths)
 
     h = sub.add_parser("heldout", help="score every method on held-out closed paths")
-    h.add_argument("--robot", default="planar3r")
+    h.add_argument("--robot", default="planar3r", help="planar3r (default) or puma560")
     h.add_argument("--agents", default="results/paths", help="path agents folder")
     h.add_argument("--out", default="results", help="output folder (heldout.json, .md)")
     h.add_argument("--paths", type=int, default=64, help="test paths (default 64)")
@@ -108,15 +110,19 @@ def add_commands(sub) -> None:
     executor_options(h)
     h.set_defaults(run=_heldout)
 
-    u = sub.add_parser("tune", help="Optuna search over path-agent hyperparameters")
-    u.add_argument("--robot", default="planar3r")
-    u.add_argument("--algo", default="ppo")
-    u.add_argument("--n-trials", type=int, default=8)
+    u = sub.add_parser("tune", help="Optuna search over path-agent hyperparameters (rl and "
+                       "scale extras)")
+    u.add_argument("--robot", default="planar3r", help="planar3r (default) or puma560")
+    u.add_argument("--algo", default="ppo", help="ppo (default) or sac")
+    u.add_argument("--n-trials", type=int, default=8,
+                   help="Optuna trials in total, shared by the workers (default 8)")
     u.add_argument("--study", help="study name (default <robot>-<algo>-paths)")
     u.add_argument("--storage", help="sqlite:///tune.db, an RDB URL, or a journal file; "
                    "needed for --workers > 1")
     u.add_argument("--decisions", type=int, default=600, help="training episodes per trial")
-    u.add_argument("--seed", type=int, default=0)
-    u.add_argument("--out", default="results/tune")
+    u.add_argument("--seed", type=int, default=0,
+                   help="seed of the TPE sampler and of the trials' agents (default 0)")
+    u.add_argument("--out", default="results/tune",
+                   help="folder of the trials' agents (default results/tune)")
     executor_options(u)
     u.set_defaults(run=_tune)
