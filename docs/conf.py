@@ -6,7 +6,7 @@ pages (docs/envs/) are generated at build time from the registry and the env doc
 """
 
 import sys
-from importlib.metadata import version
+from importlib.metadata import version as _version
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent / "_ext"))
@@ -14,7 +14,7 @@ sys.path.insert(0, str(Path(__file__).parent / "_ext"))
 project = "ikgym"
 author = "The ikgym contributors"
 copyright = "2026, The ikgym contributors"
-release = version("ikgym")
+release = _version("ikgym")
 
 extensions = [
     "myst_parser",

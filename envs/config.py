@@ -92,7 +92,7 @@ class Integrator:
 
 @dataclass(frozen=True)
 class Reward:
-    """Per step -(w_error |e|^2 + w_leakage delta) dt; -w_closure |q_end - q_start|^2 at the end
+    """Per step ``-(w_error |e|^2 + w_leakage delta) dt``; ``-w_closure |q_end - q_start|^2`` at the end
     of every closed cycle; ``singular`` (-100) when an episode ends on a singular or diverged
     state. Weights are finite and >= 0."""
 

@@ -75,7 +75,7 @@ class Linear:
 
 @dataclass(frozen=True)
 class Polynomial:
-    """All monomials q^alpha with 1 <= |alpha| <= degree (no constant: it drops out of Dh).
+    """All monomials q^alpha with ``1 <= |alpha| <= degree`` (no constant: it drops out of Dh).
 
     Degree 1 is :class:`Linear`; higher degrees contain it, so a richer fit is never worse.
     """

@@ -63,7 +63,7 @@ class FitReport:
     points: int  #: quadrature nodes of the final rule
     near_singular: int  #: nodes dropped because J was near-singular there
     seconds: float  #: wall time of the whole fit, refinements included
-    quadrature_error: float  #: max |c*(final rule) - c*(previous, coarser rule)|
+    quadrature_error: float  #: ``max |c*(final rule) - c*(previous, coarser rule)|``
     condition: float  #: condition number of Q
     rule: str
     converged: bool = True  #: False if refinement hit max_points before reaching tol

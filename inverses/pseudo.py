@@ -97,7 +97,7 @@ def damped_least_squares(J, damping: float) -> np.ndarray:
     Not a right inverse: J J^DLS = I only as lambda -> 0. Computed from the SVD J = U S V^T as
     V diag(sigma / (sigma^2 + lambda^2)) U^T, so that it stays finite and accurate at any
     damping down to ~1e-300 (J J^T + lambda^2 I is numerically singular at a singular J once
-    lambda^2 falls below rounding of |J|^2).
+    lambda^2 falls below rounding of ``|J|^2``).
 
     >>> J = np.array([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])  # singular: y2 cannot move
     >>> print(np.round(damped_least_squares(J, 0.1), 4) + 0.0)

@@ -79,7 +79,7 @@ class Puma560(Manipulator):
         return r, r2, r3, r22, r23, r23  # r33 = r23
 
     def reaches(self, y) -> bool:
-        """Whether (x, y, phi) is reachable: D <= |(x, y)| <= sqrt(D^2 + r_max^2),
+        """Whether (x, y, phi) is reachable: ``D <= |(x, y)| <= sqrt(D^2 + r_max^2)``,
         r_max = a2 + sqrt(d4^2 + a3^2); phi = q4 is free.
 
         >>> Puma560().reaches([0.4, 0.2, 1.0]), Puma560().reaches([0.0, 0.1, 0.0])

@@ -16,13 +16,13 @@ from pathlib import Path
 
 _ROLE = re.compile(r":(class|mod|func|meth|data|attr|exc):`([^`]+)`")
 _LITERAL = re.compile(r"``([^`]+)``")
-_MATH = re.compile(r"^(\s*)\.\. math:: (.+)$", re.MULTILINE)
+_MATH = re.compile(r"^([ \t]*)\.\. math:: (.+)$", re.MULTILINE)
 
 
 def myst(docstring: str) -> str:
     """A docstring's reStructuredText roles, literals and one-line math as MyST Markdown."""
     text = inspect.cleandoc(docstring)
-    text = _MATH.sub(lambda m: f"{m[1]}```{{math}}\n{m[1]}{m[2]}\n{m[1]}```", text)
+    text = _MATH.sub(lambda m: f"{m[1]}$$\n{m[1]}{m[2]}\n{m[1]}$$", text)
     text = _ROLE.sub(lambda m: f"{{{'py:' + m[1]}}}`{m[2]}`", text)
     return _LITERAL.sub(lambda m: f"`{m[1]}`", text)
 
