@@ -92,9 +92,9 @@ class Integrator:
 
 @dataclass(frozen=True)
 class Reward:
-    """Per step ``-(w_error |e|^2 + w_leakage delta) dt``; ``-w_closure |q_end - q_start|^2`` at the end
-    of every closed cycle; ``singular`` (-100) when an episode ends on a singular or diverged
-    state. Weights are finite and >= 0."""
+    """Per step ``-(w_error |e|^2 + w_leakage delta) dt``; ``-w_closure |q_end - q_start|^2``
+    at the end of every closed cycle; ``singular`` (-100) when an episode ends on a singular or
+    diverged state. Weights are finite and >= 0."""
 
     w_error: float = 1.0
     w_leakage: float = 0.1
