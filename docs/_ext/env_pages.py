@@ -54,7 +54,7 @@ def page(spec) -> str:
     """The MyST page of one registered env spec."""
     name = spec.id.split("/", 1)[1]
     kwargs = ", ".join(f"{k}={v!r}" for k, v in spec.kwargs.items())
-    make = f'gym.make("{spec.id}"{", " + kwargs if kwargs else ""})'
+    make = f'gym.make("{spec.id}")'
     rows = [("Make", f"`{make}`"), ("Entry point", f"`{_entry_text(spec.entry_point)}`")]
     if spec.vector_entry_point is not None:
         rows.append(("Vector entry point", f"`{_entry_text(spec.vector_entry_point)}` "

@@ -1,0 +1,47 @@
+"""The documentation site's sources: an image per registered env, relative links that resolve,
+the drafts kept out of the build. (The build itself, ``sphinx-build -W``, runs in .ci/run.)"""
+
+from __future__ import annotations
+
+import re
+import sys
+from pathlib import Path
+
+import gymnasium as gym
+import pytest
+
+import ikgym.envs  # noqa: F401  (registers the ids)
+
+ROOT = Path(__file__).resolve().parents[1]
+DOCS = ROOT / "docs"
+sys.path.insert(0, str(DOCS / "_ext"))
+import env_pages  # noqa: E402  (the docs' own extension, importable without Sphinx)
+
+IDS = [i for i in gym.registry if i.startswith("ikgym/")]
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_every_env_has_a_rendered_image(env_id):
+    assert (DOCS / "_static" / "envs" / f"{env_id.split('/', 1)[1]}.png").stat().st_size > 0
+
+
+def test_env_page_is_the_docstring_as_myst():
+    page = env_pages.page(gym.spec("ikgym/Planar3R-v0"))
+    assert "## Action Space" in page and "## Version History" in page
+    assert "``" not in page.replace("```", "") and ".. math::" not in page
+    assert "$$\n\\dot q = J^{\\#}(q)" in page
+
+
+@pytest.mark.parametrize("source", [ROOT / "README.md", *sorted(DOCS.glob("*.md"))],
+                         ids=lambda p: p.name)
+def test_relative_links_resolve(source):
+    links = re.findall(r"\]\(([^)#:\s]+)(?:#[^)]*)?\)", source.read_text())
+    generated = {"envs/index.md", "docs/envs/index.md"}  # written at build time
+    broken = [link for link in links if link not in generated
+              and not (source.parent / link).exists()]
+    assert not broken, f"{source.name}: links to missing files {broken}"
+
+
+def test_drafts_stay_out_of_the_build():
+    conf = (DOCS / "conf.py").read_text()
+    assert re.search(r"exclude_patterns = \[[^\]]*\"drafts\"", conf)
