@@ -3,7 +3,9 @@ the drafts kept out of the build. (The build itself, ``sphinx-build -W``, runs i
 
 from __future__ import annotations
 
+import os
 import re
+import subprocess
 import sys
 from pathlib import Path
 
@@ -45,3 +47,18 @@ def test_relative_links_resolve(source):
 def test_drafts_stay_out_of_the_build():
     conf = (DOCS / "conf.py").read_text()
     assert re.search(r"exclude_patterns = \[[^\]]*\"drafts\"", conf)
+
+
+DOC_BLOCKS = [(page.name, i, block) for page in sorted(DOCS.glob("*.md"))
+              for i, block in enumerate(re.findall(r"^```python\n(.*?)^```", page.read_text(),
+                                                   re.MULTILINE | re.DOTALL))]
+
+
+@pytest.mark.parametrize("page, index, block", DOC_BLOCKS,
+                         ids=[f"{p}-{i}" for p, i, _ in DOC_BLOCKS])
+def test_python_blocks_of_the_pages_run(page, index, block, tmp_path):
+    if "UrdfArm" in block:
+        pytest.importorskip("pinocchio", reason="the robots extra")
+    run = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=900, env={**os.environ, "MPLBACKEND": "Agg"})
+    assert run.returncode == 0, f"{page} block {index}:\n{run.stderr}"
