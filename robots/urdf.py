@@ -150,6 +150,24 @@ class UrdfArm(Manipulator):
     def __repr__(self) -> str:
         return f"UrdfArm({Path(self.urdf).name!r}, {self.ee_frame!r}, task={self.task!r})"
 
+    def compiled_model(self) -> tuple[int, tuple]:
+        """(kind, parameters) for the compiled inner loops (:func:`~ikgym.robots.tree.tree_model`,
+        :func:`~ikgym.robots.tree.tree_dynamics`, kind 2): the task header and the per-joint rows
+        of :func:`~ikgym.robots.tree.tree_parameters`, read once from the Pinocchio model.
+
+        >>> from ikgym.robots import ur5
+        >>> kind, (header, joints, _, _) = ur5().compiled_model()
+        >>> kind, header.shape, joints.shape
+        (2, (30,), (6, 28))
+        """
+        if getattr(self, "_compiled", None) is None:
+            from .tree import tree_parameters
+
+            P1, P2 = tree_parameters(self._model, self._frame, self.task, self._rows,
+                                     self._R_ref)
+            self._compiled = (P1, P2, np.zeros((1, 1)), np.zeros((1, 1)))
+        return 2, self._compiled
+
     #: key of the env scenarios (``ikgym.envs.tasks``) for this arm, set by the presets
     scenario: str | None = None
 
