@@ -15,7 +15,8 @@ from numba import njit
 
 from ..inverses import compiled as inv
 from ..robots.planar import planar_dynamics, planar_model
-from ..robots.puma560 import puma_model
+from ..robots.puma560 import puma_dynamics, puma_model
+from ..robots.tree import tree_dynamics, tree_model
 
 #: inverse codes of the kernel
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
@@ -25,8 +26,20 @@ CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     if kind == 0:
         planar_model(q, P1, P2, P3, y, J, M, need_M, T)
-    else:
+    elif kind == 1:
         puma_model(q, y, J, M, need_M)
+    else:
+        tree_model(q, P1, P2, y, J, M, need_M)
+
+
+@njit(cache=True, error_model="numpy")
+def _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
+    if kind == 0:
+        planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
+    elif kind == 1:
+        puma_dynamics(q, qd, y, J, M, Jdq, bias)
+    else:
+        tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias)
 
 
 @njit(cache=True, error_model="numpy")
@@ -187,11 +200,11 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
 
 
 @njit(cache=True, error_model="numpy")
-def _accel(P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref, wp, seg,
+def _accel(kind, P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref, wp, seg,
            t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3):
     """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
     m, n = J.shape
-    planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
+    _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
     reference(wp, seg, t, y_d, yd_dot)
     Jt, MJ, Lam, rhs, F = B1[:n, :m], B2_[:n, :m], B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
     for i in range(n):
@@ -239,9 +252,9 @@ def _accel(P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref
 
 
 @njit(cache=True, error_model="numpy")
-def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, waypoints, y0,
+def dynamic_step(kind, P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, waypoints, y0,
                  start_q, q_ref, high, out):
-    """One env step of every row of a planar arm (analytic backend). ``out`` (N, 6 + 2n + m +
+    """One env step of every row (analytic backend). ``out`` (N, 6 + 2n + m +
     D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
     N, n = q.shape
     m = waypoints.shape[2]
@@ -272,25 +285,25 @@ def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, wayp
         for k in range(n):
             Q[k], V[k] = q[i, k], qd[i, k]
         for _ in range(substeps):
-            good = _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd, gain,
+            good = _accel(kind, P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd, gain,
                           q_ref, wp, seg, ti, Q, V, a1, y, J, M, Jinv, y_d, yd_dot, Jdq, bias,
                           W, P, T, S, B1, B2_, B3)
             for k in range(n):
                 xq[k], xv[k] = Q[k] + h / 2 * V[k], V[k] + h / 2 * a1[k]
             K[0] = xv  # k2q
-            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+            good = good and _accel(kind, P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
                                    gain, q_ref, wp, seg, ti + h / 2, xq, xv, a2, y, J, M,
                                    Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
             for k in range(n):
                 xq[k], xv[k] = Q[k] + h / 2 * K[0, k], V[k] + h / 2 * a2[k]
             K[1] = xv  # k3q
-            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+            good = good and _accel(kind, P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
                                    gain, q_ref, wp, seg, ti + h / 2, xq, xv, a3, y, J, M,
                                    Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
             for k in range(n):
                 xq[k], xv[k] = Q[k] + h * K[1, k], V[k] + h * a3[k]
             K[2] = xv  # k4q
-            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
+            good = good and _accel(kind, P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
                                    gain, q_ref, wp, seg, ti + h, xq, xv, a4, y, J, M, Jinv,
                                    y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
             if not good:
@@ -309,7 +322,7 @@ def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, wayp
         if not good:
             continue
         t_new = t[i] + dt
-        planar_model(Q, P1, P2, P3, y, J, M, True, T)
+        _model(kind, Q, P1, P2, P3, y, J, M, True, T)
         reference(wp, seg, t_new, y_d, yd_dot)
         if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue

@@ -484,28 +484,28 @@ class DynamicCore(ArmCore):
         self._kernel = self._setup_kernel() or False
 
     def _setup_kernel(self) -> tuple | None:
-        """The compiled kernel's fixed arguments (planar arms, analytic backend), or None."""
+        """The compiled kernel's fixed arguments (analytic backend), or None."""
         compiled = None if self.backend != "analytic" else self._compiled_model()
-        if compiled is None or compiled[0] != 0:  # planar arms only
+        if compiled is None:
             return None
-        _, params, C0 = compiled
+        kind, params, C0 = compiled
         inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.kp,
                          self.kd, self.dt, getattr(inverse, "residual_scale", 0.0),
                          self.segment_time, 0.0, self.reward_weights.w_error,
                          self.reward_weights.w_leakage, self.gamma0_gain, self.max_speed])
         shape = (self.num, 6 + 2 * n + m + self.obs_high.size)
-        return params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
+        return kind, params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
 
     def step(self, a):
         if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
-        (P1, P2, P3, P4), code, C0, fpar, shape = self._kernel
+        kind, (P1, P2, P3, P4), code, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        dynamic_step(P1, P2, P3, P4, code, C0, fpar, self.substeps, self.t, self.q, self.qd,
+        dynamic_step(kind, P1, P2, P3, P4, code, C0, fpar, self.substeps, self.t, self.q, self.qd,
                      np.asarray(a, dtype=np.float64), self.waypoints, self.y0,
                      self.cycle_start_q, self.q_ref, self.obs_high, out)
         n, m = self.robot.n, self.robot.m

@@ -52,8 +52,9 @@ class Puma560(Manipulator):
         return "Puma560()"
 
     def compiled_model(self) -> tuple[int, tuple]:
-        """(kind, parameters) for the compiled inner loops (:func:`puma_model`, kind 1): the
-        printed model is fixed, so the parameters are placeholders.
+        """(kind, parameters) for the compiled inner loops (:func:`puma_model`,
+        :func:`puma_dynamics`, kind 1): the printed model is fixed, so the parameters are
+        placeholders.
 
         >>> Puma560().compiled_model()[0]
         1
@@ -204,3 +205,46 @@ def puma_model(q, y, J, M, need_M):
         M[1, 2] = M[2, 1] = 0.333 + 0.372 * s3 - 0.011 * c3
         M[2, 2] = 1.16
         M[3, 3] = 0.2
+
+
+@njit(cache=True, error_model="numpy")
+def puma_dynamics(q, qd, y, J, M, Jdq, bias):
+    """Compiled :func:`puma_model` plus J'q' = sum_jr dJ_ij/dq_r q'_j q'_r and the bias
+    C(q, q')q' + D(q), (C q')_k = sum_lr (d_r M_kl - 1/2 d_k M_lr) q'_l q'_r: the printed
+    formulas of :class:`Puma560` (its ``_jacobian_derivative``, ``_inertia_derivative`` and
+    ``_gravity``)."""
+    puma_model(q, y, J, M, True)
+    s1, c1 = np.sin(q[0]), np.cos(q[0])
+    s2, c2 = np.sin(q[1]), np.cos(q[1])
+    s3, c3 = np.sin(q[2]), np.cos(q[2])
+    s23, c23 = np.sin(q[1] + q[2]), np.cos(q[1] + q[2])
+    r = A2 * c2 + D4 * s23 - A3 * c23
+    r2 = -A2 * s2 + D4 * c23 + A3 * s23
+    r3 = D4 * c23 + A3 * s23
+    r22 = -A2 * c2 - D4 * s23 + A3 * c23
+    r23 = -D4 * s23 + A3 * c23
+    w1, w2, w3 = qd[0], qd[1], qd[2]
+    # x = -d s1 + c1 r, y = d c1 + s1 r: second derivatives along q' (r33 = r23)
+    rr = r22 * w2 * w2 + 2.0 * r23 * w2 * w3 + r23 * w3 * w3  # sum r_kj w_k w_j
+    rd = r2 * w2 + r3 * w3
+    Jdq[0] = (D_OFFSET * s1 - c1 * r) * w1 * w1 - 2.0 * s1 * rd * w1 + c1 * rr
+    Jdq[1] = (-D_OFFSET * c1 - s1 * r) * w1 * w1 + 2.0 * c1 * rd * w1 + s1 * rr
+    Jdq[2] = 0.0
+    dM = np.zeros((4, 4, 4))
+    dM[0, 0, 1] = -2.76 * s2 * c2 + 0.6 * s23 * c23 + 0.744 * (-s2 * s23 + c2 * c23)
+    dM[0, 0, 2] = 0.6 * s23 * c23 + 0.744 * c2 * c23
+    d13 = 0.134 * s23 - 0.00397 * c23
+    dM[0, 1, 1] = dM[1, 0, 1] = 0.69 * c2 + 0.134 * s23 - 0.0238 * s2
+    dM[0, 1, 2] = dM[1, 0, 2] = 0.134 * s23
+    dM[0, 2, 1] = dM[2, 0, 1] = d13
+    dM[0, 2, 2] = dM[2, 0, 2] = d13
+    dM[1, 1, 2] = 0.744 * c3
+    dM[1, 2, 2] = dM[2, 1, 2] = 0.372 * c3 + 0.011 * s3
+    d3 = G2 * s23 + G4 * c23
+    bias[0], bias[1], bias[2], bias[3] = 0.0, G1 * c2 + G3 * s2 + d3, d3, 0.0
+    for k in range(4):
+        acc = 0.0
+        for l_ in range(4):
+            for r_ in range(4):
+                acc += (dM[k, l_, r_] - 0.5 * dM[l_, r_, k]) * qd[l_] * qd[r_]
+        bias[k] += acc
