@@ -118,11 +118,18 @@ class Polynomial:
         E = self.exponents  # d/dq_j q^a = a_j q_j^(a_j - 1) prod_{i != j} q_i^(a_i)
         powers, factors = self._factors(q)
         lowered = powers[..., np.arange(self.n), np.maximum(E - 1, 0)] * E
-        # prod_{i != j} from prefix and suffix products (no division, zeros are fine)
-        ones = np.ones(factors.shape[:-1] + (1,))
-        before = np.cumprod(np.concatenate([ones, factors[..., :-1]], axis=-1), axis=-1)
-        after = np.cumprod(np.concatenate([ones, factors[..., :0:-1]], axis=-1), axis=-1)[..., ::-1]
-        return lowered * before * after
+        # prod_{i != j} from prefix and suffix products (no division, zeros are fine), one
+        # joint at a time (n is small; a cumprod along the short last axis is slow)
+        others = np.empty(factors.shape)
+        acc = np.ones(factors.shape[:-1])
+        for j in range(self.n):
+            others[..., j] = acc
+            acc = acc * factors[..., j]
+        acc = np.ones(factors.shape[:-1])
+        for j in range(self.n - 1, -1, -1):
+            others[..., j] *= acc
+            acc = acc * factors[..., j]
+        return lowered * others
 
     def spec(self) -> dict:
         return {"name": "polynomial", "n": self.n, "degree": self.degree}

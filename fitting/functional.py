@@ -73,14 +73,16 @@ def integrands(robot: Manipulator, nodes: np.ndarray, rcond: float = RCOND,
     return Integrands(P=P, W=frame.W, m=frame.volume, regular=regular)
 
 
-def align(basis, ing: Integrands, nodes: np.ndarray, c: np.ndarray) -> Integrands:
+def align(basis, ing: Integrands, nodes: np.ndarray, c: np.ndarray, Dphi=None) -> Integrands:
     """The integrands with W replaced by the basis aligned to Dh = c^T D phi at every node
-    (``inverses.aligned_to``): the minimiser over W -> W R(q), R(q) orthogonal, of (14)."""
-    Dh = np.einsum("ps,kpn->ksn", c, basis.jacobian(nodes[ing.regular]))
+    (``inverses.aligned_to``): the minimiser over W -> W R(q), R(q) orthogonal, of (14).
+    ``Dphi``: D phi at the regular nodes, if already known."""
+    Dphi = basis.jacobian(nodes[ing.regular]) if Dphi is None else Dphi
+    Dh = c.T @ Dphi  # (N, s, n)
     return replace(ing, W=aligned_to(ing.W, Dh))
 
 
-def ritz_matrices(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray):
+def ritz_matrices(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray, Dphi=None):
     """Q, R, D of eq. (21) by quadrature:
 
     .. math::
@@ -89,20 +91,34 @@ def ritz_matrices(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray
 
     with D phi = d phi / dq of shape (p, n). Returns Q (p, p), R (p, s), D (s, s). Q and D
     depend on W only through W W^T (P^DC = E_2 E_2^T), so only R depends on the choice of W.
+    ``Dphi``: D phi at the regular nodes, if already known.
     """
-    Dphi = basis.jacobian(nodes[ing.regular])  # (N, p, n)
+    Dphi = basis.jacobian(nodes[ing.regular]) if Dphi is None else Dphi  # (N, p, n)
     wm = weights[ing.regular] * ing.m
     # sums over the nodes k and joints i as single matrix products (BLAS), not einsum loops
     Q = np.tensordot(wm[:, None, None] * (Dphi @ ing.P), Dphi, axes=([0, 2], [0, 2]))
     s = ing.W.shape[-1]
-    return 0.5 * (Q + Q.T), ritz_rhs(basis, ing, nodes, weights), wm.sum() * np.eye(s)
+    return 0.5 * (Q + Q.T), ritz_rhs(basis, ing, nodes, weights, Dphi), wm.sum() * np.eye(s)
 
 
-def ritz_rhs(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray) -> np.ndarray:
+def ritz_rhs(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray,
+             Dphi=None) -> np.ndarray:
     """R of eq. (21) alone, (p, s): the one term of (21) that depends on the choice of W."""
+    return rhs_operator(basis, ing, nodes, weights, Dphi)(ing.W)
+
+
+def rhs_operator(basis, ing: Integrands, nodes: np.ndarray, weights: np.ndarray, Dphi=None):
+    """W -> R = int D phi W m dq of eq. (21), with D phi m laid out once as a (p, N n) matrix
+    (for the fit's many frames W of one rule: each R is then one matrix product)."""
     wm = weights[ing.regular] * ing.m
-    Dphi = basis.jacobian(nodes[ing.regular])
-    return np.tensordot(wm[:, None, None] * Dphi, ing.W, axes=([0, 2], [0, 1]))
+    Dphi = basis.jacobian(nodes[ing.regular]) if Dphi is None else Dphi
+    A = np.ascontiguousarray(np.swapaxes(wm[:, None, None] * Dphi, 0, 1)).reshape(
+        Dphi.shape[1], -1)
+
+    def R(W: np.ndarray) -> np.ndarray:
+        return A @ W.reshape(-1, W.shape[-1])
+
+    return R
 
 
 def approximation_error(c: np.ndarray, Q: np.ndarray, R: np.ndarray, D: np.ndarray) -> float:

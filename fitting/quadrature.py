@@ -23,44 +23,53 @@ def gauss_legendre(box: Box, per_axis: int) -> tuple[np.ndarray, np.ndarray]:
     return nodes, weights * np.prod(half)
 
 
-def duffy(box: Box, per_axis: int, axes: tuple[int, int],
-          corner: tuple[bool, bool] = (False, False)) -> tuple[np.ndarray, np.ndarray]:
-    """Gauss-Legendre with a Duffy transform of the (a, b) face towards one of its corners.
+def duffy(box: Box, per_axis: int, axes: tuple[int, ...],
+          corner: tuple[bool, ...] | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """Gauss-Legendre with a Duffy transform of the face of ``axes`` towards one of its corners.
 
-    For an integrand that is bounded but not smooth along the edge where q_a and q_b reach
-    that corner (the 3R's singular edge q2 = q3 = 0 on (0, pi/2)^3), the square is split along
-    its diagonal and each triangle mapped to the unit square by (s, t) -> (s, s t): functions of
-    the distance to the edge and of the direction become smooth in (s, t), and the rule
-    converges spectrally again. ``corner[i]`` picks the upper bound of axes[i] instead of the
-    lower. Nodes: 2 per_axis^n.
+    For an integrand that is bounded but not smooth where the d = len(axes) joints all reach
+    that corner (the 3R's singular edge q2 = q3 = 0 on (0, pi/2)^3, d = 2; the planar 4R's
+    q2 = q3 = q4 = 0, d = 3), the d-cube is split into d pyramids by which coordinate is the
+    largest, and each is mapped to the unit cube by x_i = s, x_j = s t_j (j != i), Jacobian
+    s^(d-1): functions of the distance to the corner and of the direction become smooth in
+    (s, t), and the rule converges spectrally again. ``corner[i]`` picks the upper bound of
+    axes[i] instead of the lower (default: all lower). Nodes: d per_axis^n.
     """
     if per_axis < 1:
         raise ValueError(f"per_axis must be >= 1, got {per_axis}")
-    a, b = axes
-    if a == b or not (0 <= a < box.n and 0 <= b < box.n):
-        raise ValueError(f"duffy axes must be two different joints of the box, got {axes!r}")
+    axes = tuple(int(a) for a in axes)
+    d = len(axes)
+    if d < 2 or len(set(axes)) != d or not all(0 <= a < box.n for a in axes):
+        raise ValueError(f"duffy axes must be at least two different joints of the box, got "
+                         f"{axes!r}")
+    corner = (False,) * d if corner is None else tuple(bool(c) for c in corner)
+    if len(corner) != d:
+        raise ValueError(f"corner must give one flag per axis ({d}), got {corner!r}")
     x, w = np.polynomial.legendre.leggauss(per_axis)
     u, wu = (x + 1) / 2, w / 2
-    s_, t_ = (g.ravel() for g in np.meshgrid(u, u, indexing="ij"))
-    w_st = np.outer(wu, wu).ravel() * s_  # Jacobian of (s, t) -> (s, s t) is s
+    grid = np.stack([g.ravel() for g in np.meshgrid(*[u] * d, indexing="ij")], -1)  # (s, t...)
+    w_grid = np.prod(np.stack([g.ravel() for g in np.meshgrid(*[wu] * d, indexing="ij")], -1),
+                     -1) * grid[:, 0] ** (d - 1)  # Jacobian of the pyramid map: s^(d-1)
     lo, hi = np.asarray(box.lo), np.asarray(box.hi)
-
-    def along(i, frac, upper):  # distance frac of the way from the chosen corner
-        return hi[i] - (hi[i] - lo[i]) * frac if upper else lo[i] + (hi[i] - lo[i]) * frac
-
-    pair = np.concatenate([np.stack([along(a, s_, corner[0]), along(b, s_ * t_, corner[1])], -1),
-                           np.stack([along(a, s_ * t_, corner[0]), along(b, s_, corner[1])], -1)])
-    w_pair = np.concatenate([w_st, w_st]) * (hi[a] - lo[a]) * (hi[b] - lo[b])
+    frac = np.empty((d, len(grid), d))  # pyramid i: coordinate i is s, the others s t_j
+    for i in range(d):
+        others = [j for j in range(d) if j != i]
+        frac[i][:, i] = grid[:, 0]
+        frac[i][:, others] = grid[:, :1] * grid[:, 1:]
+    frac = frac.reshape(-1, d)
+    lo_a, hi_a, up = lo[list(axes)], hi[list(axes)], np.array(corner)
+    face = np.where(up, hi_a - (hi_a - lo_a) * frac, lo_a + (hi_a - lo_a) * frac)
+    w_face = np.tile(w_grid, d) * np.prod(hi_a - lo_a)
     rest = [i for i in range(box.n) if i not in axes]
     if rest:
         sub = Box(tuple(lo[rest]), tuple(hi[rest]))
         r_nodes, r_weights = gauss_legendre(sub, per_axis)
     else:
         r_nodes, r_weights = np.zeros((1, 0)), np.ones(1)
-    nodes = np.empty((len(r_nodes), len(pair), box.n))
+    nodes = np.empty((len(r_nodes), len(face), box.n))
     nodes[..., rest] = r_nodes[:, None, :]
-    nodes[..., list(axes)] = pair[None]
-    return nodes.reshape(-1, box.n), np.outer(r_weights, w_pair).ravel()
+    nodes[..., list(axes)] = face[None]
+    return nodes.reshape(-1, box.n), np.outer(r_weights, w_face).ravel()
 
 
 def sobol(box: Box, points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:

@@ -17,7 +17,13 @@ from . import quadrature
 from .augmenting_map import AugmentingMap
 from .bases import Basis, make_basis
 from .exceptions import IllConditionedError
-from .functional import align, approximation_error, integrands, ritz_matrices, ritz_rhs
+from .functional import (
+    align,
+    approximation_error,
+    integrands,
+    rhs_operator,
+    ritz_matrices,
+)
 from .regions import Box
 
 #: condition number of Q above which c* is not trusted
@@ -29,6 +35,8 @@ DEFAULT_TOL = {"gauss": 1e-6, "duffy": 1e-6, "sobol": 1e-5}
 FIT_ORIENTATIONS = ("echelon", "continuous", "invariant")
 #: alternating steps (align W to Dh, re-solve c) of the invariant functional, at most
 MAX_ALIGN = 200
+#: past steps the Anderson mixing of the alternation combines
+ALIGN_MEMORY = 6
 #: memory a fit's quadrature may take at most: 4 GiB, or half the machine's if that is less
 MEMORY_BUDGET = 4 << 30
 
@@ -49,7 +57,7 @@ def bytes_per_node(p: int, n: int) -> int:
 
 def point_limit(p: int, n: int) -> int:
     """Most quadrature points a fit of ``p`` basis functions in ``n`` joints may ask for (the
-    rules round up to at most twice the request: Sobol to a power of 2, Duffy to 2 k^n)."""
+    rules round up to at most twice the request: Sobol to a power of 2, Duffy to d k^n)."""
     return max(1, memory_budget() // (2 * bytes_per_node(p, n)))
 
 
@@ -112,7 +120,8 @@ def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation,
             f"too few quadrature points for the basis: {regular} regular points for "
             f"{basis.p} basis functions; ask for more points (at least {basis.p})"
         )
-    Q, R, D = ritz_matrices(basis, ing, nodes, weights)
+    Dphi = basis.jacobian(nodes[ing.regular])  # (N, p, n), the same for every step below
+    Q, R, D = ritz_matrices(basis, ing, nodes, weights, Dphi)
     cond = float(np.linalg.cond(Q))
     if not np.isfinite(cond) or cond > MAX_CONDITION:
         raise IllConditionedError(cond, basis.p)
@@ -122,12 +131,13 @@ def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation,
         raise IllConditionedError(cond, basis.p) from None
     c = cho_solve(factor, R)
     if orientation == "invariant":
-        c, R = _invariant(basis, ing, nodes, weights, factor, c if start is None else start)
+        c, R = _invariant(basis, ing, nodes, weights, factor, c if start is None else start,
+                          Dphi)
         c, R = _gauge(c, R, Q)
     return c, approximation_error(c, Q, R, D), float(np.trace(D)), len(nodes) - regular, cond
 
 
-def _invariant(basis, ing, nodes, weights, factor, c):
+def _invariant(basis, ing, nodes, weights, factor, c, Dphi=None):
     """Minimise (14) over c and over the frame W -> W R(q), R(q) orthogonal, alternately.
 
     Only R of eq. (21) depends on the frame; for fixed c the best frame at each node is the one
@@ -135,15 +145,54 @@ def _invariant(basis, ing, nodes, weights, factor, c):
     lowers E, and the limit depends on W only through W W^T: the functional is
     E*(c) = int tr(Dh P Dh^T) - 2 ||Dh W||_* + s, ||.||_* the nuclear norm, the same for every
     choice of W. E*(c A) = E*(c) for A orthogonal (s x s), as J^E# is the same for Dh and A Dh.
+
+    The alternation c <- Q^-1 R(c) lowers E* at every step but converges linearly and slowly
+    (a rate of ~0.9 a step on the 4R: 150-220 steps to 1e-12). Anderson mixing of the last
+    :data:`ALIGN_MEMORY` steps extrapolates from them; a mixed step is kept only where it lowers
+    E* (else the plain step, which always does, and the memory restarts), so the iteration keeps
+    the alternation's descent and reaches its fixed point in ~25-40 steps. ``Dphi`` (D phi at the
+    regular nodes) is computed once for all steps.
     """
+    Dphi = basis.jacobian(nodes[ing.regular]) if Dphi is None else Dphi
+    Q = _factor_product(factor)
+
+    R_of = rhs_operator(basis, ing, nodes, weights, Dphi)
+
+    def rhs(c):
+        return R_of(align(basis, ing, nodes, c, Dphi).W)
+
+    def energy(c, R):  # E*(c) - tr D
+        return float(np.sum(c * (Q @ c)) - 2 * np.sum(c * R))
+
+    x, R = c, rhs(c)
+    e = energy(x, R)
+    X, F = [], []  # past iterates and residuals G(x) - x, flattened
     for _ in range(MAX_ALIGN):
-        R = ritz_rhs(basis, align(basis, ing, nodes, c), nodes, weights)
-        c_new = cho_solve(factor, R)
-        done = np.max(np.abs(c_new - c)) <= 1e-12 * np.max(np.abs(c_new))
-        c = c_new
-        if done:
-            break
-    return c, ritz_rhs(basis, align(basis, ing, nodes, c), nodes, weights)
+        g = cho_solve(factor, R)
+        f = g - x
+        if np.max(np.abs(f)) <= 1e-12 * np.max(np.abs(g)):
+            return g, rhs(g)
+        X, F = [*X[-ALIGN_MEMORY:], x.ravel()], [*F[-ALIGN_MEMORY:], f.ravel()]
+        step = g
+        if len(X) > 1:
+            dX, dF = np.diff(X, axis=0).T, np.diff(F, axis=0).T
+            gamma = np.linalg.lstsq(dF, f.ravel(), rcond=None)[0]
+            step = g - ((dX + dF) @ gamma).reshape(g.shape)
+        R_step = rhs(step)
+        e_step = energy(step, R_step)
+        if step is not g and not e_step <= e:  # the mixed step went uphill: plain step
+            step, X, F = g, [], []
+            R_step = rhs(g)
+            e_step = energy(g, R_step)
+        x, R, e = step, R_step, e_step
+    return x, R
+
+
+def _factor_product(factor) -> np.ndarray:
+    """Q from its Cholesky factor (scipy's cho_factor)."""
+    c, lower = factor
+    L = np.tril(c) if lower else np.triu(c).T
+    return L @ L.T
 
 
 def _gauge(c, R, Q):
@@ -185,22 +234,24 @@ EDGE_RCOND = 1e-6
 
 
 def singular_edge(robot: Manipulator, region: Box):
-    """An edge of the box along which J is singular: ((a, b), (upper_a, upper_b)) or None.
+    """A face of the box on which J is singular: ((a, b, ...), (upper_a, upper_b, ...)) or None.
 
-    Probes every pair of joints at each of the four corners of their face, with the other joints
-    at a few Sobol points: the edge counts when sigma_min / sigma_max < ``EDGE_RCOND`` (1e-6) at
-    all of them (the 3R's q2 = q3 = 0 on (0, pi/2)^3: all links aligned, whatever q1).
+    Probes every set of d = 2, ..., n - 1 joints at each corner of their face (smallest sets
+    first), with the other joints at a few Sobol points: the face counts when sigma_min /
+    sigma_max < ``EDGE_RCOND`` (1e-6) at all of them (the 3R's q2 = q3 = 0 on (0, pi/2)^3, and
+    the planar 4R's q2 = q3 = q4 = 0: all links aligned, whatever q1).
     """
     n = robot.n
     lo, hi = np.asarray(region.lo), np.asarray(region.hi)
     probe = quadrature.sobol(region, 8, seed=2)[0]
-    for a, b in itertools.combinations(range(n), 2):
-        for corner in itertools.product((False, True), repeat=2):
-            q = probe.copy()
-            q[:, a] = hi[a] if corner[0] else lo[a]
-            q[:, b] = hi[b] if corner[1] else lo[b]
-            if not np.any(regular_mask(robot.jacobian(q), EDGE_RCOND)):
-                return (a, b), corner
+    for d in range(2, n):
+        for axes in itertools.combinations(range(n), d):
+            for corner in itertools.product((False, True), repeat=d):
+                q = probe.copy()
+                for a, up in zip(axes, corner, strict=True):
+                    q[:, a] = hi[a] if up else lo[a]
+                if not np.any(regular_mask(robot.jacobian(q), EDGE_RCOND)):
+                    return axes, corner
     return None
 
 
@@ -227,11 +278,11 @@ def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str):
     return ("duffy" if edge else "gauss"), edge
 
 
-def _refinements(rule: str, n: int, points: int | None, max_points: int):
+def _refinements(rule: str, n: int, points: int | None, max_points: int, copies: int = 1):
     """Rule sizes, coarse to fine: nodes per axis (Gauss, Duffy) or total points (Sobol). Given
-    ``points``: that rule and a coarser one (for the error estimate); else a growing sequence."""
+    ``points``: that rule and a coarser one (for the error estimate); else a growing sequence.
+    ``copies``: the Duffy rule's d pyramids (d k^n nodes)."""
     if rule in ("gauss", "duffy"):
-        copies = 2 if rule == "duffy" else 1  # the Duffy rule has 2 k^n nodes
         if points is not None:
             k = max(1, int(np.ceil((points / copies) ** (1 / n) - 1e-9)))
             yield from (max(1, k - 2), k)
@@ -343,7 +394,8 @@ def fit(
         raise ValueError(f"tol must be positive, got {tol!r}")
 
     previous, change, result = None, np.inf, None
-    for size in _refinements(rule, robot.n, points, max_points):
+    copies = len(edge[0]) if edge is not None else 1
+    for size in _refinements(rule, robot.n, points, max_points, copies):
         if edge is not None:  # the Duffy rule (edge is set exactly when rule == "duffy")
             nodes, weights = quadrature.duffy(region, size, *edge)
         elif rule == "gauss":
