@@ -98,7 +98,8 @@ def _fit(args) -> int:
     with warnings.catch_warnings():  # said below in one line, without the warning's source line
         warnings.filterwarnings("ignore", "Ritz fit not converged", RuntimeWarning)
         report = fit(robot, args.basis, region, degree=args.degree, points=args.points,
-                     rule=args.rule, tol=args.tol)
+                     rule=args.rule, tol=args.tol,
+                     progress=not args.quiet and sys.stderr.isatty())
     if not report.converged:
         print(f"ikgym fit: warning: not converged: the coefficients still change by "
               f"{report.quadrature_error:.1e} at {report.points} points, more than the "
@@ -200,6 +201,8 @@ def parser() -> argparse.ArgumentParser:
                    "and Duffy rules, 1e-5 for Sobol, whose error falls like 1/N)")
     f.add_argument("--save", help="write the fitted map to this JSON file")
     f.add_argument("--json", action="store_true", help="print one JSON object")
+    f.add_argument("--quiet", action="store_true",
+                   help="no progress bar (shown on stderr when it is a terminal)")
     f.set_defaults(run=_fit)
 
     b = sub.add_parser("bench", help="score every method on the paper's experiments")

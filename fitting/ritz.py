@@ -4,12 +4,14 @@ from __future__ import annotations
 
 import itertools
 import os
+import sys
 import time
 import warnings
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.linalg import LinAlgError, cho_factor, cho_solve
+from tqdm.auto import tqdm
 
 from ..inverses import RCOND, dynamically_consistent_frame, regular_mask
 from ..robots import Manipulator
@@ -315,6 +317,7 @@ def fit(
     seed: int = 0,
     orientation: str | None = None,
     weight="inertia",
+    progress: bool = False,
 ) -> FitReport:
     """Fit h(q) = c^T phi(q) minimising the approximation error (14) over ``region``.
 
@@ -337,7 +340,8 @@ def fit(
     ``weight`` is G(q) of the inverse to approximate: ``"inertia"`` (M, the DC inverse, the
     paper's), ``"identity"`` (the pseudo-inverse) or a callable G(q) -> (N, n, n); one code
     path (``functional.integrands``). ``region`` defaults to the robot's ``joint_limits`` if it
-    has them, else the paper's (0, pi/2)^n.
+    has them, else the paper's (0, pi/2)^n. ``progress``: a tqdm bar over the refinement on
+    stderr (rules, points, the last change; ``ikgym fit`` shows it on a terminal).
 
     The paper's 3R, linear basis, (0, pi/2)^3: eq. (22) to the printed digits,
 
@@ -395,7 +399,9 @@ def fit(
 
     previous, change, result = None, np.inf, None
     copies = len(edge[0]) if edge is not None else 1
-    for size in _refinements(rule, robot.n, points, max_points, copies):
+    bar = tqdm(list(_refinements(rule, robot.n, points, max_points, copies)), desc="Ritz fit",
+               unit="rule", file=sys.stderr, disable=not progress, leave=False)
+    for size in bar:
         if edge is not None:  # the Duffy rule (edge is set exactly when rule == "duffy")
             nodes, weights = quadrature.duffy(region, size, *edge)
         elif rule == "gauss":
@@ -408,9 +414,11 @@ def fit(
                   len(nodes))
         if previous is not None:
             change = float(np.max(np.abs(result[0] - previous)))
+            bar.set_postfix_str(f"{len(nodes)} points, change {change:.1e} (tol {tol:.0e})")
             if points is None and change < tol:
                 break
         previous = result[0]
+    bar.close()
     if result is None:
         raise ValueError(
             f"too few quadrature points for the basis: {basis.p} basis functions need at "

@@ -87,3 +87,17 @@ def test_the_readme_4r_polynomial_fit_converges():
     c, g = report.coefficients, gauss.coefficients
     np.testing.assert_allclose(c @ c.T, g @ g.T, atol=2e-3)
     assert report.relative_error == pytest.approx(gauss.relative_error, abs=1e-4)
+
+
+def test_fit_progress_bar_on_a_terminal_only(capsys, monkeypatch):
+    import sys
+
+    from ikgym.benchmarks.cli import main
+
+    assert main(["fit", "--robot", "puma560", "--points", "1024"]) == 0
+    assert capsys.readouterr().err == ""  # not a terminal: no bar
+    monkeypatch.setattr(sys.stderr, "isatty", lambda: True)
+    assert main(["fit", "--robot", "puma560", "--points", "1024"]) == 0
+    assert "Ritz fit" in capsys.readouterr().err
+    assert main(["fit", "--robot", "puma560", "--points", "1024", "--quiet"]) == 0
+    assert capsys.readouterr().err == ""
