@@ -14,18 +14,13 @@ from scipy.linalg import LinAlgError, cho_factor, cho_solve
 from tqdm.auto import tqdm
 
 from ..inverses import RCOND, dynamically_consistent_frame, regular_mask
+from ..inverses.null_space import procrustes_rotation
 from ..robots import Manipulator
 from . import quadrature
 from .augmenting_map import AugmentingMap
 from .bases import Basis, make_basis
 from .exceptions import IllConditionedError
-from .functional import (
-    align,
-    approximation_error,
-    integrands,
-    rhs_operator,
-    ritz_matrices,
-)
+from .functional import approximation_error, integrands, ritz_matrices
 from .regions import Box
 
 #: condition number of Q above which c* is not trusted
@@ -157,11 +152,18 @@ def _invariant(basis, ing, nodes, weights, factor, c, Dphi=None):
     """
     Dphi = basis.jacobian(nodes[ing.regular]) if Dphi is None else Dphi
     Q = _factor_product(factor)
-
-    R_of = rhs_operator(basis, ing, nodes, weights, Dphi)
+    # every aligned frame is W R(q) (R = procrustes_rotation(Dh W), Dh W = c^T D phi W), so the
+    # steps need only G = D phi W (N, p, s): X^T = G^T c, and R(c) = int G R(q) m dq, both one
+    # matrix product over the nodes
+    G = Dphi @ ing.W
+    N, p, s = G.shape
+    Gt = np.ascontiguousarray(np.swapaxes(G, 1, 2)).reshape(N * s, p)  # rows (k, j): G[k, :, j]
+    wm = weights[ing.regular] * ing.m
+    A = np.ascontiguousarray(np.swapaxes(wm[:, None, None] * G, 0, 1)).reshape(p, N * s)
 
     def rhs(c):
-        return R_of(align(basis, ing, nodes, c, Dphi).W)
+        Rq = procrustes_rotation(np.swapaxes((Gt @ c).reshape(N, s, s), 1, 2))  # X = c^T G
+        return A @ Rq.reshape(N * s, s)
 
     def energy(c, R):  # E*(c) - tr D
         return float(np.sum(c * (Q @ c)) - 2 * np.sum(c * R))

@@ -111,10 +111,24 @@ def aligned_to(W: np.ndarray, Dh: np.ndarray) -> np.ndarray:
     X = Dh @ W
     if X.shape[-1] == 1:
         return W * np.where(X < 0, -1.0, 1.0)
+    return W @ procrustes_rotation(X)
+
+
+def procrustes_rotation(X: np.ndarray) -> np.ndarray:
+    """The orthogonal R (s x s) maximising tr(X R), for which X R is symmetric positive
+    semi-definite: R = V U^T from X = U Sigma V^T (closed form for s <= 2), ``(..., s, s)``.
+
+    >>> X = np.array([[0.0, 2.0], [1.0, 0.0]])
+    >>> XR = X @ procrustes_rotation(X)
+    >>> bool(np.allclose(XR, XR.T)), bool(np.all(np.linalg.eigvalsh(XR) >= 0))
+    (True, True)
+    """
+    if X.shape[-1] == 1:
+        return np.where(X < 0, -1.0, 1.0)
     if X.shape[-1] == 2:
-        return W @ np.ascontiguousarray(_T(_polar_2x2(X)))  # contiguous: a fast matmul
+        return np.ascontiguousarray(_T(_polar_2x2(X)))  # contiguous: fast matmuls after
     U, _, Vt = np.linalg.svd(X)
-    return W @ _T(Vt) @ _T(U)
+    return _T(Vt) @ _T(U)
 
 
 def _polar_2x2(X: np.ndarray) -> np.ndarray:

@@ -1,14 +1,27 @@
 """Speed of the URDF path on the Panda, measured in one run (the ``robots`` extra).
 
-Run: ``python -m ikgym.benchmarks.perf.urdf_speed``. Prints: ``terms`` on 10^4 configurations
-(pose and position tasks, beside the PUMA's and the 3R's), the Ritz fit on the Panda's scenario box
-until the coefficients are known to 1e-3 relative (the Sobol rule's error estimate), and the
-steps per second of Panda-v0 and Planar3R-v0, single and as a Gymnasium sync vector env of 8.
+Run: ``python -m ikgym.benchmarks.perf.urdf_speed [--out docs/results/urdf_speed.json]
+[--quick]``. Prints, from one run: the cost per configuration of the compiled kinematic tree
+(``robots.tree``: k, J, J'q', M, the bias) beside Pinocchio's ``computeAllTerms`` called in a loop
+(and the numpy path's ``terms``, which adds the frame quantities); single-env steps/s of
+Panda-v0, Panda-Dynamics-v0 and Puma560-Dynamics-v0 with the compiled step ("after") and the numpy
+path ("before", ``kernel="numpy"``) beside Acrobot-v1; ``terms`` on 10^4 configurations; the Ritz
+fit on the Panda's scenario box until the coefficients are known to 1e-3 relative; and the
+steps per second of Panda-v0 and Planar3R-v0 as a Gymnasium sync vector env of 8. ``--out``
+writes the figures as JSON with the command, commit, versions, machine and wall time.
 """
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
 import time
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -19,6 +32,11 @@ from ikgym.fitting import Box, fit
 from ikgym.robots import Puma560, panda, planar3r
 
 from .env_speed import single_rate
+
+#: the envs of issue 19's URDF/PUMA rows: (label, id, kwargs, steps per timed round)
+ENVS = (("Panda-v0 ej", "ikgym/Panda-v0", {}, 2000),
+        ("Panda-Dynamics-v0 ej", "ikgym/Panda-Dynamics-v0", {}, 500),
+        ("Puma560-Dynamics-v0 ej", "ikgym/Puma560-Dynamics-v0", {}, 2000))
 
 
 def best_of(f, repeats: int = 3) -> float:
@@ -80,17 +98,117 @@ def env_speed() -> dict:
     return out
 
 
-def main() -> None:
-    for k, v in terms_speed().items():
-        print(f"{k}: {v:.3f}")
-    for task in ("pose", "position"):
-        r = fit_to_relative(panda(task))
-        print(f"Ritz fit, Panda {task} (s = {panda(task).s}), box +-0.5 rad, to 1e-3 relative: "
-              f"{r['seconds']:.2f} s for the doubling sequence, final rule {r['points']} points "
-              f"({r['single_fit_seconds']:.2f} s), estimate {r['relative_estimate']:.1e}, "
-              f"E/D = {r['E/D']:.3f}")
-    for k, v in env_speed().items():
-        print(f"{k}: {v:.0f}")
+def kernel_speed(N: int = 10_000) -> dict:
+    """Microseconds per configuration of k, J, J'q', M and the bias: the compiled tree over a
+    batch (one call), Pinocchio's computeAllTerms in a Python loop (M, nle and the joint
+    Jacobians, no frame quantities), and the numpy path's ``terms`` (computeAllTerms plus the
+    frame's placement, Jacobian and classical acceleration, per configuration)."""
+    import pinocchio as pin
+
+    from ikgym.robots import ur5, xarm7
+    from ikgym.robots.tree import tree_terms
+
+    rng = np.random.default_rng(0)
+    out = {}
+    for name, robot in (("panda pose", panda()), ("panda position", panda("position")),
+                        ("xarm7 pose", xarm7()), ("ur5 position", ur5())):
+        lo, hi = robot.joint_limits
+        q, qd = rng.uniform(lo, hi, (N, robot.n)), rng.normal(size=(N, robot.n))
+        _, (P1, P2, _, _) = robot.compiled_model()
+        n, m = robot.n, robot.m
+        bufs = (np.empty((N, m)), np.empty((N, m, n)), np.empty((N, n, n)), np.empty((N, m)),
+                np.empty((N, n)))
+        tree_terms(q[:2], qd[:2], P1, P2, *(b[:2] for b in bufs))  # compile
+        model, data = robot._model, robot._model.createData()
+
+        def pinocchio_loop(model=model, data=data, q=q, qd=qd):
+            for k in range(N):
+                pin.computeAllTerms(model, data, q[k], qd[k])
+
+        per = 1e6 / N
+        out[name] = {
+            "compiled tree [us/config]": per * best_of(
+                lambda q=q, qd=qd, P1=P1, P2=P2, b=bufs: tree_terms(q, qd, P1, P2, *b)),
+            "pinocchio computeAllTerms loop [us/config]": per * best_of(pinocchio_loop),
+            "numpy path terms [us/config]": per * best_of(
+                lambda r=robot, q=q, qd=qd: r.terms(q, qd), repeats=1),
+        }
+    return out
+
+
+def env_rates(quick: bool = False) -> dict:
+    """Single-env steps/s, compiled ("after") and numpy ("before"), beside Acrobot-v1."""
+    scale = 0.2 if quick else 1.0
+    acrobot = single_rate("Acrobot-v1", int(5000 * scale))
+    out = {"Acrobot-v1 [steps/s]": acrobot}
+    for label, env_id, kwargs, steps in ENVS:
+        after = single_rate(env_id, max(20, int(steps * scale)), **kwargs)
+        before = single_rate(env_id, max(10, int(steps * scale / 20)), kernel="numpy", **kwargs)
+        out[label] = {"after [steps/s]": after, "before [steps/s]": before,
+                      "after vs Acrobot": after / acrobot, "before vs Acrobot": before / acrobot,
+                      "speed-up": after / before}
+    return out
+
+
+def manifest(command: str, seconds: float) -> dict:
+    """What a published result file records beside its figures."""
+    def pkg(name):
+        try:
+            return version(name)
+        except PackageNotFoundError:
+            return None
+
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parent, timeout=10).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    return {"command": command, "commit": commit, "seconds": round(seconds, 1),
+            "versions": {p: pkg(p) for p in ("ikgym", "numpy", "numba", "pin", "gymnasium")},
+            "machine": {"platform": platform.platform(), "processor": platform.machine(),
+                        "cpus": os.cpu_count(), "load_average": list(os.getloadavg())},
+            "python": platform.python_version()}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.perf.urdf_speed")
+    p.add_argument("--out", help="write the figures as JSON (e.g. docs/results/urdf_speed.json)")
+    p.add_argument("--quick", action="store_true", help="fewer steps; kernel and env figures only")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    results: dict = {"kernel": kernel_speed(2_000 if args.quick else 10_000)}
+    for name, figures in results["kernel"].items():
+        print(f"{name}: " + ", ".join(f"{k} {v:.2f}" for k, v in figures.items()))
+    results["envs"] = env_rates(args.quick)
+    print(f"Acrobot-v1: {results['envs']['Acrobot-v1 [steps/s]']:.0f} steps/s")
+    for label, *_ in ENVS:
+        r = results["envs"][label]
+        print(f"{label}: {r['after [steps/s]']:.0f} steps/s ({r['after vs Acrobot']:.3f}x "
+              f"Acrobot), numpy path {r['before [steps/s]']:.0f} ({r['before vs Acrobot']:.4f}x),"
+              f" {r['speed-up']:.0f}x faster")
+    if not args.quick:
+        results["terms on 1e4 [s]"] = terms_speed()
+        for k, v in results["terms on 1e4 [s]"].items():
+            print(f"{k}: {v:.3f}")
+        results["fits"] = {}
+        for task in ("pose", "position"):
+            r = fit_to_relative(panda(task))
+            results["fits"][f"panda {task}"] = r
+            print(f"Ritz fit, Panda {task} (s = {panda(task).s}), box +-0.5 rad, to 1e-3 "
+                  f"relative: {r['seconds']:.2f} s for the doubling sequence, final rule "
+                  f"{r['points']} points ({r['single_fit_seconds']:.2f} s), estimate "
+                  f"{r['relative_estimate']:.1e}, E/D = {r['E/D']:.3f}")
+        results["vector"] = env_speed()
+        for k, v in results["vector"].items():
+            print(f"{k}: {v:.0f}")
+    if args.out:
+        command = "python -m ikgym.benchmarks.perf.urdf_speed " + " ".join(
+            sys.argv[1:] if argv is None else argv)
+        doc = {"manifest": manifest(command.strip(), time.perf_counter() - t0),
+               "results": results}
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(doc, indent=1) + "\n")
+        print(f"wrote {args.out}")
 
 
 if __name__ == "__main__":
