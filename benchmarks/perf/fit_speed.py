@@ -1,0 +1,68 @@
+"""Wall time of every ``ikgym fit`` command the README shows, one subprocess each.
+
+Run: ``python -m ikgym.benchmarks.perf.fit_speed [--out docs/results/fit_speed.json]``. Per
+command: the process's wall time (import included), the fit's own time (``seconds`` of
+``--json``), the rule, points, the quadrature error and whether it converged; with
+``OPENBLAS_NUM_THREADS=1`` as well as without (on a loaded machine BLAS threads only wait).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+from .urdf_speed import manifest
+
+#: the README's fit commands (the 4R's --save dropped: no file is written)
+COMMANDS = (
+    ["fit"],
+    ["fit", "--robot", "puma560"],
+    ["fit", "--robot", "planar", "--lengths", "1,1,1,1", "--basis", "polynomial",
+     "--degree", "2"],
+    ["fit", "--robot", "panda", "--points", "8192"],
+)
+
+
+def run(args, single_thread: bool) -> dict:
+    env = dict(os.environ)
+    if single_thread:
+        env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
+    cmd = [sys.executable, "-m", "ikgym.benchmarks.cli", *args, "--json", "--quiet"]
+    t0 = time.perf_counter()
+    done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
+    wall = time.perf_counter() - t0
+    if done.returncode != 0:
+        return {"wall [s]": wall, "error": done.stderr.strip()[-300:]}
+    report = json.loads(done.stdout)
+    return {"wall [s]": wall, "fit [s]": report["seconds"], "rule": report["rule"],
+            "points": report["points"], "quadrature_error": report["quadrature_error"],
+            "converged": report["converged"]}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.perf.fit_speed")
+    p.add_argument("--out", help="write the figures as JSON (e.g. docs/results/fit_speed.json)")
+    args = p.parse_args(argv)
+    t0, results = time.perf_counter(), {}
+    for cmd in COMMANDS:
+        name = "ikgym " + " ".join(cmd)
+        results[name] = {"threads": run(cmd, False), "one BLAS thread": run(cmd, True)}
+        for label, r in results[name].items():
+            print(f"{name} [{label}]: " + ", ".join(f"{k} {v}" for k, v in r.items()))
+    if args.out:
+        command = "python -m ikgym.benchmarks.perf.fit_speed " + " ".join(
+            sys.argv[1:] if argv is None else argv)
+        doc = {"manifest": manifest(command.strip(), time.perf_counter() - t0),
+               "results": results}
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.out).write_text(json.dumps(doc, indent=1) + "\n")
+        print(f"wrote {args.out}")
+
+
+if __name__ == "__main__":
+    main()
