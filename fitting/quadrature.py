@@ -51,12 +51,12 @@ def duffy(box: Box, per_axis: int, axes: tuple[int, ...],
     w_grid = np.prod(np.stack([g.ravel() for g in np.meshgrid(*[wu] * d, indexing="ij")], -1),
                      -1) * grid[:, 0] ** (d - 1)  # Jacobian of the pyramid map: s^(d-1)
     lo, hi = np.asarray(box.lo), np.asarray(box.hi)
-    frac = np.empty((d, len(grid), d))  # pyramid i: coordinate i is s, the others s t_j
+    pyramids = np.empty((d, len(grid), d))  # pyramid i: coordinate i is s, the others s t_j
     for i in range(d):
         others = [j for j in range(d) if j != i]
-        frac[i][:, i] = grid[:, 0]
-        frac[i][:, others] = grid[:, :1] * grid[:, 1:]
-    frac = frac.reshape(-1, d)
+        pyramids[i][:, i] = grid[:, 0]
+        pyramids[i][:, others] = grid[:, :1] * grid[:, 1:]
+    frac = pyramids.reshape(-1, d)
     lo_a, hi_a, up = lo[list(axes)], hi[list(axes)], np.array(corner)
     face = np.where(up, hi_a - (hi_a - lo_a) * frac, lo_a + (hi_a - lo_a) * frac)
     w_face = np.tile(w_grid, d) * np.prod(hi_a - lo_a)

@@ -170,7 +170,8 @@ def _invariant(basis, ing, nodes, weights, factor, c, Dphi=None):
 
     x, R = c, rhs(c)
     e = energy(x, R)
-    X, F = [], []  # past iterates and residuals G(x) - x, flattened
+    X: list[np.ndarray] = []  # past iterates, flattened
+    F: list[np.ndarray] = []  # and their residuals Q^-1 R(x) - x
     for _ in range(MAX_ALIGN):
         g = cho_solve(factor, R)
         f = g - x

@@ -34,7 +34,7 @@ from ikgym.robots import Puma560, panda, planar3r
 from .env_speed import single_rate
 
 #: the envs of issue 19's URDF/PUMA rows: (label, id, kwargs, steps per timed round)
-ENVS = (("Panda-v0 ej", "ikgym/Panda-v0", {}, 2000),
+ENVS: tuple[tuple[str, str, dict, int], ...] = (("Panda-v0 ej", "ikgym/Panda-v0", {}, 2000),
         ("Panda-Dynamics-v0 ej", "ikgym/Panda-Dynamics-v0", {}, 500),
         ("Puma560-Dynamics-v0 ej", "ikgym/Puma560-Dynamics-v0", {}, 2000))
 
@@ -112,6 +112,7 @@ def kernel_speed(N: int = 10_000) -> dict:
     out = {}
     for name, robot in (("panda pose", panda()), ("panda position", panda("position")),
                         ("xarm7 pose", xarm7()), ("ur5 position", ur5())):
+        assert robot.joint_limits is not None  # URDF arms have limits
         lo, hi = robot.joint_limits
         q, qd = rng.uniform(lo, hi, (N, robot.n)), rng.normal(size=(N, robot.n))
         _, (P1, P2, _, _) = robot.compiled_model()
@@ -140,7 +141,7 @@ def env_rates(quick: bool = False) -> dict:
     """Single-env steps/s, compiled ("after") and numpy ("before"), beside Acrobot-v1."""
     scale = 0.2 if quick else 1.0
     acrobot = single_rate("Acrobot-v1", int(5000 * scale))
-    out = {"Acrobot-v1 [steps/s]": acrobot}
+    out: dict[str, float | dict] = {"Acrobot-v1 [steps/s]": acrobot}
     for label, env_id, kwargs, steps in ENVS:
         after = single_rate(env_id, max(20, int(steps * scale)), **kwargs)
         before = single_rate(env_id, max(10, int(steps * scale / 20)), kernel="numpy", **kwargs)
