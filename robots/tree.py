@@ -41,6 +41,8 @@ HEADER = 30
 W_R, W_P, W_Z, W_OM, W_AL, W_AC, W_F, W_N, W_MASS, W_H, W_I = (0, 9, 12, 15, 18, 21, 24, 27, 30,
                                                                 31, 34)
 WORK_COLUMNS = 43
+#: rows of 9 of the scratch array that holds the small vectors and matrices of one call
+SCRATCH_ROWS = 16
 
 
 def tree_parameters(model, frame_id: int, task: str, rows, R_ref) -> tuple[np.ndarray, np.ndarray]:
@@ -168,11 +170,11 @@ def jlog3(phi, th, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _jlog3_dot(phi, dphi, th, w, out):
+def _jlog3_dot(phi, dphi, th, w, out, tmp):
     """(d/dt J_log(phi)) w for phi' = dphi: [dphi] w / 2 + f ([dphi][phi] + [phi][dphi]) w
     + g (phi . dphi) [phi]^2 w, with g = f'(theta)/theta."""
     f, g = _f_terms(th)
-    a, b = np.empty(3), np.empty(3)
+    a, b = tmp[:3], tmp[3:6]
     _cross(dphi, w, out)
     for i in range(3):
         out[i] *= 0.5
@@ -192,15 +194,16 @@ def _jlog3_dot(phi, dphi, th, w, out):
 
 
 @njit(cache=True, error_model="numpy")
-def _kinematics(q, P2, Wk, rate):
+def _kinematics(q, P2, Wk, rate, S):
     """Link poses and world axes and, with ``rate`` (q'; length 0: none), omega, alpha and the
     origin's acceleration at q'' = 0 into the work rows Wk (n, WORK_COLUMNS). A root joint's
-    base acceleration is read from its own W_AC slot (the caller puts -g there)."""
+    base acceleration is read from its own W_AC slot (the caller puts -g there). S: scratch
+    rows (>= 5, 9)."""
     n = q.shape[0]
-    Rj, Rl = np.empty((3, 3)), np.empty((3, 3))
-    ax, zl, loc = np.empty(3), np.empty(3), np.empty(3)
-    om, al, ac, d, t1, t2 = (np.empty(3), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
-                             np.empty(3))
+    Rj, Rl = S[0].reshape((3, 3)), S[1].reshape((3, 3))
+    ax, zl, loc = S[2, :3], S[2, 3:6], S[2, 6:9]
+    om, al, ac = S[3, :3], S[3, 3:6], S[3, 6:9]
+    d, t1, t2 = S[4, :3], S[4, 3:6], S[4, 6:9]
     for i in range(n):
         r, w = P2[i], Wk[i]
         p = int(r[PARENT])
@@ -274,18 +277,20 @@ def _kinematics(q, P2, Wk, rate):
 def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
     n = q.shape[0]
     Wk = np.zeros((n, WORK_COLUMNS))
+    S = np.empty((SCRATCH_ROWS, 9))  # every small vector and 3 x 3 matrix below is a view
+    Jvw = np.zeros((6, n))
     if need_rates:
         for i in range(n):  # the base's acceleration -g (gravity in the bias, as RNEA does)
             if P2[i, PARENT] < 0:
                 for a in range(3):
                     Wk[i, W_AC + a] = -P1[F_GRAVITY + a]
-        _kinematics(q, P2, Wk, qd)
+        _kinematics(q, P2, Wk, qd, S)
     else:
-        _kinematics(q, P2, Wk, qd[:0])
+        _kinematics(q, P2, Wk, qd[:0], S)
     fj = int(P1[F_JOINT])
     wf = Wk[fj]
     # the frame: R_f = R_j Rfp, p_f = p_j + R_j tfp
-    Rf, pf = np.empty((3, 3)), np.empty(3)
+    Rf, pf = S[5].reshape((3, 3)), S[6, :3]
     for a in range(3):
         s = wf[W_P + a]
         for c in range(3):
@@ -297,10 +302,9 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
                 s += wf[W_R + 3 * a + c] * P1[F_ROT + 3 * c + b]
             Rf[a, b] = s
     # world Jacobian of the frame: revolute ancestors z x (p_f - p_j), z; prismatic z, 0
-    Jv, Jw = np.zeros((3, n)), np.zeros((3, n))
+    Jv, Jw = Jvw[:3], Jvw[3:]
     j = fj
-    t = np.empty(3)
-    d = np.empty(3)
+    t, d = S[6, 3:6], S[6, 6:9]
     while j >= 0:
         wj = Wk[j]
         if P2[j, TYPE] == 0.0:
@@ -315,7 +319,7 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
         j = int(P2[j, PARENT])
     pose = P1[F_POSE] != 0.0
     # classical acceleration of the frame's origin at q'' = 0 (gravity removed: -g base)
-    af = np.empty(3)
+    af = S[7, :3]
     if need_rates:
         for a in range(3):
             d[a] = pf[a] - wf[W_P + a]
@@ -334,16 +338,16 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
             if need_rates:
                 Jdq[k] = af[row]
     else:
-        Rr = np.empty((3, 3))  # R_rel = R_ref^T R_f
+        Rr = S[8].reshape((3, 3))  # R_rel = R_ref^T R_f
         for a in range(3):
             for b in range(3):
                 s = 0.0
                 for c in range(3):
                     s += P1[F_REF + 3 * c + a] * Rf[c, b]
                 Rr[a, b] = s
-        phi = np.empty(3)
+        phi = S[7, 3:6]
         th = log3(Rr, phi)
-        Jl = np.empty((3, 3))
+        Jl = S[9].reshape((3, 3))
         jlog3(phi, th, Jl)
         for a in range(3):
             y[a], y[3 + a] = pf[a], phi[a]
@@ -355,7 +359,7 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
             for a in range(3):
                 J[3 + a, c] = Jl[a, 0] * t[0] + Jl[a, 1] * t[1] + Jl[a, 2] * t[2]
         if need_rates:
-            wl, al, dphi, bend = np.empty(3), np.empty(3), np.empty(3), np.empty(3)
+            wl, al, dphi, bend = S[10, :3], S[10, 3:6], S[10, 6:9], S[11, :3]
             for a in range(3):
                 wl[a] = (Rf[0, a] * wf[W_OM] + Rf[1, a] * wf[W_OM + 1]
                          + Rf[2, a] * wf[W_OM + 2])
@@ -363,14 +367,14 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
                          + Rf[2, a] * wf[W_AL + 2])
             for a in range(3):
                 dphi[a] = Jl[a, 0] * wl[0] + Jl[a, 1] * wl[1] + Jl[a, 2] * wl[2]
-            _jlog3_dot(phi, dphi, th, wl, bend)
+            _jlog3_dot(phi, dphi, th, wl, bend, S[15])
             for a in range(3):
                 Jdq[a] = af[a]
                 Jdq[3 + a] = bend[a] + Jl[a, 0] * al[0] + Jl[a, 1] * al[1] + Jl[a, 2] * al[2]
     if not (need_M or need_rates):
         return
     # per link: world centre of mass c, world inertia I_w = R I R^T; composite (m, h, I^O)
-    Iw = np.empty((3, 3))
+    Iw = S[12].reshape((3, 3))
     for i in range(n):
         r, w = P2[i], Wk[i]
         m = r[MASS]
@@ -391,7 +395,7 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
                             + t[2] * w[W_R + 3 * b + 2])
         if need_rates:  # Newton-Euler: f = m a_c, n_c = I_w alpha + omega x I_w omega
             om, al = w[W_OM:W_OM + 3], w[W_AL:W_AL + 3]
-            rc, t2, ac = np.empty(3), np.empty(3), np.empty(3)
+            rc, t2, ac = S[11, 3:6], S[11, 6:9], S[13, :3]
             for a in range(3):
                 rc[a] = d[a] - w[W_P + a]
             _cross(al, rc, ac)
@@ -446,7 +450,7 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
     for i in range(n):
         for k in range(n):
             M[i, k] = 0.0
-    H, L, v = np.empty(3), np.empty(3), np.empty(3)
+    H, L, v = S[13, 3:6], S[13, 6:9], S[14, :3]
     for i in range(n):
         w = Wk[i]
         j = i

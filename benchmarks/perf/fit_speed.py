@@ -1,9 +1,10 @@
 """Wall time of every ``ikgym fit`` command the README shows, one subprocess each.
 
 Run: ``python -m ikgym.benchmarks.perf.fit_speed [--out docs/results/fit_speed.json]``. Per
-command: the process's wall time (import included), the fit's own time (``seconds`` of
-``--json``), the rule, points, the quadrature error and whether it converged; with
-``OPENBLAS_NUM_THREADS=1`` as well as without (on a loaded machine BLAS threads only wait).
+command: the process's wall and CPU time (import included; CPU time is what a loaded machine
+inflates least), the fit's own wall time (``seconds`` of ``--json``), the rule, points, the
+quadrature error and whether it converged; with ``OPENBLAS_NUM_THREADS=1`` as well as without
+(on a loaded machine BLAS threads only wait).
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import resource
 import subprocess
 import sys
 import time
@@ -33,15 +35,17 @@ def run(args, single_thread: bool) -> dict:
     if single_thread:
         env.update(OPENBLAS_NUM_THREADS="1", OMP_NUM_THREADS="1", MKL_NUM_THREADS="1")
     cmd = [sys.executable, "-m", "ikgym.benchmarks.cli", *args, "--json", "--quiet"]
-    t0 = time.perf_counter()
+    t0, used = time.perf_counter(), resource.getrusage(resource.RUSAGE_CHILDREN)
     done = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=1800)
     wall = time.perf_counter() - t0
+    after = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu = after.ru_utime + after.ru_stime - used.ru_utime - used.ru_stime
     if done.returncode != 0:
         return {"wall [s]": wall, "error": done.stderr.strip()[-300:]}
     report = json.loads(done.stdout)
-    return {"wall [s]": wall, "fit [s]": report["seconds"], "rule": report["rule"],
-            "points": report["points"], "quadrature_error": report["quadrature_error"],
-            "converged": report["converged"]}
+    return {"wall [s]": wall, "process cpu [s]": cpu, "fit [s]": report["seconds"],
+            "rule": report["rule"], "points": report["points"],
+            "quadrature_error": report["quadrature_error"], "converged": report["converged"]}
 
 
 def main(argv=None) -> None:
