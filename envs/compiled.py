@@ -1,11 +1,12 @@
 """The env steps compiled with numba: RK4, inverse, reward terms and observation of every row
-in one call (the equations of :class:`~ikgym.envs.core.KinematicCore` and, for planar arms,
-:class:`~ikgym.envs.core.DynamicCore`).
+in one call (the equations of :class:`~ikgym.envs.core.KinematicCore` and
+:class:`~ikgym.envs.core.DynamicCore`, analytic backend).
 
 Rows the kernel cannot finish cleanly (a vanishing pivot or a blown-up J#) come back flagged;
 the core then steps them through the numpy path, which gives the value or the reason. Robots
-with a ``compiled_model()`` (the planar arms, the PUMA) and the inverses pinv, dc, dls, ej with
-the linear basis and the pinv/dc blend run here; anything else runs in numpy.
+with a ``compiled_model()`` (the planar arms, the PUMA, the URDF arms' kinematic tree) and the
+inverses pinv, dc, dls, ej with the linear basis and the pinv/dc blend run here; anything else
+runs in numpy.
 """
 
 from __future__ import annotations

@@ -35,7 +35,8 @@ if TYPE_CHECKING:
 RESIDUAL_MODES = ("step", "episode")
 BACKENDS = ("analytic", "pymunk", "mujoco")
 RENDER_MODES = ("rgb_array", "human")
-#: "numba": the compiled step where it exists (kinematic envs, planar arms and the PUMA), else
+#: "numba": the compiled step where it exists (kinematic and analytic dynamic envs of the planar
+#: arms, the PUMA and the URDF arms), else
 #: numpy; "numpy": always the numpy/LAPACK path (the leaderboard's reference arithmetic)
 KERNELS = ("numba", "numpy")
 #: bound on the task-error and reference-rate entries of the observation (clipped to it)
