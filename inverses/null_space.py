@@ -126,15 +126,16 @@ def procrustes_rotation(X: np.ndarray) -> np.ndarray:
     if X.shape[-1] == 1:
         return np.where(X < 0, -1.0, 1.0)
     if X.shape[-1] == 2:
-        return np.ascontiguousarray(_T(_polar_2x2(X)))  # contiguous: fast matmuls after
+        return _polar_2x2(X, transpose=True)
     U, _, Vt = np.linalg.svd(X)
     return _T(Vt) @ _T(U)
 
 
-def _polar_2x2(X: np.ndarray) -> np.ndarray:
-    """U V^T of X = U Sigma V^T for 2 x 2 matrices, in closed form: the orthogonal R that
-    maximises tr(R^T X), the rotation (a + d, b - c; c - b, a + d) / r or the reflection
-    (a - d, b + c; b + c, d - a) / r', whichever has the larger norm r (= tr(R^T X))."""
+def _polar_2x2(X: np.ndarray, transpose: bool = False) -> np.ndarray:
+    """U V^T of X = U Sigma V^T for 2 x 2 matrices, in closed form (or its transpose V U^T,
+    contiguous): the orthogonal R that maximises tr(R^T X), the rotation (a + d, b - c;
+    c - b, a + d) / r or the reflection (a - d, b + c; b + c, d - a) / r', whichever has the
+    larger norm r (= tr(R^T X))."""
     a, b, c, d = X[..., 0, 0], X[..., 0, 1], X[..., 1, 0], X[..., 1, 1]
     p, q = a + d, c - b  # rotation by atan2(q, p)
     u, v = a - d, b + c  # reflection
@@ -144,8 +145,9 @@ def _polar_2x2(X: np.ndarray) -> np.ndarray:
         cs, sn = np.where(rot, p / r, u / r_), np.where(rot, q / r, v / r_)
     cs, sn = np.where(np.isfinite(cs), cs, 1.0), np.where(np.isfinite(sn), sn, 0.0)  # X = 0
     out = np.empty(X.shape)
-    out[..., 0, 0], out[..., 1, 0] = cs, sn
-    out[..., 0, 1], out[..., 1, 1] = np.where(rot, -sn, sn), np.where(rot, cs, -cs)
+    lower, upper = (1, 0) if not transpose else (0, 1)
+    out[..., 0, 0], out[..., lower, upper] = cs, sn
+    out[..., upper, lower], out[..., 1, 1] = np.where(rot, -sn, sn), np.where(rot, cs, -cs)
     return out
 
 

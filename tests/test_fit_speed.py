@@ -24,6 +24,7 @@ def test_closed_form_polar_factor_equals_the_svd_one(entries):
     X = np.array(entries).reshape(2, 2)
     U, sv, Vt = np.linalg.svd(X)
     R = _polar_2x2(X[None])[0]
+    np.testing.assert_array_equal(_polar_2x2(X[None], transpose=True)[0], R.T)
     np.testing.assert_allclose(R @ R.T, np.eye(2), atol=1e-12)
     # the maximiser of tr(R^T X) over O(2): its value is the nuclear norm
     assert np.trace(R.T @ X) == pytest.approx(sv.sum(), rel=1e-12, abs=1e-12)
