@@ -138,16 +138,28 @@ def kernel_speed(N: int = 10_000) -> dict:
 
 
 def env_rates(quick: bool = False) -> dict:
-    """Single-env steps/s, compiled ("after") and numpy ("before"), beside Acrobot-v1."""
+    """Single-env steps/s, compiled ("after") and numpy ("before"), each beside Acrobot-v1
+    measured just before and just after it (the ratio is to their mean: on a shared machine
+    the load moves between measurements)."""
     scale = 0.2 if quick else 1.0
-    acrobot = single_rate("Acrobot-v1", int(5000 * scale))
-    out: dict[str, float | dict] = {"Acrobot-v1 [steps/s]": acrobot}
+
+    def acrobot():
+        return single_rate("Acrobot-v1", int(5000 * scale))
+
+    out: dict[str, float | dict] = {}
+    rates = [acrobot()]
     for label, env_id, kwargs, steps in ENVS:
         after = single_rate(env_id, max(20, int(steps * scale)), **kwargs)
+        rates.append(acrobot())
         before = single_rate(env_id, max(10, int(steps * scale / 20)), kernel="numpy", **kwargs)
+        rates.append(acrobot())
+        ref_after, ref_before = (rates[-3] + rates[-2]) / 2, (rates[-2] + rates[-1]) / 2
         out[label] = {"after [steps/s]": after, "before [steps/s]": before,
-                      "after vs Acrobot": after / acrobot, "before vs Acrobot": before / acrobot,
-                      "speed-up": after / before}
+                      "Acrobot-v1 beside after [steps/s]": ref_after,
+                      "Acrobot-v1 beside before [steps/s]": ref_before,
+                      "after vs Acrobot": after / ref_after,
+                      "before vs Acrobot": before / ref_before, "speed-up": after / before}
+    out["Acrobot-v1 [steps/s]"] = float(np.median(rates))
     return out
 
 
@@ -181,7 +193,7 @@ def main(argv=None) -> None:
     for name, figures in results["kernel"].items():
         print(f"{name}: " + ", ".join(f"{k} {v:.2f}" for k, v in figures.items()))
     results["envs"] = env_rates(args.quick)
-    print(f"Acrobot-v1: {results['envs']['Acrobot-v1 [steps/s]']:.0f} steps/s")
+    print(f"Acrobot-v1: {results['envs']['Acrobot-v1 [steps/s]']:.0f} steps/s (median)")
     for label, *_ in ENVS:
         r = results["envs"][label]
         print(f"{label}: {r['after [steps/s]']:.0f} steps/s ({r['after vs Acrobot']:.3f}x "
