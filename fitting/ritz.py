@@ -236,20 +236,23 @@ def within_limits(robot: Manipulator, region: Box) -> None:
 
 #: sigma_min / sigma_max of J below which a probe of :func:`singular_edge` counts as singular
 EDGE_RCOND = 1e-6
+#: most joints of a singular face :func:`singular_edge` looks for (the probes grow like
+#: C(n, d) 2^d; the automatic rule uses Duffy for n <= 4 only, where d <= 3 is all there is)
+MAX_FACE = 3
 
 
 def singular_edge(robot: Manipulator, region: Box):
     """A face of the box on which J is singular: ((a, b, ...), (upper_a, upper_b, ...)) or None.
 
-    Probes every set of d = 2, ..., n - 1 joints at each corner of their face (smallest sets
-    first), with the other joints at a few Sobol points: the face counts when sigma_min /
-    sigma_max < ``EDGE_RCOND`` (1e-6) at all of them (the 3R's q2 = q3 = 0 on (0, pi/2)^3, and
-    the planar 4R's q2 = q3 = q4 = 0: all links aligned, whatever q1).
+    Probes every set of d = 2, ..., min(n - 1, :data:`MAX_FACE`) joints at each corner of their
+    face (smallest sets first), with the other joints at a few Sobol points: the face counts
+    when sigma_min / sigma_max < ``EDGE_RCOND`` (1e-6) at all of them (the 3R's q2 = q3 = 0 on
+    (0, pi/2)^3, and the planar 4R's q2 = q3 = q4 = 0: all links aligned, whatever q1).
     """
     n = robot.n
     lo, hi = np.asarray(region.lo), np.asarray(region.hi)
     probe = quadrature.sobol(region, 8, seed=2)[0]
-    for d in range(2, n):
+    for d in range(2, min(n - 1, MAX_FACE) + 1):
         for axes in itertools.combinations(range(n), d):
             for corner in itertools.product((False, True), repeat=d):
                 q = probe.copy()

@@ -102,3 +102,17 @@ def test_fit_progress_bar_on_a_terminal_only(capsys, monkeypatch):
     assert "Ritz fit" in capsys.readouterr().err
     assert main(["fit", "--robot", "puma560", "--points", "1024", "--quiet"]) == 0
     assert capsys.readouterr().err == ""
+
+
+def test_the_face_search_is_bounded_for_long_arms(monkeypatch):
+    """A 12-link arm with rule="duffy": faces of at most MAX_FACE joints are probed (the
+    q2 = ... = q12 = 0 line has 11), so the search ends with a clear refusal after
+    C(12, 2) 4 + C(12, 3) 8 = 2024 probes, not ~3^12."""
+    arm = PlanarArm(np.ones(12), np.ones(12))
+    calls = []
+    jacobian = arm.jacobian
+    monkeypatch.setattr(arm, "jacobian", lambda q: calls.append(1) or jacobian(q))
+    assert ritz.singular_edge(arm, Box.cube(12)) is None
+    assert len(calls) == 2024
+    with pytest.raises(ValueError, match="none here"):
+        fit(arm, rule="duffy", points=2**12)
