@@ -80,10 +80,26 @@ def test_tree_equals_pinocchio(name, data):
           - pin.nonLinearEffects(model, pdata, q, qd)
           + pin.computeGeneralizedGravity(model, pdata, q), 0 * bias, name="C q'")
     ref = robot.terms(q, qd)  # the numpy path (Pinocchio's frame algorithms)
+    if robot.task == "pose" and _near_pi(robot, q):
+        # Pinocchio's log3 loses digits within ~1e-2 of pi (3e-12 at pi - 7e-3, where exp3 of
+        # the kernel's phi gives R back to 4e-16): check phi by exp3, the rows by differences
+        close(y[:3], ref.y[:3], name="position")
+        close(J[:3], ref.J[:3], name="position rows of J")
+        close(pin.exp3(y[3:]), robot._R_ref.T @ robot._placement(q).rotation, name="exp3(phi)")
+        h, e = 1e-6, np.random.default_rng(0).normal(size=robot.n)
+        fd = compiled_terms(robot, q + h * e, qd)[0][0] - compiled_terms(robot, q - h * e, qd)[0][0]
+        close(J @ e, fd / (2 * h), tol=1e-6, name="J e")
+        return
     close(y, ref.y, name="y")
     close(J, ref.J, name="J")
     if robot.task == "position":  # the pose rows' J'q' are checked by differences below
         close(Jdq, ref.Jdot_qd, name="J'q'")
+
+
+def _near_pi(robot, q, margin=0.1) -> bool:
+    """Whether the pose task's relative rotation at q is within ``margin`` of pi."""
+    Rrel = robot._R_ref.T @ robot._placement(q).rotation
+    return robot._angle(Rrel) > np.pi - margin
 
 
 def jdot_by_differences(robot, q, qd, h=1e-4):
@@ -101,8 +117,7 @@ def jdot_by_differences(robot, q, qd, h=1e-4):
 def test_jdot_is_the_derivative_of_j(name, data):
     robot = arm(name)
     q, qd = draw(robot, data)
-    Rrel = robot._R_ref.T @ robot._placement(q).rotation if robot.task == "pose" else None
-    if Rrel is not None and robot._angle(Rrel) > np.pi - 0.1:
+    if robot.task == "pose" and _near_pi(robot, q):
         return  # log3 is not smooth at pi
     Jdq = compiled_terms(robot, q, qd)[3][0]
     close(Jdq, jdot_by_differences(robot, q, qd), tol=1e-7, name="J'q'")
@@ -140,3 +155,18 @@ def test_log3_inverts_the_exponential(axis, angle):
         close(out, phi, tol=1e-10, name="log3")
     else:  # at pi, phi and -phi are the same rotation
         close(pin.exp3(out), pin.exp3(phi), tol=1e-10, name="exp3(log3)")
+
+
+def test_pose_near_pi_is_exact():
+    """The Panda at a relative rotation of pi - 7.4e-3 rad (found by hypothesis): the kernel's
+    phi gives R_rel back through exp3 to 1e-15; Pinocchio's log3 is 3e-12 off there."""
+    robot = arm("panda pose")
+    lo, hi = robot.joint_limits
+    q = lo + np.array([0.0, 0.78125, 0.77734375, 0.8046875, 0.158203125, 0.0546875,
+                       0.6875]) * (hi - lo)
+    Rrel = robot._R_ref.T @ robot._placement(q).rotation
+    phi = np.empty(3)
+    assert np.pi - 1e-2 < log3(Rrel, phi) < np.pi
+    close(pin.exp3(phi), Rrel, tol=1e-15, name="exp3(phi)")
+    close(phi, pin.log3(Rrel), tol=1e-11, name="phi vs Pinocchio")
+    close(compiled_terms(robot, q, np.zeros(robot.n))[0][0][3:], phi, tol=1e-15, name="y")
