@@ -111,8 +111,44 @@ def aligned_to(W: np.ndarray, Dh: np.ndarray) -> np.ndarray:
     X = Dh @ W
     if X.shape[-1] == 1:
         return W * np.where(X < 0, -1.0, 1.0)
+    return W @ procrustes_rotation(X)
+
+
+def procrustes_rotation(X: np.ndarray) -> np.ndarray:
+    """The orthogonal R (s x s) maximising tr(X R), for which X R is symmetric positive
+    semi-definite: R = V U^T from X = U Sigma V^T (closed form for s <= 2), ``(..., s, s)``.
+
+    >>> X = np.array([[0.0, 2.0], [1.0, 0.0]])
+    >>> XR = X @ procrustes_rotation(X)
+    >>> bool(np.allclose(XR, XR.T)), bool(np.all(np.linalg.eigvalsh(XR) >= 0))
+    (True, True)
+    """
+    if X.shape[-1] == 1:
+        return np.where(X < 0, -1.0, 1.0)
+    if X.shape[-1] == 2:
+        return _polar_2x2(X, transpose=True)
     U, _, Vt = np.linalg.svd(X)
-    return W @ _T(Vt) @ _T(U)
+    return _T(Vt) @ _T(U)
+
+
+def _polar_2x2(X: np.ndarray, transpose: bool = False) -> np.ndarray:
+    """U V^T of X = U Sigma V^T for 2 x 2 matrices, in closed form (or its transpose V U^T,
+    contiguous): the orthogonal R that maximises tr(R^T X), the rotation (a + d, b - c;
+    c - b, a + d) / r or the reflection (a - d, b + c; b + c, d - a) / r', whichever has the
+    larger norm r (= tr(R^T X))."""
+    a, b, c, d = X[..., 0, 0], X[..., 0, 1], X[..., 1, 0], X[..., 1, 1]
+    p, q = a + d, c - b  # rotation by atan2(q, p)
+    u, v = a - d, b + c  # reflection
+    r, r_ = np.hypot(p, q), np.hypot(u, v)
+    rot = r >= r_
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cs, sn = np.where(rot, p / r, u / r_), np.where(rot, q / r, v / r_)
+    cs, sn = np.where(np.isfinite(cs), cs, 1.0), np.where(np.isfinite(sn), sn, 0.0)  # X = 0
+    out = np.empty(X.shape)
+    lower, upper = (1, 0) if not transpose else (0, 1)
+    out[..., 0, 0], out[..., lower, upper] = cs, sn
+    out[..., upper, lower], out[..., 1, 1] = np.where(rot, -sn, sn), np.where(rot, cs, -cs)
+    return out
 
 
 def null_space_basis(J, M, rcond: float = RCOND, orientation: str = "continuous",
