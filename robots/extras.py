@@ -9,6 +9,7 @@ EXTRAS = {
     "rl": "stable-baselines3 and torch",
     "robots": "pin (Pinocchio), example-robot-data and mujoco",
     "scale": "ray and optuna",
+    "peers": "mink, pin-pink, qpsolvers and daqp",
 }
 
 

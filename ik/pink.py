@@ -1,0 +1,121 @@
+"""The Ritz map as a task for pink (Pinocchio differential IK; the ``peers`` extra), and pink's
+arm-example IK as a :class:`~ikgym.ik.peers.PeerIK`.
+
+>>> from ikgym.fitting import AugmentingMap, Linear
+>>> h = AugmentingMap(Linear(3), [0.485, -0.064, 0.107])
+>>> AugmentingMapTask(h, q0=[0.3, 0.4, 0.5], cost=1.0)
+AugmentingMapTask(s=1, cost=[1.0], gain=1.0)
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..fitting import AugmentingMap
+from ..robots import require_extra
+from .peers import SETTINGS, PeerFailure, PeerIK
+
+pink = require_extra("peers", "pink", "pinocchio", "qpsolvers", "daqp")
+import pinocchio as pin  # noqa: E402  (after the one-line message for a missing extra)
+from pink.tasks import DampingTask, FrameTask, PostureTask, Task  # noqa: E402
+
+
+class AugmentingMapTask(Task):
+    """h(q) - h(q0) = 0, the fitted augmenting kinematics held at its start value:
+
+    .. math:: e(q) = h(q) - h(q_0), \\qquad J(q) = Dh(q) = c^T D\\phi(q),
+
+    in pink's task interface (QP cost 1/2 |Dh Delta q + gain e|^2 weighted by ``cost``, one
+    entry or s); give it to ``pink.solve_ik(..., constraints=[task])`` to hold it exactly,
+    the extended Jacobian's condition with pink's limits still on. The Pinocchio model's q must
+    be the map's q (one coordinate per joint, in the map's order).
+    """
+
+    def __init__(self, ritz_map: AugmentingMap, q0, cost=1.0, gain: float = 1.0,
+                 lm_damping: float = 0.0):
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (ritz_map.n,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"q0 must be {ritz_map.n} finite joint angles, got "
+                             f"{np.ravel(q0).tolist()}")
+        weights = np.broadcast_to(np.asarray(cost, dtype=float), (ritz_map.s,)).copy()
+        if not np.all(np.isfinite(weights) & (weights >= 0)):
+            raise ValueError(f"cost must be finite and >= 0 (one value or s = {ritz_map.s}), "
+                             f"got {cost!r}")
+        super().__init__(cost=weights, gain=gain, lm_damping=lm_damping)
+        self.map, self.h0 = ritz_map, ritz_map.h(q0)
+
+    def _q(self, configuration) -> np.ndarray:
+        q = configuration.q
+        if q.shape != (self.map.n,):
+            raise ValueError(f"the configuration has {q.size} coordinates; the map is for "
+                             f"n = {self.map.n}")
+        return q
+
+    def compute_error(self, configuration) -> np.ndarray:
+        """e(q) = h(q) - h(q0), shape (s,)."""
+        return self.map.h(self._q(configuration)) - self.h0
+
+    def compute_jacobian(self, configuration) -> np.ndarray:
+        """Dh(q), shape (s, n)."""
+        return self.map.Dh(self._q(configuration))
+
+    def __repr__(self) -> str:
+        cost = np.asarray(self.cost).tolist()
+        return f"AugmentingMapTask(s={self.map.s}, cost={cost}, gain={self.gain})"
+
+
+def pinocchio_model(arm):
+    """The arm's Pinocchio model as read from its URDF, locked joints removed at their values."""
+    model = pin.buildModelFromUrdf(arm.urdf)
+    if arm.locked_joints:
+        q = pin.neutral(model)
+        ids = [model.getJointId(name) for name in arm.locked_joints]
+        for j, value in zip(ids, arm.locked_values, strict=True):
+            q[model.joints[j].idx_q] = value
+        model = pin.buildReducedModel(model, ids, q)
+    return model
+
+
+class PinkIK(PeerIK):
+    """pink's differential IK (``pink.solve_ik``) with the settings of its ``arm_panda.py``
+    example (:data:`ikgym.ik.peers.SETTINGS`)."""
+
+    library = "pink"
+
+    def _build(self, q_ref, q0, ritz_cost) -> None:
+        twin, cfg = self.twin, SETTINGS["pink"]
+        model = pinocchio_model(twin)
+        if tuple(model.names[1:]) != twin.joint_names:
+            raise ValueError(f"Pinocchio's joints {tuple(model.names[1:])} differ from "
+                             f"{twin.joint_names}")
+        self.model = model
+        start = q_ref if q_ref is not None else q0
+        self.configuration = pink.Configuration(model, model.createData(), start)
+        self.frame = FrameTask(twin.ee_frame, position_cost=self.position_cost(),
+                               orientation_cost=self.orientation_cost(),
+                               lm_damping=cfg["lm_damping"])
+        self.tasks: list = [self.frame]
+        self.constraints: list = []
+        if self.ritz_map is None:
+            self.posture = PostureTask(cost=cfg["posture_cost"])
+            self.posture.set_target(q_ref)
+            self.tasks += [self.posture, DampingTask(cost=cfg["damping_task_cost"])]
+        else:
+            task = AugmentingMapTask(self.ritz_map, q0, cost=ritz_cost)
+            (self.constraints if self.as_constraint else self.tasks).append(task)
+
+    def _frame_pose(self, q):
+        self.configuration.update(q)
+        T = self.configuration.get_transform_frame_to_world(self.twin.ee_frame)
+        return T.translation.copy(), T.rotation.copy()
+
+    def _solve(self, q, p, R):
+        self.configuration.update(q)
+        self.frame.set_target(pin.SE3(R, p))
+        cfg = SETTINGS["pink"]
+        try:
+            return pink.solve_ik(self.configuration, self.tasks, self.dt, solver=cfg["solver"],
+                                 damping=cfg["damping"], constraints=self.constraints or None)
+        except pink.exceptions.NoSolutionFound as err:
+            raise PeerFailure(f"pink: the QP has no solution at q = "
+                              f"{np.round(q, 6).tolist()} ({err})") from None
