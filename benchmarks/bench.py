@@ -15,6 +15,7 @@ from ..robots import make_robot, positive_int
 from . import leaderboard, plots
 from .executors import make_executor
 from .methods import BASELINES, Method
+from .peers import PEERS, PeerMethod, run_peer
 from .pool import check_workers, deferred_sigint
 from .rl.agents import AgentMethod, scan
 from .scenarios import run_scenario, scenarios_for
@@ -41,7 +42,7 @@ def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> 
     name for two robots are two methods, each scored on its own robot). Folders that are not
     complete agents are recorded in ``skipped`` ({folder: reason}), or warned about.
     """
-    available = list(BASELINES.values())
+    available = list(BASELINES.values()) + list(PEERS.values())
     if agents_dir is not None:
         if skipped is None:
             from .rl.agents import discover
@@ -72,7 +73,8 @@ def _run_units(units, maps, quick, cycles, seed, workers, progress, executor="lo
     results, failed = {}, {}
     pool = make_executor(executor, workers, address)
     try:
-        futures = {pool.submit(run_scenario, s, r, m, maps[(r, m.name)], quick, cycles, seed):
+        futures = {pool.submit(run_peer if isinstance(m, PeerMethod) else run_scenario, s, r, m,
+                               maps[(r, m.name)], quick, cycles, seed):
                    (s, r, m) for s, r, m in units}
         for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
                         disable=not progress):
@@ -164,7 +166,8 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
     t0 = time.perf_counter()
     tol = 1e-3 if quick else 1e-4
     maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
-    units = [(s, r, m) for r, m in units for s in scenarios_for(r)]
+    units = [(s, r, m) for r, m in units for s in scenarios_for(r)
+             if s in getattr(m, "scenarios", (s,))]
     results, failed = _run_units(units, maps, quick, cycles, seed, workers, progress,
                                  executor, address)
     skipped.update(failed)
