@@ -141,7 +141,8 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     skipped: dict[str, str] = {}
     chosen = select_methods(method_names, agents_dir, skipped)
     robots = ("planar3r", "puma560") if robot == "all" else (robot,)
-    units = [(r, m) for r in robots for m in chosen if m.robot in (None, r)]
+    units = [(r, m) for r in robots for m in chosen
+             if m.robot in (None, r) and r in getattr(m, "robots", (r,))]
     if not units:
         raise ValueError(f"no method to run on {', '.join(robots)}: "
                          f"{', '.join(m.name for m in chosen)} "

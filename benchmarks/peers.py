@@ -9,7 +9,8 @@ error |k(q) - y_d(t)| after the step; the leakage delta of the solver's effectiv
 probed at the state the step starts from (:meth:`ikgym.ik.peers.PeerIK.right_inverse`). A run the
 solver cannot finish (QP infeasible, a robot it cannot load, the extra missing) is a row with
 ``<scenario>_failed`` saying why; ``<scenario>_limits_kept`` says whether every joint stayed in
-its limits.
+its limits; ``cycle_end_task_error`` is |k(q) - y_d| at the end of the K cycles (with h held
+exactly, the ``+ritz`` rows' drift is J^E# of it: task lag, not null-space drift).
 """
 
 from __future__ import annotations
@@ -26,8 +27,9 @@ from ..robots import MissingExtra, make_robot
 from .methods import Method
 from .scenarios import Trace, metrics
 
-#: the scenarios the peers run (the kinematic ones)
+#: the scenarios the peers run (the kinematic ones) and the bench's robots they load
 PEER_SCENARIOS = ("ik", "cycle")
+PEER_ROBOTS = ("planar3r", "panda")
 #: joint-limit tolerance [rad] of ``limits_kept`` (the QP keeps q inside up to its precision)
 LIMIT_TOL = 1e-9
 
@@ -35,10 +37,13 @@ LIMIT_TOL = 1e-9
 @dataclass(frozen=True)
 class PeerMethod(Method):
     """A peer library's IK (``library``: "mink" or "pink"); ``inverse="ej"`` with a basis: the
-    Ritz map (the ``ej-ritz`` fit) as an equality constraint instead of the posture task."""
+    Ritz map (the ``ej-ritz`` fit) as an equality constraint instead of the posture task. It runs
+    on ``robots`` (not the PUMA, whose task is no frame task: :func:`ikgym.ik.peers.urdf_twin`)
+    and the kinematic ``scenarios``."""
 
     library: str = "mink"
     scenarios: tuple = PEER_SCENARIOS
+    robots: tuple = PEER_ROBOTS
 
 
 PEERS = {
@@ -55,12 +60,14 @@ PEERS = {
 def peer_solver(library: str, robot, dt: float, q0, ritz_map):
     """The library's :class:`~ikgym.ik.peers.PeerIK` (MissingExtra names the peers extra)."""
     if library == "mink":
-        from ..ik.mink import MinkIK as Solver
-    elif library == "pink":
-        from ..ik.pink import PinkIK as Solver
-    else:
-        raise ValueError(f"unknown peer library {library!r}; choose mink or pink")
-    return Solver(robot, dt, q0=q0, ritz_map=ritz_map)
+        from ..ik.mink import MinkIK
+
+        return MinkIK(robot, dt, q0=q0, ritz_map=ritz_map)
+    if library == "pink":
+        from ..ik.pink import PinkIK
+
+        return PinkIK(robot, dt, q0=q0, ritz_map=ritz_map)
+    raise ValueError(f"unknown peer library {library!r}; choose mink or pink")
 
 
 def _scenario(scenario: str, robot, cycles: int):
@@ -97,7 +104,10 @@ def rollout_peer(scenario: str, robot, method: PeerMethod, ritz_map, cycles: int
             q = q + solver.velocity(q, y_d) * dt
             err = float(np.linalg.norm(robot.forward(q) - y_d))
             reward -= (weights.w_error * err**2 + weights.w_leakage * delta) * dt
-            qs.append(q), ts.append(t), errors.append(err), deltas.append(delta)
+            qs.append(q)
+            ts.append(t)
+            errors.append(err)
+            deltas.append(delta)
             if ref.legs > 1 and round(t / ref.segment_time, 9) % legs_per_cycle == 0:
                 closures.append(float(np.linalg.norm(q - cycle_start)))
                 reward -= weights.w_closure * closures[-1] ** 2
@@ -122,6 +132,8 @@ def run_peer(scenario: str, robot: str, method: PeerMethod, ritz_map, quick: boo
     arm = make_robot(robot)
     trace, failure, kept = rollout_peer(scenario, arm, method, ritz_map, cycles)
     out = metrics(scenario, trace) if trace.t.size > 1 else {}
+    if scenario == "cycle" and trace.t.size > 1:  # the part of the drift that is task lag
+        out["cycle_end_task_error"] = float(trace.task_error[-1])
     if kept is not None:
         out[f"{scenario}_limits_kept"] = kept
     if failure:

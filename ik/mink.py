@@ -17,8 +17,9 @@ from ..robots import require_extra
 from ..robots.urdf import without_geometry
 from .peers import SETTINGS, PeerFailure, PeerIK
 
-mink = require_extra("peers", "mink", "mujoco", "daqp")
-import mujoco  # noqa: E402  (after the one-line message for a missing extra)
+require_extra("peers", "mink", "mujoco", "daqp")
+import mink  # noqa: E402  (after the one-line message for a missing extra)
+import mujoco  # noqa: E402
 
 
 class AugmentingMapTask(mink.Task):

@@ -28,6 +28,7 @@ import tempfile
 from abc import ABC, abstractmethod
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from scipy.spatial.transform import Rotation
@@ -38,7 +39,7 @@ from ..robots.urdf import planar_urdf
 
 #: what each library's documented arm example sets (frame task lm_damping, posture cost, the
 #: solver's Tikhonov damping, a damping task), with daqp as the QP solver of both
-SETTINGS = {
+SETTINGS: dict[str, dict[str, Any]] = {
     "mink": {"position_cost": 1.0, "orientation_cost": 1.0, "lm_damping": 1.0,
              "posture_cost": 1e-2, "damping": 1e-3, "solver": "daqp",
              "limits": "ConfigurationLimit (mink's default)"},
@@ -138,8 +139,8 @@ class PeerIK(ABC):
         return cost
 
     def orientation_cost(self) -> np.ndarray:
-        return np.full(3, SETTINGS[self.library]["orientation_cost"]
-                       if self.twin.task == "pose" else 0.0)
+        cost = SETTINGS[self.library]["orientation_cost"]
+        return np.full(3, cost if self.twin.task == "pose" else 0.0)
 
     def frame_target(self, y_d, q) -> tuple[np.ndarray, np.ndarray]:
         """The frame's target (position, rotation) for the task coordinates ``y_d``: position

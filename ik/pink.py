@@ -15,8 +15,9 @@ from ..fitting import AugmentingMap
 from ..robots import require_extra
 from .peers import SETTINGS, PeerFailure, PeerIK
 
-pink = require_extra("peers", "pink", "pinocchio", "qpsolvers", "daqp")
-import pinocchio as pin  # noqa: E402  (after the one-line message for a missing extra)
+require_extra("peers", "pink", "pinocchio", "qpsolvers", "daqp")
+import pink  # noqa: E402  (after the one-line message for a missing extra)
+import pinocchio as pin  # noqa: E402
 from pink.tasks import DampingTask, FrameTask, PostureTask, Task  # noqa: E402
 
 
