@@ -1,0 +1,88 @@
+"""The peers (mink, pink and their +ritz variants) as bench methods: their rows, their failures,
+the joint limits, and the missing extra."""
+
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import pytest
+
+from ikgym.benchmarks.bench import bench, select_methods
+from ikgym.benchmarks.methods import BASELINES
+from ikgym.benchmarks.peers import PEERS, rollout_peer, run_peer
+from ikgym.robots import make_robot
+
+pytest.importorskip("pinocchio")
+pytest.importorskip("mink")
+pytest.importorskip("pink")
+
+
+@pytest.fixture(scope="module")
+def ritz_3r():
+    return BASELINES["ej-ritz"].ritz_map(make_robot("planar3r"), 1e-3)
+
+
+def test_peers_are_methods_of_the_bench():
+    names = {m.name for m in select_methods()}
+    assert {"mink", "pink", "mink+ritz", "pink+ritz"} <= names
+
+
+@pytest.mark.parametrize("name", ["mink", "pink", "mink+ritz", "pink+ritz"])
+def test_cycle_row(name, ritz_3r):
+    """K = 1 cycle on the 3R: a full row, limits kept; with the map as a constraint h(q) stays
+    at h(q0) and the end offset is J^E# of the end's task error (no null-space drift)."""
+    method = PEERS[name]
+    ritz = ritz_3r if method.inverse == "ej" else None
+    out, trace = run_peer("cycle", "planar3r", method, ritz, True, 1, 0)
+    assert out["cycles_completed"] == 1 and out["cycle_limits_kept"] is True
+    assert "cycle_failed" not in out
+    assert out["cycle_tracking_max"] < 5e-3
+    assert out["cycle_leakage_mean"] > 0
+    if ritz is not None:
+        robot = make_robot("planar3r")
+        q0, q1 = trace.q[0], trace.q[-1]
+        np.testing.assert_allclose(ritz.h(trace.q), ritz.h(q0[None]).repeat(len(trace.q), 0),
+                                   atol=1e-12)
+        lag = ritz.inverse(robot.jacobian(q1), q1) @ (robot.forward(q1) - robot.forward(q0))
+        np.testing.assert_allclose(q1 - q0, lag, rtol=1e-2, atol=1e-9)
+        assert out["repeatability_drift_K"] < 1e-3
+
+
+def test_a_failing_solver_is_a_row_with_its_failure(monkeypatch, ritz_3r):
+    from ikgym.ik.peers import PeerFailure, PeerIK
+
+    calls = {"n": 0}
+    velocity = PeerIK.velocity
+
+    def failing(self, q, y_d):
+        calls["n"] += 1
+        if calls["n"] > 40:
+            raise PeerFailure("pink: the QP has no solution (test)")
+        return velocity(self, q, y_d)
+
+    monkeypatch.setattr(PeerIK, "velocity", failing)
+    out, trace = run_peer("ik", "planar3r", PEERS["pink"], None, True, 1, 0)
+    assert out["ik_failed"] == "pink: the QP has no solution (test)"
+    assert trace.terminated and 1 < trace.t.size < 300
+    assert "final_error" in out  # the figures of the part that ran
+
+
+def test_missing_extra_is_one_line_naming_it(monkeypatch):
+    monkeypatch.setitem(sys.modules, "mink", None)  # import mink now fails
+    monkeypatch.delitem(sys.modules, "ikgym.ik.mink", raising=False)
+    trace, failure, kept = rollout_peer("ik", make_robot("planar3r"), PEERS["mink"], None, 1)
+    assert failure.startswith("this needs the peers extra") and "\n" not in failure
+    assert kept is None and trace.t.size == 1
+
+
+def test_bench_shows_the_peer_rows(tmp_path):
+    rows, meta = bench("planar3r", ["pinv", "pink", "pink+ritz"], quick=True, out=tmp_path,
+                       workers=1, progress=False)
+    by = {r["method"]: r for r in rows}
+    assert set(by) == {"pinv", "pink", "pink+ritz"}
+    assert by["pink+ritz"]["repeatability_drift_K"] < by["pink"]["repeatability_drift_K"]
+    assert "hold_ee_displacement" not in by["pink"]  # kinematic scenarios only
+    assert "| pink+ritz |" in (tmp_path / "leaderboard.md").read_text()
+    with pytest.raises(ValueError, match="no method to run on puma560"):
+        bench("puma560", ["mink"], quick=True, out=tmp_path / "p", workers=1, progress=False)
