@@ -15,14 +15,14 @@ import numpy as np
 from ..fitting import AugmentingMap
 from ..robots import require_extra
 from ..robots.urdf import without_geometry
-from .peers import SETTINGS, PeerFailure, PeerIK
+from .peers import SETTINGS, AugmentingMapTerms, PeerFailure, PeerIK
 
 require_extra("peers", "mink", "mujoco", "daqp")
 import mink  # noqa: E402  (after the one-line message for a missing extra)
 import mujoco  # noqa: E402
 
 
-class AugmentingMapTask(mink.Task):
+class AugmentingMapTask(AugmentingMapTerms, mink.Task):
     """h(q) - h(q0) = 0, the fitted augmenting kinematics held at its start value:
 
     .. math:: e(q) = h(q) - h(q_0), \\qquad J(q) = Dh(q) = c^T D\\phi(q),
@@ -35,34 +35,8 @@ class AugmentingMapTask(mink.Task):
 
     def __init__(self, ritz_map: AugmentingMap, q0, cost=1.0, gain: float = 1.0,
                  lm_damping: float = 0.0):
-        q0 = np.asarray(q0, dtype=float)
-        if q0.shape != (ritz_map.n,) or not np.all(np.isfinite(q0)):
-            raise ValueError(f"q0 must be {ritz_map.n} finite joint angles, got "
-                             f"{np.ravel(q0).tolist()}")
-        weights = np.broadcast_to(np.asarray(cost, dtype=float), (ritz_map.s,)).copy()
-        if not np.all(np.isfinite(weights) & (weights >= 0)):
-            raise ValueError(f"cost must be finite and >= 0 (one value or s = {ritz_map.s}), "
-                             f"got {cost!r}")
-        super().__init__(cost=weights, gain=gain, lm_damping=lm_damping)
-        self.map, self.h0 = ritz_map, ritz_map.h(q0)
-
-    def _q(self, configuration) -> np.ndarray:
-        q = configuration.q
-        if q.shape != (self.map.n,):
-            raise ValueError(f"the configuration has {q.size} coordinates; the map is for "
-                             f"n = {self.map.n}")
-        return q
-
-    def compute_error(self, configuration) -> np.ndarray:
-        """e(q) = h(q) - h(q0), shape (s,)."""
-        return self.map.h(self._q(configuration)) - self.h0
-
-    def compute_jacobian(self, configuration) -> np.ndarray:
-        """Dh(q), shape (s, n)."""
-        return self.map.Dh(self._q(configuration))
-
-    def __repr__(self) -> str:
-        return f"AugmentingMapTask(s={self.map.s}, cost={self.cost.tolist()}, gain={self.gain})"
+        super().__init__(cost=self._weights(ritz_map, q0, cost), gain=gain,
+                         lm_damping=lm_damping)
 
 
 class MinkIK(PeerIK):

@@ -87,6 +87,49 @@ def urdf_twin(robot: Manipulator) -> tuple[UrdfArm, np.ndarray]:
     raise ValueError(f"mink and pink need a URDF arm or the planar 3R, not {robot!r}")
 
 
+class AugmentingMapTerms:
+    """e(q) = h(q) - h(q0) and its Jacobian Dh(q), the terms of both libraries'
+    ``AugmentingMapTask`` (:mod:`ikgym.ik.mink`, :mod:`ikgym.ik.pink`), which mix this class
+    into their ``Task``."""
+
+    map: AugmentingMap
+    h0: np.ndarray
+    cost: Any
+    gain: float
+
+    def _weights(self, ritz_map: AugmentingMap, q0, cost) -> np.ndarray:
+        """Keep the map and h(q0); the cost as s weights (a ValueError says what is wrong)."""
+        q0 = np.asarray(q0, dtype=float)
+        if q0.shape != (ritz_map.n,) or not np.all(np.isfinite(q0)):
+            raise ValueError(f"q0 must be {ritz_map.n} finite joint angles, got "
+                             f"{np.ravel(q0).tolist()}")
+        weights = np.broadcast_to(np.asarray(cost, dtype=float), (ritz_map.s,)).copy()
+        if not np.all(np.isfinite(weights) & (weights >= 0)):
+            raise ValueError(f"cost must be finite and >= 0 (one value or s = {ritz_map.s}), "
+                             f"got {cost!r}")
+        self.map, self.h0 = ritz_map, ritz_map.h(q0)
+        return weights
+
+    def _q(self, configuration) -> np.ndarray:
+        q = configuration.q
+        if q.shape != (self.map.n,):
+            raise ValueError(f"the configuration has {q.size} coordinates; the map is for "
+                             f"n = {self.map.n}")
+        return q
+
+    def compute_error(self, configuration) -> np.ndarray:
+        """e(q) = h(q) - h(q0), shape (s,)."""
+        return self.map.h(self._q(configuration)) - self.h0
+
+    def compute_jacobian(self, configuration) -> np.ndarray:
+        """Dh(q), shape (s, n)."""
+        return self.map.Dh(self._q(configuration))
+
+    def __repr__(self) -> str:
+        cost = np.asarray(self.cost).tolist()
+        return f"AugmentingMapTask(s={self.map.s}, cost={cost}, gain={self.gain})"
+
+
 class PeerIK(ABC):
     """One library's differential IK on ``robot`` at step ``dt``: :meth:`velocity` q' for a
     target y_d, :meth:`right_inverse` its effective J#. ``q_ref``: the posture task's target

@@ -60,7 +60,7 @@ def _commit() -> str:
 
 def collect(robots=PEER_ROBOTS, workers: int = 2) -> dict:
     """Run the bench on ``robots`` with the peers and :data:`REFERENCE`; the result file's dict."""
-    t0 = time.perf_counter()
+    t0, commit = time.perf_counter(), _commit()  # the code that runs
     methods = list(REFERENCE) + list(PEERS)
     rows, metas = [], {}
     for robot in robots:
@@ -75,7 +75,7 @@ def collect(robots=PEER_ROBOTS, workers: int = 2) -> dict:
         "manifest": {
             "command": " ".join([Path(sys.executable).name, "-m", __spec__.name
                                  if __spec__ else __name__, *sys.argv[1:]]),
-            "commit": _commit(), "versions": _versions(),
+            "commit": commit, "versions": _versions(),
             "machine": {"platform": platform.platform(), "python": platform.python_version(),
                         "processor": platform.processor() or platform.machine(),
                         "cpus": os.cpu_count()},
