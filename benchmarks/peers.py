@@ -22,6 +22,8 @@ import numpy as np
 
 from ..envs.config import Integrator, Reward, Scenario
 from ..envs.tasks import CYCLE, REACH, Reference, robot_key
+from ..ik import RepeatableIK
+from ..ik.peers import urdf_twin
 from ..inverses import leakage
 from ..robots import MissingExtra, make_robot
 from .methods import Method
@@ -57,16 +59,16 @@ PEERS = {
 }
 
 
-def peer_solver(library: str, robot, dt: float, q0, ritz_map):
+def peer_solver(library: str, robot, dt: float, q0, ritz_map, limits=None):
     """The library's :class:`~ikgym.ik.peers.PeerIK` (MissingExtra names the peers extra)."""
     if library == "mink":
         from ..ik.mink import MinkIK
 
-        return MinkIK(robot, dt, q0=q0, ritz_map=ritz_map)
+        return MinkIK(robot, dt, q0=q0, ritz_map=ritz_map, limits=limits)
     if library == "pink":
         from ..ik.pink import PinkIK
 
-        return PinkIK(robot, dt, q0=q0, ritz_map=ritz_map)
+        return PinkIK(robot, dt, q0=q0, ritz_map=ritz_map, limits=limits)
     raise ValueError(f"unknown peer library {library!r}; choose mink or pink")
 
 
@@ -83,8 +85,31 @@ def _scenario(scenario: str, robot, cycles: int):
     raise ValueError(f"the peers run the scenarios {', '.join(PEER_SCENARIOS)}, not {scenario!r}")
 
 
-def rollout_peer(scenario: str, robot, method: PeerMethod, ritz_map, cycles: int):
-    """One run: (Trace, why it stopped early or None, whether the joint limits were kept)."""
+def inner_limit(robot, ritz_map, cut: float = 0.3):
+    """(j, (lower, upper), q_ej): the URDF's joint limits with joint j's moved inside the path
+    of the extended Jacobian on one cycle (q_ej, :class:`ikgym.ik.RepeatableIK` at the env's dt):
+    j has the widest excursion from q(0) of that path, its limit on that side set ``cut`` of
+    the joint's span inside."""
+    limits = urdf_twin(robot)[0].joint_limits
+    if limits is None:
+        raise ValueError(f"{robot!r} has no joint limits")
+    q0, ref, dt = _scenario("cycle", robot, 1)
+    q = RepeatableIK(robot, ritz_map).track(q0, ref, np.arange(0.0, ref.duration + 1e-9, dt))
+    lo, hi = (b.copy() for b in limits)
+    up, down = q.max(0) - q0, q0 - q.min(0)
+    j = int(np.argmax(np.maximum(up, down)))
+    span = q[:, j].max() - q[:, j].min()
+    if up[j] >= down[j]:
+        hi[j] = q[:, j].max() - cut * span
+    else:
+        lo[j] = q[:, j].min() + cut * span
+    return j, (lo, hi), q
+
+
+def rollout_peer(scenario: str, robot, method: PeerMethod, ritz_map, cycles: int,
+                 limits=None):
+    """One run: (Trace, why it stopped early or None, whether the joint limits were kept);
+    ``limits`` (lower, upper) replace the URDF's joint limits."""
     t0 = time.perf_counter()
     q0, ref, dt = _scenario(scenario, robot, cycles)
     weights = Reward()
@@ -94,8 +119,8 @@ def rollout_peer(scenario: str, robot, method: PeerMethod, ritz_map, cycles: int
     reward, cycle_start, steps = 0.0, q0.copy(), int(round(ref.duration / dt))
     legs_per_cycle = 3
     try:
-        solver = peer_solver(method.library, robot, dt, q0, ritz_map)
-        lo, hi = solver.twin.joint_limits
+        solver = peer_solver(method.library, robot, dt, q0, ritz_map, limits)
+        lo, hi = solver.joint_limits
         for k in range(steps):
             X = solver.right_inverse(q)
             delta = float(leakage(robot.jacobian(q), robot.inertia(q), X))

@@ -65,6 +65,8 @@ class MinkIK(PeerIK):
         else:
             task = AugmentingMapTask(self.ritz_map, q0, cost=ritz_cost)
             (self.constraints if self.as_constraint else self.tasks).append(task)
+        model.jnt_range[:] = np.column_stack(self.joint_limits)
+        model.jnt_limited[:] = 1
         self.limits = [mink.ConfigurationLimit(model)]
 
     def _frame_pose(self, q):

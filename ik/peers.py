@@ -135,13 +135,13 @@ class PeerIK(ABC):
     target y_d, :meth:`right_inverse` its effective J#. ``q_ref``: the posture task's target
     (default the robot's start ``q0``); ``ritz_map`` (with ``q0``): the augmenting map as an
     equality constraint instead of the posture task (``as_constraint=False``: as a task of
-    ``ritz_cost``)."""
+    ``ritz_cost``). ``limits``: (lower, upper) joint limits to enforce instead of the URDF's."""
 
     library = ""
 
     def __init__(self, robot, dt: float, *, q0=None, q_ref=None,
                  ritz_map: AugmentingMap | None = None, as_constraint: bool = True,
-                 ritz_cost: float = 1.0):
+                 ritz_cost: float = 1.0, limits=None):
         self.robot = make_robot(robot)
         self.dt = float(dt)
         if not (np.isfinite(self.dt) and self.dt > 0):
@@ -160,6 +160,15 @@ class PeerIK(ABC):
             raise ValueError("give q_ref (the posture task's target) or q0")
         self.ritz_map, self.as_constraint = ritz_map, as_constraint
         twin = self.twin
+        limits = self.twin.joint_limits if limits is None else limits
+        if limits is None:
+            raise ValueError(f"{twin!r} has no joint limits; pass limits=(lower, upper)")
+        lo, hi = (np.asarray(b, dtype=float) for b in limits)
+        if lo.shape != (n,) or hi.shape != (n,) or not np.all(lo < hi):
+            raise ValueError(f"limits must be (lower, upper), {n} numbers each with "
+                             f"lower < upper, got {limits!r}")
+        #: the joint limits the solver enforces (the URDF's, or ``limits``)
+        self.joint_limits = (lo.copy(), hi.copy())
         self._build(q_ref, q0, ritz_cost)
         self._R_ref = self._frame_rotation(np.asarray(twin.q_ref, dtype=float)) \
             if twin.task == "pose" else np.eye(3)

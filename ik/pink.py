@@ -62,6 +62,7 @@ class PinkIK(PeerIK):
         if tuple(model.names[1:]) != twin.joint_names:
             raise ValueError(f"Pinocchio's joints {tuple(model.names[1:])} differ from "
                              f"{twin.joint_names}")
+        model.lowerPositionLimit, model.upperPositionLimit = self.joint_limits
         self.model = model
         start = q_ref if q_ref is not None else q0
         self.configuration = pink.Configuration(model, model.createData(), start)

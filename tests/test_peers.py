@@ -10,7 +10,7 @@ import pytest
 
 from ikgym.benchmarks.bench import bench, select_methods
 from ikgym.benchmarks.methods import BASELINES
-from ikgym.benchmarks.peers import PEERS, rollout_peer, run_peer
+from ikgym.benchmarks.peers import PEERS, inner_limit, rollout_peer, run_peer
 from ikgym.robots import make_robot
 
 pytest.importorskip("pinocchio")
@@ -86,3 +86,19 @@ def test_bench_shows_the_peer_rows(tmp_path):
     assert "| pink+ritz |" in (tmp_path / "leaderboard.md").read_text()
     with pytest.raises(ValueError, match="no method to run on puma560"):
         bench("puma560", ["mink"], quick=True, out=tmp_path / "p", workers=1, progress=False)
+
+
+@pytest.mark.parametrize("name", ["mink+ritz", "pink+ritz"])
+def test_the_ritz_constraint_keeps_a_limit_the_extended_jacobian_crosses(name, ritz_3r):
+    """A joint limit moved inside the EJ's path on the 3R's cycle: RepeatableIK (no limits)
+    crosses it; the peer with the map as a constraint keeps it, holds h, and closes the cycle."""
+    robot = make_robot("planar3r")
+    j, (lo, hi), q = inner_limit(robot, ritz_3r)
+    beyond = np.maximum(lo[j] - q[:, j], q[:, j] - hi[j]).max()
+    assert beyond > 0.05 and lo[j] < q[0, j] < hi[j]  # the EJ crosses, the start is inside
+    trace, failure, kept = rollout_peer("cycle", robot, PEERS[name], ritz_3r, 2, limits=(lo, hi))
+    assert failure is None and kept is True
+    assert np.all((trace.q[:, j] >= lo[j] - 1e-9) & (trace.q[:, j] <= hi[j] + 1e-9))
+    np.testing.assert_allclose(ritz_3r.h(trace.q), ritz_3r.h(trace.q[:1]).repeat(len(trace.q), 0),
+                               atol=1e-12)
+    assert trace.closures[-1] < 1e-6  # the second cycle closes

@@ -3,8 +3,9 @@ pinv, DC and the Ritz EJ, written with a manifest to ``docs/results/peers.json``
 
 Run: ``python -m ikgym.benchmarks.studies.peers_results [--out docs/results/peers.json]``
 (a few minutes: the baselines' hold runs are part of each bench). Each robot's run is kept whole
-in ``rows`` (the reference rows with ``"reference": true``); ``manifest`` has the command, the
-commit, the package versions, the machine and the wall time.
+in ``rows`` (the reference rows with ``"reference": true``); ``limits`` is the Panda's cycle with
+one joint limit moved inside the extended Jacobian's path (:func:`limits_study`); ``manifest``
+has the command, the commit, the package versions, the machine and the wall time.
 """
 
 from __future__ import annotations
@@ -20,10 +21,14 @@ import time
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
+import numpy as np
+
 from ...fitting.files import write_atomic
-from ...ik.peers import SETTINGS
+from ...ik.peers import SETTINGS, urdf_twin
+from ...robots import make_robot
 from ..bench import bench
-from ..peers import PEER_ROBOTS, PEER_SCENARIOS, PEERS
+from ..methods import BASELINES
+from ..peers import PEER_ROBOTS, PEER_SCENARIOS, PEERS, inner_limit, rollout_peer
 
 #: the rows the peers are read beside
 REFERENCE = ("pinv", "dc", "ej-ritz")
@@ -37,7 +42,7 @@ FIELDS = ("robot", "method", "final_error", "time_to_1e-3", "leakage_mean", "lea
 
 
 def _versions() -> dict:
-    out = {}
+    out: dict[str, str | None] = {}
     for name in PACKAGES:
         try:
             out[name] = version(name)
@@ -56,6 +61,36 @@ def _commit() -> str:
     except (OSError, subprocess.CalledProcessError):
         return "unknown"
     return sha + ("-dirty" if dirty.strip() else "")
+
+
+def limits_study(robot: str = "panda", cycles: int = 10, cut: float = 0.3) -> dict:
+    """The cycle with one joint limit moved inside the extended Jacobian's path
+    (:func:`ikgym.benchmarks.peers.inner_limit`): ej-ritz crosses it (it knows no limits); each
+    peer runs K cycles under it."""
+    arm = make_robot(robot)
+    ritz = BASELINES["ej-ritz"].ritz_map(arm, 1e-4)
+    j, (lo, hi), q = inner_limit(arm, ritz, cut)
+    urdf_limits = urdf_twin(arm)[0].joint_limits
+    assert urdf_limits is not None  # a URDF arm always has them
+
+    def violation(path):
+        return float(max(np.max(np.maximum(lo - path, path - hi)), 0.0))
+
+    rows = [{"method": "ej-ritz", "limit_violation": violation(q), "cycles": 1}]
+    for name, method in PEERS.items():
+        trace, failure, kept = rollout_peer("cycle", arm, method,
+                                            ritz if method.inverse == "ej" else None, cycles,
+                                            limits=(lo, hi))
+        rows.append({"method": name, "cycles": int(trace.closures.size),
+                     "repeatability_drift_1": float(trace.closures[0])
+                     if trace.closures.size else None,
+                     "repeatability_drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
+                     "cycle_tracking_max": float(np.max(trace.task_error[1:])),
+                     "limits_kept": kept, "limit_violation": violation(trace.q),
+                     "failed": failure})
+    return {"robot": robot, "joint": urdf_twin(arm)[0].joint_names[j], "joint_index": j,
+            "limits": [float(lo[j]), float(hi[j])], "urdf_limits":
+            [float(b[j]) for b in urdf_limits], "cut": cut, "rows": rows}
 
 
 def collect(robots=PEER_ROBOTS, workers: int = 2) -> dict:
@@ -85,6 +120,7 @@ def collect(robots=PEER_ROBOTS, workers: int = 2) -> dict:
         },
         "bench": metas,
         "rows": rows,
+        "limits": limits_study(),
     }
 
 
