@@ -7,15 +7,21 @@ Needs the peers extra: pip install 'ikgym[peers]'. Run: python examples/repeatab
 
 from __future__ import annotations
 
-import mink
-import mujoco
+import sys
+
 import numpy as np
 
 from ikgym.envs.scenarios_panda import CYCLE_Q, FIT_REGION
 from ikgym.fitting import Box, fit
-from ikgym.ik.mink import AugmentingMapTask
-from ikgym.robots import panda
+from ikgym.robots import MissingExtra, panda
 from ikgym.robots.urdf import without_geometry
+
+try:
+    from ikgym.ik.mink import AugmentingMapTask  # imports mink, mujoco and daqp
+except MissingExtra as err:  # one line naming the extra
+    sys.exit(str(err))
+import mink  # noqa: E402
+import mujoco  # noqa: E402
 
 DT, LEG_TIME, CYCLES = 0.05, 2.0, 10
 
