@@ -1,0 +1,139 @@
+"""The peers' published rows: ``ikgym bench`` on the robots mink and pink load, the peers beside
+pinv, DC and the Ritz EJ, written with a manifest to ``docs/results/peers.json``.
+
+Run: ``python -m ikgym.benchmarks.studies.peers_results [--out docs/results/peers.json]``
+(a few minutes: the baselines' hold runs are part of each bench). Each robot's run is kept whole
+in ``rows`` (the reference rows with ``"reference": true``); ``limits`` is the Panda's cycle with
+one joint limit moved inside the extended Jacobian's path (:func:`limits_study`); ``manifest``
+has the command, the commit, the package versions, the machine and the wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import tempfile
+import time
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+
+from ...fitting.files import write_atomic
+from ...ik.peers import SETTINGS, urdf_twin
+from ...robots import make_robot
+from ..bench import bench
+from ..methods import BASELINES
+from ..peers import PEER_ROBOTS, PEER_SCENARIOS, PEERS, inner_limit, rollout_peer
+
+#: the rows the peers are read beside
+REFERENCE = ("pinv", "dc", "ej-ritz")
+PACKAGES = ("ikgym", "numpy", "scipy", "mink", "pin-pink", "qpsolvers", "daqp", "pin", "mujoco")
+#: the row fields kept (the figures and what a failed or limit-breaking run says)
+FIELDS = ("robot", "method", "final_error", "time_to_1e-3", "leakage_mean", "leakage_max",
+          "repeatability_drift_1", "repeatability_drift_K", "cycles_completed",
+          "cycle_tracking_max", "cycle_leakage_mean", "cycle_end_task_error", "ik_limits_kept",
+          "cycle_limits_kept", "ik_failed", "cycle_failed", "hold_ee_displacement",
+          "pareto", "seconds")
+
+
+def _versions() -> dict:
+    out: dict[str, str | None] = {}
+    for name in PACKAGES:
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
+
+
+def _commit() -> str:
+    here = Path(__file__).resolve().parent
+    try:
+        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
+                             text=True, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                               cwd=here, capture_output=True, text=True, check=True).stdout
+    except (OSError, subprocess.CalledProcessError):
+        return "unknown"
+    return sha + ("-dirty" if dirty.strip() else "")
+
+
+def limits_study(robot: str = "panda", cycles: int = 10, cut: float = 0.3) -> dict:
+    """The cycle with one joint limit moved inside the extended Jacobian's path
+    (:func:`ikgym.benchmarks.peers.inner_limit`): ej-ritz crosses it (it knows no limits); each
+    peer runs K cycles under it."""
+    arm = make_robot(robot)
+    ritz = BASELINES["ej-ritz"].ritz_map(arm, 1e-4)
+    j, (lo, hi), q = inner_limit(arm, ritz, cut)
+    urdf_limits = urdf_twin(arm)[0].joint_limits
+    assert urdf_limits is not None  # a URDF arm always has them
+
+    def violation(path):
+        return float(max(np.max(np.maximum(lo - path, path - hi)), 0.0))
+
+    rows = [{"method": "ej-ritz", "limit_violation": violation(q), "cycles": 1}]
+    for name, method in PEERS.items():
+        trace, failure, kept = rollout_peer("cycle", arm, method,
+                                            ritz if method.inverse == "ej" else None, cycles,
+                                            limits=(lo, hi))
+        rows.append({"method": name, "cycles": int(trace.closures.size),
+                     "repeatability_drift_1": float(trace.closures[0])
+                     if trace.closures.size else None,
+                     "repeatability_drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
+                     "cycle_tracking_max": float(np.max(trace.task_error[1:])),
+                     "limits_kept": kept, "limit_violation": violation(trace.q),
+                     "failed": failure})
+    return {"robot": robot, "joint": urdf_twin(arm)[0].joint_names[j], "joint_index": j,
+            "limits": [float(lo[j]), float(hi[j])], "urdf_limits":
+            [float(b[j]) for b in urdf_limits], "cut": cut, "rows": rows}
+
+
+def collect(robots=PEER_ROBOTS, workers: int = 2) -> dict:
+    """Run the bench on ``robots`` with the peers and :data:`REFERENCE`; the result file's dict."""
+    t0, commit = time.perf_counter(), _commit()  # the code that runs
+    methods = list(REFERENCE) + list(PEERS)
+    rows, metas = [], {}
+    for robot in robots:
+        with tempfile.TemporaryDirectory(prefix="ikgym-peers-") as out:
+            ranked, meta = bench(robot, methods, out=out, workers=workers, progress=False)
+        metas[robot] = {k: meta[k] for k in ("cycles", "quick", "seconds", "ritz_maps")}
+        for row in ranked:
+            kept = {k: row[k] for k in FIELDS if k in row}
+            kept["reference"] = row["method"] in REFERENCE
+            rows.append(kept)
+    return {
+        "manifest": {
+            "command": " ".join([Path(sys.executable).name, "-m", __spec__.name
+                                 if __spec__ else __name__, *sys.argv[1:]]),
+            "commit": commit, "versions": _versions(),
+            "machine": {"platform": platform.platform(), "python": platform.python_version(),
+                        "processor": platform.processor() or platform.machine(),
+                        "cpus": os.cpu_count()},
+            "wall_time_s": round(time.perf_counter() - t0, 1),
+            "scenarios": list(PEER_SCENARIOS),
+            "solver_settings": SETTINGS,
+        },
+        "bench": metas,
+        "rows": rows,
+        "limits": limits_study(),
+    }
+
+
+def main(argv=None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default="docs/results/peers.json")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args(argv)
+    data = collect(workers=args.workers)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(Path(args.out), json.dumps(data, indent=1) + "\n")
+    print(f"wrote {len(data['rows'])} rows to {args.out}")
+
+
+if __name__ == "__main__":
+    main()
