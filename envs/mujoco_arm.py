@@ -55,7 +55,8 @@ class MujocoArm:
         if names != robot.joint_names or model.nv != robot.n:
             raise ValueError(f"MuJoCo's joints {names} differ from the model's "
                              f"{robot.joint_names}; backend='mujoco' needs a serial URDF arm")
-        model.dof_damping[:] = 0.0
+        model.dof_damping[:] = 0.0  # ikgym's model has neither viscous nor dry friction
+        model.dof_frictionloss[:] = 0.0
         model.dof_armature[:] = robot.armature
         model.jnt_limited[:] = 0
         model.opt.gravity[:] = robot.gravity_vector

@@ -20,6 +20,51 @@ TASKS = ("position", "pose")
 
 #: relative step of the central differences that give dJ/dq and dM/dq
 FD_STEP = 1e-6
+SERIES_ANGLE = 1e-2  # below this rotation angle (rad) d/dt Jlog3 is the series jlog3_rate
+
+
+def _hat(v) -> np.ndarray:
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def _jlog3_c(t2: float) -> float:
+    """c(theta) of Jlog3 = I + [phi]x / 2 + c [phi]x^2 as a series in t2 = theta^2."""
+    return 1.0 / 12.0 + t2 / 720.0 + t2 * t2 / 30240.0 + t2**3 / 1209600.0
+
+
+def jlog3(phi) -> np.ndarray:
+    """Jlog3(phi) = I + [phi]x / 2 + c(theta) [phi]x^2 by the series of c, for small theta = |phi|
+    (below 1e-2 rad, where Pinocchio's closed form loses digits: 6e-11 off at 1e-3 rad).
+
+    >>> bool(np.allclose(jlog3(np.zeros(3)), np.eye(3)))
+    True
+    """
+    phi = np.asarray(phi, dtype=float)
+    P = _hat(phi)
+    return np.eye(3) + P / 2.0 + _jlog3_c(float(phi @ phi)) * (P @ P)
+
+
+def jlog3_rate(phi, phid) -> np.ndarray:
+    """d/dt Jlog3(phi) for a small rotation vector phi moving at phid (series in theta = |phi|).
+
+    With Jlog3(phi) = I + [phi]x / 2 + c(theta) [phi]x^2 and
+    c = 1/theta^2 - (1 + cos theta) / (2 theta sin theta) = 1/12 + theta^2/720 + theta^4/30240 + ..
+
+    .. math:: \\dot J = [\\dot\\phi]_\\times / 2 + c\\,([\\dot\\phi]_\\times [\\phi]_\\times
+              + [\\phi]_\\times [\\dot\\phi]_\\times) + \\frac{c'(\\theta)}{\\theta}
+              (\\phi \\cdot \\dot\\phi) [\\phi]_\\times^2,
+
+    c'/theta = 1/360 + theta^2/7560 + theta^4/201600; the truncation error is O(theta^6), below
+    1e-14 relative at theta = 1e-2 rad.
+
+    >>> bool(np.allclose(jlog3_rate(np.zeros(3), np.array([0.0, 0.0, 2.0])), _hat([0, 0, 1.0])))
+    True
+    """
+    phi, phid = np.asarray(phi, dtype=float), np.asarray(phid, dtype=float)
+    t2 = float(phi @ phi)
+    c, dc = _jlog3_c(t2), 1.0 / 360.0 + t2 / 7560.0 + t2 * t2 / 201600.0
+    P, Pd = _hat(phi), _hat(phid)
+    return Pd / 2.0 + c * (Pd @ P + P @ Pd) + dc * float(phi @ phid) * (P @ P)
 
 
 _PIN: list = []
@@ -56,7 +101,9 @@ class UrdfArm(Manipulator):
     Inertia, gravity and Coriolis terms are Pinocchio's (``crba``, ``computeGeneralizedGravity``,
     ``nonLinearEffects``); J'q' is the frame's classical acceleration at zero joint
     acceleration, and for the orientation rows Hlog3(R_rel, omega) omega + Jlog3(R_rel) omega'
-    (Pinocchio's derivative of Jlog3 along the motion): exact. ``jacobian_derivative``
+    (Pinocchio's derivative of Jlog3 along the motion): exact. Below ``SERIES_ANGLE`` = 1e-2 rad,
+    where Pinocchio's closed forms lose digits (Hlog3 by up to 47 %), Jlog3 and its derivative
+    are the series :func:`jlog3` and :func:`jlog3_rate`. ``jacobian_derivative``
     and ``inertia_derivative`` (dJ/dq, dM/dq) are central differences of the analytic J and M
     (relative error about 1e-9).
 
@@ -211,8 +258,13 @@ class UrdfArm(Manipulator):
         R_rel = self._R_ref.T @ R if R_rel is None else R_rel
         y, J = np.empty(6), np.empty((6, self.n))
         y[:3], y[3:] = oMf.translation, pin.log3(R_rel)
-        J[:3], J[3:] = R @ J6[:3], pin.Jlog3(R_rel) @ J6[3:]  # LOCAL_WORLD_ALIGNED position
+        J[:3], J[3:] = R @ J6[:3], self._jlog3(y[3:], R_rel) @ J6[3:]  # LOCAL_WORLD_ALIGNED p
         return y, J
+
+    @staticmethod
+    def _jlog3(phi, R_rel) -> np.ndarray:
+        """Jlog3 at phi = log3(R_rel): Pinocchio's, or its series below ``SERIES_ANGLE``."""
+        return jlog3(phi) if float(phi @ phi) < SERIES_ANGLE**2 else _pin().Jlog3(R_rel)
 
     def _one_jacobian(self, q):
         pin = _pin()
@@ -238,16 +290,13 @@ class UrdfArm(Manipulator):
         omega = J6[3:] @ qd  # d/dt (Jlog3(R_rel) omega) = Hlog3(R_rel, omega) omega + Jlog3 omega'
         Jdot_qd = np.empty(6)
         Jdot_qd[:3] = linear
-        # Hlog3 is 0/0 at R_rel = I, where Jlog3 = I + [phi]x / 2 + O(phi^2) makes the term
-        # (omega x omega) / 2 = 0: take that limit below a tiny angle
-        bend = pin.Hlog3(R_rel, omega) @ omega if self._angle(R_rel) > 1e-6 else np.zeros(3)
-        Jdot_qd[3:] = bend + pin.Jlog3(R_rel) @ acc.angular
+        phi, Jlog = y[3:], self._jlog3(y[3:], R_rel)
+        if float(phi @ phi) >= SERIES_ANGLE**2:
+            bend = pin.Hlog3(R_rel, omega) @ omega
+        else:  # Hlog3 loses digits as the angle goes to 0 (42-47 % off below 1e-4 rad)
+            bend = jlog3_rate(phi, Jlog @ omega) @ omega
+        Jdot_qd[3:] = bend + Jlog @ acc.angular
         return y, J, M, Jdot_qd, data.nle.copy()
-
-    @staticmethod
-    def _angle(R) -> float:
-        """The rotation angle of R in [0, pi]."""
-        return float(np.arccos(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)))
 
     def _symmetric(self, M):
         """Pinocchio's M (older versions fill the upper triangle only)."""
