@@ -42,6 +42,22 @@ def jacobian(J) -> np.ndarray:
     return J
 
 
+def unit_scale(A: np.ndarray, even: bool = False) -> np.ndarray:
+    """Per matrix of the batch, the power of two 2^-e, shape (..., 1, 1), that brings max |A| into
+    [1/4, 1): factorising A 2^-e instead of A keeps Gram matrices, determinants and Cholesky
+    factors clear of overflow and underflow whatever the units (J at 1e200 or 1e-200), and is
+    exact (only exponents change), so sigma_min / sigma_max and every rank decision are the
+    same. ``even`` makes e even, so that the square root of the scale is exact too (weights M).
+
+    >>> print(unit_scale(np.array([[3.0, 0.0], [0.0, 1e-3]]))[0, 0])
+    0.25
+    """
+    _, e = np.frexp(np.max(np.abs(A), axis=(-2, -1), keepdims=True))
+    if even:
+        e = 2 * ((e + 1) // 2)
+    return np.ldexp(1.0, -e)
+
+
 def _bound_clears(A: np.ndarray, rcond: float) -> np.ndarray:
     """Cheap sufficient test of sigma_min / sigma_max >= rcond, with G = A A^T (m x m):
     lambda_min / lambda_max >= det G / tr(G)^m. The computed ratio carries a rounding error of
@@ -76,10 +92,12 @@ def regular_mask(A: np.ndarray, rcond: float = RCOND) -> np.ndarray:
     return ok.reshape(A.shape[:-2])
 
 
-def full_row_rank(A: np.ndarray, name: str, rcond: float = RCOND) -> None:
+def full_row_rank(A: np.ndarray, name: str, rcond: float = RCOND, units=None) -> None:
     """Raise :class:`SingularConfigurationError` where sigma_min(A) / sigma_max(A) < rcond.
 
-    Only the entries that fail the cheap test of :func:`_bound_clears` get an SVD.
+    Only the entries that fail the cheap test of :func:`_bound_clears` get an SVD. ``units``
+    (from :func:`unit_scale`, shape (..., 1, 1)) is the factor A was brought to unit size by:
+    the error then reports sigma_min of A / units, the caller's matrix.
 
     >>> full_row_rank(np.array([[1.0, 0.0], [0.0, 1e-9]]), "J")
     Traceback (most recent call last):
@@ -95,7 +113,8 @@ def full_row_rank(A: np.ndarray, name: str, rcond: float = RCOND) -> None:
     worst = int(np.argmin(ratio))
     if ratio[worst] < rcond:
         index = tuple(int(i) for i in np.argwhere(suspect)[worst]) if A.ndim > 2 else ()
-        raise SingularConfigurationError(name, index, float(sigma[worst]),
+        unit = 1.0 if units is None else np.broadcast_to(units, A.shape[:-2] + (1, 1))[index].item()
+        raise SingularConfigurationError(name, index, float(sigma[worst]) / unit,
                                          float(ratio[worst]), rcond)
 
 

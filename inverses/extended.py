@@ -32,7 +32,9 @@ def extended_jacobian_inverse(J, Dh, rcond: float = RCOND) -> np.ndarray:
 
     a right inverse of J (J J^E# = I_m) that annihilates Dh (Dh J^E# = 0). Raises
     :class:`~ikgym.inverses.exceptions.SingularConfigurationError` at extended (algorithmic)
-    singularities, where the rows of Dh fall into the row space of J.
+    singularities, where the rows of Dh fall into the row space of J. J and Dh are each brought to
+    unit size (exact powers of two) before the rank test and the solve, so the units of J and of
+    h change neither the result nor where it counts as singular.
 
     >>> J, Dh = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 1.0]]), np.array([[0.0, 1.0, -1.0]])
     >>> X = extended_jacobian_inverse(J, Dh)  # h = q2 - q3 held constant
@@ -43,7 +45,10 @@ def extended_jacobian_inverse(J, Dh, rcond: float = RCOND) -> np.ndarray:
     >>> bool(np.allclose(J @ X, np.eye(2)) and np.allclose(Dh @ X, 0.0))
     True
     """
-    Jbar = extended_jacobian(J, Dh)
-    m, n = np.shape(J)[-2], Jbar.shape[-1]
+    J = checks.jacobian(J)
+    a = checks.unit_scale(J)  # J and Dh each in unit size: [aJ; cDh]^-1 = [J^E#/a, ...]
+    Jbar = extended_jacobian(J * a, Dh)
+    m, n = J.shape[-2], Jbar.shape[-1]
+    Jbar[..., m:, :] *= checks.unit_scale(Jbar[..., m:, :])
     checks.full_row_rank(Jbar, "extended Jacobian [J; Dh]", rcond)
-    return np.linalg.solve(Jbar, np.eye(n)[:, :m])
+    return np.linalg.solve(Jbar, np.eye(n)[:, :m]) * a

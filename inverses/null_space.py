@@ -79,19 +79,25 @@ def dynamically_consistent_frame(J, M, rcond: float = RCOND, orientation: str = 
                          f"{', '.join(ORIENTATIONS)}")
     if orientation == "echelon" and n - m != 1:
         raise ValueError(f"orientation='echelon' is defined for s = 1, got s = {n - m}")
-    checks.full_row_rank(J, "J", rcond)
+    # units out: with a J and b M (powers of two): J^DC# = a (aJ)^DC#, W = sqrt(b) W_(aJ, bM)
+    a, b = checks.unit_scale(J), checks.unit_scale(M, even=True)
+    J, M = J * a, M * b
+    checks.full_row_rank(J, "J", rcond, a)
     L = checks.cholesky(M, "M")  # M = L L^T, T = L^T
     St = small.solve_lower(L, _T(J))  # S^T = T^{-T} J^T
     Z = _orthonormal_kernel(_T(St), _T(L))
     if not with_inverse:  # W alone (null_space_basis): no QR, one substitution
-        W = small.solve_upper(_T(L), Z)
+        W = small.solve_upper(_T(L), Z) * np.sqrt(b)
         return DCFrame(None, _echelon(W) if orientation == "echelon" else W, None)
     Q, R = small.qr(St)
     S_pinv = _T(small.solve_upper(R, _T(Q)))  # S^+ = S^T (S S^T)^-1 = Q R^-T
     X = small.solve_upper(_T(L), np.concatenate([S_pinv, Z], axis=-1))
-    J_dc, W = X[..., :m], X[..., m:]
+    J_dc, W = X[..., :m] * a, X[..., m:] * np.sqrt(b)
     W = _echelon(W) if orientation == "echelon" else W
-    volume = np.prod(np.diagonal(R, axis1=-2, axis2=-1), axis=-1) ** 2 if with_volume else None
+    volume = None
+    if with_volume:
+        units = (np.log2(b) - 2 * np.log2(a))[..., 0, 0].astype(int) * m  # (b / a^2)^m = 2^units
+        volume = np.ldexp(np.prod(np.diagonal(R, axis1=-2, axis2=-1), axis=-1) ** 2, units)
     return DCFrame(J_dc, W, volume)
 
 

@@ -36,8 +36,9 @@ def pseudo_inverse(J, rcond: float = RCOND) -> np.ndarray:
     ikgym.inverses.exceptions.SingularConfigurationError: J is singular: smallest singular value ...
     """
     J = checks.jacobian(J)
-    checks.full_row_rank(J, "J", rcond)
-    return _right_inverse_qr(_T(J))
+    a = checks.unit_scale(J)  # (a J)^# = J^# / a
+    checks.full_row_rank(J * a, "J", rcond, a)
+    return _right_inverse_qr(_T(J * a)) * a
 
 
 def weighted_pseudo_inverse(J, G, rcond: float = RCOND) -> np.ndarray:
@@ -61,10 +62,12 @@ def _weighted_right_inverse(J, G, name: str, rcond: float) -> np.ndarray:
     """G^{-1} J^T (J G^{-1} J^T)^{-1}, with errors naming the weight ``name`` ("G" or "M")."""
     J = checks.jacobian(J)
     G = checks.matrix(G, name, J.shape[-1], J.shape[-1])
-    checks.full_row_rank(J, "J", rcond)
+    a, b = checks.unit_scale(J), checks.unit_scale(G)  # J^#_G = a (a J)^#_(b G)
+    J, G = J * a, G * b
+    checks.full_row_rank(J, "J", rcond, a)
     L = checks.cholesky(G, name)
     St = small.solve_lower(L, _T(J))
-    return small.solve_upper(_T(L), _right_inverse_qr(St))
+    return small.solve_upper(_T(L), _right_inverse_qr(St)) * a
 
 
 def dynamically_consistent_inverse(J, M, rcond: float = RCOND) -> np.ndarray:

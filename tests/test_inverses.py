@@ -743,3 +743,42 @@ def test_results_are_finite_or_a_typed_error_is_raised(problem):
         if label == "null_space_basis":
             np.testing.assert_allclose(X.T @ M @ X, np.eye(X.shape[-1]), atol=1e-6)
             assert np.max(np.abs(J @ X)) <= 1e-8 * np.linalg.norm(J) * np.linalg.norm(X)
+
+
+# -- units: J, M and Dh at any scale give the same inverses and basis (issue 20, item 4) -----------
+scales = st.floats(1e-200, 1e200).filter(lambda x: x > 0)
+
+
+@problem_names
+@given(data=st.data(), a=scales, b=scales, c=scales)
+def test_inverses_and_basis_do_not_depend_on_the_units(name, data, a, b, c):
+    """J -> a J, M and G -> b M, Dh -> c Dh: J^# -> J^# / a, W -> W / sqrt(b), J^E# -> J^E# / a,
+    to rounding, from 1e-200 to 1e200 (forming J J^T or det S at 1e200 overflowed to NaN)."""
+    J, M, G, Dh = data.draw(problems(name))
+    W, Wab = null_space_basis(J, M), null_space_basis(J * a, M * b) * np.sqrt(b)
+    np.testing.assert_allclose(Wab @ T(Wab), W @ T(W), rtol=1e-9, atol=1e-9)
+    if J.shape[-1] - J.shape[-2] == 1:  # s = 1: the orientation is fixed too (s > 1 may jump)
+        np.testing.assert_allclose(Wab, W, rtol=1e-9, atol=1e-9)
+    pairs = [(pseudo_inverse(J * a) * a, pseudo_inverse(J)),
+             (weighted_pseudo_inverse(J * a, G * b) * a, weighted_pseudo_inverse(J, G)),
+             (dynamically_consistent_inverse(J * a, M * b) * a,
+              dynamically_consistent_inverse(J, M)),
+             (extended_jacobian_inverse(J * a, Dh * c) * a, extended_jacobian_inverse(J, Dh))]
+    for scaled, unit in pairs:
+        np.testing.assert_allclose(scaled, unit, rtol=1e-9, atol=1e-9)
+
+
+@pytest.mark.parametrize("scale", [1e-200, 1e200])
+def test_null_space_basis_of_a_huge_or_tiny_jacobian_is_finite(scale):
+    J, M = PLANAR3R.jacobian(np.array([0.3, 0.4, 0.5])), np.eye(3)
+    W = null_space_basis(J * scale, M)
+    assert np.all(np.isfinite(W))
+    np.testing.assert_allclose(W, null_space_basis(J, M), atol=1e-12)
+
+
+@pytest.mark.parametrize("scale", [1e-200, 1e200])
+def test_singular_jacobian_is_singular_at_any_scale(scale):
+    with pytest.raises(SingularConfigurationError):
+        pseudo_inverse(scale * np.array([[1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]))
+    with pytest.raises(SingularConfigurationError):
+        null_space_basis(scale * PLANAR3R.jacobian(STRETCHED_3R), np.eye(3))
