@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections import deque
 from typing import TYPE_CHECKING
 
 import gymnasium as gym
@@ -14,7 +15,11 @@ from .tasks import Reference
 if TYPE_CHECKING:
     from .rendering import ArmRenderer
 
-__all__ = ["RESIDUAL_MODES", "ArmEnv", "IKEnv", "SimulationDiverged", "check_actions"]
+__all__ = ["PATH_WINDOW", "RESIDUAL_MODES", "ArmEnv", "IKEnv", "SimulationDiverged",
+           "check_actions"]
+
+#: steps of end-effector path an env keeps for render(): memory stays flat in any long episode
+PATH_WINDOW = 4096
 
 
 class SimulationDiverged(ArithmeticError):
@@ -57,7 +62,8 @@ class ArmEnv(gym.Env):
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
         self._renderer: ArmRenderer | None = None
         self._needs_reset = True
-        self.path: list[np.ndarray] = []  #: the end-effector positions of the episode
+        #: the end-effector positions of the episode's last PATH_WINDOW steps (what render draws)
+        self.path: deque[np.ndarray] = deque(maxlen=PATH_WINDOW)
 
     def __getattr__(self, name):  # the configuration: robot, inverse, dt, gamma, task, ...
         if name == "core" or name.startswith("__"):
@@ -87,7 +93,8 @@ class ArmEnv(gym.Env):
         super().reset(seed=seed)
         self.core.reset_rows([0], [self.np_random], options)
         self._needs_reset = False
-        self.path = [self.core.y0[0].copy()]
+        self.path.clear()
+        self.path.append(self.core.y0[0].copy())
         info = _row(self.core.info(np.zeros((1, self.core.inverse.action_dim))), 0)
         return self.core.observation()[0], info
 
@@ -100,7 +107,7 @@ class ArmEnv(gym.Env):
         info = _row(info, 0)
         terminated, truncated = bool(terminated[0]), bool(truncated[0])
         if not terminated:
-            self.path.append(self.core.y[0])
+            self.path.append(self.core.y[0].copy())  # a copy: a view keeps the whole array
         self._needs_reset = terminated or truncated
         return obs[0], float(reward[0]), terminated, truncated, info
 

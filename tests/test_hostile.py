@@ -461,3 +461,18 @@ def test_soak_script_runs_its_checks(capsys):
     out = capsys.readouterr().out
     assert "non-finite states: 0" in out and out.strip().endswith("OK")
     assert all(env_id in out for env_id in ("ikgym/Planar3R-v0", "ikgym/Puma560-Dynamics-v0"))
+
+
+# -- issue 20: long episodes keep bounded memory -------------------------------------------------
+def test_long_episode_keeps_a_bounded_path_of_copies():
+    """ArmEnv.path was a list of views, one per step, each keeping its step's output alive:
+    0.47 KB per step without bound in a duration=1e9 episode. Now the last PATH_WINDOW rows."""
+    from ikgym.envs.base import PATH_WINDOW
+
+    env = KinematicEnv("planar3r", "pinv", duration=1e9)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(PATH_WINDOW + 50):
+        env.step(zero)
+    assert len(env.path) == PATH_WINDOW
+    assert all(row.base is None for row in env.path)  # own memory, not a view into a step

@@ -1,19 +1,23 @@
-"""Soak test: a million env steps through the public Gymnasium API, nothing NaN, memory flat.
+"""Soak test: one long episode per env id through the public Gymnasium API, nothing NaN,
+memory flat.
 
-Run: ``python -m ikgym.benchmarks.perf.soak [--steps 1000000] [--conservation 100000]``
-(one process; minutes). It
+Run: ``python -m ikgym.benchmarks.perf.soak [--steps 1000000] [--ids ...] [--budget 600]
+[--out docs/results]`` (one process; minutes). It
 
-1. steps every registered ``ikgym/`` id made by ``gym.make`` (so with Gymnasium's order
-   enforcing and passive checker), cycling through the inverses, tasks and residual modes,
-   with random actions from the action space and a new seed each episode, and checks that
-   every observation, reward and state ``info["q"]`` is finite (an episode that ends by
-   ``terminated`` is counted and reset, as a training loop would). The steps are shared out by
-   the ids' speeds: the dynamic envs are ~10x slower, so they get a smaller share;
-2. samples the resident set size (``/proc/self/statm``, or the peak RSS elsewhere) after the
-   first tenth of the steps and at the end: memory must stay flat (growth under 20 MB);
+1. makes every registered ``ikgym/`` id (``--ids`` for a subset) with ``gym.make(id,
+   duration=1e9)`` (so with Gymnasium's order enforcing and passive checker) and steps ONE
+   episode of ``--steps`` random actions from the action space (or until ``--budget`` seconds
+   pass: the row says how many steps ran), checking that every observation, reward and state
+   ``info["q"]`` is finite. An episode that ends early by ``terminated`` (a diverged or
+   singular state) is counted and reset, as a training loop would;
+2. samples the resident set size (``/proc/self/statm``) after the first tenth of the id's
+   steps (the warm-up: compiled kernels, caches) and 20 times after it: the largest sample
+   minus the warm-up sample is the id's growth, which must stay under 5 MB;
 3. runs one episode of ``--conservation`` steps of the ej env (the 3R's closed cycle, held
    Ritz map, zero residual) and checks that h(q) = c*^T q stays at h(q0) to 1e-8: the extended
-   Jacobian's defining property, eq. (3).
+   Jacobian's defining property, eq. (3);
+4. writes ``soak.json`` (rows, the command, commit, versions, machine, wall time) into
+   ``--out`` (default ``results/``; the published one is ``docs/results/soak.json``).
 
 Prints one line per id and a summary; exit code 1 if a check fails.
 """
@@ -22,25 +26,30 @@ from __future__ import annotations
 
 import argparse
 import gc
-import itertools
+import json
+import os
+import platform
 import resource
+import subprocess
 import sys
 import time
+from importlib import metadata
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 import ikgym.envs  # noqa: F401  (registers the ids)
-from ikgym.envs import ENV_IDS
+from ikgym.envs import ENV_IDS, PANDA_ENV_IDS
 from ikgym.fitting import fit
+from ikgym.fitting.files import output_folder, write_atomic
 from ikgym.robots import planar3r
 
-#: share of the steps per id (the dynamic envs step ~10x slower than the kinematic ones)
-SHARE = {"ikgym/Planar3R-v0": 0.47, "ikgym/Puma560-v0": 0.47,
-         "ikgym/Planar3R-Dynamics-v0": 0.03, "ikgym/Puma560-Dynamics-v0": 0.03}
 INVERSES = ("ej", "pinv", "dc", "dls")
-MAX_GROWTH_MB = 20.0
+MAX_GROWTH_MB = 5.0
+#: the env's duration [s]: no time limit within any soak
+LONG = 1e9
+RSS_SAMPLES = 20
 
 
 def rss_mb() -> float:
@@ -51,42 +60,36 @@ def rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def settings(env_id: str):
-    """(kwargs, label) for successive episodes: every inverse, task and residual mode."""
-    tasks = ("hold", "reach") if "Dynamics" in env_id else ("reach", "cycle")
-    return itertools.cycle([({"inverse": inv, "task": task, "residual_mode": mode},
-                             f"{inv}/{task}/{mode}")
-                            for inv, task, mode in itertools.product(INVERSES, tasks,
-                                                                     ("step", "episode"))])
-
-
-def soak(env_id: str, steps: int, rng) -> dict:
-    t0, done, episodes, ended, bad = time.perf_counter(), 0, 0, 0, []
-    kinds = settings(env_id)
-    envs = {}
+def long_episode(env_id: str, steps: int, budget: float, rng) -> dict:
+    """One episode of ``steps`` random actions (fewer if ``budget`` seconds pass first)."""
+    env = gym.make(env_id, duration=LONG)
+    env.action_space.seed(int(rng.integers(2**31)))
+    env.reset(seed=int(rng.integers(2**31)))
+    warm, every = max(1, steps // 10), max(1, (steps - steps // 10) // RSS_SAMPLES)
+    t0, done, episodes, ended, bad, samples, warm_rss = time.perf_counter(), 0, 1, 0, [], [], None
     while done < steps:
-        kwargs, label = next(kinds)
-        if label not in envs:
-            envs[label] = gym.make(env_id, **kwargs)
-        env = envs[label]
-        env.action_space.seed(int(rng.integers(2**31)))
-        obs, info = env.reset(seed=int(rng.integers(2**31)))
-        episodes += 1
-        while done < steps:
-            obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
-            done += 1
-            if not (np.all(np.isfinite(obs)) and np.isfinite(float(reward))
-                    and np.all(np.isfinite(info["q"]))):
-                bad.append(f"{label} step {done}")
-            if terminated or truncated:
-                ended += bool(terminated)
-                break
-    for env in envs.values():
-        env.close()
+        obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
+        done += 1
+        if not (np.all(np.isfinite(obs)) and np.isfinite(float(reward))
+                and np.all(np.isfinite(info["q"]))):
+            bad.append(done)
+        if terminated or truncated:
+            ended += bool(terminated)
+            episodes += 1
+            env.reset(seed=int(rng.integers(2**31)))
+        if done == warm or (warm_rss is not None and (done - warm) % every == 0):
+            gc.collect()
+            samples.append(rss_mb())
+            warm_rss = samples[0]
+        if time.perf_counter() - t0 > budget:
+            break
+    env.close()
     seconds = time.perf_counter() - t0
-    return {"id": env_id, "steps": done, "episodes": episodes, "terminated": ended,
-            "non_finite": len(bad), "first_bad": bad[:3], "seconds": seconds,
-            "steps_per_second": done / seconds}
+    growth = max(samples) - samples[0] if samples else float("nan")
+    return {"id": env_id, "steps": done, "asked": steps, "episodes": episodes,
+            "terminated": ended, "non_finite": len(bad), "first_bad": bad[:3],
+            "rss_warm_mb": samples[0] if samples else None, "rss_growth_mb": growth,
+            "rss_samples": len(samples), "seconds": seconds, "steps_per_second": done / seconds}
 
 
 def conservation(steps: int) -> dict:
@@ -110,47 +113,61 @@ def conservation(steps: int) -> dict:
             "seconds": time.perf_counter() - t0}
 
 
+def manifest(argv, seconds: float) -> dict:
+    """What a published result says about its run: command, commit, versions, machine, time."""
+    try:
+        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                                cwd=Path(__file__).parent, timeout=10).stdout.strip() or None
+    except (OSError, subprocess.SubprocessError):
+        commit = None
+    versions = {}
+    for name in ("ikgym", "numpy", "gymnasium", "numba", "pinocchio", "mujoco"):
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return {"command": "python -m ikgym.benchmarks.perf.soak " + " ".join(argv),
+            "commit": commit, "versions": versions, "python": platform.python_version(),
+            "machine": f"{platform.machine()} {platform.system()} {os.cpu_count()} cpus",
+            "wall_seconds": round(seconds, 1)}
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
     p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.perf.soak",
                                 description=__doc__.split("\n\n")[0])
-    p.add_argument("--steps", type=int, default=1_000_000)
+    p.add_argument("--steps", type=int, default=1_000_000, help="steps per env id")
+    p.add_argument("--ids", default=None, help="comma-separated env ids (default: all)")
+    p.add_argument("--budget", type=float, default=3600.0, help="seconds per env id at most")
     p.add_argument("--conservation", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", default="results", help="folder of soak.json")
     args = p.parse_args(argv)
+    ids = list(ENV_IDS) + list(PANDA_ENV_IDS) if args.ids is None else args.ids.split(",")
+    unknown = [i for i in ids if i not in gym.registry]
+    if unknown or not 0 < args.steps <= 10**8 or not 0 < args.budget <= 86400:
+        p.error(f"--ids must be registered ikgym ids (unknown: {unknown}), 0 < --steps <= 1e8, "
+                f"0 < --budget <= 86400")
     rng = np.random.default_rng(args.seed)
-    gc.collect()
-    rows: list[dict] = []
-    start, sampled = rss_mb(), None
-    plan = [(env_id, max(1, round(args.steps * SHARE.get(env_id, 0.05)))) for env_id in ENV_IDS]
-    warm = max(1, args.steps // 10)
-    for env_id, n in plan:
-        first = min(n, max(0, warm - sum(r["steps"] for r in rows))) if sampled is None else 0
-        parts = [soak(env_id, first, rng)] if first else []
-        if first and sampled is None:
-            gc.collect()
-            sampled = rss_mb()
-        if n > first:
-            parts.append(soak(env_id, n - first, rng))
-        row = {"id": env_id, **{k: sum(p[k] for p in parts) for k in
-                                ("steps", "episodes", "terminated", "non_finite", "seconds")}}
-        row["steps_per_second"] = row["steps"] / row["seconds"]
+    t0, rows = time.perf_counter(), []
+    for env_id in ids:
+        row = long_episode(env_id, args.steps, args.budget, rng)
         rows.append(row)
         print(f"{env_id:28s} {row['steps']:8d} steps {row['episodes']:6d} episodes "
               f"{row['terminated']:4d} terminated {row['non_finite']:3d} non-finite "
-              f"{row['seconds']:7.1f} s ({row['steps_per_second']:.0f} steps/s)", flush=True)
-    gc.collect()
-    end = rss_mb()
-    growth = end - (sampled if sampled is not None else start)
-    h = conservation(args.conservation)
-    total = sum(r["steps"] for r in rows)
-    print(f"total {total} steps; non-finite states: {sum(r['non_finite'] for r in rows)}; RSS "
-          f"{start:.1f} MB at start, {sampled or start:.1f} MB after {warm} steps, {end:.1f} MB "
-          f"at the end (growth {growth:+.1f} MB)")
-    print(f"h(q) conservation, ej env, one episode of {h['steps']} steps: max |h - h(q0)| = "
-          f"{h['max_h_change']:.2e} ({h['seconds']:.1f} s)")
-    ok = (sum(r["non_finite"] for r in rows) == 0 and growth < MAX_GROWTH_MB
-          and h["max_h_change"] < 1e-8 and h["steps"] == args.conservation)
-    print("OK" if ok else "FAILED")
+              f"RSS {row['rss_warm_mb']:.1f} MB after warm-up, growth "
+              f"{row['rss_growth_mb']:+.2f} MB, {row['seconds']:7.1f} s "
+              f"({row['steps_per_second']:.0f} steps/s)", flush=True)
+    h = conservation(args.conservation) if args.conservation else None
+    if h is not None:
+        print(f"h(q) conservation, ej env, one episode of {h['steps']} steps: max |h - h(q0)| = "
+              f"{h['max_h_change']:.2e} ({h['seconds']:.1f} s)")
+    ok = (all(r["non_finite"] == 0 and r["rss_growth_mb"] < MAX_GROWTH_MB for r in rows)
+          and (h is None or (h["max_h_change"] < 1e-8 and h["steps"] == args.conservation)))
+    result = {"schema": "ikgym.soak/1", "ok": ok, "max_growth_mb": MAX_GROWTH_MB, "rows": rows,
+              "conservation": h, "manifest": manifest(argv, time.perf_counter() - t0)}
+    path = write_atomic(output_folder(args.out) / "soak.json", json.dumps(result, indent=1) + "\n")
+    print(f"{'OK' if ok else 'FAILED'}; wrote {path}")
     return 0 if ok else 1
 
 
