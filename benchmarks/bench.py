@@ -10,7 +10,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from ..fitting.files import folder_lock, output_folder, write_atomic
+from ..fitting.files import InterruptedAfterWriting, folder_lock, output_folder, stage_set
 from ..robots import make_robot, positive_int
 from . import leaderboard, plots
 from .executors import make_executor
@@ -110,11 +110,12 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     lists the agent folders it skipped, with why (``meta["skipped_agents"]``).
 
     Nothing is written unless the run scored something (a run that matches no method is a
-    ValueError); the files are written together at the end, under a lock on ``out`` (a second
-    bench on the same folder is refused, naming the run that holds it); Ctrl-C stops the
-    workers at once and leaves earlier results as they were. The (scenario, robot, method)
-    units run on ``executor`` (:mod:`ikgym.benchmarks.executors`: ``local`` processes, or
-    ``ray`` with ``address``).
+    ValueError); the files are written as one set at the end, under a lock on ``out`` (a second
+    bench on the same folder is refused, naming the run that holds it): into a new folder that
+    one rename then makes current (:func:`ikgym.fitting.files.stage_set`), so a run killed, out
+    of disk or interrupted leaves the previous set whole. Ctrl-C stops the workers at once.
+    The (scenario, robot, method) units run on ``executor``
+    (:mod:`ikgym.benchmarks.executors`: ``local`` processes, or ``ray`` with ``address``).
 
     ``heldout``: also score every method that runs on closed paths on that many held-out paths
     (:mod:`ikgym.benchmarks.rl.heldout`, with the path agents in ``paths_dir``, default
@@ -215,7 +216,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
     for r in robots:
         files.update(plots.render(r, {(s, n): tr for (rr, s, n), tr in traces.items()
                                       if rr == r}))
-    with deferred_sigint():  # all files or none
-        for name, data in files.items():
-            write_atomic(out / name, data)
+    staged = stage_set(out, files)  # interrupted or out of disk here: nothing visible changed
+    with deferred_sigint(InterruptedAfterWriting):  # one rename switches the whole set
+        staged.commit()
     return ranked, meta

@@ -10,6 +10,7 @@ import warnings
 from pathlib import Path
 
 from ..fitting import BASES, Box, fit
+from ..fitting.files import InterruptedAfterWriting
 from ..robots import ROBOTS as NAMED
 from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
 from ..robots.presets import PRESETS
@@ -270,6 +271,10 @@ def main(argv=None) -> int:
         message = " ".join(str(err).split()) or type(err).__name__
         print(f"ikgym {args.command}: error: {message}", file=sys.stderr)
         return 2
+    except InterruptedAfterWriting:
+        print(f"ikgym {args.command}: interrupted after its results were written whole",
+              file=sys.stderr)
+        return INTERRUPTED
     except KeyboardInterrupt:
         print(f"ikgym {args.command}: interrupted; nothing written, earlier results untouched",
               file=sys.stderr)

@@ -100,9 +100,10 @@ def stop(pool: ProcessPoolExecutor) -> None:
 
 
 @contextlib.contextmanager
-def deferred_sigint():
+def deferred_sigint(raises: type[BaseException] = KeyboardInterrupt):
     """Hold SIGINT and SIGTERM while the block runs (writing results), then act on them: the
-    files are written all or none. Outside the main thread, a no-op."""
+    files are written all or none; ``raises`` is what a held SIGINT raises after the block.
+    Outside the main thread, a no-op."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -117,4 +118,4 @@ def deferred_sigint():
     if signal.SIGTERM in caught:
         signal.raise_signal(signal.SIGTERM)  # now with its own handler
     if caught:
-        raise KeyboardInterrupt
+        raise raises

@@ -12,6 +12,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from ..robots.validation import printable
+
 LOCK = ".ikgym.lock"
 
 
@@ -92,30 +94,168 @@ def folder_lock(folder, command: str = "ikgym"):
     """Hold ``<folder>/.ikgym.lock`` for the block: a second run on the same folder is refused
     with a message naming the run that holds it (pid, start time). The lock is an advisory
     ``flock``, so the kernel releases it when its holder dies: a stale lock file of a dead run
-    is simply taken over."""
+    is simply taken over. The holder removes the file when it is done (a lock file that
+    another run unlinked under it is dropped and taken anew)."""
     import fcntl
 
     path = Path(folder) / LOCK
-    try:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
-    except OSError as err:
-        raise OSError(f"cannot create the lock file {str(path)!r} ({err.strerror})") from None
-    try:
+    for _ in range(10):
+        try:
+            fd = os.open(path, os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
+        except OSError as err:
+            raise OSError(f"cannot create the lock file {str(path)!r} "
+                          f"({err.strerror})") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             try:
                 holder = json.loads(os.pread(fd, 4096, 0) or b"{}")
-                who = (f"{holder.get('command', 'another run')} (pid {holder['pid']}, started "
-                       f"{holder['started']})")
+                who = (f"{printable(holder.get('command', 'another run'))} (pid "
+                       f"{int(holder['pid'])}, started {printable(holder['started'])})")
             except (ValueError, KeyError, TypeError, AttributeError):
                 who = "another run"
-            raise FolderLocked(f"output folder {str(folder)!r} is in use by {who}; wait for it "
-                               f"to finish or pass another --out") from None
+            os.close(fd)
+            raise FolderLocked(f"output folder {printable(folder)} is in use by {who}; wait for "
+                               f"it to finish or pass another --out") from None
+        try:
+            same = os.stat(path, follow_symlinks=False).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            break
+        os.close(fd)  # its holder removed it as we opened it: take the new one
+    else:
+        raise FolderLocked(f"output folder {printable(folder)}: its lock file keeps changing; "
+                           f"another run is starting there, pass another --out")
+    try:
         info = {"pid": os.getpid(), "command": command,
                 "started": time.strftime("%Y-%m-%d %H:%M:%S %Z"), "argv": sys.argv}
         os.ftruncate(fd, 0)
         os.pwrite(fd, (json.dumps(info) + "\n").encode(), 0)
         yield path
     finally:
+        with contextlib.suppress(OSError):
+            path.unlink()  # still ours: we hold the flock
         os.close(fd)  # releases the flock
+
+
+#: a result set lives in ``<out>/.ikgym-runs/<run>/``; ``<out>/.ikgym-current`` points at one
+RUNS, CURRENT = ".ikgym-runs", ".ikgym-current"
+
+
+def _fsync_dir(folder: Path) -> None:
+    with contextlib.suppress(OSError):
+        fd = os.open(folder, os.O_RDONLY)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
+
+
+def _pointer(name: str) -> str:
+    return os.path.join(CURRENT, name)
+
+
+class InterruptedAfterWriting(KeyboardInterrupt):
+    """Ctrl-C arrived while a complete result set was being switched in: it was written."""
+
+
+class StagedSet:
+    """A complete result set written into a fresh folder, not yet visible: :meth:`commit`
+    switches ``<out>/.ikgym-current`` to it with one rename (see :func:`stage_set`)."""
+
+    def __init__(self, out: Path, folder: Path, legacy: list[str]):
+        self.out, self.folder, self._legacy = out, folder, legacy
+
+    def commit(self) -> Path:
+        """Switch to this set (one atomic rename: readers see the old set or the new, whole),
+        then tidy: older set folders go, regular files of the older layout become pointers."""
+        out, current = self.out, self.out / CURRENT
+        tmp = out / f"{CURRENT}.{os.getpid()}"
+        tmp.unlink(missing_ok=True)
+        os.symlink(os.path.join(RUNS, self.folder.name), tmp)
+        os.replace(tmp, current)  # the commit point
+        _fsync_dir(out)
+        for name in self._legacy:  # once, when a folder of the older layout is first reused
+            link = out / f".{name}.{os.getpid()}.link"
+            link.unlink(missing_ok=True)
+            os.symlink(_pointer(name), link)
+            os.replace(link, out / name)
+        discard_stale_sets(out, keep=self.folder.name)
+        return self.folder
+
+def _rmtree(folder: Path) -> None:
+    import shutil
+
+    shutil.rmtree(folder, ignore_errors=True)
+
+
+def discard_stale_sets(out, keep: str | None = None) -> list[str]:
+    """Remove the set folders under ``<out>/.ikgym-runs`` that ``.ikgym-current`` does not point
+    at (a run killed before its commit leaves one); returns their names. Call under the lock."""
+    out = Path(out)
+    runs, current = out / RUNS, out / CURRENT
+    if not runs.is_dir():
+        return []
+    live = {keep, Path(os.readlink(current)).name if current.is_symlink() else None}
+    stale = [p for p in runs.iterdir() if p.name not in live]
+    for p in stale:
+        if p.is_dir() and not p.is_symlink():
+            _rmtree(p)
+        else:
+            p.unlink(missing_ok=True)
+    for p in out.glob(f"{CURRENT}.*"):
+        p.unlink(missing_ok=True)
+    return [p.name for p in stale]
+
+
+def stage_set(out, files: dict[str, str | bytes]) -> StagedSet:
+    """Write ``files`` (plain name -> text or bytes) as one result set, all or nothing.
+
+    The files go into a new folder ``<out>/.ikgym-runs/<run>/`` (each fsynced); files of the
+    current set that this run does not produce are carried over (hard links), so the set stays
+    complete; every ``<out>/<name>`` is a symlink ``.ikgym-current/<name>``. Nothing a reader
+    sees changes until :meth:`StagedSet.commit` renames one pointer: a run killed (even with
+    SIGKILL) or out of disk before it leaves the previous set whole, and its folder is removed
+    by the next run. Targets that are neither missing, a regular file nor that pointer (a
+    foreign symlink, a directory, a FIFO) are refused before anything is written. Call it under
+    :func:`folder_lock`.
+    """
+    out = Path(out)
+    legacy = []
+    for name in files:
+        if not name or "/" in name or "\\" in name or name.startswith(".") or len(name) > 200:
+            raise ValueError(f"result file name {name!r} must be a plain file name")
+        path = out / name
+        if path.is_symlink() and os.readlink(path) == _pointer(name):
+            continue
+        if _existing_mode(path) is not None:  # refuses symlinks elsewhere, folders, FIFOs
+            legacy.append(name)
+    runs = out / RUNS
+    runs.mkdir(exist_ok=True)
+    if runs.is_symlink() or not runs.is_dir():
+        raise FileExistsError(f"refusing to use {str(runs)!r}: it is not a folder")
+    discard_stale_sets(out)
+    folder = Path(tempfile.mkdtemp(dir=runs, prefix=time.strftime("%Y%m%dT%H%M%S-")))
+    os.chmod(folder, 0o777 & ~_umask())
+    made: list[Path] = []
+    try:
+        for name, data in files.items():
+            write_atomic(folder / name, data)
+        current = out / CURRENT
+        if current.is_symlink():
+            for old in (out / os.readlink(current)).iterdir():
+                if old.name not in files and old.is_file() and not old.is_symlink():
+                    os.link(old, folder / old.name)
+        _fsync_dir(folder)
+        for name in files:  # pointers for new names (dangling until the commit: not yet there)
+            path = out / name
+            if not path.is_symlink() and name not in legacy:
+                os.symlink(_pointer(name), path)
+                made.append(path)
+    except BaseException:
+        for path in made:
+            path.unlink(missing_ok=True)
+        _rmtree(folder)
+        raise
+    return StagedSet(out, folder, legacy)

@@ -62,3 +62,14 @@ def positive_int(value, name: str, minimum: int = 1, maximum: int | None = None)
     if maximum is not None and value > maximum:
         raise ValueError(f"{name} must be at most {maximum}, got {value!r}")
     return int(value)
+
+
+def printable(text, limit: int = 200) -> str:
+    """User-supplied text made safe to print: quoted, control characters (newlines, terminal
+    escapes) and non-printable code points escaped as in ``repr``, cut to ``limit`` characters.
+
+    >>> print(printable("run\\n\\x1b[2J"))
+    'run\\n\\x1b[2J'
+    """
+    s = repr(str(text))
+    return s if len(s) <= limit else s[: limit - 4] + "...'"

@@ -246,7 +246,7 @@ def test_one_bench_per_output_folder(tmp_path, capsys):
                 pass
         assert main(["bench", "--quick", "--robot", "planar3r", "--methods", "pinv",
                      "--out", str(tmp_path)]) == 2
-        assert f"in use by ikgym bench (pid {os.getpid()}" in capsys.readouterr().err
+        assert f"in use by 'ikgym bench' (pid {os.getpid()}" in capsys.readouterr().err
     # a lock file left by a dead run is taken over
     (tmp_path / ".ikgym.lock").write_text(json.dumps({"pid": 999999, "started": "then"}))
     with folder_lock(tmp_path) as path:
@@ -454,13 +454,20 @@ def test_a_worker_killed_under_bench_is_one_error_line(tmp_path):
     assert (tmp_path / "leaderboard.json").read_text() == "earlier"
 
 
-def test_soak_script_runs_its_checks(capsys):
+def test_soak_script_runs_its_checks(capsys, tmp_path):
     from ikgym.benchmarks.perf.soak import main as soak_main
 
-    assert soak_main(["--steps", "400", "--conservation", "300"]) == 0
+    ids = ("ikgym/Planar3R-v0", "ikgym/Puma560-Dynamics-v0")
+    assert soak_main(["--steps", "400", "--conservation", "300", "--ids", ",".join(ids),
+                      "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "non-finite states: 0" in out and out.strip().endswith("OK")
-    assert all(env_id in out for env_id in ("ikgym/Planar3R-v0", "ikgym/Puma560-Dynamics-v0"))
+    assert all(env_id in out for env_id in ids) and "OK; wrote" in out
+    result = json.loads((tmp_path / "soak.json").read_text())
+    assert result["ok"] and [r["id"] for r in result["rows"]] == list(ids)
+    assert all(r["steps"] == 400 and r["rss_samples"] >= 2 for r in result["rows"])
+    assert result["manifest"]["command"].startswith("python -m ikgym.benchmarks.perf.soak")
+    with pytest.raises(SystemExit):
+        soak_main(["--steps", "0"])
 
 
 # -- issue 20: long episodes keep bounded memory -------------------------------------------------
