@@ -10,11 +10,13 @@ import warnings
 from pathlib import Path
 
 from ..fitting import BASES, Box, fit
-from ..fitting.files import InterruptedAfterWriting
+from ..fitting.files import Interrupted, output_folder, under
 from ..robots import ROBOTS as NAMED
 from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
 from ..robots.presets import PRESETS
-from .arguments import integer, number
+from ..robots.validation import printable
+from .arguments import N_ENVS, SEED, WORKERS, integer, number
+from .arguments import folder as out_folder
 
 ROBOTS = ("planar3r", "puma560", "planar", *PRESETS)
 #: most links a planar robot may have (its inertia tensors grow as n^4)
@@ -67,16 +69,15 @@ def make_robot(name: str, lengths: str | None = None, masses: str | None = None)
     raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOTS)}")
 
 
-def _save_path(text: str | None) -> Path | None:
-    """``--save``, checked before any work: a file name in an existing folder."""
+def _save_path(text: str | None, out: str) -> Path | None:
+    """``--save``, checked before any work: a file name under ``--out`` (created if needed)."""
     if text is None:
         return None
-    path = Path(text)
-    if not text.strip() or text.endswith(("/", "\\")) or path.is_dir():
-        raise ValueError(f"--save {text!r} is not a file name; give a file such as map.json")
-    if not path.parent.is_dir():
-        raise ValueError(f"--save {text!r}: folder {str(path.parent)!r} does not exist; "
-                         f"create it or save elsewhere")
+    path = under(out, text, "--save")
+    if text.endswith(("/", "\\")) or path.is_dir():
+        raise ValueError(f"--save {printable(text)} is not a file name; give a file such as "
+                         f"map.json")
+    output_folder(path.parent)
     return path
 
 
@@ -94,7 +95,7 @@ def _json_safe(value):
 
 def _fit(args) -> int:
     robot = make_robot(args.robot, args.lengths, args.masses)
-    save = _save_path(args.save)
+    save = _save_path(args.save, args.out)
     region = Box.parse(args.region) if args.region is not None else None
     with warnings.catch_warnings():  # said below in one line, without the warning's source line
         warnings.filterwarnings("ignore", "Ritz fit not converged", RuntimeWarning)
@@ -112,7 +113,7 @@ def _fit(args) -> int:
         print(f"Ritz fit of h(q) = c^T phi(q), {args.basis} basis, {robot!r}")
         print(report.summary())
         if save is not None:
-            print(f"  saved to {args.save}")
+            print(f"  saved to {printable(str(save))}")
     return 0
 
 
@@ -199,7 +200,9 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("--tol", type=number,
                    help="coefficient tolerance of the refinement (default 1e-6 for the Gauss "
                    "and Duffy rules, 1e-5 for Sobol, whose error falls like 1/N)")
-    f.add_argument("--save", help="write the fitted map to this JSON file")
+    f.add_argument("--save", help="write the fitted map to this JSON file under --out")
+    f.add_argument("--out", default="results", type=out_folder,
+                   help="output folder of --save (default results/)")
     f.add_argument("--json", action="store_true", help="print one JSON object")
     f.set_defaults(run=_fit)
 
@@ -209,13 +212,14 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--methods", help="comma-separated method names (default: all)")
     b.add_argument("--quick", action="store_true",
                    help="2 cycles, 2 s hold, coarser fits: well under a minute")
-    b.add_argument("--out", default="results", help="output folder (default results/)")
-    b.add_argument("--workers", type=integer,
+    b.add_argument("--out", default="results", type=out_folder,
+                   help="output folder (default results/; --robot panda: results/panda/)")
+    b.add_argument("--workers", type=WORKERS,
                    help="parallel processes (default: up to 2; at most the machine's cores)")
     b.add_argument("--force-workers", action="store_true",
                    help="allow more --workers than the machine has cores")
     b.add_argument("--cycles", type=integer, help="closed cycles K (default 10, quick 2)")
-    b.add_argument("--seed", type=integer, default=0)
+    b.add_argument("--seed", type=SEED, default=0)
     b.add_argument("--agents", help="folder of trained agents to score beside the baselines "
                    "(default <out>/agents; written by ikgym train)")
     b.add_argument("--heldout", type=integer, default=0, metavar="N",
@@ -231,8 +235,9 @@ def parser() -> argparse.ArgumentParser:
         description="Train a stable-baselines3 agent whose action is a residual on the Ritz "
         "coefficients, h(q) = (c* + 0.1 a)^T phi(q) (inverse 'ej'), and save the model and a "
         "JSON card. Needs the rl extra: pip install 'ikgym[rl]'.")
-    t.add_argument("--robot", default="planar3r", help="planar3r (default) or puma560")
-    t.add_argument("--algo", default="ppo", help="ppo (default) or sac")
+    t.add_argument("--robot", default="planar3r", choices=("planar3r", "puma560"),
+                   help="planar3r (default) or puma560")
+    t.add_argument("--algo", default="ppo", choices=("ppo", "sac"), help="ppo (default) or sac")
     t.add_argument("--mode", default="episode",
                    help="episode (default): one residual per episode, a true extended Jacobian, "
                    "repeatable; step: a new residual every step, state-dependent, repeatability "
@@ -242,17 +247,17 @@ def parser() -> argparse.ArgumentParser:
                    "penalised) or reach (the paper's IK run)")
     t.add_argument("--timesteps", type=integer,
                    help="environment steps (default: n_timesteps in benchmarks/rl/hyperparams)")
-    t.add_argument("--seed", type=integer, default=0)
-    t.add_argument("--out", default="results/agents",
+    t.add_argument("--seed", type=SEED, default=0)
+    t.add_argument("--out", default="results/agents", type=out_folder,
                    help="agents folder (default results/agents/); one numbered folder per run, "
                    "<robot>-<algo>-<mode>-<task>-s<seed>_<k>")
     t.add_argument("--no-progress", action="store_true", help="no progress bar")
-    t.add_argument("--n-envs", type=integer, default=1,
+    t.add_argument("--n-envs", type=N_ENVS, default=1,
                    help="envs stepped together in one native vector env (step mode; default 1)")
     t.add_argument("--seeds", help="train one agent per seed (e.g. 0,1,2,3,4 or 0-4) on "
                    "--executor instead of --seed")
     _executor_options(t)
-    t.add_argument("--workers", type=integer,
+    t.add_argument("--workers", type=WORKERS,
                    help="parallel workers for --seeds (default: up to 2)")
     t.set_defaults(run=_train)
     from .rl.commands import add_commands
@@ -271,9 +276,8 @@ def main(argv=None) -> int:
         message = " ".join(str(err).split()) or type(err).__name__
         print(f"ikgym {args.command}: error: {message}", file=sys.stderr)
         return 2
-    except InterruptedAfterWriting:
-        print(f"ikgym {args.command}: interrupted after its results were written whole",
-              file=sys.stderr)
+    except Interrupted as err:
+        print(f"ikgym {args.command}: interrupted; {err}", file=sys.stderr)
         return INTERRUPTED
     except KeyboardInterrupt:
         print(f"ikgym {args.command}: interrupted; nothing written, earlier results untouched",

@@ -156,8 +156,15 @@ def _pointer(name: str) -> str:
     return os.path.join(CURRENT, name)
 
 
-class InterruptedAfterWriting(KeyboardInterrupt):
+class Interrupted(KeyboardInterrupt):
+    """Ctrl-C after a command kept something: ``str(err)`` says exactly what."""
+
+
+class InterruptedAfterWriting(Interrupted):
     """Ctrl-C arrived while a complete result set was being switched in: it was written."""
+
+    def __str__(self) -> str:
+        return "its results were written whole"
 
 
 class StagedSet:
@@ -259,3 +266,26 @@ def stage_set(out, files: dict[str, str | bytes]) -> StagedSet:
         _rmtree(folder)
         raise
     return StagedSet(out, folder, legacy)
+
+
+def under(out, name: str, what: str) -> Path:
+    """The file ``name`` inside the output folder ``out`` (a name relative to it, or a path that
+    resolves inside it); ValueError for an empty name, control characters, or a path that
+    leaves ``out`` (``../x``, ``/etc/x``, a symlinked folder pointing away).
+
+    >>> under("results", "maps/h.json", "--save").as_posix()
+    'results/maps/h.json'
+    >>> under("results", "../h.json", "--save")
+    Traceback (most recent call last):
+    ...
+    ValueError: --save '../h.json' leaves the output folder 'results'; give a name inside it ...
+    """
+    if not str(name).strip() or any(ord(c) < 32 or ord(c) == 127 for c in str(name)):
+        raise ValueError(f"{what} {printable(name)} is not a file name; give one such as h.json")
+    path = Path(name) if Path(name).is_absolute() else Path(out) / name
+    root = Path(out).resolve()
+    target = path.parent.resolve() / path.name
+    if ".." in Path(name).parts or not target.is_relative_to(root) or target == root:
+        raise ValueError(f"{what} {printable(name)} leaves the output folder {printable(out)}; "
+                         f"give a name inside it (or another --out)")
+    return path

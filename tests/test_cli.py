@@ -97,7 +97,7 @@ def test_fit_options_reach_the_fit(capsys):
 
 def test_fit_save_writes_a_loadable_map(capsys, tmp_path):
     path = tmp_path / "h.json"
-    data = run_json(capsys, "--points", "512", "--save", str(path))
+    data = run_json(capsys, "--points", "512", "--out", str(tmp_path), "--save", "h.json")
     amap = AugmentingMap.load(path)
     assert amap.basis == Linear(3) and amap.coefficients.shape == (3, 1)
     np.testing.assert_allclose(amap.coefficients, data["coefficients"])
@@ -105,7 +105,7 @@ def test_fit_save_writes_a_loadable_map(capsys, tmp_path):
 
 def test_fit_human_readable_output(capsys, tmp_path):
     path = tmp_path / "h.json"
-    code, out, err = run(capsys, "--points", "512", "--save", str(path))
+    code, out, err = run(capsys, "--points", "512", "--out", str(tmp_path), "--save", "h.json")
     assert code == 0 and err == ""
     assert "Ritz fit" in out and "h1(q) =" in out and "E(c*)" in out and "duffy rule" in out
     assert f"saved to {path}" in out
@@ -144,9 +144,10 @@ def test_bad_input_exits_2_with_a_message(capsys, argv, message):
     assert "Traceback" not in err
 
 
-def test_save_into_a_missing_directory_exits_2(capsys, tmp_path):
-    code, out, err = run(capsys, "--points", "64", "--save", str(tmp_path / "no" / "h.json"))
-    assert code == 2 and "ikgym fit: error:" in err and "Traceback" not in err
+def test_save_outside_the_output_folder_exits_2(capsys, tmp_path):
+    code, out, err = run(capsys, "--points", "64", "--out", str(tmp_path), "--save", "../h.json")
+    assert code == 2 and "leaves the output folder" in err and "Traceback" not in err
+    assert not (tmp_path.parent / "h.json").exists()
 
 
 @pytest.mark.parametrize("argv", [["fit", "--points", "many"], ["fit", "--frobnicate"], []])

@@ -6,8 +6,10 @@ import time
 
 import pytest
 
+from ikgym.benchmarks.rl import tune as tune_module
 from ikgym.benchmarks.rl.generalize import discover, load_policy, read_agent, train_path_agent
-from ikgym.benchmarks.rl.tune import open_study, tune
+from ikgym.benchmarks.rl.tune import open_study, storage_path, tune
+from ikgym.fitting.files import Interrupted
 
 pytest.importorskip("optuna")
 pytest.importorskip("stable_baselines3")
@@ -26,7 +28,7 @@ def test_a_tiny_study_runs_and_writes_its_best_setting(tmp_path):
     assert again["trials"] == 3  # the same study, continued from its storage
     with pytest.raises(ValueError, match="is a study of 'planar3r' / 'ppo'.*not 'planar3r' / "
                                          "'sac'"):
-        open_study("planar3r-ppo-paths", url, "planar3r", "sac")
+        open_study("planar3r-ppo-paths", storage_path(url, tmp_path), "planar3r", "sac")
     with pytest.raises(ValueError, match="several workers need a storage"):
         tune("planar3r", "ppo", workers=2, out=tmp_path)
 
@@ -38,7 +40,7 @@ def test_a_locked_storage_is_a_clear_error(tmp_path):
     holder.execute("BEGIN EXCLUSIVE")
     t0 = time.perf_counter()
     with pytest.raises(ValueError, match="is locked by another process"):
-        open_study("s", f"sqlite:///{db}", "planar3r", "ppo")
+        open_study("s", storage_path(f"sqlite:///{db}", tmp_path), "planar3r", "ppo")
     assert time.perf_counter() - t0 < 15
     holder.rollback()
     holder.close()
@@ -86,3 +88,64 @@ def test_path_agent_hyperparameters_are_yaml_per_env_id_and_mode():
         path_hyperparameters("a2c", "planar3r", "linear")
     # the leakage weight puts both robots' rewards on one scale: the PUMA leaks far less
     assert leakage_weight("puma560") > 100 * leakage_weight("planar3r")
+
+
+@pytest.mark.parametrize("storage, message", [
+    ("postgresql://u:p@host/db", "only sqlite:///<file> or a journal file"),
+    ("mysql+pymysql://x/y", "only sqlite:///<file>"),
+    ("sqlite:////etc/tune.db", "leaves the output folder"),
+    ("../../tune.log", "leaves the output folder"),
+    ("/tmp/elsewhere.log", "leaves the output folder"),
+    ("a\nb.log", "is not a file name"),
+])
+def test_storages_outside_the_output_folder_are_one_line(tmp_path, storage, message):
+    with pytest.raises(ValueError, match=message) as info:
+        tune("planar3r", "ppo", n_trials=1, storage=storage, out=tmp_path, **TINY)
+    assert "\n" not in str(info.value)
+    assert not [p for p in tmp_path.iterdir()]  # nothing written
+
+
+def test_a_fifo_or_garbage_storage_is_one_line_and_never_hangs(tmp_path):
+    import os
+
+    os.mkfifo(tmp_path / "fifo.log")
+    with pytest.raises(ValueError, match="not a regular file"):
+        tune("planar3r", "ppo", n_trials=1, storage="fifo.log", out=tmp_path, **TINY)
+    (tmp_path / "junk.db").write_bytes(b"not a database" * 100)
+    with pytest.raises(ValueError, match="cannot be opened") as info:
+        tune("planar3r", "ppo", n_trials=1, storage="junk.db", out=tmp_path, **TINY)
+    assert "\n" not in str(info.value)
+
+
+@pytest.mark.parametrize("study", ["../../x", "/abs/x", "a/b", "x\x1b[2J", "", ".hidden",
+                                   "x" * 101])
+def test_study_names_are_plain_file_names(tmp_path, study):
+    with pytest.raises(ValueError, match="--study"):
+        tune("planar3r", "ppo", n_trials=1, study=study, out=tmp_path, **TINY)
+    assert not list(tmp_path.iterdir()) and not (tmp_path.parent.parent / "x.json").exists()
+
+
+def test_an_interrupted_study_marks_its_trials_failed_and_says_what_it_kept(tmp_path,
+                                                                            monkeypatch):
+    """Ctrl-C in a trial: the storage keeps the study, the trial is FAIL (not RUNNING), and the
+    message names what was kept; a rerun continues the same study."""
+    optuna = pytest.importorskip("optuna")
+    real, calls = tune_module.objective, []
+
+    def interrupted_second(trial, *args):
+        calls.append(1)
+        if len(calls) == 2:
+            trial.study.ask()  # a trial a killed worker left RUNNING
+            raise KeyboardInterrupt
+        return real(trial, *args)
+
+    monkeypatch.setattr(tune_module, "objective", interrupted_second)
+    with pytest.raises(Interrupted, match=r"keeps 3 trials .*2 of this run interrupted, marked"):
+        tune("planar3r", "ppo", n_trials=3, storage="tune.db", out=tmp_path, **TINY)
+    study = open_study("planar3r-ppo-paths", storage_path("tune.db", tmp_path), "planar3r", "ppo")
+    states = [t.state for t in study.get_trials(deepcopy=False)]
+    assert optuna.trial.TrialState.RUNNING not in states
+    assert states.count(optuna.trial.TrialState.FAIL) == 2
+    monkeypatch.setattr(tune_module, "objective", real)
+    assert tune("planar3r", "ppo", n_trials=1, storage="tune.db", out=tmp_path,
+                **TINY)["trials"] == 4

@@ -3,20 +3,18 @@ and the ``--seeds`` sweep of ``ikgym train``. Imports nothing heavy until a comm
 
 from __future__ import annotations
 
+import sys
+
+from ..arguments import DECISIONS, N_TRIALS, SEED, WORKERS, bounded, seed_list
+from ..arguments import folder as out_folder
+
+#: the robots the path study runs on (its closed-path distribution exists for these)
+PATH_ROBOTS = ("planar3r", "puma560")
+
 
 def seeds(text: str) -> list[int]:
-    """``0,1,2`` or ``0-4`` -> a list of distinct non-negative seeds."""
-    try:
-        if "-" in text:
-            lo, hi = (int(x) for x in text.split("-"))
-            out = list(range(lo, hi + 1))
-        else:
-            out = [int(x) for x in text.split(",")]
-    except ValueError:
-        raise ValueError(f"--seeds must be like 0,1,2 or 0-4, got {text!r}") from None
-    if not out or min(out) < 0 or len(set(out)) != len(out):
-        raise ValueError(f"--seeds must be distinct non-negative integers, got {text!r}")
-    return out
+    """``0,1,2`` or ``0-4`` -> a list of distinct seeds (:func:`..arguments.seed_list`)."""
+    return seed_list(text)
 
 
 def executor_options(p) -> None:
@@ -24,7 +22,8 @@ def executor_options(p) -> None:
                    help="local process pool (default) or ray (the scale extra)")
     p.add_argument("--address", help="Ray cluster to join: auto, host:port or ray://host:port "
                    "(default with --executor ray: a local Ray instance of --workers CPUs)")
-    p.add_argument("--workers", type=int, help="parallel workers (default: up to 2)")
+    p.add_argument("--workers", type=WORKERS, help="parallel workers (default: up to 2; at "
+                   "most the machine's cores)")
 
 
 def train_seeds(args, train) -> list:
@@ -74,7 +73,7 @@ def _tune(args) -> int:
     require_rl()
     s = tune(args.robot, args.algo, args.n_trials, args.study, args.storage,
              args.workers or 1, args.executor, args.address, args.decisions, seed=args.seed,
-             out=args.out)
+             out=args.out, progress=sys.stderr.isatty())
     print(f"study {s['study']}: {s['trials']} trials ({s['complete']} complete, {s['pruned']} "
           f"pruned); best validation return {s['best_value']} with {s['best_params']}")
     return 0
@@ -83,25 +82,29 @@ def _tune(args) -> int:
 def add_commands(sub) -> None:
     t = sub.add_parser("train-paths", help="train path-conditioned episode-mode agents "
                        "(rl extra): one residual per closed path, chosen from the path")
-    t.add_argument("--robot", default="planar3r")
+    t.add_argument("--robot", default="planar3r", choices=PATH_ROBOTS)
     t.add_argument("--algo", default="ppo", help="ppo, sac or ppo,sac")
     t.add_argument("--seeds", default="0", help="e.g. 0,1,2 or 0-4")
     t.add_argument("--basis", default="linear", help="linear (default), polynomial (degree "
                    "2), blend (the inverse alpha J^E# + (1 - alpha) J^DC#, every step) or step "
                    "(a residual every step, with an explicit repeatability term)")
-    t.add_argument("--decisions", type=int, help="training budget: paths (one decision each) "
+    t.add_argument("--decisions", type=DECISIONS, help="training budget: paths (one decision each) "
                    "for linear/polynomial, env steps for blend/step (default: n_timesteps of "
                    "hyperparams/<algo>.yml under paths-<basis>)")
-    t.add_argument("--out", default="results/paths", help="agents folder (results/paths)")
+    t.add_argument("--out", default="results/paths", type=out_folder,
+                   help="agents folder (results/paths); each run a new numbered folder")
     executor_options(t)
     t.set_defaults(run=_train_paths)
 
     h = sub.add_parser("heldout", help="score every method on held-out closed paths")
-    h.add_argument("--robot", default="planar3r")
-    h.add_argument("--agents", default="results/paths", help="path agents folder")
-    h.add_argument("--out", default="results", help="output folder (heldout.json, .md)")
-    h.add_argument("--paths", type=int, default=64, help="test paths (default 64)")
-    h.add_argument("--cycles", type=int, default=3, help="cycles per path (default 3)")
+    h.add_argument("--robot", default="planar3r", choices=PATH_ROBOTS)
+    h.add_argument("--agents", default="results/paths", type=out_folder, help="path agents folder")
+    h.add_argument("--out", default="results", type=out_folder,
+                   help="output folder (heldout.json, .md)")
+    h.add_argument("--paths", type=bounded(1, 4096), default=64,
+                   help="test paths (default 64, at most 4096)")
+    h.add_argument("--cycles", type=bounded(1, 100), default=3,
+                   help="cycles per path (default 3, at most 100)")
     h.add_argument("--test-set", help="a test-set file (default <out>/heldout_paths_<robot>"
                    ".json, created on first use)")
     h.add_argument("--methods", help="only these methods / agent groups (plus ej-ritz, oracle)")
@@ -109,14 +112,18 @@ def add_commands(sub) -> None:
     h.set_defaults(run=_heldout)
 
     u = sub.add_parser("tune", help="Optuna search over path-agent hyperparameters")
-    u.add_argument("--robot", default="planar3r")
-    u.add_argument("--algo", default="ppo")
-    u.add_argument("--n-trials", type=int, default=8)
-    u.add_argument("--study", help="study name (default <robot>-<algo>-paths)")
-    u.add_argument("--storage", help="sqlite:///tune.db, an RDB URL, or a journal file; "
+    u.add_argument("--robot", default="planar3r", choices=PATH_ROBOTS)
+    u.add_argument("--algo", default="ppo", choices=("ppo", "sac"))
+    u.add_argument("--n-trials", type=N_TRIALS, default=8, help="trials (default 8)")
+    u.add_argument("--study", help="study name: letters, digits, . _ - (default "
+                   "<robot>-<algo>-paths)")
+    u.add_argument("--storage", help="a file under --out that the workers share: "
+                   "sqlite:///tune.db (or tune.db) or an Optuna journal file (tune.log); "
                    "needed for --workers > 1")
-    u.add_argument("--decisions", type=int, default=600, help="training episodes per trial")
-    u.add_argument("--seed", type=int, default=0)
-    u.add_argument("--out", default="results/tune")
+    u.add_argument("--decisions", type=DECISIONS, default=600,
+                   help="training episodes per trial")
+    u.add_argument("--seed", type=SEED, default=0)
+    u.add_argument("--out", default="results/tune", type=out_folder,
+                   help="output folder of the summary and the storage (results/tune)")
     executor_options(u)
     u.set_defaults(run=_tune)
