@@ -102,7 +102,9 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
           progress: bool = True, agents_dir=None, force_workers: bool = False,
           executor: str = "local", address: str | None = None, heldout: int = 0,
           paths_dir=None) -> tuple[list[dict], dict]:
-    """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``.
+    """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``
+    (``<out>/panda`` for ``robot="panda"``: the Panda's leaderboard never replaces the 3R/PUMA
+    one).
 
     Trained agents in ``agents_dir`` (default ``<out>/agents``; an explicit folder must exist)
     are methods like the others, each scored on the robot it was trained on; the leaderboard
@@ -126,6 +128,8 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
+    if robot == "panda":  # its own leaderboard: never over the paper's 3R/PUMA one
+        out = Path(out) / "panda"
     seed = positive_int(seed, "seed", minimum=0, maximum=2**32 - 1)
     cycles = (2 if quick else 10) if cycles is None else cycles
     cycles = positive_int(cycles, "cycles", maximum=MAX_CYCLES)

@@ -131,7 +131,9 @@ def _bench(args) -> int:
         print(f"ikgym bench: skipped agent {folder}: {reason}", file=sys.stderr)
     print("time per scenario [s]: " + ", ".join(
         f"{k} {v:.2f}" for k, v in meta["scenario_seconds"].items()))
-    print(f"wrote leaderboard.md, leaderboard.csv, leaderboard.json and figures to {args.out}/")
+    out = Path(args.out) / "panda" if args.robot == "panda" else Path(args.out)
+    print(f"wrote leaderboard.md, leaderboard.csv, leaderboard.json and figures to "
+          f"{printable(str(out))}")
     return 0
 
 

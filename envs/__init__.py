@@ -21,11 +21,11 @@ from .vector import ArmVectorEnv, DynamicVectorEnv, KinematicVectorEnv
 
 _KIN = ("ikgym.envs.kinematic:KinematicEnv", "ikgym.envs.vector:KinematicVectorEnv")
 _DYN = ("ikgym.envs.dynamic:DynamicEnv", "ikgym.envs.vector:DynamicVectorEnv")
-ENV_IDS = {
-    "ikgym/Planar3R-v0": (_KIN, {"robot": "planar3r"}),
-    "ikgym/Puma560-v0": (_KIN, {"robot": "puma560"}),
-    "ikgym/Planar3R-Dynamics-v0": (_DYN, {"robot": "planar3r"}),
-    "ikgym/Puma560-Dynamics-v0": (_DYN, {"robot": "puma560"}),
+ENV_IDS = {  # id_robot: robot= under another robot's id is refused, not silently obeyed
+    "ikgym/Planar3R-v0": (_KIN, {"robot": "planar3r", "id_robot": "planar3r"}),
+    "ikgym/Puma560-v0": (_KIN, {"robot": "puma560", "id_robot": "puma560"}),
+    "ikgym/Planar3R-Dynamics-v0": (_DYN, {"robot": "planar3r", "id_robot": "planar3r"}),
+    "ikgym/Puma560-Dynamics-v0": (_DYN, {"robot": "puma560", "id_robot": "puma560"}),
 }
 
 for _id, ((_entry, _vector), _kwargs) in ENV_IDS.items():

@@ -13,13 +13,19 @@ import numpy as np
 
 from ..robots import positive_int
 
+#: bounds of what one env may be asked to hold or run (the CLI's bounds, for the env API)
+MAX_CYCLES, MAX_SUBSTEPS, MAX_DURATION, MAX_SEGMENT_TIME = 100_000, 10_000, 1e9, 1e6
+MAX_NUM_ENVS = 1 << 20
 
-def positive(value, name: str) -> float:
-    """A finite number > 0 (bools refused), as ``float``."""
+
+def positive(value, name: str, maximum: float | None = None) -> float:
+    """A finite number > 0 (bools refused), at most ``maximum``, as ``float``."""
     if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
         raise ValueError(f"{name} must be a positive number, got {value!r}")
     if not (np.isfinite(value) and value > 0):
         raise ValueError(f"{name} must be a positive number, got {value!r}")
+    if maximum is not None and value > maximum:
+        raise ValueError(f"{name} must be at most {maximum:g}, got {value!r}")
     return float(value)
 
 
@@ -42,6 +48,9 @@ def optional_point(value, name: str, size: int | None) -> tuple | None:
     """None, or ``size`` finite numbers as a tuple (hashable, so the dataclass stays frozen)."""
     if value is None:
         return None
+    if isinstance(value, (str, bytes)) or np.asarray(value).dtype.kind not in "fiu":
+        raise ValueError(f"{name} must be numbers, not text or {type(value).__name__}, got "
+                         f"{value!r}")
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as err:
@@ -72,9 +81,9 @@ class Scenario:
         set_(self, "q0", optional_point(self.q0, "q0", None))
         set_(self, "target", optional_point(self.target, "target", None))
         set_(self, "random_target", boolean(self.random_target, "random_target"))
-        set_(self, "duration", positive(self.duration, "duration"))
-        set_(self, "cycles", positive_int(self.cycles, "cycles"))
-        set_(self, "segment_time", positive(self.segment_time, "segment_time"))
+        set_(self, "duration", positive(self.duration, "duration", MAX_DURATION))
+        set_(self, "cycles", positive_int(self.cycles, "cycles", maximum=MAX_CYCLES))
+        set_(self, "segment_time", positive(self.segment_time, "segment_time", MAX_SEGMENT_TIME))
 
 
 @dataclass(frozen=True)
@@ -87,7 +96,8 @@ class Integrator:
 
     def __post_init__(self):
         object.__setattr__(self, "dt", positive(self.dt, "dt"))
-        object.__setattr__(self, "substeps", positive_int(self.substeps, "substeps"))
+        object.__setattr__(self, "substeps",
+                           positive_int(self.substeps, "substeps", maximum=MAX_SUBSTEPS))
 
 
 @dataclass(frozen=True)

@@ -14,7 +14,7 @@ import numpy as np
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
 from .compiled import CODES, dynamic_step, kinematic_step
-from .config import Integrator, Reward, Scenario, grouped, non_negative, positive
+from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
 from .tasks import (
     CYCLE,
@@ -74,12 +74,19 @@ class ArmCore:
                  damping: float = 0.05, blend: tuple = ("pinv", "dc"),
                  residual_mode: str = "step", gamma: float = 0.5,
                  render_mode: str | None = None, kernel: str = "numba", **flat):
-        self.num = positive_int(num, "num_envs")
+        self.num = positive_int(num, "num_envs", maximum=MAX_NUM_ENVS)
+        id_robot = flat.pop("id_robot", None)  # the registered id's robot (envs/__init__.py)
+        if id_robot is not None and isinstance(robot, str) and robot != id_robot:
+            raise ValueError(f"robot={robot!r} under an id of the {id_robot}; make the "
+                             f"{robot}'s own id (ikgym.envs.ENV_IDS) instead")
         self.robot = make_robot(robot)
         self.given = set(flat) | {k for k, v in (("scenario", scenario),
                                                  ("integrator", integrator)) if v is not None}
         if scenario is None and task is not None:
             flat["task"] = task
+        elif task is not None and getattr(scenario, "task", task) != task:
+            raise ValueError(f"task={task!r} conflicts with scenario.task={scenario.task!r}; "
+                             f"give the task in one of them")
         self.scenario = grouped(Scenario, scenario, flat, self.defaults["scenario"])
         self.integrator = grouped(Integrator, integrator, flat, self.defaults["integrator"])
         self.reward_weights = grouped(Reward, reward, flat)
@@ -251,6 +258,10 @@ class ArmCore:
         if self.custom_reference is not None:  # single env: y_d(t) of the given reference
             t = np.asarray(t, dtype=float)
             y, rate = self.custom_reference(float(t.reshape(-1)[0]))
+            if not (np.all(np.isfinite(y)) and np.all(np.isfinite(rate))):
+                raise ValueError(f"options['reference'] returned a non-finite y_d or y_d' at "
+                                 f"t = {float(t.reshape(-1)[0]):.6g} s; it must return finite "
+                                 f"numbers")
             shape = t.shape + (self.robot.m,)
             return np.broadcast_to(y, shape).copy(), np.broadcast_to(rate, shape).copy()
         return evaluate(self.waypoints[rows], self.segment_time, t)
@@ -468,9 +479,11 @@ class DynamicCore(ArmCore):
             self.physics = physics_arm(self.robot)  # the URDF arm MuJoCo integrates
         self.kp = non_negative(flat.pop("kp", 25.0), "kp")
         self.kd = non_negative(flat.pop("kd", 10.0), "kd")
-        self.gamma0_gain = float(flat.pop("gamma0_gain", HOLD_GAIN))
-        if not np.isfinite(self.gamma0_gain):
-            raise ValueError(f"gamma0_gain must be finite, got {self.gamma0_gain!r}")
+        gain = flat.pop("gamma0_gain", HOLD_GAIN)
+        if isinstance(gain, bool) or not isinstance(gain, (int, float, np.integer, np.floating)) \
+                or not np.isfinite(gain):
+            raise ValueError(f"gamma0_gain must be a finite number, got {gain!r}")
+        self.gamma0_gain = float(gain)
         self.max_speed = flat.pop("max_speed", 50.0)
         if isinstance(self.max_speed, bool) or not (
                 np.isfinite(self.max_speed) and 0 < self.max_speed <= MAX_SPEED_BOUND):

@@ -21,6 +21,7 @@ from gymnasium.vector.utils import batch_space
 
 from ..robots import positive_int
 from .base import check_actions
+from .config import MAX_NUM_ENVS
 from .core import ArmCore, DynamicCore, KinematicCore
 
 INFO_KEYS = ("t", "task_error", "leakage", "drift", "cycle", "ee_displacement", "q")
@@ -38,7 +39,7 @@ class ArmVectorEnv(VectorEnv):
         if kwargs.get("render_mode") is not None:
             raise ValueError("the vector envs do not render; make a single env to render")
         kwargs.pop("render_mode", None)
-        self.num_envs = positive_int(num_envs, "num_envs")
+        self.num_envs = positive_int(num_envs, "num_envs", maximum=MAX_NUM_ENVS)
         self.core = self.Core(self.num_envs, robot, inverse, task, **kwargs)
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.core.inverse.action_dim,),
                                               np.float32)

@@ -108,7 +108,7 @@ def test_fit_human_readable_output(capsys, tmp_path):
     code, out, err = run(capsys, "--points", "512", "--out", str(tmp_path), "--save", "h.json")
     assert code == 0 and err == ""
     assert "Ritz fit" in out and "h1(q) =" in out and "E(c*)" in out and "duffy rule" in out
-    assert f"saved to {path}" in out
+    assert f"saved to '{path}'" in out
     with pytest.raises(ValueError):
         json.loads(out)
     assert AugmentingMap.load(path).s == 1

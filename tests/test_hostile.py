@@ -330,6 +330,23 @@ BAD_ARGV = [
     (["bench", "--cycles", "10000000"], "cycles must be at most"),
     (["bench", "--agents", "/nonexistent"], "is not a folder"),
     (["train", "--timesteps", "1"], "below the minimum"),
+    # issue 20: one argument discipline for every subcommand
+    (["heldout", "--paths", "\u0662"], "not a plain decimal integer"),  # Arabic-Indic two
+    (["heldout", "--paths", "0_2"], "not a plain decimal integer"),
+    (["heldout", "--paths", "100000"], "not in [1, 4096]"),
+    (["heldout", "--workers", "0"], "not in [1, 4096]"),
+    (["tune", "--workers", "0"], "not in [1, 4096]"),
+    (["tune", "--n-trials", "-1"], "not in [1, 10000]"),
+    (["tune", "--robot", "panda"], "invalid choice: 'panda'"),
+    (["train", "--robot", "panda"], "invalid choice: 'panda'"),
+    (["train-paths", "--robot", "panda"], "invalid choice: 'panda'"),
+    (["train-paths", "--decisions", "-5"], "not in [1, 100000000]"),
+    (["train-paths", "--workers", "99999"], "not in [1, 4096]"),
+    (["train", "--seeds", "0-1000000000"], "at most 1024 seeds"),
+    (["train", "--seeds", "\u0660-\u0662"], "ASCII digits"),
+    (["train", "--n-envs", "100000000"], "not in [1, 1024]"),
+    (["fit", "--save", "../escape.json"], "leaves the output folder"),
+    (["fit", "--save", "/tmp/escape.json"], "leaves the output folder"),
 ]
 
 
@@ -483,3 +500,33 @@ def test_long_episode_keeps_a_bounded_path_of_copies():
         env.step(zero)
     assert len(env.path) == PATH_WINDOW
     assert all(row.base is None for row in env.path)  # own memory, not a view into a step
+
+
+@pytest.mark.parametrize("command", ["bench", "train", "train-paths", "heldout", "tune", "fit"])
+def test_an_empty_out_is_refused_before_anything_is_written(tmp_path, capsys, command,
+                                                            monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as info:
+        main([command, "--out", ""])
+    assert info.value.code == 2 and "empty folder name" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_new_run_folder_is_bounded(tmp_path):
+    """Past 9 digits the run number was never found again and mkdir looped forever."""
+    from ikgym.benchmarks.rl.train import MAX_RUN, new_run_folder
+
+    (tmp_path / f"x_{MAX_RUN}").mkdir()
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="already holds run 999999999"):
+        new_run_folder(tmp_path, "x")
+    assert time.perf_counter() - t0 < 5
+    assert new_run_folder(tmp_path, "y").name == "y_1"
+
+
+def test_user_text_is_printed_escaped(tmp_path, capsys):
+    """A study name or file name with a newline or a terminal escape is never echoed raw."""
+    evil = "x\n\x1b[2Jowned"
+    code = main(["fit", "--points", "64", "--out", str(tmp_path), "--save", evil])
+    err = capsys.readouterr().err
+    assert code == 2 and "\x1b" not in err and len(err.strip().splitlines()) == 1

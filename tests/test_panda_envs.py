@@ -87,7 +87,8 @@ def test_bench_rows_for_the_panda(tmp_path):
     assert by["dc"]["hold_ee_displacement"] < 1e-5
     assert meta["ritz_maps"]["panda/ej-ritz"]["meta"]["region"]["lo"][3] == pytest.approx(
         -3 * np.pi / 4 - 0.5)
-    assert (tmp_path / "panda_ik_leakage.png").exists()
+    assert (tmp_path / "panda" / "panda_ik_leakage.png").exists()
+    assert not (tmp_path / "leaderboard.json").exists()  # the 3R/PUMA one is not replaced
 
 
 def test_mujoco_backend_follows_the_analytic_model():

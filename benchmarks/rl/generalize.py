@@ -35,12 +35,15 @@ import numpy as np
 
 from ...fitting import AugmentingMap, fit
 from ...fitting.files import output_folder, write_atomic
-from ...robots import make_robot, require_extra
-from .agents import ALGOS, require_rl, sha256_bytes
+from ...robots import make_robot, positive_int, require_extra
+from .agents import ALGOS, RUN, require_rl, sha256_bytes
 from .blend import RepeatabilityTerm, blend_kwargs
 from .path_env import make_path_env
 from .paths import PathSampler
-from .train import EpisodeDecision, hyperparameters, versions
+from .train import EpisodeDecision, hyperparameters, new_run_folder, versions
+
+#: the robots whose closed-path distribution exists
+PATH_ROBOTS = ("planar3r", "puma560")
 
 SCHEMA = "ikgym.path-agent/1"
 #: what the agent chooses: a residual on the linear or polynomial(2) Ritz coefficients (once per
@@ -198,11 +201,18 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     torch.set_num_threads(1)
     if basis not in BASES:
         raise ValueError(f"unknown basis {basis!r}; choose one of {', '.join(BASES)}")
+    if robot not in PATH_ROBOTS:
+        raise ValueError(f"path agents train on {', '.join(PATH_ROBOTS)}, not {robot!r}")
+    seed = positive_int(seed, "seed", minimum=0, maximum=2**32 - 1)
+    if decisions is not None:  # checked before anything runs or is written (-5 was saved)
+        decisions = positive_int(decisions, "decisions", maximum=10**8)
     blend, step = basis == "blend", basis == "step"
     hp = path_hyperparameters(algo, robot, basis, hyperparams)
     decisions = int(decisions or hp["n_timesteps"])
     hp["n_timesteps"] = decisions
-    folder = (output_folder(Path(out)) if save else Path(out)) / f"{robot}-{algo}-{basis}-s{seed}"
+    base = f"{robot}-{algo}-{basis}-s{seed}"
+    if save:
+        output_folder(out)  # proven writable before the training
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
     env = decision_env(robot, ritz, sampler, blend=blend, step=step)
@@ -225,7 +235,7 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     tensors = {k: v.detach().contiguous() for k, v in model.policy.state_dict().items()}
     data = st.save(tensors)
     card = {
-        "schema": SCHEMA, "name": folder.name, "robot": robot, "algo": algo, "seed": int(seed),
+        "schema": SCHEMA, "name": base, "robot": robot, "algo": algo, "seed": int(seed),
         "basis": basis, "decisions": int(model.num_timesteps), "env_steps": steps,
         "wall_time_s": round(wall, 3), "eval_seconds": round(timed.seconds, 3),
         "steps_per_second": round(steps / max(wall - timed.seconds, 1e-9), 1),  # training only
@@ -239,8 +249,9 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         "weights_file": WEIGHTS, "weights_sha256": sha256_bytes(data),
     }
     if not save:
-        return card, folder
-    folder.mkdir(exist_ok=True)
+        return card, Path(out) / base
+    folder = new_run_folder(Path(out), base)  # <base>_<k>: a second run never replaces a first
+    card["name"] = folder.name
     write_atomic(folder / WEIGHTS, data)
     write_atomic(folder / CARD, json.dumps(card, indent=2) + "\n")
     return card, folder
@@ -284,7 +295,7 @@ def discover(root, robot: str) -> list[PathAgent]:
     root = Path(root)
     if not root.is_dir():
         return []
-    found = []
+    found: dict[str, tuple[int, PathAgent]] = {}  # name -> (run, agent): the latest run wins
     for folder in sorted(p for p in root.iterdir() if p.is_dir()):
         if not (folder / CARD).exists() and not (folder / WEIGHTS).exists():
             continue
@@ -294,8 +305,11 @@ def discover(root, robot: str) -> list[PathAgent]:
             warnings.warn(f"skipping path agent: {err}", stacklevel=2)
             continue
         if agent.card["robot"] == robot:
-            found.append(agent)
-    return found
+            match = RUN.match(folder.name)
+            run = int(match["run"]) if match else 0
+            if agent.name not in found or run > found[agent.name][0]:
+                found[agent.name] = (run, agent)
+    return [agent for _, agent in sorted(found.values(), key=lambda ra: ra[1].folder)]
 
 
 @lru_cache(maxsize=16)

@@ -71,6 +71,7 @@ from ...envs.base import RESIDUAL_MODES
 from ...fitting import fit
 from ...fitting.files import output_folder, write_atomic
 from ...robots import ROBOTS, make_robot, positive_int, require_extra
+from ...robots.validation import printable
 from ..scenarios import rollout
 from .agents import (
     ALGOS,
@@ -223,16 +224,27 @@ def _check(robot, algo, mode, task, timesteps, seed):
     positive_int(seed, "seed", minimum=0, maximum=2**32 - 1)
 
 
+#: run numbers are 1 .. MAX_RUN (the RL Zoo's ``<base>_<k>``; agents.RUN reads 9 digits)
+MAX_RUN = 999_999_999
+
+
 def new_run_folder(out: Path, base: str) -> Path:
     """A new, empty ``<out>/<base>_<k>`` (k one above the highest run there; mkdir is atomic,
-    so two trainings at once get two numbers)."""
-    while True:
-        folder = out / f"{base}_{next_run(out, base)}"
+    so two trainings at once get two numbers). ValueError once k would pass :data:`MAX_RUN`
+    or after 100 lost races (it looped forever past 9 digits)."""
+    for _ in range(100):
+        k = next_run(out, base)
+        if k > MAX_RUN:
+            raise ValueError(f"{printable(str(out))} already holds run {MAX_RUN} of "
+                             f"{printable(base)}; pass another --out")
+        folder = out / f"{base}_{k}"
         try:
             folder.mkdir()
             return folder
         except FileExistsError:
             continue
+    raise OSError(f"no free run folder for {printable(base)} in {printable(str(out))} after "
+                  f"100 tries (another process keeps taking them); pass another --out")
 
 
 def train(robot: str = "planar3r", algo: str = "ppo", mode: str = "episode",
