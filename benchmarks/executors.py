@@ -12,8 +12,9 @@ it by reference) and its arguments plain, picklable values.
   instance of ``workers`` CPUs is started for the sweep and shut down after it; with
   ``address`` (``auto``, ``host:port`` or ``ray://host:port``) the sweep joins a running
   cluster (``ray start --head`` on the head node, ``ray start --address=<head>:6379`` on the
-  others). An address that does not answer within :data:`PROBE_TIMEOUT` seconds is a
-  ConnectionError that says so, never a hang. Needs the ``scale`` extra.
+  others). An address that does not answer within :data:`PROBE_TIMEOUT` seconds, or answers
+  but not as a gRPC server (Ray's GCS and Ray Client are; checked with an HTTP/2 preface), is
+  a ConnectionError that says so, never a hang. Needs the ``scale`` extra.
 """
 
 from __future__ import annotations
@@ -105,12 +106,39 @@ def probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
         raise ValueError(f"Ray address {address!r} must be auto, host:port or ray://host:port "
                          f"(e.g. 127.0.0.1:6379)")
     try:
-        socket.create_connection((host, int(port)), timeout=timeout).close()
+        conn = socket.create_connection((host, int(port)), timeout=timeout)
     except OSError as err:
         raise ConnectionError(
             f"Ray address {address!r} does not answer within {timeout:g} s ({err}); start a "
             f"cluster with `ray start --head` (then --address auto), or use --executor local"
         ) from None
+    with conn:
+        try:
+            speaks = _speaks_grpc(conn, timeout)
+        except OSError:  # silent until the timeout, or reset
+            speaks = False
+    if not speaks:
+        raise ConnectionError(
+            f"Ray address {address!r} answers, but not as Ray (no gRPC/HTTP-2 reply within "
+            f"{timeout:g} s); give the address of a Ray head (`ray start --head` prints it)")
+
+
+#: the HTTP/2 client connection preface and an empty SETTINGS frame (RFC 9113, 3.4 and 6.5)
+_H2_PREFACE = b"PRI * HTTP/2.0\r\n\r\nSM\r\n\r\n" + b"\x00\x00\x00\x04\x00\x00\x00\x00\x00"
+
+
+def _speaks_grpc(conn: socket.socket, timeout: float) -> bool:
+    """Whether the server on ``conn`` answers an HTTP/2 preface with a SETTINGS frame, as the
+    gRPC servers of Ray's GCS and Ray Client do (a plain TCP or HTTP/1 server does not)."""
+    conn.settimeout(timeout)
+    conn.sendall(_H2_PREFACE)
+    head = b""
+    while len(head) < 9:
+        chunk = conn.recv(9 - len(head))
+        if not chunk:
+            return False
+        head += chunk
+    return head[3] == 0x04  # frame type SETTINGS
 
 
 class RayExecutor:

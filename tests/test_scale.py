@@ -67,3 +67,43 @@ def test_auto_pointing_at_a_stopped_cluster_fails_fast(tmp_path, monkeypatch, ca
     code = main([*ARGS, "--out", str(tmp_path), "--executor", "ray", "--address", "auto"])
     assert code == 2 and time.perf_counter() - t0 < 15
     assert "'auto' (= 127.0.0.1:" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("reply", [b"", b"HTTP/1.1 200 OK\r\nContent-Length: 0\r\n\r\n",
+                                   b"SSH-2.0-OpenSSH_9.2\r\n"])
+def test_an_address_that_answers_tcp_but_is_not_ray_is_one_line_fast(tmp_path, capsys, reply):
+    """A TCP server that is not Ray (silent, HTTP/1, SSH) passed the probe and hung > 200 s."""
+    import threading
+
+    server = socket.socket()
+    server.bind(("127.0.0.1", 0))
+    server.listen(4)
+    port = server.getsockname()[1]
+    done = threading.Event()
+
+    def serve():
+        server.settimeout(0.5)
+        while not done.is_set():
+            try:
+                conn, _ = server.accept()
+            except OSError:
+                continue
+            if reply:
+                conn.sendall(reply)
+            done.wait(20)
+            conn.close()
+
+    thread = threading.Thread(target=serve, daemon=True)
+    thread.start()
+    try:
+        t0 = time.perf_counter()
+        code = main([*ARGS, "--out", str(tmp_path), "--executor", "ray", "--address",
+                     f"127.0.0.1:{port}"])
+        assert code == 2 and time.perf_counter() - t0 < 15
+        err = capsys.readouterr().err
+        assert "answers, but not as Ray" in err and len(err.strip().splitlines()) == 1
+    finally:
+        done.set()
+        thread.join(5)
+        server.close()
+    assert not (tmp_path / "leaderboard.json").exists()
