@@ -10,9 +10,10 @@ Run: ``python -m ikgym.benchmarks.perf.soak [--steps 1000000] [--ids ...] [--bud
    pass: the row says how many steps ran), checking that every observation, reward and state
    ``info["q"]`` is finite. An episode that ends early by ``terminated`` (a diverged or
    singular state) is counted and reset, as a training loop would;
-2. samples the resident set size (``/proc/self/statm``) after the first tenth of the id's
-   steps (the warm-up: compiled kernels, caches) and 20 times after it: the largest sample
-   minus the warm-up sample is the id's growth, which must stay under 5 MB;
+2. samples the resident set size (``/proc/self/statm``) after the warm-up (compiled kernels,
+   caches: the first tenth of the id's steps or of its budget, whichever ends first), about
+   20 times after it and at the end: the largest sample minus the warm-up sample is the id's
+   growth, which must stay under 5 MB;
 3. runs one episode of ``--conservation`` steps of the ej env (the 3R's closed cycle, held
    Ritz map, zero residual) and checks that h(q) = c*^T q stays at h(q0) to 1e-8: the extended
    Jacobian's defining property, eq. (3);
@@ -66,7 +67,8 @@ def long_episode(env_id: str, steps: int, budget: float, rng) -> dict:
     env.action_space.seed(int(rng.integers(2**31)))
     env.reset(seed=int(rng.integers(2**31)))
     warm, every = max(1, steps // 10), max(1, (steps - steps // 10) // RSS_SAMPLES)
-    t0, done, episodes, ended, bad, samples, warm_rss = time.perf_counter(), 0, 1, 0, [], [], None
+    t0, done, episodes, ended, bad, samples = time.perf_counter(), 0, 1, 0, [], []
+    last = t0
     while done < steps:
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         done += 1
@@ -77,18 +79,24 @@ def long_episode(env_id: str, steps: int, budget: float, rng) -> dict:
             ended += bool(terminated)
             episodes += 1
             env.reset(seed=int(rng.integers(2**31)))
-        if done == warm or (warm_rss is not None and (done - warm) % every == 0):
+        now = time.perf_counter()
+        # the warm-up ends after a tenth of the steps or of the budget, whichever comes first;
+        # then a sample every twentieth of the rest (steps or time)
+        if (not samples and (done == warm or now - t0 > budget / 10)) or (
+                samples and ((done - warm) % every == 0 or now - last > budget / RSS_SAMPLES)):
             gc.collect()
             samples.append(rss_mb())
-            warm_rss = samples[0]
-        if time.perf_counter() - t0 > budget:
+            last = now
+        if now - t0 > budget:
             break
+    gc.collect()
+    samples.append(rss_mb())
     env.close()
     seconds = time.perf_counter() - t0
-    growth = max(samples) - samples[0] if samples else float("nan")
+    growth = max(samples) - samples[0]
     return {"id": env_id, "steps": done, "asked": steps, "episodes": episodes,
             "terminated": ended, "non_finite": len(bad), "first_bad": bad[:3],
-            "rss_warm_mb": samples[0] if samples else None, "rss_growth_mb": growth,
+            "rss_warm_mb": samples[0], "rss_growth_mb": growth,
             "rss_samples": len(samples), "seconds": seconds, "steps_per_second": done / seconds}
 
 
