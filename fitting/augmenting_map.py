@@ -9,8 +9,9 @@ from pathlib import Path
 import numpy as np
 
 from ..inverses import extended_jacobian_inverse
+from ..robots.validation import printable
 from .bases import Basis, from_spec
-from .files import write_atomic
+from .files import load_json, write_atomic
 
 SCHEMA = "ikgym.augmenting_map/1"
 MAX_FILE_BYTES = 1 << 26  #: 64 MiB: a map file of 10^4 functions is well below
@@ -114,6 +115,8 @@ class AugmentingMap:
         except TypeError:  # keywords the basis does not take
             raise ValueError(f"augmenting map basis has unknown or missing fields: "
                              f"{sorted(spec)!r}") from None
+        except ValueError as err:  # a field of the basis: say which part of the file
+            raise ValueError(f"augmenting map basis: {err}") from None
         try:
             c = np.asarray(data["coefficients"])
             if c.dtype.kind not in "iuf" or c.size == 0:
@@ -131,15 +134,8 @@ class AugmentingMap:
     @classmethod
     def load(cls, path) -> AugmentingMap:
         """The map saved at ``path``; a file that is not one is a ValueError naming it."""
-        try:
-            with open(path, "rb") as f:
-                text = f.read(MAX_FILE_BYTES + 1)
-            if len(text) > MAX_FILE_BYTES:
-                raise ValueError(f"{str(path)!r} is larger than {MAX_FILE_BYTES >> 20} MiB; "
-                                 f"it is not an augmenting map")
-            data = json.loads(text)
-        except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
-            raise ValueError(f"{str(path)!r} is not a JSON augmenting map ({err})") from None
+        # read once, bounded (bytes, nesting, values) before parsing; a FIFO never blocks
+        data = load_json(path, f"augmenting map {printable(str(path))}", MAX_FILE_BYTES)
         try:
             return cls.from_dict(data)
         except ValueError as err:

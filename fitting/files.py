@@ -12,7 +12,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from ..robots.validation import printable
+from ..robots.validation import printable, read_bounded
 
 LOCK = ".ikgym.lock"
 
@@ -289,3 +289,68 @@ def under(out, name: str, what: str) -> Path:
         raise ValueError(f"{what} {printable(name)} leaves the output folder {printable(out)}; "
                          f"give a name inside it (or another --out)")
     return path
+
+
+# -- files a user hands in: read once (read_bounded), bounded before parsing --------------------
+#: bounds every loader applies before and while parsing a JSON file a user hands in
+MAX_JSON_DEPTH, MAX_JSON_ITEMS = 32, 1 << 22
+
+
+def json_depth(data: bytes) -> int:
+    """The nesting depth of the JSON text ``data`` (brackets outside strings), found without
+    parsing it: a file nested 10^5 deep is refused before it reaches the parser's recursion.
+
+    >>> json_depth(b'{"a": [1, {"b": "[["}]}')
+    3
+    """
+    depth = worst = 0
+    in_string = escaped = False
+    for byte in data:
+        if in_string:
+            if escaped:
+                escaped = False
+            elif byte == 0x5C:  # backslash
+                escaped = True
+            elif byte == 0x22:  # quote
+                in_string = False
+        elif byte == 0x22:
+            in_string = True
+        elif byte in (0x5B, 0x7B):  # [ {
+            depth += 1
+            worst = max(worst, depth)
+        elif byte in (0x5D, 0x7D):
+            depth -= 1
+    return worst
+
+
+def parse_json(data: bytes, what: str, depth: int = MAX_JSON_DEPTH,
+               items: int = MAX_JSON_ITEMS):
+    """JSON ``data`` of a file a user handed in: nesting at most ``depth`` (checked before
+    parsing), at most ``items`` values in all, strict JSON (no NaN or Infinity); a ValueError
+    naming ``what`` otherwise."""
+    if json_depth(data) > depth:
+        raise ValueError(f"{what} is nested deeper than {depth} levels")
+
+    def constant(name):
+        raise ValueError(f"{what} holds {name}, which is not JSON")
+
+    try:
+        value = json.loads(data, parse_constant=constant)
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
+        raise ValueError(f"{what} is not JSON ({' '.join(str(err).split())})") from None
+    count, stack = 0, [value]
+    while stack:
+        v = stack.pop()
+        count += 1
+        if count > items:
+            raise ValueError(f"{what} holds more than {items} values")
+        if isinstance(v, dict):
+            stack.extend(v.values())
+        elif isinstance(v, list):
+            stack.extend(v)
+    return value
+
+
+def load_json(path, what: str, limit: int = 1 << 26, **bounds):
+    """:func:`read_bounded` then :func:`parse_json`: a JSON file a user hands in."""
+    return parse_json(read_bounded(path, limit, what), what, **bounds)

@@ -14,7 +14,7 @@ import numpy as np
 
 from .base import Manipulator, Terms
 from .extras import require_extra
-from .validation import finite_array
+from .validation import finite_array, read_bounded
 
 TASKS = ("position", "pose")
 
@@ -118,9 +118,10 @@ class UrdfArm(Manipulator):
                  armature=None):
         pin = _pin()
         path = Path(urdf)
-        if not path.is_file():
+        if not path.exists():
             raise ValueError(f"URDF file {str(path)!r} does not exist; pass the path of a .urdf "
                              f"file (robots.presets lists the shipped ones)")
+        urdf_text(path)  # bounded, no DTD or entities, before any XML parser sees it
         try:
             model = pin.buildModelFromUrdf(str(path))
         except (RuntimeError, ValueError) as err:
@@ -409,6 +410,27 @@ def planar_urdf(lengths=(1.0, 1.0, 1.0), masses=(1.0, 1.0, 1.0), name: str = "pl
                       "</robot>"]) + "\n"
 
 
+#: a URDF is a few kB to a few MB (meshes are separate files)
+MAX_URDF_BYTES = 1 << 24
+
+
+def urdf_text(path) -> str:
+    """The text of the URDF file ``path``, checked before any XML parser reads it: a regular
+    file of at most 16 MiB, UTF-8, with no DOCTYPE (so no entity declarations: neither
+    expansion bombs nor external entities reach a parser); ValueError naming the file otherwise.
+    """
+    where = f"URDF {str(path)!r}"
+    data = read_bounded(path, MAX_URDF_BYTES, where)
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        raise ValueError(f"{where} is not UTF-8 text") from None
+    if "<!DOCTYPE" in text.upper() or "<!ENTITY" in text.upper():
+        raise ValueError(f"{where} declares a DOCTYPE or entities; URDF needs neither, remove "
+                         f"them")
+    return text
+
+
 def without_geometry(urdf, fixed=()) -> str:
     """The URDF text of ``urdf`` (a path) without its visual and collision elements, with the
     compiler options under which MuJoCo keeps every body and the inertias as written
@@ -416,7 +438,7 @@ def without_geometry(urdf, fixed=()) -> str:
     ``fixed`` become fixed joints at their zero position (UrdfArm's default locked value)."""
     import xml.etree.ElementTree as ET
 
-    root = ET.parse(urdf).getroot()
+    root = ET.fromstring(urdf_text(urdf))
     for joint in root.iter("joint"):
         if joint.get("name") in fixed:
             joint.set("type", "fixed")

@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import os
+import stat
+
 import numpy as np
 
 
@@ -73,3 +76,20 @@ def printable(text, limit: int = 200) -> str:
     """
     s = repr(str(text))
     return s if len(s) <= limit else s[: limit - 4] + "...'"
+
+
+def read_bounded(path, limit: int, what: str) -> bytes:
+    """The bytes of the regular file ``path`` (at most ``limit``), read once (a FIFO or device
+    is refused without blocking on it)."""
+    try:
+        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+    except OSError as err:
+        raise ValueError(f"unreadable {what} ({err.strerror})") from None
+    with os.fdopen(fd, "rb") as f:
+        if not stat.S_ISREG(os.fstat(fd).st_mode):
+            raise ValueError(f"{what} is not a regular file")
+        data = f.read(limit + 1)
+    if len(data) > limit:
+        raise ValueError(f"{what} is larger than {limit >> 20} MiB" if limit >= 1 << 20
+                         else f"{what} is larger than {limit} bytes")
+    return data

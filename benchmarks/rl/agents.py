@@ -46,9 +46,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-import os
 import re
-import stat
 import warnings
 from dataclasses import dataclass, field
 from functools import lru_cache
@@ -59,6 +57,7 @@ import numpy as np
 from ...envs import DynamicEnv
 from ...envs.base import RESIDUAL_MODES
 from ...fitting import AugmentingMap
+from ...fitting.files import load_json, read_bounded
 from ...robots import ROBOTS, MissingExtra, make_robot, require_extra
 from ..methods import Method
 from .weights import check_spec, rebuild
@@ -85,22 +84,6 @@ def sha256_bytes(data: bytes) -> str:
 
 def sha256(path) -> str:
     return sha256_bytes(Path(path).read_bytes())
-
-
-def read_bounded(path: Path, limit: int, what: str) -> bytes:
-    """The bytes of the regular file ``path`` (at most ``limit``), read once (a FIFO or device
-    is refused without blocking on it)."""
-    try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
-    except OSError as err:
-        raise ValueError(f"unreadable {what} ({err.strerror})") from None
-    with os.fdopen(fd, "rb") as f:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise ValueError(f"{what} is not a regular file")
-        data = f.read(limit + 1)
-    if len(data) > limit:
-        raise ValueError(f"{what} is larger than {limit >> 20} MiB")
-    return data
 
 
 # -- what an agent observes ---------------------------------------------------------------------
@@ -275,11 +258,7 @@ def check_card(card) -> dict:
 def read_card(folder: Path) -> dict:
     """The card of an agent folder, checked, and its weights' hash; ValueError says what is
     wrong."""
-    data = read_bounded(folder / CARD, MAX_CARD_BYTES, CARD)
-    try:
-        card = json.loads(data)
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
-        raise ValueError(f"unreadable {CARD} ({err})") from None
+    card = load_json(folder / CARD, CARD, MAX_CARD_BYTES)
     check_card(card)
     if not (folder / WEIGHTS).is_file():
         raise ValueError(f"no {WEIGHTS}")
