@@ -84,7 +84,7 @@ class ArmCore:
                                                  ("integrator", integrator)) if v is not None}
         if scenario is None and task is not None:
             flat["task"] = task
-        elif task is not None and getattr(scenario, "task", task) != task:
+        elif task is not None and isinstance(scenario, Scenario) and scenario.task != task:
             raise ValueError(f"task={task!r} conflicts with scenario.task={scenario.task!r}; "
                              f"give the task in one of them")
         self.scenario = grouped(Scenario, scenario, flat, self.defaults["scenario"])

@@ -67,7 +67,8 @@ def long_episode(env_id: str, steps: int, budget: float, rng) -> dict:
     env.action_space.seed(int(rng.integers(2**31)))
     env.reset(seed=int(rng.integers(2**31)))
     warm, every = max(1, steps // 10), max(1, (steps - steps // 10) // RSS_SAMPLES)
-    t0, done, episodes, ended, bad, samples = time.perf_counter(), 0, 1, 0, [], []
+    t0, done, episodes, ended, bad = time.perf_counter(), 0, 1, 0, []
+    samples: list[float] = []
     last = t0
     while done < steps:
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
