@@ -46,11 +46,19 @@ def _train_paths(args) -> int:
     algos = args.algo.split(",")
     units = [(args.robot, a, s, args.basis, args.decisions, args.out) for a in algos
              for s in seeds(args.seeds)]
+    from concurrent.futures import as_completed
+
+    from tqdm.auto import tqdm
+
     with make_executor(args.executor, args.workers, args.address) as pool:
-        for card, folder in pool.map(train_path_agent, units):
-            print(f"{folder.name}: {card['decisions']} decisions ({card['env_steps']} env "
-                  f"steps) in {card['wall_time_s']:.1f} s, {card['steps_per_second']:.0f} "
-                  f"steps/s; final validation return {card['learning_curve'][-1][1]:.3f}")
+        futures = [pool.submit(train_path_agent, *unit) for unit in units]
+        bar = tqdm(as_completed(futures), total=len(futures), desc="ikgym train-paths",
+                   unit="agent", disable=not sys.stderr.isatty())
+        for future in bar:
+            card, run = future.result()
+            bar.write(f"{run.name}: {card['decisions']} decisions ({card['env_steps']} env "
+                      f"steps) in {card['wall_time_s']:.1f} s, {card['steps_per_second']:.0f} "
+                      f"steps/s; final validation return {card['learning_curve'][-1][1]:.3f}")
     return 0
 
 
