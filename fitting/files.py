@@ -49,10 +49,15 @@ def write_atomic(path, data: str | bytes) -> Path:
     """Write ``data`` to a temporary file beside ``path``, then rename it over ``path``.
 
     Only regular files are written or replaced (FileExistsError for anything else at
-    ``path``); a new file gets the permissions the user's umask gives (an existing one keeps
+    ``path``; a name of a result set, see :func:`stage_set`, updates that file of the current
+    set); a new file gets the permissions the user's umask gives (an existing one keeps
     its own), not mkstemp's 0600.
     """
     path = Path(path)
+    if path.is_symlink() and os.readlink(path) == _pointer(path.name):
+        # a name of a result set (stage_set): a single-file writer updates the current set
+        path = path.parent / CURRENT / path.name
+        path = Path(os.path.realpath(path.parent)) / path.name
     mode = _existing_mode(path)
     mode = (0o666 & ~_umask()) if mode is None else mode
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")

@@ -146,3 +146,14 @@ def test_ctrl_c_during_the_switch_says_the_results_were_written(tmp_path, monkey
     assert "written whole" in capsys.readouterr().err
     assert (tmp_path / "leaderboard.json").read_text().startswith("{")
     assert not (tmp_path / LOCK).exists()
+
+
+def test_a_single_file_writer_updates_the_current_set(tmp_path):
+    """``ikgym heldout`` writes heldout.json alone: through the set's name it replaces that
+    file of the current set (atomically), and the name stays the set's pointer."""
+    publish(tmp_path, {**OLD, "heldout.json": "first"})
+    result_files.write_atomic(tmp_path / "heldout.json", "second")
+    assert (tmp_path / "heldout.json").read_text() == "second"
+    assert (tmp_path / "heldout.json").is_symlink() and seen(tmp_path) == as_bytes(OLD)
+    publish(tmp_path, NEW)
+    assert (tmp_path / "heldout.json").read_text() == "second"  # carried over
