@@ -228,19 +228,22 @@ def test_aggregate_rows_report_mean_and_spread():
 
 
 @pytest.mark.parametrize("args, message", [
-    (["--algo", "dqn"], "unknown algo"),
+    (["--algo", "dqn"], "invalid choice: 'dqn'"),
     (["--mode", "sometimes"], "unknown mode"),
     (["--task", "hold"], "unknown task"),
-    (["--robot", "iiwa14"], "unknown robot"),
+    (["--robot", "iiwa14"], "invalid choice: 'iiwa14'"),
     (["--timesteps", "0"], "timesteps must be an integer >= 1"),
     (["--timesteps", "1"], "timesteps 1 is below the minimum of 3840"),
-    (["--seed", "-1"], "seed must be an integer >= 0"),
+    (["--seed", "-1"], "-1 is not in [0, 4294967295]"),
 ])
 @pytest.mark.rl
 def test_train_bad_input_exits_2_before_training(tmp_path, capsys, args, message):
     pytest.importorskip("stable_baselines3")  # without it, train says so first
-    assert main(["train", "--out", str(tmp_path), "--no-progress", *args]) == 2
-    assert message in capsys.readouterr().err
+    try:
+        code = main(["train", "--out", str(tmp_path), "--no-progress", *args])
+    except SystemExit as exit_:  # argparse's own errors (choices, bounded integers)
+        code = exit_.code
+    assert code == 2 and message in capsys.readouterr().err
     assert list(tmp_path.iterdir()) == []
 
 
