@@ -10,7 +10,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
-from ..fitting.files import folder_lock, output_folder, write_atomic
+from ..fitting.files import InterruptedAfterWriting, folder_lock, output_folder, stage_set
 from ..robots import make_robot, positive_int
 from . import leaderboard, plots
 from .executors import make_executor
@@ -104,7 +104,9 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
           progress: bool = True, agents_dir=None, force_workers: bool = False,
           executor: str = "local", address: str | None = None, heldout: int = 0,
           paths_dir=None) -> tuple[list[dict], dict]:
-    """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``.
+    """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``
+    (``<out>/panda`` for ``robot="panda"``: the Panda's leaderboard never replaces the 3R/PUMA
+    one).
 
     Trained agents in ``agents_dir`` (default ``<out>/agents``; an explicit folder must exist)
     are methods like the others, each scored on the robot it was trained on; the leaderboard
@@ -112,11 +114,12 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     lists the agent folders it skipped, with why (``meta["skipped_agents"]``).
 
     Nothing is written unless the run scored something (a run that matches no method is a
-    ValueError); the files are written together at the end, under a lock on ``out`` (a second
-    bench on the same folder is refused, naming the run that holds it); Ctrl-C stops the
-    workers at once and leaves earlier results as they were. The (scenario, robot, method)
-    units run on ``executor`` (:mod:`ikgym.benchmarks.executors`: ``local`` processes, or
-    ``ray`` with ``address``).
+    ValueError); the files are written as one set at the end, under a lock on ``out`` (a second
+    bench on the same folder is refused, naming the run that holds it): into a new folder that
+    one rename then makes current (:func:`ikgym.fitting.files.stage_set`), so a run killed, out
+    of disk or interrupted leaves the previous set whole. Ctrl-C stops the workers at once.
+    The (scenario, robot, method) units run on ``executor``
+    (:mod:`ikgym.benchmarks.executors`: ``local`` processes, or ``ray`` with ``address``).
 
     ``heldout``: also score every method that runs on closed paths on that many held-out paths
     (:mod:`ikgym.benchmarks.rl.heldout`, with the path agents in ``paths_dir``, default
@@ -127,6 +130,8 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
+    if robot == "panda":  # its own leaderboard: never over the paper's 3R/PUMA one
+        out = Path(out) / "panda"
     seed = positive_int(seed, "seed", minimum=0, maximum=2**32 - 1)
     cycles = (2 if quick else 10) if cycles is None else cycles
     cycles = positive_int(cycles, "cycles", maximum=MAX_CYCLES)
@@ -219,7 +224,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
     for r in robots:
         files.update(plots.render(r, {(s, n): tr for (rr, s, n), tr in traces.items()
                                       if rr == r}))
-    with deferred_sigint():  # all files or none
-        for name, data in files.items():
-            write_atomic(out / name, data)
+    staged = stage_set(out, files)  # interrupted or out of disk here: nothing visible changed
+    with deferred_sigint(InterruptedAfterWriting):  # one rename switches the whole set
+        staged.commit()
     return ranked, meta

@@ -246,7 +246,7 @@ def test_one_bench_per_output_folder(tmp_path, capsys):
                 pass
         assert main(["bench", "--quick", "--robot", "planar3r", "--methods", "pinv",
                      "--out", str(tmp_path)]) == 2
-        assert f"in use by ikgym bench (pid {os.getpid()}" in capsys.readouterr().err
+        assert f"in use by 'ikgym bench' (pid {os.getpid()}" in capsys.readouterr().err
     # a lock file left by a dead run is taken over
     (tmp_path / ".ikgym.lock").write_text(json.dumps({"pid": 999999, "started": "then"}))
     with folder_lock(tmp_path) as path:
@@ -324,12 +324,29 @@ BAD_ARGV = [
     (["fit", "--robot", "puma560", "--points", "1000000000"], "ask for fewer points"),
     (["fit", "--basis", "polynomial", "--degree", "100000"], "lower the degree"),
     (["bench", "--methods", ""], "--methods has an empty name"),
-    (["bench", "--workers", "0"], "workers must be an integer >= 1"),
-    (["bench", "--workers", "100000"], "--force-workers"),
-    (["bench", "--seed", "-1"], "seed must be an integer >= 0"),
+    (["bench", "--workers", "0"], "--workers: 0 is not in [1, 4096]"),
+    (["bench", "--workers", "4000"], "--force-workers"),
+    (["bench", "--seed", "-1"], "--seed: -1 is not in [0, 4294967295]"),
     (["bench", "--cycles", "10000000"], "cycles must be at most"),
     (["bench", "--agents", "/nonexistent"], "is not a folder"),
     (["train", "--timesteps", "1"], "below the minimum"),
+    # issue 20: one argument discipline for every subcommand
+    (["heldout", "--paths", "\u0662"], "not a plain decimal integer"),  # Arabic-Indic two
+    (["heldout", "--paths", "0_2"], "not a plain decimal integer"),
+    (["heldout", "--paths", "100000"], "not in [1, 4096]"),
+    (["heldout", "--workers", "0"], "not in [1, 4096]"),
+    (["tune", "--workers", "0"], "not in [1, 4096]"),
+    (["tune", "--n-trials", "-1"], "not in [1, 10000]"),
+    (["tune", "--robot", "panda"], "invalid choice: 'panda'"),
+    (["train", "--robot", "panda"], "invalid choice: 'panda'"),
+    (["train-paths", "--robot", "panda"], "invalid choice: 'panda'"),
+    (["train-paths", "--decisions", "-5"], "not in [1, 100000000]"),
+    (["train-paths", "--workers", "99999"], "not in [1, 4096]"),
+    (["train", "--seeds", "0-1000000000"], "at most 1024 seeds"),
+    (["train", "--seeds", "\u0660-\u0662"], "ASCII digits"),
+    (["train", "--n-envs", "100000000"], "not in [1, 1024]"),
+    (["fit", "--save", "../escape.json"], "leaves the output folder"),
+    (["fit", "--save", "/tmp/escape.json"], "leaves the output folder"),
 ]
 
 
@@ -454,10 +471,62 @@ def test_a_worker_killed_under_bench_is_one_error_line(tmp_path):
     assert (tmp_path / "leaderboard.json").read_text() == "earlier"
 
 
-def test_soak_script_runs_its_checks(capsys):
+def test_soak_script_runs_its_checks(capsys, tmp_path):
     from ikgym.benchmarks.perf.soak import main as soak_main
 
-    assert soak_main(["--steps", "400", "--conservation", "300"]) == 0
+    ids = ("ikgym/Planar3R-v0", "ikgym/Puma560-Dynamics-v0")
+    assert soak_main(["--steps", "400", "--conservation", "300", "--ids", ",".join(ids),
+                      "--out", str(tmp_path)]) == 0
     out = capsys.readouterr().out
-    assert "non-finite states: 0" in out and out.strip().endswith("OK")
-    assert all(env_id in out for env_id in ("ikgym/Planar3R-v0", "ikgym/Puma560-Dynamics-v0"))
+    assert all(env_id in out for env_id in ids) and "OK; wrote" in out
+    result = json.loads((tmp_path / "soak.json").read_text())
+    assert result["ok"] and [r["id"] for r in result["rows"]] == list(ids)
+    assert all(r["steps"] == 400 and r["rss_samples"] >= 2 for r in result["rows"])
+    assert result["manifest"]["command"].startswith("python -m ikgym.benchmarks.perf.soak")
+    with pytest.raises(SystemExit):
+        soak_main(["--steps", "0"])
+
+
+# -- issue 20: long episodes keep bounded memory -------------------------------------------------
+def test_long_episode_keeps_a_bounded_path_of_copies():
+    """ArmEnv.path was a list of views, one per step, each keeping its step's output alive:
+    0.47 KB per step without bound in a duration=1e9 episode. Now the last PATH_WINDOW rows."""
+    from ikgym.envs.base import PATH_WINDOW
+
+    env = KinematicEnv("planar3r", "pinv", duration=1e9)
+    env.reset(seed=0)
+    zero = np.zeros(env.action_space.shape, np.float32)
+    for _ in range(PATH_WINDOW + 50):
+        env.step(zero)
+    assert len(env.path) == PATH_WINDOW
+    assert all(row.base is None for row in env.path)  # own memory, not a view into a step
+
+
+@pytest.mark.parametrize("command", ["bench", "train", "train-paths", "heldout", "tune", "fit"])
+def test_an_empty_out_is_refused_before_anything_is_written(tmp_path, capsys, command,
+                                                            monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(SystemExit) as info:
+        main([command, "--out", ""])
+    assert info.value.code == 2 and "empty folder name" in capsys.readouterr().err
+    assert not list(tmp_path.iterdir())
+
+
+def test_new_run_folder_is_bounded(tmp_path):
+    """Past 9 digits the run number was never found again and mkdir looped forever."""
+    from ikgym.benchmarks.rl.train import MAX_RUN, new_run_folder
+
+    (tmp_path / f"x_{MAX_RUN}").mkdir()
+    t0 = time.perf_counter()
+    with pytest.raises(ValueError, match="already holds run 999999999"):
+        new_run_folder(tmp_path, "x")
+    assert time.perf_counter() - t0 < 5
+    assert new_run_folder(tmp_path, "y").name == "y_1"
+
+
+def test_user_text_is_printed_escaped(tmp_path, capsys):
+    """A study name or file name with a newline or a terminal escape is never echoed raw."""
+    evil = "x\n\x1b[2Jowned"
+    code = main(["fit", "--points", "64", "--out", str(tmp_path), "--save", evil])
+    err = capsys.readouterr().err
+    assert code == 2 and "\x1b" not in err and len(err.strip().splitlines()) == 1
