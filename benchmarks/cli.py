@@ -1,4 +1,4 @@
-"""The ``ikgym`` command line: ``ikgym fit``, ``ikgym bench`` and ``ikgym train``."""
+"""The ``ikgym`` command line: ``ikgym fit``, ``bench``, ``train``, ``compile`` and more."""
 
 from __future__ import annotations
 
@@ -254,10 +254,24 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--workers", type=integer,
                    help="parallel workers for --seeds (default: up to 2)")
     t.set_defaults(run=_train)
+    c = sub.add_parser("compile", help="compile the env kernels now (numba; cached for later "
+                       "runs) instead of at the first env step")
+    c.set_defaults(run=_compile)
     from .rl.commands import add_commands
 
     add_commands(sub)
     return p
+
+
+def _compile(args) -> int:
+    from ..envs.warmup import compile_kernels
+
+    for k in compile_kernels():
+        how = "loaded from the cache" if k.from_cache else "compiled"
+        where = k.cache_folder or "no cache: every process compiles"
+        print(f"{k.kernel}: {how} in {k.seconds:.1f} s ({k.specialisations} specialisation"
+              f"{'s' * (k.specialisations != 1)}; {where})")
+    return 0
 
 
 def main(argv=None) -> int:

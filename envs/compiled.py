@@ -16,12 +16,15 @@ from numba import njit
 from ..inverses import compiled as inv
 from ..robots.planar import planar_dynamics, planar_model
 from ..robots.puma560 import puma_model
+from .jit import entry
 
+#: the RK4 stage times as fractions of the step
+STAGE = np.array([0.0, 0.5, 0.5, 1.0])
 #: inverse codes of the kernel
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     if kind == 0:
         planar_model(q, P1, P2, P3, y, J, M, need_M, T)
@@ -29,13 +32,13 @@ def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
         puma_model(q, y, J, M, need_M)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def reference(wp, seg, t, y_d, yd_dot):
     """y_d(t), y_d'(t) through the waypoints wp (W, m), rest to rest (as tasks.evaluate)."""
     legs = wp.shape[0] - 1
     if legs == 0:
-        y_d[:] = wp[0]
-        yd_dot[:] = 0.0
+        for k in range(wp.shape[1]):
+            y_d[k], yd_dot[k] = wp[0, k], 0.0
         return
     i = min(int(t // seg), legs - 1)
     tau = min(max(t / seg - i, 0.0), 1.0)
@@ -46,7 +49,7 @@ def reference(wp, seg, t, y_d, yd_dot):
         yd_dot[k] = d * ds / seg
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     if code == 0:
         return inv.extended_jacobian_inverse(J, Dh, Jinv, W)
@@ -64,7 +67,7 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _qdot(kind, P1, P2, P3, code, Dh, a, null_scale, damping, gamma, wp, seg, t, q,
           y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
@@ -98,7 +101,7 @@ FPAR = ("null_scale", "damping", "gamma", "dt", "residual_scale", "segment_time"
         "w_error", "w_leakage")
 
 
-@njit(cache=True, error_model="numpy")
+@entry
 def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, waypoints, y0,
                    start_q, high, out):
     """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
@@ -106,10 +109,11 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
     For "ej", C0 (p, s) is the Ritz baseline and Dh = (C0 + residual_scale a)^T."""
     N, n = q.shape
     m = waypoints.shape[2]
-    null_scale, damping, gamma, dt, rs, seg, duration, w_error, w_leakage = fpar
+    null_scale, damping, gamma, dt, rs = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
+    seg, duration, w_error, w_leakage = fpar[5], fpar[6], fpar[7], fpar[8]
     y, y_d, yd_dot, v = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
-    k1, k2, k3, k4, x = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    K, x = np.empty((4, n)), np.empty(n)  # the RK4 stage derivatives, the stage state
     W, T = np.empty((inv.WORK, n, n)), np.empty((n + 1, n))
     s_ = n - m
     Q = np.empty(n)
@@ -129,26 +133,18 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
         for k in range(n):
             qi[k] = q[i, k]
         for _ in range(substeps):
-            good = _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma, wp, seg,
-                         ti, qi, y, J, M, Jinv, y_d, yd_dot, k1, W, P, T, v)
-            for k in range(n):
-                x[k] = qi[k] + h / 2 * k1[k]
-            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k2,
-                                  W, P, T, v)
-            for k in range(n):
-                x[k] = qi[k] + h / 2 * k2[k]
-            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k3,
-                                  W, P, T, v)
-            for k in range(n):
-                x[k] = qi[k] + h * k3[k]
-            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h, x, y, J, M, Jinv, y_d, yd_dot, k4, W, P, T, v)
+            for st in range(4):  # RK4 stages, one call site: a smaller kernel to compile
+                c = STAGE[st]
+                for k in range(n):
+                    x[k] = qi[k] + c * h * K[st - 1, k] if st else qi[k]
+                good = _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma, wp,
+                             seg, ti + c * h, x, y, J, M, Jinv, y_d, yd_dot, K[st], W, P, T, v)
+                if not good:
+                    break
             if not good:
                 break
             for k in range(n):
-                qi[k] += h / 6 * (k1[k] + 2 * k2[k] + 2 * k3[k] + k4[k])
+                qi[k] += h / 6 * (K[0, k] + 2 * K[1, k] + 2 * K[2, k] + K[3, k])
             ti += h
         o = out[i]
         o[0] = 0.0
@@ -186,7 +182,7 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
             "duration", "w_error", "w_leakage", "gamma0_gain", "max_speed")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _accel(P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref, wp, seg,
            t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3):
     """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
@@ -238,23 +234,23 @@ def _accel(P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@entry
 def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, waypoints, y0,
                  start_q, q_ref, high, out):
     """One env step of every row of a planar arm (analytic backend). ``out`` (N, 6 + 2n + m +
     D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
     N, n = q.shape
     m = waypoints.shape[2]
-    (null_scale, damping, kp, kd, dt, rs, seg, duration, w_error, w_leakage, gain,
-     max_speed) = fpar
+    null_scale, damping, kp, kd, dt, rs = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4], fpar[5]
+    seg, duration, w_error, w_leakage = fpar[6], fpar[7], fpar[8], fpar[9]
+    gain, max_speed = fpar[10], fpar[11]
     y, y_d, yd_dot, Jdq = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
     bias = np.empty(n)
     W, T, S = np.empty((inv.WORK, n, n)), np.empty((2 * n + 2, n)), np.empty((n, n))
     B1, B2_, B3 = np.empty((n, n)), np.empty((n, n)), np.empty((6, n, n))
-    K = np.empty((8, n))  # k1q k1v k2q k2v k3q k4v ... and the stage state
+    KQ, KA = np.empty((4, n)), np.empty((4, n))
     Q, V, xq, xv = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    a1, a2, a3, a4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     s_ = n - m
     Di = np.zeros((s_, n))
     ai = np.empty(a_raw.shape[1])
@@ -272,33 +268,25 @@ def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, wayp
         for k in range(n):
             Q[k], V[k] = q[i, k], qd[i, k]
         for _ in range(substeps):
-            good = _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd, gain,
-                          q_ref, wp, seg, ti, Q, V, a1, y, J, M, Jinv, y_d, yd_dot, Jdq, bias,
-                          W, P, T, S, B1, B2_, B3)
-            for k in range(n):
-                xq[k], xv[k] = Q[k] + h / 2 * V[k], V[k] + h / 2 * a1[k]
-            K[0] = xv  # k2q
-            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
-                                   gain, q_ref, wp, seg, ti + h / 2, xq, xv, a2, y, J, M,
-                                   Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
-            for k in range(n):
-                xq[k], xv[k] = Q[k] + h / 2 * K[0, k], V[k] + h / 2 * a2[k]
-            K[1] = xv  # k3q
-            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
-                                   gain, q_ref, wp, seg, ti + h / 2, xq, xv, a3, y, J, M,
-                                   Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
-            for k in range(n):
-                xq[k], xv[k] = Q[k] + h * K[1, k], V[k] + h * a3[k]
-            K[2] = xv  # k4q
-            good = good and _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
-                                   gain, q_ref, wp, seg, ti + h, xq, xv, a4, y, J, M, Jinv,
-                                   y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+            for st in range(4):  # RK4 stages: KQ[st] = q' and KA[st] = q'' at stage st
+                c = STAGE[st]
+                for k in range(n):
+                    if st:
+                        xq[k], xv[k] = Q[k] + c * h * KQ[st - 1, k], V[k] + c * h * KA[st - 1, k]
+                    else:
+                        xq[k], xv[k] = Q[k], V[k]
+                    KQ[st, k] = xv[k]
+                good = _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd, gain,
+                              q_ref, wp, seg, ti + c * h, xq, xv, KA[st], y, J, M, Jinv, y_d,
+                              yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+                if not good:
+                    break
             if not good:
                 break
             top = 0.0
             for k in range(n):
-                Q[k] += h / 6 * (V[k] + 2 * K[0, k] + 2 * K[1, k] + K[2, k])
-                V[k] += h / 6 * (a1[k] + 2 * a2[k] + 2 * a3[k] + a4[k])
+                Q[k] += h / 6 * (KQ[0, k] + 2 * KQ[1, k] + 2 * KQ[2, k] + KQ[3, k])
+                V[k] += h / 6 * (KA[0, k] + 2 * KA[1, k] + 2 * KA[2, k] + KA[3, k])
                 top = max(top, abs(V[k]))
             ti += h
             if not top <= max_speed:

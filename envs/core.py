@@ -16,6 +16,7 @@ from ..robots import PlanarArm, make_robot, positive_int
 from .compiled import CODES, dynamic_step, kinematic_step
 from .config import Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
+from .jit import announce
 from .tasks import (
     CYCLE,
     DYNAMIC_TASKS,
@@ -421,6 +422,7 @@ class KinematicCore(ArmCore):
         kind, (P1, P2, P3, _), code, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
+        announce(kinematic_step)
         kinematic_step(kind, P1, P2, P3, code, C0, fpar, self.substeps, self.t, self.q, a,
                        self.waypoints, self.y0, self.cycle_start_q, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
@@ -505,6 +507,7 @@ class DynamicCore(ArmCore):
         (P1, P2, P3, P4), code, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
+        announce(dynamic_step)
         dynamic_step(P1, P2, P3, P4, code, C0, fpar, self.substeps, self.t, self.q, self.qd,
                      np.asarray(a, dtype=np.float64), self.waypoints, self.y0,
                      self.cycle_start_q, self.q_ref, self.obs_high, out)

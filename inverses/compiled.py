@@ -24,7 +24,7 @@ def work(n: int) -> np.ndarray:
     return np.empty((WORK, n, n))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy")
 def solve(A, B, X, a):
     """X = A^-1 B for A (k, k), B (k, r), using ``a`` (>= k x k) as scratch; False if a
     pivot is 0. X may not alias B's rows... it may be B itself."""
@@ -62,7 +62,7 @@ def solve(A, B, X, a):
     return True
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy")
 def _gram(A, B, G):
     """G = A B^T."""
     for i in range(A.shape[0]):
@@ -73,14 +73,14 @@ def _gram(A, B, G):
             G[i, j] = s
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy")
 def _transpose_into(X, out):
     for i in range(X.shape[0]):
         for j in range(X.shape[1]):
             out[j, i] = X[i, j]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy")
 def _bounded(X):
     for i in range(X.shape[0]):
         for j in range(X.shape[1]):
@@ -89,7 +89,7 @@ def _bounded(X):
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def pseudo_inverse(J, out, W):
     """out = J^T (J J^T)^-1, shape (n, m)."""
     m, n = J.shape
@@ -101,7 +101,7 @@ def pseudo_inverse(J, out, W):
     return _bounded(out)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def dynamically_consistent_inverse(J, M, out, W):
     """out = M^-1 J^T (J M^-1 J^T)^-1, shape (n, m)."""
     m, n = J.shape
@@ -124,7 +124,7 @@ def dynamically_consistent_inverse(J, M, out, W):
     return _bounded(out)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def damped_least_squares(J, damping, out, W):
     """out = J^T (J J^T + damping^2 I)^-1 (defined everywhere)."""
     m, n = J.shape
@@ -138,7 +138,7 @@ def damped_least_squares(J, damping, out, W):
     return True
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy")
 def _extended(J, Dh, Jbar):
     m, n = J.shape
     for j in range(n):
@@ -148,7 +148,7 @@ def _extended(J, Dh, Jbar):
             Jbar[m + i, j] = Dh[i, j]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def extended_jacobian_inverse(J, Dh, out, W):
     """out = the m first columns of [J; Dh]^-1, shape (n, m)."""
     m, n = J.shape
@@ -162,7 +162,7 @@ def extended_jacobian_inverse(J, Dh, out, W):
     return _bounded(out)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def extended_velocity(J, Dh, v, out, W):
     """out = q' with [J; Dh] q' = [v; 0]; False where |q'|^2 >= 1e12 or a pivot vanishes."""
     m, n = J.shape
@@ -179,7 +179,7 @@ def extended_velocity(J, Dh, v, out, W):
     return s < 1e12
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def leakage(J, M, Jinv, W):
     """delta = |J M^-1 (I - J^T J#^T)|_F^2 = |A - (A J^T) J#^T|_F^2 with A = J M^-1."""
     m, n = J.shape

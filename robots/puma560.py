@@ -179,7 +179,7 @@ class Puma560(Manipulator):
         return np.stack([z, G1 * c2 + G3 * s2 + d3, d3, z], axis=-1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def puma_model(q, y, J, M, need_M):
     """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the printed
     formulas of :class:`Puma560`."""
