@@ -13,6 +13,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..inverses import CONDITION_FLOOR
 from ..inverses import compiled as inv
 from ..robots.planar import planar_dynamics, planar_model
 from ..robots.puma560 import puma_model
@@ -20,6 +21,8 @@ from .jit import entry
 
 #: the RK4 stage times as fractions of the step
 STAGE = np.array([0.0, 0.5, 0.5, 1.0])
+#: most a joint angle may move in one step of a kinematic env (rad); more ends as diverged
+MAX_JOINT_STEP = 1.0
 #: inverse codes of the kernel
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 
@@ -50,7 +53,15 @@ def reference(wp, seg, t, y_d, yd_dot):
 
 
 @njit(error_model="numpy")
+def _regular(code, J, Dh, W):
+    """Whether the row clears the conditioning floor of its inverse (Inverse.matrix)."""
+    return code == 3 or inv.conditioning(J, Dh, code == 0, W) >= CONDITION_FLOOR
+
+
+@njit(error_model="numpy")
 def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
+    if not _regular(code, J, Dh, W):
+        return False
     if code == 0:
         return inv.extended_jacobian_inverse(J, Dh, Jinv, W)
     if code == 1:
@@ -77,7 +88,7 @@ def _qdot(kind, P1, P2, P3, code, Dh, a, null_scale, damping, gamma, wp, seg, t,
     for k in range(m):
         v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
     if code == 0:
-        return inv.extended_velocity(J, Dh, v, out, W)
+        return _regular(code, J, Dh, W) and inv.extended_velocity(J, Dh, v, out, W)
     if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
     for k in range(m):  # v <- v - null_scale J a (the null-space term folded in)
@@ -146,6 +157,9 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
             for k in range(n):
                 qi[k] += h / 6 * (K[0, k] + 2 * K[1, k] + 2 * K[2, k] + K[3, k])
             ti += h
+        for k in range(n):  # a jump beyond the bound: the numpy path says it diverged
+            if not abs(qi[k] - q[i, k]) <= MAX_JOINT_STEP:
+                good = False
         o = out[i]
         o[0] = 0.0
         if not good:

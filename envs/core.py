@@ -13,7 +13,7 @@ import numpy as np
 
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
-from .compiled import CODES, dynamic_step, kinematic_step
+from .compiled import CODES, MAX_JOINT_STEP, dynamic_step, kinematic_step
 from .config import Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
 from .jit import announce
@@ -394,6 +394,13 @@ class KinematicCore(ArmCore):
         for _ in range(self.substeps):
             (q,) = rk4(f, t, (q,), h)
             t += h
+        with np.errstate(invalid="ignore"):
+            jump = np.abs(q - self.q).max(axis=-1)
+        for i in np.flatnonzero(~(jump <= MAX_JOINT_STEP)):
+            if int(i) not in singular and np.isfinite(jump[i]):
+                diverged.setdefault(int(i), (
+                    f"the motion diverged at t = {self.t[i]:.3f} s: a joint moved "
+                    f"{jump[i]:.3g} rad in one step (more than {MAX_JOINT_STEP} rad)"))
         return q, self.qd
 
     # -- the compiled path ----------------------------------------------------------------------

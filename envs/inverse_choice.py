@@ -16,7 +16,9 @@ import numpy as np
 
 from ..fitting import AugmentingMap, Linear, fit
 from ..inverses import (
+    CONDITION_FLOOR,
     InverseError,
+    conditioning,
     damped_least_squares,
     dynamically_consistent_inverse,
     extended_jacobian_inverse,
@@ -89,6 +91,28 @@ class Inverse:
     def _fast(self, q, J, M, a) -> np.ndarray:
         raise NotImplementedError
 
+    def conditioned(self, q, J, a) -> tuple[str, np.ndarray] | None:
+        """(name, A): the matrix whose :func:`~ikgym.inverses.conditioning` decides whether a
+        row is singular for this inverse (J; [J; Dh] for "ej"), None where none is (DLS)."""
+        return "J", J
+
+    def _singular_rows(self, q, J, a, errors: dict | None) -> np.ndarray:
+        """Rows whose conditioning is below CONDITION_FLOOR: raised, or kept in ``errors``."""
+        which = self.conditioned(q, J, a)
+        if which is None:
+            return np.zeros(len(J), dtype=bool)
+        name, A = which
+        c = conditioning(A)
+        low = ~(c >= CONDITION_FLOOR)
+        for i in np.flatnonzero(low):
+            message = (f"{name} is singular for inverse {self.name!r} at q = "
+                       f"{np.round(q[i], 6).tolist()}: det(A A^T) / (tr(A A^T) / m)^m = "
+                       f"{c[i]:.3e} < {CONDITION_FLOOR:.0e}")
+            if errors is None:
+                raise InverseError(message)
+            errors.setdefault(int(i), message)
+        return low
+
     def _checked(self, q, J, M, a) -> np.ndarray:
         raise NotImplementedError
 
@@ -97,9 +121,12 @@ class Inverse:
         single, (q, J, M, a) = _rows(q, J, M, a)
         if M is None and self.needs_mass:
             M = self.robot.inertia(q)
+        low = self._singular_rows(q, J, a, errors)
         Jinv = self._fast(q, J, M, a)
         with np.errstate(invalid="ignore"):
             bad = ~(np.abs(Jinv).max(axis=(-2, -1)) < BLOW_UP)  # also catches NaN
+        Jinv[low] = 0.0
+        bad &= ~low
         if bad.any():
             Jinv = _repair(Jinv, bad, lambda i: self._checked(
                 q[i], J[i], None if M is None else M[i], a[i]), errors)
@@ -167,6 +194,9 @@ class DampedLeastSquares(Inverse):
     def _fast(self, q, J, M, a):
         return damped_least_squares(J, self.damping)
 
+    def conditioned(self, q, J, a):
+        return None  # defined everywhere
+
 
 #: in-process cache of fitted Ritz maps: (robot identity, basis, degree, tol) -> AugmentingMap
 _RITZ_MAPS: dict[tuple, AugmentingMap] = {}
@@ -214,6 +244,9 @@ class ExtendedJacobian(Inverse):
             return transpose(c)
         return transpose(c) @ self.map.basis.jacobian(q)
 
+    def conditioned(self, q, J, a):
+        return "extended Jacobian [J; Dh]", np.concatenate([J, self.Dh(q, a)], axis=-2)
+
     def _fast(self, q, J, M, a):
         Jbar = np.concatenate([J, self.Dh(q, a)], axis=-2)
         return _safe(np.linalg.inv, Jbar)[..., : self.robot.m]
@@ -224,11 +257,13 @@ class ExtendedJacobian(Inverse):
     def velocity(self, q, J, v, a, M=None, errors: dict | None = None) -> np.ndarray:
         """[J; Dh] q' = [v; 0]: one solve for the batch, no inverse formed."""
         single, (q, J, v, a) = _rows(q, J, v, a)
+        low = self._singular_rows(q, J, a, errors)
         Jbar = np.concatenate([J, self.Dh(q, a)], axis=-2)
         rhs = np.concatenate([v, np.zeros(v.shape[:-1] + (self.robot.s,))], axis=-1)
         qd = _safe(np.linalg.solve, Jbar, rhs[..., None])[..., 0]
         with np.errstate(invalid="ignore"):
-            bad = ~(np.sum(qd * qd, axis=-1) < 1e12)  # also catches NaN: then say why
+            bad = ~(np.sum(qd * qd, axis=-1) < 1e12) & ~low  # also catches NaN: then say why
+        qd[low] = 0.0
         if bad.any():
             def checked(i):
                 full_row_rank(Jbar[i], "extended Jacobian [J; Dh]")

@@ -1,6 +1,6 @@
 """Jacobian inverses as pure, batched linear algebra on arrays (``(..., m, n)`` convention)."""
 
-from .checks import RCOND, full_row_rank, regular_mask
+from .checks import CONDITION_FLOOR, RCOND, conditioning, full_row_rank, regular_mask
 from .exceptions import InverseError, NotPositiveDefiniteError, SingularConfigurationError
 from .extended import extended_jacobian, extended_jacobian_inverse
 from .leakage import leakage, torque_null_space_projector, velocity_null_space_projector
@@ -20,6 +20,7 @@ from .pseudo import (
 from .small import transpose
 
 __all__ = [
+    "CONDITION_FLOOR",
     "ORIENTATIONS",
     "RCOND",
     "DCFrame",
@@ -27,6 +28,7 @@ __all__ = [
     "NotPositiveDefiniteError",
     "SingularConfigurationError",
     "aligned_to",
+    "conditioning",
     "damped_least_squares",
     "dynamically_consistent_frame",
     "dynamically_consistent_inverse",

@@ -9,6 +9,9 @@ from .exceptions import NotPositiveDefiniteError, SingularConfigurationError
 
 #: default bound on sigma_min / sigma_max below which a matrix counts as singular
 RCOND = 1e-8
+#: floor of :func:`conditioning` below which an env step counts a configuration as singular
+#: (about sigma_min / sigma_max < 1e-6 for one small singular value; far above rounding)
+CONDITION_FLOOR = 1e-12
 
 
 def matrix(value, name: str, rows: int | None = None, cols: int | None = None) -> np.ndarray:
@@ -59,6 +62,23 @@ def _sigma_ratio(A: np.ndarray):
     sv = np.linalg.svd(A, compute_uv=False)
     with np.errstate(divide="ignore", invalid="ignore"):
         return sv[..., -1], np.where(sv[..., 0] > 0, sv[..., -1] / sv[..., 0], 0.0)
+
+
+def conditioning(A: np.ndarray) -> np.ndarray:
+    """det(A A^T) / (tr(A A^T) / m)^m over the batch of A (..., m, n): in [0, 1], 1 where all
+    singular values are equal, 0 where A is rank deficient (or zero), unchanged when A is
+    scaled (about m^m (sigma_min / sigma_max)^2 for one small singular value).
+
+    >>> conditioning(np.array([[[2.0, 0.0, 0.0], [0.0, 2.0, 0.0]],
+    ...                        [[1.0, 0.0, 0.0], [1e-3, 0.0, 0.0]]]))
+    array([1., 0.])
+    """
+    m = A.shape[-2]
+    G = small.gram(A)
+    mean = np.trace(G, axis1=-2, axis2=-1) / m
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        c = small.det(G) / mean**m
+    return np.where(mean > 0, np.maximum(c, 0.0), 0.0)
 
 
 def regular_mask(A: np.ndarray, rcond: float = RCOND) -> np.ndarray:

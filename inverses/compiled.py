@@ -201,3 +201,42 @@ def leakage(J, M, Jinv, W):
                 s -= AJt[i, j] * Jinv[k, j]
             total += s * s
     return total
+
+
+@njit(error_model="numpy")
+def conditioning(J, Dh, extended, W):
+    """det(A A^T) / (tr(A A^T) / k)^k of A = [J; Dh] (``extended``) or J (k its rows), as
+    :func:`ikgym.inverses.checks.conditioning`; the determinant by elimination."""
+    m, n = J.shape
+    k = n if extended else m
+    A, G = W[0, :k, :n], W[1, :k, :k]
+    if extended:
+        _extended(J, Dh, A)
+    else:
+        for i in range(m):
+            for j in range(n):
+                A[i, j] = J[i, j]
+    _gram(A, A, G)
+    mean = 0.0
+    for i in range(k):
+        mean += G[i, i] / k
+    if not mean > 0:
+        return 0.0
+    det = 1.0
+    for c in range(k):
+        p = c
+        for i in range(c + 1, k):
+            if abs(G[i, c]) > abs(G[p, c]):
+                p = i
+        if G[p, c] == 0.0:
+            return 0.0
+        if p != c:
+            det = -det
+            for j in range(k):
+                G[c, j], G[p, j] = G[p, j], G[c, j]
+        det *= G[c, c] / mean
+        for i in range(c + 1, k):
+            f = G[i, c] / G[c, c]
+            for j in range(c + 1, k):
+                G[i, j] -= f * G[c, j]
+    return max(det, 0.0)
