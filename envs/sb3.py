@@ -5,14 +5,15 @@
 >>> venv = SB3VecEnv(KinematicVectorEnv(64, "planar3r", "ej", "cycle"))
 
 SB3 resets a finished env within the same step and hands the last observation over as
-``info["terminal_observation"]`` (with ``info["TimeLimit.truncated"]``); the native env's
-next-step autoreset is turned into that here, row by row, in one batched reset call.
+``info["terminal_observation"]`` (with ``info["TimeLimit.truncated"]``): Gymnasium's same-step
+autoreset, which the adapter switches the native env to and reads ``final_obs`` from.
 """
 
 from __future__ import annotations
 
 import numpy as np
 from gymnasium import spaces
+from gymnasium.vector import AutoresetMode
 
 from ..robots import require_extra
 from .vector import ArmVectorEnv
@@ -27,6 +28,7 @@ def SB3VecEnv(venv: ArmVectorEnv, indices=None):
     class IkgymVecEnv(VecEnv):
         def __init__(self, venv, indices):
             self.venv = venv
+            venv.autoreset_mode = AutoresetMode.SAME_STEP
             self.indices = None if indices is None else np.asarray(indices)
             obs_space = venv.single_observation_space
             if self.indices is not None:
@@ -49,19 +51,14 @@ def SB3VecEnv(venv: ArmVectorEnv, indices=None):
                 self.venv.action_space.shape)
 
         def step_wait(self):
-            obs, reward, terminated, truncated, _ = self.venv.step(self._actions)
+            obs, reward, terminated, truncated, info = self.venv.step(self._actions)
             done = terminated | truncated
             infos: list[dict] = [{} for _ in range(self.num_envs)]
-            rows = np.flatnonzero(done)
-            if rows.size:
-                final = self._obs(obs)[rows].copy()
-                core = self.venv.core
-                core.reset_rows(rows, self.venv._rngs)
-                self.venv._done[rows] = False
-                obs = core.observation()
-                for k, i in enumerate(rows):
-                    infos[i] = {"terminal_observation": final[k],
-                                "TimeLimit.truncated": bool(truncated[i] and not terminated[i])}
+            for i in np.flatnonzero(done):
+                final = info["final_obs"][i]
+                infos[i] = {"terminal_observation": final if self.indices is None
+                            else final[self.indices],
+                            "TimeLimit.truncated": bool(truncated[i] and not terminated[i])}
             return self._obs(obs), reward.astype(np.float32), done, infos
 
         def seed(self, seed=None):
