@@ -21,8 +21,9 @@ from .jit import entry
 
 #: the RK4 stage times as fractions of the step
 STAGE = np.array([0.0, 0.5, 0.5, 1.0])
-#: most a joint angle may move in one step of a kinematic env (rad); more ends as diverged
-MAX_JOINT_STEP = 1.0
+#: most a joint angle may move in one step of a kinematic env (rad, 63 rad/s at dt = 0.05);
+#: more ends the episode as diverged (the PUMA's base legitimately swings 1.5 rad in a step)
+MAX_JOINT_STEP = np.pi
 #: inverse codes of the kernel
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 

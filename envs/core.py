@@ -400,7 +400,7 @@ class KinematicCore(ArmCore):
             if int(i) not in singular and np.isfinite(jump[i]):
                 diverged.setdefault(int(i), (
                     f"the motion diverged at t = {self.t[i]:.3f} s: a joint moved "
-                    f"{jump[i]:.3g} rad in one step (more than {MAX_JOINT_STEP} rad)"))
+                    f"{jump[i]:.3g} rad in one step (more than {MAX_JOINT_STEP:.3g} rad)"))
         return q, self.qd
 
     # -- the compiled path ----------------------------------------------------------------------
