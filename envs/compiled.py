@@ -2,10 +2,12 @@
 in one call (the equations of :class:`~ikgym.envs.core.KinematicCore` and, for planar arms,
 :class:`~ikgym.envs.core.DynamicCore`).
 
-Rows the kernel cannot finish cleanly (a vanishing pivot or a blown-up J#) come back flagged;
-the core then steps them through the numpy path, which gives the value or the reason. Robots
-with a ``compiled_model()`` (the planar arms, the PUMA) and the inverses pinv, dc, dls, ej with
-the linear basis and the pinv/dc blend run here; anything else runs in numpy.
+Rows the kernel cannot finish cleanly (a vanishing pivot, a blown-up J#, a configuration below
+the conditioning floor or a joint step beyond MAX_JOINT_STEP) come back flagged; the core then
+steps them through the numpy path, which gives the value or the reason. Robots with a
+``compiled_model()`` (the planar arms, the PUMA) and the inverses pinv, dc, dls, ej with every
+Ritz basis (linear, polynomial, Fourier) and the pinv/dc blend run here; ``core.engine`` says
+which engine a configuration runs.
 """
 
 from __future__ import annotations
@@ -53,6 +55,52 @@ def reference(wp, seg, t, y_d, yd_dot):
         yd_dot[k] = d * ds / seg
 
 
+#: Ritz basis codes of the kernel (``basis[0]``; ``basis[1]`` is the Fourier order, ``basis[2]``
+#: whether it keeps the linear terms)
+BASIS_CODES = {"linear": 0, "polynomial": 1, "fourier": 2}
+
+
+@njit(error_model="numpy")
+def augmenting_jacobian(basis, E, C, q, Dh):
+    """Dh(q) = C^T D phi(q) into Dh (s, n) for the coefficients C (p, s) of the Ritz basis
+    ``basis`` (:mod:`ikgym.fitting.bases`): linear D phi = I; polynomial (exponents E (p, n))
+    d q^a / d q_j = a_j q_j^(a_j - 1) prod_{i != j} q_i^(a_i); Fourier [q,] sin(k q_j),
+    cos(k q_j), rows k-major, with derivatives k cos(k q_j), -k sin(k q_j) on the diagonal."""
+    s_, n = Dh.shape
+    p = C.shape[0]
+    for k in range(s_):
+        for j in range(n):
+            Dh[k, j] = 0.0
+    if basis[0] == 0:
+        for k in range(s_):
+            for j in range(n):
+                Dh[k, j] = C[j, k]
+        return
+    if basis[0] == 1:
+        for r in range(p):
+            for j in range(n):
+                e = E[r, j]
+                if e == 0:
+                    continue
+                d = e * q[j] ** (e - 1)
+                for i in range(n):
+                    if i != j:
+                        d *= q[i] ** E[r, i]
+                for k in range(s_):
+                    Dh[k, j] += C[r, k] * d
+        return
+    order, r0 = basis[1], n if basis[2] else 0
+    for j in range(n):
+        if basis[2]:
+            for k in range(s_):
+                Dh[k, j] += C[j, k]
+        for o in range(1, order + 1):
+            rs, rc = r0 + (o - 1) * n + j, r0 + order * n + (o - 1) * n + j
+            ds, dc = o * np.cos(o * q[j]), -o * np.sin(o * q[j])
+            for k in range(s_):
+                Dh[k, j] += C[rs, k] * ds + C[rc, k] * dc
+
+
 @njit(error_model="numpy")
 def _regular(code, J, Dh, W):
     """Whether the row clears the conditioning floor of its inverse (Inverse.matrix)."""
@@ -80,11 +128,13 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
 
 
 @njit(error_model="numpy")
-def _qdot(kind, P1, P2, P3, code, Dh, a, null_scale, damping, gamma, wp, seg, t, q,
-          y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
+def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg, t,
+          q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
     m, n = J.shape
     _model(kind, q, P1, P2, P3, y, J, M, code == 2 or code == 4, T)
+    if code == 0:
+        augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, t, y_d, yd_dot)
     for k in range(m):
         v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
@@ -114,11 +164,12 @@ FPAR = ("null_scale", "damping", "gamma", "dt", "residual_scale", "segment_time"
 
 
 @entry
-def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, waypoints, y0,
-                   start_q, high, out):
+def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a_raw,
+                   waypoints, y0, start_q, high, out):
     """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
     delta, drift, ee displacement, reward, q(t + dt), k(q), observation. ok 0: redo in numpy.
-    For "ej", C0 (p, s) is the Ritz baseline and Dh = (C0 + residual_scale a)^T."""
+    For "ej", C0 (p, s) is the Ritz baseline, C = C0 + residual_scale a and Dh = C^T D phi(q)
+    for the Ritz basis ``basis`` (exponents E for the polynomial one)."""
     N, n = q.shape
     m = waypoints.shape[2]
     null_scale, damping, gamma, dt, rs = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
@@ -129,7 +180,7 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
     W, T = np.empty((inv.WORK, n, n)), np.empty((n + 1, n))
     s_ = n - m
     Q = np.empty(n)
-    Di = np.zeros((s_, n))
+    Di, Ci = np.zeros((s_, n)), np.zeros(C0.shape)
     ai = np.empty(a_raw.shape[1])
     h = dt / substeps
     D = high.shape[0]
@@ -137,9 +188,9 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
         for k in range(ai.shape[0]):
             ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
         if code == 0:
-            for j in range(n):
+            for j in range(C0.shape[0]):
                 for k in range(s_):
-                    Di[k, j] = C0[j, k] + rs * ai[j * s_ + k]
+                    Ci[j, k] = C0[j, k] + rs * ai[j * s_ + k]
         wp = waypoints[i]
         qi, ti, good = Q, t[i], True
         for k in range(n):
@@ -149,8 +200,9 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
                 c = STAGE[st]
                 for k in range(n):
                     x[k] = qi[k] + c * h * K[st - 1, k] if st else qi[k]
-                good = _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma, wp,
-                             seg, ti + c * h, x, y, J, M, Jinv, y_d, yd_dot, K[st], W, P, T, v)
+                good = _qdot(kind, P1, P2, P3, code, basis, E, Ci, Di, ai, null_scale, damping,
+                             gamma, wp, seg, ti + c * h, x, y, J, M, Jinv, y_d, yd_dot, K[st],
+                             W, P, T, v)
                 if not good:
                     break
             if not good:
@@ -167,6 +219,8 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
             continue
         t_new = t[i] + dt
         _model(kind, qi, P1, P2, P3, y, J, M, True, T)
+        if code == 0:
+            augmenting_jacobian(basis, E, Ci, qi, Di)
         reference(wp, seg, t_new, y_d, yd_dot)
         if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue
@@ -198,11 +252,14 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
 
 
 @njit(error_model="numpy")
-def _accel(P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref, wp, seg,
-           t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3):
+def _accel(P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain, q_ref,
+           wp, seg, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_,
+           B3):
     """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
     m, n = J.shape
     planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
+    if code == 0:
+        augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, t, y_d, yd_dot)
     Jt, MJ, Lam, rhs, F = B1[:n, :m], B2_[:n, :m], B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
     for i in range(n):
@@ -250,8 +307,8 @@ def _accel(P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref
 
 
 @entry
-def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, waypoints, y0,
-                 start_q, q_ref, high, out):
+def dynamic_step(P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q, qd, a_raw,
+                 waypoints, y0, start_q, q_ref, high, out):
     """One env step of every row of a planar arm (analytic backend). ``out`` (N, 6 + 2n + m +
     D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
     N, n = q.shape
@@ -267,7 +324,7 @@ def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, wayp
     KQ, KA = np.empty((4, n)), np.empty((4, n))
     Q, V, xq, xv = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     s_ = n - m
-    Di = np.zeros((s_, n))
+    Di, Ci = np.zeros((s_, n)), np.zeros(C0.shape)
     ai = np.empty(a_raw.shape[1])
     h = dt / substeps
     D = high.shape[0]
@@ -275,9 +332,9 @@ def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, wayp
         for k in range(ai.shape[0]):
             ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
         if code == 0:
-            for j in range(n):
+            for j in range(C0.shape[0]):
                 for k in range(s_):
-                    Di[k, j] = C0[j, k] + rs * ai[j * s_ + k]
+                    Ci[j, k] = C0[j, k] + rs * ai[j * s_ + k]
         wp = waypoints[i]
         ti, good = t[i], True
         for k in range(n):
@@ -291,9 +348,9 @@ def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, wayp
                     else:
                         xq[k], xv[k] = Q[k], V[k]
                     KQ[st, k] = xv[k]
-                good = _accel(P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd, gain,
-                              q_ref, wp, seg, ti + c * h, xq, xv, KA[st], y, J, M, Jinv, y_d,
-                              yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+                good = _accel(P1, P2, P3, P4, code, basis, E, Ci, Di, ai, null_scale, damping,
+                              kp, kd, gain, q_ref, wp, seg, ti + c * h, xq, xv, KA[st], y, J, M,
+                              Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
                 if not good:
                     break
             if not good:
@@ -313,6 +370,8 @@ def dynamic_step(P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, wayp
             continue
         t_new = t[i] + dt
         planar_model(Q, P1, P2, P3, y, J, M, True, T)
+        if code == 0:
+            augmenting_jacobian(basis, E, Ci, Q, Di)
         reference(wp, seg, t_new, y_d, yd_dot)
         if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue

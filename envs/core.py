@@ -13,7 +13,7 @@ import numpy as np
 
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
-from .compiled import CODES, MAX_JOINT_STEP, dynamic_step, kinematic_step
+from .compiled import BASIS_CODES, CODES, MAX_JOINT_STEP, dynamic_step, kinematic_step
 from .config import Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
 from .jit import announce
@@ -128,23 +128,34 @@ class ArmCore:
         self._no_row = np.zeros(N, dtype=bool)
 
     def _compiled_model(self):
-        """(kind, parameters, C0) of the robot's compiled model for this inverse, or None where
-        the compiled kernels do not apply (``kernel="numpy"``, a model without one, an inverse
-        or Ritz basis they lack); C0 is the Ritz baseline c* (zeros for other inverses)."""
-        from ..fitting import Linear
+        """(kind, parameters, basis, E, C0) of the compiled kernels for this robot and inverse,
+        or None where they do not apply (``kernel="numpy"``, a model without a compiled one, a
+        blend other than pinv/dc): the Ritz basis code with its Fourier order and linear flag,
+        the polynomial exponents E and the Ritz baseline c* (zeros for other inverses)."""
+        from ..fitting import Fourier, Polynomial
 
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
         if self.kernel != "numba" or model is None or inverse.name not in CODES:
             return None
-        if isinstance(inverse, ExtendedJacobian) and not isinstance(inverse.map.basis, Linear):
-            return None
         if isinstance(inverse, Blend) and (inverse.first.name, inverse.second.name) != ("pinv",
                                                                                         "dc"):
             return None
+        basis, E = np.zeros(3, dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
+        C0 = np.zeros((self.robot.n, 1))
+        if isinstance(inverse, ExtendedJacobian):
+            b, C0 = inverse.map.basis, inverse.map.coefficients
+            if isinstance(b, Polynomial):
+                basis[0], E = BASIS_CODES["polynomial"], b.exponents.astype(np.int64)
+            elif isinstance(b, Fourier):
+                basis[:] = BASIS_CODES["fourier"], b.order, int(b.linear)
         kind, params = model()
-        C0 = (inverse.map.coefficients if isinstance(inverse, ExtendedJacobian)
-              else np.zeros((self.robot.n, 1)))
-        return kind, params, C0
+        return kind, params, basis, np.ascontiguousarray(E), C0
+
+    @property
+    def engine(self) -> str:
+        """"numba" where a step runs the compiled kernel, "numpy" where it runs the numpy path
+        (``kernel="numpy"``, or a configuration the kernels lack)."""
+        return "numba" if self._kernel and self.custom_reference is None else "numpy"
 
     def _configure(self, flat: dict) -> None:
         """Take the subclass's own arguments out of ``flat``."""
@@ -413,25 +424,27 @@ class KinematicCore(ArmCore):
         compiled = self._compiled_model()
         if compiled is None:
             return None
-        kind, params, C0 = compiled
+        kind, params, basis, E, C0 = compiled
         inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.gamma,
                          self.dt, getattr(inverse, "residual_scale", 0.0), self.segment_time,
                          0.0, self.reward_weights.w_error, self.reward_weights.w_leakage])
         shape = (self.num, 6 + n + m + self.obs_high.size)
-        return kind, params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
+        return (kind, params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar,
+                shape)
 
     def step(self, a):
         if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
-        kind, (P1, P2, P3, _), code, C0, fpar, shape = self._kernel
+        kind, (P1, P2, P3, _), code, basis, E, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
         announce(kinematic_step)
-        kinematic_step(kind, P1, P2, P3, code, C0, fpar, self.substeps, self.t, self.q, a,
-                       self.waypoints, self.y0, self.cycle_start_q, self.obs_high, out)
+        kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, self.substeps, self.t,
+                       self.q, a, self.waypoints, self.y0, self.cycle_start_q, self.obs_high,
+                       out)
         n, m = self.robot.n, self.robot.m
         if not out[:, 0].all():  # redo in numpy, keeping the compiled rows
             self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), self.qd)
@@ -497,26 +510,26 @@ class DynamicCore(ArmCore):
         compiled = None if self.backend != "analytic" else self._compiled_model()
         if compiled is None or compiled[0] != 0:  # planar arms only
             return None
-        _, params, C0 = compiled
+        _, params, basis, E, C0 = compiled
         inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.kp,
                          self.kd, self.dt, getattr(inverse, "residual_scale", 0.0),
                          self.segment_time, 0.0, self.reward_weights.w_error,
                          self.reward_weights.w_leakage, self.gamma0_gain, self.max_speed])
         shape = (self.num, 6 + 2 * n + m + self.obs_high.size)
-        return params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
+        return (params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar, shape)
 
     def step(self, a):
         if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
-        (P1, P2, P3, P4), code, C0, fpar, shape = self._kernel
+        (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
         announce(dynamic_step)
-        dynamic_step(P1, P2, P3, P4, code, C0, fpar, self.substeps, self.t, self.q, self.qd,
-                     np.asarray(a, dtype=np.float64), self.waypoints, self.y0,
+        dynamic_step(P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, self.t, self.q,
+                     self.qd, np.asarray(a, dtype=np.float64), self.waypoints, self.y0,
                      self.cycle_start_q, self.q_ref, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
         if not out[:, 0].all():  # redo in numpy, keeping the compiled rows
