@@ -41,7 +41,8 @@ def _reason(env_id, backend):
     return NOT_COMPILED.get(env_id)
 
 
-CONFIGS = [pytest.param(*c, marks=[pytest.mark.xfail(strict=True, reason=_reason(c[0], c[5]))]
+CONFIGS = [pytest.param(*c, marks=[pytest.mark.xfail(strict=True, raises=AssertionError,
+                                                 reason=_reason(c[0], c[5]))]
                         if _reason(c[0], c[5]) else [], id="-".join(map(str, c)))
            for c in _configurations()]
 

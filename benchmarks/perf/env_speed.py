@@ -1,6 +1,9 @@
 """Steps per second of the ikgym envs beside Gymnasium's Acrobot-v1 and CartPoleVectorEnv.
 
-Run: ``python -m ikgym.benchmarks.perf.env_speed`` (about a minute). Prints, from one run:
+Run: ``python -m ikgym.benchmarks.perf.env_speed`` (about a minute). ``--targets FILE`` instead
+measures the target table of the engine (every env id of it beside Acrobot-v1, the vector envs
+beside CartPoleVectorEnv, each with the engine it ran) and writes it as JSON with its manifest
+(``docs/results/speed.json``). Prints, from one run:
 single-env steps/s of every id and inverse (unwrapped, zero actions, resets included, best of
 ``REPEATS``); native vector-env steps/s at N = 1, 64, 1024, 4096 beside CartPoleVectorEnv; and
 the latency of the first and of later ``gym.make`` / ``gym.make_vec`` calls. Compilation (numba,
@@ -9,7 +12,15 @@ cached on disk) is warmed up before timing.
 
 from __future__ import annotations
 
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
 import time
+from importlib.metadata import version
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -113,5 +124,92 @@ def main() -> None:
                                                                              strict=True)))
 
 
+#: the single envs of the target table: (label, maker, steps timed, target ratio vs Acrobot)
+def _single_targets():
+    from ..rl.path_env import PathCycleEnv
+
+    return [
+        ("ikgym/Planar3R-v0 ej", lambda: gym.make("ikgym/Planar3R-v0"), 3000, 2.0),
+        ("ikgym/Puma560-v0 ej", lambda: gym.make("ikgym/Puma560-v0"), 3000, 2.0),
+        ("PathCycleEnv 3R ej", lambda: PathCycleEnv("planar3r"), 1000, 1.0),
+        ("ikgym/Panda-v0 ej", lambda: gym.make("ikgym/Panda-v0"), 300, 1.0),
+        ("ikgym/Planar3R-Dynamics-v0 ej", lambda: gym.make("ikgym/Planar3R-Dynamics-v0"), 1000,
+         0.5),
+        ("ikgym/Puma560-Dynamics-v0 ej", lambda: gym.make("ikgym/Puma560-Dynamics-v0"), 100,
+         0.5),
+        ("ikgym/Panda-Dynamics-v0 ej", lambda: gym.make("ikgym/Panda-Dynamics-v0"), 60, 0.1),
+    ]
+
+
+def _rate(env, steps: int) -> float:
+    a = zero_action(env.action_space)
+    best = 0.0
+    for _ in range(REPEATS + 1):  # the first round warms up
+        env.reset(seed=0)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            _, _, terminated, truncated, _ = env.step(a)
+            if terminated or truncated:
+                env.reset()
+        best = max(best, steps / (time.perf_counter() - t0))
+    return best
+
+
+def targets() -> dict:
+    """The target table: steps/s, the ratio to the reference of the same run, the engine."""
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    acrobot = single_rate("Acrobot-v1", 5000)
+    single = [{"env": "Acrobot-v1", "steps_per_s": acrobot, "ratio": 1.0}]
+    for label, make, steps, target in _single_targets():
+        env = make().unwrapped
+        rate = _rate(env, steps)
+        single.append({"env": label, "steps_per_s": rate, "ratio": rate / acrobot,
+                       "target_ratio": target, "engine": env.core.engine})
+    cart = {n: vector_rate(CartPoleVectorEnv, n) for n in (1024, 4096)}
+    vector = [{"env": "CartPoleVectorEnv", "num_envs": n, "steps_per_s": r, "ratio": 1.0}
+              for n, r in cart.items()]
+    for env_id, n, target in (("ikgym/Planar3R-v0", 4096, 1e6),
+                              ("ikgym/Planar3R-Dynamics-v0", 1024, 1e5)):
+        make = native(env_id, inverse="ej")
+        rate = vector_rate(make, n)
+        vector.append({"env": f"{env_id} ej", "num_envs": n, "steps_per_s": rate,
+                       "ratio": rate / cart[n], "target_steps_per_s": target,
+                       "engine": make(1).core.engine})
+    return {"single": single, "vector": vector}
+
+
+def manifest(command: str, seconds: float) -> dict:
+    """What produced a result file: command, commit, versions, machine, wall time."""
+    root = Path(__file__).resolve().parents[2]
+    try:
+        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"],
+                                capture_output=True, text=True, check=True).stdout.strip()
+    except (OSError, subprocess.CalledProcessError):
+        commit = None
+    return {"command": command, "commit": commit, "wall_time_s": seconds,
+            "versions": {"python": platform.python_version(),
+                         **{p: version(p) for p in ("numpy", "numba", "gymnasium", "ikgym")}},
+            "machine": {"platform": platform.platform(), "processor": platform.machine(),
+                        "cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}}
+
+
+def write_targets(path: str) -> dict:
+    start = time.perf_counter()
+    result = targets()
+    command = "python -m ikgym.benchmarks.perf.env_speed --targets " + path
+    result["manifest"] = manifest(command, time.perf_counter() - start)
+    Path(path).write_text(json.dumps(result, indent=1) + "\n")
+    return result
+
+
 if __name__ == "__main__":
-    main()
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--targets", metavar="FILE", help="measure the target table and write "
+                        "it as JSON (docs/results/speed.json)")
+    args = parser.parse_args()
+    if args.targets:
+        for row in (out := write_targets(args.targets))["single"] + out["vector"]:
+            print(json.dumps(row), file=sys.stdout)
+    else:
+        main()
