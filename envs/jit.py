@@ -51,7 +51,7 @@ def _enable_cache(kernel) -> None:
     if "dir" not in _fallback:
         _fallback["dir"] = folder = _private_temp()
         if folder is not None:
-            numba.config.CACHE_DIR = folder
+            numba.config.CACHE_DIR = folder  # type: ignore[attr-defined]
             warnings.warn(f"ikgym: neither the package folder nor the user cache folder is "
                           f"writable; numba caches the env kernels in {folder}",
                           RuntimeWarning, stacklevel=3)

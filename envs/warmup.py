@@ -27,7 +27,8 @@ class Compiled(NamedTuple):
 
 
 #: the core whose first step compiles each entry kernel
-WARM_UP = {"kinematic_step": (KinematicCore, {}), "dynamic_step": (DynamicCore, {})}
+WARM_UP: dict[str, tuple[type, dict]] = {"kinematic_step": (KinematicCore, {}),
+                                         "dynamic_step": (DynamicCore, {})}
 
 
 def compile_kernels() -> list[Compiled]:
