@@ -39,8 +39,22 @@ def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
 
 
 @njit(error_model="numpy")
-def reference(wp, seg, t, y_d, yd_dot):
-    """y_d(t), y_d'(t) through the waypoints wp (W, m), rest to rest (as tasks.evaluate)."""
+def reference(wp, seg, ref, t, y_d, yd_dot):
+    """y_d(t), y_d'(t): through the waypoints wp (W, m), rest to rest (as tasks.evaluate), or,
+    where ref[0] == 1, on the ellipse wp = (y0, U, V) of period ref[1] over ref[2] cycles
+    (as benchmarks.rl.paths.EllipseReference): y0 + U (cos theta - 1) + V sin theta,
+    theta = 2 pi s(tau)."""
+    if ref[0] == 1.0:
+        period = ref[1]
+        k = min(int(t // period), max(int(ref[2]) - 1, 0))
+        tau = min(max(t / period - k, 0.0), 1.0)
+        s, ds = tau * tau * (3 - 2 * tau), 6 * tau * (1 - tau)
+        theta, rate = 2 * np.pi * s, 2 * np.pi * ds / period
+        c, sn = np.cos(theta), np.sin(theta)
+        for j in range(wp.shape[1]):
+            y_d[j] = wp[0, j] + wp[1, j] * (c - 1) + wp[2, j] * sn
+            yd_dot[j] = (-wp[1, j] * sn + wp[2, j] * c) * rate
+        return
     legs = wp.shape[0] - 1
     if legs == 0:
         for k in range(wp.shape[1]):
@@ -128,14 +142,14 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
 
 
 @njit(error_model="numpy")
-def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg, t,
-          q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
+def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg,
+          ref, t, q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
     m, n = J.shape
     _model(kind, q, P1, P2, P3, y, J, M, code == 2 or code == 4, T)
     if code == 0:
         augmenting_jacobian(basis, E, C, q, Dh)
-    reference(wp, seg, t, y_d, yd_dot)
+    reference(wp, seg, ref, t, y_d, yd_dot)
     for k in range(m):
         v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
     if code == 0:
@@ -165,7 +179,7 @@ FPAR = ("null_scale", "damping", "gamma", "dt", "residual_scale", "segment_time"
 
 @entry
 def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a_raw,
-                   waypoints, y0, start_q, high, out):
+                   waypoints, ref, y0, start_q, high, out):
     """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
     delta, drift, ee displacement, reward, q(t + dt), k(q), observation. ok 0: redo in numpy.
     For "ej", C0 (p, s) is the Ritz baseline, C = C0 + residual_scale a and Dh = C^T D phi(q)
@@ -201,8 +215,8 @@ def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a
                 for k in range(n):
                     x[k] = qi[k] + c * h * K[st - 1, k] if st else qi[k]
                 good = _qdot(kind, P1, P2, P3, code, basis, E, Ci, Di, ai, null_scale, damping,
-                             gamma, wp, seg, ti + c * h, x, y, J, M, Jinv, y_d, yd_dot, K[st],
-                             W, P, T, v)
+                             gamma, wp, seg, ref, ti + c * h, x, y, J, M, Jinv, y_d, yd_dot,
+                             K[st], W, P, T, v)
                 if not good:
                     break
             if not good:
@@ -221,7 +235,7 @@ def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a
         _model(kind, qi, P1, P2, P3, y, J, M, True, T)
         if code == 0:
             augmenting_jacobian(basis, E, Ci, qi, Di)
-        reference(wp, seg, t_new, y_d, yd_dot)
+        reference(wp, seg, ref, t_new, y_d, yd_dot)
         if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue
         b = 6 + n + m
@@ -253,14 +267,14 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
 
 @njit(error_model="numpy")
 def _accel(P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain, q_ref,
-           wp, seg, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_,
-           B3):
+           wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1,
+           B2_, B3):
     """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
     m, n = J.shape
     planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
     if code == 0:
         augmenting_jacobian(basis, E, C, q, Dh)
-    reference(wp, seg, t, y_d, yd_dot)
+    reference(wp, seg, ref, t, y_d, yd_dot)
     Jt, MJ, Lam, rhs, F = B1[:n, :m], B2_[:n, :m], B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
     for i in range(n):
         for k in range(m):
@@ -308,7 +322,7 @@ def _accel(P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, kp, kd
 
 @entry
 def dynamic_step(P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q, qd, a_raw,
-                 waypoints, y0, start_q, q_ref, high, out):
+                 waypoints, ref, y0, start_q, q_ref, high, out):
     """One env step of every row of a planar arm (analytic backend). ``out`` (N, 6 + 2n + m +
     D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
     N, n = q.shape
@@ -349,8 +363,8 @@ def dynamic_step(P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q, qd, a
                         xq[k], xv[k] = Q[k], V[k]
                     KQ[st, k] = xv[k]
                 good = _accel(P1, P2, P3, P4, code, basis, E, Ci, Di, ai, null_scale, damping,
-                              kp, kd, gain, q_ref, wp, seg, ti + c * h, xq, xv, KA[st], y, J, M,
-                              Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+                              kp, kd, gain, q_ref, wp, seg, ref, ti + c * h, xq, xv, KA[st], y,
+                              J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
                 if not good:
                     break
             if not good:
@@ -372,7 +386,7 @@ def dynamic_step(P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q, qd, a
         planar_model(Q, P1, P2, P3, y, J, M, True, T)
         if code == 0:
             augmenting_jacobian(basis, E, Ci, Q, Di)
-        reference(wp, seg, t_new, y_d, yd_dot)
+        reference(wp, seg, ref, t_new, y_d, yd_dot)
         if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue
         b = 6 + 2 * n + m

@@ -119,6 +119,9 @@ class ArmCore:
         self.frozen, self.has_frozen = np.zeros((N, d)), np.zeros(N, dtype=bool)
         self.waypoints = np.zeros((N, 1, m))
         self.custom_reference = None  #: a callable y_d(t) -> (y_d, y_d') given at reset
+        #: the compiled form of the reference: [kind (0 waypoints, 1 ellipse), period, cycles]
+        #: and, for an ellipse, its points (y0, U, V) as the kernel's waypoints
+        self._ref, self._ref_points = np.zeros(3), None
         self.last_action = np.zeros((N, d))
         self.reference_duration = self.duration
         #: the compiled kernel's fixed arguments (set by the subclasses), False where it is off
@@ -155,7 +158,13 @@ class ArmCore:
     def engine(self) -> str:
         """"numba" where a step runs the compiled kernel, "numpy" where it runs the numpy path
         (``kernel="numpy"``, or a configuration the kernels lack)."""
-        return "numba" if self._kernel and self.custom_reference is None else "numpy"
+        return "numba" if self._kernel and self._compiled_reference() else "numpy"
+
+    def _compiled_reference(self) -> bool:
+        return self.custom_reference is None or self._ref_points is not None
+
+    def _kernel_waypoints(self) -> np.ndarray:
+        return self.waypoints if self._ref_points is None else self._ref_points
 
     def _configure(self, flat: dict) -> None:
         """Take the subclass's own arguments out of ``flat``."""
@@ -212,6 +221,12 @@ class ArmCore:
             raise ValueError(f"unknown reset option(s) {', '.join(map(repr, options))}; "
                              f"use q0, target and reference")
         self.custom_reference = None if reference is None else self._custom(reference)
+        self._ref, self._ref_points = np.zeros(3), None
+        form = getattr(self.custom_reference, "compiled_form", None)
+        if form is not None:  # a callable the kernel has compiled: run the kernel on it
+            kind, points, period, cycles = form()
+            self._ref = np.array([{"ellipse": 1.0}[kind], period, cycles])
+            self._ref_points = np.ascontiguousarray(points, dtype=float)[None]
         n, m = self.robot.n, self.robot.m
         for i in rows:
             qi = None if q0 is None else _row_option(q0, "q0", n, i, self.num)
@@ -434,7 +449,7 @@ class KinematicCore(ArmCore):
                 shape)
 
     def step(self, a):
-        if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
+        if not self._kernel or not self._compiled_reference():
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
@@ -443,8 +458,8 @@ class KinematicCore(ArmCore):
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
         announce(kinematic_step)
         kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, self.substeps, self.t,
-                       self.q, a, self.waypoints, self.y0, self.cycle_start_q, self.obs_high,
-                       out)
+                       self.q, a, self._kernel_waypoints(), self._ref, self.y0,
+                       self.cycle_start_q, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
         if not out[:, 0].all():  # redo in numpy, keeping the compiled rows
             self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), self.qd)
@@ -520,7 +535,7 @@ class DynamicCore(ArmCore):
         return (params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar, shape)
 
     def step(self, a):
-        if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
+        if not self._kernel or not self._compiled_reference():
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
@@ -529,7 +544,8 @@ class DynamicCore(ArmCore):
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
         announce(dynamic_step)
         dynamic_step(P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, self.t, self.q,
-                     self.qd, np.asarray(a, dtype=np.float64), self.waypoints, self.y0,
+                     self.qd, np.asarray(a, dtype=np.float64), self._kernel_waypoints(),
+                     self._ref, self.y0,
                      self.cycle_start_q, self.q_ref, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
         if not out[:, 0].all():  # redo in numpy, keeping the compiled rows

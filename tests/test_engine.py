@@ -87,3 +87,23 @@ def test_augmenting_jacobian_equals_the_basis(basis):
     Dh = np.empty((2, basis.n))
     augmenting_jacobian(code, E, C, q, Dh)
     np.testing.assert_allclose(Dh, C.T @ basis.jacobian(q), rtol=0, atol=1e-12)
+
+
+def test_path_cycle_env_runs_its_ellipse_paths_compiled():
+    from ikgym.benchmarks.rl.path_env import PathCycleEnv
+    from ikgym.benchmarks.rl.paths import EllipseReference
+
+    runs = []
+    for kernel in ("numba", "numpy"):
+        env = PathCycleEnv("planar3r", kernel=kernel)
+        rng = np.random.default_rng(0)
+        rows, ellipses = [], 0
+        for episode in range(8):
+            env.reset(seed=0 if episode == 0 else None)  # then the sampler draws on
+            ellipses += isinstance(env.unwrapped.core.custom_reference, EllipseReference)
+            assert env.unwrapped.core.engine == kernel
+            for a in rng.uniform(-1, 1, (8,) + env.action_space.shape):
+                rows.append(np.concatenate([env.step(a)[0], env.unwrapped.core.q[0]]))
+        assert ellipses >= 1  # the ellipse family was drawn
+        runs.append(np.array(rows))
+    np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-12)

@@ -113,6 +113,11 @@ class EllipseReference:
     def waypoints(self) -> np.ndarray:
         return self.points[:1]
 
+    def compiled_form(self):
+        """("ellipse", points, period, cycles): what the envs' compiled kernel evaluates."""
+        return "ellipse", self.points, self.period, max(int(round(self.duration / self.period)),
+                                                        0)
+
     def __call__(self, t: float):
         y0, U, V = self.points
         k = min(int(t // self.period), max(int(round(self.duration / self.period)) - 1, 0))
