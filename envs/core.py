@@ -121,7 +121,8 @@ class ArmCore:
         self.custom_reference = None  #: a callable y_d(t) -> (y_d, y_d') given at reset
         #: the compiled form of the reference: [kind (0 waypoints, 1 ellipse), period, cycles]
         #: and, for an ellipse, its points (y0, U, V) as the kernel's waypoints
-        self._ref, self._ref_points = np.zeros(3), None
+        self._ref = np.zeros(3)
+        self._ref_points: np.ndarray | None = None
         self.last_action = np.zeros((N, d))
         self.reference_duration = self.duration
         #: the compiled kernel's fixed arguments (set by the subclasses), False where it is off
