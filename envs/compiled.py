@@ -2,11 +2,12 @@
 in one call (the equations of :class:`~ikgym.envs.core.KinematicCore` and
 :class:`~ikgym.envs.core.DynamicCore`, analytic backend).
 
-Rows the kernel cannot finish cleanly (a vanishing pivot or a blown-up J#) come back flagged;
-the core then steps them through the numpy path, which gives the value or the reason. Robots
-with a ``compiled_model()`` (the planar arms, the PUMA, the URDF arms' kinematic tree) and the
-inverses pinv, dc, dls, ej with the linear basis and the pinv/dc blend run here; anything else
-runs in numpy.
+Rows the kernel cannot finish cleanly (a vanishing pivot, a blown-up J#, a configuration below
+the conditioning floor or a joint step beyond MAX_JOINT_STEP) come back flagged; the core then
+steps them through the numpy path, which gives the value or the reason. Robots with a
+``compiled_model()`` (the planar arms, the PUMA, the URDF arms' kinematic tree) and the
+inverses pinv, dc, dls, ej with every Ritz basis (linear, polynomial, Fourier) and the pinv/dc
+blend run here; ``core.engine`` says which engine a configuration runs.
 """
 
 from __future__ import annotations
@@ -14,16 +15,23 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..inverses import CONDITION_FLOOR
 from ..inverses import compiled as inv
 from ..robots.planar import planar_dynamics, planar_model
 from ..robots.puma560 import puma_dynamics, puma_model
 from ..robots.tree import tree_dynamics, tree_model
+from .jit import entry
 
+#: the RK4 stage times as fractions of the step
+STAGE = np.array([0.0, 0.5, 0.5, 1.0])
+#: most a joint angle may move in one step of a kinematic env (rad, 63 rad/s at dt = 0.05);
+#: more ends the episode as diverged (the PUMA's base legitimately swings 1.5 rad in a step)
+MAX_JOINT_STEP = np.pi
 #: inverse codes of the kernel
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     if kind == 0:
         planar_model(q, P1, P2, P3, y, J, M, need_M, T)
@@ -33,7 +41,7 @@ def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
         tree_model(q, P1, P2, y, J, M, need_M)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
     if kind == 0:
         planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
@@ -43,13 +51,27 @@ def _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
         tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias)
 
 
-@njit(cache=True, error_model="numpy")
-def reference(wp, seg, t, y_d, yd_dot):
-    """y_d(t), y_d'(t) through the waypoints wp (W, m), rest to rest (as tasks.evaluate)."""
+@njit(error_model="numpy")
+def reference(wp, seg, ref, t, y_d, yd_dot):
+    """y_d(t), y_d'(t): through the waypoints wp (W, m), rest to rest (as tasks.evaluate), or,
+    where ref[0] == 1, on the ellipse wp = (y0, U, V) of period ref[1] over ref[2] cycles
+    (as benchmarks.rl.paths.EllipseReference): y0 + U (cos theta - 1) + V sin theta,
+    theta = 2 pi s(tau)."""
+    if ref[0] == 1.0:
+        period = ref[1]
+        k = min(int(t // period), max(int(ref[2]) - 1, 0))
+        tau = min(max(t / period - k, 0.0), 1.0)
+        s, ds = tau * tau * (3 - 2 * tau), 6 * tau * (1 - tau)
+        theta, rate = 2 * np.pi * s, 2 * np.pi * ds / period
+        c, sn = np.cos(theta), np.sin(theta)
+        for j in range(wp.shape[1]):
+            y_d[j] = wp[0, j] + wp[1, j] * (c - 1) + wp[2, j] * sn
+            yd_dot[j] = (-wp[1, j] * sn + wp[2, j] * c) * rate
+        return
     legs = wp.shape[0] - 1
     if legs == 0:
-        y_d[:] = wp[0]
-        yd_dot[:] = 0.0
+        for k in range(wp.shape[1]):
+            y_d[k], yd_dot[k] = wp[0, k], 0.0
         return
     i = min(int(t // seg), legs - 1)
     tau = min(max(t / seg - i, 0.0), 1.0)
@@ -60,8 +82,62 @@ def reference(wp, seg, t, y_d, yd_dot):
         yd_dot[k] = d * ds / seg
 
 
-@njit(cache=True, error_model="numpy")
+#: Ritz basis codes of the kernel (``basis[0]``; ``basis[1]`` is the Fourier order, ``basis[2]``
+#: whether it keeps the linear terms)
+BASIS_CODES = {"linear": 0, "polynomial": 1, "fourier": 2}
+
+
+@njit(error_model="numpy")
+def augmenting_jacobian(basis, E, C, q, Dh):
+    """Dh(q) = C^T D phi(q) into Dh (s, n) for the coefficients C (p, s) of the Ritz basis
+    ``basis`` (:mod:`ikgym.fitting.bases`): linear D phi = I; polynomial (exponents E (p, n))
+    d q^a / d q_j = a_j q_j^(a_j - 1) prod_{i != j} q_i^(a_i); Fourier [q,] sin(k q_j),
+    cos(k q_j), rows k-major, with derivatives k cos(k q_j), -k sin(k q_j) on the diagonal."""
+    s_, n = Dh.shape
+    p = C.shape[0]
+    for k in range(s_):
+        for j in range(n):
+            Dh[k, j] = 0.0
+    if basis[0] == 0:
+        for k in range(s_):
+            for j in range(n):
+                Dh[k, j] = C[j, k]
+        return
+    if basis[0] == 1:
+        for r in range(p):
+            for j in range(n):
+                e = E[r, j]
+                if e == 0:
+                    continue
+                d = e * q[j] ** (e - 1)
+                for i in range(n):
+                    if i != j:
+                        d *= q[i] ** E[r, i]
+                for k in range(s_):
+                    Dh[k, j] += C[r, k] * d
+        return
+    order, r0 = basis[1], n if basis[2] else 0
+    for j in range(n):
+        if basis[2]:
+            for k in range(s_):
+                Dh[k, j] += C[j, k]
+        for o in range(1, order + 1):
+            rs, rc = r0 + (o - 1) * n + j, r0 + order * n + (o - 1) * n + j
+            ds, dc = o * np.cos(o * q[j]), -o * np.sin(o * q[j])
+            for k in range(s_):
+                Dh[k, j] += C[rs, k] * ds + C[rc, k] * dc
+
+
+@njit(error_model="numpy")
+def _regular(code, J, Dh, W):
+    """Whether the row clears the conditioning floor of its inverse (Inverse.matrix)."""
+    return code == 3 or inv.conditioning(J, Dh, code == 0, W) >= CONDITION_FLOOR
+
+
+@njit(error_model="numpy")
 def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
+    if not _regular(code, J, Dh, W):
+        return False
     if code == 0:
         return inv.extended_jacobian_inverse(J, Dh, Jinv, W)
     if code == 1:
@@ -78,17 +154,19 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     return True
 
 
-@njit(cache=True, error_model="numpy")
-def _qdot(kind, P1, P2, P3, code, Dh, a, null_scale, damping, gamma, wp, seg, t, q,
-          y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
+@njit(error_model="numpy")
+def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg,
+          ref, t, q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
     m, n = J.shape
     _model(kind, q, P1, P2, P3, y, J, M, code == 2 or code == 4, T)
-    reference(wp, seg, t, y_d, yd_dot)
+    if code == 0:
+        augmenting_jacobian(basis, E, C, q, Dh)
+    reference(wp, seg, ref, t, y_d, yd_dot)
     for k in range(m):
         v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
     if code == 0:
-        return inv.extended_velocity(J, Dh, v, out, W)
+        return _regular(code, J, Dh, W) and inv.extended_velocity(J, Dh, v, out, W)
     if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
     for k in range(m):  # v <- v - null_scale J a (the null-space term folded in)
@@ -112,22 +190,24 @@ FPAR = ("null_scale", "damping", "gamma", "dt", "residual_scale", "segment_time"
         "w_error", "w_leakage")
 
 
-@njit(cache=True, error_model="numpy")
-def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, waypoints, y0,
-                   start_q, high, out):
+@entry
+def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a_raw,
+                   waypoints, ref, y0, start_q, high, out):
     """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
     delta, drift, ee displacement, reward, q(t + dt), k(q), observation. ok 0: redo in numpy.
-    For "ej", C0 (p, s) is the Ritz baseline and Dh = (C0 + residual_scale a)^T."""
+    For "ej", C0 (p, s) is the Ritz baseline, C = C0 + residual_scale a and Dh = C^T D phi(q)
+    for the Ritz basis ``basis`` (exponents E for the polynomial one)."""
     N, n = q.shape
     m = waypoints.shape[2]
-    null_scale, damping, gamma, dt, rs, seg, duration, w_error, w_leakage = fpar
+    null_scale, damping, gamma, dt, rs = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
+    seg, duration, w_error, w_leakage = fpar[5], fpar[6], fpar[7], fpar[8]
     y, y_d, yd_dot, v = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
-    k1, k2, k3, k4, x = np.empty(n), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
+    K, x = np.empty((4, n)), np.empty(n)  # the RK4 stage derivatives, the stage state
     W, T = np.empty((inv.WORK, n, n)), np.empty((n + 1, n))
     s_ = n - m
     Q = np.empty(n)
-    Di = np.zeros((s_, n))
+    Di, Ci = np.zeros((s_, n)), np.zeros(C0.shape)
     ai = np.empty(a_raw.shape[1])
     h = dt / substeps
     D = high.shape[0]
@@ -135,42 +215,40 @@ def kinematic_step(kind, P1, P2, P3, code, C0, fpar, substeps, t, q, a_raw, wayp
         for k in range(ai.shape[0]):
             ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
         if code == 0:
-            for j in range(n):
+            for j in range(C0.shape[0]):
                 for k in range(s_):
-                    Di[k, j] = C0[j, k] + rs * ai[j * s_ + k]
+                    Ci[j, k] = C0[j, k] + rs * ai[j * s_ + k]
         wp = waypoints[i]
         qi, ti, good = Q, t[i], True
         for k in range(n):
             qi[k] = q[i, k]
         for _ in range(substeps):
-            good = _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma, wp, seg,
-                         ti, qi, y, J, M, Jinv, y_d, yd_dot, k1, W, P, T, v)
-            for k in range(n):
-                x[k] = qi[k] + h / 2 * k1[k]
-            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k2,
-                                  W, P, T, v)
-            for k in range(n):
-                x[k] = qi[k] + h / 2 * k2[k]
-            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h / 2, x, y, J, M, Jinv, y_d, yd_dot, k3,
-                                  W, P, T, v)
-            for k in range(n):
-                x[k] = qi[k] + h * k3[k]
-            good = good and _qdot(kind, P1, P2, P3, code, Di, ai, null_scale, damping, gamma,
-                                  wp, seg, ti + h, x, y, J, M, Jinv, y_d, yd_dot, k4, W, P, T, v)
+            for st in range(4):  # RK4 stages, one call site: a smaller kernel to compile
+                c = STAGE[st]
+                for k in range(n):
+                    x[k] = qi[k] + c * h * K[st - 1, k] if st else qi[k]
+                good = _qdot(kind, P1, P2, P3, code, basis, E, Ci, Di, ai, null_scale, damping,
+                             gamma, wp, seg, ref, ti + c * h, x, y, J, M, Jinv, y_d, yd_dot,
+                             K[st], W, P, T, v)
+                if not good:
+                    break
             if not good:
                 break
             for k in range(n):
-                qi[k] += h / 6 * (k1[k] + 2 * k2[k] + 2 * k3[k] + k4[k])
+                qi[k] += h / 6 * (K[0, k] + 2 * K[1, k] + 2 * K[2, k] + K[3, k])
             ti += h
+        for k in range(n):  # a jump beyond the bound: the numpy path says it diverged
+            if not abs(qi[k] - q[i, k]) <= MAX_JOINT_STEP:
+                good = False
         o = out[i]
         o[0] = 0.0
         if not good:
             continue
         t_new = t[i] + dt
         _model(kind, qi, P1, P2, P3, y, J, M, True, T)
-        reference(wp, seg, t_new, y_d, yd_dot)
+        if code == 0:
+            augmenting_jacobian(basis, E, Ci, qi, Di)
+        reference(wp, seg, ref, t_new, y_d, yd_dot)
         if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue
         b = 6 + n + m
@@ -200,13 +278,16 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
             "duration", "w_error", "w_leakage", "gamma0_gain", "max_speed")
 
 
-@njit(cache=True, error_model="numpy")
-def _accel(kind, P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain, q_ref, wp, seg,
-           t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3):
+@njit(error_model="numpy")
+def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain,
+           q_ref, wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S,
+           B1, B2_, B3):
     """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
     m, n = J.shape
     _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
-    reference(wp, seg, t, y_d, yd_dot)
+    if code == 0:
+        augmenting_jacobian(basis, E, C, q, Dh)
+    reference(wp, seg, ref, t, y_d, yd_dot)
     Jt, MJ, Lam, rhs, F = B1[:n, :m], B2_[:n, :m], B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
     for i in range(n):
         for k in range(m):
@@ -252,25 +333,25 @@ def _accel(kind, P1, P2, P3, P4, code, Dh, a, null_scale, damping, kp, kd, gain,
     return True
 
 
-@njit(cache=True, error_model="numpy")
-def dynamic_step(kind, P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw, waypoints, y0,
-                 start_q, q_ref, high, out):
+@entry
+def dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q, qd, a_raw,
+                 waypoints, ref, y0, start_q, q_ref, high, out):
     """One env step of every row (analytic backend). ``out`` (N, 6 + 2n + m +
     D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
     N, n = q.shape
     m = waypoints.shape[2]
-    (null_scale, damping, kp, kd, dt, rs, seg, duration, w_error, w_leakage, gain,
-     max_speed) = fpar
+    null_scale, damping, kp, kd, dt, rs = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4], fpar[5]
+    seg, duration, w_error, w_leakage = fpar[6], fpar[7], fpar[8], fpar[9]
+    gain, max_speed = fpar[10], fpar[11]
     y, y_d, yd_dot, Jdq = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
     bias = np.empty(n)
     W, T, S = np.empty((inv.WORK, n, n)), np.empty((2 * n + 2, n)), np.empty((n, n))
     B1, B2_, B3 = np.empty((n, n)), np.empty((n, n)), np.empty((6, n, n))
-    K = np.empty((8, n))  # k1q k1v k2q k2v k3q k4v ... and the stage state
+    KQ, KA = np.empty((4, n)), np.empty((4, n))
     Q, V, xq, xv = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
-    a1, a2, a3, a4 = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     s_ = n - m
-    Di = np.zeros((s_, n))
+    Di, Ci = np.zeros((s_, n)), np.zeros(C0.shape)
     ai = np.empty(a_raw.shape[1])
     h = dt / substeps
     D = high.shape[0]
@@ -278,41 +359,34 @@ def dynamic_step(kind, P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw
         for k in range(ai.shape[0]):
             ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
         if code == 0:
-            for j in range(n):
+            for j in range(C0.shape[0]):
                 for k in range(s_):
-                    Di[k, j] = C0[j, k] + rs * ai[j * s_ + k]
+                    Ci[j, k] = C0[j, k] + rs * ai[j * s_ + k]
         wp = waypoints[i]
         ti, good = t[i], True
         for k in range(n):
             Q[k], V[k] = q[i, k], qd[i, k]
         for _ in range(substeps):
-            good = _accel(kind, P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd, gain,
-                          q_ref, wp, seg, ti, Q, V, a1, y, J, M, Jinv, y_d, yd_dot, Jdq, bias,
-                          W, P, T, S, B1, B2_, B3)
-            for k in range(n):
-                xq[k], xv[k] = Q[k] + h / 2 * V[k], V[k] + h / 2 * a1[k]
-            K[0] = xv  # k2q
-            good = good and _accel(kind, P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
-                                   gain, q_ref, wp, seg, ti + h / 2, xq, xv, a2, y, J, M,
-                                   Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
-            for k in range(n):
-                xq[k], xv[k] = Q[k] + h / 2 * K[0, k], V[k] + h / 2 * a2[k]
-            K[1] = xv  # k3q
-            good = good and _accel(kind, P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
-                                   gain, q_ref, wp, seg, ti + h / 2, xq, xv, a3, y, J, M,
-                                   Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
-            for k in range(n):
-                xq[k], xv[k] = Q[k] + h * K[1, k], V[k] + h * a3[k]
-            K[2] = xv  # k4q
-            good = good and _accel(kind, P1, P2, P3, P4, code, Di, ai, null_scale, damping, kp, kd,
-                                   gain, q_ref, wp, seg, ti + h, xq, xv, a4, y, J, M, Jinv,
-                                   y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_, B3)
+            for st in range(4):  # RK4 stages: KQ[st] = q' and KA[st] = q'' at stage st
+                c = STAGE[st]
+                for k in range(n):
+                    if st:
+                        xq[k], xv[k] = Q[k] + c * h * KQ[st - 1, k], V[k] + c * h * KA[st - 1, k]
+                    else:
+                        xq[k], xv[k] = Q[k], V[k]
+                    KQ[st, k] = xv[k]
+                good = _accel(kind, P1, P2, P3, P4, code, basis, E, Ci, Di, ai, null_scale,
+                              damping, kp, kd, gain, q_ref, wp, seg, ref, ti + c * h, xq, xv,
+                              KA[st], y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_,
+                              B3)
+                if not good:
+                    break
             if not good:
                 break
             top = 0.0
             for k in range(n):
-                Q[k] += h / 6 * (V[k] + 2 * K[0, k] + 2 * K[1, k] + K[2, k])
-                V[k] += h / 6 * (a1[k] + 2 * a2[k] + 2 * a3[k] + a4[k])
+                Q[k] += h / 6 * (KQ[0, k] + 2 * KQ[1, k] + 2 * KQ[2, k] + KQ[3, k])
+                V[k] += h / 6 * (KA[0, k] + 2 * KA[1, k] + 2 * KA[2, k] + KA[3, k])
                 top = max(top, abs(V[k]))
             ti += h
             if not top <= max_speed:
@@ -324,7 +398,9 @@ def dynamic_step(kind, P1, P2, P3, P4, code, C0, fpar, substeps, t, q, qd, a_raw
             continue
         t_new = t[i] + dt
         _model(kind, Q, P1, P2, P3, y, J, M, True, T)
-        reference(wp, seg, t_new, y_d, yd_dot)
+        if code == 0:
+            augmenting_jacobian(basis, E, Ci, Q, Di)
+        reference(wp, seg, ref, t_new, y_d, yd_dot)
         if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue
         b = 6 + 2 * n + m

@@ -13,9 +13,10 @@ import numpy as np
 
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
-from .compiled import CODES, dynamic_step, kinematic_step
+from .compiled import BASIS_CODES, CODES, MAX_JOINT_STEP, dynamic_step, kinematic_step
 from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
+from .jit import announce
 from .tasks import (
     CYCLE,
     DYNAMIC_TASKS,
@@ -126,6 +127,10 @@ class ArmCore:
         self.frozen, self.has_frozen = np.zeros((N, d)), np.zeros(N, dtype=bool)
         self.waypoints = np.zeros((N, 1, m))
         self.custom_reference = None  #: a callable y_d(t) -> (y_d, y_d') given at reset
+        #: the compiled form of the reference: [kind (0 waypoints, 1 ellipse), period, cycles]
+        #: and, for an ellipse, its points (y0, U, V) as the kernel's waypoints
+        self._ref = np.zeros(3)
+        self._ref_points: np.ndarray | None = None
         self.last_action = np.zeros((N, d))
         self.reference_duration = self.duration
         #: the compiled kernel's fixed arguments (set by the subclasses), False where it is off
@@ -135,23 +140,40 @@ class ArmCore:
         self._no_row = np.zeros(N, dtype=bool)
 
     def _compiled_model(self):
-        """(kind, parameters, C0) of the robot's compiled model for this inverse, or None where
-        the compiled kernels do not apply (``kernel="numpy"``, a model without one, an inverse
-        or Ritz basis they lack); C0 is the Ritz baseline c* (zeros for other inverses)."""
-        from ..fitting import Linear
+        """(kind, parameters, basis, E, C0) of the compiled kernels for this robot and inverse,
+        or None where they do not apply (``kernel="numpy"``, a model without a compiled one, a
+        blend other than pinv/dc): the Ritz basis code with its Fourier order and linear flag,
+        the polynomial exponents E and the Ritz baseline c* (zeros for other inverses)."""
+        from ..fitting import Fourier, Polynomial
 
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
         if self.kernel != "numba" or model is None or inverse.name not in CODES:
             return None
-        if isinstance(inverse, ExtendedJacobian) and not isinstance(inverse.map.basis, Linear):
-            return None
         if isinstance(inverse, Blend) and (inverse.first.name, inverse.second.name) != ("pinv",
                                                                                         "dc"):
             return None
+        basis, E = np.zeros(3, dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
+        C0 = np.zeros((self.robot.n, 1))
+        if isinstance(inverse, ExtendedJacobian):
+            b, C0 = inverse.map.basis, inverse.map.coefficients
+            if isinstance(b, Polynomial):
+                basis[0], E = BASIS_CODES["polynomial"], b.exponents.astype(np.int64)
+            elif isinstance(b, Fourier):
+                basis[:] = BASIS_CODES["fourier"], b.order, int(b.linear)
         kind, params = model()
-        C0 = (inverse.map.coefficients if isinstance(inverse, ExtendedJacobian)
-              else np.zeros((self.robot.n, 1)))
-        return kind, params, C0
+        return kind, params, basis, np.ascontiguousarray(E), C0
+
+    @property
+    def engine(self) -> str:
+        """"numba" where a step runs the compiled kernel, "numpy" where it runs the numpy path
+        (``kernel="numpy"``, or a configuration the kernels lack)."""
+        return "numba" if self._kernel and self._compiled_reference() else "numpy"
+
+    def _compiled_reference(self) -> bool:
+        return self.custom_reference is None or self._ref_points is not None
+
+    def _kernel_waypoints(self) -> np.ndarray:
+        return self.waypoints if self._ref_points is None else self._ref_points
 
     def _configure(self, flat: dict) -> None:
         """Take the subclass's own arguments out of ``flat``."""
@@ -208,6 +230,12 @@ class ArmCore:
             raise ValueError(f"unknown reset option(s) {', '.join(map(repr, options))}; "
                              f"use q0, target and reference")
         self.custom_reference = None if reference is None else self._custom(reference)
+        self._ref, self._ref_points = np.zeros(3), None
+        form = getattr(self.custom_reference, "compiled_form", None)
+        if form is not None:  # a callable the kernel has compiled: run the kernel on it
+            kind, points, period, cycles = form()
+            self._ref = np.array([{"ellipse": 1.0}[kind], period, cycles])
+            self._ref_points = np.ascontiguousarray(points, dtype=float)[None]
         n, m = self.robot.n, self.robot.m
         for i in rows:
             qi = None if q0 is None else _row_option(q0, "q0", n, i, self.num)
@@ -405,6 +433,13 @@ class KinematicCore(ArmCore):
         for _ in range(self.substeps):
             (q,) = rk4(f, t, (q,), h)
             t += h
+        with np.errstate(invalid="ignore"):
+            jump = np.abs(q - self.q).max(axis=-1)
+        for i in np.flatnonzero(~(jump <= MAX_JOINT_STEP)):
+            if int(i) not in singular and np.isfinite(jump[i]):
+                diverged.setdefault(int(i), (
+                    f"the motion diverged at t = {self.t[i]:.3f} s: a joint moved "
+                    f"{jump[i]:.3g} rad in one step (more than {MAX_JOINT_STEP:.3g} rad)"))
         return q, self.qd
 
     # -- the compiled path ----------------------------------------------------------------------
@@ -417,24 +452,27 @@ class KinematicCore(ArmCore):
         compiled = self._compiled_model()
         if compiled is None:
             return None
-        kind, params, C0 = compiled
+        kind, params, basis, E, C0 = compiled
         inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.gamma,
                          self.dt, getattr(inverse, "residual_scale", 0.0), self.segment_time,
                          0.0, self.reward_weights.w_error, self.reward_weights.w_leakage])
         shape = (self.num, 6 + n + m + self.obs_high.size)
-        return kind, params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
+        return (kind, params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar,
+                shape)
 
     def step(self, a):
-        if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
+        if not self._kernel or not self._compiled_reference():
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
-        kind, (P1, P2, P3, _), code, C0, fpar, shape = self._kernel
+        kind, (P1, P2, P3, _), code, basis, E, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        kinematic_step(kind, P1, P2, P3, code, C0, fpar, self.substeps, self.t, self.q, a,
-                       self.waypoints, self.y0, self.cycle_start_q, self.obs_high, out)
+        announce(kinematic_step)
+        kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, self.substeps, self.t,
+                       self.q, a, self._kernel_waypoints(), self._ref, self.y0,
+                       self.cycle_start_q, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
         if not out[:, 0].all():  # redo in numpy, keeping the compiled rows
             self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), self.qd)
@@ -502,25 +540,28 @@ class DynamicCore(ArmCore):
         compiled = None if self.backend != "analytic" else self._compiled_model()
         if compiled is None:
             return None
-        kind, params, C0 = compiled
+        kind, params, basis, E, C0 = compiled
         inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.kp,
                          self.kd, self.dt, getattr(inverse, "residual_scale", 0.0),
                          self.segment_time, 0.0, self.reward_weights.w_error,
                          self.reward_weights.w_leakage, self.gamma0_gain, self.max_speed])
         shape = (self.num, 6 + 2 * n + m + self.obs_high.size)
-        return kind, params, CODES[inverse.name], np.ascontiguousarray(C0), fpar, shape
+        return (kind, params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar,
+                shape)
 
     def step(self, a):
-        if not self._kernel or self.custom_reference is not None:  # the kernel knows waypoints
+        if not self._kernel or not self._compiled_reference():
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
-        kind, (P1, P2, P3, P4), code, C0, fpar, shape = self._kernel
+        kind, (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        dynamic_step(kind, P1, P2, P3, P4, code, C0, fpar, self.substeps, self.t, self.q, self.qd,
-                     np.asarray(a, dtype=np.float64), self.waypoints, self.y0,
+        announce(dynamic_step)
+        dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, self.t,
+                     self.q, self.qd, np.asarray(a, dtype=np.float64), self._kernel_waypoints(),
+                     self._ref, self.y0,
                      self.cycle_start_q, self.q_ref, self.obs_high, out)
         n, m = self.robot.n, self.robot.m
         if not out[:, 0].all():  # redo in numpy, keeping the compiled rows

@@ -180,7 +180,7 @@ class Puma560(Manipulator):
         return np.stack([z, G1 * c2 + G3 * s2 + d3, d3, z], axis=-1)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def puma_model(q, y, J, M, need_M):
     """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the printed
     formulas of :class:`Puma560`."""
@@ -207,7 +207,7 @@ def puma_model(q, y, J, M, need_M):
         M[3, 3] = 0.2
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def puma_dynamics(q, qd, y, J, M, Jdq, bias):
     """Compiled :func:`puma_model` plus J'q' = sum_jr dJ_ij/dq_r q'_j q'_r and the bias
     C(q, q')q' + D(q), (C q')_k = sum_lr (d_r M_kl - 1/2 d_k M_lr) q'_l q'_r: the printed

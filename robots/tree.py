@@ -85,7 +85,7 @@ def tree_parameters(model, frame_id: int, task: str, rows, R_ref) -> tuple[np.nd
     return P1, P2
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@njit(error_model="numpy", inline="always")
 def _cross(a, b, out):
     x = a[1] * b[2] - a[2] * b[1]
     y = a[2] * b[0] - a[0] * b[2]
@@ -93,7 +93,7 @@ def _cross(a, b, out):
     out[0], out[1], out[2] = x, y, z
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _axis_angle(R, c, s, u):
     """R = I + s [u] + (1 - c) [u]^2 for the unit axis u (Rodrigues)."""
     x, y, z = u[0], u[1], u[2]
@@ -103,7 +103,7 @@ def _axis_angle(R, c, s, u):
     R[2, 0], R[2, 1], R[2, 2] = t * x * z - s * y, t * y * z + s * x, c + t * z * z
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def log3(R, phi):
     """phi = log3(R), the rotation vector of R, angle in [0, pi]; returns the angle. Uses
     atan2 (accurate at small angles) and, near pi, the symmetric part of R."""
@@ -136,7 +136,7 @@ def log3(R, phi):
     return th
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _f_terms(th):
     """f(theta) of J_log and g = f'(theta)/theta."""
     if th < SERIES_ANGLE:
@@ -151,7 +151,7 @@ def _f_terms(th):
     return f, fp / th
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def jlog3(phi, th, out):
     """J_log(phi) = I + [phi]/2 + f(theta) [phi]^2 into out (3, 3) (Pinocchio's Jlog3)."""
     f, _ = _f_terms(th)
@@ -169,7 +169,7 @@ def jlog3(phi, th, out):
     out[2, 1] += 0.5 * x
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _jlog3_dot(phi, dphi, th, w, out, tmp):
     """(d/dt J_log(phi)) w for phi' = dphi: [dphi] w / 2 + f ([dphi][phi] + [phi][dphi]) w
     + g (phi . dphi) [phi]^2 w, with g = f'(theta)/theta."""
@@ -193,7 +193,7 @@ def _jlog3_dot(phi, dphi, th, w, out, tmp):
         out[i] += g * pd * b[i]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _kinematics(q, P2, Wk, rate, S):
     """Link poses and world axes and, with ``rate`` (q'; length 0: none), omega, alpha and the
     origin's acceleration at q'' = 0 into the work rows Wk (n, WORK_COLUMNS). A root joint's
@@ -273,7 +273,7 @@ def _kinematics(q, P2, Wk, rate, S):
             w[W_OM + a], w[W_AL + a], w[W_AC + a] = om[a], al[a], ac[a]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
     n = q.shape[0]
     Wk = np.zeros((n, WORK_COLUMNS))
@@ -483,19 +483,19 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
         M[i, i] += P2[i, ARMATURE]
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def tree_model(q, P1, P2, y, J, M, need_M):
     """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration into y, J, M."""
     _tree(q, q, P1, P2, y, J, M, y, y, need_M, False)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias):
     """Compiled :func:`tree_model` plus J'(q, q')q' and the bias C(q, q')q' + D(q)."""
     _tree(q, qd, P1, P2, y, J, M, Jdq, bias, True, True)
 
 
-@njit(cache=True, error_model="numpy")
+@njit(error_model="numpy")
 def tree_terms(q, qd, P1, P2, y, J, M, Jdq, bias):
     """:func:`tree_dynamics` over a batch: q, qd (N, n) into y (N, m), J (N, m, n), M (N, n, n),
     Jdq (N, m), bias (N, n)."""
