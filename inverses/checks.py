@@ -81,20 +81,19 @@ def _sigma_ratio(A: np.ndarray):
 
 
 def conditioning(A: np.ndarray) -> np.ndarray:
-    """det(A A^T) / (tr(A A^T) / m)^m over the batch of A (..., m, n): in [0, 1], 1 where all
-    singular values are equal, 0 where A is rank deficient (or zero), unchanged when A is
-    scaled (about m^m (sigma_min / sigma_max)^2 for one small singular value).
+    """det(A A^T) / prod_i |a_i|^2 over the batch of A (..., m, n), a_i its rows (Hadamard's
+    ratio): in [0, 1], 1 where the rows are orthogonal, 0 where A is rank deficient (or has a
+    zero row), unchanged when any row is scaled (units of a task row, c -> lambda c of Dh).
 
-    >>> conditioning(np.array([[[2.0, 0.0, 0.0], [0.0, 2.0, 0.0]],
+    >>> conditioning(np.array([[[2.0, 0.0, 0.0], [0.0, 5.0, 0.0]],
     ...                        [[1.0, 0.0, 0.0], [1e-3, 0.0, 0.0]]]))
     array([1., 0.])
     """
-    m = A.shape[-2]
     G = small.gram(A)
-    mean = np.trace(G, axis1=-2, axis2=-1) / m
+    rows = np.prod(np.diagonal(G, axis1=-2, axis2=-1), axis=-1)
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        c = small.det(G) / mean**m
-    return np.where(mean > 0, np.maximum(c, 0.0), 0.0)
+        c = small.det(G) / rows
+    return np.where(rows > 0, np.clip(c, 0.0, 1.0), 0.0)
 
 
 def regular_mask(A: np.ndarray, rcond: float = RCOND) -> np.ndarray:

@@ -205,8 +205,9 @@ def leakage(J, M, Jinv, W):
 
 @njit(error_model="numpy")
 def conditioning(J, Dh, extended, W):
-    """det(A A^T) / (tr(A A^T) / k)^k of A = [J; Dh] (``extended``) or J (k its rows), as
-    :func:`ikgym.inverses.checks.conditioning`; the determinant by elimination."""
+    """det(A A^T) / prod_i |a_i|^2 of A = [J; Dh] (``extended``) or J (k its rows), as
+    :func:`ikgym.inverses.checks.conditioning`; the determinant of the row-normalised Gram
+    matrix by elimination."""
     m, n = J.shape
     k = n if extended else m
     A, G = W[0, :k, :n], W[1, :k, :k]
@@ -217,11 +218,15 @@ def conditioning(J, Dh, extended, W):
             for j in range(n):
                 A[i, j] = J[i, j]
     _gram(A, A, G)
-    mean = 0.0
     for i in range(k):
-        mean += G[i, i] / k
-    if not mean > 0:
-        return 0.0
+        if not G[i, i] > 0:
+            return 0.0
+    for i in range(k):  # unit rows: G_ij / sqrt(G_ii G_jj), the diagonal last
+        for j in range(k):
+            if i != j:
+                G[i, j] /= np.sqrt(G[i, i] * G[j, j])
+    for i in range(k):
+        G[i, i] = 1.0
     det = 1.0
     for c in range(k):
         p = c
@@ -234,9 +239,9 @@ def conditioning(J, Dh, extended, W):
             det = -det
             for j in range(k):
                 G[c, j], G[p, j] = G[p, j], G[c, j]
-        det *= G[c, c] / mean
+        det *= G[c, c]
         for i in range(c + 1, k):
             f = G[i, c] / G[c, c]
             for j in range(c + 1, k):
                 G[i, j] -= f * G[c, j]
-    return max(det, 0.0)
+    return min(max(det, 0.0), 1.0)

@@ -105,8 +105,10 @@ def test_compiled_conditioning_equals_numpy_and_ignores_scale(seed, log_scale, e
     expected = conditioning(A)
     got = inv.conditioning(J, Dh, extended, inv.work(n))
     assert got == pytest.approx(float(expected), rel=1e-9, abs=1e-15)
-    scale = 2.0 ** (log_scale / 20)  # up to 2^10 either way: the floor test is unchanged
-    scaled = conditioning(scale * A)
+    scale = 2.0 ** (log_scale / 20)  # up to 2^10 either way, on one row: the test is unchanged
+    row = np.ones((A.shape[0], 1))
+    row[-1] = scale
+    scaled = conditioning(row * A)
     assert scaled == pytest.approx(float(expected), rel=1e-9, abs=1e-15)
     assert (scaled >= CONDITION_FLOOR) == (expected >= CONDITION_FLOOR) or abs(
         expected - CONDITION_FLOOR) < 1e-20
