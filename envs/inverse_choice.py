@@ -106,7 +106,7 @@ class Inverse:
         low = ~(c >= CONDITION_FLOOR)
         for i in np.flatnonzero(low):
             message = (f"{name} is singular for inverse {self.name!r} at q = "
-                       f"{np.round(q[i], 6).tolist()}: det(A A^T) / prod of its squared row norms = "
+                       f"{np.round(q[i], 6).tolist()}: det(A A^T) / prod of squared row norms = "
                        f"{c[i]:.3e} < {CONDITION_FLOOR:.0e}")
             if errors is None:
                 raise InverseError(message)
