@@ -31,7 +31,8 @@ def test_version_from_metadata_everywhere(tmp_path):
 def test_top_level_help_names_every_command_without_markup():
     text = parser().format_help()
     commands = _subparsers(parser())
-    assert set(commands) == {"fit", "bench", "train", "train-paths", "heldout", "tune"}
+    assert set(commands) == {"fit", "bench", "train", "train-paths", "heldout", "tune",
+                             "compile"}
     for name in commands:
         assert f"    {name}" in text
     assert "``" not in text and ":class:" not in text

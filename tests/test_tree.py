@@ -99,7 +99,8 @@ def test_tree_equals_pinocchio(name, data):
 def _near_pi(robot, q, margin=0.1) -> bool:
     """Whether the pose task's relative rotation at q is within ``margin`` of pi."""
     Rrel = robot._R_ref.T @ robot._placement(q).rotation
-    return robot._angle(Rrel) > np.pi - margin
+    angle = np.arccos(np.clip((np.trace(Rrel) - 1.0) / 2.0, -1.0, 1.0))
+    return angle > np.pi - margin
 
 
 def jdot_by_differences(robot, q, qd, h=1e-4):
