@@ -28,10 +28,10 @@ class PathCycleEnv(KinematicEnv):
     """Closed-loop IK along a closed path chosen per episode (see the module docstring).
 
     Arguments beyond :class:`~ikgym.envs.KinematicEnv`'s: ``path`` (fixed path for every
-    episode), ``sampler`` (a PathSampler; default: both families in the paper's region, with
-    the linear Ritz map), ``period`` (seconds per loop). The task is always ``cycle``. Paths
-    are checked against the sampler's map (the linear Ritz fit), whatever ``inverse`` and
-    ``ritz_map`` the env runs.
+    episode), ``sampler`` (a PathSampler; default: the training families in the paper's region,
+    model-level checks), ``period`` (seconds per loop). The task is always ``cycle``. Paths
+    are checked by the sampler's criteria (:meth:`~.paths.PathSampler.check`), whatever
+    ``inverse`` and ``ritz_map`` the env runs.
     """
 
     def __init__(self, robot="planar3r", inverse: str = "ej", *, path=None, sampler=None,
@@ -43,15 +43,18 @@ class PathCycleEnv(KinematicEnv):
         kwargs.setdefault("segment_time", self.period / 3)  # three legs per closed loop
         super().__init__(robot, inverse, "cycle", **kwargs)
         self.sampler = sampler or PathSampler(self.robot)
+        self._checked: set[ClosedPath] = set()
         if self.sampler.robot.n != self.robot.n or self.sampler.robot.m != self.robot.m:
             raise ValueError("sampler is for another robot")
         self.fixed = None if path is None else self._check(path)
         self.current: ClosedPath | None = None
 
     def _check(self, path) -> ClosedPath:
-        ritz_map, region = self.sampler.ritz_map, self.sampler.region
-        assert ritz_map is not None and region is not None  # a sampler's __post_init__ sets them
-        return parse_path(self.robot, ritz_map, path, region)
+        if isinstance(path, ClosedPath) and path in self._checked:
+            return path
+        found = parse_path(self.robot, self.sampler, path)
+        self._checked.add(found)
+        return found
 
     def reset(self, *, seed=None, options=None):
         gym.Env.reset(self, seed=seed)  # seeds np_random before the path is drawn

@@ -38,7 +38,9 @@ from ...fitting import AugmentingMap, Box, fit
 from ...fitting.files import write_atomic
 from ...robots import ROBOTS, Manipulator, make_robot
 
-FAMILIES = ("triangle", "ellipse")
+FAMILIES = ("triangle", "ellipse", "eight")
+#: the training distribution's families; ``eight`` is the shifted test set's new family
+TRAIN_FAMILIES = ("triangle", "ellipse")
 FEATURE_POINTS = 6
 SCHEMA = "ikgym.paths/1"
 #: the held-out test set's seed (training envs draw from their own reset seeds)
@@ -64,9 +66,8 @@ class ClosedPath:
         """y(sigma) for sigma in [0, 1] along one loop (batched), shape (..., m)."""
         sigma = np.asarray(sigma, dtype=float)[..., None]
         P = self.array
-        if self.family == "ellipse":
-            theta = 2 * np.pi * sigma
-            return P[0] + P[1] * (np.cos(theta) - 1) + P[2] * np.sin(theta)
+        if self.family != "triangle":
+            return curve(self.family, P, 2 * np.pi * sigma)[0]
         loop = np.concatenate([P, P[:1]])
         x = np.clip(sigma * 3, 0, 3)
         i = np.minimum(x.astype(int), 2)
@@ -81,7 +82,7 @@ class ClosedPath:
         """y_d(t) for ``cycles`` loops of ``period`` seconds each (rest to rest per leg)."""
         if self.family == "triangle":
             return Reference.cycle(self.array, cycles, period / 3)
-        return EllipseReference(self.array, period, period * cycles)
+        return CurveReference(self.array, period, period * cycles, self.family)
 
     def to_dict(self) -> dict:
         return {"family": self.family, "q0": list(self.q0), "points": [list(p) for p in
@@ -93,9 +94,21 @@ class ClosedPath:
                    tuple(tuple(float(x) for x in p) for p in data["points"]))
 
 
+def curve(family: str, P: np.ndarray, theta) -> tuple[np.ndarray, np.ndarray]:
+    """y(theta) and dy/dtheta of a smooth closed curve through y0 at theta = 0 (P = y0, U, V):
+    the ellipse y0 + U (cos theta - 1) + V sin theta, or the figure-eight
+    y0 + U sin theta + V sin theta cos theta (two lobes, crossing at y0)."""
+    y0, U, V = P
+    c, s = np.cos(theta), np.sin(theta)
+    if family == "ellipse":
+        return y0 + U * (c - 1) + V * s, -U * s + V * c
+    return y0 + U * s + V * s * c, U * c + V * (c * c - s * s)
+
+
 @dataclass(frozen=True)
-class EllipseReference:
-    """y_d(t) on an ellipse, theta = 2 pi s(tau) per cycle (s the smoothstep), and its rate.
+class CurveReference:
+    """y_d(t) on a smooth closed curve (:func:`curve`), theta = 2 pi s(tau) per cycle (s the
+    smoothstep), and its rate.
 
     ``segment_time`` is a third of the period: the environment counts a closed cycle every
     three legs (the triangle's), so a cycle ends exactly when theta returns to 0.
@@ -104,6 +117,7 @@ class EllipseReference:
     points: np.ndarray  #: y0, U, V
     period: float
     duration: float
+    family: str = "ellipse"
 
     @property
     def segment_time(self) -> float:
@@ -114,13 +128,12 @@ class EllipseReference:
         return self.points[:1]
 
     def __call__(self, t: float):
-        y0, U, V = self.points
         k = min(int(t // self.period), max(int(round(self.duration / self.period)) - 1, 0))
         tau = min(max(t / self.period - k, 0.0), 1.0)
         s, ds = smoothstep(tau)
         theta, rate = 2 * np.pi * s, 2 * np.pi * ds / self.period
-        y = y0 + U * (np.cos(theta) - 1) + V * np.sin(theta)
-        return y, (-U * np.sin(theta) + V * np.cos(theta)) * rate
+        y, dy = curve(self.family, self.points, theta)
+        return y, dy * rate
 
 
 # -- following a path with the extended Jacobian ------------------------------------------------
@@ -133,15 +146,21 @@ class Followed:
     q: np.ndarray  #: (B, S + 1, n) the joint path at sigma = 0, 1/S, ..., 1
 
 
-def follow(robot: Manipulator, ritz_map: AugmentingMap, paths: list[ClosedPath],
-           region: Box, samples: int = 48, rcond: float = 0.05, ext_rcond: float = 0.05,
+def follow(robot: Manipulator, ritz_map: AugmentingMap | None, paths: list[ClosedPath],
+           region: Box | None, samples: int = 48, rcond: float = 0.05, ext_rcond: float = 0.05,
            max_step: float = 0.5, newton: int = 6) -> Followed:
-    """Continue the extended Jacobian's joint path along each path (batched Newton steps on
-    k(q) = y(sigma), h(q) = h(q0)) and check it (see the module docstring)."""
+    """Continue a joint path along each path (batched Newton steps) and check it.
+
+    With a ``ritz_map``: the extended Jacobian's joint path, k(q) = y(sigma), h(q) = h(q0),
+    checked as the module docstring says (the map's own followability). With ``ritz_map=None``:
+    the model-level check of the test sets, with no method's map in it: a witness joint path
+    by minimum-norm Newton steps on k(q) = y(sigma) alone, which must converge at every point
+    (reachable), stay inside ``region`` (the joint limits; None: none), keep J well conditioned
+    and move continuously; no closure is asked of it (only an extended Jacobian closes).
+    """
     B, n = len(paths), robot.n
     q = np.array([p.q0 for p in paths], dtype=float)
-    h0 = ritz_map.h(q)
-    lo, hi = np.asarray(region.lo), np.asarray(region.hi)
+    h0 = None if ritz_map is None else ritz_map.h(q)
     sig = np.arange(samples + 1) / samples
     targets = np.stack([p.point(sig) for p in paths], axis=1)  # (S+1, B, m)
     out = np.empty((B, samples + 1, n))
@@ -152,33 +171,46 @@ def follow(robot: Manipulator, ritz_map: AugmentingMap, paths: list[ClosedPath],
             if reason[i] is None:
                 reason[i] = why
 
+    def newton_step(q, y_d):
+        y, J = robot.forward(q), robot.jacobian(q)
+        if ritz_map is None:
+            return np.einsum("bnm,bm->bn", np.linalg.pinv(J), y - y_d)
+        assert h0 is not None
+        F = np.concatenate([y - y_d, ritz_map.h(q) - h0], axis=-1)
+        Jbar = np.concatenate([J, ritz_map.Dh(q)], axis=-2)
+        bad = ~(np.abs(np.linalg.det(Jbar)) > 1e-12)  # also NaN
+        fail(bad, "it passes through an extended singularity of [J; Dh] of the Ritz map")
+        Jbar[bad], F[bad] = np.eye(n), 0.0
+        return np.linalg.solve(Jbar, F[..., None])[..., 0]
+
     start_error = np.linalg.norm(robot.forward(q) - targets[0], axis=-1)
     fail(start_error > 1e-6, "k(q0) is not the path's start point")
     for k in range(samples + 1):
         prev = q.copy()
         for _ in range(newton):
-            y, J = robot.forward(q), robot.jacobian(q)
-            F = np.concatenate([y - targets[k], ritz_map.h(q) - h0], axis=-1)
-            Jbar = np.concatenate([J, ritz_map.Dh(q)], axis=-2)
-            bad = ~(np.abs(np.linalg.det(Jbar)) > 1e-12)  # also NaN
-            fail(bad, "it passes through an extended singularity of [J; Dh] of the Ritz map")
-            Jbar[bad], F[bad] = np.eye(n), 0.0
-            dq = np.linalg.solve(Jbar, F[..., None])[..., 0]
-            q = q - np.clip(dq, -0.3, 0.3)
+            q = q - np.clip(newton_step(q, targets[k]), -0.3, 0.3)
         y, J = robot.forward(q), robot.jacobian(q)
-        residual = np.linalg.norm(np.concatenate([y - targets[k], ritz_map.h(q) - h0], -1), axis=-1)
-        fail(~(residual < 1e-8), "the extended Jacobian cannot follow it (no solution of "
-             "k(q) = y, h(q) = h(q0) nearby)")
+        F = y - targets[k] if h0 is None else np.concatenate([y - targets[k], ritz_map.h(q) - h0],
+                                                             -1)
+        fail(~(np.linalg.norm(F, axis=-1) < 1e-8),
+             "it is unreachable (no solution of k(q) = y nearby)" if h0 is None else
+             "the extended Jacobian cannot follow it (no solution of k(q) = y, h(q) = h(q0) "
+             "nearby)")
         fail(np.linalg.norm(q - prev, axis=-1) > max_step, "the joint path jumps (a branch "
              "switch near a singularity)")
-        fail(np.any((q < lo) | (q > hi), axis=-1), "the joint path leaves the fitted region")
+        if region is not None:
+            lo, hi = np.asarray(region.lo), np.asarray(region.hi)
+            fail(np.any((q < lo) | (q > hi), axis=-1), "the joint path leaves the region")
         sv = np.linalg.svd(J, compute_uv=False)
         fail(sv[..., -1] < rcond * sv[..., 0], "it passes near a singularity of J")
-        Jbar = np.concatenate([J, ritz_map.Dh(q)], axis=-2)
-        fail(np.linalg.svd(Jbar, compute_uv=False)[..., -1] < ext_rcond,
-             "it passes near an extended singularity of [J; Dh] of the Ritz map")
+        if ritz_map is not None:
+            Jbar = np.concatenate([J, ritz_map.Dh(q)], axis=-2)
+            fail(np.linalg.svd(Jbar, compute_uv=False)[..., -1] < ext_rcond,
+                 "it passes near an extended singularity of [J; Dh] of the Ritz map")
         out[:, k] = q
-    fail(np.linalg.norm(out[:, -1] - out[:, 0], axis=-1) > 1e-6, "the joint path does not close")
+    if ritz_map is not None:
+        fail(np.linalg.norm(out[:, -1] - out[:, 0], axis=-1) > 1e-6,
+             "the joint path does not close")
     ok = np.array([r is None for r in reason])
     return Followed(ok, reason, out)
 
@@ -186,11 +218,15 @@ def follow(robot: Manipulator, ritz_map: AugmentingMap, paths: list[ClosedPath],
 # -- the distribution ---------------------------------------------------------------------------
 @dataclass
 class PathSampler:
-    """Closed paths of both families, drawn from ``rng`` and kept if the Ritz map follows them.
+    """Closed paths of ``families``, drawn from ``rng`` and kept if they pass the checks.
 
-    ``ritz_map`` defaults to the linear Ritz fit over ``region`` (the paper's (0, pi/2)^n), the
-    map the environments' ``inverse="ej"`` starts from: the distribution is defined by it,
-    whatever map or inverse a method then runs on the paths.
+    ``criteria="model"`` (default): model-level checks only (:func:`follow` with no map:
+    reachable, inside ``limits``, clear of singularities of J), so the distribution favours no
+    method. ``criteria="map"``: the paths ``ritz_map`` itself follows (the earlier definition,
+    kept for comparison). ``ritz_map`` defaults to the linear Ritz fit over ``region`` (the
+    paper's (0, pi/2)^n), the map the environments' ``inverse="ej"`` starts from. Start
+    configurations are drawn in ``region`` shrunk by ``margin``; ``limits`` defaults to the
+    robot's joint limits (None for the paper's arms, which state none).
     """
 
     robot: Manipulator
@@ -198,7 +234,9 @@ class PathSampler:
     region: Box | None = None
     margin: float = 0.1
     spread: float = 0.6
-    families: tuple[str, ...] = FAMILIES
+    families: tuple[str, ...] = TRAIN_FAMILIES
+    criteria: str = "model"
+    limits: Box | None = None
 
     def __post_init__(self):
         self.robot = make_robot(self.robot)
@@ -208,8 +246,19 @@ class PathSampler:
         unknown = [f for f in self.families if f not in FAMILIES]
         if unknown or not self.families:
             raise ValueError(f"unknown path families {unknown}; choose from {', '.join(FAMILIES)}")
+        if self.criteria not in ("model", "map"):
+            raise ValueError(f"criteria must be 'model' or 'map', got {self.criteria!r}")
+        if self.limits is None and self.robot.joint_limits is not None:
+            lo, hi = self.robot.joint_limits
+            self.limits = Box(tuple(map(float, lo)), tuple(map(float, hi)))
         self._queue: list[ClosedPath] = []
         self._turn = 0
+
+    def check(self, paths: list[ClosedPath]) -> Followed:
+        """:func:`follow` under this sampler's criteria."""
+        if self.criteria == "model":
+            return follow(self.robot, None, paths, self.limits)
+        return follow(self.robot, self.ritz_map, paths, self.region)
 
     def clear(self) -> None:
         """Forget the paths drawn but not yet handed out (after reseeding)."""
@@ -258,7 +307,7 @@ class PathSampler:
             cands = self.candidates(rng, batch, family)
             if cands:
                 assert self.ritz_map is not None and self.region is not None  # __post_init__
-                res = follow(self.robot, self.ritz_map, cands, self.region)
+                res = self.check(cands)
                 self._queue += [p for p, ok in zip(cands, res.ok, strict=True) if ok]
         raise ValueError(f"could not sample {count} followable paths for {self.robot!r} in "
                          f"{max_batches} batches; widen the region or lower spread")
@@ -288,7 +337,7 @@ def degenerate(path: ClosedPath, tol: float = 1e-3) -> str | None:
     return None
 
 
-def parse_path(robot: Manipulator, ritz_map: AugmentingMap, given, region: Box) -> ClosedPath:
+def parse_path(robot: Manipulator, sampler: PathSampler, given) -> ClosedPath:
     """A user-given path (a ClosedPath, or a dict: ``family``, ``points`` and optionally
     ``q0``), checked: degenerate, unreachable or unfollowable paths raise ValueError.
 
@@ -324,10 +373,10 @@ def parse_path(robot: Manipulator, ritz_map: AugmentingMap, given, region: Box) 
     samples = path.point(np.linspace(0, 1, 13))
     if not all(robot.reaches(y) for y in samples):
         raise ValueError(f"unreachable path: part of it is outside the workspace of {robot!r}")
-    res = follow(robot, ritz_map, starts, region)
+    res = sampler.check(starts)
     if not res.ok.any():
-        raise ValueError(f"path not followable in the fitted region: {res.reason[0]}; give "
-                         f"a smaller path inside k(region)")
+        raise ValueError(f"path not followable: {res.reason[0]}; give a smaller path inside "
+                         f"k(region)")
     return starts[int(np.argmax(res.ok))]
 
 

@@ -1,0 +1,229 @@
+"""Baselines on the held-out paths that need no training: the per-path planner and the Ritz
+functional fitted over the training paths' distribution.
+
+* :func:`plan`: on one path, the constant residual z of the well-posed chart
+  (:class:`~.chart.ResidualChart`) with the lowest mean leakage of one closed cycle, found by
+  feasible multi-start L-BFGS-B on a quasi-static surrogate and measured in the env. It uses
+  only the model and the path, so it is a deployable (model-based) per-path planner, not a
+  hindsight oracle; its compute per path is reported beside its score. A residual whose cycle
+  does not close (< 1e-4 rad) is infeasible.
+* :func:`fit_over_paths`: eq. (21) with the nodes of the quadrature replaced by the joint
+  configurations the extended Jacobian visits along training paths (uniform weights, m(q)
+  kept): the Ritz functional over the training distribution instead of the box. The joint paths
+  depend on the map, so the fit is repeated from the new map's joint paths (``iterations``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.linalg import cho_factor, cho_solve
+from scipy.optimize import minimize
+from scipy.stats import qmc
+
+from ...envs import ZeroPolicy
+from ...fitting import AugmentingMap, Box, integrands, make_basis, ritz_matrices
+from ...inverses import leakage
+from ...robots import make_robot
+from ..scenarios import rollout
+from .chart import ON_BOX, ResidualChart
+from .path_env import PERIOD, PathCycleEnv
+from .paths import ClosedPath, follow
+
+#: objective of a constant residual whose run hits a singularity
+SINGULAR = 1e6
+
+
+class ConstantPolicy:
+    """The same action at every step (ZeroPolicy's ``predict`` signature)."""
+
+    def __init__(self, action):
+        self.action = np.asarray(action, dtype=np.float32)
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        return self.action, state
+
+
+#: a closure error above this (rad) means the joint path did not close: not repeatable
+CLOSURE = 1e-4
+
+
+def cycle_leakage(env: PathCycleEnv, action) -> float:
+    """Mean leakage delta along the env's cycle(s) under a constant residual; SINGULAR if the
+    run hits a singularity or a cycle does not close (the joint path switched branches near an
+    extended singularity, so the next cycle would differ)."""
+    trace = rollout(env, ConstantPolicy(np.clip(action, -1, 1)))
+    if trace.terminated or not np.all(trace.closures < CLOSURE):
+        return SINGULAR
+    return float(np.mean(trace.leakage[1:]))
+
+
+def quasi_static_leakage(robot, ritz_map: AugmentingMap, path: ClosedPath, coefficients,
+                         dt: float = 0.05, period: float = PERIOD, newton: int = 3,
+                         stride: int = 1) -> np.ndarray:
+    """The env's mean leakage along one cycle for a batch of coefficients c (A, p, s) of
+    ``ritz_map``'s basis, without
+    integrating: the extended Jacobian's joint path is the level set {k(q) = y_d(t),
+    h(q) = h(q0)} (up to the tracking error of the closed loop, ~1e-7 here), continued by
+    Newton steps at the env's step times t_k = k dt (every ``stride``-th one: a coarser
+    average, for speed). inf where the continuation fails, J-bar
+    turns singular or the cycle does not close. The planner's fast surrogate; the planner's
+    choice is then measured in the env."""
+    robot = make_robot(robot)
+    c = np.asarray(coefficients, dtype=float).reshape((-1, *ritz_map.coefficients.shape))
+    A = len(c)
+    ref = path.reference(1, period)
+    steps = int(round(period / dt))
+    q = np.tile(np.asarray(path.q0, dtype=float), (A, 1))
+
+    def h_and_Dh(q):
+        return (np.einsum("ap,aps->as", ritz_map.basis.values(q), c),
+                np.einsum("aps,apn->asn", c, ritz_map.basis.jacobian(q)))
+
+    h0 = h_and_Dh(q)[0]
+    total, ok = np.zeros(A), np.ones(A, dtype=bool)
+    times = np.arange(stride, steps + 1, stride) * dt
+    if times[-1] < period - 1e-9:
+        times = np.append(times, period)
+    for t in times:
+        y_d = ref(t)[0]
+        for _ in range(newton):
+            h, Dh = h_and_Dh(q)
+            Jbar = np.concatenate([robot.jacobian(q), Dh], axis=-2)
+            F = np.concatenate([robot.forward(q) - y_d, h - h0], axis=-1)
+            bad = ~(np.abs(np.linalg.det(Jbar)) > 1e-9)
+            ok &= ~bad
+            Jbar[bad], F[bad] = np.eye(robot.n), 0.0
+            q = q - np.linalg.solve(Jbar, F[..., None])[..., 0]
+        h, Dh = h_and_Dh(q)
+        J = robot.jacobian(q)
+        Jbar = np.concatenate([J, Dh], axis=-2)
+        residual = np.linalg.norm(np.concatenate([robot.forward(q) - y_d, h - h0], -1), axis=-1)
+        ok &= (residual < 1e-8) & (np.abs(np.linalg.det(Jbar)) > 1e-9)
+        Jbar[~ok] = np.eye(robot.n)
+        J_inv = np.linalg.inv(Jbar)[..., : robot.m]
+        total += np.where(ok, leakage(J, robot.inertia(q), J_inv), 0.0)
+    ok &= np.linalg.norm(q - np.asarray(path.q0), axis=-1) < CLOSURE
+    return np.where(ok, total / len(times), np.inf)
+
+
+@dataclass(frozen=True)
+class Plan:
+    """What :func:`plan` chose for one path: z in the chart, the surrogate's and the env's
+    leakage at z and at z = 0 (the Ritz map), and the compute it took."""
+
+    z: np.ndarray
+    leakage: float  #: in the env, one cycle
+    zero: float  #: the Ritz map in the env, one cycle
+    surrogate: float
+    seconds: float
+    evaluations: int  #: surrogate evaluations (one per residual in a batch)
+
+    @property
+    def on_box(self) -> bool:
+        return bool(np.max(np.abs(self.z), initial=0.0) >= ON_BOX)
+
+
+def surrogate(robot, residual_chart: ResidualChart, path: ClosedPath, dt: float,
+              period: float = PERIOD, stride: int = 4):
+    """z (A, k) -> the quasi-static mean leakage of one cycle (inf where infeasible)."""
+    ritz = residual_chart.ritz
+
+    def f(z):
+        return quasi_static_leakage(robot, ritz, path, residual_chart.coefficients(
+            np.atleast_2d(z)), dt, period, newton=4, stride=stride)
+    return f
+
+
+def plan(robot, residual_chart: ResidualChart, path: ClosedPath, starts: int = 3,
+         probes: int = 64, stride: int = 4, dt: float = 0.05, seed: int = 0,
+         measure: bool = True) -> Plan:
+    """The per-path planner: the constant residual z in [-1, 1]^k of the lowest mean leakage
+    on one closed cycle of ``path``, from the model and the path only (deployable).
+
+    Feasible multi-start: ``probes`` Sobol points and z = 0 are scored by the quasi-static
+    surrogate (:func:`quasi_static_leakage`) in one batch, and L-BFGS-B runs from the
+    ``starts`` best feasible ones. The gradient is a central difference where both probes are
+    feasible and a one-sided one where only one is (never zeroed); an infeasible iterate costs
+    :data:`SINGULAR`, so the line search backs off. The best candidates are then measured in
+    the env (one cycle, closure < :data:`CLOSURE`); the result is never worse there than z = 0
+    when z = 0 closes.
+    """
+    t0 = time.perf_counter()
+    robot = make_robot(robot)
+    k = residual_chart.k
+    f = surrogate(robot, residual_chart, path, dt, stride=stride)
+    calls = [0]
+    eps = 1e-5
+
+    def fun(z):
+        batch = np.vstack([z, z + eps * np.eye(k), z - eps * np.eye(k)])
+        L = f(batch)
+        calls[0] += len(batch)
+        if not np.isfinite(L[0]):
+            return SINGULAR, np.zeros(k)
+        up, down = L[1:k + 1], L[k + 1:]
+        grad = np.where(np.isfinite(up) & np.isfinite(down), (up - down) / (2 * eps),
+                        np.where(np.isfinite(up), (up - L[0]) / eps, (L[0] - down) / eps))
+        return L[0], np.where(np.isfinite(grad), grad, 0.0)
+
+    x0s = np.vstack([np.zeros(k), 2 * qmc.Sobol(k, seed=seed).random(probes) - 1])
+    L0 = f(x0s)
+    calls[0] += len(x0s)
+    feasible = np.flatnonzero(np.isfinite(L0))
+    order = feasible[np.argsort(L0[feasible])][:starts]
+    runs = [minimize(fun, x0s[i], jac=True, method="L-BFGS-B", bounds=[(-1, 1)] * k)
+            for i in order]
+    candidates = sorted((r for r in runs if r.fun < SINGULAR), key=lambda r: r.fun)
+    zero_surrogate = float(L0[0])
+    if not measure:
+        best = candidates[0] if candidates else None
+        z = np.zeros(k) if best is None else np.clip(best.x, -1, 1)
+        return Plan(z, np.nan, np.nan, float(best.fun) if best else zero_surrogate,
+                    time.perf_counter() - t0, calls[0])
+    zero = env_leakage(robot, residual_chart, path, np.zeros(k), dt)
+    for r in candidates:
+        z = np.clip(r.x, -1, 1)
+        found = env_leakage(robot, residual_chart, path, z, dt)
+        if found < zero or not np.isfinite(zero):
+            if np.isfinite(found):
+                return Plan(z, found, zero, float(r.fun), time.perf_counter() - t0, calls[0])
+        else:
+            break
+    return Plan(np.zeros(k), zero, zero, zero_surrogate, time.perf_counter() - t0, calls[0])
+
+
+def env_leakage(robot, residual_chart: ResidualChart, path: ClosedPath, z,
+                dt: float = 0.05) -> float:
+    """The env's mean leakage of one cycle of ``path`` under c(z); inf if it does not close."""
+    env = PathCycleEnv(robot, "ej", path=path, ritz_map=residual_chart.map(z), cycles=1,
+                       dt=dt)
+    L = cycle_leakage(env, np.zeros(env.action_space.shape))
+    return np.inf if L >= SINGULAR else L
+
+
+def fit_over_paths(robot, paths: list[ClosedPath], start: AugmentingMap, region: Box,
+                   basis: str = "linear", degree: int = 2,
+                   iterations: int = 2) -> tuple[AugmentingMap, dict]:
+    """c minimising eq. (21) over the joint configurations of the training paths (see the
+    module docstring); returns the map and what it was fitted on."""
+    current, used = start, 0
+    b = make_basis(basis, robot.n, degree)
+    for _ in range(iterations):
+        followed = follow(robot, current, paths, region)
+        if not followed.ok.any():
+            raise ValueError("the map follows none of the training paths; fit on other paths")
+        nodes = followed.q[followed.ok, :-1].reshape(-1, robot.n)  # the last point is the first
+        ing = integrands(robot, nodes)
+        Q, R, D = ritz_matrices(b, ing, nodes, np.full(len(nodes), 1.0 / len(nodes)))
+        c = cho_solve(cho_factor(Q), R)
+        used = int(followed.ok.sum())
+        current = AugmentingMap(b, c, {"robot": repr(robot), "fitted_on": "training paths",
+                                       "paths": used, "nodes": len(nodes)})
+    return current, {"paths": used, "nodes": int(len(nodes)), "iterations": iterations}
+
+
+def zero_policy(env) -> ZeroPolicy:
+    return ZeroPolicy(env.action_space, "zero")
