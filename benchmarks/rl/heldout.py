@@ -1,150 +1,241 @@
-"""The held-out benchmark: every method on closed paths it has not seen.
+"""The held-out benchmark: every method on closed paths it has not seen, under one protocol.
 
-Scores, per method and robot, over the fixed test set (:func:`~.paths.test_set`, saved as
-``heldout_paths_<robot>.json`` beside the leaderboard and reused from there), each path followed
-for ``cycles`` closed cycles in :class:`~.path_env.PathCycleEnv`:
+Two saved test sets per robot (``heldout_paths_<robot>[_shifted].json`` beside the results),
+both filtered by model-level criteria only (:meth:`~.paths.PathSampler.check`: reachable,
+inside the joint limits, clear of singularities of J; no method's map decides):
 
-``heldout_leakage``
-    the mean over test paths of the mean leakage delta along the path;
-``heldout_drift_K``
-    the mean over test paths of |q(end of cycle K) - q(0)| (repeatability);
-``oracle_fraction``
-    (L_ritz - L) / (L_ritz - L_oracle): the share of the per-path oracle's leakage gain over
-    the linear Ritz map (box fit, zero residual) that the method captures (1: as good as the best
-    constant residual chosen with hindsight on each path; 0: no better than the Ritz map;
-    negative: worse);
-``leakage_median``
-    the median over test paths (the mean is dominated by the few paths that pass close to an
-    extended singularity);
-``unclosed``, ``failures``
-    how many test paths (summed over seeds) end further than 1e-3 rad from q(0) after K cycles
-    (not repeatable there), and how many runs stopped at a singularity.
+``model``
+    the training distribution's families and spread (:data:`TEST_SETS`);
+``shifted``
+    a wider spread and a family no method was fitted or trained on (the figure-eight).
 
-Methods: every baseline of the leaderboard (:data:`~..methods.BASELINES`: the Ritz maps with
-no training, ``ej-ritz``, ``ej-ritz-poly2``, ..., and the plain inverses),
-the same functional fitted over the training paths' distribution (``ej-ritz-paths``,
-``ej-ritz-paths-poly2``; :func:`~.oracle.fit_over_paths`), the per-path oracle (``oracle``),
-constant blends alpha J^E# +
-(1 - alpha) J^DC# (``blend-<alpha>``, :mod:`~.blend`), and every path agent found
-(:mod:`~.generalize`), per seed and as groups with mean and 95 % t-interval over seeds.
-Results are written (atomically, at the end) to ``heldout.json`` and ``heldout.md``; the
-per-path results are kept there under a key of everything they depend on
-(:func:`unit_key`), so a rerun with new agents computes only the new units.
+Each path is followed for ``cycles`` closed cycles in :class:`~.path_env.PathCycleEnv`.
+
+One protocol for every method. Each method is reported as it runs (``<method>``) and under
+the guard (``<method>+guard``), the same switch for all: before a path is run, a rehearsal of
+one cycle in the model must close (|q(T) - q(0)| < :data:`~.planner.CLOSURE`) without a
+singular stop, and an extended-Jacobian method must keep its scale-invariant extended margin
+(:func:`extended_margin` >= :data:`GUARD_MARGIN`) along it; a path that fails runs ``ej-ritz``
+(the linear Ritz map) instead. The env is deterministic, so the rehearsal is the run's first
+cycle. Leaving the fitting box is not a reason to refuse a residual: it is the column
+``leaves_box``.
+
+Methods: every leaderboard baseline (:data:`~..methods.BASELINES`), the Ritz functional fitted
+over training paths (``ej-ritz-paths``, ``ej-ritz-paths-poly2``), the per-path ``planner``
+(:func:`~.planner.plan`, its compute per path reported), the ``amortized-*`` models
+(:mod:`~.amortized`, trained on planner labels of :data:`LABEL_PATHS` training paths), constant
+EJ/DC blends (``blend-<alpha>``) and every path agent found (:mod:`~.generalize`).
+
+Scores per row: mean leakage with a 95 % paired hierarchical bootstrap interval over paths and
+seeds (:mod:`~.statistics`), the median, the mean over the paths the method closed
+(``leakage_closed``) beside the ``failure_rate`` (paths not closed after K cycles or stopped
+singular), drift, ``planner_fraction`` (L_ritz - L) / (L_ritz - L_planner) as a ratio of means
+and ``gain_median``, its per-path median, and paired tests against ``ej-ritz`` and against the
+best amortised model.
+
+Results go to ``heldout.json`` (per-path results, each with the residual z it ran, and the key
+it is cached under: :func:`unit_key`, everything the result depends on) and ``heldout.md``. The
+file is read back as untrusted input (:func:`check_unit`); the run holds the folder's lock.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
+import math
 import time
-from dataclasses import dataclass
+import warnings
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
-from ...fitting import AugmentingMap
-from ...fitting.files import output_folder, write_atomic
+from ...envs.scenarios_panda import fit_region
+from ...fitting import AugmentingMap, Box
+from ...fitting.files import folder_lock, output_folder, write_atomic
 from ...robots import make_robot, positive_int
 from ..executors import make_executor
 from ..leaderboard import pareto_fronts
 from ..methods import BASELINES
 from ..scenarios import rollout
+from . import statistics
+from .agents import read_bounded
+from .amortized import MODELS, amortize
 from .blend import blend_kwargs
-from .generalize import FIT_TOL, RESIDUAL_SCALE, PathAgent, discover, load_policy
-from .oracle import ConstantPolicy, fit_over_paths, oracle_residual
-from .path_env import make_path_env
-from .paths import ClosedPath, PathSampler, follow, load_paths, save_paths, test_set
+from .chart import RESIDUAL_BOX, ResidualChart
+from .generalize import FIT_TOL, PathAgent, discover, load_policy
+from .paths import (
+    FAMILIES,
+    TEST_SEED,
+    TRAIN_FAMILIES,
+    ClosedPath,
+    PathSampler,
+    load_paths,
+    save_paths,
+)
+from .planner import CLOSURE, ConstantPolicy, fit_over_paths, plan
 
 CYCLES = 3
 TEST_PATHS = 64
 #: most test paths and cycles one run may ask for (a 3R path-cycle is ~0.1 s per method)
 MAX_TEST_PATHS, MAX_CYCLES = 4096, 100
-#: the robots with a closed-path distribution (the paper's region, :mod:`~.paths`)
-ROBOTS = ("planar3r", "puma560")
+MAX_RESULTS_BYTES = 1 << 28  #: heldout.json is read back only up to this size
+#: the robots with a closed-path distribution
+ROBOTS = ("planar3r", "puma560", "panda")
 #: seed and size of the training-distribution sample the ``ej-ritz-paths`` maps are fitted on
 FIT_SEED, FIT_PATHS = 1, 256
-#: the agent kinds that choose one residual per path (and so can be guarded, :func:`guarded`)
-EPISODE_BASES = ("linear", "polynomial")
+#: seed and size of the training paths the planner labels for the amortised models
+LABEL_SEED, LABEL_PATHS = 2, 48
 #: constant blends alpha J^E# + (1 - alpha) J^DC# scored beside the others
 BLENDS = (0.25, 0.5, 0.75)
-COLUMNS = ("method", "seeds", "heldout_leakage", "leakage_median", "heldout_drift_K",
-           "oracle_fraction", "unclosed", "fell_back", "failures", "pareto", "train_decisions",
-           "train_seconds")
-#: a path whose joint path ends further than this from q(0) after K cycles is ``unclosed``
+#: the test sets: seed, spread of the joint displacements, families
+TEST_SETS = {"model": (TEST_SEED, 0.6, TRAIN_FAMILIES), "shifted": (TEST_SEED + 1, 0.9, FAMILIES)}
+#: the guard's least scale-invariant extended margin (:func:`extended_margin`)
+GUARD_MARGIN = 0.02
+#: a path whose joint path ends further than this from q(0) after K cycles is unclosed
 UNCLOSED = 1e-3
+PROTOCOL = "ikgym.heldout/2"
+COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median", "leakage_closed",
+           "failure_rate", "heldout_drift_K", "planner_fraction", "gain_median", "leaves_box",
+           "fell_back", "vs_ritz", "pareto")
 
 
 @dataclass(frozen=True)
 class HeldoutMethod:
-    """One method on the held-out set; ``kind``: zero residual, per-path oracle, or agent."""
+    """One method on the held-out set.
+
+    ``kind``: ``fixed`` (the inverse, for "ej" the map ``ritz``, zero residual), ``planner``
+    (per path, :func:`~.planner.plan` in the chart of ``ritz`` and ``kappa``), ``chart`` (the
+    residuals ``z`` given per test path, in that chart), ``blend`` or ``agent``.
+    """
 
     name: str
+    kind: str = "fixed"
     inverse: str = "ej"
-    ritz: dict | None = None  #: AugmentingMap.to_dict() of an "ej" method
-    kind: str = "zero"
+    ritz: dict | None = None  #: AugmentingMap.to_dict()
+    alpha: float | None = None
+    kappa: float | None = None
+    z: tuple | None = None  #: kind "chart": one z per test path
     agent: PathAgent | None = None
-    alpha: float | None = None  #: kind "blend": alpha J^E# + (1 - alpha) J^DC#, constant
-    #: an episode-mode agent whose residual is checked on the observed path first (:func:`guarded`)
-    guard: bool = False
+    cost: dict = field(default_factory=dict, compare=False)  #: compute (labels, training, ...)
 
     @property
     def group(self) -> str | None:
-        """The agent group the method's row is aggregated in (None: no agent)."""
-        if self.agent is None:
-            return None
-        return self.agent.group + ("+guard" if self.guard else "")
+        return None if self.agent is None else self.agent.group
+
+    def spec(self) -> dict:
+        """What the results depend on (no costs, the agent as the hashes of its card and
+        weights)."""
+        d = asdict(self)
+        d.pop("cost")
+        d.pop("z")
+        if self.agent is not None:
+            d["agent"] = {"card_sha256": hashlib.sha256(self.agent.card_text.encode()).hexdigest(),
+                          "weights_sha256": self.agent.card.get("weights_sha256")}
+        return d
 
 
-def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
-    """The untrained methods (every leaderboard baseline, :data:`~..methods.BASELINES`, then
-    the ones of this benchmark) and what the distribution fits were fitted on."""
+def fitting_box(robot) -> Box:
     r = make_robot(robot)
-    maps = {m.name: m.ritz_map(r, FIT_TOL) for m in BASELINES.values()}
-    methods = [HeldoutMethod(m.name, m.inverse, None if mp is None else mp.to_dict())
-               for m, mp in zip(BASELINES.values(), maps.values(), strict=True)]
-    linear, poly = maps["ej-ritz"], maps["ej-ritz-poly2"]  # = base_map(robot, basis)
-    assert linear is not None and poly is not None  # both are "ej" methods with a basis
-    sampler = PathSampler(r, linear)
-    train = sampler.sample(np.random.default_rng(FIT_SEED), FIT_PATHS)
-    region = sampler.region
-    assert region is not None  # __post_init__ set it
-    on_paths, info = fit_over_paths(r, train, linear, region, "linear")
-    on_paths2, info2 = fit_over_paths(r, train, poly, region, "polynomial", 2)
-    methods += [HeldoutMethod("ej-ritz-paths", ritz=on_paths.to_dict()),
-                HeldoutMethod("ej-ritz-paths-poly2", ritz=on_paths2.to_dict()),
-                HeldoutMethod("oracle", ritz=linear.to_dict(), kind="oracle"),
-                *(HeldoutMethod(f"blend-{al:g}", ritz=linear.to_dict(), kind="blend", alpha=al)
-                  for al in BLENDS)]
-    return methods, {"ej-ritz-paths": {**info, "c": on_paths.coefficients.ravel().tolist()},
-                     "ej-ritz-paths-poly2": info2, "seed": FIT_SEED}
+    return fit_region(r) or Box.cube(r.n)
 
 
-def agent_methods(agents_dir, robot: str) -> list[HeldoutMethod]:
-    """Every path agent, and each episode-mode agent once more with :func:`guarded`."""
-    out = []
-    for a in discover(agents_dir, robot):
-        out.append(HeldoutMethod(a.name, ritz=a.card["ritz_map"], kind="agent", agent=a))
-        if a.card["basis"] in EPISODE_BASES:
-            name = a.name.replace(a.group, a.group + "+guard")
-            out.append(HeldoutMethod(name, ritz=a.card["ritz_map"], kind="agent", agent=a,
-                                     guard=True))
-    return out
+def extended_margin(robot, ritz: AugmentingMap, q) -> float:
+    """min over q of sigma_min([J / sigma_max(J); Dh with unit rows]): how far the joint path
+    stays from the extended singularity, unchanged by c -> c T (T invertible, s x s) when
+    s = 1 and by any row scaling of Dh (J^E# is invariant under both)."""
+    q = np.asarray(q, dtype=float)
+    J = robot.jacobian(q)
+    J = J / np.linalg.norm(J, 2, axis=(-2, -1))[..., None, None]
+    Dh = ritz.Dh(q)
+    Dh = Dh / np.linalg.norm(Dh, axis=-1, keepdims=True)
+    return float(np.linalg.svd(np.concatenate([J, Dh], -2), compute_uv=False)[..., -1].min())
 
 
-def guarded(env, policy, ritz: AugmentingMap, path: ClosedPath):
-    """The guard of an episode-mode agent, decided before the run from what it observes:
-    if the extended Jacobian of its chosen residual cannot follow the path (the check every
-    path passed for the Ritz map: :func:`~.paths.follow`, clear of extended singularities and
-    inside the fitted box), run the zero residual (the Ritz map) instead. Returns (policy,
-    whether it fell back)."""
+def _chart(method: HeldoutMethod, robot: str) -> ResidualChart:
+    assert method.ritz is not None
+    return ResidualChart(AugmentingMap.from_dict(method.ritz),
+                         method.kappa or RESIDUAL_BOX[robot])
+
+
+def agent_map(method: HeldoutMethod, env, ritz: AugmentingMap, robot: str) -> AugmentingMap:
+    """The map an episode-mode agent chooses on the path it observes at reset."""
+    assert method.agent is not None
+    card = method.agent.card
+    model = load_policy(method.agent.folder, method.agent.card_text)
     obs, _ = env.reset(seed=0)
-    action = np.clip(policy.predict(obs, deterministic=True)[0], -1.0, 1.0)
+    action = np.clip(np.asarray(model.predict(obs, deterministic=True)[0], float), -1, 1)
+    if card.get("kappa") is not None:
+        return ResidualChart(ritz, float(card["kappa"])).map(action)
+    c = ritz.coefficients + card["residual_scale"] * action.reshape(ritz.coefficients.shape)
+    return AugmentingMap(ritz.basis, c)
+
+
+def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int,
+               index: int = 0) -> dict:
+    """One (method, test path) unit: leakage, drift, the rehearsal's closure, the extended
+    margin, the residual z it ran and what happened. Picklable."""
+    p = ClosedPath.from_dict(path)
+    r = make_robot(robot)
+    ritz = AugmentingMap.from_dict(method.ritz) if method.ritz else None
+    card = method.agent.card if method.agent else {}
+    basis = card.get("basis")
+    extra: dict = {}
+    z = None
+    policy = None
+    if method.kind == "blend" or basis == "blend":
+        env = make_env(robot, p, ritz, cycles, **blend_kwargs())
+        if method.alpha is not None:
+            policy = ConstantPolicy([2 * method.alpha - 1])
+    elif basis == "step":
+        env = make_env(robot, p, ritz, cycles, inverse="ej", residual_mode="step",
+                       residual_scale=card["residual_scale"])
+    else:  # one map per path: fixed, planned, predicted or an episode agent's decision
+        run_map = ritz
+        if method.kind == "planner":
+            found = plan(r, _chart(method, robot), p)
+            z = found.z
+            extra = {"planner_seconds": found.seconds, "evaluations": found.evaluations,
+                     "on_box": found.on_box}
+        elif method.kind == "chart":
+            assert method.z is not None
+            z = np.asarray(method.z[index], dtype=float)
+        elif method.kind == "agent":
+            assert ritz is not None
+            decide = make_env(robot, p, ritz, 1, inverse="ej", residual_mode="episode",
+                              residual_scale=card["residual_scale"])
+            run_map = agent_map(method, decide, ritz, robot)
+            z = run_map.coefficients.ravel()
+        if z is not None and method.kind != "agent":
+            run_map = _chart(method, robot).map(z)
+        env = make_env(robot, p, run_map, cycles, inverse=method.inverse)
+    if policy is None and method.kind == "agent" and basis in ("blend", "step"):
+        policy = AgentPathPolicy(load_policy(method.agent.folder, method.agent.card_text))
+    if policy is None:
+        policy = ConstantPolicy(np.zeros(env.action_space.shape))
+    t0 = time.perf_counter()
+    trace = rollout(env, policy)
     inner = env.unwrapped
-    chosen = AugmentingMap(ritz.basis, inner.inverse.coefficients(action))
-    if follow(inner.robot, chosen, [path], inner.sampler.region).ok[0]:
-        return policy, False
-    return ConstantPolicy(np.zeros(env.action_space.shape)), True
+    steps = int(round(inner.period / inner.dt))
+    margin = None
+    if inner.inverse.name == "ej" and basis != "step":
+        margin = extended_margin(r, inner.inverse.map, trace.q[: steps + 1])
+    box = fitting_box(robot)
+    leaves = bool(np.any((trace.q < np.asarray(box.lo)) | (trace.q > np.asarray(box.hi))))
+    return {"leakage": float(np.mean(trace.leakage[1:])),
+            "drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
+            "cycles": int(trace.closures.size),
+            "closure_1": float(trace.closures[0]) if trace.closures.size else None,
+            "singular": trace.singular is not None or trace.diverged is not None,
+            "margin": margin, "leaves_box": leaves,
+            "z": None if z is None else np.asarray(z, dtype=float).tolist(),
+            **extra, "seconds": time.perf_counter() - t0}
+
+
+def make_env(robot, path, ritz_map, cycles, **kwargs):
+    from .path_env import make_path_env
+
+    return make_path_env(robot, path=path, ritz_map=ritz_map, cycles=cycles, **kwargs)
 
 
 class AgentPathPolicy:
@@ -155,226 +246,366 @@ class AgentPathPolicy:
         return self.model.predict(observation, deterministic=deterministic)
 
 
-def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int) -> dict:
-    """One (method, test path) unit: leakage, drift and what happened. Picklable."""
-    p = ClosedPath.from_dict(path)
-    ritz = AugmentingMap.from_dict(method.ritz) if method.ritz else None
-    scale = method.agent.card["residual_scale"] if method.agent else RESIDUAL_SCALE
-    basis = method.agent.card["basis"] if method.agent else None
-    blended = method.kind == "blend" or basis == "blend"
-    kind = (blend_kwargs() if blended else
-            {"inverse": method.inverse,
-             "residual_mode": "step" if basis == "step" else "episode"})
-    env = make_path_env(robot, path=p, ritz_map=ritz, cycles=cycles, residual_scale=scale,
-                        **kind)
-    action, fell_back = None, None
-    policy: ConstantPolicy | AgentPathPolicy
-    if method.kind == "blend":
-        assert method.alpha is not None  # every "blend" method has its alpha
-        policy = ConstantPolicy([2 * method.alpha - 1])
-    elif method.kind == "oracle":
-        assert ritz is not None  # the oracle starts from the linear Ritz map
-        action = oracle_residual(robot, ritz, p, scale)[0]
-        policy = ConstantPolicy(action)
-    elif method.kind == "agent":
-        assert method.agent is not None  # agent_methods sets it
-        policy = AgentPathPolicy(load_policy(method.agent.folder, method.agent.card_text))
-        if method.guard:
-            assert ritz is not None  # an agent carries its Ritz map
-            policy, fell_back = guarded(env, policy, ritz, p)
-    else:
-        policy = ConstantPolicy(np.zeros(env.action_space.shape))
-    t0 = time.perf_counter()
-    trace = rollout(env, policy)
-    return {"leakage": float(np.mean(trace.leakage[1:])),
-            "drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
-            "cycles": int(trace.closures.size), "singular": trace.singular,
-            "action": None if action is None else np.asarray(action).tolist(),
-            **({} if fell_back is None else {"fell_back": fell_back}),
-            "seconds": time.perf_counter() - t0}
+def label_unit(robot: str, ritz: dict, kappa: float, path: dict) -> dict:
+    """The planner's label z* of one training path (surrogate only). Picklable."""
+    found = plan(robot, ResidualChart(AugmentingMap.from_dict(ritz), kappa),
+                 ClosedPath.from_dict(path), measure=False)
+    return {"z": found.z.tolist(), "surrogate": found.surrogate, "seconds": found.seconds}
 
 
-def unit_key(method: HeldoutMethod, test_digest: str, cycles: int) -> str:
-    """What a (method, path) result depends on: the method's definition (its map, blend,
-    agent weights), the test set's bytes and the cycles; results are reused under this key."""
-    spec = {"name": method.name, "inverse": method.inverse, "ritz": method.ritz,
-            "kind": method.kind, "alpha": method.alpha, "scale": RESIDUAL_SCALE,
-            "agent": method.agent.card.get("weights_sha256") if method.agent else None,
-            "test": test_digest, "cycles": cycles}
-    if method.guard:  # (absent otherwise: the keys of the other methods stay as they were)
-        spec["guard"] = True
-    return hashlib.sha256(json.dumps(spec, sort_keys=True).encode()).hexdigest()[:16]
+def guard_passes(unit: dict) -> bool:
+    """The guard (module docstring) on a unit's rehearsal cycle."""
+    return (unit["closure_1"] is not None and unit["closure_1"] < CLOSURE
+            and (unit["margin"] is None or unit["margin"] >= GUARD_MARGIN))
 
 
-def interval(values) -> tuple[float, float | None]:
-    """Mean and the half-width of its 95 % Student-t interval (None for one value)."""
-    v = np.asarray(values, dtype=float)
-    if v.size < 2:
-        return float(v.mean()), None
-    return float(v.mean()), float(stats.t.ppf(0.975, v.size - 1) * stats.sem(v))
+def guarded(unit: dict, fallback: dict) -> dict:
+    """The unit under the guard: itself if it passes, else the ej-ritz unit of the path."""
+    if guard_passes(unit):
+        return {**unit, "fell_back": False}
+    return {**fallback, "fell_back": True, "z": None}
 
 
-def oracle_fraction(leakage: float, ritz: float, oracle: float) -> float | None:
-    """(L_ritz - L) / (L_ritz - L_oracle); None when the oracle gains nothing."""
-    gain = ritz - oracle
-    return None if not gain > 0 else (ritz - leakage) / gain
+# -- the cache, read back as untrusted input ----------------------------------------------------
+def unit_key(kind: str, robot: str, spec: dict, path: dict, cycles: int, z=None) -> str:
+    """Everything a unit depends on: the protocol, robot, the method's definition (map, blend,
+    box, the agent's card and weights), the path itself, the cycles and the residual."""
+    data = {"protocol": PROTOCOL, "kind": kind, "robot": robot, "method": spec, "path": path,
+            "cycles": cycles, "z": None if z is None else np.asarray(z, float).tolist()}
+    return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:32]
 
 
-def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod]) -> list[dict]:
-    """One row per method, then one per agent group (mean ± 95 % CI over its seeds)."""
-    def mean(name, key):
-        return float(np.mean([u[key] for u in per_path[name]]))
-
-    ritz, oracle = mean("ej-ritz", "leakage"), mean("oracle", "leakage")
-    rows = []
-    for m in methods:
-        L = mean(m.name, "leakage")
-        row = {"method": m.name, "seeds": 1 if m.agent else None, "heldout_leakage": L,
-               "leakage_median": float(np.median([u["leakage"] for u in per_path[m.name]])),
-               "heldout_drift_K": mean(m.name, "drift_K"),
-               "oracle_fraction": oracle_fraction(L, ritz, oracle),
-               "unclosed": sum(1 for u in per_path[m.name] if u["drift_K"] > UNCLOSED),
-               "failures": sum(1 for u in per_path[m.name] if u["singular"])}
-        if m.agent:
-            card = m.agent.card
-            if m.guard:
-                row["fell_back"] = sum(bool(u.get("fell_back")) for u in per_path[m.name])
-            row.update(group=m.group, train_decisions=card["decisions"],
-                       train_seconds=card["wall_time_s"])
-        rows.append(row)
-    groups: dict[str, list[dict]] = {}
-    for row in rows:
-        if row.get("group"):
-            groups.setdefault(row["group"], []).append(row)
-    for name, members in groups.items():
-        agg = {"method": name, "seeds": len(members), "group_of": [r["method"] for r in members],
-               "unclosed": sum(r["unclosed"] for r in members),
-               "failures": sum(r["failures"] for r in members)}
-        if "fell_back" in members[0]:
-            agg["fell_back"] = sum(r["fell_back"] for r in members)
-        for key in ("heldout_leakage", "leakage_median", "heldout_drift_K", "oracle_fraction",
-                    "train_decisions", "train_seconds"):
-            vals = [r[key] for r in members if r[key] is not None]
-            agg[key], agg[key + "_ci95"] = interval(vals) if vals else (None, None)
-        rows.append(agg)
-    singles = [r for r in rows if r.get("seeds") in (None, 1)]
-    for r in singles:
-        r["robot"] = "-"
-    for r, front in zip(singles, pareto_fronts(singles, ("heldout_leakage", "heldout_drift_K")),
-                        strict=True):
-        r["pareto"] = "*" if front == 1 else ""
-        del r["robot"]
-    return rows
+def _number(x, lo=-math.inf, hi=math.inf, optional=False) -> bool:
+    if x is None:
+        return optional
+    return (isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+            and lo <= x <= hi)
 
 
-def _fmt(value, ci=None) -> str:
-    if value is None:
-        return "-"
-    text = f"{value:.3g}" if isinstance(value, float) else str(value)
-    return text if ci is None else f"{text} ± {ci:.2g}"
+def check_unit(u, label: bool = False) -> bool:
+    """Whether a cached unit has the fields, types and ranges a computed one has."""
+    if not isinstance(u, dict) or not isinstance(u.get("key"), str):
+        return False
+    z = u.get("z")
+    if z is not None and not (isinstance(z, list) and len(z) <= 4096
+                              and all(_number(x, -1e6, 1e6) for x in z)):
+        return False
+    if label:
+        return isinstance(z, list) and _number(u.get("surrogate"), 0) \
+            and _number(u.get("seconds"), 0)
+    return (_number(u.get("leakage"), 0) and _number(u.get("drift_K"), 0)
+            and isinstance(u.get("cycles"), int) and 0 <= u["cycles"] <= MAX_CYCLES
+            and _number(u.get("closure_1"), 0, optional=True)
+            and isinstance(u.get("singular"), bool) and isinstance(u.get("leaves_box"), bool)
+            and _number(u.get("margin"), 0, 1e3, optional=True) and _number(u.get("seconds"), 0))
 
 
-def markdown(robot: str, rows: list[dict], meta: dict) -> str:
-    lines = [f"## {robot}: {meta['paths']} held-out paths, {meta['cycles']} cycles each", "",
-             "| " + " | ".join(COLUMNS) + " |", "|" + "---|" * len(COLUMNS)]
-    for r in rows:
-        lines.append("| " + " | ".join(_fmt(r.get(c), r.get(c + "_ci95")) for c in COLUMNS)
-                     + " |")
-    return "\n".join(lines) + "\n"
+def read_results(out: Path) -> dict:
+    """What ``<out>/heldout.json`` holds ({} before the first run), size-bounded and read
+    without blocking on a FIFO."""
+    file = Path(out) / "heldout.json"
+    if not file.exists():
+        return {}
+    data = read_bounded(file, MAX_RESULTS_BYTES, "heldout.json")
+    try:
+        results = json.loads(data)
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
+        raise ValueError(f"{file} is not valid JSON ({err}); move it away") from None
+    if not isinstance(results, dict) or results.get("schema") != PROTOCOL:
+        warnings.warn(f"{file} is not of schema {PROTOCOL!r}; nothing reused from it",
+                      stacklevel=2)
+        return {}
+    return results
 
 
-def test_set_for(out: Path, robot: str, count: int, given=None) -> tuple[list[ClosedPath], Path]:
-    """The held-out paths: ``given`` (a file), or ``<out>/heldout_paths_<robot>.json`` (created
-    on first use)."""
-    path = Path(given) if given else out / f"heldout_paths_{robot}.json"
+def cached_units(results: dict, robot: str) -> tuple[dict, dict, int]:
+    """({key: unit}, {key: label}, rejected): the cached results of ``robot`` that pass
+    :func:`check_unit` (the others are recomputed)."""
+    units, labels, rejected = {}, {}, 0
+    mine = results.get(robot)
+    if not isinstance(mine, dict):
+        return units, labels, 0
+    sets = mine.get("sets") if isinstance(mine.get("sets"), dict) else {}
+    for data in sets.values():
+        per_path = data.get("per_path") if isinstance(data, dict) else None
+        for lst in (per_path.values() if isinstance(per_path, dict) else []):
+            for u in (lst if isinstance(lst, list) else []):
+                if check_unit(u):
+                    units[u["key"]] = u
+                else:
+                    rejected += 1
+    for u in (mine.get("labels") or {}).get("units", []) if isinstance(mine.get("labels"),
+                                                                       dict) else []:
+        if check_unit(u, label=True):
+            labels[u["key"]] = u
+        else:
+            rejected += 1
+    return units, labels, rejected
+
+
+# -- the methods --------------------------------------------------------------------------------
+def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
+    """The untrained methods that need no labels, and what the distribution fits were fitted
+    on."""
+    r = make_robot(robot)
+    maps = {m.name: m.ritz_map(r, FIT_TOL) for m in BASELINES.values()}
+    methods = [HeldoutMethod(m.name, "fixed", m.inverse, None if mp is None else mp.to_dict())
+               for m, mp in zip(BASELINES.values(), maps.values(), strict=True)]
+    linear, poly = maps["ej-ritz"], maps["ej-ritz-poly2"]
+    assert linear is not None and poly is not None
+    box = fitting_box(robot)
+    train = PathSampler(r, linear, box).sample(np.random.default_rng(FIT_SEED), FIT_PATHS)
+    fits = {"seed": FIT_SEED}
+    for name, start, basis, degree in (("ej-ritz-paths", linear, "linear", 1),
+                                       ("ej-ritz-paths-poly2", poly, "polynomial", 2)):
+        try:
+            fitted, info = fit_over_paths(r, train, start, box, basis, degree)
+        except ValueError as err:
+            fits[name] = {"error": str(err)}
+            continue
+        methods.append(HeldoutMethod(name, ritz=fitted.to_dict()))
+        fits[name] = {**info, "c": fitted.coefficients.ravel().tolist()}
+    methods.append(HeldoutMethod("planner", "planner", ritz=linear.to_dict(),
+                                 kappa=RESIDUAL_BOX[robot]))
+    methods += [HeldoutMethod(f"blend-{al:g}", "blend", "blend", alpha=al) for al in BLENDS]
+    return methods, fits
+
+
+def agent_methods(agents_dir, robot: str) -> list[HeldoutMethod]:
+    return [HeldoutMethod(a.name, "agent", ritz=a.card["ritz_map"], agent=a)
+            for a in discover(agents_dir, robot)]
+
+
+# -- the test sets ------------------------------------------------------------------------------
+def test_set_for(out: Path, robot: str, count: int, name: str = "model",
+                 given=None) -> tuple[list[ClosedPath], Path]:
+    """The held-out paths of set ``name``: ``given`` (a file), or
+    ``<out>/heldout_paths_<robot>[_<name>].json`` (created on first use)."""
+    suffix = "" if name == "model" else f"_{name}"
+    path = Path(given) if given else out / f"heldout_paths_{robot}{suffix}.json"
     if path.exists():
-        paths = load_paths(path, robot)
+        paths = load_paths(path, robot, MAX_TEST_PATHS)
         if not given and len(paths) != count:
             raise ValueError(f"{path} holds {len(paths)} paths, not {count}; ask for "
                              f"{len(paths)} paths (--paths, --heldout) or delete it")
         return paths, path
     if given:
         raise ValueError(f"no test set at {str(path)!r}")
-    paths = test_set(robot, count)
-    save_paths(path, robot, paths)
+    seed, spread, families = TEST_SETS[name]
+    r = make_robot(robot)
+    sampler = PathSampler(r, region=fitting_box(robot), spread=spread, families=families)
+    paths = sampler.sample(np.random.default_rng(seed), count)
+    save_paths(path, robot, paths, seed)
     return paths, path
 
 
-def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
-            count: int = TEST_PATHS, cycles: int = CYCLES, executor: str = "local",
-            workers: int | None = None, address: str | None = None, test_file=None,
-            methods: list[str] | None = None, progress: bool = True) -> tuple[list[dict], dict]:
-    """Score every method on the held-out paths; writes heldout.{json,md} to ``out``."""
-    out = output_folder(out)
-    rows, meta, results = score(robot, agents_dir, out, count, cycles, executor, workers,
-                                address, test_file, methods, progress)
-    for name, text in files(results).items():
-        write_atomic(out / name, text)
-    return rows, meta
+# -- rows and statistics ------------------------------------------------------------------------
+def _values(units: list[list[dict]], key: str) -> np.ndarray:
+    return np.array([[u[key] for u in seed] for seed in units], dtype=float)
 
 
-def read_results(out: Path) -> dict:
-    """What ``<out>/heldout.json`` holds ({} before the first run)."""
-    result_file = Path(out) / "heldout.json"
-    try:
-        return json.loads(result_file.read_text()) if result_file.exists() else {}
-    except json.JSONDecodeError as err:
-        raise ValueError(f"{result_file} is not valid JSON ({err}); move it away") from None
+def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod],
+              path_index: np.ndarray) -> list[dict]:
+    """One row per method and per agent group, each unguarded and ``+guard``."""
+    groups: dict[str, list[str]] = {}
+    for m in methods:
+        groups.setdefault(m.group or m.name, []).append(m.name)
+    ritz = [per_path["ej-ritz"]]
+    runs = {}
+    for name, members in groups.items():
+        raw = [per_path[n] for n in members]
+        runs[name] = raw
+        runs[name + "+guard"] = [[guarded(u, f) for u, f in zip(seed, ritz[0], strict=True)]
+                                 for seed in raw]
+    L_ritz = _values(ritz, "leakage").mean(axis=0)
+    L_plan = _values([per_path["planner"]], "leakage").mean(axis=0)
+    amortized = [f"amortized-{m}" for m in MODELS if f"amortized-{m}" in runs]
+    best_am = min(amortized, key=lambda n: _values(runs[n], "leakage").mean(), default=None)
+    rows = []
+    for name, units in runs.items():
+        L = _values(units, "leakage")
+        mean, lo, hi = statistics.interval(L, path_index)
+        failed = np.array([[u["drift_K"] > UNCLOSED or u["singular"] for u in seed]
+                           for seed in units])
+        closed = L[~failed]
+        gain_den = L_ritz - L_plan
+        gain = np.where(gain_den > 0, (L_ritz - L.mean(axis=0)) / np.where(gain_den > 0,
+                                                                          gain_den, 1), np.nan)
+        den = L_ritz.mean() - L_plan.mean()
+        row = {"method": name, "seeds": len(units) if len(units) > 1 or
+               name.split("+")[0] not in per_path else None,
+               "heldout_leakage": mean, "ci95": [lo, hi],
+               "leakage_median": float(np.median(L.mean(axis=0))),
+               "leakage_closed": float(closed.mean()) if closed.size else None,
+               "failure_rate": float(failed.mean()),
+               "heldout_drift_K": float(_values(units, "drift_K").mean()),
+               "planner_fraction": float((L_ritz.mean() - mean) / den) if den > 0 else None,
+               "gain_median": float(np.nanmedian(gain)) if np.isfinite(gain).any() else None,
+               "leaves_box": float(np.mean([[u["leaves_box"] for u in s] for s in units])),
+               "vs_ritz": statistics.paired(L, L_ritz, path_index)}
+        if name.endswith("+guard"):
+            row["fell_back"] = float(np.mean([[u["fell_back"] for u in s] for s in units]))
+        if best_am is not None:
+            row["vs_best_amortized"] = {"method": best_am, **statistics.paired(
+                L, _values(runs[best_am], "leakage"), path_index)}
+        rows.append(row)
+    for r in rows:
+        r["robot"] = "-"
+    for r, front in zip(rows, pareto_fronts(rows, ("heldout_leakage", "heldout_drift_K")),
+                        strict=True):
+        r["pareto"] = "*" if front == 1 else ""
+        del r["robot"]
+    return rows
 
 
-def files(results: dict) -> dict[str, str]:
-    """heldout.json and heldout.md of ``results`` ({robot: rows, meta, per-path, cache})."""
-    return {"heldout.json": json.dumps(results, indent=1) + "\n",
-            "heldout.md": "\n".join(markdown(r, v["rows"], v["meta"])
-                                     for r, v in results.items())}
+def _fmt(value) -> str:
+    if value is None:
+        return "-"
+    if isinstance(value, dict):
+        return f"{value['difference']:+.3g} (p {value['p_bootstrap']:.2g})"
+    if isinstance(value, list):
+        return f"[{value[0]:.3g}, {value[1]:.3g}]"
+    return f"{value:.3g}" if isinstance(value, float) else str(value)
+
+
+def table(rows: list[dict], columns=COLUMNS) -> list[str]:
+    lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
+    return lines + ["| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows]
+
+
+def markdown(robot: str, data: dict) -> str:
+    meta = data["meta"]
+    lines = []
+    for name, s in data["sets"].items():
+        lines += [f"## {robot}, {name} test set: {s['paths']} held-out paths, {meta['cycles']} "
+                  f"cycles each", "", *table(s["rows"]), ""]
+    return "\n".join(lines)
+
+
+# -- the run ------------------------------------------------------------------------------------
+def run_units(runner, jobs: list, progress: bool, desc: str) -> list:
+    from concurrent.futures import as_completed
+
+    from tqdm.auto import tqdm
+
+    futures = {runner.submit(fn, *args): i for i, (fn, args) in enumerate(jobs)}
+    out: list = [None] * len(jobs)
+    for fut in tqdm(as_completed(futures), total=len(futures), desc=desc, disable=not progress):
+        out[futures[fut]] = fut.result()
+    return out
 
 
 def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: int = CYCLES,
           executor: str = "local", workers: int | None = None, address: str | None = None,
           test_file=None, methods: list[str] | None = None, progress: bool = True,
           results: dict | None = None) -> tuple[list[dict], dict, dict]:
-    """:func:`heldout` without writing the results: (rows, meta, results), ``results`` (default
-    :func:`read_results` of ``out``) updated with this robot's (the test set itself is written
-    on first use)."""
-    from concurrent.futures import as_completed
-
-    from tqdm.auto import tqdm
-
+    """Score every method on both test sets without writing results: (rows of the ``model``
+    set, meta, results); ``results`` (default :func:`read_results` of ``out``) updated."""
     if robot not in ROBOTS:
         raise ValueError(f"held-out paths exist for {', '.join(ROBOTS)}, not {robot!r}")
     count = positive_int(count, "paths", maximum=MAX_TEST_PATHS)
     cycles = positive_int(cycles, "cycles", maximum=MAX_CYCLES)
-    paths, file = test_set_for(out, robot, count, test_file)
-    chosen, fits = baselines(robot)
-    chosen += agent_methods(agents_dir, robot)
-    if methods:
-        keep = {"ej-ritz", "oracle", *methods}
-        chosen = [m for m in chosen if m.name in keep or m.group in keep]
     t0 = time.perf_counter()
     previous = read_results(out) if results is None else results
-    digest = hashlib.sha256(Path(file).read_bytes()).hexdigest()
-    cache = previous.get(robot, {}).get("cache", {})
-    keys = {m.name: unit_key(m, digest, cycles) for m in chosen}
-    per_path: dict[str, list] = {m.name: list(cache.get(keys[m.name], [None] * len(paths)))
-                                 for m in chosen}
-    units = [(m, i) for m in chosen for i in range(len(paths)) if per_path[m.name][i] is None]
-    reused = len(chosen) * len(paths) - len(units)
+    cache, label_cache, rejected = cached_units(previous, robot)
+    sets = {name: test_set_for(out, robot, count, name, test_file if name == "model" else None)
+            for name in TEST_SETS}
+    base, fits = baselines(robot)
+    base += agent_methods(agents_dir, robot)
+    if methods:
+        keep = {"ej-ritz", "planner", *methods}
+        base = [m for m in base if m.name in keep or m.group in keep]
+    planner = next(m for m in base if m.kind == "planner")
+    assert planner.ritz is not None and planner.kappa is not None
+    r = make_robot(robot)
+    train = PathSampler(r, region=fitting_box(robot)).sample(
+        np.random.default_rng(LABEL_SEED), LABEL_PATHS)
+    computed = 0
     with make_executor(executor, workers, address) as runner:
-        futures = {runner.submit(score_unit, robot, m, paths[i].to_dict(), cycles): (m.name, i)
-                   for m, i in units}
-        for fut in tqdm(as_completed(futures), total=len(futures),
-                        desc=f"ikgym heldout {robot}", disable=not progress):
-            name, i = futures[fut]
-            per_path[name][i] = fut.result()
+        keys = [unit_key("label", robot, planner.spec(), p.to_dict(), 1) for p in train]
+        todo = [i for i, k in enumerate(keys) if k not in label_cache]
+        new = run_units(runner, [(label_unit, (robot, planner.ritz, planner.kappa,
+                                               train[i].to_dict())) for i in todo], progress,
+                        f"ikgym heldout {robot} labels")
+        for i, u in zip(todo, new, strict=True):
+            label_cache[keys[i]] = {**u, "key": keys[i]}
+        labels = [label_cache[k] for k in keys]
+        Z = np.array([u["z"] for u in labels])
+        label_seconds = float(sum(u["seconds"] for u in labels))
+        chart = _chart(planner, robot)
+        out_sets = {}
+        for set_name, (paths, file) in sets.items():
+            am = amortize(r, chart, train, Z, paths)
+            chosen = list(base)
+            if not methods or any(n.startswith("amortized") for n in methods):
+                chosen += [HeldoutMethod(f"amortized-{n}", "chart", ritz=planner.ritz,
+                                         kappa=planner.kappa, z=tuple(map(tuple, v["z"])),
+                                         cost={"label_seconds": label_seconds,
+                                               "train_seconds": v["train_seconds"],
+                                               "infer_seconds_per_path":
+                                                   v["infer_seconds_per_path"]})
+                           for n, v in am.items()]
+            jobs, where = [], []
+            per_path: dict[str, list] = {m.name: [None] * len(paths) for m in chosen}
+            for m in chosen:
+                for i, p in enumerate(paths):
+                    key = unit_key("unit", robot, m.spec(), p.to_dict(), cycles,
+                                   None if m.z is None else m.z[i])
+                    if key in cache:
+                        per_path[m.name][i] = cache[key]
+                    else:
+                        jobs.append((score_unit, (robot, m, p.to_dict(), cycles, i)))
+                        where.append((m.name, i, key))
+            new = run_units(runner, jobs, progress, f"ikgym heldout {robot} {set_name}")
+            for (name, i, key), u in zip(where, new, strict=True):
+                per_path[name][i] = {**u, "key": key}
+            computed += len(jobs)
+            index = statistics.path_replicates(len(paths))
+            rows = summarise(per_path, chosen, index)
+            costs = {m.name: m.cost for m in chosen if m.cost}
+            plans = per_path["planner"]
+            costs["planner"] = {
+                "seconds_per_path": float(np.mean([u["planner_seconds"] for u in plans])),
+                "evaluations_per_path": float(np.mean([u["evaluations"] for u in plans])),
+                "on_box": float(np.mean([u["on_box"] for u in plans]))}
+            out_sets[set_name] = {
+                "paths": len(paths), "test_set": str(file),
+                "test_set_sha256": hashlib.sha256(Path(file).read_bytes()).hexdigest(),
+                "families": {f: sum(p.family == f for p in paths) for f in FAMILIES},
+                "rows": rows, "costs": costs, "per_path": per_path}
         workers = runner.workers
-    rows = summarise(per_path, chosen)
-    seconds = {m.name: round(sum(u["seconds"] for u in per_path[m.name]), 2) for m in chosen}
-    meta = {"robot": robot, "paths": len(paths), "cycles": cycles, "test_set": str(file),
-            "test_set_sha256": digest, "units_computed": len(units), "units_reused": reused,
-            "families": {f: sum(p.family == f for p in paths) for f in ("triangle", "ellipse")},
-            "residual_scale": RESIDUAL_SCALE, "fit_tol": FIT_TOL, "distribution_fits": fits,
-            "executor": executor, "workers": workers,
-            "seconds": round(time.perf_counter() - t0, 2), "rollout_seconds": seconds}
-    cache.update({keys[m.name]: per_path[m.name] for m in chosen})
-    previous[robot] = {"meta": meta, "rows": rows, "per_path": per_path, "cache": cache}
-    return rows, meta, previous
+    meta = {"robot": robot, "paths": count, "cycles": cycles, "protocol": PROTOCOL,
+            "guard_margin": GUARD_MARGIN, "closure": CLOSURE, "kappa": planner.kappa,
+            "chart_dimensions": chart.k, "fit_tol": FIT_TOL, "distribution_fits": fits,
+            "label_paths": {"seed": LABEL_SEED, "paths": LABEL_PATHS,
+                            "seconds": label_seconds,
+                            "on_box": float(np.mean(np.abs(Z).max(axis=1) >= 0.999))},
+            "units_computed": computed, "cache_rejected": rejected, "executor": executor,
+            "workers": workers, "seconds": round(time.perf_counter() - t0, 2),
+            "test_set": sets["model"][1].as_posix()}
+    previous["schema"] = PROTOCOL
+    previous[robot] = {"meta": meta, "sets": out_sets,
+                       "labels": {"units": labels, "seed": LABEL_SEED}}
+    return out_sets["model"]["rows"], meta, previous
+
+
+def files(results: dict) -> dict[str, str]:
+    """heldout.json and heldout.md of ``results``."""
+    robots = [r for r in results if r != "schema"]
+    return {"heldout.json": json.dumps(results, indent=1) + "\n",
+            "heldout.md": "\n".join(markdown(r, results[r]) for r in robots)}
+
+
+def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
+            count: int = TEST_PATHS, cycles: int = CYCLES, executor: str = "local",
+            workers: int | None = None, address: str | None = None, test_file=None,
+            methods: list[str] | None = None, progress: bool = True) -> tuple[list[dict], dict]:
+    """Score every method on the held-out paths; writes heldout.{json,md} to ``out`` (under the
+    folder's lock)."""
+    out = output_folder(out)
+    with folder_lock(out, "ikgym heldout"):
+        rows, meta, results = score(robot, agents_dir, out, count, cycles, executor, workers,
+                                    address, test_file, methods, progress)
+        for name, text in files(results).items():
+            write_atomic(out / name, text)
+    return rows, meta

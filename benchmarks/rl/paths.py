@@ -418,18 +418,42 @@ def save_paths(path, robot: str, paths: list[ClosedPath], seed: int | None = Non
     return write_atomic(path, json.dumps(data, indent=1) + "\n")
 
 
-def load_paths(path, robot: str) -> list[ClosedPath]:
-    """The paths in a test-set file; ValueError if it is not one, or of another robot."""
+#: a test-set file is read back only up to this size (4096 paths are ~2 MB)
+MAX_PATHS_BYTES = 1 << 24
+
+
+def load_paths(path, robot: str, max_paths: int = 4096) -> list[ClosedPath]:
+    """The paths in a test-set file, checked as the data it is (size-bounded, read without
+    blocking on a FIFO, each path's family, shapes and numbers checked); ValueError if it is
+    not one, of another robot, or holds more than ``max_paths``."""
+    from .agents import read_bounded
+
+    r = make_robot(robot)
     try:
-        data = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError) as err:
+        data = json.loads(read_bounded(Path(path), MAX_PATHS_BYTES, f"test set {str(path)!r}"))
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
         raise ValueError(f"unreadable test set {str(path)!r} ({err})") from None
     if not isinstance(data, dict) or data.get("schema") != SCHEMA:
         raise ValueError(f"{str(path)!r} is not a test set of schema {SCHEMA!r}")
     if data.get("robot") != robot:
         raise ValueError(f"test set {str(path)!r} is for robot {data.get('robot')!r}, not "
                          f"{robot!r}; pass the test set of {robot!r}")
-    try:
-        return [ClosedPath.from_dict(p) for p in data["paths"]]
-    except (KeyError, TypeError, ValueError) as err:
-        raise ValueError(f"malformed path in test set {str(path)!r} ({err})") from None
+    paths = data.get("paths")
+    if not isinstance(paths, list) or not paths:
+        raise ValueError(f"test set {str(path)!r}: paths must be a non-empty list")
+    if len(paths) > max_paths:
+        raise ValueError(f"test set {str(path)!r} holds {len(paths)} paths, more than the "
+                         f"{max_paths} allowed; pass a smaller test set")
+    out = []
+    for i, p in enumerate(paths):
+        try:
+            if not isinstance(p, dict) or p.get("family") not in FAMILIES:
+                raise ValueError(f"family must be one of {', '.join(FAMILIES)}")
+            c = ClosedPath.from_dict(p)
+            if (len(c.q0) != r.n or np.shape(c.points) != (3, r.m)
+                    or not np.all(np.isfinite(c.array)) or not np.all(np.isfinite(c.q0))):
+                raise ValueError(f"q0 must be {r.n} and points 3 x {r.m} finite numbers")
+        except (KeyError, TypeError, ValueError) as err:
+            raise ValueError(f"test set {str(path)!r}, path {i}: {err}") from None
+        out.append(c)
+    return out
