@@ -119,7 +119,7 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     ``heldout``: also score every method that runs on closed paths on that many held-out paths
     (:mod:`ikgym.benchmarks.rl.heldout`, with the path agents in ``paths_dir``, default
     ``<out>/paths``), adding the columns ``heldout_leakage``, ``heldout_drift_K`` and
-    ``oracle_fraction`` (and rows for the methods that exist only there); ``heldout.json`` and
+    ``planner_fraction`` (and rows for the methods that exist only there); ``heldout.json`` and
     ``.md`` are written with the leaderboard. 0 (default): not scored. The held-out scores
     always use the full run's Ritz fits (tol 1e-4, also with ``quick``) and K = 3 cycles.
     """
@@ -208,7 +208,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
             ranked = leaderboard.join_heldout(ranked, r, rows_r, meta_r)
         files.update(held.files(results))
         meta["heldout"] = {r: {k: results[r]["meta"][k] for k in
-                               ("paths", "cycles", "test_set", "test_set_sha256", "seconds")}
+                               ("paths", "cycles", "test_set", "seconds")}
                            for r in robots}
         meta["seconds"] = time.perf_counter() - t0
     files.update(leaderboard.files(ranked, meta))

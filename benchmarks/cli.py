@@ -219,7 +219,7 @@ def parser() -> argparse.ArgumentParser:
                    "(default <out>/agents; written by ikgym train)")
     b.add_argument("--heldout", type=integer, default=0, metavar="N",
                    help="also score every method on N held-out closed paths (64: the path "
-                   "study's set; adds heldout_leakage, heldout_drift_K, oracle_fraction)")
+                   "study's set; adds heldout_leakage, heldout_drift_K, planner_fraction)")
     b.add_argument("--path-agents", help="path agents scored with --heldout (default "
                    "<out>/paths; written by ikgym train-paths)")
     _executor_options(b)
@@ -257,6 +257,9 @@ def parser() -> argparse.ArgumentParser:
     from .rl.commands import add_commands
 
     add_commands(sub)
+    from .report import add_command
+
+    add_command(sub)
     return p
 
 

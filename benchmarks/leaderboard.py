@@ -13,23 +13,27 @@ from ..fitting.files import write_atomic
 #: the columns every row carries, in table order
 COLUMNS = ("robot", "method", "mode", "final_error", "time_to_1e-3", "leakage_mean",
            "leakage_max", "repeatability_drift_1", "repeatability_drift_K", "hold_ee_displacement",
-           "hold_ee_displacement_pymunk", "heldout_leakage", "heldout_drift_K", "oracle_fraction",
+           "hold_ee_displacement_pymunk", "heldout_leakage", "heldout_drift_K", "planner_fraction",
            "pareto", "seconds")
 #: the held-out benchmark's scores (:mod:`ikgym.benchmarks.rl.heldout`), joined by method name
-HELDOUT_COLUMNS = ("heldout_leakage", "heldout_drift_K", "oracle_fraction")
+HELDOUT_COLUMNS = ("heldout_leakage", "heldout_drift_K", "planner_fraction")
 #: the held-out table of each robot
 HELDOUT_TABLE = ("method", "mode", "seeds", "heldout_leakage", "leakage_median",
-                 "heldout_drift_K", "oracle_fraction", "unclosed", "heldout_pareto")
+                 "heldout_failure_rate", "heldout_drift_K", "planner_fraction",
+                 "heldout_gain_median", "heldout_pareto")
 HELDOUT = (
     "Held-out closed paths (`ikgym bench --heldout N`): every method on N closed task paths "
-    "no method was fitted or trained on, K = {cycles} cycles each. `heldout_leakage`: mean "
-    "over the paths of the mean delta; `heldout_drift_K`: mean |q(K cycles) - q(0)|; "
-    "`oracle_fraction`: (L_ritz - L) / (L_ritz - L_oracle), the share of the per-path "
-    "oracle's leakage gain over ej-ritz that the method captures; `unclosed`: paths (summed "
-    "over seeds) that end further than 1e-3 rad from q(0). Mode `paths`: methods that exist "
-    "only here (the oracle, the fits over the training paths, constant EJ/DC blends and the "
-    "path agents of `ikgym train-paths`, each seed and their mean ± 95 % CI over seeds); "
-    "`heldout_pareto` marks the single methods no other beats on both leakage and drift."
+    "no method was fitted or trained on (filtered by model-level criteria only), K = {cycles} "
+    "cycles each, each method unguarded and `+guard` (one protocol: a rehearsal cycle must "
+    "close and keep clear of the extended singularity, else ej-ritz runs). `heldout_leakage`: "
+    "mean over the paths of the mean delta; `heldout_drift_K`: mean |q(K cycles) - q(0)|; "
+    "`planner_fraction`: (L_ritz - L) / (L_ritz - L_planner), the share of the per-path "
+    "planner's leakage gain over ej-ritz that the method captures (ratio of means; "
+    "`heldout_gain_median`: the per-path median); `heldout_failure_rate`: paths not closed "
+    "to 1e-3 rad after K cycles or stopped singular. Mode `paths`: methods that exist only "
+    "here (the planner, the fits over the training paths, the amortised models, constant "
+    "EJ/DC blends, the path agents); `heldout_pareto` marks the rows no other beats on both "
+    "leakage and drift. Intervals and paired tests: heldout.json."
 )
 
 RANKING = (
@@ -128,10 +132,9 @@ def join_heldout(rows: list[dict], robot: str, heldout_rows: list[dict], meta: d
             row = {"robot": robot, "method": h["method"], "mode": "paths", "pareto": None,
                    "pareto_front": None, "seeds": h.get("seeds")}
             extra.append(row)
-        for c in (*HELDOUT_COLUMNS, "leakage_median", "unclosed"):
+        for c in (*HELDOUT_COLUMNS, "leakage_median", "failure_rate", "gain_median"):
             row[c if c in HELDOUT_COLUMNS else f"heldout_{c}"] = h.get(c)
-            if h.get(c + "_ci95") is not None:
-                row[f"{c}_ci95"] = h[c + "_ci95"]
+        row["heldout_leakage_ci95"] = h.get("ci95")
         row["heldout_pareto"] = h.get("pareto") == "*" if h.get("pareto") != "-" else None
         row["heldout_paths"], row["heldout_cycles"] = meta["paths"], meta["cycles"]
     return rows + extra
@@ -218,7 +221,7 @@ def _heldout_table(robot: str, rows: list[dict]) -> list[str]:
             name = c if c in r or c in ("method", "mode", "seeds") else f"heldout_{c}"
             text = _fmt(r.get(name))
             ci = r.get(f"{c}_ci95")
-            cells.append(text if ci is None else f"{text} ± {_fmt(ci)}")
+            cells.append(text if ci is None else f"{text} [{_fmt(ci[0])}, {_fmt(ci[1])}]")
         out.append("| " + " | ".join(cells) + " |")
     return out + [""]
 

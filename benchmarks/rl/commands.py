@@ -104,7 +104,7 @@ def add_commands(sub) -> None:
     h.add_argument("--cycles", type=int, default=3, help="cycles per path (default 3)")
     h.add_argument("--test-set", help="a test-set file (default <out>/heldout_paths_<robot>"
                    ".json, created on first use)")
-    h.add_argument("--methods", help="only these methods / agent groups (plus ej-ritz, oracle)")
+    h.add_argument("--methods", help="only these methods / agent groups (plus ej-ritz, planner)")
     executor_options(h)
     h.set_defaults(run=_heldout)
 

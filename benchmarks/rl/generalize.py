@@ -140,7 +140,7 @@ def leakage_weight(robot: str) -> float:
     """w_leakage such that the linear Ritz map's mean leakage over one cycle of the validation
     paths costs :data:`LEAKAGE_RETURN` (delta is in different units on every robot)."""
     from ..scenarios import rollout
-    from .oracle import ConstantPolicy
+    from .planner import ConstantPolicy
 
     ritz = base_map(robot, "linear")
     sampler = PathSampler(make_robot(robot), ritz)

@@ -223,8 +223,9 @@ class PathSampler:
     ``criteria="model"`` (default): model-level checks only (:func:`follow` with no map:
     reachable, inside ``limits``, clear of singularities of J), so the distribution favours no
     method. ``criteria="map"``: the paths ``ritz_map`` itself follows (the earlier definition,
-    kept for comparison). ``ritz_map`` defaults to the linear Ritz fit over ``region`` (the
-    paper's (0, pi/2)^n), the map the environments' ``inverse="ej"`` starts from. Start
+    kept for comparison); ``ritz_map`` defaults there to the linear Ritz fit over ``region``,
+    the map the environments' ``inverse="ej"`` starts from. ``region`` defaults to the fitting
+    box (the paper's (0, pi/2)^n; the Panda's box around its ready pose). Start
     configurations are drawn in ``region`` shrunk by ``margin``; ``limits`` defaults to the
     robot's joint limits (None for the paper's arms, which state none).
     """
@@ -239,9 +240,11 @@ class PathSampler:
     limits: Box | None = None
 
     def __post_init__(self):
+        from ...envs.scenarios_panda import fit_region
+
         self.robot = make_robot(self.robot)
-        self.region = self.region or Box.cube(self.robot.n)
-        if self.ritz_map is None:
+        self.region = self.region or fit_region(self.robot) or Box.cube(self.robot.n)
+        if self.ritz_map is None and self.criteria == "map":
             self.ritz_map = reference_map(self.robot, self.region)
         unknown = [f for f in self.families if f not in FAMILIES]
         if unknown or not self.families:
@@ -306,7 +309,6 @@ class PathSampler:
                 return found
             cands = self.candidates(rng, batch, family)
             if cands:
-                assert self.ritz_map is not None and self.region is not None  # __post_init__
                 res = self.check(cands)
                 self._queue += [p for p, ok in zip(cands, res.ok, strict=True) if ok]
         raise ValueError(f"could not sample {count} followable paths for {self.robot!r} in "

@@ -1,0 +1,191 @@
+"""``ikgym report``: the tables of README.md and docs/**/*.md, generated from the published files.
+
+A Markdown file marks a generated table as a block::
+
+    <!-- report:heldout-planar3r -->
+    ... generated, replaced on every run ...
+    <!-- /report:heldout-planar3r -->
+
+and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (``--results``):
+
+``leaderboard-<robot>``
+    ``leaderboard-<robot>.json`` (the leaderboard.json of ``ikgym bench --robot <robot>``):
+    the robot's leaderboard table;
+``heldout-<robot>``
+    ``heldout.json`` (``ikgym bench --heldout N`` / ``ikgym heldout``): both test sets' rows, the
+    planner's compute, the amortised models' costs;
+``speed``
+    ``speed.json``: ``{"columns": [...], "rows": [{column: value}, ...]}``, one table.
+
+``--check`` writes nothing and exits 1 when a block differs from what the files give (the test
+suite runs it). A block whose name is not one of :data:`BLOCKS` is an error; a file without
+blocks, or without some of them, is fine.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+from pathlib import Path
+
+from ..fitting.files import write_atomic
+from .rl.agents import read_bounded
+
+ROBOTS = ("planar3r", "puma560", "panda")
+BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS), "speed")
+BLOCK = re.compile(r"<!-- report:(?P<name>[A-Za-z0-9_.-]+) -->\n(?P<body>.*?)"
+                   r"<!-- /report:(?P=name) -->", re.S)
+OPEN = re.compile(r"<!-- report:([^ ]*) -->")
+MAX_BYTES = 1 << 28
+#: the held-out table's columns (heldout.json rows)
+HELDOUT_COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median",
+                   "leakage_closed", "failure_rate", "heldout_drift_K", "planner_fraction",
+                   "gain_median", "leaves_box", "fell_back", "vs_ritz", "pareto")
+
+
+def load(results: Path, name: str) -> dict:
+    file = results / name
+    try:
+        data = json.loads(read_bounded(file, MAX_BYTES, str(file)))
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
+        raise ValueError(f"{file} is not valid JSON ({err})") from None
+    if not isinstance(data, dict):
+        raise ValueError(f"{file} must hold a JSON object")
+    return data
+
+
+def _fmt(v) -> str:
+    if v is None:
+        return "-"
+    if isinstance(v, bool):
+        return "*" if v else ""
+    if isinstance(v, dict) and "difference" in v:
+        return f"{v['difference']:+.3g} (p {v['p_bootstrap']:.2g})"
+    if isinstance(v, list) and len(v) == 2:
+        return f"[{_fmt(v[0])}, {_fmt(v[1])}]"
+    if isinstance(v, float):
+        return f"{v:.3g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.2e}"
+    return str(v)
+
+
+def table(columns, rows) -> list[str]:
+    return ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns),
+            *("| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows)]
+
+
+def heldout_block(results: Path, robot: str) -> str:
+    data = load(results, "heldout.json").get(robot)
+    if not isinstance(data, dict):
+        raise ValueError(f"{results / 'heldout.json'} has no results for {robot}; run "
+                         f"ikgym bench --robot {robot} --heldout N")
+    meta = data["meta"]
+    out = []
+    for name, s in data["sets"].items():
+        plan = s["costs"].get("planner", {})
+        out += [f"**{name} test set**: {s['paths']} paths "
+                f"({', '.join(f'{k} {v}' for k, v in s['families'].items() if v)}), "
+                f"{meta['cycles']} cycles each. Planner: {_fmt(plan.get('seconds_per_path'))} s "
+                f"and {_fmt(plan.get('evaluations_per_path'))} surrogate evaluations per path, "
+                f"optimum on the residual box for {_fmt(plan.get('on_box'))} of the paths.", "",
+                *table(HELDOUT_COLUMNS, s["rows"]), ""]
+    costs = data["sets"]["model"]["costs"]
+    am = [(k, v) for k, v in costs.items() if k.startswith("amortized-")]
+    if am:
+        out += [f"Amortised models: planner labels of {meta['label_paths']['paths']} training "
+                f"paths took {_fmt(meta['label_paths']['seconds'])} s in all; training and "
+                f"per-path inference:", "",
+                *table(("model", "train_seconds", "infer_seconds_per_path"),
+                       [{"model": k, **v} for k, v in am]), ""]
+    return "\n".join(out)
+
+
+def leaderboard_block(results: Path, robot: str) -> str:
+    from .leaderboard import markdown
+
+    data = load(results, f"leaderboard-{robot}.json")
+    rows = [r for r in data.get("rows", []) if r.get("robot") == robot]
+    if not rows:
+        raise ValueError(f"{results}/leaderboard-{robot}.json has no rows for {robot}")
+    text = markdown(rows, data["meta"])
+    return text[text.index(f"## {robot}"):].rstrip() + "\n"
+
+
+def speed_block(results: Path) -> str:
+    data = load(results, "speed.json")
+    columns, rows = data.get("columns"), data.get("rows")
+    if not isinstance(columns, list) or not isinstance(rows, list):
+        raise ValueError(f"{results / 'speed.json'} must hold columns and rows lists")
+    return "\n".join(table(columns, rows)) + "\n"
+
+
+def render(name: str, results: Path) -> str:
+    if name not in BLOCKS:
+        raise ValueError(f"unknown report block {name!r}; known: {', '.join(BLOCKS)}")
+    kind, _, robot = name.partition("-")
+    if kind == "heldout":
+        body = heldout_block(results, robot)
+    elif kind == "leaderboard":
+        body = leaderboard_block(results, robot)
+    else:
+        body = speed_block(results)
+    return body if body.endswith("\n") else body + "\n"
+
+
+def regenerate(text: str, results: Path, where: str = "") -> str:
+    """``text`` with every block rewritten; ValueError on an unknown or unclosed block."""
+    names = OPEN.findall(text)
+    closed = [m["name"] for m in BLOCK.finditer(text)]
+    for n in names:
+        if n not in BLOCKS:
+            raise ValueError(f"{where}: unknown report block {n!r}; known: {', '.join(BLOCKS)}")
+    if sorted(names) != sorted(closed):
+        raise ValueError(f"{where}: a report block is not closed (<!-- /report:NAME -->)")
+    cache: dict[str, str] = {}
+
+    def body(m):
+        name = m["name"]
+        if name not in cache:
+            cache[name] = render(name, results)
+        return f"<!-- report:{name} -->\n{cache[name]}<!-- /report:{name} -->"
+    return BLOCK.sub(body, text)
+
+
+def markdown_files(root: Path) -> list[Path]:
+    files = [root / "README.md"] if (root / "README.md").is_file() else []
+    docs = root / "docs"
+    return files + (sorted(p for p in docs.rglob("*.md") if p.is_file()) if docs.is_dir()
+                    else [])
+
+
+def report(root=".", results=None, check: bool = False, files=None) -> list[str]:
+    """Regenerate (or with ``check`` compare) the blocks; returns the files that differ."""
+    root = Path(root)
+    results = Path(results) if results else root / "docs" / "results"
+    differ = []
+    for f in [Path(x) for x in files] if files else markdown_files(root):
+        text = f.read_text()
+        new = regenerate(text, results, str(f))
+        if new != text:
+            differ.append(str(f))
+            if not check:
+                write_atomic(f, new)
+    return differ
+
+
+def add_command(sub) -> None:
+    r = sub.add_parser("report", help="regenerate the report blocks of README.md and docs/ "
+                       "from docs/results/")
+    r.add_argument("--root", default=".", help="the repository (README.md, docs/)")
+    r.add_argument("--results", help="the published results (default <root>/docs/results)")
+    r.add_argument("--check", action="store_true", help="write nothing; exit 1 if a block "
+                   "differs from the files")
+    r.add_argument("files", nargs="*", help="only these Markdown files")
+    r.set_defaults(run=_run)
+
+
+def _run(args) -> int:
+    differ = report(args.root, args.results, args.check, args.files)
+    verb = "differ from" if args.check else "regenerated from"
+    for f in differ:
+        print(f"{f}: report blocks {verb} the results")
+    return 1 if args.check and differ else 0
