@@ -26,7 +26,7 @@ from ...fitting import AugmentingMap
 #: kappa per robot: the residual box relative to |c*|_F, chosen from the planner's optima on
 #: training paths in a box twice as wide (benchmarks/studies/residual_box.py; the fraction of
 #: held-out optima on the box is reported in heldout.json)
-RESIDUAL_BOX = {"planar3r": 2.0, "puma560": 2.0, "panda": 1.0}
+RESIDUAL_BOX = {"planar3r": 4.0, "puma560": 2.0, "panda": 2.0}
 #: a planner optimum with |z|_inf above this sits on the box
 ON_BOX = 0.999
 

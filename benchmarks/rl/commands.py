@@ -56,12 +56,12 @@ def _train_paths(args) -> int:
 
 
 def _heldout(args) -> int:
-    from .heldout import heldout, markdown
+    from .heldout import heldout, table
 
     rows, meta = heldout(args.robot, args.agents, args.out, args.paths, args.cycles,
                          args.executor, args.workers, args.address, args.test_set,
                          args.methods.split(",") if args.methods else None)
-    print(markdown(args.robot, rows, meta))
+    print("\n".join(table(rows)))
     print(f"{meta['seconds']:.1f} s on {meta['workers']} {meta['executor']} workers; wrote "
           f"{args.out}/heldout.json and heldout.md (test set {meta['test_set']})")
     return 0

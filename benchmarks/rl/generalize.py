@@ -22,6 +22,7 @@ choice, alpha J^E# + (1 - alpha) J^DC# every step (:mod:`~.blend`), from the sta
 from __future__ import annotations
 
 import json
+import math
 import re
 import time
 import warnings
@@ -35,9 +36,11 @@ import numpy as np
 
 from ...fitting import AugmentingMap, fit
 from ...fitting.files import output_folder, write_atomic
+from ...robots import ROBOTS as ROBOT_NAMES
 from ...robots import make_robot, require_extra
 from .agents import ALGOS, require_rl, sha256_bytes
 from .blend import RepeatabilityTerm, blend_kwargs
+from .chart import RESIDUAL_BOX, ChartAction, ResidualChart
 from .path_env import make_path_env
 from .paths import PathSampler
 from .train import EpisodeDecision, hyperparameters, versions
@@ -111,7 +114,8 @@ def base_map(robot, basis: str) -> AugmentingMap:
 
 
 def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, dt=TRAIN_DT,
-                 blend: bool = False, step: bool = False, w_leakage: float | None = None):
+                 blend: bool = False, step: bool = False, w_leakage: float | None = None,
+                 kappa: float | None = None):
     """One closed cycle per decision, on paths from ``sampler`` (default: the distribution);
     the return is clipped at -100, the env's penalty for a singularity (near one, the tracking
     and closure terms of a run that did not stop can reach -1e7 and swamp the critic).
@@ -120,7 +124,9 @@ def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, d
     ``blend``: instead, one cycle per episode with a decision every step, the blend
     alpha J^E# + (1 - alpha) J^DC# (``inverse="blend"``, :data:`~.blend.BLEND`), rewards
     clipped alike;
-    ``step``: a residual every step, with :class:`~.blend.RepeatabilityTerm`."""
+    ``step``: a residual every step, with :class:`~.blend.RepeatabilityTerm`;
+    ``kappa``: episode mode in the well-posed chart (:class:`~.chart.ChartAction`, the box
+    kappa |c*|_F; ``residual_scale`` is then the chart's)."""
     common = {"ritz_map": ritz_map, "cycles": 1, "sampler": sampler, "dt": dt,
               "w_leakage": leakage_weight(robot) if w_leakage is None else w_leakage}
     env: gym.Env
@@ -128,8 +134,11 @@ def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, d
         env = make_path_env(robot, **common, **blend_kwargs())
     else:
         mode = "step" if step else "episode"
-        env = make_path_env(robot, "ej", residual_mode=mode, residual_scale=residual_scale,
-                            **common)
+        chart = None if kappa is None or step else ResidualChart(ritz_map, kappa)
+        scale = residual_scale if chart is None else chart.env_scale()
+        env = make_path_env(robot, "ej", residual_mode=mode, residual_scale=scale, **common)
+        if chart is not None:
+            env = ChartAction(env, chart)
         env = RepeatabilityTerm(env, W_LEVEL_SET) if step else EpisodeDecision(env)
     return gym.wrappers.TransformReward(  # max(r, RETURN_FLOOR), for any SupportsFloat r
         env, lambda r: RETURN_FLOOR if RETURN_FLOOR > float(r) else r)
@@ -205,11 +214,12 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     folder = (output_folder(Path(out)) if save else Path(out)) / f"{robot}-{algo}-{basis}-s{seed}"
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
-    env = decision_env(robot, ritz, sampler, blend=blend, step=step)
+    kappa = None if blend or step else RESIDUAL_BOX[robot]
+    env = decision_env(robot, ritz, sampler, blend=blend, step=step, kappa=kappa)
     val_paths = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
     timed = Timed(decision_env(robot, ritz, PathList(sampler, val_paths), blend=blend,
-                               step=step))
+                               step=step, kappa=kappa))
     eval_env = Monitor(timed)
     model = build(algo, env, hp, seed)
     every = max(decisions // evals, 1)
@@ -229,7 +239,9 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         "basis": basis, "decisions": int(model.num_timesteps), "env_steps": steps,
         "wall_time_s": round(wall, 3), "eval_seconds": round(timed.seconds, 3),
         "steps_per_second": round(steps / max(wall - timed.seconds, 1e-9), 1),  # training only
-        "hyperparameters": hp, "residual_scale": RESIDUAL_SCALE, "train_dt": TRAIN_DT,
+        "hyperparameters": hp, "train_dt": TRAIN_DT, "kappa": kappa,
+        "residual_scale": RESIDUAL_SCALE if kappa is None else
+        ResidualChart(ritz, kappa).env_scale(),
         "w_leakage": leakage_weight(robot),
         "observation": "sin q, cos q, e, y_d', 6 points along the path",
         "learning_curve": curve.points,  #: [decisions, mean validation return] (EvalCallback)
@@ -261,18 +273,104 @@ class PathAgent:
         return json.loads(self.card_text)
 
 
-def read_agent(folder: Path) -> PathAgent:
-    """The agent in ``folder``; ValueError if its card is missing, of another schema, or does
-    not match its weights."""
+#: the bounds of a path agent's card (a card is data: every field is checked before use)
+MAX_CARD_BYTES, MAX_WEIGHTS_BYTES = 1 << 22, 1 << 26
+MAX_LAYERS, MAX_WIDTH = 4, 1024
+RESIDUAL_SCALE_BOUNDS = (1e-6, 10.0)
+KAPPA_BOUNDS = (1e-3, 100.0)
+
+
+def _finite(x) -> bool:
+    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+
+
+def check_policy_kwargs(kw) -> dict:
+    """The only policy_kwargs a path agent may carry: net_arch (at most MAX_LAYERS layers of at
+    most MAX_WIDTH units, or SB3's dict of pi/vf/qf lists) and log_std_init."""
+    if not isinstance(kw, dict):
+        raise ValueError("hyperparameters.policy_kwargs must be an object")
+    unknown = set(kw) - {"net_arch", "log_std_init"}
+    if unknown:
+        raise ValueError(f"hyperparameters.policy_kwargs: unknown keys "
+                         f"{', '.join(sorted(map(str, unknown)))} (allowed: net_arch, "
+                         f"log_std_init)")
+    arch = kw.get("net_arch", [64, 64])
+    lists = list(arch.values()) if isinstance(arch, dict) and set(arch) <= {"pi", "vf", "qf"}         else [arch]
+    for layers in lists:
+        if (not isinstance(layers, list) or len(layers) > MAX_LAYERS or not all(
+                isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH
+                for w in layers)):
+            raise ValueError(f"hyperparameters.policy_kwargs.net_arch must be at most "
+                             f"{MAX_LAYERS} layers of 1..{MAX_WIDTH} units, got {arch!r}")
+    if "log_std_init" in kw and not (_finite(kw["log_std_init"])
+                                     and -20 <= kw["log_std_init"] <= 5):
+        raise ValueError("hyperparameters.policy_kwargs.log_std_init must be a number in "
+                         "[-20, 5]")
+    return kw
+
+
+def check_path_card(card) -> dict:
+    """A path agent's card checked field by field; ValueError names the field."""
+    if not isinstance(card, dict):
+        raise ValueError(f"{CARD} must hold a JSON object, got a {type(card).__name__}")
+    if card.get("schema") != SCHEMA:
+        raise ValueError(f"{CARD} is not a path agent of schema {SCHEMA!r}")
+    if card.get("algo") not in ALGOS:
+        raise ValueError(f"algo must be one of {', '.join(ALGOS)}, got {card.get('algo')!r}")
+    if card.get("basis") not in BASES:
+        raise ValueError(f"basis must be one of {', '.join(BASES)}, got {card.get('basis')!r}")
+    if not isinstance(card.get("robot"), str) or card["robot"] not in ROBOT_NAMES:
+        raise ValueError(f"robot must be one of {', '.join(ROBOT_NAMES)}")
+    seed = card.get("seed")
+    if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**32:
+        raise ValueError(f"seed must be an integer in [0, 2^32), got {seed!r}")
+    lo, hi = RESIDUAL_SCALE_BOUNDS
+    if not (_finite(card.get("residual_scale")) and lo <= card["residual_scale"] <= hi):
+        raise ValueError(f"residual_scale must be a number in [{lo:g}, {hi:g}], got "
+                         f"{card.get('residual_scale')!r}")
+    if card.get("kappa") is not None and not (_finite(card["kappa"])
+                                              and KAPPA_BOUNDS[0] <= card["kappa"]
+                                              <= KAPPA_BOUNDS[1]):
+        raise ValueError(f"kappa must be a number in [{KAPPA_BOUNDS[0]:g}, {KAPPA_BOUNDS[1]:g}]")
+    for key in ("decisions", "wall_time_s"):
+        if not (_finite(card.get(key)) and card[key] >= 0):
+            raise ValueError(f"{key} must be a non-negative number")
+    if not (_finite(card.get("w_leakage", 0.1)) and card.get("w_leakage", 0.1) >= 0):
+        raise ValueError("w_leakage must be a non-negative number")
+    digest = card.get("weights_sha256")
+    if not isinstance(digest, str) or not re.fullmatch(r"[0-9a-f]{64}", digest):
+        raise ValueError("weights_sha256 must be 64 hex digits")
+    hp = card.get("hyperparameters")
+    if not isinstance(hp, dict):
+        raise ValueError("hyperparameters must be an object")
+    check_policy_kwargs(hp.get("policy_kwargs", {}))
     try:
-        text = (folder / CARD).read_text()
+        ritz = AugmentingMap.from_dict(card.get("ritz_map"))  # type: ignore[arg-type]
+    except (ValueError, TypeError, KeyError) as err:
+        raise ValueError(f"ritz_map: {err}") from None
+    robot = make_robot(card["robot"])
+    if ritz.n != robot.n or ritz.s != robot.n - robot.m:
+        raise ValueError(f"ritz_map is for n = {ritz.n}, s = {ritz.s}, not for {card['robot']}")
+    return card
+
+
+def read_agent(folder: Path) -> PathAgent:
+    """The agent in ``folder``; ValueError (one line) if its card is missing, unreadable, not a
+    regular file, too large, fails :func:`check_path_card`, or does not match its weights."""
+    from .agents import read_bounded
+
+    data = read_bounded(folder / CARD, MAX_CARD_BYTES, f"{folder / CARD}")
+    try:
+        text = data.decode()
         card = json.loads(text)
-        data = (folder / WEIGHTS).read_bytes()
-    except (OSError, json.JSONDecodeError) as err:
-        raise ValueError(f"agent folder {str(folder)!r} is incomplete ({err})") from None
-    if card.get("schema") != SCHEMA or card.get("algo") not in ALGOS:
-        raise ValueError(f"{folder / CARD} is not a path agent of schema {SCHEMA!r}")
-    if card.get("weights_sha256") != sha256_bytes(data):
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
+        raise ValueError(f"{folder / CARD} is not valid JSON ({err})") from None
+    try:
+        check_path_card(card)
+    except ValueError as err:
+        raise ValueError(f"{folder / CARD}: {err}") from None
+    weights = read_bounded(folder / WEIGHTS, MAX_WEIGHTS_BYTES, f"{folder / WEIGHTS}")
+    if card["weights_sha256"] != sha256_bytes(weights):
         raise ValueError(f"{folder / WEIGHTS} does not match its card (interrupted run?)")
     name = f"{card['algo']}-{card['basis']}-s{card['seed']}"
     return PathAgent(name, re.sub(r"-s\d+$", "", name), str(folder), text)
@@ -285,7 +383,7 @@ def discover(root, robot: str) -> list[PathAgent]:
     if not root.is_dir():
         return []
     found = []
-    for folder in sorted(p for p in root.iterdir() if p.is_dir()):
+    for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.is_symlink()):
         if not (folder / CARD).exists() and not (folder / WEIGHTS).exists():
             continue
         try:
@@ -307,13 +405,15 @@ def load_policy(folder: str, card_text: str):
 
     torch.set_num_threads(1)
     card = json.loads(card_text)
-    data = (Path(folder) / WEIGHTS).read_bytes()
+    from .agents import read_bounded
+
+    data = read_bounded(Path(folder) / WEIGHTS, MAX_WEIGHTS_BYTES, f"{folder}/{WEIGHTS}")
     if sha256_bytes(data) != card["weights_sha256"]:
         raise ValueError(f"{folder}/{WEIGHTS} changed since its card was written")
     ritz = AugmentingMap.from_dict(card["ritz_map"])
     env = decision_env(card["robot"], ritz, residual_scale=card["residual_scale"],
                        blend=card["basis"] == "blend", step=card["basis"] == "step",
-                       w_leakage=card.get("w_leakage", 0.1))
+                       w_leakage=card.get("w_leakage", 0.1), kappa=card.get("kappa"))
     hp = {"policy_kwargs": card["hyperparameters"]["policy_kwargs"]}
     if card["algo"] == "sac":
         hp["buffer_size"] = 1

@@ -85,7 +85,7 @@ ROBOTS = ("planar3r", "puma560", "panda")
 #: seed and size of the training-distribution sample the ``ej-ritz-paths`` maps are fitted on
 FIT_SEED, FIT_PATHS = 1, 256
 #: seed and size of the training paths the planner labels for the amortised models
-LABEL_SEED, LABEL_PATHS = 2, 48
+LABEL_SEED, LABEL_PATHS = 2, 32
 #: constant blends alpha J^E# + (1 - alpha) J^DC# scored beside the others
 BLENDS = (0.25, 0.5, 0.75)
 #: the test sets: seed, spread of the joint displacements, families

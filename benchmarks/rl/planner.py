@@ -138,7 +138,7 @@ def surrogate(robot, residual_chart: ResidualChart, path: ClosedPath, dt: float,
 
 
 def plan(robot, residual_chart: ResidualChart, path: ClosedPath, starts: int = 3,
-         probes: int = 64, stride: int = 4, dt: float = 0.05, seed: int = 0,
+         probes: int = 32, stride: int = 4, dt: float = 0.05, seed: int = 0,
          measure: bool = True) -> Plan:
     """The per-path planner: the constant residual z in [-1, 1]^k of the lowest mean leakage
     on one closed cycle of ``path``, from the model and the path only (deployable).
