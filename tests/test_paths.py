@@ -1,4 +1,4 @@
-"""The closed-path distribution, the path-conditioned env, the oracle and the held-out scores."""
+"""The closed-path distribution, the path-conditioned env, the planner and the held-out scores."""
 
 import json
 
@@ -8,29 +8,35 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ikgym.benchmarks.rl.heldout import interval, oracle_fraction, summarise
-from ikgym.benchmarks.rl.oracle import (
-    ConstantPolicy,
-    cycle_leakage,
-    fit_over_paths,
-    oracle_residual,
-    quasi_static_leakage,
-)
+from ikgym.benchmarks.rl import statistics
+from ikgym.benchmarks.rl.chart import ChartAction, chart
+from ikgym.benchmarks.rl.heldout import HeldoutMethod, summarise
 from ikgym.benchmarks.rl.path_env import PathCycleEnv, make_path_env
 from ikgym.benchmarks.rl.paths import (
     FEATURE_POINTS,
+    ClosedPath,
     PathSampler,
     follow,
     load_paths,
     save_paths,
 )
+from ikgym.benchmarks.rl.planner import (
+    ConstantPolicy,
+    cycle_leakage,
+    fit_over_paths,
+    plan,
+    quasi_static_leakage,
+    surrogate,
+)
+from ikgym.benchmarks.rl.statistics import path_replicates
 from ikgym.benchmarks.scenarios import rollout
 from ikgym.fitting import approximation_error, integrands, make_basis, ritz_matrices
 
 
 @pytest.fixture(scope="module")
 def sampler3r():
-    return PathSampler("planar3r")
+    """The paths the linear Ritz map follows (criteria "map"), for the map-based checks."""
+    return PathSampler("planar3r", criteria="map")
 
 
 @settings(max_examples=6, deadline=None)
@@ -44,9 +50,8 @@ def test_sampled_paths_are_closed_reachable_and_inside_the_region(seed, robot):
         np.testing.assert_allclose(sampler.robot.forward(np.array(p.q0)), p.point(0.0),
                                    atol=1e-9)  # starts at k(q0): reachable
         assert np.all((lo <= p.q0) & (np.array(p.q0) <= hi))
-    res = follow(sampler.robot, sampler.ritz_map, paths, sampler.region)
+    res = follow(sampler.robot, None, paths, None)  # the model-level witness path
     assert res.ok.all()
-    assert np.all((res.q >= lo) & (res.q <= hi))  # the whole joint path stays in the region
     np.testing.assert_allclose(sampler.robot.forward(res.q[:, 16]),
                                [p.point(16 / 48) for p in paths], atol=1e-8)
 
@@ -108,16 +113,72 @@ def test_a_test_set_of_another_robot_is_refused(tmp_path, sampler3r):
         load_paths(tmp_path / "bad.json", "planar3r")
 
 
-def test_the_oracle_beats_or_equals_the_ritz_map_on_a_path(sampler3r):
+def test_the_planner_beats_or_equals_the_ritz_map_and_its_choice_closes(sampler3r):
     path = sampler3r.sample(np.random.default_rng(3), 1)[0]
-    a, best, zero = oracle_residual("planar3r", sampler3r.ritz_map, path, 0.3, starts=1)
-    assert best <= zero and np.all(np.abs(a) <= 1)
-    env = make_path_env("planar3r", path=path, cycles=2, residual_mode="episode",
-                        residual_scale=0.3)
-    scored = rollout(env, ConstantPolicy(a))
-    ritz = rollout(env, ConstantPolicy(np.zeros(3)))
-    assert scored.leakage[1:].mean() <= ritz.leakage[1:].mean() * (1 + 1e-9)
+    ch = chart("planar3r", sampler3r.ritz_map)
+    found = plan("planar3r", ch, path, starts=1, probes=8)
+    assert found.leakage <= found.zero and np.all(np.abs(found.z) <= 1)
+    env = make_path_env("planar3r", path=path, ritz_map=ch.map(found.z), cycles=2)
+    scored = rollout(env, ConstantPolicy(np.zeros(3)))
+    assert scored.leakage[1:].mean() == pytest.approx(found.leakage, rel=0.05)
     assert np.linalg.norm(scored.q[-1] - scored.q[0]) < 1e-4  # still repeatable
+
+
+def test_the_planner_is_within_a_percent_of_a_dense_search_in_its_box(sampler3r):
+    """On the 3R the chart has k = 2 dimensions: a 41 x 41 grid of the surrogate is the
+    independent check of the planner's optimum."""
+    ch = chart("planar3r", sampler3r.ritz_map)
+    for path in sampler3r.sample(np.random.default_rng(11), 2):
+        found = plan("planar3r", ch, path, measure=False)
+        g = np.linspace(-1, 1, 41)
+        grid = np.stack(np.meshgrid(g, g), -1).reshape(-1, 2)
+        dense = surrogate(sampler3r.robot, ch, path, 0.05)(grid)
+        assert found.surrogate <= np.min(dense) * 1.01
+
+
+def test_the_chart_removes_exactly_the_directions_that_leave_the_inverse_unchanged():
+    from ikgym.benchmarks.rl.generalize import base_map
+    from ikgym.fitting import AugmentingMap
+
+    rng = np.random.default_rng(0)
+    for robot in ("planar3r", "puma560"):
+        ritz = base_map(robot, "linear")
+        ch = chart(robot, ritz)
+        p, s = ritz.coefficients.shape
+        assert ch.k == p * s - s * s
+        np.testing.assert_allclose(ch.B.T @ ch.B, np.eye(ch.k), atol=1e-12)
+        np.testing.assert_allclose(ch.B.T @ ritz.coefficients.ravel(), 0, atol=1e-12)
+        r = PathSampler(robot).robot
+        q = rng.uniform(0.3, 1.2, (4, r.n))
+        J = r.jacobian(q)
+        scaled = AugmentingMap(ritz.basis, 3.7 * ritz.coefficients)
+        np.testing.assert_allclose(ritz.inverse(J, q), scaled.inverse(J, q), atol=1e-10)
+        z = rng.uniform(-1, 1, ch.k)
+        env = make_path_env(robot, ritz_map=ritz, residual_mode="episode",
+                            residual_scale=ch.env_scale(), cycles=1)
+        wrapped = ChartAction(env, ch)
+        a = wrapped.action(z)
+        assert np.all(np.abs(a) <= 1 + 1e-6)
+        np.testing.assert_allclose(env.unwrapped.inverse.coefficients(a), ch.coefficients(z),
+                                   atol=1e-6)
+
+
+def test_the_figure_eight_is_closed_and_its_rate_is_the_derivative():
+    path = ClosedPath("eight", (0.7, 0.8, 0.6), ((1.0, 1.5), (0.2, 0.1), (-0.1, 0.3)))
+    np.testing.assert_allclose(path.point(0.0), path.point(1.0), atol=1e-12)
+    ref = path.reference(2, 6.0)
+    for t in (0.7, 2.9, 7.3):
+        h = 1e-6
+        rate = (ref(t + h)[0] - ref(t - h)[0]) / (2 * h)
+        np.testing.assert_allclose(ref(t)[1], rate, atol=1e-6)
+
+
+def test_model_level_test_sets_favour_no_map(sampler3r):
+    """The model-filtered set keeps paths the linear Ritz map cannot follow."""
+    model = PathSampler("planar3r").sample(np.random.default_rng(0), 24)
+    assert PathSampler("planar3r").check(model).ok.all()
+    by_map = follow(sampler3r.robot, sampler3r.ritz_map, model, sampler3r.region)
+    assert not by_map.ok.all()
 
 
 def test_the_fit_over_paths_minimises_the_functional_on_its_nodes(sampler3r):
@@ -132,46 +193,47 @@ def test_the_fit_over_paths_minimises_the_functional_on_its_nodes(sampler3r):
     assert info["paths"] == 16 and info["nodes"] == 16 * 48
 
 
-def test_oracle_fraction_and_interval_arithmetic():
-    assert oracle_fraction(3.0, ritz=5.0, oracle=1.0) == 0.5
-    assert oracle_fraction(1.0, 5.0, 1.0) == 1.0 and oracle_fraction(7.0, 5.0, 1.0) == -0.5
-    assert oracle_fraction(1.0, 5.0, 5.0) is None
-    mean, half = interval([1.0, 2.0, 3.0])
-    assert mean == 2.0 and half == pytest.approx(4.302653 / np.sqrt(3), rel=1e-6)
-    assert interval([2.0]) == (2.0, None)
+def test_the_hierarchical_bootstrap_covers_the_mean_and_pairs_the_paths():
+    rng = np.random.default_rng(0)
+    index = path_replicates(40)
+    base = rng.lognormal(0, 1, 40)
+    seeds = base + rng.normal(0, 0.1, (5, 40))
+    mean, lo, hi = statistics.interval(seeds, index)
+    assert lo < mean < hi and mean == pytest.approx(seeds.mean())
+    better = seeds - 0.05  # uniformly better on every path: paired, the difference is sure
+    test = statistics.paired(better, seeds, index)
+    assert test["hi"] < 0 and test["p_bootstrap"] < 0.01 and test["better_paths"] == 40
+    same = statistics.paired(seeds, seeds, index)
+    assert same["difference"] == 0 and same["p_bootstrap"] == 1.0
 
 
-def test_summary_rows_aggregate_agents_over_seeds():
-    from ikgym.benchmarks.rl.generalize import PathAgent
-    from ikgym.benchmarks.rl.heldout import HeldoutMethod
+def test_summary_rows_guard_every_method_alike():
+    def unit(L, d=0.0, closure=1e-9, margin=0.5, singular=False):
+        return {"leakage": L, "drift_K": d, "closure_1": closure, "margin": margin,
+                "singular": singular, "leaves_box": False, "z": None}
 
-    def unit(L, d=0.0, singular=None):
-        return {"leakage": L, "drift_K": d, "singular": singular}
-
-    card = json.dumps({"decisions": 10, "wall_time_s": 1.0})
-    agents = [HeldoutMethod(f"ppo-linear-s{s}", kind="agent",
-                            agent=PathAgent(f"ppo-linear-s{s}", "ppo-linear", "", card))
-              for s in (0, 1)]
-    methods = [HeldoutMethod("ej-ritz"), HeldoutMethod("oracle", kind="oracle"), *agents]
-    per_path = {"ej-ritz": [unit(4.0), unit(6.0)], "oracle": [unit(1.0), unit(1.0)],
-                "ppo-linear-s0": [unit(3.0), unit(3.0)],
-                "ppo-linear-s1": [unit(1.0), unit(3.0, singular="x")]}
-    rows = {r["method"]: r for r in summarise(per_path, methods)}
-    assert rows["ppo-linear-s0"]["oracle_fraction"] == 0.5
-    assert rows["ppo-linear-s1"]["oracle_fraction"] == 0.75
-    group = rows["ppo-linear"]
-    assert group["seeds"] == 2 and group["oracle_fraction"] == 0.625
-    assert group["failures"] == 1
-    assert group["oracle_fraction_ci95"] == pytest.approx(12.7062 * 0.125, rel=1e-4)
+    methods = [HeldoutMethod("ej-ritz"), HeldoutMethod("planner", "planner"),
+               HeldoutMethod("dc", inverse="dc")]
+    per_path = {"ej-ritz": [unit(4.0), unit(6.0)], "planner": [unit(1.0), unit(2.0)],
+                "dc": [unit(0.0, 0.1, 0.05, None), unit(0.0, 0.1, 0.05, None)]}
+    rows = {r["method"]: r for r in summarise(per_path, methods, path_replicates(2))}
+    assert rows["planner"]["planner_fraction"] == 1 and rows["ej-ritz"]["planner_fraction"] == 0
+    assert rows["dc"]["failure_rate"] == 1 and rows["dc"]["heldout_leakage"] == 0
+    guarded_dc = rows["dc+guard"]  # dc does not close: the guard runs ej-ritz on both paths
+    assert guarded_dc["fell_back"] == 1 and guarded_dc["heldout_leakage"] == 5.0
+    assert rows["planner+guard"]["heldout_leakage"] == 1.5
+    assert rows["planner"]["gain_median"] == 1.0
+    assert rows["planner"]["vs_ritz"]["difference"] == -3.5
 
 
-def test_the_oracles_surrogate_is_the_envs_leakage(sampler3r):
+def test_the_planners_surrogate_is_the_envs_leakage(sampler3r):
     """The Newton continuation's mean leakage equals the RK4 env's along the same cycle."""
     path = sampler3r.sample(np.random.default_rng(6), 1)[0]
     env = PathCycleEnv("planar3r", path=path, cycles=1, residual_mode="episode",
                        residual_scale=0.3)
     actions = np.array([[0.0, 0.0, 0.0], [0.5, -0.5, -0.3]])
-    fast = quasi_static_leakage(env.robot, env.inverse.map, path, actions, 0.3)
+    c = env.inverse.coefficients(actions)
+    fast = quasi_static_leakage(env.robot, env.inverse.map, path, c)
     np.testing.assert_allclose(fast, [cycle_leakage(env, a) for a in actions], rtol=1e-5)
 
 
@@ -201,23 +263,37 @@ def test_the_blend_is_a_right_inverse_whose_leakage_is_alpha_squared(sampler3r):
         np.testing.assert_allclose(blended.q, plain.q, atol=1e-10)
 
 
-def test_ikgym_heldout_scores_and_refuses_another_robots_test_set(tmp_path, capsys):
+def test_ikgym_heldout_scores_reuses_and_refuses_another_robots_test_set(tmp_path, capsys,
+                                                                         monkeypatch):
     from ikgym.benchmarks.cli import main
+    from ikgym.benchmarks.rl import heldout as H
 
+    monkeypatch.setattr(H, "LABEL_PATHS", 3)
     args = ["heldout", "--robot", "planar3r", "--paths", "2", "--cycles", "1", "--methods",
-            "dc", "--agents", str(tmp_path / "none"), "--out", str(tmp_path)]
+            "dc", "--agents", str(tmp_path / "none"), "--out", str(tmp_path), "--workers", "1"]
     assert main(args) == 0
     data = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
-    rows = {r["method"]: r for r in data["rows"]}
-    assert set(rows) == {"ej-ritz", "oracle", "dc"}
-    assert rows["oracle"]["oracle_fraction"] == 1.0 and rows["ej-ritz"]["oracle_fraction"] == 0
-    assert rows["oracle"]["heldout_leakage"] <= rows["ej-ritz"]["heldout_leakage"]
-    assert rows["dc"]["heldout_leakage"] < 1e-20 and rows["dc"]["unclosed"] == 2
+    rows = {r["method"]: r for r in data["sets"]["model"]["rows"]}
+    assert {"ej-ritz", "planner", "dc", "dc+guard", "planner+guard"} <= set(rows)
+    assert rows["planner"]["planner_fraction"] == 1.0 and rows["ej-ritz"]["planner_fraction"] == 0
+    assert rows["planner"]["heldout_leakage"] <= rows["ej-ritz"]["heldout_leakage"]
+    assert rows["dc"]["heldout_leakage"] < 1e-20 and rows["dc"]["failure_rate"] == 1
+    assert rows["dc+guard"]["fell_back"] == 1
     assert len(load_paths(tmp_path / "heldout_paths_planar3r.json", "planar3r")) == 2
+    assert len(load_paths(tmp_path / "heldout_paths_planar3r_shifted.json", "planar3r")) == 2
     assert main(args) == 0  # a rerun reuses every unit and gives the same table
     again = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
-    assert again["meta"]["units_computed"] == 0 and again["meta"]["units_reused"] == 6
-    assert again["rows"] == data["rows"]
+    assert again["meta"]["units_computed"] == 0
+    assert again["sets"]["model"]["rows"] == data["sets"]["model"]["rows"]
+    # a forged cache entry (negative leakage) is not published: it is recomputed
+    text = (tmp_path / "heldout.json").read_text()
+    forged = json.loads(text)
+    forged["planar3r"]["sets"]["model"]["per_path"]["dc"][0]["leakage"] = -1e9
+    (tmp_path / "heldout.json").write_text(json.dumps(forged))
+    assert main(args) == 0
+    third = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
+    assert third["meta"]["units_computed"] == 1 and third["meta"]["cache_rejected"] == 1
+    assert third["sets"]["model"]["rows"] == data["sets"]["model"]["rows"]
     before = (tmp_path / "heldout.json").read_bytes()
     code = main([*args[:2], "puma560", *args[3:], "--test-set",
                  str(tmp_path / "heldout_paths_planar3r.json")])
@@ -225,47 +301,50 @@ def test_ikgym_heldout_scores_and_refuses_another_robots_test_set(tmp_path, caps
     assert (tmp_path / "heldout.json").read_bytes() == before  # nothing written over it
 
 
-def test_the_guard_falls_back_to_the_ritz_map_where_the_chosen_map_cannot_follow(sampler3r):
-    from ikgym.benchmarks.rl.heldout import guarded
+def test_the_guard_refuses_a_map_at_its_extended_singularity(sampler3r):
+    from ikgym.benchmarks.rl.heldout import GUARD_MARGIN, extended_margin, guard_passes
+    from ikgym.fitting import AugmentingMap
 
     path = sampler3r.sample(np.random.default_rng(5), 1)[0]
     ritz = sampler3r.ritz_map
-    env = make_path_env("planar3r", path=path, ritz_map=ritz, cycles=1, residual_scale=0.3)
-    zero = ConstantPolicy(np.zeros(3))
-    assert guarded(env, zero, ritz, path) == (zero, False)  # the Ritz map follows every path
-    # a residual that puts c = c* + 0.3 a in the row space of J(q0): [J; Dh] singular at q0
-    J = sampler3r.robot.jacobian(np.array(path.q0))
+    q0 = np.array(path.q0)
+    assert extended_margin(sampler3r.robot, ritz, q0[None]) > GUARD_MARGIN
+    # c in the row space of J(q0): [J; Dh] is singular at q0, whatever the scale of c
+    J = sampler3r.robot.jacobian(q0)
+    c = ritz.coefficients.ravel()
     null = np.linalg.svd(J)[2][-1]
-    a = -(null @ ritz.coefficients.ravel()) * null / 0.3
-    assert np.abs(a).max() <= 1
-    policy, fell_back = guarded(env, ConstantPolicy(a), ritz, path)
-    assert fell_back and np.all(policy.predict(None)[0] == 0)
+    for scale in (1e-3, 1.0, 1e3):
+        singular = AugmentingMap(ritz.basis, scale * (c - (null @ c) * null))
+        assert extended_margin(sampler3r.robot, singular, q0[None]) < 1e-9
+    unit = {"closure_1": 1e-9, "margin": 1e-12}
+    assert not guard_passes(unit) and guard_passes({**unit, "margin": 0.5})
+    assert not guard_passes({"closure_1": 1e-3, "margin": 0.5})
 
 
-def test_bench_heldout_adds_the_columns_and_the_path_only_methods(tmp_path):
+def test_bench_heldout_adds_the_columns_and_the_path_only_methods(tmp_path, monkeypatch):
     from ikgym.benchmarks.bench import bench
     from ikgym.benchmarks.leaderboard import HELDOUT_COLUMNS
+    from ikgym.benchmarks.rl import heldout as H
 
+    monkeypatch.setattr(H, "LABEL_PATHS", 3)
     rows, meta = bench("planar3r", ["pinv", "ej-ritz"], quick=True, out=tmp_path, workers=1,
                        cycles=1, progress=False, heldout=2, paths_dir=tmp_path / "none")
     by = {r["method"]: r for r in rows}
     held = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
-    scored = {r["method"]: r for r in held["rows"]}
+    scored = {r["method"]: r for r in held["sets"]["model"]["rows"]}
     for name in ("pinv", "ej-ritz"):  # leaderboard rows carry the held-out scores
         assert by[name]["mode"] == "-" and by[name]["leakage_mean"] > 0
         for c in HELDOUT_COLUMNS:
             assert by[name][c] == scored[name][c]
-    assert by["ej-ritz"]["oracle_fraction"] == 0
+    assert by["ej-ritz"]["planner_fraction"] == 0
     # methods that exist only on closed paths are rows of their own, outside the ranking
-    assert by["oracle"]["mode"] == "paths" and by["oracle"]["oracle_fraction"] == 1
-    assert by["oracle"]["pareto"] is None and "leakage_mean" not in by["oracle"]
-    assert {"dc", "ej-ritz-paths", "blend-0.5"} <= set(by)
+    assert by["planner"]["mode"] == "paths" and by["planner"]["planner_fraction"] == 1
+    assert by["planner"]["pareto"] is None and "leakage_mean" not in by["planner"]
+    assert {"dc", "ej-ritz-paths", "blend-0.5", "amortized-knn", "pinv+guard"} <= set(by)
     assert meta["heldout"]["planar3r"]["paths"] == 2
     text = (tmp_path / "leaderboard.md").read_text()
-    assert "held-out closed paths (2 paths)" in text and "| oracle | paths |" in text
+    assert "held-out closed paths (2 paths)" in text and "| planner | paths |" in text
     assert "heldout_leakage" in (tmp_path / "leaderboard.csv").read_text().splitlines()[0]
-    with pytest.raises(ValueError, match="--heldout scores closed paths"):
-        bench("panda", quick=True, out=tmp_path / "p", heldout=2)
     with pytest.raises(ValueError, match="heldout"):
         bench("planar3r", quick=True, out=tmp_path / "p", heldout=10**6)
 

@@ -50,10 +50,11 @@ def fit_model(name: str, X: np.ndarray, Z: np.ndarray, seed: int = 0):
     from sklearn.pipeline import make_pipeline
     from sklearn.preprocessing import StandardScaler
 
-    model = {"knn": lambda: KNeighborsRegressor(n_neighbors=min(5, len(X)), weights="distance"),
+    model = {"knn": lambda: KNeighborsRegressor(min(5, len(X)), weights="distance"),
              "ridge": lambda: RidgeCV(alphas=np.logspace(-3, 3, 13)),
-             "mlp": lambda: MLPRegressor(hidden_layer_sizes=(64, 64), max_iter=3000, random_state=seed,
-                                         early_stopping=len(X) >= 20)}[name]()
+             "mlp": lambda: MLPRegressor(hidden_layer_sizes=(64, 64), max_iter=3000,
+                                         random_state=seed, early_stopping=len(X) >= 20),
+             }[name]()
     return make_pipeline(StandardScaler(), model).fit(X, Z)
 
 

@@ -295,7 +295,8 @@ def check_policy_kwargs(kw) -> dict:
                          f"{', '.join(sorted(map(str, unknown)))} (allowed: net_arch, "
                          f"log_std_init)")
     arch = kw.get("net_arch", [64, 64])
-    lists = list(arch.values()) if isinstance(arch, dict) and set(arch) <= {"pi", "vf", "qf"}         else [arch]
+    named = isinstance(arch, dict) and set(arch) <= {"pi", "vf", "qf"}
+    lists = list(arch.values()) if named else [arch]
     for layers in lists:
         if (not isinstance(layers, list) or len(layers) > MAX_LAYERS or not all(
                 isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH

@@ -345,8 +345,11 @@ def parse_path(robot: Manipulator, sampler: PathSampler, given) -> ClosedPath:
 
     Without ``q0`` the start configuration is solved for: the robot is redundant, so many q in
     the region have k(q) = the start point, and each gives another joint path (the level set
-    h(q) = h(q0)); the first one from which the extended Jacobian follows the path is taken.
+    h(q) = h(q0)); the first one that passes ``sampler``'s checks
+    (:meth:`PathSampler.check`) is taken.
     """
+    region = sampler.region
+    assert region is not None  # __post_init__ set it
     if isinstance(given, ClosedPath):
         starts = [given]
     else:
