@@ -1,0 +1,95 @@
+"""Publish a study's result files to ``docs/results/`` with a manifest.
+
+``python -m ikgym.benchmarks.studies.publish --run results/study --command "ikgym ..."``
+copies ``heldout.json``, the test sets, every ``leaderboard-<robot>.json`` and the path agents'
+cards (not their weights: those are listed with their SHA-256 and the command that trains them)
+from ``--run`` into ``--to`` and writes ``manifest.json`` last: the commit, the commands,
+package versions, the machine and the wall times the files record.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import subprocess
+from datetime import datetime, timezone
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+from ...fitting.files import write_atomic
+
+PACKAGES = ("ikgym", "numpy", "scipy", "gymnasium", "stable-baselines3", "torch",
+            "scikit-learn", "numba")
+
+
+def versions() -> dict:
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for pkg in PACKAGES:
+        try:
+            out[pkg] = version(pkg)
+        except PackageNotFoundError:
+            out[pkg] = None
+    return out
+
+
+def commit() -> str | None:
+    try:
+        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
+                              timeout=10, check=True).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+
+
+def publish(run: Path, to: Path, commands: list[str]) -> dict:
+    to.mkdir(parents=True, exist_ok=True)
+    copied, walls = [], {}
+    for f in sorted([*run.glob("heldout*.json"), *run.glob("leaderboard-*.json")]):
+        shutil.copyfile(f, to / f.name)
+        copied.append(f.name)
+    held = json.loads((run / "heldout.json").read_text()) if (run / "heldout.json").exists() \
+        else {}
+    for robot, data in held.items():
+        if isinstance(data, dict) and "meta" in data:
+            walls[f"heldout/{robot}"] = data["meta"]["seconds"]
+    for f in run.glob("leaderboard-*.json"):
+        walls[f.stem] = json.loads(f.read_text())["meta"]["seconds"]
+    agents = {}
+    for card in sorted((run / "paths").glob("*/card.json")):
+        data = json.loads(card.read_text())
+        name = card.parent.name
+        (to / "agents").mkdir(exist_ok=True)
+        shutil.copyfile(card, to / "agents" / f"{name}.json")
+        agents[name] = {"weights_sha256": data["weights_sha256"],
+                        "wall_time_s": data["wall_time_s"], "decisions": data["decisions"],
+                        "train": f"ikgym train-paths --robot {data['robot']} --algo "
+                                 f"{data['algo']} --basis {data['basis']} --seeds "
+                                 f"{data['seed']} --decisions {data['decisions']}"}
+    manifest = {"commit": commit(), "commands": commands, "files": copied, "agents": agents,
+                "agent_weights": "not tracked (regenerate with each agent's train command; "
+                                 "the hash is that of policy.safetensors)",
+                "versions": versions(),
+                "machine": {"platform": platform.platform(), "processor": platform.machine(),
+                            "cpus": os.cpu_count()},
+                "wall_seconds": walls,
+                "written": datetime.now(timezone.utc).isoformat(timespec="seconds")}
+    write_atomic(to / "manifest.json", json.dumps(manifest, indent=1) + "\n")
+    return manifest
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--run", default="results/study")
+    p.add_argument("--to", default="docs/results")
+    p.add_argument("--command", action="append", default=[],
+                   help="a command that produced the files (repeat)")
+    args = p.parse_args(argv)
+    m = publish(Path(args.run), Path(args.to), args.command)
+    print(f"published {len(m['files'])} files and {len(m['agents'])} agent cards to {args.to}")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,64 @@
+"""``ikgym report``: the report blocks of Markdown files equal the published result files."""
+
+import json
+import shutil
+from pathlib import Path
+
+import pytest
+
+from ikgym.benchmarks.cli import main
+from ikgym.benchmarks.report import regenerate, report
+
+ROOT = Path(__file__).resolve().parents[1]
+FIXTURE = Path(__file__).parent / "fixtures" / "report_blocks.md"
+
+
+def results(folder: Path, leakage: float = 1.5) -> Path:
+    row = {"method": "ej-ritz", "seeds": None, "heldout_leakage": leakage, "ci95": [1.0, 2.0],
+           "failure_rate": 0.0, "vs_ritz": {"difference": 0.0, "p_bootstrap": 1.0}}
+    held = {"schema": "ikgym.heldout/2", "planar3r": {
+        "meta": {"cycles": 3, "label_paths": {"paths": 4, "seconds": 2.0}},
+        "sets": {"model": {"paths": 2, "families": {"triangle": 1, "ellipse": 1},
+                           "costs": {"planner": {"seconds_per_path": 3.0,
+                                                 "evaluations_per_path": 400.0,
+                                                 "on_box": 0.25},
+                                     "amortized-knn": {"train_seconds": 0.01,
+                                                       "infer_seconds_per_path": 1e-4}},
+                           "rows": [row]}}}}
+    folder.mkdir(exist_ok=True)
+    (folder / "heldout.json").write_text(json.dumps(held))
+    (folder / "speed.json").write_text(json.dumps({"columns": ["env", "steps_per_s"],
+                                                   "rows": [{"env": "3R", "steps_per_s": 1e4}]}))
+    return folder
+
+
+def test_report_regenerates_blocks_and_check_finds_a_difference(tmp_path):
+    page = tmp_path / "page.md"
+    shutil.copyfile(FIXTURE, page)
+    res = results(tmp_path / "res")
+    assert report(tmp_path, res, check=True, files=[page]) == [str(page)]  # "stale" differs
+    assert report(tmp_path, res, files=[page]) == [str(page)]
+    text = page.read_text()
+    assert "| ej-ritz | - | 1.5 | [1, 2] |" in text and "stale" not in text
+    assert "Prose stays as it is." in text and "| 3R | 1e+04 |" in text
+    assert main(["report", "--root", str(tmp_path), "--results", str(res), "--check",
+                 str(page)]) == 0
+    results(res, leakage=2.5)  # the files change: the page no longer equals them
+    assert main(["report", "--root", str(tmp_path), "--results", str(res), "--check",
+                 str(page)]) == 1
+
+
+def test_unknown_unclosed_or_unbacked_blocks_are_errors(tmp_path):
+    res = results(tmp_path / "res")
+    with pytest.raises(ValueError, match="unknown report block 'tables'"):
+        regenerate("<!-- report:tables -->\n<!-- /report:tables -->\n", res)
+    with pytest.raises(ValueError, match="not closed"):
+        regenerate("<!-- report:speed -->\n", res)
+    with pytest.raises(ValueError, match="no results for puma560"):
+        regenerate("<!-- report:heldout-puma560 -->\n<!-- /report:heldout-puma560 -->\n", res)
+    assert regenerate("no blocks here\n", res) == "no blocks here\n"
+
+
+def test_the_repositorys_pages_equal_the_published_results():
+    """README.md and docs/**/*.md against docs/results/ (what ``ikgym report --check`` does)."""
+    assert report(ROOT, check=True) == []
