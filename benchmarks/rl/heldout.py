@@ -182,7 +182,7 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int,
     basis = card.get("basis")
     extra: dict = {}
     z = None
-    policy = None
+    policy: ConstantPolicy | None = None
     if method.kind == "blend" or basis == "blend":
         env = make_env(robot, p, ritz, cycles, **blend_kwargs())
         if method.alpha is not None:
@@ -209,12 +209,13 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int,
         if z is not None and method.kind != "agent":
             run_map = _chart(method, robot).map(z)
         env = make_env(robot, p, run_map, cycles, inverse=method.inverse)
-    if policy is None and method.kind == "agent" and basis in ("blend", "step"):
-        policy = AgentPathPolicy(load_policy(method.agent.folder, method.agent.card_text))
-    if policy is None:
-        policy = ConstantPolicy(np.zeros(env.action_space.shape))
+    run: ConstantPolicy | AgentPathPolicy
+    if method.agent is not None and basis in ("blend", "step"):
+        run = AgentPathPolicy(load_policy(method.agent.folder, method.agent.card_text))
+    else:
+        run = policy or ConstantPolicy(np.zeros(env.action_space.shape))
     t0 = time.perf_counter()
-    trace = rollout(env, policy)
+    trace = rollout(env, run)
     inner = env.unwrapped
     steps = int(round(inner.period / inner.dt))
     margin = None
@@ -321,11 +322,13 @@ def read_results(out: Path) -> dict:
 def cached_units(results: dict, robot: str) -> tuple[dict, dict, int]:
     """({key: unit}, {key: label}, rejected): the cached results of ``robot`` that pass
     :func:`check_unit` (the others are recomputed)."""
-    units, labels, rejected = {}, {}, 0
+    units: dict = {}
+    labels: dict = {}
+    rejected = 0
     mine = results.get(robot)
     if not isinstance(mine, dict):
         return units, labels, 0
-    sets = mine.get("sets") if isinstance(mine.get("sets"), dict) else {}
+    sets = mine["sets"] if isinstance(mine.get("sets"), dict) else {}
     for data in sets.values():
         per_path = data.get("per_path") if isinstance(data, dict) else None
         for lst in (per_path.values() if isinstance(per_path, dict) else []):
@@ -355,7 +358,7 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
     assert linear is not None and poly is not None
     box = fitting_box(robot)
     train = PathSampler(r, linear, box).sample(np.random.default_rng(FIT_SEED), FIT_PATHS)
-    fits = {"seed": FIT_SEED}
+    fits: dict = {"seed": FIT_SEED}
     for name, start, basis, degree in (("ej-ritz-paths", linear, "linear", 1),
                                        ("ej-ritz-paths-poly2", poly, "polynomial", 2)):
         try:
@@ -533,7 +536,8 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
         Z = np.array([u["z"] for u in labels])
         label_seconds = float(sum(u["seconds"] for u in labels))
         chart = _chart(planner, robot)
-        out_sets = {}
+        out_sets: dict[str, dict] = {}
+        rows_of: dict[str, list[dict]] = {}
         for set_name, (paths, file) in sets.items():
             am = amortize(r, chart, train, Z, paths)
             chosen = list(base)
@@ -568,13 +572,14 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                 "seconds_per_path": float(np.mean([u["planner_seconds"] for u in plans])),
                 "evaluations_per_path": float(np.mean([u["evaluations"] for u in plans])),
                 "on_box": float(np.mean([u["on_box"] for u in plans]))}
+            rows_of[set_name] = rows
             out_sets[set_name] = {
                 "paths": len(paths), "test_set": str(file),
                 "test_set_sha256": hashlib.sha256(Path(file).read_bytes()).hexdigest(),
                 "families": {f: sum(p.family == f for p in paths) for f in FAMILIES},
                 "rows": rows, "costs": costs, "per_path": per_path}
         workers = runner.workers
-    meta = {"robot": robot, "paths": count, "cycles": cycles, "protocol": PROTOCOL,
+    meta: dict = {"robot": robot, "paths": count, "cycles": cycles, "protocol": PROTOCOL,
             "guard_margin": GUARD_MARGIN, "closure": CLOSURE, "kappa": planner.kappa,
             "chart_dimensions": chart.k, "fit_tol": FIT_TOL, "distribution_fits": fits,
             "label_paths": {"seed": LABEL_SEED, "paths": LABEL_PATHS,
@@ -586,7 +591,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
     previous["schema"] = PROTOCOL
     previous[robot] = {"meta": meta, "sets": out_sets,
                        "labels": {"units": labels, "seed": LABEL_SEED}}
-    return out_sets["model"]["rows"], meta, previous
+    return rows_of["model"], meta, previous
 
 
 def files(results: dict) -> dict[str, str]:

@@ -190,8 +190,8 @@ def follow(robot: Manipulator, ritz_map: AugmentingMap | None, paths: list[Close
         for _ in range(newton):
             q = q - np.clip(newton_step(q, targets[k]), -0.3, 0.3)
         y, J = robot.forward(q), robot.jacobian(q)
-        F = y - targets[k] if h0 is None else np.concatenate([y - targets[k], ritz_map.h(q) - h0],
-                                                             -1)
+        F = y - targets[k] if ritz_map is None or h0 is None else np.concatenate(
+            [y - targets[k], ritz_map.h(q) - h0], -1)
         fail(~(np.linalg.norm(F, axis=-1) < 1e-8),
              "it is unreachable (no solution of k(q) = y nearby)" if h0 is None else
              "the extended Jacobian cannot follow it (no solution of k(q) = y, h(q) = h(q0) "

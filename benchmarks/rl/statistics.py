@@ -43,7 +43,8 @@ def interval(values, path_index: np.ndarray, seed: int = SEED) -> tuple[float, f
     """(mean, lo, hi): the mean over seeds and paths and its 95 % hierarchical-bootstrap
     percentile interval."""
     b = bootstrap_means(values, path_index, np.random.default_rng(seed + 1))
-    return float(_as_2d(values).mean()), *map(float, np.percentile(b, [2.5, 97.5]))
+    lo, hi = np.percentile(b, [2.5, 97.5])
+    return float(_as_2d(values).mean()), float(lo), float(hi)
 
 
 def paired(a, b, path_index: np.ndarray, seed: int = SEED) -> dict:

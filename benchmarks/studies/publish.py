@@ -1,10 +1,11 @@
 """Publish a study's result files to ``docs/results/`` with a manifest.
 
 ``python -m ikgym.benchmarks.studies.publish --run results/study --command "ikgym ..."``
-copies ``heldout.json``, the test sets, every ``leaderboard-<robot>.json`` and the path agents'
-cards (not their weights: those are listed with their SHA-256 and the command that trains them)
-from ``--run`` into ``--to`` and writes ``manifest.json`` last: the commit, the commands,
-package versions, the machine and the wall times the files record.
+copies the test sets, every ``leaderboard-<robot>.json`` and the path agents' cards (not their
+weights: those are listed with their SHA-256 and the command that trains them) from each
+``--run`` folder into ``--to``, merges their ``heldout.json`` files (one entry per robot) into
+one, and writes ``manifest.json`` last: the commit, the commands, package versions, the machine
+and the wall times the files record.
 """
 
 from __future__ import annotations
@@ -43,21 +44,27 @@ def commit() -> str | None:
         return None
 
 
-def publish(run: Path, to: Path, commands: list[str]) -> dict:
+def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
     to.mkdir(parents=True, exist_ok=True)
-    copied, walls = [], {}
-    for f in sorted([*run.glob("heldout*.json"), *run.glob("leaderboard-*.json")]):
-        shutil.copyfile(f, to / f.name)
-        copied.append(f.name)
-    held = json.loads((run / "heldout.json").read_text()) if (run / "heldout.json").exists() \
-        else {}
+    copied, walls, held = [], {}, {}
+    for run in runs:
+        for f in sorted([*run.glob("heldout_paths_*.json"), *run.glob("leaderboard-*.json")]):
+            shutil.copyfile(f, to / f.name)
+            copied.append(f.name)
+        if (run / "heldout.json").exists():
+            held.update(json.loads((run / "heldout.json").read_text()))
+        for f in run.glob("leaderboard-*.json"):
+            walls[f.stem] = json.loads(f.read_text())["meta"]["seconds"]
     for robot, data in held.items():
         if isinstance(data, dict) and "meta" in data:
             walls[f"heldout/{robot}"] = data["meta"]["seconds"]
-    for f in run.glob("leaderboard-*.json"):
-        walls[f.stem] = json.loads(f.read_text())["meta"]["seconds"]
+            data["meta"]["test_set"] = Path(data["meta"]["test_set"]).name
+            for s in data["sets"].values():
+                s["test_set"] = Path(s["test_set"]).name
+    write_atomic(to / "heldout.json", json.dumps(held, indent=1) + "\n")
+    copied.append("heldout.json")
     agents = {}
-    for card in sorted((run / "paths").glob("*/card.json")):
+    for card in sorted(c for run in runs for c in (run / "paths").glob("*/card.json")):
         data = json.loads(card.read_text())
         name = card.parent.name
         (to / "agents").mkdir(exist_ok=True)
@@ -81,12 +88,13 @@ def publish(run: Path, to: Path, commands: list[str]) -> dict:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--run", default="results/study")
+    p.add_argument("--run", action="append", help="a run folder (repeat; default "
+                   "results/study)")
     p.add_argument("--to", default="docs/results")
     p.add_argument("--command", action="append", default=[],
                    help="a command that produced the files (repeat)")
     args = p.parse_args(argv)
-    m = publish(Path(args.run), Path(args.to), args.command)
+    m = publish([Path(r) for r in args.run or ["results/study"]], Path(args.to), args.command)
     print(f"published {len(m['files'])} files and {len(m['agents'])} agent cards to {args.to}")
     return 0
 
