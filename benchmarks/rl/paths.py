@@ -1,6 +1,6 @@
 """A distribution of closed task paths in the fitted region, and a fixed held-out test set.
 
-Two families, both sampled from joint-space configurations mapped by k(q), so that every path
+Three families, all sampled from joint-space configurations mapped by k(q), so that every path
 starts at a configuration q0 with k(q0) on the path:
 
 * ``triangle``: corners k(q_A), k(q_B), k(q_C), with q_A uniform in the region (shrunk by
@@ -9,15 +9,19 @@ starts at a configuration q0 with k(q0) on the path:
 * ``ellipse``: y(theta) = y0 + U (cos theta - 1) + V sin theta, a smooth closed curve through
   y0 = k(q0), with U = J(q0) du, V = J(q0) dv for joint displacements du, dv uniform in
   (-spread / 2, spread / 2)^n; followed with a rest-to-rest time scaling theta = 2 pi s(t / T)
-  per cycle.
+  per cycle;
+* ``eight``: the figure-eight y0 + U sin theta + V sin theta cos theta, drawn like the ellipse;
+  no method is fitted or trained on it (the shifted held-out set's new family).
 
-A path is kept only if the Ritz map's extended Jacobian can follow it
-(:func:`follow`): the joint path {q : k(q) = y(sigma), h(q) = h(q0)} is continued by Newton's
-method along the path (batched over candidate paths), and must converge at every point, stay
-inside the region, keep J well conditioned (sigma_min / sigma_max of J >= ``rcond``), keep clear
-of the Ritz map's extended singularity (sigma_min of [J; Dh] >= ``ext_rcond``), move
-continuously (no branch switch) and close. A user-given path that fails any of these raises a
-ValueError that names the check.
+A path is kept if it passes :meth:`PathSampler.check`. By default (``criteria="model"``) the
+checks are the model's only (:func:`follow` without a map): a witness joint path of k(q) = y
+continued by minimum-norm Newton steps must converge at every point (reachable), stay inside
+the joint limits, keep J well conditioned and move continuously. With ``criteria="map"`` the
+Ritz map's extended Jacobian must follow it (the earlier definition): the joint path
+{q : k(q) = y(sigma), h(q) = h(q0)} must converge, stay inside the region, keep J well
+conditioned (sigma_min / sigma_max of J >= ``rcond``), keep clear of the extended singularity
+(sigma_min of [J; Dh] >= ``ext_rcond``), move continuously and close. A user-given path that
+fails raises a ValueError that names the check.
 
 The agent observes a path by :meth:`ClosedPath.features`: ``FEATURE_POINTS`` points equally
 spaced in the path parameter (a triangle's corners and edge midpoints), the same size for both
