@@ -96,6 +96,11 @@ def heldout_block(results: Path, robot: str) -> str:
                 f"per-path inference:", "",
                 *table(("model", "train_seconds", "infer_seconds_per_path"),
                        [{"model": k, **v} for k, v in am]), ""]
+    agents = [(k, v) for k, v in costs.items() if "env_steps" in v]
+    if agents:
+        out += ["RL agents' training:", "",
+                *table(("agent", "decisions", "env_steps", "wall_time_s"),
+                       [{"agent": k, **v} for k, v in agents]), ""]
     return "\n".join(out)
 
 

@@ -375,7 +375,9 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
 
 
 def agent_methods(agents_dir, robot: str) -> list[HeldoutMethod]:
-    return [HeldoutMethod(a.name, "agent", ritz=a.card["ritz_map"], agent=a)
+    return [HeldoutMethod(a.name, "agent", ritz=a.card["ritz_map"], agent=a,
+                          cost={k: a.card.get(k) for k in ("decisions", "env_steps",
+                                                           "wall_time_s")})
             for a in discover(agents_dir, robot)]
 
 
