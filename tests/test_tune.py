@@ -55,10 +55,9 @@ def test_a_path_agent_round_trips_through_safetensors(tmp_path):
     assert discover(tmp_path, "puma560") == []
     from ikgym.benchmarks.rl.heldout import agent_methods
 
-    plain, guard = agent_methods(tmp_path, "planar3r")  # episode mode: also guarded
-    assert (plain.name, plain.group, plain.guard) == ("sac-linear-s0", "sac-linear", False)
-    assert (guard.name, guard.group, guard.guard) == ("sac-linear+guard-s0", "sac-linear+guard",
-                                                      True)
+    (method,) = agent_methods(tmp_path, "planar3r")  # the guard is the protocol's, not a row
+    assert (method.name, method.group, method.kind) == ("sac-linear-s0", "sac-linear", "agent")
+    assert card["kappa"] == 4.0 and model.action_space.shape == (2,)  # the well-posed chart
     data = bytearray((folder / "policy.safetensors").read_bytes())
     data[-1] ^= 1
     (folder / "policy.safetensors").write_bytes(bytes(data))

@@ -503,9 +503,11 @@ def run_units(runner, jobs: list, progress: bool, desc: str) -> list:
 def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: int = CYCLES,
           executor: str = "local", workers: int | None = None, address: str | None = None,
           test_file=None, methods: list[str] | None = None, progress: bool = True,
-          results: dict | None = None) -> tuple[list[dict], dict, dict]:
+          results: dict | None = None, checkpoint=None) -> tuple[list[dict], dict, dict]:
     """Score every method on both test sets without writing results: (rows of the ``model``
-    set, meta, results); ``results`` (default :func:`read_results` of ``out``) updated."""
+    set, meta, results); ``results`` (default :func:`read_results` of ``out``) updated.
+    ``checkpoint(results)`` is called with what is computed so far (the labels, then each
+    finished set, marked ``"partial"``), so an interrupted run resumes from it."""
     if robot not in ROBOTS:
         raise ValueError(f"held-out paths exist for {', '.join(ROBOTS)}, not {robot!r}")
     count = positive_int(count, "paths", maximum=MAX_TEST_PATHS)
@@ -535,6 +537,11 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
         for i, u in zip(todo, new, strict=True):
             label_cache[keys[i]] = {**u, "key": keys[i]}
         labels = [label_cache[k] for k in keys]
+        previous["schema"] = PROTOCOL
+        partial: dict = {"meta": {"partial": True}, "sets": {},
+                         "labels": {"units": labels, "seed": LABEL_SEED}}
+        if checkpoint is not None:
+            checkpoint({**previous, robot: partial})
         Z = np.array([u["z"] for u in labels])
         label_seconds = float(sum(u["seconds"] for u in labels))
         chart = _chart(planner, robot)
@@ -580,6 +587,9 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                 "test_set_sha256": hashlib.sha256(Path(file).read_bytes()).hexdigest(),
                 "families": {f: sum(p.family == f for p in paths) for f in FAMILIES},
                 "rows": rows, "costs": costs, "per_path": per_path}
+            partial["sets"][set_name] = out_sets[set_name]
+            if checkpoint is not None:
+                checkpoint({**previous, robot: partial})
         workers = runner.workers
     meta: dict = {"robot": robot, "paths": count, "cycles": cycles, "protocol": PROTOCOL,
             "guard_margin": GUARD_MARGIN, "closure": CLOSURE, "kappa": planner.kappa,
@@ -610,9 +620,12 @@ def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
     """Score every method on the held-out paths; writes heldout.{json,md} to ``out`` (under the
     folder's lock)."""
     out = output_folder(out)
+    def save(results):
+        write_atomic(out / "heldout.json", json.dumps(results, indent=1) + "\n")
+
     with folder_lock(out, "ikgym heldout"):
         rows, meta, results = score(robot, agents_dir, out, count, cycles, executor, workers,
-                                    address, test_file, methods, progress)
+                                    address, test_file, methods, progress, checkpoint=save)
         for name, text in files(results).items():
             write_atomic(out / name, text)
     return rows, meta
