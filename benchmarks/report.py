@@ -79,20 +79,25 @@ def heldout_block(results: Path, robot: str) -> str:
         raise ValueError(f"{results / 'heldout.json'} has no results for {robot}; run "
                          f"ikgym bench --robot {robot} --heldout N")
     meta = data["meta"]
-    out = []
+    out = ["*Partial: the run was stopped after the sets below.*", ""] if meta.get("partial") \
+        else []
     for name, s in data["sets"].items():
         plan = s["costs"].get("planner", {})
         out += [f"**{name} test set**: {s['paths']} paths "
                 f"({', '.join(f'{k} {v}' for k, v in s['families'].items() if v)}), "
-                f"{meta['cycles']} cycles each. Planner: {_fmt(plan.get('seconds_per_path'))} s "
+                f"{meta.get('cycles', 3)} cycles each. Planner: "
+                f"{_fmt(plan.get('seconds_per_path'))} s "
                 f"and {_fmt(plan.get('evaluations_per_path'))} surrogate evaluations per path, "
                 f"optimum on the residual box for {_fmt(plan.get('on_box'))} of the paths.", "",
                 *table(HELDOUT_COLUMNS, s["rows"]), ""]
-    costs = data["sets"]["model"]["costs"]
+    costs = next(iter(data["sets"].values()))["costs"]
     am = [(k, v) for k, v in costs.items() if k.startswith("amortized-")]
     if am:
-        out += [f"Amortised models: planner labels of {meta['label_paths']['paths']} training "
-                f"paths took {_fmt(meta['label_paths']['seconds'])} s in all; training and "
+        labels = meta.get("label_paths") or {
+            "paths": len(data["labels"]["units"]),
+            "seconds": sum(u["seconds"] for u in data["labels"]["units"])}
+        out += [f"Amortised models: planner labels of {labels['paths']} training "
+                f"paths took {_fmt(labels['seconds'])} s in all; training and "
                 f"per-path inference:", "",
                 *table(("model", "train_seconds", "infer_seconds_per_path"),
                        [{"model": k, **v} for k, v in am]), ""]
