@@ -286,14 +286,17 @@ def _finite(x) -> bool:
 
 def check_policy_kwargs(kw) -> dict:
     """The only policy_kwargs a path agent may carry: net_arch (at most MAX_LAYERS layers of at
-    most MAX_WIDTH units, or SB3's dict of pi/vf/qf lists) and log_std_init."""
+    most MAX_WIDTH units, or SB3's dict of pi/vf/qf lists), log_std_init and use_sde (a bool;
+    SAC's cards record it)."""
     if not isinstance(kw, dict):
         raise ValueError("hyperparameters.policy_kwargs must be an object")
-    unknown = set(kw) - {"net_arch", "log_std_init"}
+    unknown = set(kw) - {"net_arch", "log_std_init", "use_sde"}
     if unknown:
         raise ValueError(f"hyperparameters.policy_kwargs: unknown keys "
                          f"{', '.join(sorted(map(str, unknown)))} (allowed: net_arch, "
-                         f"log_std_init)")
+                         f"log_std_init, use_sde)")
+    if not isinstance(kw.get("use_sde", False), bool):
+        raise ValueError("hyperparameters.policy_kwargs.use_sde must be true or false")
     arch = kw.get("net_arch", [64, 64])
     named = isinstance(arch, dict) and set(arch) <= {"pi", "vf", "qf"}
     lists = list(arch.values()) if named else [arch]
