@@ -74,7 +74,8 @@ def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
                         "train": f"ikgym train-paths --robot {data['robot']} --algo "
                                  f"{data['algo']} --basis {data['basis']} --seeds "
                                  f"{data['seed']} --decisions {data['decisions']}"}
-    manifest = {"commit": commit(), "commands": commands, "files": copied, "agents": agents,
+    manifest = {"commit": commit(), "commands": commands, "files": list(dict.fromkeys(copied)),
+                "agents": agents,
                 "agent_weights": "not tracked (regenerate with each agent's train command; "
                                  "the hash is that of policy.safetensors)",
                 "versions": versions(),
