@@ -228,6 +228,7 @@ def test_summary_rows_guard_every_method_alike():
 
 def test_the_planners_surrogate_is_the_envs_leakage(sampler3r):
     """The Newton continuation's mean leakage equals the RK4 env's along the same cycle."""
+    sampler3r.clear()  # the same path whatever the tests before drew
     path = sampler3r.sample(np.random.default_rng(6), 1)[0]
     env = PathCycleEnv("planar3r", path=path, cycles=1, residual_mode="episode",
                        residual_scale=0.3)
