@@ -146,8 +146,9 @@ def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, d
 
 @lru_cache(maxsize=8)
 def leakage_weight(robot: str) -> float:
-    """w_leakage such that the linear Ritz map's mean leakage over one cycle of the validation
-    paths costs :data:`LEAKAGE_RETURN` (delta is in different units on every robot)."""
+    """w_leakage such that the linear Ritz map's leakage over one cycle of the median validation
+    path costs :data:`LEAKAGE_RETURN` (delta is in different units on every robot; on the
+    model-filtered paths a few runs near an extended singularity would set the mean)."""
     from ..scenarios import rollout
     from .planner import ConstantPolicy
 
@@ -159,7 +160,7 @@ def leakage_weight(robot: str) -> float:
         env = make_path_env(robot, "ej", ritz_map=ritz, path=p, cycles=1, dt=TRAIN_DT)
         trace = rollout(env, ConstantPolicy(np.zeros(env.action_space.shape)))
         leak.append(float(np.mean(trace.leakage[1:])) * env.cycle_env.period)
-    return LEAKAGE_RETURN / float(np.mean(leak))
+    return LEAKAGE_RETURN / float(np.median(leak))  # median: the few blow-ups don't set it
 
 
 def path_hyperparameters(algo: str, robot: str, basis: str, overrides: dict | None = None):
