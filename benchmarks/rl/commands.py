@@ -63,12 +63,12 @@ def _train_paths(args) -> int:
 
 
 def _heldout(args) -> int:
-    from .heldout import heldout, markdown
+    from .heldout import heldout, table
 
     rows, meta = heldout(args.robot, args.agents, args.out, args.paths, args.cycles,
                          args.executor, args.workers, args.address, args.test_set,
                          args.methods.split(",") if args.methods else None)
-    print(markdown(args.robot, rows, meta))
+    print("\n".join(table(rows)))
     print(f"{meta['seconds']:.1f} s on {meta['workers']} {meta['executor']} workers; wrote "
           f"{args.out}/heldout.json and heldout.md (test set {meta['test_set']})")
     return 0
@@ -118,7 +118,7 @@ def add_commands(sub) -> None:
                    help="cycles per path (default 3, at most 100)")
     h.add_argument("--test-set", help="a test-set file (default <out>/heldout_paths_<robot>"
                    ".json, created on first use)")
-    h.add_argument("--methods", help="only these methods / agent groups (plus ej-ritz, oracle)")
+    h.add_argument("--methods", help="only these methods / agent groups (plus ej-ritz, planner)")
     executor_options(h)
     h.set_defaults(run=_heldout)
 
