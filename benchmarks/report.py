@@ -15,7 +15,12 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     ``heldout.json`` (``ikgym bench --heldout N`` / ``ikgym heldout``): both test sets' rows, the
     planner's compute, the amortised models' costs;
 ``speed``
-    ``speed.json``: ``{"columns": [...], "rows": [{column: value}, ...]}``, one table.
+    ``speed.json`` (``python -m ikgym.benchmarks.perf.env_speed --targets``): the single envs'
+    and the vector envs' steps/s against their references, or any
+    ``{"columns": [...], "rows": [{column: value}, ...]}`` as one table;
+``peers``
+    ``peers.json`` (``python -m ikgym.benchmarks.studies.peers_results``): mink and pink beside
+    pinv, dc and ej-ritz per robot, and the joint-limit study.
 
 ``--check`` writes nothing and exits 1 when a block differs from what the files give (the test
 suite runs it). A block whose name is not one of :data:`BLOCKS` is an error; a file without
@@ -32,12 +37,21 @@ from ..fitting.files import write_atomic
 from .rl.agents import read_bounded
 
 ROBOTS = ("planar3r", "puma560", "panda")
-BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS), "speed")
+BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS), "speed",
+          "peers")
 BLOCK = re.compile(r"<!-- report:(?P<name>[A-Za-z0-9_.-]+) -->\n(?P<body>.*?)"
                    r"<!-- /report:(?P=name) -->", re.S)
 OPEN = re.compile(r"<!-- report:([^ ]*) -->")
 MAX_BYTES = 1 << 28
 #: the held-out table's columns (heldout.json rows)
+#: the peers' tables' columns (peers.json rows, and its joint-limit study)
+PEERS_COLUMNS = ("method", "final_error", "time_to_1e-3", "leakage_mean", "repeatability_drift_1",
+                 "repeatability_drift_K", "cycle_tracking_max", "cycle_end_task_error",
+                 "cycle_limits_kept", "failed")
+LIMITS_COLUMNS = ("method", "cycles", "repeatability_drift_1", "repeatability_drift_K",
+                  "cycle_tracking_max", "limit_violation", "limits_kept", "failed")
+SINGLE_COLUMNS = ("env", "engine", "steps_per_s", "ratio", "target_ratio")
+VECTOR_COLUMNS = ("env", "num_envs", "engine", "steps_per_s", "ratio", "target_steps_per_s")
 HELDOUT_COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median",
                    "leakage_closed", "failure_rate", "heldout_drift_K", "planner_fraction",
                    "gain_median", "leaves_box", "fell_back", "vs_ritz", "pareto")
@@ -120,12 +134,40 @@ def leaderboard_block(results: Path, robot: str) -> str:
     return text[text.index(f"## {robot}"):].rstrip() + "\n"
 
 
+def _rows(data: dict, key: str, file: Path) -> list[dict]:
+    rows = data.get(key)
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        raise ValueError(f"{file} must hold a list of objects under {key!r}")
+    return rows
+
+
 def speed_block(results: Path) -> str:
     data = load(results, "speed.json")
+    if "single" in data:  # env_speed --targets: single envs, then vector envs
+        file = results / "speed.json"
+        return "\n".join([*table(SINGLE_COLUMNS, _rows(data, "single", file)), "",
+                          *table(VECTOR_COLUMNS, _rows(data, "vector", file))]) + "\n"
     columns, rows = data.get("columns"), data.get("rows")
     if not isinstance(columns, list) or not isinstance(rows, list):
         raise ValueError(f"{results / 'speed.json'} must hold columns and rows lists")
     return "\n".join(table(columns, rows)) + "\n"
+
+
+def peers_block(results: Path) -> str:
+    file = results / "peers.json"
+    data = load(results, "peers.json")
+    rows, bench = _rows(data, "rows", file), data.get("bench", {})
+    out: list[str] = []
+    for robot in dict.fromkeys(r.get("robot") for r in rows):
+        cycles = bench.get(robot, {}).get("cycles") if isinstance(bench, dict) else None
+        out += [f"**{robot}** (K = {_fmt(cycles)})", "",
+                *table(PEERS_COLUMNS, [r for r in rows if r.get("robot") == robot]), ""]
+    limits = data.get("limits")
+    if isinstance(limits, dict):
+        out += [f"**limits** ({limits.get('robot')}, {limits.get('joint')} limited to "
+                f"{_fmt(limits.get('limits'))} rad instead of {_fmt(limits.get('urdf_limits'))})",
+                "", *table(LIMITS_COLUMNS, _rows(limits, "rows", file))]
+    return "\n".join(out).rstrip() + "\n"
 
 
 def render(name: str, results: Path) -> str:
@@ -136,6 +178,8 @@ def render(name: str, results: Path) -> str:
         body = heldout_block(results, robot)
     elif kind == "leaderboard":
         body = leaderboard_block(results, robot)
+    elif name == "peers":
+        body = peers_block(results)
     else:
         body = speed_block(results)
     return body if body.endswith("\n") else body + "\n"

@@ -2,7 +2,7 @@
 once with mink's usual posture task, once with the Ritz map as an AugmentingMapTask held as an
 equality constraint. It prints how far each ends from where it started (the null-space drift).
 
-Needs the peers extra: pip install 'ikgym[peers]'. Run: python examples/repeatable_ik_panda.py
+Needs the peers extra: pip install -e '.[peers]'. Run: python examples/repeatable_ik_panda.py
 """
 
 from __future__ import annotations

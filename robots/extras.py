@@ -34,5 +34,6 @@ def require_extra(extra: str, *modules: str):
         except ImportError as err:
             raise MissingExtra(
                 f"this needs the {extra} extra ({EXTRAS.get(extra, extra)}), which is not "
-                f"installed ({name}: {err.msg}); pip install 'ikgym[{extra}]'") from None
+                f"installed ({name}: {err.msg}); in a checkout: "
+                f"pip install -e '.[{extra}]'") from None
     return loaded[0] if loaded else None

@@ -24,7 +24,8 @@ def shipped_urdf(relative: str) -> Path:
         dist = metadata.distribution(DISTRIBUTION)
     except metadata.PackageNotFoundError:
         raise MissingExtra(f"this needs the robots extra ({EXTRAS['robots']}), which is not "
-                           f"installed ({DISTRIBUTION}); pip install 'ikgym[robots]'") from None
+                           f"installed ({DISTRIBUTION}); in a checkout: "
+                           "pip install -e '.[robots]'") from None
     suffix = f"example-robot-data/robots/{relative}"
     for f in dist.files or ():
         if str(f).endswith(suffix):

@@ -252,7 +252,7 @@ def test_train_without_the_rl_extra_says_how_to_install(monkeypatch, tmp_path, c
     monkeypatch.setitem(sys.modules, "stable_baselines3", None)  # import now raises ImportError
     assert main(["train", "--out", str(tmp_path), "--timesteps", "10"]) == 2
     err = capsys.readouterr().err
-    assert "pip install 'ikgym[rl]'" in err and "rl extra" in err
+    assert "pip install -e '.[rl]'" in err and "rl extra" in err
     assert list(tmp_path.iterdir()) == []
 
 
