@@ -18,6 +18,9 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     ``speed.json`` (``python -m ikgym.benchmarks.perf.env_speed --targets``): the single envs'
     and the vector envs' steps/s against their references, or any
     ``{"columns": [...], "rows": [{column: value}, ...]}`` as one table;
+``soak``
+    ``soak.json`` (``python -m ikgym.benchmarks.perf.soak``): one long episode per env id, its
+    steps, episodes, non-finite values and resident memory;
 ``peers``
     ``peers.json`` (``python -m ikgym.benchmarks.studies.peers_results``): mink and pink beside
     pinv, dc and ej-ritz per robot, and the joint-limit study.
@@ -38,7 +41,7 @@ from .rl.agents import read_bounded
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS), "speed",
-          "peers")
+          "peers", "soak")
 BLOCK = re.compile(r"<!-- report:(?P<name>[A-Za-z0-9_.-]+) -->\n(?P<body>.*?)"
                    r"<!-- /report:(?P=name) -->", re.S)
 OPEN = re.compile(r"<!-- report:([^ ]*) -->")
@@ -52,6 +55,8 @@ LIMITS_COLUMNS = ("method", "cycles", "repeatability_drift_1", "repeatability_dr
                   "cycle_tracking_max", "limit_violation", "limits_kept", "failed")
 SINGLE_COLUMNS = ("env", "engine", "steps_per_s", "ratio", "target_ratio")
 VECTOR_COLUMNS = ("env", "num_envs", "engine", "steps_per_s", "ratio", "target_steps_per_s")
+SOAK_COLUMNS = ("id", "steps", "asked", "episodes", "terminated", "non_finite", "rss_warm_mb",
+                "rss_growth_mb")
 HELDOUT_COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median",
                    "leakage_closed", "failure_rate", "heldout_drift_K", "planner_fraction",
                    "gain_median", "leaves_box", "fell_back", "vs_ritz", "pareto")
@@ -180,6 +185,9 @@ def render(name: str, results: Path) -> str:
         body = leaderboard_block(results, robot)
     elif name == "peers":
         body = peers_block(results)
+    elif name == "soak":
+        body = "\n".join(table(SOAK_COLUMNS, _rows(load(results, "soak.json"), "rows",
+                                                  results / "soak.json"))) + "\n"
     else:
         body = speed_block(results)
     return body if body.endswith("\n") else body + "\n"

@@ -61,8 +61,9 @@ def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
             data["meta"]["test_set"] = Path(data["meta"]["test_set"]).name
             for s in data["sets"].values():
                 s["test_set"] = Path(s["test_set"]).name
-    write_atomic(to / "heldout.json", json.dumps(held, indent=1) + "\n")
-    copied.append("heldout.json")
+    if held:  # runs without held-out results leave the published ones as they are
+        write_atomic(to / "heldout.json", json.dumps(held, indent=1) + "\n")
+        copied.append("heldout.json")
     agents = {}
     for card in sorted(c for run in runs for c in (run / "paths").glob("*/card.json")):
         data = json.loads(card.read_text())
@@ -74,8 +75,18 @@ def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
                         "train": f"ikgym train-paths --robot {data['robot']} --algo "
                                  f"{data['algo']} --basis {data['basis']} --seeds "
                                  f"{data['seed']} --decisions {data['decisions']}"}
-    manifest = {"commit": commit(), "commands": commands, "files": list(dict.fromkeys(copied)),
-                "agents": agents,
+    earlier = json.loads((to / "manifest.json").read_text()) if (to / "manifest.json").exists() \
+        else {}
+    new = dict.fromkeys(copied, commit())  # the files this publish wrote, and their commit
+    if not held:  # a partial publish (leaderboards only) adds to the earlier manifest
+        commands = [*earlier.get("commands", []), *commands]
+        copied = [*earlier.get("files", []), *copied]
+        agents = {**earlier.get("agents", {}), **agents}
+        walls = {**earlier.get("wall_seconds", {}), **walls}
+    commits = {**earlier.get("commits", dict.fromkeys(earlier.get("files", []),
+                                                      earlier.get("commit"))), **new}
+    manifest = {"commit": commit(), "commits": commits, "commands": commands,
+                "files": list(dict.fromkeys(copied)), "agents": agents,
                 "agent_weights": "not tracked (regenerate with each agent's train command; "
                                  "the hash is that of policy.safetensors)",
                 "versions": versions(),
