@@ -81,9 +81,10 @@ def _sigma_ratio(A: np.ndarray):
 
 
 def conditioning(A: np.ndarray) -> np.ndarray:
-    """det(A A^T) / prod_i |a_i|^2 over the batch of A (..., m, n), a_i its rows (Hadamard's
-    ratio): in [0, 1], 1 where the rows are orthogonal, 0 where A is rank deficient (or has a
-    zero row), unchanged when any row is scaled (units of a task row, c -> lambda c of Dh).
+    """``det(A A^T) / prod_i (a_i . a_i)`` over the batch of A (..., m, n), a_i its rows
+    (Hadamard's ratio): in [0, 1], 1 where the rows are orthogonal, 0 where A is rank deficient
+    (or has a zero row), unchanged when any row is scaled (units of a task row, c -> lambda c
+    of Dh).
 
     >>> conditioning(np.array([[[2.0, 0.0, 0.0], [0.0, 5.0, 0.0]],
     ...                        [[1.0, 0.0, 0.0], [1e-3, 0.0, 0.0]]]))

@@ -205,7 +205,7 @@ def leakage(J, M, Jinv, W):
 
 @njit(error_model="numpy")
 def conditioning(J, Dh, extended, W):
-    """det(A A^T) / prod_i |a_i|^2 of A = [J; Dh] (``extended``) or J (k its rows), as
+    """``det(A A^T) / prod_i (a_i . a_i)`` of A = [J; Dh] (``extended``) or J (k its rows), as
     :func:`ikgym.inverses.checks.conditioning`; the determinant of the row-normalised Gram
     matrix by elimination."""
     m, n = J.shape
