@@ -54,10 +54,10 @@ def _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
 @njit(error_model="numpy")
 def reference(wp, seg, ref, t, y_d, yd_dot):
     """y_d(t), y_d'(t): through the waypoints wp (W, m), rest to rest (as tasks.evaluate), or,
-    where ref[0] == 1, on the ellipse wp = (y0, U, V) of period ref[1] over ref[2] cycles
-    (as benchmarks.rl.paths.EllipseReference): y0 + U (cos theta - 1) + V sin theta,
-    theta = 2 pi s(tau)."""
-    if ref[0] == 1.0:
+    where ref[0] == 1 (2), on the ellipse (figure-eight) wp = (y0, U, V) of period ref[1] over
+    ref[2] cycles (as benchmarks.rl.paths.curve): y0 + U (cos theta - 1) + V sin theta
+    (y0 + U sin theta + V sin theta cos theta), theta = 2 pi s(tau)."""
+    if ref[0] != 0.0:
         period = ref[1]
         k = min(int(t // period), max(int(ref[2]) - 1, 0))
         tau = min(max(t / period - k, 0.0), 1.0)
@@ -65,8 +65,12 @@ def reference(wp, seg, ref, t, y_d, yd_dot):
         theta, rate = 2 * np.pi * s, 2 * np.pi * ds / period
         c, sn = np.cos(theta), np.sin(theta)
         for j in range(wp.shape[1]):
-            y_d[j] = wp[0, j] + wp[1, j] * (c - 1) + wp[2, j] * sn
-            yd_dot[j] = (-wp[1, j] * sn + wp[2, j] * c) * rate
+            if ref[0] == 1.0:
+                y_d[j] = wp[0, j] + wp[1, j] * (c - 1) + wp[2, j] * sn
+                yd_dot[j] = (-wp[1, j] * sn + wp[2, j] * c) * rate
+            else:
+                y_d[j] = wp[0, j] + wp[1, j] * sn + wp[2, j] * sn * c
+                yd_dot[j] = (wp[1, j] * c + wp[2, j] * (c * c - sn * sn)) * rate
         return
     legs = wp.shape[0] - 1
     if legs == 0:

@@ -234,7 +234,7 @@ class ArmCore:
         form = getattr(self.custom_reference, "compiled_form", None)
         if form is not None:  # a callable the kernel has compiled: run the kernel on it
             kind, points, period, cycles = form()
-            self._ref = np.array([{"ellipse": 1.0}[kind], period, cycles])
+            self._ref = np.array([{"ellipse": 1.0, "eight": 2.0}[kind], period, cycles])
             self._ref_points = np.ascontiguousarray(points, dtype=float)[None]
         n, m = self.robot.n, self.robot.m
         for i in rows:

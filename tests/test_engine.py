@@ -96,7 +96,7 @@ def test_augmenting_jacobian_equals_the_basis(basis):
 
 def test_path_cycle_env_runs_its_ellipse_paths_compiled():
     from ikgym.benchmarks.rl.path_env import PathCycleEnv
-    from ikgym.benchmarks.rl.paths import EllipseReference
+    from ikgym.benchmarks.rl.paths import CurveReference
 
     runs = []
     for kernel in ("numba", "numpy"):
@@ -105,10 +105,27 @@ def test_path_cycle_env_runs_its_ellipse_paths_compiled():
         rows, ellipses = [], 0
         for episode in range(8):
             env.reset(seed=0 if episode == 0 else None)  # then the sampler draws on
-            ellipses += isinstance(env.unwrapped.core.custom_reference, EllipseReference)
+            ellipses += isinstance(env.unwrapped.core.custom_reference, CurveReference)
             assert env.unwrapped.core.engine == kernel
             for a in rng.uniform(-1, 1, (8,) + env.action_space.shape):
                 rows.append(np.concatenate([env.step(a)[0], env.unwrapped.core.q[0]]))
         assert ellipses >= 1  # the ellipse family was drawn
         runs.append(np.array(rows))
     np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("family", ["ellipse", "eight"])
+def test_compiled_curve_reference_equals_the_python_one(family):
+    from ikgym.benchmarks.rl.paths import CurveReference
+    from ikgym.envs.compiled import reference
+
+    rng = np.random.default_rng(5)
+    path = CurveReference(rng.normal(size=(3, 2)), period=3.0, duration=6.0, family=family)
+    kind, points, period, cycles = path.compiled_form()
+    ref = np.array([{"ellipse": 1.0, "eight": 2.0}[kind], period, cycles])
+    y, yd = np.empty(2), np.empty(2)
+    for t in np.linspace(0.0, 6.0, 41):
+        reference(np.ascontiguousarray(points), 1.0, ref, t, y, yd)
+        want, want_rate = path(t)
+        np.testing.assert_allclose(y, want, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(yd, want_rate, rtol=0, atol=1e-12)

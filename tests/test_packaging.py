@@ -32,7 +32,7 @@ def test_top_level_help_names_every_command_without_markup():
     text = parser().format_help()
     commands = _subparsers(parser())
     assert set(commands) == {"fit", "bench", "train", "train-paths", "heldout", "tune",
-                             "compile"}
+                             "compile", "report"}
     for name in commands:
         assert f"    {name}" in text
     assert "``" not in text and ":class:" not in text

@@ -112,7 +112,7 @@ def test_missing_extra_is_named(monkeypatch):
 
     monkeypatch.setitem(sys.modules, "pinocchio", None)
     monkeypatch.setattr(urdf, "_PIN", [])
-    with pytest.raises(MissingExtra, match=r"robots extra.*ikgym\[robots\]"):
+    with pytest.raises(MissingExtra, match=r"robots extra.*pip install -e '\.\[robots\]'"):
         ROBOTS["panda"]()
 
 

@@ -132,8 +132,8 @@ class CurveReference:
         return self.points[:1]
 
     def compiled_form(self):
-        """("ellipse", points, period, cycles): what the envs' compiled kernel evaluates."""
-        return "ellipse", self.points, self.period, max(int(round(self.duration / self.period)),
+        """(family, points, period, cycles): what the envs' compiled kernel evaluates."""
+        return self.family, self.points, self.period, max(int(round(self.duration / self.period)),
                                                         0)
 
     def __call__(self, t: float):
