@@ -37,16 +37,7 @@ def zero_action(space):
 
 def single_rate(env_id: str, steps: int, **kwargs) -> float:
     env = gym.make(env_id, **kwargs).unwrapped
-    a = zero_action(env.action_space)
-    best = 0.0
-    for _ in range(REPEATS + 1):  # the first round warms up
-        env.reset(seed=0)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            _, _, terminated, truncated, _ = env.step(a)
-            if terminated or truncated:
-                env.reset()
-        best = max(best, steps / (time.perf_counter() - t0))
+    best = _rate(env, steps)
     env.close()
     return best
 
