@@ -16,9 +16,8 @@ import resource
 import subprocess
 import sys
 import time
-from pathlib import Path
 
-from .urdf_speed import manifest
+from .urdf_speed import write_result
 
 #: the README's fit commands (the 4R's --save dropped: no file is written)
 COMMANDS = (
@@ -59,13 +58,7 @@ def main(argv=None) -> None:
         for label, r in results[name].items():
             print(f"{name} [{label}]: " + ", ".join(f"{k} {v}" for k, v in r.items()))
     if args.out:
-        command = "python -m ikgym.benchmarks.perf.fit_speed " + " ".join(
-            sys.argv[1:] if argv is None else argv)
-        doc = {"manifest": manifest(command.strip(), time.perf_counter() - t0),
-               "results": results}
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(doc, indent=1) + "\n")
-        print(f"wrote {args.out}")
+        write_result(args.out, "fit_speed", argv, time.perf_counter() - t0, results)
 
 
 if __name__ == "__main__":

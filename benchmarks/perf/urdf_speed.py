@@ -163,6 +163,16 @@ def env_rates(quick: bool = False) -> dict:
     return out
 
 
+def write_result(out, script: str, argv, seconds: float, results: dict) -> None:
+    """``{"manifest", "results"}`` of ``python -m ikgym.benchmarks.perf.<script>`` into ``out``."""
+    command = f"python -m ikgym.benchmarks.perf.{script} " + " ".join(
+        sys.argv[1:] if argv is None else argv)
+    doc = {"manifest": manifest(command.strip(), seconds), "results": results}
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    Path(out).write_text(json.dumps(doc, indent=1) + "\n")
+    print(f"wrote {out}")
+
+
 def manifest(command: str, seconds: float) -> dict:
     """What a published result file records beside its figures."""
     def pkg(name):
@@ -215,13 +225,7 @@ def main(argv=None) -> None:
         for k, v in results["vector"].items():
             print(f"{k}: {v:.0f}")
     if args.out:
-        command = "python -m ikgym.benchmarks.perf.urdf_speed " + " ".join(
-            sys.argv[1:] if argv is None else argv)
-        doc = {"manifest": manifest(command.strip(), time.perf_counter() - t0),
-               "results": results}
-        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.out).write_text(json.dumps(doc, indent=1) + "\n")
-        print(f"wrote {args.out}")
+        write_result(args.out, "urdf_speed", argv, time.perf_counter() - t0, results)
 
 
 if __name__ == "__main__":
