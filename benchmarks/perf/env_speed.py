@@ -14,18 +14,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
 import sys
 import time
-from importlib.metadata import version
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 
 from ikgym.envs import ENV_IDS, INVERSES
+
+from ..provenance import provenance
 
 REPEATS = 2
 SIZES = (1, 64, 1024, 4096)
@@ -170,26 +168,11 @@ def targets() -> dict:
     return {"single": single, "vector": vector}
 
 
-def manifest(command: str, seconds: float) -> dict:
-    """What produced a result file: command, commit, versions, machine, wall time."""
-    root = Path(__file__).resolve().parents[2]
-    try:
-        commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"],
-                                capture_output=True, text=True, check=True).stdout.strip()
-    except (OSError, subprocess.CalledProcessError):
-        commit = None
-    return {"command": command, "commit": commit, "wall_time_s": seconds,
-            "versions": {"python": platform.python_version(),
-                         **{p: version(p) for p in ("numpy", "numba", "gymnasium", "ikgym")}},
-            "machine": {"platform": platform.platform(), "processor": platform.machine(),
-                        "cpus": os.cpu_count(), "load_average_1min": os.getloadavg()[0]}}
-
-
 def write_targets(path: str) -> dict:
     start = time.perf_counter()
     result = targets()
     command = "python -m ikgym.benchmarks.perf.env_speed --targets " + path
-    result["manifest"] = manifest(command, time.perf_counter() - start)
+    result["manifest"] = provenance(command, time.perf_counter() - start)
     Path(path).write_text(json.dumps(result, indent=1) + "\n")
     return result
 

@@ -28,13 +28,9 @@ from __future__ import annotations
 import argparse
 import gc
 import json
-import os
-import platform
 import resource
-import subprocess
 import sys
 import time
-from importlib import metadata
 from pathlib import Path
 
 import gymnasium as gym
@@ -45,6 +41,8 @@ from ikgym.envs import ENV_IDS, PANDA_ENV_IDS
 from ikgym.fitting import fit
 from ikgym.fitting.files import output_folder, write_atomic
 from ikgym.robots import planar3r
+
+from ..provenance import provenance
 
 INVERSES = ("ej", "pinv", "dc", "dls")
 MAX_GROWTH_MB = 5.0
@@ -122,25 +120,6 @@ def conservation(steps: int) -> dict:
             "seconds": time.perf_counter() - t0}
 
 
-def manifest(argv, seconds: float) -> dict:
-    """What a published result says about its run: command, commit, versions, machine, time."""
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, timeout=10).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        commit = None
-    versions = {}
-    for name in ("ikgym", "numpy", "gymnasium", "numba", "pinocchio", "mujoco"):
-        try:
-            versions[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            pass
-    return {"command": "python -m ikgym.benchmarks.perf.soak " + " ".join(argv),
-            "commit": commit, "versions": versions, "python": platform.python_version(),
-            "machine": f"{platform.machine()} {platform.system()} {os.cpu_count()} cpus",
-            "wall_seconds": round(seconds, 1)}
-
-
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.perf.soak",
@@ -173,8 +152,9 @@ def main(argv=None) -> int:
               f"{h['max_h_change']:.2e} ({h['seconds']:.1f} s)")
     ok = (all(r["non_finite"] == 0 and r["rss_growth_mb"] < MAX_GROWTH_MB for r in rows)
           and (h is None or (h["max_h_change"] < 1e-8 and h["steps"] == args.conservation)))
+    command = "python -m ikgym.benchmarks.perf.soak " + " ".join(argv)
     result = {"schema": "ikgym.soak/1", "ok": ok, "max_growth_mb": MAX_GROWTH_MB, "rows": rows,
-              "conservation": h, "manifest": manifest(argv, time.perf_counter() - t0)}
+              "conservation": h, "manifest": provenance(command, time.perf_counter() - t0)}
     path = write_atomic(output_folder(args.out) / "soak.json", json.dumps(result, indent=1) + "\n")
     print(f"{'OK' if ok else 'FAILED'}; wrote {path}")
     return 0 if ok else 1

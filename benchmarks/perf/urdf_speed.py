@@ -15,12 +15,8 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
 import sys
 import time
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import gymnasium as gym
@@ -31,6 +27,7 @@ from ikgym.envs.scenarios_panda import FIT_REGION
 from ikgym.fitting import Box, fit
 from ikgym.robots import Puma560, panda, planar3r
 
+from ..provenance import provenance
 from .env_speed import single_rate
 
 #: the envs of issue 19's URDF/PUMA rows: (label, id, kwargs, steps per timed round)
@@ -167,30 +164,10 @@ def write_result(out, script: str, argv, seconds: float, results: dict) -> None:
     """``{"manifest", "results"}`` of ``python -m ikgym.benchmarks.perf.<script>`` into ``out``."""
     command = f"python -m ikgym.benchmarks.perf.{script} " + " ".join(
         sys.argv[1:] if argv is None else argv)
-    doc = {"manifest": manifest(command.strip(), seconds), "results": results}
+    doc = {"manifest": provenance(command.strip(), seconds), "results": results}
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     Path(out).write_text(json.dumps(doc, indent=1) + "\n")
     print(f"wrote {out}")
-
-
-def manifest(command: str, seconds: float) -> dict:
-    """What a published result file records beside its figures."""
-    def pkg(name):
-        try:
-            return version(name)
-        except PackageNotFoundError:
-            return None
-
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                                cwd=Path(__file__).parent, timeout=10).stdout.strip() or None
-    except (OSError, subprocess.SubprocessError):
-        commit = None
-    return {"command": command, "commit": commit, "seconds": round(seconds, 1),
-            "versions": {p: pkg(p) for p in ("ikgym", "numpy", "numba", "pin", "gymnasium")},
-            "machine": {"platform": platform.platform(), "processor": platform.machine(),
-                        "cpus": os.cpu_count(), "load_average": list(os.getloadavg())},
-            "python": platform.python_version()}
 
 
 def main(argv=None) -> None:

@@ -57,11 +57,9 @@ from __future__ import annotations
 import io
 import json
 import math
-import platform
 import time
 from datetime import datetime, timezone
 from importlib import resources
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import gymnasium as gym
@@ -72,6 +70,7 @@ from ...fitting import fit
 from ...fitting.files import output_folder, write_atomic
 from ...robots import ROBOTS, make_robot, positive_int, require_extra
 from ...robots.validation import printable
+from ..provenance import versions
 from ..scenarios import rollout
 from .agents import (
     ALGOS,
@@ -201,16 +200,6 @@ def progress_callback(total: int, label: str, disable: bool, eval_env=None, poin
             self.bar.close()
 
     return EnvStepProgress()
-
-
-def versions() -> dict:
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for pkg in ("ikgym", "stable-baselines3", "torch", "gymnasium", "numpy"):
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = None
-    return out
 
 
 # -- training -----------------------------------------------------------------------------------

@@ -12,13 +12,9 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
-import subprocess
 import sys
 import tempfile
 import time
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 import numpy as np
@@ -29,38 +25,16 @@ from ...robots import make_robot
 from ..bench import bench
 from ..methods import BASELINES
 from ..peers import PEER_ROBOTS, PEER_SCENARIOS, PEERS, inner_limit, rollout_peer
+from ..provenance import provenance
 
 #: the rows the peers are read beside
 REFERENCE = ("pinv", "dc", "ej-ritz")
-PACKAGES = ("ikgym", "numpy", "scipy", "mink", "pin-pink", "qpsolvers", "daqp", "pin", "mujoco")
 #: the row fields kept (the figures and what a failed or limit-breaking run says)
 FIELDS = ("robot", "method", "final_error", "time_to_1e-3", "leakage_mean", "leakage_max",
           "repeatability_drift_1", "repeatability_drift_K", "cycles_completed",
           "cycle_tracking_max", "cycle_leakage_mean", "cycle_end_task_error", "ik_limits_kept",
           "cycle_limits_kept", "ik_failed", "cycle_failed", "hold_ee_displacement",
           "pareto", "seconds")
-
-
-def _versions() -> dict:
-    out: dict[str, str | None] = {}
-    for name in PACKAGES:
-        try:
-            out[name] = version(name)
-        except PackageNotFoundError:
-            out[name] = None
-    return out
-
-
-def _commit() -> str:
-    here = Path(__file__).resolve().parent
-    try:
-        sha = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True,
-                             text=True, check=True).stdout.strip()
-        dirty = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                               cwd=here, capture_output=True, text=True, check=True).stdout
-    except (OSError, subprocess.CalledProcessError):
-        return "unknown"
-    return sha + ("-dirty" if dirty.strip() else "")
 
 
 def limits_study(robot: str = "panda", cycles: int = 10, cut: float = 0.3) -> dict:
@@ -95,7 +69,7 @@ def limits_study(robot: str = "panda", cycles: int = 10, cut: float = 0.3) -> di
 
 def collect(robots=PEER_ROBOTS, workers: int = 2) -> dict:
     """Run the bench on ``robots`` with the peers and :data:`REFERENCE`; the result file's dict."""
-    t0, commit = time.perf_counter(), _commit()  # the code that runs
+    t0 = time.perf_counter()
     methods = list(REFERENCE) + list(PEERS)
     rows, metas = [], {}
     for robot in robots:
@@ -106,15 +80,11 @@ def collect(robots=PEER_ROBOTS, workers: int = 2) -> dict:
             kept = {k: row[k] for k in FIELDS if k in row}
             kept["reference"] = row["method"] in REFERENCE
             rows.append(kept)
+    command = " ".join([Path(sys.executable).name, "-m",
+                        __spec__.name if __spec__ else __name__, *sys.argv[1:]])
     return {
         "manifest": {
-            "command": " ".join([Path(sys.executable).name, "-m", __spec__.name
-                                 if __spec__ else __name__, *sys.argv[1:]]),
-            "commit": commit, "versions": _versions(),
-            "machine": {"platform": platform.platform(), "python": platform.python_version(),
-                        "processor": platform.processor() or platform.machine(),
-                        "cpus": os.cpu_count()},
-            "wall_time_s": round(time.perf_counter() - t0, 1),
+            **provenance(command, time.perf_counter() - t0),
             "scenarios": list(PEER_SCENARIOS),
             "solver_settings": SETTINGS,
         },

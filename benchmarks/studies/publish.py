@@ -12,36 +12,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import shutil
-import subprocess
 from datetime import datetime, timezone
-from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
 
 from ...fitting.files import write_atomic
-
-PACKAGES = ("ikgym", "numpy", "scipy", "gymnasium", "stable-baselines3", "torch",
-            "scikit-learn", "numba")
-
-
-def versions() -> dict:
-    out: dict[str, str | None] = {"python": platform.python_version()}
-    for pkg in PACKAGES:
-        try:
-            out[pkg] = version(pkg)
-        except PackageNotFoundError:
-            out[pkg] = None
-    return out
-
-
-def commit() -> str | None:
-    try:
-        return subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True,
-                              timeout=10, check=True).stdout.strip()
-    except (OSError, subprocess.SubprocessError):
-        return None
+from ..provenance import commit, machine, versions
 
 
 def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
@@ -89,9 +65,7 @@ def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
                 "files": list(dict.fromkeys(copied)), "agents": agents,
                 "agent_weights": "not tracked (regenerate with each agent's train command; "
                                  "the hash is that of policy.safetensors)",
-                "versions": versions(),
-                "machine": {"platform": platform.platform(), "processor": platform.machine(),
-                            "cpus": os.cpu_count()},
+                "versions": versions(), "machine": machine(),
                 "wall_seconds": walls,
                 "written": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     write_atomic(to / "manifest.json", json.dumps(manifest, indent=1) + "\n")
