@@ -18,9 +18,15 @@ Run: ``python -m ikgym.benchmarks.perf.soak [--steps 1000000] [--ids ...] [--bud
    Ritz map, zero residual) and checks that h(q) = c*^T q stays at h(q0) to 1e-8: the extended
    Jacobian's defining property, eq. (3);
 4. writes ``soak.json`` (rows, the command, commit, versions, machine, wall time) into
-   ``--out`` (default ``results/``; the published one is ``docs/results/soak.json``).
+   ``--out`` (default ``results/``; the published one is ``docs/results/soak.json``) after
+   every id, so a run that is stopped keeps the ids it finished (``complete`` is false until
+   every id has run its ``--steps``).
 
-Prints one line per id and a summary; exit code 1 if a check fails.
+The env kernels are compiled (or loaded from numba's cache) before the first id, so no
+id's budget or warm-up goes to compiling. ``--total-budget`` bounds the whole run: each id
+gets an equal share of the time left (an id that finishes early leaves its rest to the next
+ones). Prints a progress line per id every ``--progress`` seconds, one line per id and a
+summary; exit code 1 if a check fails.
 """
 
 from __future__ import annotations
@@ -42,6 +48,7 @@ import numpy as np
 
 import ikgym.envs  # noqa: F401  (registers the ids)
 from ikgym.envs import ENV_IDS, PANDA_ENV_IDS
+from ikgym.envs.warmup import compile_kernels
 from ikgym.fitting import fit
 from ikgym.fitting.files import output_folder, write_atomic
 from ikgym.robots import planar3r
@@ -61,15 +68,16 @@ def rss_mb() -> float:
         return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
 
 
-def long_episode(env_id: str, steps: int, budget: float, rng) -> dict:
-    """One episode of ``steps`` random actions (fewer if ``budget`` seconds pass first)."""
+def long_episode(env_id: str, steps: int, budget: float, rng, progress: float = 0.0) -> dict:
+    """One episode of ``steps`` random actions (fewer if ``budget`` seconds pass first); a
+    progress line every ``progress`` seconds (0: none)."""
     env = gym.make(env_id, duration=LONG)
     env.action_space.seed(int(rng.integers(2**31)))
     env.reset(seed=int(rng.integers(2**31)))
     warm, every = max(1, steps // 10), max(1, (steps - steps // 10) // RSS_SAMPLES)
     t0, done, episodes, ended, bad = time.perf_counter(), 0, 1, 0, []
     samples: list[float] = []
-    last = t0
+    last = shown = t0
     while done < steps:
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         done += 1
@@ -88,6 +96,10 @@ def long_episode(env_id: str, steps: int, budget: float, rng) -> dict:
             gc.collect()
             samples.append(rss_mb())
             last = now
+        if progress and now - shown > progress:
+            shown = now
+            print(f"  {env_id}: {done} of {steps} steps, {done / (now - t0):.0f} steps/s, "
+                  f"RSS {rss_mb():.1f} MB", flush=True)
         if now - t0 > budget:
             break
     gc.collect()
@@ -148,20 +160,44 @@ def main(argv=None) -> int:
     p.add_argument("--steps", type=int, default=1_000_000, help="steps per env id")
     p.add_argument("--ids", default=None, help="comma-separated env ids (default: all)")
     p.add_argument("--budget", type=float, default=3600.0, help="seconds per env id at most")
+    p.add_argument("--total-budget", type=float, default=None,
+                   help="seconds for all ids at most (each gets an equal share of the rest)")
+    p.add_argument("--progress", type=float, default=60.0,
+                   help="seconds between progress lines (0: none)")
     p.add_argument("--conservation", type=int, default=100_000)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", default="results", help="folder of soak.json")
     args = p.parse_args(argv)
     ids = list(ENV_IDS) + list(PANDA_ENV_IDS) if args.ids is None else args.ids.split(",")
     unknown = [i for i in ids if i not in gym.registry]
-    if unknown or not 0 < args.steps <= 10**8 or not 0 < args.budget <= 86400:
+    total = args.total_budget if args.total_budget is not None else args.budget * len(ids)
+    if (unknown or not 0 < args.steps <= 10**8 or not 0 < args.budget <= 86400
+            or not 0 < total <= 7 * 86400 or not 0 <= args.progress <= 86400):
         p.error(f"--ids must be registered ikgym ids (unknown: {unknown}), 0 < --steps <= 1e8, "
-                f"0 < --budget <= 86400")
+                f"0 < --budget <= 86400, 0 < --total-budget <= 604800, 0 <= --progress <= 86400")
+    out = output_folder(args.out)
+    compiled = compile_kernels()
+    print("kernels ready: " + ", ".join(f"{k.kernel} {k.seconds:.1f} s" for k in compiled),
+          flush=True)
     rng = np.random.default_rng(args.seed)
     t0, rows = time.perf_counter(), []
-    for env_id in ids:
-        row = long_episode(env_id, args.steps, args.budget, rng)
+
+    def write(h=None, done=False) -> tuple[bool, Path]:
+        ok = (all(r["non_finite"] == 0 and r["rss_growth_mb"] < MAX_GROWTH_MB for r in rows)
+              and (h is None or (h["max_h_change"] < 1e-8 and h["steps"] == args.conservation)))
+        result = {"schema": "ikgym.soak/1", "ok": ok, "max_growth_mb": MAX_GROWTH_MB,
+                  "complete": done and len(rows) == len(ids)
+                  and all(r["steps"] == r["asked"] for r in rows),
+                  "pending": ids[len(rows):], "rows": rows, "conservation": h,
+                  "manifest": manifest(argv, time.perf_counter() - t0)}
+        return ok, write_atomic(out / "soak.json", json.dumps(result, indent=1) + "\n")
+
+    for i, env_id in enumerate(ids):
+        share = (total - (time.perf_counter() - t0)) / (len(ids) - i)
+        row = long_episode(env_id, args.steps, max(1.0, min(args.budget, share)), rng,
+                           args.progress)
         rows.append(row)
+        write()
         print(f"{env_id:28s} {row['steps']:8d} steps {row['episodes']:6d} episodes "
               f"{row['terminated']:4d} terminated {row['non_finite']:3d} non-finite "
               f"RSS {row['rss_warm_mb']:.1f} MB after warm-up, growth "
@@ -171,11 +207,7 @@ def main(argv=None) -> int:
     if h is not None:
         print(f"h(q) conservation, ej env, one episode of {h['steps']} steps: max |h - h(q0)| = "
               f"{h['max_h_change']:.2e} ({h['seconds']:.1f} s)")
-    ok = (all(r["non_finite"] == 0 and r["rss_growth_mb"] < MAX_GROWTH_MB for r in rows)
-          and (h is None or (h["max_h_change"] < 1e-8 and h["steps"] == args.conservation)))
-    result = {"schema": "ikgym.soak/1", "ok": ok, "max_growth_mb": MAX_GROWTH_MB, "rows": rows,
-              "conservation": h, "manifest": manifest(argv, time.perf_counter() - t0)}
-    path = write_atomic(output_folder(args.out) / "soak.json", json.dumps(result, indent=1) + "\n")
+    ok, path = write(h, done=True)
     print(f"{'OK' if ok else 'FAILED'}; wrote {path}")
     return 0 if ok else 1
 
