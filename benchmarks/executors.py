@@ -14,19 +14,32 @@ it by reference) and its arguments plain, picklable values.
   cluster (``ray start --head`` on the head node, ``ray start --address=<head>:6379`` on the
   others). An address that does not answer within :data:`PROBE_TIMEOUT` seconds, or answers
   but not as a gRPC server (Ray's GCS and Ray Client are; checked with an HTTP/2 preface), is
-  a ConnectionError that says so, never a hang. Needs the ``scale`` extra.
+  a ConnectionError that says so, never a hang. Every other Ray wait is bounded too (see
+  :class:`RayExecutor`). Needs the ``scale`` extra.
 """
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import os
 import socket
 import tempfile
+import threading
+import time
 from concurrent.futures import Future
 from pathlib import Path
 
 from ..robots import require_extra
 from .pool import stop, worker_pool
+from .ray_local import (
+    Lifetime,
+    LocalRay,
+    address_space_limit,
+    bounded,
+    object_store_bytes,
+    seconds_from_env,
+)
 
 EXECUTORS = ("local", "ray")
 #: seconds to wait for a Ray address to answer
@@ -141,33 +154,158 @@ def _speaks_grpc(conn: socket.socket, timeout: float) -> bool:
     return head[3] == 0x04  # frame type SETTINGS
 
 
+#: s a sweep waits for one of its Ray tasks to finish ($IKGYM_RAY_TIMEOUT overrides it)
+TASK_TIMEOUT = 3600.0
+#: s to start (or join) a Ray instance, and to shut it down ($IKGYM_RAY_START_TIMEOUT)
+START_TIMEOUT = 120.0
+#: s between two looks at the tasks in flight
+WAIT_POLL = 0.5
+
+
+def _task_name(fn, args) -> str:
+    text = ", ".join(repr(a) for a in args)
+    return f"{fn.__name__}({text[:80] + '...' if len(text) > 80 else text})"
+
+
 class RayExecutor:
-    """Ray tasks of one CPU each, on a local instance or a running cluster."""
+    """Ray tasks of one CPU each, on a local instance or a running cluster.
+
+    Every Ray call is bounded: starting or joining (``ray.init`` and the first
+    ``cluster_resources``) and shutting down take at most ``start_timeout`` s; a sweep whose
+    tasks in flight see none finish within ``timeout`` s fails the oldest of them with a
+    TimeoutError that names it, and what was started is stopped. A local instance is sized
+    for ``ulimit -v`` (:func:`ray_local.object_store_bytes`) and dies with this process, even
+    by ``kill -9`` (:class:`ray_local.LocalRay`).
+    """
 
     kind = "ray"
 
-    def __init__(self, workers: int | None = None, address: str | None = None):
+    def __init__(self, workers: int | None = None, address: str | None = None,
+                 timeout: float | None = None, start_timeout: float | None = None):
         self.ray = require_extra("scale", "ray")
+        self.timeout = timeout or seconds_from_env("IKGYM_RAY_TIMEOUT", TASK_TIMEOUT)
+        self.start_timeout = start_timeout or seconds_from_env("IKGYM_RAY_START_TIMEOUT",
+                                                               START_TIMEOUT)
         if address is not None:
             probe(address)
         self.owns = not self.ray.is_initialized()
+        self.local: LocalRay | None = None
+        self._pending: dict = {}  # ObjectRef -> (Future, task name)
+        self._lock = threading.Condition()
+        self._closed = False
+        self.lifetime: Lifetime | None = None
         if self.owns:
-            kwargs: dict[str, bool | int] = {"include_dashboard": False, "log_to_driver": False,
-                      "configure_logging": False}
+            kwargs: dict = {"include_dashboard": False, "log_to_driver": False,
+                            "configure_logging": False}
             if address is None:  # "local": a new instance, even if a cluster is running
-                kwargs["num_cpus"] = workers or default_workers()
+                store = object_store_bytes()
+                kwargs.update(num_cpus=workers or default_workers(),
+                              _node_ip_address="127.0.0.1")
+                if store is not None:
+                    kwargs["object_store_memory"] = store
+                self.local = LocalRay()
+                kwargs["_temp_dir"] = self.local.folder
             try:
-                self.ray.init(address=address or "local", **kwargs)
+                self.lifetime = Lifetime(lambda: self._init(address or "local", kwargs),
+                                         self.ray.shutdown, self.start_timeout, "starting Ray")
+            except TimeoutError:
+                self._abandon()
+                limit = address_space_limit()
+                raise TimeoutError(
+                    f"{'a local Ray instance' if address is None else repr(address)} did not "
+                    f"start within {self.start_timeout:g} s"
+                    + (f" (address space limited to {limit / 2**30:.2f} GiB by ulimit -v)"
+                       if limit is not None else "")
+                    + "; stopped it; set IKGYM_RAY_START_TIMEOUT to wait longer, or use "
+                    "--executor local") from None
             except ConnectionError as err:
+                self._abandon()
                 raise ConnectionError(f"cannot join the Ray cluster at {address!r} ({err}); "
                                       f"start one with `ray start --head`") from None
-        self.workers = int(self.ray.cluster_resources().get("CPU", 1))
+            except BaseException:
+                self._abandon()
+                raise
+        try:
+            resources = bounded(self.ray.cluster_resources, self.start_timeout,
+                                "asking Ray for its resources")
+        except BaseException:
+            self.stop()
+            raise
+        self.workers = int(resources.get("CPU", 1))
         self._remote: dict = {}
+        self._waiter = threading.Thread(target=self._wait_loop, daemon=True,
+                                        name="ikgym-ray-wait")
+        self._waiter.start()
+
+    def _init(self, address: str, kwargs: dict) -> None:
+        """ray.init, without Ray's warning that a thread other than the main one sets no
+        SIGTERM handler (ikgym's commands handle their signals themselves)."""
+        log = logging.getLogger("ray._private.worker")
+        level = log.level
+        log.setLevel(logging.ERROR)
+        try:
+            self.ray.init(address=address, **kwargs)
+        finally:
+            log.setLevel(level)
+
+    def _abandon(self) -> None:
+        """After a failed start: stop what was started (the watchdog sweeps the instance)."""
+        if self.local is not None:
+            self.local.stop()
+            self.local = None
 
     def submit(self, fn, *args) -> Future:
         if fn not in self._remote:
             self._remote[fn] = self.ray.remote(num_cpus=1, max_retries=0)(fn)
-        return self._remote[fn].remote(*args).future()
+        future: Future = Future()
+        future.set_running_or_notify_cancel()
+        ref = self._remote[fn].remote(*args)
+        with self._lock:
+            self._pending[ref] = (future, _task_name(fn, args))
+            self._lock.notify()
+        return future
+
+    def _wait_loop(self) -> None:
+        """Hand finished tasks to their futures; fail the oldest when none finishes within
+        the timeout (its worker is killed)."""
+        last = time.monotonic()
+        while True:
+            with self._lock:
+                while not self._pending and not self._closed:
+                    self._lock.wait()
+                    last = time.monotonic()
+                if self._closed:
+                    return
+                refs = list(self._pending)
+            try:
+                ready, _ = self.ray.wait(refs, num_returns=1, timeout=WAIT_POLL)
+            except Exception:  # the instance went away under us (stop, shutdown)
+                ready = []
+                if self._closed:
+                    return
+            for ref in ready:
+                with self._lock:
+                    entry = self._pending.pop(ref, None)
+                if entry is None:  # stopped meanwhile
+                    continue
+                try:  # a task's exception is raised by ray.get as its own type
+                    entry[0].set_result(self.ray.get(ref, timeout=self.timeout))
+                except Exception as err:
+                    entry[0].set_exception(err)
+                last = time.monotonic()
+            if not ready and time.monotonic() - last > self.timeout:
+                with self._lock:
+                    if not self._pending:
+                        continue
+                    ref = next(iter(self._pending))
+                    future, name = self._pending.pop(ref)
+                with contextlib.suppress(Exception):
+                    self.ray.cancel(ref, force=True)
+                future.set_exception(TimeoutError(
+                    f"Ray task {name} did not return within {self.timeout:g} s (no task of the "
+                    f"sweep finished in that time); stopped it; set IKGYM_RAY_TIMEOUT to wait "
+                    f"longer"))
+                last = time.monotonic()
 
     def map(self, fn, arguments) -> list:
         return [f.result() for f in [self.submit(fn, *a) for a in arguments]]
@@ -176,14 +314,27 @@ class RayExecutor:
         return self
 
     def stop(self) -> None:
+        """Cancel the tasks in flight and stop what this executor started."""
+        with self._lock:
+            pending, self._pending = dict(self._pending), {}
+        for ref, (future, _) in pending.items():
+            with contextlib.suppress(Exception):
+                self.ray.cancel(ref, force=True)
+            if not future.done():
+                future.set_exception(RuntimeError("the Ray executor was stopped"))
         self.close()
 
     def close(self) -> None:
-        if self.owns:
-            self.ray.shutdown()
+        with self._lock:
+            self._closed = True
+            self._lock.notify_all()
+        if self.owns and self.lifetime is not None:
+            self.lifetime.close()  # at most start_timeout; the watchdog sweeps what is left
+            self.lifetime = None
+        self._abandon()
 
     def __exit__(self, *exc):
-        self.close()
+        self.stop() if exc[0] is not None else self.close()
 
 
 def make_executor(kind: str = "local", workers: int | None = None,
