@@ -2,7 +2,10 @@
 address that does not answer is a clear error within seconds."""
 
 import json
+import os
 import socket
+import subprocess
+import sys
 import time
 
 import pytest
@@ -107,3 +110,137 @@ def test_an_address_that_answers_tcp_but_is_not_ray_is_one_line_fast(tmp_path, c
         thread.join(5)
         server.close()
     assert not (tmp_path / "leaderboard.json").exists()
+
+
+# -- issue 20: a local Ray instance dies with its parent; every Ray wait is bounded -------------
+def _alive(pid: int, start: int) -> bool:
+    try:
+        stat = open(f"/proc/{pid}/stat").read()
+    except OSError:
+        return False
+    fields = stat[stat.rfind(")") + 2:].split()
+    return fields[0] != "Z" and int(fields[19]) == start
+
+
+def _ray_of(pid: int, seconds: float = 120):
+    """The watchdog pid, the folder and the processes of the local Ray instance that process
+    ``pid`` started, once its raylet has a worker (or None after ``seconds``)."""
+    from ikgym.benchmarks import ray_watch
+
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        table = ray_watch.processes()
+        for child, (ppid, _) in table.items():
+            argv = ray_watch.cmdline(child).split()
+            if ppid == pid and len(argv) == 5 and argv[2].endswith("ray_watch.py"):
+                found = ray_watch.instance(pid, argv[4], table, child)
+                names = [ray_watch.cmdline(p) for p in found]
+                if any(n.startswith("ray::") for n in names) and any("raylet" in n for n in names):
+                    return child, argv[4], {**found, child: table[child][1]}
+        time.sleep(0.2)
+    return None
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_kill_9_of_a_ray_bench_leaves_no_ray_process(tmp_path):
+    """Ray's agents and workers of a kill -9ed driver lived 60-90 s; the watchdog ends them."""
+    bench = subprocess.Popen([sys.executable, "-m", "ikgym", *ARGS, "--out",
+                              str(tmp_path), "--executor", "ray"],
+                             stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        ray = _ray_of(bench.pid)
+        assert ray is not None, "the bench started no Ray instance within 120 s"
+    finally:
+        bench.kill()
+        bench.wait()
+    _, folder, processes = ray
+    t0 = time.monotonic()
+    while any(_alive(p, s) for p, s in processes.items()) and time.monotonic() - t0 < 10:
+        time.sleep(0.05)
+    gone = time.monotonic() - t0
+    left = [p for p, s in processes.items() if _alive(p, s)]
+    for p in left:
+        os.kill(p, 9)
+    assert left == [] and not os.path.exists(folder)
+    print(f"{len(processes)} processes gone {gone:.2f} s after kill -9")
+
+
+SCRIPT = """
+import os, sys, time
+from ikgym.benchmarks import ray_watch
+from ikgym.benchmarks.executors import make_executor
+
+def nap(seconds):
+    time.sleep(seconds)
+    return seconds
+
+with make_executor("ray", 1) as pool:
+    print(pool.local.folder, flush=True)
+    t0 = time.perf_counter()
+    quick, stuck = pool.submit(nap, 0.1), pool.submit(nap, 600)
+    assert quick.result(timeout=120) == 0.1
+    mine = ray_watch.instance(os.getpid(), pool.local.folder, ray_watch.processes(),
+                              pool.local.watchdog.pid)
+    print(" ".join(f"{p}:{s}" for p, s in mine.items()), flush=True)
+    try:
+        stuck.result(timeout=120)
+    except TimeoutError as err:
+        print(f"{time.perf_counter() - t0:.2f}", flush=True)
+        sys.exit(f"error: {err}")
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_a_ray_task_that_never_returns_is_one_line_and_is_stopped(tmp_path):
+    script = tmp_path / "stuck.py"
+    script.write_text(SCRIPT)
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=300, env={**os.environ, "IKGYM_RAY_TIMEOUT": "3"})
+    folder, pids, seconds = run.stdout.split("\n")[:3]
+    err = run.stderr.strip().splitlines()
+    assert run.returncode == 1 and len(err) == 1, run.stderr
+    assert err[0].startswith("error: Ray task nap(600) did not return within 3 s")
+    assert "IKGYM_RAY_TIMEOUT" in err[0]
+    assert 3 <= float(seconds) < 3 + 10  # the timeout, plus the poll and a loaded machine
+    time.sleep(1)
+    processes = dict(map(int, p.split(":")) for p in pids.split())
+    assert processes and not any(_alive(p, s) for p, s in processes.items())
+    assert not os.path.exists(folder)
+
+
+AS_SCRIPT = """
+import resource, sys, time
+resource.setrlimit(resource.RLIMIT_AS, (int(sys.argv[1]), resource.RLIM_INFINITY))
+from ikgym.benchmarks.executors import make_executor
+
+def one():
+    return 1
+
+t0 = time.perf_counter()
+try:
+    with make_executor("ray", 1) as pool:
+        assert pool.submit(one).result(timeout=120) == 1
+except ValueError as err:
+    sys.exit(f"error: {err}")
+print(f"{time.perf_counter() - t0:.1f}")
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="RLIMIT_AS")
+def test_a_local_ray_under_an_address_space_limit_runs_or_fails_in_one_line(tmp_path):
+    """Under ``ulimit -v 8000000`` a local Ray hung 400 s (its object store, 30 % of the
+    memory, did not fit in a worker); now the store is sized to the limit, and a limit too
+    small for Ray is one line before anything starts."""
+    script = tmp_path / "limited.py"
+    script.write_text(AS_SCRIPT)
+    run = subprocess.run([sys.executable, str(script), str(8_000_000 * 1024)],
+                         capture_output=True, text=True, timeout=240)
+    assert run.returncode == 0, run.stderr[-2000:]
+    print(f"ulimit -v 8000000: a task returned {run.stdout.strip()} s after the start")
+    t0 = time.perf_counter()
+    run = subprocess.run([sys.executable, str(script), str(3 * 2**30)], capture_output=True,
+                         text=True, timeout=120)
+    err = run.stderr.strip().splitlines()
+    assert run.returncode == 1 and len(err) == 1, run.stderr[-2000:]
+    assert "RLIMIT_AS" in err[0] and "ulimit -v 3145728" in err[0]
+    assert time.perf_counter() - t0 < 60
