@@ -19,6 +19,7 @@ from ..robots.validation import printable
 from . import __version__
 from .arguments import N_ENVS, SEED, WORKERS, integer, number
 from .arguments import folder as out_folder
+from .pool import Terminated, terminate_cleanly
 
 ROBOTS = ("planar3r", "puma560", "planar", *PRESETS)
 #: most links a planar robot may have (its inertia tensors grow as n^4)
@@ -311,10 +312,15 @@ def _compile(args) -> int:
 
 def main(argv=None) -> int:
     """Run one command; a user-facing error is one line on stderr and exit code 2, Ctrl-C one
-    line and exit code 130 (earlier results are left as they were)."""
+    line and exit code 130, SIGTERM or SIGHUP one line and 128 + the signal (earlier results are
+    left as they were; locks and temporary files are removed on every one of these paths)."""
     args = parser().parse_args(argv)
     try:
-        return args.run(args)
+        with terminate_cleanly():
+            return args.run(args)
+    except Terminated as err:
+        print(f"ikgym {args.command}: terminated by {err}", file=sys.stderr)
+        return 128 + err.signum
     except (ValueError, OSError, MissingExtra) as err:
         message = " ".join(str(err).split()) or type(err).__name__
         print(f"ikgym {args.command}: error: {message}", file=sys.stderr)

@@ -99,6 +99,35 @@ def stop(pool: ProcessPoolExecutor) -> None:
             p.join(timeout=1.0)
 
 
+class Terminated(BaseException):
+    """SIGTERM or SIGHUP arrived: raised like KeyboardInterrupt, so every ``finally`` (folder
+    locks, temporary files, workers) runs before the process exits."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+@contextlib.contextmanager
+def terminate_cleanly():
+    """While the block runs (in the main thread), SIGTERM and SIGHUP raise :class:`Terminated`
+    instead of ending the process at once (their default), so ``finally`` blocks run."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def raise_terminated(signum, _frame):
+        raise Terminated(signum)
+
+    held = (signal.SIGTERM, signal.SIGHUP)
+    previous = {sig: signal.signal(sig, raise_terminated) for sig in held}
+    try:
+        yield
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
 @contextlib.contextmanager
 def deferred_sigint(raises: type[BaseException] = KeyboardInterrupt):
     """Hold SIGINT and SIGTERM while the block runs (writing results), then act on them: the

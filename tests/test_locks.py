@@ -1,0 +1,81 @@
+"""No ``.ikgym.lock`` outlives a run: the holder removes it on a normal exit, an error, Ctrl-C,
+SIGTERM and SIGHUP; after ``kill -9`` the stale file is taken over silently. Checked on
+``ikgym heldout`` (the command that takes the lock earliest and runs longest) as a subprocess,
+and on the lock itself."""
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+from ikgym.fitting.files import LOCK, folder_lock
+
+pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+
+
+def heldout(out, *extra):
+    return subprocess.Popen([sys.executable, "-m", "ikgym", "heldout", "--paths", "64",
+                             "--out", str(out), *extra], stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+
+
+def wait_for_lock(out, run, seconds=120.0) -> dict:
+    """The holder's record, once the run has taken the lock."""
+    end = time.monotonic() + seconds
+    while time.monotonic() < end and run.poll() is None:
+        try:
+            return json.loads((out / LOCK).read_text())
+        except (OSError, ValueError):
+            time.sleep(0.05)
+    raise AssertionError(f"no lock within {seconds} s (exit {run.poll()}): {run.stderr.read()}")
+
+
+def test_the_lock_goes_on_a_normal_exit_and_on_an_error(tmp_path):
+    with folder_lock(tmp_path, "ikgym heldout") as path:
+        assert json.loads(path.read_text())["pid"] == os.getpid()
+    assert not (tmp_path / LOCK).exists()
+    with pytest.raises(RuntimeError), folder_lock(tmp_path):
+        raise RuntimeError("a bug inside the lock")
+    assert not (tmp_path / LOCK).exists()
+    # an error of the command itself, after it took the lock: exit 2, one line, no lock
+    (tmp_path / "bad.json").write_text("[1, 2")
+    run = subprocess.run([sys.executable, "-m", "ikgym", "heldout", "--out", str(tmp_path),
+                          "--test-set", str(tmp_path / "bad.json")], capture_output=True,
+                         text=True, timeout=300)
+    assert run.returncode == 2 and len(run.stderr.strip().splitlines()) == 1, run.stderr
+    assert not (tmp_path / LOCK).exists()
+
+
+@pytest.mark.parametrize("sig, code, said", [(signal.SIGINT, 130, "interrupted"),
+                                             (signal.SIGTERM, 143, "terminated by SIGTERM"),
+                                             (signal.SIGHUP, 129, "terminated by SIGHUP")])
+def test_the_lock_goes_when_heldout_is_stopped_by_a_signal(tmp_path, sig, code, said):
+    run = heldout(tmp_path)
+    try:
+        assert wait_for_lock(tmp_path, run)["pid"] == run.pid
+        time.sleep(0.5)  # inside the scoring
+        os.killpg(run.pid, sig) if sig == signal.SIGINT else run.send_signal(sig)
+        assert run.wait(60) == code
+    finally:
+        run.kill()
+    err = run.stderr.read().strip().splitlines()
+    assert len(err) == 1 and said in err[0], err
+    assert not (tmp_path / LOCK).exists()
+
+
+def test_a_lock_left_by_kill_9_is_taken_over_silently(tmp_path, capsys):
+    run = heldout(tmp_path)
+    try:
+        dead = wait_for_lock(tmp_path, run)["pid"]
+        run.send_signal(signal.SIGKILL)
+        run.wait(30)
+    finally:
+        run.kill()
+    assert (tmp_path / LOCK).exists()  # kill -9 runs no cleanup: the file stays, unlocked
+    with folder_lock(tmp_path, "ikgym heldout") as path:
+        assert json.loads(path.read_text())["pid"] == os.getpid() != dead
+    assert capsys.readouterr() == ("", "") and not (tmp_path / LOCK).exists()
