@@ -483,8 +483,27 @@ def test_soak_script_runs_its_checks(capsys, tmp_path):
     assert result["ok"] and [r["id"] for r in result["rows"]] == list(ids)
     assert all(r["steps"] == 400 and r["rss_samples"] >= 2 for r in result["rows"])
     assert result["manifest"]["command"].startswith("python -m ikgym.benchmarks.perf.soak")
+    assert result["complete"] and result["pending"] == []
     with pytest.raises(SystemExit):
         soak_main(["--steps", "0"])
+    with pytest.raises(SystemExit):
+        soak_main(["--total-budget", "-1"])
+
+
+def test_a_soak_past_its_total_budget_publishes_the_steps_each_id_reached(tmp_path, capsys):
+    """The time left is shared by the ids still to run; the file says how far each got."""
+    from ikgym.benchmarks.perf.soak import main as soak_main
+
+    ids = ("ikgym/Planar3R-v0", "ikgym/Puma560-v0")
+    t0 = time.perf_counter()
+    assert soak_main(["--steps", "100000000", "--total-budget", "4", "--conservation", "0",
+                      "--progress", "1", "--ids", ",".join(ids), "--out", str(tmp_path)]) == 0
+    assert time.perf_counter() - t0 < 60
+    result = json.loads((tmp_path / "soak.json").read_text())
+    assert result["ok"] and not result["complete"]
+    assert [r["id"] for r in result["rows"]] == list(ids)
+    assert all(0 < r["steps"] < r["asked"] == 10**8 for r in result["rows"])
+    assert "of 100000000 steps" in capsys.readouterr().out  # the progress lines
 
 
 # -- issue 20: long episodes keep bounded memory -------------------------------------------------

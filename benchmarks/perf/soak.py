@@ -180,7 +180,8 @@ def main(argv=None) -> int:
     print("kernels ready: " + ", ".join(f"{k.kernel} {k.seconds:.1f} s" for k in compiled),
           flush=True)
     rng = np.random.default_rng(args.seed)
-    t0, rows = time.perf_counter(), []
+    t0 = time.perf_counter()
+    rows: list[dict] = []
 
     def write(h=None, done=False) -> tuple[bool, Path]:
         ok = (all(r["non_finite"] == 0 and r["rss_growth_mb"] < MAX_GROWTH_MB for r in rows)
