@@ -82,3 +82,14 @@ def random_spd(rng: np.random.Generator, n: int, cond: float = 10.0,
 def rng() -> np.random.Generator:
     """A seeded generator: every test that takes it sees the same stream."""
     return np.random.default_rng(0)
+
+
+def process_alive(pid: int, start: int) -> bool:
+    """The same process (pid and start time in clock ticks) exists and is not a zombie (Linux)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            stat = f.read()
+    except OSError:
+        return False
+    fields = stat[stat.rfind(")") + 2:].split()
+    return fields[0] != "Z" and int(fields[19]) == start

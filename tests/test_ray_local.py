@@ -23,19 +23,11 @@ from ikgym.benchmarks.ray_local import (
     seconds_from_env,
 )
 
+from conftest import process_alive
+
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
 
 WATCH = Path(ray_watch.__file__)
-
-
-def alive(pid: int, start: int) -> bool:
-    """The same process (pid and start time) exists and is not a zombie."""
-    try:
-        stat = Path(f"/proc/{pid}/stat").read_text()
-    except OSError:
-        return False
-    fields = stat[stat.rfind(")") + 2:].split()
-    return fields[0] != "Z" and int(fields[19]) == start
 
 
 def fake_instance(tmp_path, marker: str):
@@ -71,20 +63,20 @@ def test_the_watchdog_kills_the_instance_when_its_parent_is_killed(tmp_path):
     os.kill(parent.pid, signal.SIGKILL)
     parent.wait()
     deadline = time.monotonic() + 5
-    while any(alive(p, s) for p, s in found.items()) and time.monotonic() < deadline:
+    while any(process_alive(p, s) for p, s in found.items()) and time.monotonic() < deadline:
         time.sleep(0.05)
-    left = [p for p, s in found.items() if alive(p, s)]
+    left = [p for p, s in found.items() if process_alive(p, s)]
     try:
         assert left == []  # within 5 s (0.2 s poll), where Ray's agents lived 60-90 s
-        assert alive(other, table[other][1])  # not of the instance: left alone
+        assert process_alive(other, table[other][1])  # not of the instance: left alone
     finally:
         for pid in [other, *left]:
             with contextlib.suppress(OSError):
                 os.kill(pid, signal.SIGKILL)
     deadline = time.monotonic() + 5
-    while alive(watchdog, table[watchdog][1]) and time.monotonic() < deadline:
+    while process_alive(watchdog, table[watchdog][1]) and time.monotonic() < deadline:
         time.sleep(0.05)
-    assert not alive(watchdog, table[watchdog][1])  # and the watchdog itself is gone
+    assert not process_alive(watchdog, table[watchdog][1])  # and the watchdog itself is gone
 
 
 def test_the_sweep_spares_a_recycled_pid():

@@ -13,6 +13,8 @@ import pytest
 from ikgym.benchmarks.cli import main
 from ikgym.benchmarks.executors import make_executor, probe
 
+from conftest import process_alive
+
 pytest.importorskip("ray")
 
 ARGS = ["bench", "--quick", "--robot", "planar3r", "--methods", "pinv,ej-ritz", "--workers", "2"]
@@ -113,15 +115,6 @@ def test_an_address_that_answers_tcp_but_is_not_ray_is_one_line_fast(tmp_path, c
 
 
 # -- issue 20: a local Ray instance dies with its parent; every Ray wait is bounded -------------
-def _alive(pid: int, start: int) -> bool:
-    try:
-        stat = open(f"/proc/{pid}/stat").read()
-    except OSError:
-        return False
-    fields = stat[stat.rfind(")") + 2:].split()
-    return fields[0] != "Z" and int(fields[19]) == start
-
-
 def _ray_of(pid: int, seconds: float = 120):
     """The watchdog pid, the folder and the processes of the local Ray instance that process
     ``pid`` started, once its raylet has a worker (or None after ``seconds``)."""
@@ -155,10 +148,10 @@ def test_kill_9_of_a_ray_bench_leaves_no_ray_process(tmp_path):
         bench.wait()
     _, folder, processes = ray
     t0 = time.monotonic()
-    while any(_alive(p, s) for p, s in processes.items()) and time.monotonic() - t0 < 10:
+    while any(process_alive(p, s) for p, s in processes.items()) and time.monotonic() - t0 < 10:
         time.sleep(0.05)
     gone = time.monotonic() - t0
-    left = [p for p, s in processes.items() if _alive(p, s)]
+    left = [p for p, s in processes.items() if process_alive(p, s)]
     for p in left:
         os.kill(p, 9)
     assert left == [] and not os.path.exists(folder)
@@ -204,7 +197,7 @@ def test_a_ray_task_that_never_returns_is_one_line_and_is_stopped(tmp_path):
     assert 3 <= float(seconds) < 3 + 10  # the timeout, plus the poll and a loaded machine
     time.sleep(1)
     processes = dict(map(int, p.split(":")) for p in pids.split())
-    assert processes and not any(_alive(p, s) for p, s in processes.items())
+    assert processes and not any(process_alive(p, s) for p, s in processes.items())
     assert not os.path.exists(folder)
 
 
