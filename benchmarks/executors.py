@@ -154,8 +154,9 @@ def _speaks_grpc(conn: socket.socket, timeout: float) -> bool:
     return head[3] == 0x04  # frame type SETTINGS
 
 
-#: s a sweep waits for one of its Ray tasks to finish ($IKGYM_RAY_TIMEOUT overrides it)
-TASK_TIMEOUT = 3600.0
+#: s a sweep waits for one of its Ray tasks to finish ($IKGYM_RAY_TIMEOUT overrides it): a
+#: day, since one task of ``ikgym tune`` runs a worker's whole share of the trials
+TASK_TIMEOUT = 86400.0
 #: s to start (or join) a Ray instance, and to shut it down ($IKGYM_RAY_START_TIMEOUT)
 START_TIMEOUT = 120.0
 #: s between two looks at the tasks in flight
