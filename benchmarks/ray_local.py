@@ -32,6 +32,9 @@ MIN_ADDRESS_SPACE = 4 * 2**30
 #: s the watchdog gets to sweep after a normal shutdown
 WATCHDOG_EXIT = 10.0
 MAX_SECONDS = 7 * 86400
+#: the longest temporary folder a local instance is put in: Ray adds about 66 bytes
+#: (``/ikgym-ray-*/session_<date>_<pid>/sockets/plasma_store``) and a socket path may hold 107
+MAX_BASE = 32
 
 
 def seconds_from_env(name: str, default: float) -> float:
@@ -134,7 +137,10 @@ class LocalRay:
     """The temporary folder of one local instance (Ray's ``_temp_dir``) and its watchdog."""
 
     def __init__(self):
-        self.folder = tempfile.mkdtemp(prefix="ikgym-ray-")
+        base = tempfile.gettempdir()
+        if len(base) > MAX_BASE and os.access("/tmp", os.W_OK):
+            base = "/tmp"  # Ray's socket paths inside it must stay within 107 bytes
+        self.folder = tempfile.mkdtemp(prefix="ikgym-ray-", dir=base)
         script = Path(__file__).with_name("ray_watch.py")
         self.watchdog = subprocess.Popen(
             [sys.executable, "-I", str(script), str(os.getpid()), self.folder],

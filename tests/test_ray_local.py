@@ -131,3 +131,20 @@ def test_bounded_calls_and_lifetimes_give_up_on_time():
     assert threads[0] != threading.get_ident()
     stuck = Lifetime(lambda: None, never.wait, 0.2, "stuck")
     assert stuck.close() is False
+
+
+def test_a_long_temporary_folder_is_not_given_to_ray(tmp_path, monkeypatch):
+    """Ray's socket paths (about 66 bytes more) must fit in 107: a long $TMPDIR made the start
+    fail with an OSError traceback."""
+    from ikgym.benchmarks.ray_local import MAX_BASE, LocalRay
+
+    deep = tmp_path / ("x" * 60)
+    deep.mkdir()
+    monkeypatch.setattr("tempfile.tempdir", str(deep))
+    local = LocalRay()
+    try:
+        assert os.path.dirname(local.folder) == "/tmp" and len("/tmp") <= MAX_BASE
+        assert local.watchdog.poll() is None  # watching
+    finally:
+        local.stop()
+    assert local.watchdog.returncode == 0 and not os.path.exists(local.folder)

@@ -7,6 +7,7 @@ import socket
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -237,3 +238,36 @@ def test_a_local_ray_under_an_address_space_limit_runs_or_fails_in_one_line(tmp_
     assert run.returncode == 1 and len(err) == 1, run.stderr[-2000:]
     assert "RLIMIT_AS" in err[0] and "ulimit -v 3145728" in err[0]
     assert time.perf_counter() - t0 < 60
+
+
+START_SCRIPT = """
+import sys
+from ikgym.benchmarks.executors import make_executor
+try:
+    make_executor("ray", 1)
+except TimeoutError as err:
+    sys.exit(f"error: {err}")
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
+def test_a_ray_start_past_its_timeout_is_one_line_and_leaves_nothing(tmp_path):
+    import tempfile
+
+    from ikgym.benchmarks import ray_watch
+
+    script = tmp_path / "start.py"
+    script.write_text(START_SCRIPT)
+    tmp_path = Path(tempfile.mkdtemp(prefix="ikt", dir="/tmp"))  # short: Ray's socket paths
+    t0 = time.perf_counter()
+    run = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=120, env={**os.environ, "IKGYM_RAY_START_TIMEOUT": "1",
+                                           "TMPDIR": str(tmp_path)})
+    tmp_path.rmdir()  # empty: the instance's folder was removed
+    assert time.perf_counter() - t0 < 30
+    err = run.stderr.strip().splitlines()
+    assert run.returncode == 1 and len(err) == 1, run.stderr[-2000:]
+    assert "did not start within 1 s; stopped it; set IKGYM_RAY_START_TIMEOUT" in err[0]
+    time.sleep(1)
+    left = [p for p in ray_watch.processes() if str(tmp_path) in ray_watch.cmdline(p)]
+    assert left == []
