@@ -144,6 +144,7 @@ def test_a_long_temporary_folder_is_not_given_to_ray(tmp_path, monkeypatch):
     local = LocalRay()
     try:
         assert os.path.dirname(local.folder) == "/tmp" and len("/tmp") <= MAX_BASE
+        time.sleep(0.5)  # its SIGTERM handler is set (Ray's start takes seconds)
         assert local.watchdog.poll() is None  # watching
     finally:
         local.stop()
