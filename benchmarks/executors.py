@@ -33,6 +33,7 @@ from pathlib import Path
 from ..robots import require_extra
 from .pool import stop, worker_pool
 from .ray_local import (
+    MAX_SECONDS,
     Lifetime,
     LocalRay,
     address_space_limit,
@@ -184,6 +185,9 @@ class RayExecutor:
     def __init__(self, workers: int | None = None, address: str | None = None,
                  timeout: float | None = None, start_timeout: float | None = None):
         self.ray = require_extra("scale", "ray")
+        for value in (timeout, start_timeout):
+            if value is not None and not 0 < value <= MAX_SECONDS:
+                raise ValueError(f"Ray timeouts must be in (0, {MAX_SECONDS}] s, got {value!r}")
         self.timeout = timeout or seconds_from_env("IKGYM_RAY_TIMEOUT", TASK_TIMEOUT)
         self.start_timeout = start_timeout or seconds_from_env("IKGYM_RAY_START_TIMEOUT",
                                                                START_TIMEOUT)
@@ -213,8 +217,9 @@ class RayExecutor:
                 self._abandon()
                 limit = address_space_limit()
                 raise TimeoutError(
-                    f"{'a local Ray instance' if address is None else repr(address)} did not "
-                    f"start within {self.start_timeout:g} s"
+                    ("a local Ray instance did not start" if address is None
+                     else f"joining the Ray cluster at {address!r} did not finish")
+                    + f" within {self.start_timeout:g} s"
                     + (f" (address space limited to {limit / 2**30:.2f} GiB by ulimit -v)"
                        if limit is not None else "")
                     + "; stopped it; set IKGYM_RAY_START_TIMEOUT to wait longer, or use "
