@@ -182,6 +182,7 @@ def main(argv=None) -> int:
     rng = np.random.default_rng(args.seed)
     t0 = time.perf_counter()
     rows: list[dict] = []
+    started = manifest(argv, 0.0)  # the commit the run starts from, not the one it ends at
 
     def write(h=None, done=False) -> tuple[bool, Path]:
         ok = (all(r["non_finite"] == 0 and r["rss_growth_mb"] < MAX_GROWTH_MB for r in rows)
@@ -190,7 +191,8 @@ def main(argv=None) -> int:
                   "complete": done and len(rows) == len(ids)
                   and all(r["steps"] == r["asked"] for r in rows),
                   "pending": ids[len(rows):], "rows": rows, "conservation": h,
-                  "manifest": manifest(argv, time.perf_counter() - t0)}
+                  "manifest": {**started,
+                               "wall_seconds": round(time.perf_counter() - t0, 1)}}
         return ok, write_atomic(out / "soak.json", json.dumps(result, indent=1) + "\n")
 
     for i, env_id in enumerate(ids):
