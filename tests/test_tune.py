@@ -6,6 +6,7 @@ import time
 
 import pytest
 
+from ikgym.benchmarks.pool import Terminated
 from ikgym.benchmarks.rl import tune as tune_module
 from ikgym.benchmarks.rl.generalize import discover, load_policy, read_agent, train_path_agent
 from ikgym.benchmarks.rl.tune import open_study, storage_path, tune
@@ -124,10 +125,11 @@ def test_study_names_are_plain_file_names(tmp_path, study):
     assert not list(tmp_path.iterdir()) and not (tmp_path.parent.parent / "x.json").exists()
 
 
-def test_an_interrupted_study_marks_its_trials_failed_and_says_what_it_kept(tmp_path,
+@pytest.mark.parametrize("signal", ["sigint", "sigterm"])
+def test_an_interrupted_study_marks_its_trials_failed_and_says_what_it_kept(tmp_path, signal,
                                                                             monkeypatch):
-    """Ctrl-C in a trial: the storage keeps the study, the trial is FAIL (not RUNNING), and the
-    message names what was kept; a rerun continues the same study."""
+    """Ctrl-C (or SIGTERM) in a trial: the storage keeps the study, the trial is FAIL (not
+    RUNNING), and Ctrl-C's message names what was kept; a rerun continues the same study."""
     optuna = pytest.importorskip("optuna")
     real, calls = tune_module.objective, []
 
@@ -135,11 +137,13 @@ def test_an_interrupted_study_marks_its_trials_failed_and_says_what_it_kept(tmp_
         calls.append(1)
         if len(calls) == 2:
             trial.study.ask()  # a trial a killed worker left RUNNING
-            raise KeyboardInterrupt
+            raise KeyboardInterrupt if signal == "sigint" else Terminated(15)
         return real(trial, *args)
 
     monkeypatch.setattr(tune_module, "objective", interrupted_second)
-    with pytest.raises(Interrupted, match=r"keeps 3 trials .*2 of this run interrupted, marked"):
+    raised = (pytest.raises(Interrupted, match=r"keeps 3 trials .*2 of this run interrupted, "
+                            "marked") if signal == "sigint" else pytest.raises(Terminated))
+    with raised:
         tune("planar3r", "ppo", n_trials=3, storage="tune.db", out=tmp_path, **TINY)
     study = open_study("planar3r-ppo-paths", storage_path("tune.db", tmp_path), "planar3r", "ppo")
     states = [t.state for t in study.get_trials(deepcopy=False)]

@@ -25,7 +25,7 @@ from ...fitting.files import Interrupted, output_folder, under, write_atomic
 from ...robots import positive_int, require_extra
 from ...robots.validation import printable
 from ..executors import make_executor
-from ..pool import check_workers
+from ..pool import Terminated, check_workers
 
 SCHEMA = "ikgym.tune/1"
 
@@ -223,6 +223,9 @@ def tune(robot: str = "planar3r", algo: str = "ppo", n_trials: int = 8, study: s
             handle = open_study(name, where, robot, algo, seed)
     except KeyboardInterrupt:
         raise Interrupted(interrupted_trials(name, where, robot, algo, seed, before)) from None
+    except Terminated:  # SIGTERM/SIGHUP: the same bookkeeping, then the signal's exit
+        interrupted_trials(name, where, robot, algo, seed, before)
+        raise
     trials = handle.get_trials(deepcopy=False)
     states = [t.state.name for t in trials]
     summary = {"schema": SCHEMA, "study": name, "robot": robot, "algo": algo,
