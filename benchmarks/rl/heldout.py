@@ -553,7 +553,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
             if not methods or any(n.startswith("amortized") for n in methods):
                 chosen += [HeldoutMethod(f"amortized-{n}", "chart", ritz=planner.ritz,
                                          kappa=planner.kappa, z=tuple(map(tuple, v["z"])),
-                                         cost={"label_seconds": label_seconds,
+                                         cost={"label_seconds": label_seconds * v["uses_labels"],
                                                "train_seconds": v["train_seconds"],
                                                "infer_seconds_per_path":
                                                    v["infer_seconds_per_path"]})
