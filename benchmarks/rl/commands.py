@@ -36,22 +36,31 @@ def train_seeds(args, train) -> list:
         return pool.map(train, units)
 
 
+#: most decisions per step ``--n-envs`` takes
+MAX_DECISION_ROWS = 1024
+
+
+def train_path_unit(robot, algo, seed, basis, decisions, out, n_envs):
+    """One ``ikgym train-paths`` agent (positional: the executors submit ``*args``)."""
+    from .generalize import train_path_agent
+
+    return train_path_agent(robot, algo, seed, basis, decisions, out, n_envs=n_envs)
+
+
 def _train_paths(args) -> int:
     from ..executors import make_executor
     from .agents import require_rl
 
     require_rl()
-    from .generalize import train_path_agent
-
     algos = args.algo.split(",")
-    units = [(args.robot, a, s, args.basis, args.decisions, args.out) for a in algos
-             for s in seeds(args.seeds)]
+    units = [(args.robot, a, s, args.basis, args.decisions, args.out, args.n_envs)
+             for a in algos for s in seeds(args.seeds)]
     from concurrent.futures import as_completed
 
     from tqdm.auto import tqdm
 
     with make_executor(args.executor, args.workers, args.address) as pool:
-        futures = [pool.submit(train_path_agent, *unit) for unit in units]
+        futures = [pool.submit(train_path_unit, *unit) for unit in units]
         bar = tqdm(as_completed(futures), total=len(futures), desc="ikgym train-paths",
                    unit="agent", disable=not sys.stderr.isatty())
         for future in bar:
@@ -101,6 +110,10 @@ def add_commands(sub) -> None:
     t.add_argument("--decisions", type=DECISIONS, help="training budget: paths (one decision each) "
                    "for linear/polynomial, env steps for blend/step (default: n_timesteps of "
                    "hyperparams/<algo>.yml under paths-<basis>)")
+    t.add_argument("--n-envs", type=bounded(1, MAX_DECISION_ROWS),
+                   help=f"decisions per step, run as one batch of vector-env rows "
+                   f"(linear/polynomial; 1..{MAX_DECISION_ROWS}; must divide PPO's n_steps; "
+                   f"default: n_envs of hyperparams/<algo>.yml, else 1)")
     t.add_argument("--out", default="results/paths", type=out_folder,
                    help="agents folder (results/paths); each run a new numbered folder")
     executor_options(t)

@@ -34,6 +34,7 @@ from pathlib import Path
 import gymnasium as gym
 import numpy as np
 
+from ...envs.config import MAX_NUM_ENVS
 from ...fitting import AugmentingMap, fit
 from ...fitting.files import output_folder, write_atomic
 from ...robots import ROBOTS as ROBOT_NAMES
@@ -41,7 +42,7 @@ from ...robots import make_robot, positive_int, require_extra
 from .agents import ALGOS, RUN, require_rl, sha256_bytes
 from .blend import RepeatabilityTerm, blend_kwargs
 from .chart import RESIDUAL_BOX, ChartAction, ResidualChart
-from .path_env import make_path_env
+from .path_env import PERIOD, make_path_env
 from .paths import PathSampler
 from .train import EpisodeDecision, hyperparameters, new_run_folder, versions
 
@@ -147,6 +148,20 @@ def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, d
         env, lambda r: RETURN_FLOOR if RETURN_FLOOR > float(r) else r)
 
 
+def decision_envs(robot, ritz_map, sampler, n_envs: int, dt=TRAIN_DT,
+                  w_leakage: float | None = None, kappa: float | None = None):
+    """``n_envs`` episode-mode decisions in the chart per step, as one SB3 VecEnv
+    (:class:`~.decisions.DecisionVecEnv`): rewards, observations and spaces of
+    :func:`decision_env` with the same arguments, the rows' cycles run as batches."""
+    from .decisions import DecisionVecEnv
+
+    kappa = RESIDUAL_BOX[robot] if kappa is None else kappa
+    w = leakage_weight(robot) if w_leakage is None else w_leakage
+    sampler = sampler or PathSampler(make_robot(robot))
+    single = decision_env(robot, ritz_map, sampler, dt=dt, w_leakage=w, kappa=kappa)
+    return DecisionVecEnv(n_envs, single, robot, ritz_map, sampler, kappa, dt, w, RETURN_FLOOR)
+
+
 @lru_cache(maxsize=8)
 def leakage_weight(robot: str) -> float:
     """w_leakage such that the linear Ritz map's leakage over one cycle of the median validation
@@ -188,10 +203,14 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
                      basis: str = "linear", decisions: int | None = None, out="results/paths",
                      hyperparams: dict | None = None, evals: int = 8,
                      report=None, save: bool = True,
-                     validation: int = VALIDATION_PATHS) -> tuple[dict, Path]:
+                     validation: int = VALIDATION_PATHS,
+                     n_envs: int | None = None) -> tuple[dict, Path]:
     """Train one path-conditioned agent; returns (card, folder). ``report(decisions,
     mean_validation_return)`` is called after each of the ``evals`` evaluations (the Optuna
-    pruner's hook; returning False stops training); ``save=False`` writes nothing."""
+    pruner's hook; returning False stops training); ``save=False`` writes nothing.
+    ``n_envs`` (default: the hyperparameters' ``n_envs``, else 1) > 1 runs that many decisions
+    per step as one batch (:func:`decision_envs`; linear and polynomial only); PPO's
+    ``n_steps`` then stays the decisions per update, split over the rows."""
     require_rl()
     st = require_extra("rl", "safetensors.torch")
     import torch
@@ -220,28 +239,41 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     hp = path_hyperparameters(algo, robot, basis, hyperparams)
     decisions = int(decisions or hp["n_timesteps"])
     hp["n_timesteps"] = decisions
+    rows = positive_int(hp.pop("n_envs", 1) if n_envs is None else n_envs, "n_envs",
+                        maximum=MAX_NUM_ENVS)
+    run_hp = dict(hp)
+    if rows > 1:
+        if blend or step:
+            raise ValueError(f"n_envs > 1 batches one-decision episodes; basis {basis!r} "
+                             f"decides every step: use n_envs 1")
+        if "n_steps" in hp and hp["n_steps"] % rows:
+            raise ValueError(f"n_envs must divide n_steps ({hp['n_steps']}), got {rows}")
+        if "n_steps" in hp:
+            run_hp["n_steps"] = hp["n_steps"] // rows
     base = f"{robot}-{algo}-{basis}-s{seed}"
     if save:
         output_folder(out)  # proven writable before the training
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
     kappa = None if blend or step else RESIDUAL_BOX[robot]
-    env = decision_env(robot, ritz, sampler, blend=blend, step=step, kappa=kappa)
+    env = (decision_envs(robot, ritz, sampler, rows, kappa=kappa) if rows > 1 else
+           decision_env(robot, ritz, sampler, blend=blend, step=step, kappa=kappa))
     val_paths = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
     timed = Timed(decision_env(robot, ritz, PathList(sampler, val_paths), blend=blend,
                                step=step, kappa=kappa))
     eval_env = Monitor(timed)
-    model = build(algo, env, hp, seed)
-    every = max(decisions // evals, 1)
+    model = build(algo, env, run_hp, seed)
+    every = max(decisions // evals // rows, 1)  # EvalCallback counts steps of all rows
     curve = Curve()
     evaluation = EvalCallback(eval_env, n_eval_episodes=len(val_paths), eval_freq=every,
                               deterministic=True, verbose=0, callback_after_eval=curve)
     t0 = time.perf_counter()
-    model.learn(decisions, callback=evaluation)
+    with warnings.catch_warnings():  # the rows' VecEnv against the validation DummyVecEnv
+        warnings.filterwarnings("ignore", "Training and eval env are not of the same type")
+        model.learn(decisions, callback=evaluation)
     wall = time.perf_counter() - t0
-    inner = env.unwrapped
-    per = 1 if blend or step else int(round(inner.period / inner.dt))  # episode mode: a cycle each
+    per = 1 if blend or step else int(round(PERIOD / TRAIN_DT))  # episode mode: a cycle each
     steps = int(model.num_timesteps) * per
     tensors = {k: v.detach().contiguous() for k, v in model.policy.state_dict().items()}
     data = st.save(tensors)
@@ -250,7 +282,7 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         "basis": basis, "decisions": int(model.num_timesteps), "env_steps": steps,
         "wall_time_s": round(wall, 3), "eval_seconds": round(timed.seconds, 3),
         "steps_per_second": round(steps / max(wall - timed.seconds, 1e-9), 1),  # training only
-        "hyperparameters": hp, "train_dt": TRAIN_DT, "kappa": kappa,
+        "hyperparameters": hp, "n_envs": rows, "train_dt": TRAIN_DT, "kappa": kappa,
         "residual_scale": RESIDUAL_SCALE if kappa is None else
         ResidualChart(ritz, kappa).env_scale(),
         "w_leakage": leakage_weight(robot),

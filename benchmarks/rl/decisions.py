@@ -1,0 +1,185 @@
+"""Path decisions in batches: an SB3 ``VecEnv`` whose step runs its n rows' decisions at once.
+
+:func:`~.generalize.decision_env` is one decision per episode: a residual z in the chart
+(:class:`~.chart.ResidualChart`) held along one closed cycle of a new path, rolled out by a
+Python step loop in a :class:`~.path_env.PathCycleEnv`. :class:`DecisionVecEnv` holds n such
+decisions as the rows of native vector envs (:mod:`~.batch`: row i on its own path, one env per
+kind of reference) and steps every row's whole cycle in one loop of compiled batch steps. Row
+i's reward is decision_env's for the same path and z (the cycle's return, clipped at
+:data:`~.generalize.RETURN_FLOOR`), its observation the next path's start, and every step ends
+every row (``dones`` all true, ``info["terminal_observation"]`` the cycle's last observation).
+Paths are drawn from the sampler with the env's own generator (``seed``: SB3's, at the next
+reset), so n rows see the same distribution as n single envs, not the same sequence.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+from ...envs.config import MAX_NUM_ENVS
+from ...robots import make_robot
+from .batch import make_vector_env, observe, reset_options
+from .chart import RESIDUAL_BOX, ResidualChart
+from .path_env import PERIOD
+from .paths import ClosedPath, PathSampler
+
+
+def _kind(path: ClosedPath) -> str:
+    return "waypoints" if path.family == "triangle" else path.family
+
+
+class DecisionVecEnv(VecEnv):
+    """n episode-mode path decisions per step (module docstring). ``single`` is the
+    decision_env the rows reproduce (its spaces are this env's); ``ritz_map``, ``kappa``,
+    ``dt``, ``w_leakage`` and ``sampler`` are the ones it was made with."""
+
+    render_mode = None  # the rows do not render
+
+    def __init__(self, n_envs: int, single, robot, ritz_map, sampler: PathSampler,
+                 kappa: float, dt: float, w_leakage: float, floor: float,
+                 period: float = PERIOD):
+        if not (isinstance(n_envs, int) and 1 <= n_envs <= MAX_NUM_ENVS):
+            raise ValueError(f"n_envs must be an integer in [1, {MAX_NUM_ENVS}], got {n_envs!r}")
+        super().__init__(n_envs, single.observation_space, single.action_space)
+        self.robot, self.sampler, self.period = make_robot(robot), sampler, float(period)
+        self.chart = ResidualChart(ritz_map, kappa)
+        self.floor = float(floor)
+        self.env_kwargs = {"inverse": "ej", "ritz_map": ritz_map, "residual_mode": "episode",
+                           "residual_scale": self.chart.env_scale(), "dt": dt,
+                           "w_leakage": w_leakage}
+        self.rng = np.random.default_rng()
+        self.paths: list[ClosedPath] = []
+        self.actions = np.zeros((n_envs, self.chart.k))
+
+    # -- the rows ------------------------------------------------------------------------------
+    def _observe_starts(self) -> np.ndarray:
+        """Draw a new path per row; their start observations (n, obs)."""
+        self.paths = self.sampler.sample(self.rng, self.num_envs)
+        obs = np.zeros((self.num_envs, *self.observation_space.shape))
+        for index in self._groups().values():
+            paths = [self.paths[i] for i in index]
+            env = make_vector_env(self.robot, len(index), 1, self.period, **self.env_kwargs)
+            o, _ = env.reset(seed=0, options=reset_options(paths, 1, self.period))
+            obs[index] = observe(env, o, paths)
+            env.close()
+        return obs.astype(self.observation_space.dtype)
+
+    def _groups(self) -> dict[str, list[int]]:
+        groups: dict[str, list[int]] = {}
+        for i, p in enumerate(self.paths):
+            groups.setdefault(_kind(p), []).append(i)
+        return groups
+
+    def decide(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict]]:
+        """Every row's cycle under its z (n, k): (clipped returns, last observations, infos)."""
+        # as ChartAction: z clipped to the box, the env action in float32
+        a = self.chart.action(np.clip(np.asarray(z, dtype=float), -1.0, 1.0)).astype(np.float32)
+        returns = np.zeros(self.num_envs)
+        last = np.zeros((self.num_envs, *self.observation_space.shape))
+        steps = np.zeros(self.num_envs, dtype=int)
+        for index in self._groups().values():
+            paths = [self.paths[i] for i in index]
+            env = make_vector_env(self.robot, len(index), 1, self.period, **self.env_kwargs)
+            obs, _ = env.reset(seed=0, options=reset_options(paths, 1, self.period))
+            total, live = np.zeros(len(index)), np.ones(len(index), dtype=bool)
+            count = np.zeros(len(index), dtype=int)
+            final = np.zeros((len(index), *self.observation_space.shape))
+            while live.any():
+                obs, reward, terminated, truncated, _ = env.step(a[index])
+                total += np.where(live, reward, 0.0)
+                count += live
+                done = (terminated | truncated) & live
+                final[done] = observe(env, obs, paths)[done]
+                live &= ~done
+            env.close()
+            returns[index], last[index], steps[index] = total, final, count
+        infos = [{"env_steps": int(s)} for s in steps]
+        return np.maximum(returns, self.floor), last.astype(self.observation_space.dtype), infos
+
+    # -- VecEnv ----------------------------------------------------------------------------------
+    def reset(self):
+        if self._seeds[0] is not None:
+            self.rng = np.random.default_rng(self._seeds[0])
+            self.sampler.clear()
+        self._reset_seeds()
+        return self._observe_starts()
+
+    def step_async(self, actions) -> None:
+        self.actions = np.asarray(actions)
+
+    def step_wait(self):
+        rewards, last, infos = self.decide(self.actions)
+        for info, final in zip(infos, last, strict=True):
+            info["terminal_observation"] = final
+        return (self._observe_starts(), rewards.astype(np.float32),
+                np.ones(self.num_envs, dtype=bool), infos)
+
+    def close(self) -> None:
+        pass
+
+    def get_attr(self, attr_name, indices=None):
+        return [getattr(self, attr_name) for _ in self._get_indices(indices)]
+
+    def set_attr(self, attr_name, value, indices=None) -> None:
+        setattr(self, attr_name, value)
+
+    def env_method(self, method_name, *method_args, indices=None, **method_kwargs):
+        return [getattr(self, method_name)(*method_args, **method_kwargs)
+                for _ in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class, indices=None):
+        return [False for _ in self._get_indices(indices)]
+
+
+# -- the training cost -------------------------------------------------------------------------
+def measure(robot: str = "planar3r", rows=(1, 8, 64), decisions: int = 64) -> dict:
+    """Seconds per decision of decision_env's step loop and of :class:`DecisionVecEnv` with
+    each count of ``rows``, and of one PPO update (``n_steps`` decisions of the path
+    hyperparameters), in this process."""
+    import os
+    import time
+
+    import torch
+
+    from .generalize import base_map, build, decision_env, decision_envs, path_hyperparameters
+
+    torch.set_num_threads(1)
+    ritz = base_map(robot, "linear")
+    sampler = PathSampler(make_robot(robot), ritz)
+    single = decision_env(robot, ritz, sampler, kappa=RESIDUAL_BOX[robot])
+    single.reset(seed=0)
+    single.step(single.action_space.sample())  # compiles the kernels
+    rng = np.random.default_rng(0)
+    t0 = time.perf_counter()
+    for _ in range(decisions):
+        single.reset()
+        single.step(rng.uniform(-1, 1, single.action_space.shape).astype(np.float32))
+    out: dict = {"robot": robot, "load_average": os.getloadavg()[0],
+                 "single_seconds_per_decision": (time.perf_counter() - t0) / decisions}
+    for n in rows:
+        venv = decision_envs(robot, ritz, sampler, n)
+        venv.seed(0)
+        venv.reset()
+        steps = max(decisions // n, 1)
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            venv.step(rng.uniform(-1, 1, (n, *venv.action_space.shape)).astype(np.float32))
+        out[f"rows_{n}_seconds_per_decision"] = (time.perf_counter() - t0) / (steps * n)
+    hp = path_hyperparameters("ppo", robot, "linear")
+    hp.pop("n_envs", None)
+    model = build("ppo", single, hp, 0)
+    model.learn(hp["n_steps"])
+    t0 = time.perf_counter()
+    model.train()
+    out["ppo_update_seconds"] = time.perf_counter() - t0
+    out["ppo_update_decisions"] = hp["n_steps"]
+    return out
+
+
+if __name__ == "__main__":  # python -m ikgym.benchmarks.rl.decisions [robot ...]
+    import json
+    import sys
+
+    for name in sys.argv[1:] or ["planar3r", "puma560"]:
+        print(json.dumps(measure(name)))
