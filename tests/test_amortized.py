@@ -22,7 +22,7 @@ def test_the_chained_gradient_is_the_objectives_finite_difference(problem):
     rng = np.random.default_rng(0)
     theta = 0.01 * rng.standard_normal(objective.size)
     value, grad = objective(theta)
-    assert np.isfinite(value) and value < A.SINGULAR / objective.scale / len(paths)
+    assert np.all(np.isfinite(objective.losses(objective.predict(theta, objective.U))[0]))
     for _ in range(3):  # directional derivatives along random directions
         v = rng.standard_normal(objective.size)
         v /= np.linalg.norm(v)

@@ -2,8 +2,10 @@
 
 import numpy as np
 import pytest
-from stable_baselines3.common.env_checker import check_env
-from stable_baselines3.common.vec_env import VecCheckNan
+
+pytest.importorskip("stable_baselines3")
+from stable_baselines3.common.env_checker import check_env  # noqa: E402
+from stable_baselines3.common.vec_env import VecCheckNan  # noqa: E402
 
 from ikgym.benchmarks.rl.chart import RESIDUAL_BOX
 from ikgym.benchmarks.rl.decisions import DecisionVecEnv

@@ -24,12 +24,12 @@ from scipy.optimize import minimize
 from ...robots import require_extra
 from .chart import ResidualChart
 from .paths import ClosedPath
-from .planner import SINGULAR, surrogate
+from .planner import surrogate
 
 MODELS = ("constant", "knn", "ridge", "mlp", "grad")
-#: the grad model's weight decay (on W, in units of the Ritz map's mean training leakage) and
-#: its finite-difference step in z
-DECAY, EPS = 1e-3, 1e-5
+#: the grad model's cost of a path where z is infeasible, its weight decay on W (both in units
+#: of the Ritz map's mean training leakage) and its finite-difference step in z
+INFEASIBLE, DECAY, EPS = 10.0, 1e-3, 1e-5
 
 
 def inputs(paths: list[ClosedPath]) -> np.ndarray:
@@ -69,8 +69,10 @@ class SurrogateObjective:
     """J(theta) = mean_i L_i(z_i) / L0 + DECAY / 2 |W|^2 over the training paths, with
     z_i = tanh(W u_i + b), u the standardised inputs, L_i the quasi-static surrogate leakage of
     path i (:func:`~.planner.surrogate`) and L0 its mean at z = 0 (the Ritz map) over the paths
-    where that is finite. A path where z_i is infeasible costs :data:`~.planner.SINGULAR` / L0
-    (no gradient), so the line search backs off from leaving the feasible set.
+    where that is finite. A path where z_i is infeasible costs :data:`INFEASIBLE` (no
+    gradient): ten times an average path, so the line search backs off from leaving the
+    feasible set, while the objective keeps a scale at which L-BFGS's relative stopping test
+    still sees the leakage (a penalty of :data:`~.planner.SINGULAR` would swamp it).
 
     dJ/dtheta chains g_i = dL_i/dz_i (central differences of step :data:`EPS`; one-sided where
     one probe is infeasible, 0 where both are) through dz/dtheta = (1 - z^2) [u^T, 1]."""
@@ -114,7 +116,7 @@ class SurrogateObjective:
     def __call__(self, theta: np.ndarray) -> tuple[float, np.ndarray]:
         Z = self.predict(theta, self.U)
         L, G = self.losses(Z)
-        cost = np.where(np.isfinite(L), L, SINGULAR) / self.scale
+        cost = np.where(np.isfinite(L), L / self.scale, INFEASIBLE)
         W = theta.reshape(self.k, -1)[:, :-1]
         dz = G * (1 - Z**2) / self.scale / len(Z)  # dJ/d(W u + b), (N, k)
         grad = dz.T @ self.U
