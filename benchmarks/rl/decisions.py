@@ -20,7 +20,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 from ...envs.config import MAX_NUM_ENVS
 from ...robots import make_robot
 from .batch import make_vector_env, observe, reset_options
-from .chart import RESIDUAL_BOX, ResidualChart
+from .chart import ResidualChart
 from .path_env import PERIOD
 from .paths import ClosedPath, PathSampler
 
@@ -42,6 +42,7 @@ class DecisionVecEnv(VecEnv):
         if not (isinstance(n_envs, int) and 1 <= n_envs <= MAX_NUM_ENVS):
             raise ValueError(f"n_envs must be an integer in [1, {MAX_NUM_ENVS}], got {n_envs!r}")
         super().__init__(n_envs, single.observation_space, single.action_space)
+        self.obs_shape: tuple[int, ...] = tuple(single.observation_space.shape)
         self.robot, self.sampler, self.period = make_robot(robot), sampler, float(period)
         self.chart = ResidualChart(ritz_map, kappa)
         self.floor = float(floor)
@@ -55,8 +56,9 @@ class DecisionVecEnv(VecEnv):
     # -- the rows ------------------------------------------------------------------------------
     def _observe_starts(self) -> np.ndarray:
         """Draw a new path per row; their start observations (n, obs)."""
-        self.paths = self.sampler.sample(self.rng, self.num_envs)
-        obs = np.zeros((self.num_envs, *self.observation_space.shape))
+        # candidates checked in batches of the rows' count: the checks are vectorised over paths
+        self.paths = self.sampler.sample(self.rng, self.num_envs, batch=max(16, self.num_envs))
+        obs = np.zeros((self.num_envs, *self.obs_shape))
         for index in self._groups().values():
             paths = [self.paths[i] for i in index]
             env = make_vector_env(self.robot, len(index), 1, self.period, **self.env_kwargs)
@@ -76,7 +78,7 @@ class DecisionVecEnv(VecEnv):
         # as ChartAction: z clipped to the box, the env action in float32
         a = self.chart.action(np.clip(np.asarray(z, dtype=float), -1.0, 1.0)).astype(np.float32)
         returns = np.zeros(self.num_envs)
-        last = np.zeros((self.num_envs, *self.observation_space.shape))
+        last = np.zeros((self.num_envs, *self.obs_shape))
         steps = np.zeros(self.num_envs, dtype=int)
         for index in self._groups().values():
             paths = [self.paths[i] for i in index]
@@ -84,13 +86,14 @@ class DecisionVecEnv(VecEnv):
             obs, _ = env.reset(seed=0, options=reset_options(paths, 1, self.period))
             total, live = np.zeros(len(index)), np.ones(len(index), dtype=bool)
             count = np.zeros(len(index), dtype=int)
-            final = np.zeros((len(index), *self.observation_space.shape))
+            final = np.zeros((len(index), *self.obs_shape))
             while live.any():
                 obs, reward, terminated, truncated, _ = env.step(a[index])
                 total += np.where(live, reward, 0.0)
                 count += live
                 done = (terminated | truncated) & live
-                final[done] = observe(env, obs, paths)[done]
+                if done.any():  # the features are Python work per row: only where a row ends
+                    final[done] = observe(env, obs, paths)[done]
                 live &= ~done
             env.close()
             returns[index], last[index], steps[index] = total, final, count
@@ -130,56 +133,3 @@ class DecisionVecEnv(VecEnv):
 
     def env_is_wrapped(self, wrapper_class, indices=None):
         return [False for _ in self._get_indices(indices)]
-
-
-# -- the training cost -------------------------------------------------------------------------
-def measure(robot: str = "planar3r", rows=(1, 8, 64), decisions: int = 64) -> dict:
-    """Seconds per decision of decision_env's step loop and of :class:`DecisionVecEnv` with
-    each count of ``rows``, and of one PPO update (``n_steps`` decisions of the path
-    hyperparameters), in this process."""
-    import os
-    import time
-
-    import torch
-
-    from .generalize import base_map, build, decision_env, decision_envs, path_hyperparameters
-
-    torch.set_num_threads(1)
-    ritz = base_map(robot, "linear")
-    sampler = PathSampler(make_robot(robot), ritz)
-    single = decision_env(robot, ritz, sampler, kappa=RESIDUAL_BOX[robot])
-    single.reset(seed=0)
-    single.step(single.action_space.sample())  # compiles the kernels
-    rng = np.random.default_rng(0)
-    t0 = time.perf_counter()
-    for _ in range(decisions):
-        single.reset()
-        single.step(rng.uniform(-1, 1, single.action_space.shape).astype(np.float32))
-    out: dict = {"robot": robot, "load_average": os.getloadavg()[0],
-                 "single_seconds_per_decision": (time.perf_counter() - t0) / decisions}
-    for n in rows:
-        venv = decision_envs(robot, ritz, sampler, n)
-        venv.seed(0)
-        venv.reset()
-        steps = max(decisions // n, 1)
-        t0 = time.perf_counter()
-        for _ in range(steps):
-            venv.step(rng.uniform(-1, 1, (n, *venv.action_space.shape)).astype(np.float32))
-        out[f"rows_{n}_seconds_per_decision"] = (time.perf_counter() - t0) / (steps * n)
-    hp = path_hyperparameters("ppo", robot, "linear")
-    hp.pop("n_envs", None)
-    model = build("ppo", single, hp, 0)
-    model.learn(hp["n_steps"])
-    t0 = time.perf_counter()
-    model.train()
-    out["ppo_update_seconds"] = time.perf_counter() - t0
-    out["ppo_update_decisions"] = hp["n_steps"]
-    return out
-
-
-if __name__ == "__main__":  # python -m ikgym.benchmarks.rl.decisions [robot ...]
-    import json
-    import sys
-
-    for name in sys.argv[1:] or ["planar3r", "puma560"]:
-        print(json.dumps(measure(name)))
