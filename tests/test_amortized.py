@@ -62,3 +62,6 @@ def test_amortize_has_a_grad_row_that_uses_no_labels(problem, monkeypatch):
     out = A.amortize(robot, residual_chart, paths[:3], labels[:3], paths[3:])
     assert out["grad"]["z"].shape == (1, residual_chart.k) and not out["grad"]["uses_labels"]
     assert out["constant"]["uses_labels"] and out["grad"]["train_seconds"] > 0
+    again = A.amortize(robot, residual_chart, paths[:3], labels[:3], paths[2:])  # another set
+    np.testing.assert_array_equal(again["grad"]["z"][1:], out["grad"]["z"])  # trained once
+    assert again["grad"]["train_seconds"] == out["grad"]["train_seconds"]

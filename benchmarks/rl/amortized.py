@@ -134,6 +134,23 @@ def train_by_gradient(robot, residual_chart: ResidualChart, paths: list[ClosedPa
     return objective, result.x
 
 
+#: trained grad models, keyed on the robot, the chart and the training paths: ``heldout`` calls
+#: :func:`amortize` once per test set with the same training paths
+_TRAINED: dict = {}
+
+
+def trained_by_gradient(robot, residual_chart: ResidualChart, paths: list[ClosedPath]):
+    """(objective, theta, training seconds) of :func:`train_by_gradient`, trained once per
+    robot, chart and training paths in this process."""
+    key = (repr(robot), residual_chart.kappa, residual_chart.ritz.coefficients.tobytes(),
+           tuple(paths))
+    if key not in _TRAINED:
+        t0 = time.perf_counter()
+        objective, theta = train_by_gradient(robot, residual_chart, paths)
+        _TRAINED[key] = (objective, theta, time.perf_counter() - t0)
+    return _TRAINED[key]
+
+
 def amortize(robot, residual_chart: ResidualChart, train: list[ClosedPath], labels,
              test: list[ClosedPath]) -> dict[str, dict]:
     """{model: {"z": (T, k) predictions on ``test``, "train_seconds", "uses_labels",
@@ -149,8 +166,7 @@ def amortize(robot, residual_chart: ResidualChart, train: list[ClosedPath], labe
             t1 = time.perf_counter()
             Z = np.tile(z, (len(test), 1))
         elif name == "grad":
-            objective, theta = train_by_gradient(robot, residual_chart, train)
-            trained = time.perf_counter() - t0
+            objective, theta, trained = trained_by_gradient(robot, residual_chart, train)
             t1 = time.perf_counter()
             U = np.hstack([objective.standardise(Xt), np.ones((len(test), 1))])
             Z = objective.predict(theta, U)
