@@ -7,7 +7,7 @@ observations. Rows are independent: a row that turns singular or diverges ends a
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
@@ -40,6 +40,8 @@ RENDER_MODES = ("rgb_array", "human")
 #: arms, the PUMA and the URDF arms), else
 #: numpy; "numpy": always the numpy/LAPACK path (the leaderboard's reference arithmetic)
 KERNELS = ("numba", "numpy")
+#: the compiled kernel's codes of the closed curves (``ref[0]``; 0 is waypoints)
+CURVE_CODES = {"ellipse": 1.0, "eight": 2.0}
 #: bound on the task-error and reference-rate entries of the observation (clipped to it)
 TASK_BOUND = 10.0
 #: bound on the joint-rate entries of the dynamic envs' observation
@@ -126,7 +128,11 @@ class ArmCore:
         self.y0, self.y = np.zeros((N, m)), np.zeros((N, m))
         self.frozen, self.has_frozen = np.zeros((N, d)), np.zeros(N, dtype=bool)
         self.waypoints = np.zeros((N, 1, m))
-        self.custom_reference = None  #: a callable y_d(t) -> (y_d, y_d') given at reset
+        #: a callable y_d(t) -> (y_d, y_d') given at reset (a list of them: one per row)
+        self.custom_reference: Any = None
+        #: the per-row references given at reset as a list, and the q0 given with them
+        self._rows_ref: list | None = None
+        self._rows_q0: np.ndarray | None = None
         #: the compiled form of the reference: [kind (0 waypoints, 1 ellipse), period, cycles]
         #: and, for an ellipse, its points (y0, U, V) as the kernel's waypoints
         self._ref = np.zeros(3)
@@ -229,21 +235,30 @@ class ArmCore:
         if options:
             raise ValueError(f"unknown reset option(s) {', '.join(map(repr, options))}; "
                              f"use q0, target and reference")
-        self.custom_reference = None if reference is None else self._custom(reference)
-        self._ref, self._ref_points = np.zeros(3), None
-        form = getattr(self.custom_reference, "compiled_form", None)
-        if form is not None:  # a callable the kernel has compiled: run the kernel on it
-            kind, points, period, cycles = form()
-            self._ref = np.array([{"ellipse": 1.0, "eight": 2.0}[kind], period, cycles])
-            self._ref_points = np.ascontiguousarray(points, dtype=float)[None]
+        per_row = isinstance(reference, (list, tuple))
+        if reference is None and self._rows_ref is not None and len(rows) < self.num:
+            # an autoreset under per-row references: the rows restart on their own ones
+            reference, per_row, q0 = self._rows_ref, True, self._rows_q0 if q0 is None else q0
+        if per_row:
+            reference = self._row_references(reference, rows, q0)
+        else:
+            self._rows_ref = self._rows_q0 = None
+            self.custom_reference = None if reference is None else self._custom(reference)
+            self._ref, self._ref_points = np.zeros(3), None
+            form = getattr(self.custom_reference, "compiled_form", None)
+            if form is not None:  # a callable the kernel has compiled: run the kernel on it
+                kind, points, period, cycles = form()
+                self._ref = np.array([CURVE_CODES[kind], period, cycles])
+                self._ref_points = np.ascontiguousarray(points, dtype=float)[None]
         n, m = self.robot.n, self.robot.m
         for i in rows:
             qi = None if q0 is None else _row_option(q0, "q0", n, i, self.num)
             yi = None if target is None else _row_option(target, "target", m, i, self.num)
             start, waypoints, duration = self._start(rngs[i], qi, yi)
             if reference is not None:  # the episode follows the given reference instead
-                waypoints = np.asarray(reference.waypoints, dtype=float)
-                duration = float(reference.duration)
+                given = reference[i] if per_row else reference
+                waypoints = np.asarray(given.waypoints, dtype=float)
+                duration = float(given.duration)
             if start.shape != (n,) or not np.all(np.isfinite(start)):
                 raise ValueError(f"q0 must be {n} finite joint angles, got {start.tolist()!r}")
             self._check_start(start)
@@ -258,7 +273,44 @@ class ArmCore:
         self.y[rows] = self.robot.forward(self.q[rows])
         self.y0[rows] = self.y[rows]
 
-    def _custom(self, reference):
+    def _row_references(self, given, rows, q0) -> list:
+        """Check a reset option ``reference`` given as a list, row i's reference at i (rows
+        not reset keep theirs): :class:`~ikgym.envs.tasks.Reference` waypoints of one shape,
+        or closed curves with a ``compiled_form`` of one kind, period and cycles; one
+        duration. They stay in force for autoresets (with the q0 given beside them)."""
+        if len(given) != self.num:
+            raise ValueError(f"options['reference'] as a list needs one reference per row "
+                             f"({self.num}), got {len(given)}")
+        refs = list(given) if self._rows_ref is None else list(self._rows_ref)
+        for i in rows:
+            self._custom(given[i], row=True)
+            refs[i] = given[i]
+        forms = [r.compiled_form() if hasattr(r, "compiled_form") else None for r in refs]
+        kinds = {None if f is None else (f[0], float(f[2]), int(f[3])) for f in forms}
+        shapes = {np.shape(r.waypoints) for r in refs}
+        if len(kinds) != 1 or (None in kinds and len(shapes) != 1):
+            raise ValueError("per-row references must all be waypoints of one shape or all "
+                             "closed curves of one kind, period and cycles; group the rows "
+                             "by kind and make one env per group")
+        if len({float(r.duration) for r in refs}) != 1:
+            raise ValueError("per-row references must have one duration")
+        self._rows_ref = refs
+        if q0 is not None:
+            kept = self._rows_q0 if self._rows_q0 is not None else np.zeros((self.num,
+                                                                             self.robot.n))
+            self._rows_q0 = kept.copy()
+            for i in rows:
+                self._rows_q0[i] = _row_option(q0, "q0", self.robot.n, i, self.num)
+        (kind,) = kinds
+        self.custom_reference, self._ref, self._ref_points = None, np.zeros(3), None
+        if kind is not None:  # the kernel evaluates row i's curve from its points
+            self.custom_reference = refs
+            self._ref = np.array([CURVE_CODES[kind[0]], kind[1], kind[2]])
+            self._ref_points = np.ascontiguousarray([f[1] for f in forms if f is not None],
+                                                    dtype=float)
+        return refs
+
+    def _custom(self, reference, row: bool = False):
         """Check a reset option ``reference``: a :class:`~ikgym.envs.tasks.Reference` (any
         rows), or for a single env any y_d(t) -> (y_d, y_d') with ``waypoints`` (its start),
         ``segment_time`` (the env's: a cycle closes every three legs) and ``duration``."""
@@ -278,12 +330,22 @@ class ArmCore:
             raise ValueError("options['reference'].duration must be a positive number")
         if isinstance(reference, Reference):
             return None  # its waypoints are the core's own representation
+        if row and callable(reference) and hasattr(reference, "compiled_form"):
+            return reference
         if self.num != 1 or not callable(reference):
             raise ValueError("a callable options['reference'] is for a single env; vector envs "
-                             "take a Reference (waypoints)")
+                             "take a Reference (waypoints), or a list of one reference per "
+                             "row (closed curves with a compiled_form)")
         return reference
 
     def reference(self, t, rows=slice(None)):
+        if isinstance(self.custom_reference, list):  # per row: row i's curve at t[i]
+            index = np.arange(self.num)[rows]
+            times = np.broadcast_to(np.asarray(t, dtype=float), (self.num,))[rows]
+            pairs = [self.custom_reference[i](float(ti)) for i, ti in zip(index, times,
+                                                                          strict=True)]
+            return (np.array([p[0] for p in pairs], dtype=float).reshape(times.shape + (-1,)),
+                    np.array([p[1] for p in pairs], dtype=float).reshape(times.shape + (-1,)))
         if self.custom_reference is not None:  # single env: y_d(t) of the given reference
             t = np.asarray(t, dtype=float)
             y, rate = self.custom_reference(float(t.reshape(-1)[0]))

@@ -50,8 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ...envs.scenarios_panda import fit_region
-from ...fitting import AugmentingMap, Box
+from ...fitting import AugmentingMap
 from ...fitting.files import folder_lock, output_folder, write_atomic
 from ...robots import make_robot, positive_int
 from ..executors import make_executor
@@ -61,6 +60,7 @@ from ..scenarios import rollout
 from . import statistics
 from .agents import read_bounded
 from .amortized import MODELS, amortize
+from .batch import extended_margin, fitting_box
 from .blend import blend_kwargs
 from .chart import RESIDUAL_BOX, ResidualChart
 from .generalize import FIT_TOL, PathAgent, discover, load_policy
@@ -133,23 +133,6 @@ class HeldoutMethod:
             d["agent"] = {"card_sha256": hashlib.sha256(self.agent.card_text.encode()).hexdigest(),
                           "weights_sha256": self.agent.card.get("weights_sha256")}
         return d
-
-
-def fitting_box(robot) -> Box:
-    r = make_robot(robot)
-    return fit_region(r) or Box.cube(r.n)
-
-
-def extended_margin(robot, ritz: AugmentingMap, q) -> float:
-    """min over q of sigma_min([J / sigma_max(J); Dh with unit rows]): how far the joint path
-    stays from the extended singularity, unchanged by c -> c T (T invertible, s x s) when
-    s = 1 and by any row scaling of Dh (J^E# is invariant under both)."""
-    q = np.asarray(q, dtype=float)
-    J = robot.jacobian(q)
-    J = J / np.linalg.norm(J, 2, axis=(-2, -1))[..., None, None]
-    Dh = ritz.Dh(q)
-    Dh = Dh / np.linalg.norm(Dh, axis=-1, keepdims=True)
-    return float(np.linalg.svd(np.concatenate([J, Dh], -2), compute_uv=False)[..., -1].min())
 
 
 def _chart(method: HeldoutMethod, robot: str) -> ResidualChart:

@@ -1,0 +1,97 @@
+"""Held-out rows on the vector engine: each row equals its single path env (score_unit)."""
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ikgym.benchmarks.methods import BASELINES
+from ikgym.benchmarks.rl import heldout as H
+from ikgym.benchmarks.rl.batch import Row, make_vector_env, reset_options, run_rows
+from ikgym.benchmarks.rl.blend import blend_kwargs
+from ikgym.benchmarks.rl.chart import ResidualChart
+from ikgym.benchmarks.rl.generalize import FIT_TOL
+from ikgym.benchmarks.rl.paths import load_paths
+from ikgym.fitting import AugmentingMap
+from ikgym.robots import make_robot
+
+FIELDS = ("leakage", "drift_K", "cycles", "closure_1", "singular", "margin", "leaves_box")
+
+
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+
+def _paths(robot, count):
+    """The first ``count`` published shifted test paths (triangles, ellipses, eights)."""
+    return load_paths(RESULTS / f"heldout_paths_{robot}_shifted.json", robot)[:count]
+
+
+@pytest.fixture(scope="module")
+def shifted3r():
+    return _paths("planar3r", 12)
+
+
+def _ritz(robot) -> dict:
+    """The linear Ritz map (the held-out ``ej-ritz``)."""
+    return BASELINES["ej-ritz"].ritz_map(make_robot(robot), FIT_TOL).to_dict()
+
+
+def _same(single: dict, row: dict):
+    for key in FIELDS:
+        a, b = single[key], row[key]
+        if isinstance(a, float):
+            assert b == pytest.approx(a, rel=1e-12, abs=1e-300), key
+        else:
+            assert a == b, key
+
+
+def test_chart_rows_equal_their_single_envs_including_rows_that_stop_singular(shifted3r):
+    ritz = _ritz("planar3r")
+    chart = ResidualChart(AugmentingMap.from_dict(ritz), 4.0)
+    draws = np.random.default_rng(1).uniform(-1, 1, (len(shifted3r), 8, chart.k))
+    pick = [0, 5, 1, 2, 1, 7, 2, 2, 0, 1, 2, 0]  # five of these residuals stop singular
+    zs = draws[np.arange(len(shifted3r)), pick]
+    method = H.HeldoutMethod("z", kind="chart", ritz=ritz, kappa=4.0, z=tuple(map(tuple, zs)))
+    single = [H.score_unit("planar3r", method, p.to_dict(), 3, i)
+              for i, p in enumerate(shifted3r)]
+    rows = run_rows("planar3r", [Row(p, chart.map(z)) for p, z in zip(shifted3r, zs,
+                                                                       strict=True)],
+                    3, base=chart.ritz, chunk=5)  # chunks and families mixed
+    assert {p.family for p in shifted3r} == {"triangle", "ellipse", "eight"}
+    assert any(s["singular"] for s in single) and not all(s["singular"] for s in single)
+    for s, r in zip(single, rows, strict=True):
+        _same(s, r)
+
+
+def test_fixed_and_blend_rows_equal_their_single_envs():
+    paths = _paths("puma560", 3)
+    ritz = _ritz("puma560")
+    fixed = H.HeldoutMethod("ej-ritz", ritz=ritz)
+    single = [H.score_unit("puma560", fixed, p.to_dict(), 2) for p in paths]
+    rows = run_rows("puma560", [Row(p) for p in paths], 2,
+                    ritz_map=AugmentingMap.from_dict(ritz))
+    for s, r in zip(single, rows, strict=True):
+        _same(s, r)
+    blend = H.HeldoutMethod("blend-0.25", kind="blend", ritz=ritz, alpha=0.25)
+    single = [H.score_unit("puma560", blend, p.to_dict(), 2) for p in paths]
+    rows = run_rows("puma560", [Row(p, action=[2 * 0.25 - 1]) for p in paths], 2,
+                    ritz_map=AugmentingMap.from_dict(ritz), **blend_kwargs())
+    for s, r in zip(single, rows, strict=True):
+        _same(s, r)
+        assert r["margin"] is None
+
+
+def test_per_row_references_are_checked_and_survive_an_autoreset(shifted3r):
+    triangle = next(p for p in shifted3r if p.family == "triangle")
+    ellipse = next(p for p in shifted3r if p.family == "ellipse")
+    env = make_vector_env("planar3r", 2, 1)
+    with pytest.raises(ValueError, match="group the rows by kind"):
+        env.reset(options=reset_options([triangle, ellipse], 1))
+    with pytest.raises(ValueError, match="one reference per row"):
+        env.reset(options=reset_options([ellipse], 1))
+    others = [p for p in shifted3r if p.family == "ellipse"][:2]
+    env.reset(options=reset_options(others, 1))
+    points = env.core._ref_points.copy()
+    env.reset(options={"reset_mask": np.array([True, False])})  # an autoreset of row 0
+    np.testing.assert_array_equal(env.core._ref_points, points)
+    np.testing.assert_allclose(env.core.q[0], others[0].q0)
