@@ -95,3 +95,18 @@ def test_per_row_references_are_checked_and_survive_an_autoreset(shifted3r):
     env.reset(options={"reset_mask": np.array([True, False])})  # an autoreset of row 0
     np.testing.assert_array_equal(env.core._ref_points, points)
     np.testing.assert_allclose(env.core.q[0], others[0].q0)
+
+
+def test_score_rows_is_score_unit_for_every_kind_of_method(shifted3r):
+    ritz = _ritz("planar3r")
+    paths = [p.to_dict() for p in shifted3r[:3]]
+    z = ((0.2, -0.1), (-0.3, 0.4), (0.1, 0.1))
+    methods = [H.HeldoutMethod("ej-ritz", ritz=ritz), H.HeldoutMethod("dls", inverse="dls"),
+               H.HeldoutMethod("blend-0.5", "blend", "blend", alpha=0.5),
+               H.HeldoutMethod("amortized-x", "chart", ritz=ritz, kappa=4.0, z=z)]
+    for m in methods:
+        rows = H.score_rows("planar3r", m, paths[1:], 3, [1, 2])  # indices pick the z
+        for i, row in zip([1, 2], rows, strict=True):
+            single = H.score_unit("planar3r", m, paths[i], 3, i)
+            _same(single, row)
+            assert row["z"] == single["z"] and row["seconds"] > 0

@@ -160,10 +160,19 @@ def _run_group(robot, rows: list[Row], cycles: int, base, policy, period, trace,
     N = len(rows)
     env = make_vector_env(robot, N, cycles, period, **kwargs)
     d = env.single_action_space.shape[0]
+    own_maps = actions is not None
     if actions is None:
         actions = np.array([np.zeros(d) if row.action is None else
                             np.broadcast_to(np.asarray(row.action, float), (d,)) for row in rows])
-    obs, info = env.reset(seed=0, options=reset_options(paths, cycles, period))
+    try:
+        obs, info = env.reset(seed=0, options=reset_options(paths, cycles, period))
+    except ValueError:  # the base map is singular at a row's q0: each row on its own map
+        if not own_maps or N == 1:
+            raise
+        return [result for row in rows for result in _run_group(
+            robot, [row], cycles, row.ritz_map, policy, period, trace,
+            {k: v for k, v in kwargs.items() if k not in ("ritz_map", "residual_mode",
+                                                          "residual_scale")})]
     qs, leak = [info["q"].copy()], [info["leakage"].copy()]
     closures: list[list[float]] = [[] for _ in range(N)]
     ended = np.full(N, -1)  # the step at which a row ended (its last recorded step)

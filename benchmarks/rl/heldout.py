@@ -60,7 +60,7 @@ from ..scenarios import rollout
 from . import statistics
 from .agents import read_bounded
 from .amortized import MODELS, amortize
-from .batch import extended_margin, fitting_box
+from .batch import Row, extended_margin, fitting_box, run_rows
 from .blend import blend_kwargs
 from .chart import RESIDUAL_BOX, ResidualChart
 from .generalize import FIT_TOL, PathAgent, discover, load_policy
@@ -214,6 +214,62 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int,
             "margin": margin, "leaves_box": leaves,
             "z": None if z is None else np.asarray(z, dtype=float).tolist(),
             **extra, "seconds": time.perf_counter() - t0}
+
+
+def score_rows(robot: str, method: HeldoutMethod, paths: list[dict], cycles: int,
+               indices: list[int] | None = None) -> list[dict]:
+    """:func:`score_unit` of (method, paths[j]) for every j, the paths as the rows of one
+    vector env (:func:`~.batch.run_rows`); ``indices`` are the paths' places in the test set
+    (the ``chart`` residuals). ``seconds`` is the run's time per row. Picklable."""
+    ps = [ClosedPath.from_dict(p) for p in paths]
+    indices = list(range(len(ps))) if indices is None else list(indices)
+    r = make_robot(robot)
+    ritz = AugmentingMap.from_dict(method.ritz) if method.ritz else None
+    card = method.agent.card if method.agent else {}
+    basis = card.get("basis")
+    extra: list[dict] = [{} for _ in ps]
+    zs: list = [None] * len(ps)
+    kwargs: dict = {"ritz_map": ritz}
+    rows = [Row(p) for p in ps]
+    model = None
+    if method.agent is not None and basis in ("blend", "step"):
+        model = load_policy(method.agent.folder, method.agent.card_text)
+    if method.kind == "blend" or basis == "blend":
+        kwargs.update(blend_kwargs())
+        if method.alpha is not None:
+            rows = [Row(p, action=np.array([2 * method.alpha - 1])) for p in ps]
+    elif basis == "step":
+        kwargs.update(inverse="ej", residual_mode="step", residual_scale=card["residual_scale"])
+    elif method.kind in ("planner", "chart", "agent"):
+        maps = []
+        for j, p in enumerate(ps):
+            if method.kind == "planner":
+                found = plan(r, _chart(method, robot), p)
+                zs[j] = found.z
+                extra[j] = {"planner_seconds": found.seconds, "evaluations": found.evaluations,
+                            "on_box": found.on_box}
+            elif method.kind == "chart":
+                assert method.z is not None
+                zs[j] = np.asarray(method.z[indices[j]], dtype=float)
+            if method.kind == "agent":
+                assert ritz is not None
+                decide = make_env(robot, p, ritz, 1, inverse="ej", residual_mode="episode",
+                                  residual_scale=card["residual_scale"])
+                maps.append(agent_map(method, decide, ritz, robot))
+                zs[j] = maps[-1].coefficients.ravel()
+            else:
+                maps.append(_chart(method, robot).map(zs[j]))
+        rows = [Row(p, mp) for p, mp in zip(ps, maps, strict=True)]
+        kwargs = {"base": ritz}
+    else:
+        kwargs["inverse"] = method.inverse
+    policy = None if model is None else (
+        lambda obs: model.predict(obs, deterministic=True)[0])
+    t0 = time.perf_counter()
+    found_rows = run_rows(r, rows, cycles, policy=policy, **kwargs)
+    seconds = (time.perf_counter() - t0) / max(len(ps), 1)
+    return [{**u, "z": None if z is None else np.asarray(z, dtype=float).tolist(), **e,
+             "seconds": seconds} for u, z, e in zip(found_rows, zs, extra, strict=True)]
 
 
 def make_env(robot, path, ritz_map, cycles, **kwargs):
@@ -544,18 +600,25 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
             jobs, where = [], []
             per_path: dict[str, list] = {m.name: [None] * len(paths) for m in chosen}
             for m in chosen:
+                pending = []
                 for i, p in enumerate(paths):
                     key = unit_key("unit", robot, m.spec(), p.to_dict(), cycles,
                                    None if m.z is None else m.z[i])
                     if key in cache:
                         per_path[m.name][i] = cache[key]
                     else:
-                        jobs.append((score_unit, (robot, m, p.to_dict(), cycles, i)))
-                        where.append((m.name, i, key))
+                        pending.append((i, key))
+                # a method's paths are the rows of one vector env; the planner plans per path
+                parts = [[t] for t in pending] if m.kind == "planner" else [pending]
+                for part in filter(None, parts):
+                    jobs.append((score_rows, (robot, m, [paths[i].to_dict() for i, _ in part],
+                                              cycles, [i for i, _ in part])))
+                    where.append((m.name, part))
             new = run_units(runner, jobs, progress, f"ikgym heldout {robot} {set_name}")
-            for (name, i, key), u in zip(where, new, strict=True):
-                per_path[name][i] = {**u, "key": key}
-            computed += len(jobs)
+            for (name, part), found in zip(where, new, strict=True):
+                for (i, key), u in zip(part, found, strict=True):
+                    per_path[name][i] = {**u, "key": key}
+            computed += sum(len(part) for _, part in where)
             index = statistics.path_replicates(len(paths))
             rows = summarise(per_path, chosen, index)
             costs = {m.name: m.cost for m in chosen if m.cost}

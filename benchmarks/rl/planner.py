@@ -28,6 +28,7 @@ from ...fitting import AugmentingMap, Box, integrands, make_basis, ritz_matrices
 from ...inverses import leakage
 from ...robots import make_robot
 from ..scenarios import rollout
+from .batch import Row, run_rows
 from .chart import ON_BOX, ResidualChart
 from .path_env import PERIOD, PathCycleEnv
 from .paths import ClosedPath, follow
@@ -183,10 +184,9 @@ def plan(robot, residual_chart: ResidualChart, path: ClosedPath, starts: int = 3
         z = np.zeros(k) if best is None else np.clip(best.x, -1, 1)
         return Plan(z, np.nan, np.nan, float(best.fun) if best else zero_surrogate,
                     time.perf_counter() - t0, calls[0])
-    zero = env_leakage(robot, residual_chart, path, np.zeros(k), dt)
-    for r in candidates:
-        z = np.clip(r.x, -1, 1)
-        found = env_leakage(robot, residual_chart, path, z, dt)
+    zs = [np.zeros(k)] + [np.clip(r.x, -1, 1) for r in candidates]
+    zero, *measured = env_leakages(robot, residual_chart, path, zs, dt)
+    for r, z, found in zip(candidates, zs[1:], measured, strict=True):
         if found < zero or not np.isfinite(zero):
             if np.isfinite(found):
                 return Plan(z, found, zero, float(r.fun), time.perf_counter() - t0, calls[0])
@@ -195,9 +195,21 @@ def plan(robot, residual_chart: ResidualChart, path: ClosedPath, starts: int = 3
     return Plan(np.zeros(k), zero, zero, zero_surrogate, time.perf_counter() - t0, calls[0])
 
 
+def env_leakages(robot, residual_chart: ResidualChart, path: ClosedPath, zs,
+                 dt: float = 0.05) -> list[float]:
+    """The env's mean leakage of one cycle of ``path`` under each c(z), as the rows of one
+    vector env (:func:`~.batch.run_rows`); inf where the run stops or the cycle does not
+    close (:func:`cycle_leakage`'s SINGULAR)."""
+    rows = [Row(path, residual_chart.map(z)) for z in zs]
+    return [np.inf if u["singular"] or u["closure_1"] is None or u["closure_1"] >= CLOSURE
+            else u["leakage"]
+            for u in run_rows(robot, rows, 1, base=residual_chart.ritz, dt=dt)]
+
+
 def env_leakage(robot, residual_chart: ResidualChart, path: ClosedPath, z,
                 dt: float = 0.05) -> float:
-    """The env's mean leakage of one cycle of ``path`` under c(z); inf if it does not close."""
+    """The env's mean leakage of one cycle of ``path`` under c(z); inf if it does not close
+    (one single env: the reference :func:`env_leakages` equals)."""
     env = PathCycleEnv(robot, "ej", path=path, ritz_map=residual_chart.map(z), cycles=1,
                        dt=dt)
     L = cycle_leakage(env, np.zeros(env.action_space.shape))
