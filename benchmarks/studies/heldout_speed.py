@@ -102,7 +102,7 @@ def main(argv=None) -> dict:
     args = parser.parse_args(argv)
     if not (1 <= args.single <= args.paths <= 4096 and 1 <= args.cycles <= 100):
         raise SystemExit("need 1 <= --single <= --paths <= 4096 and 1 <= --cycles <= 100")
-    result = {"load_average_before": os.getloadavg()}
+    result: dict = {"load_average_before": os.getloadavg()}
     for robot in args.robots.split(","):
         result[robot] = measure(robot, args.paths, args.single, args.cycles, Path(args.folder))
         print(robot, json.dumps(result[robot]), flush=True)
