@@ -18,7 +18,10 @@ blend's alpha) or take a ``policy``'s actions step by step (a step-mode agent: i
 ``singular`` (stopped singular or diverged), ``margin`` (:func:`extended_margin` along the
 first cycle, ``"ej"`` rows) and ``leaves_box``. A row equals its single env up to the rounding
 of c0 + scale a_i (the test compares them to 1e-12). Rows are grouped by the kernel's reference
-kind (waypoints, ellipse, figure-eight), one env per group, ``chunk`` rows at most.
+kind (waypoints, ellipse, figure-eight), one env per group, ``chunk`` rows at most. A
+configuration the compiled kernel lacks (the EJ/DC blend) runs one row per env: numpy's batched
+model terms round differently with the batch size (M to 1e-15), which a run that does not close
+amplifies to order one, so a row's figures would depend on the other rows.
 """
 
 from __future__ import annotations
@@ -144,6 +147,7 @@ def run_rows(robot, rows: Sequence[Row], cycles: int, *, base: AugmentingMap | N
 
 def _run_group(robot, rows: list[Row], cycles: int, base, policy, period, trace,
                kwargs) -> list[dict]:
+    given = dict(kwargs)
     maps = [row.ritz_map for row in rows]
     actions = None
     if any(m is not None for m in maps):
@@ -159,6 +163,10 @@ def _run_group(robot, rows: list[Row], cycles: int, base, policy, period, trace,
     paths = [row.path for row in rows]
     N = len(rows)
     env = make_vector_env(robot, N, cycles, period, **kwargs)
+    if env.engine != "numba" and N > 1:  # numpy's batched arithmetic rounds with N: one a row
+        env.close()
+        return [u for row in rows for u in _run_group(robot, [row], cycles, base, policy,
+                                                      period, trace, dict(given))]
     d = env.single_action_space.shape[0]
     own_maps = actions is not None
     if actions is None:
@@ -170,9 +178,7 @@ def _run_group(robot, rows: list[Row], cycles: int, base, policy, period, trace,
         if not own_maps or N == 1:
             raise
         return [result for row in rows for result in _run_group(
-            robot, [row], cycles, row.ritz_map, policy, period, trace,
-            {k: v for k, v in kwargs.items() if k not in ("ritz_map", "residual_mode",
-                                                          "residual_scale")})]
+            robot, [row], cycles, row.ritz_map, policy, period, trace, dict(given))]
     qs, leak = [info["q"].copy()], [info["leakage"].copy()]
     closures: list[list[float]] = [[] for _ in range(N)]
     ended = np.full(N, -1)  # the step at which a row ended (its last recorded step)
