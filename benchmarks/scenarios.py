@@ -69,10 +69,9 @@ def rollout(env, policy, seed: int = 0) -> Trace:
 
 
 def make_env(scenario: str, robot: str, method: Method, ritz_map, quick: bool, cycles: int):
-    # the numpy/LAPACK step: the leaderboard's reference arithmetic (the compiled kernel agrees
-    # to rounding, which shows in the DC leakage, an exact zero printed as 1e-31)
-    common = {"inverse": method.inverse, "ritz_map": ritz_map, "kernel": "numpy",
-              **method.env_kwargs}
+    # the compiled engine (envs/compiled.py), the envs' own step; the numpy functions stay the
+    # reference it is tested against (the leaderboards were re-baselined on it)
+    common = {"inverse": method.inverse, "ritz_map": ritz_map, **method.env_kwargs}
     if scenario == "ik":
         return KinematicEnv(robot, task="reach", **common)
     if scenario == "cycle":
@@ -119,6 +118,7 @@ def run_scenario(scenario: str, robot: str, method: Method, ritz_map, quick: boo
     trace = rollout(env, method.make_policy(env), seed)
     env.close()
     out = metrics(scenario, trace)
+    out[f"{scenario}_engine"] = env.unwrapped.core.engine  # "numba" where the kernel ran
     if trace.singular:
         out[f"{scenario}_singular"] = trace.singular
     if trace.diverged:
