@@ -90,3 +90,13 @@ def test_train_paths_runs_its_decisions_in_batches(tmp_path):
         with pytest.raises(ValueError, match=match):
             train_path_agent("planar3r", "ppo", 0, decisions=64, out=tmp_path, save=False,
                              **kwargs)
+
+
+@pytest.mark.parametrize("rows", ["0", "1025"])
+def test_train_paths_bounds_n_envs_before_training(tmp_path, capsys, rows):
+    from ikgym.benchmarks.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(["train-paths", "--out", str(tmp_path), "--n-envs", rows])
+    assert exit_.value.code == 2 and "--n-envs" in capsys.readouterr().err
+    assert list(tmp_path.iterdir()) == []
