@@ -65,3 +65,16 @@ def test_amortize_has_a_grad_row_that_uses_no_labels(problem, monkeypatch):
     again = A.amortize(robot, residual_chart, paths[:3], labels[:3], paths[2:])  # another set
     np.testing.assert_array_equal(again["grad"]["z"][1:], out["grad"]["z"])  # trained once
     assert again["grad"]["train_seconds"] == out["grad"]["train_seconds"]
+
+
+def test_the_study_scores_the_published_labels_models_on_the_published_test_set(monkeypatch):
+    from pathlib import Path
+
+    from ikgym.benchmarks.rl import amortized_study
+
+    monkeypatch.setattr(A, "MODELS", ("constant", "ridge"))
+    results = Path(__file__).resolve().parents[1] / "docs" / "results"
+    rows = amortized_study.study("puma560", results)
+    assert [r["model"] for r in rows] == ["z = 0 (ej-ritz)", "constant", "ridge"]
+    for r in rows:
+        assert 0 <= r["infeasible"] < r["paths"] == 16 and 0 < r["median"] <= r["mean"] * 16
