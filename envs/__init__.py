@@ -33,9 +33,10 @@ for _id, ((_entry, _vector), _kwargs) in ENV_IDS.items():
         # episodes end by the task's own truncation at T (its length depends on the task)
         register(id=_id, entry_point=_entry, vector_entry_point=_vector, kwargs=_kwargs,
                  disable_env_checker=False)
-for _id, _entry in PANDA_ENV_IDS.items():  # the Panda's (robots extra), apart from ENV_IDS
+for _id, (_entry, _vector) in PANDA_ENV_IDS.items():  # the Panda's (robots extra)
     if _id not in registry:
-        register(id=_id, entry_point=_entry, disable_env_checker=False)
+        register(id=_id, entry_point=_entry, vector_entry_point=_vector,
+                 disable_env_checker=False)
 
 __all__ = [
     "BACKENDS", "DYNAMIC_TASKS", "ENV_IDS", "INVERSES", "KINEMATIC_TASKS", "PANDA_ENV_IDS",

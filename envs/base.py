@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections import deque
 from typing import TYPE_CHECKING
 
@@ -35,7 +36,9 @@ def check_actions(action, shape: tuple, rows: bool) -> np.ndarray:
     if raw.shape != shape:
         raise ValueError(f"action{'s' if rows else ''} must have shape {shape}, got {raw.shape}")
     a = raw.astype(np.float64)
-    if not np.isfinite(a).all():
+    # the sum is finite when every entry is (cheaper than isfinite().all()); when it is not
+    # (an inf or NaN entry, or finite entries whose sum overflows) the exact test decides
+    if not math.isfinite(np.add.reduce(a, axis=None)) and not np.isfinite(a).all():
         if rows:
             i = int(np.flatnonzero(~np.all(np.isfinite(a), axis=-1))[0])
             raise ValueError(f"actions must be finite; row {i} is {raw[i].tolist()!r}")

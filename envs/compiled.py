@@ -13,13 +13,13 @@ blend run here; ``core.engine`` says which engine a configuration runs.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ..inverses import CONDITION_FLOOR
 from ..inverses import compiled as inv
+from ..robots.inner import kernel
 from ..robots.planar import planar_dynamics, planar_model
 from ..robots.puma560 import puma_dynamics, puma_model
-from ..robots.tree import tree_dynamics, tree_model
+from ..robots.tree import tree_dynamics, tree_model, work_rows
 from .jit import entry
 
 #: the RK4 stage times as fractions of the step
@@ -31,27 +31,27 @@ MAX_JOINT_STEP = np.pi
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 
 
-@njit(error_model="numpy")
+@kernel
 def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     if kind == 0:
         planar_model(q, P1, P2, P3, y, J, M, need_M, T)
     elif kind == 1:
         puma_model(q, y, J, M, need_M)
     else:
-        tree_model(q, P1, P2, y, J, M, need_M)
+        tree_model(q, P1, P2, y, J, M, need_M, T)
 
 
-@njit(error_model="numpy")
+@kernel
 def _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
     if kind == 0:
         planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
     elif kind == 1:
-        puma_dynamics(q, qd, y, J, M, Jdq, bias)
+        puma_dynamics(q, qd, y, J, M, Jdq, bias, T)
     else:
-        tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias)
+        tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias, T)
 
 
-@njit(error_model="numpy")
+@kernel
 def reference(wp, seg, ref, t, y_d, yd_dot):
     """y_d(t), y_d'(t): through the waypoints wp (W, m), rest to rest (as tasks.evaluate), or,
     where ref[0] == 1 (2), on the ellipse (figure-eight) wp = (y0, U, V) of period ref[1] over
@@ -91,7 +91,7 @@ def reference(wp, seg, ref, t, y_d, yd_dot):
 BASIS_CODES = {"linear": 0, "polynomial": 1, "fourier": 2}
 
 
-@njit(error_model="numpy")
+@kernel
 def augmenting_jacobian(basis, E, C, q, Dh):
     """Dh(q) = C^T D phi(q) into Dh (s, n) for the coefficients C (p, s) of the Ritz basis
     ``basis`` (:mod:`ikgym.fitting.bases`): linear D phi = I; polynomial (exponents E (p, n))
@@ -132,13 +132,13 @@ def augmenting_jacobian(basis, E, C, q, Dh):
                 Dh[k, j] += C[rs, k] * ds + C[rc, k] * dc
 
 
-@njit(error_model="numpy")
+@kernel
 def _regular(code, J, Dh, W):
     """Whether the row clears the conditioning floor of its inverse (Inverse.matrix)."""
     return code == 3 or inv.conditioning(J, Dh, code == 0, W) >= CONDITION_FLOOR
 
 
-@njit(error_model="numpy")
+@kernel
 def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     if not _regular(code, J, Dh, W):
         return False
@@ -158,7 +158,7 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     return True
 
 
-@njit(error_model="numpy")
+@kernel
 def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg,
           ref, t, q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
@@ -208,7 +208,7 @@ def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a
     y, y_d, yd_dot, v = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
     K, x = np.empty((4, n)), np.empty(n)  # the RK4 stage derivatives, the stage state
-    W, T = np.empty((inv.WORK, n, n)), np.empty((n + 1, n))
+    W, T = np.empty((inv.WORK, n, n)), np.empty((max(n + 1, work_rows(n)), n))
     s_ = n - m
     Q = np.empty(n)
     Di, Ci = np.zeros((s_, n)), np.zeros(C0.shape)
@@ -282,7 +282,7 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
             "duration", "w_error", "w_leakage", "gamma0_gain", "max_speed")
 
 
-@njit(error_model="numpy")
+@kernel
 def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain,
            q_ref, wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S,
            B1, B2_, B3):
@@ -350,7 +350,8 @@ def dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q,
     y, y_d, yd_dot, Jdq = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
     bias = np.empty(n)
-    W, T, S = np.empty((inv.WORK, n, n)), np.empty((2 * n + 2, n)), np.empty((n, n))
+    W, S = np.empty((inv.WORK, n, n)), np.empty((n, n))
+    T = np.empty((max(2 * n + 2, work_rows(n), -(-64 // n)), n))  # the models' work rows
     B1, B2_, B3 = np.empty((n, n)), np.empty((n, n)), np.empty((6, n, n))
     KQ, KA = np.empty((4, n)), np.empty((4, n))
     Q, V, xq, xv = np.empty(n), np.empty(n), np.empty(n), np.empty(n)

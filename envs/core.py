@@ -16,7 +16,7 @@ from ..robots import PlanarArm, make_robot, positive_int
 from .compiled import BASIS_CODES, CODES, MAX_JOINT_STEP, dynamic_step, kinematic_step
 from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
-from .jit import announce
+from .jit import announce, run_rows
 from .tasks import (
     CYCLE,
     DYNAMIC_TASKS,
@@ -390,6 +390,34 @@ class ArmCore:
     def _advance(self, a, singular: dict, diverged: dict):
         raise NotImplementedError
 
+    def _compiled_step(self, a, kernel, args: tuple, rows: tuple, out: np.ndarray):
+        """One step through the compiled ``kernel`` (``args`` end with its output ``out``,
+        ``rows`` index the per-row ones): out per row is ok, |e|, delta, drift, ee
+        displacement, reward, q[, q'], k(q), observation. Rows it could not finish are
+        stepped again in numpy (which gives the value or the reason), keeping the others."""
+        announce(kernel)
+        run_rows(kernel, args, rows)
+        n, m = self.robot.n, self.robot.m
+        x = 2 * n if self.observe_velocity else n  # q[, q'] end here after the 6 scalars
+        ok = out[0, 0] if self.num == 1 else np.minimum.reduce(out[:, 0])
+        if not ok:  # redo in numpy, keeping the compiled rows
+            qd = out[:, 6 + n:6 + x].copy() if self.observe_velocity else self.qd
+            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), qd)
+            try:
+                return self._step(self._prepare(a))
+            finally:
+                self._kernel_rows = None
+        self.last_action = a
+        self.q = out[:, 6:6 + n].copy()
+        if self.observe_velocity:
+            self.qd = out[:, 6 + n:6 + x].copy()
+        self.y = out[:, 6 + x:6 + x + m]
+        self.t += self.dt
+        info = {"t": self.t.copy(), "task_error": out[:, 1], "leakage": out[:, 2],
+                "drift": out[:, 3], "cycle": self.cycle.copy(), "ee_displacement": out[:, 4],
+                "q": self.q.copy()}
+        return self._finish(out[:, 6 + x + m:], out[:, 5], self._no_row, info, {}, {})
+
 
 def _row_option(value, name: str, size: int, i: int, num: int) -> np.ndarray:
     """Row i of a reset option given for every row (size,) or row by row (num, size)."""
@@ -466,27 +494,14 @@ class KinematicCore(ArmCore):
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
+        a = np.asarray(a, dtype=np.float64)
         kind, (P1, P2, P3, _), code, basis, E, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        announce(kinematic_step)
-        kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, self.substeps, self.t,
-                       self.q, a, self._kernel_waypoints(), self._ref, self.y0,
-                       self.cycle_start_q, self.obs_high, out)
-        n, m = self.robot.n, self.robot.m
-        if not out[:, 0].all():  # redo in numpy, keeping the compiled rows
-            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), self.qd)
-            try:
-                return self._step(self._prepare(a))
-            finally:
-                self._kernel_rows = None
-        self.last_action = a
-        self.q, self.y = out[:, 6:6 + n].copy(), out[:, 6 + n:6 + n + m]
-        self.t += self.dt
-        info = {"t": self.t.copy(), "task_error": out[:, 1], "leakage": out[:, 2],
-                "drift": out[:, 3], "cycle": self.cycle.copy(), "ee_displacement": out[:, 4],
-                "q": self.q.copy()}
-        return self._finish(out[:, 6 + n + m:], out[:, 5], self._no_row, info, {}, {})
+        return self._compiled_step(a, kinematic_step, (
+            kind, P1, P2, P3, code, basis, E, C0, fpar, self.substeps, self.t, self.q, a,
+            self._kernel_waypoints(), self._ref, self.y0, self.cycle_start_q, self.obs_high,
+            out), (10, 11, 12, 13, 15, 16, 18), out)
 
 
 class DynamicCore(ArmCore):
@@ -555,30 +570,14 @@ class DynamicCore(ArmCore):
             return super().step(a)
         if self.residual_mode == "episode":
             a = self._prepare(a)  # the kernel clips
+        a = np.asarray(a, dtype=np.float64)
         kind, (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        announce(dynamic_step)
-        dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, self.t,
-                     self.q, self.qd, np.asarray(a, dtype=np.float64), self._kernel_waypoints(),
-                     self._ref, self.y0,
-                     self.cycle_start_q, self.q_ref, self.obs_high, out)
-        n, m = self.robot.n, self.robot.m
-        if not out[:, 0].all():  # redo in numpy, keeping the compiled rows
-            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(),
-                                 out[:, 6 + n:6 + 2 * n].copy())
-            try:
-                return self._step(self._prepare(a))
-            finally:
-                self._kernel_rows = None
-        self.last_action = a
-        self.q, self.qd = out[:, 6:6 + n].copy(), out[:, 6 + n:6 + 2 * n].copy()
-        self.y = out[:, 6 + 2 * n:6 + 2 * n + m]
-        self.t += self.dt
-        info = {"t": self.t.copy(), "task_error": out[:, 1], "leakage": out[:, 2],
-                "drift": out[:, 3], "cycle": self.cycle.copy(), "ee_displacement": out[:, 4],
-                "q": self.q.copy()}
-        return self._finish(out[:, 6 + 2 * n + m:], out[:, 5], self._no_row, info, {}, {})
+        return self._compiled_step(a, dynamic_step, (
+            kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, self.t, self.q,
+            self.qd, a, self._kernel_waypoints(), self._ref, self.y0, self.cycle_start_q,
+            self.q_ref, self.obs_high, out), (11, 12, 13, 14, 15, 17, 18, 21), out)
 
     def reset_rows(self, rows, rngs, options=None):
         super().reset_rows(rows, rngs, options)

@@ -6,6 +6,10 @@ keeps the cache beside the package (``__pycache__``) or in the user's cache fold
 neither is writable (a read-only install and a read-only HOME) the kernels go to a private
 temporary folder, with one warning, or, where that fails too, compile in every process.
 The first call of an entry kernel that has to compile prints one line on stderr.
+
+The entry kernels release the GIL: :func:`run_rows` steps a large batch as blocks of rows on
+``NUMBA_NUM_THREADS`` threads (every core by default) with the one serial kernel, so using both
+cores costs no second compilation.
 """
 
 from __future__ import annotations
@@ -14,6 +18,7 @@ import os
 import sys
 import tempfile
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 
 import numba
 from numba import njit
@@ -65,7 +70,7 @@ def _enable_cache(kernel) -> None:
 
 def entry(fn):
     """Compile ``fn`` as an entry kernel: cached where a cache folder is writable."""
-    kernel = njit(error_model="numpy")(fn)
+    kernel = njit(error_model="numpy", nogil=True)(fn)  # nogil: row blocks run on threads
     _enable_cache(kernel)
     ENTRIES.append(kernel)
     return kernel
@@ -99,3 +104,34 @@ def announce(kernel) -> None:
         print(f"ikgym: compiling the numba kernel {kernel.py_func.__name__} once (about "
               f"{COMPILE_SECONDS}; {after}; `ikgym compile` does it ahead)", file=sys.stderr,
               flush=True)
+
+
+#: batches with fewer rows step in the calling thread (a thread hand-off costs ~20 us)
+PARALLEL_ROWS = 64
+_pool: dict[str, object] = {}
+
+
+def _executor(threads: int) -> ThreadPoolExecutor:
+    """The process's worker threads (made again in a forked child, whose threads are gone)."""
+    if _pool.get("pid") != os.getpid() or _pool.get("threads") != threads:
+        _pool.update(pid=os.getpid(), threads=threads,
+                     executor=ThreadPoolExecutor(threads - 1, thread_name_prefix="ikgym-rows"))
+    return _pool["executor"]  # type: ignore[return-value]
+
+
+def run_rows(kernel, args: tuple, rows: tuple[int, ...]) -> None:
+    """``kernel(*args)``, where ``args[i]`` for i in ``rows`` are the per-row arrays (first axis
+    N): batches of PARALLEL_ROWS rows or more run as one block per thread. Blocks of a
+    C-contiguous array are C-contiguous, so every block calls the same compiled kernel."""
+    N = args[rows[0]].shape[0]
+    threads = min(numba.config.NUMBA_NUM_THREADS, N // (PARALLEL_ROWS // 2))  # type: ignore[attr-defined]
+    if N < PARALLEL_ROWS or threads < 2:
+        kernel(*args)
+        return
+    cuts = [N * b // threads for b in range(threads + 1)]
+    blocks = [tuple(a[lo:hi] if i in rows else a for i, a in enumerate(args))
+              for lo, hi in zip(cuts[:-1], cuts[1:], strict=True)]
+    futures = [_executor(threads).submit(kernel, *block) for block in blocks[1:]]
+    kernel(*blocks[0])
+    for future in futures:
+        future.result()

@@ -50,7 +50,36 @@ def make_dynamic(inverse: str = "ej", task: str = "hold", *, robot_task: str = "
 
 
 #: env id -> entry point (registered by ``ikgym.envs``, apart from the 3R/PUMA ENV_IDS)
+def make_kinematic_vector(num_envs: int = 1, inverse: str = "ej", task: str = "reach", *,
+                          robot_task: str = "pose", ritz_map=None, basis: str = "linear",
+                          degree: int = 1, **kwargs):
+    """The vector form of ``ikgym/Panda-v0``
+    (:class:`~ikgym.envs.vector.KinematicVectorEnv`, ``gym.make_vec``)."""
+    from .vector import KinematicVectorEnv
+
+    def make(robot, inverse, task, **kw):
+        return KinematicVectorEnv(num_envs, robot, inverse, task, **kw)
+
+    return _panda_env(make, robot_task, inverse, task, ritz_map, basis, degree, kwargs)
+
+
+def make_dynamic_vector(num_envs: int = 1, inverse: str = "ej", task: str = "hold", *,
+                        robot_task: str = "pose", ritz_map=None, basis: str = "linear",
+                        degree: int = 1, gamma0_gain: float = HOLD_GAIN, **kwargs):
+    """The vector form of ``ikgym/Panda-Dynamics-v0`` (analytic backend,
+    :class:`~ikgym.envs.vector.DynamicVectorEnv`)."""
+    from .vector import DynamicVectorEnv
+
+    def make(robot, inverse, task, **kw):
+        return DynamicVectorEnv(num_envs, robot, inverse, task, **kw)
+
+    kwargs["gamma0_gain"] = gamma0_gain
+    return _panda_env(make, robot_task, inverse, task, ritz_map, basis, degree, kwargs)
+
+
+#: the Panda's ids: (entry point, vector entry point)
 PANDA_ENV_IDS = {
-    "ikgym/Panda-v0": "ikgym.envs.panda:make_kinematic",
-    "ikgym/Panda-Dynamics-v0": "ikgym.envs.panda:make_dynamic",
+    "ikgym/Panda-v0": ("ikgym.envs.panda:make_kinematic", "ikgym.envs.panda:make_kinematic_vector"),
+    "ikgym/Panda-Dynamics-v0": ("ikgym.envs.panda:make_dynamic",
+                                "ikgym.envs.panda:make_dynamic_vector"),
 }

@@ -17,6 +17,9 @@ from numba import njit
 BLOW_UP = 1e6
 #: work matrices the kernels need
 WORK = 6
+#: njit for these allocation-free kernels: no reference counting of the arrays they view (as
+#: ``ikgym.robots.inner.kernel``, which this layer may not import)
+kernel = njit(error_model="numpy", _nrt=False)
 
 
 def work(n: int) -> np.ndarray:
@@ -24,7 +27,7 @@ def work(n: int) -> np.ndarray:
     return np.empty((WORK, n, n))
 
 
-@njit(error_model="numpy")
+@kernel
 def solve(A, B, X, a):
     """X = A^-1 B for A (k, k), B (k, r), using ``a`` (>= k x k) as scratch; False if a
     pivot is 0. X may not alias B's rows... it may be B itself."""
@@ -62,7 +65,7 @@ def solve(A, B, X, a):
     return True
 
 
-@njit(error_model="numpy")
+@kernel
 def _gram(A, B, G):
     """G = A B^T."""
     for i in range(A.shape[0]):
@@ -73,14 +76,14 @@ def _gram(A, B, G):
             G[i, j] = s
 
 
-@njit(error_model="numpy")
+@kernel
 def _transpose_into(X, out):
     for i in range(X.shape[0]):
         for j in range(X.shape[1]):
             out[j, i] = X[i, j]
 
 
-@njit(error_model="numpy")
+@kernel
 def _bounded(X):
     for i in range(X.shape[0]):
         for j in range(X.shape[1]):
@@ -89,7 +92,7 @@ def _bounded(X):
     return True
 
 
-@njit(error_model="numpy")
+@kernel
 def pseudo_inverse(J, out, W):
     """out = J^T (J J^T)^-1, shape (n, m)."""
     m, n = J.shape
@@ -101,7 +104,7 @@ def pseudo_inverse(J, out, W):
     return _bounded(out)
 
 
-@njit(error_model="numpy")
+@kernel
 def dynamically_consistent_inverse(J, M, out, W):
     """out = M^-1 J^T (J M^-1 J^T)^-1, shape (n, m)."""
     m, n = J.shape
@@ -124,7 +127,7 @@ def dynamically_consistent_inverse(J, M, out, W):
     return _bounded(out)
 
 
-@njit(error_model="numpy")
+@kernel
 def damped_least_squares(J, damping, out, W):
     """out = J^T (J J^T + damping^2 I)^-1 (defined everywhere)."""
     m, n = J.shape
@@ -138,7 +141,7 @@ def damped_least_squares(J, damping, out, W):
     return True
 
 
-@njit(error_model="numpy")
+@kernel
 def _extended(J, Dh, Jbar):
     m, n = J.shape
     for j in range(n):
@@ -148,7 +151,7 @@ def _extended(J, Dh, Jbar):
             Jbar[m + i, j] = Dh[i, j]
 
 
-@njit(error_model="numpy")
+@kernel
 def extended_jacobian_inverse(J, Dh, out, W):
     """out = the m first columns of [J; Dh]^-1, shape (n, m)."""
     m, n = J.shape
@@ -162,7 +165,7 @@ def extended_jacobian_inverse(J, Dh, out, W):
     return _bounded(out)
 
 
-@njit(error_model="numpy")
+@kernel
 def extended_velocity(J, Dh, v, out, W):
     """out = q' with [J; Dh] q' = [v; 0]; False where |q'|^2 >= 1e12 or a pivot vanishes."""
     m, n = J.shape
@@ -179,7 +182,7 @@ def extended_velocity(J, Dh, v, out, W):
     return s < 1e12
 
 
-@njit(error_model="numpy")
+@kernel
 def leakage(J, M, Jinv, W):
     """delta = |J M^-1 (I - J^T J#^T)|_F^2 = |A - (A J^T) J#^T|_F^2 with A = J M^-1."""
     m, n = J.shape
@@ -203,7 +206,7 @@ def leakage(J, M, Jinv, W):
     return total
 
 
-@njit(error_model="numpy")
+@kernel
 def conditioning(J, Dh, extended, W):
     """``det(A A^T) / prod_i (a_i . a_i)`` of A = [J; Dh] (``extended``) or J (k its rows), as
     :func:`ikgym.inverses.checks.conditioning`; the determinant of the row-normalised Gram

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .base import Manipulator
+from .inner import kernel
 from .validation import finite_array, positive_vector
 
 
@@ -156,7 +156,7 @@ class PlanarArm(Manipulator):
         return self.g * (self.lengths * np.cos(th)) @ self._G
 
 
-@njit(error_model="numpy")
+@kernel
 def planar_model(q, lengths, B2, rot, y, J, M, need_M, T):
     """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration, into y, J, M: the
     formulas of :class:`PlanarArm` (column k of J = sum_{j >= k} l_j u_perp(theta_j);
@@ -186,7 +186,7 @@ def planar_model(q, lengths, B2, rot, y, J, M, need_M, T):
                 M[k, l_] = s + rot[k, l_]
 
 
-@njit(error_model="numpy")
+@kernel
 def planar_dynamics(q, qd, lengths, B2, rot, gG, y, J, M, Jdq, bias, T):
     """Compiled :func:`planar_model` plus J'q' and the bias C(q, q')q' + D(q), from the angles
     theta_j and rates w_j = theta_j' of the links (s_jj' = l_j l_j' sin(theta_j - theta_j')):

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from .base import Manipulator
+from .inner import kernel
 
 # Printed kinematics: shoulder offset and the reach r(q2, q3) in the arm plane [m].
 D_OFFSET = 0.1501
@@ -180,7 +180,7 @@ class Puma560(Manipulator):
         return np.stack([z, G1 * c2 + G3 * s2 + d3, d3, z], axis=-1)
 
 
-@njit(error_model="numpy")
+@kernel
 def puma_model(q, y, J, M, need_M):
     """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the printed
     formulas of :class:`Puma560`."""
@@ -207,12 +207,12 @@ def puma_model(q, y, J, M, need_M):
         M[3, 3] = 0.2
 
 
-@njit(error_model="numpy")
-def puma_dynamics(q, qd, y, J, M, Jdq, bias):
+@kernel
+def puma_dynamics(q, qd, y, J, M, Jdq, bias, T):
     """Compiled :func:`puma_model` plus J'q' = sum_jr dJ_ij/dq_r q'_j q'_r and the bias
     C(q, q')q' + D(q), (C q')_k = sum_lr (d_r M_kl - 1/2 d_k M_lr) q'_l q'_r: the printed
     formulas of :class:`Puma560` (its ``_jacobian_derivative``, ``_inertia_derivative`` and
-    ``_gravity``)."""
+    ``_gravity``). T: a work array of at least 64 floats (C-contiguous)."""
     puma_model(q, y, J, M, True)
     s1, c1 = np.sin(q[0]), np.cos(q[0])
     s2, c2 = np.sin(q[1]), np.cos(q[1])
@@ -230,7 +230,8 @@ def puma_dynamics(q, qd, y, J, M, Jdq, bias):
     Jdq[0] = (D_OFFSET * s1 - c1 * r) * w1 * w1 - 2.0 * s1 * rd * w1 + c1 * rr
     Jdq[1] = (-D_OFFSET * c1 - s1 * r) * w1 * w1 + 2.0 * c1 * rd * w1 + s1 * rr
     Jdq[2] = 0.0
-    dM = np.zeros((4, 4, 4))
+    dM = T.reshape(T.size)[:64].reshape((4, 4, 4))
+    dM[:, :, :] = 0.0
     dM[0, 0, 1] = -2.76 * s2 * c2 + 0.6 * s23 * c23 + 0.744 * (-s2 * s23 + c2 * c23)
     dM[0, 0, 2] = 0.6 * s23 * c23 + 0.744 * c2 * c23
     d13 = 0.134 * s23 - 0.00397 * c23

@@ -28,6 +28,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .inner import kernel
+
 #: below this rotation angle [rad] f(theta) and f'(theta)/theta are taken from their series
 SERIES_ANGLE = 1e-2
 
@@ -85,7 +87,7 @@ def tree_parameters(model, frame_id: int, task: str, rows, R_ref) -> tuple[np.nd
     return P1, P2
 
 
-@njit(error_model="numpy", inline="always")
+@njit(error_model="numpy", _nrt=False, inline="always")
 def _cross(a, b, out):
     x = a[1] * b[2] - a[2] * b[1]
     y = a[2] * b[0] - a[0] * b[2]
@@ -93,7 +95,7 @@ def _cross(a, b, out):
     out[0], out[1], out[2] = x, y, z
 
 
-@njit(error_model="numpy")
+@kernel
 def _axis_angle(R, c, s, u):
     """R = I + s [u] + (1 - c) [u]^2 for the unit axis u (Rodrigues)."""
     x, y, z = u[0], u[1], u[2]
@@ -103,7 +105,7 @@ def _axis_angle(R, c, s, u):
     R[2, 0], R[2, 1], R[2, 2] = t * x * z - s * y, t * y * z + s * x, c + t * z * z
 
 
-@njit(error_model="numpy")
+@kernel
 def log3(R, phi):
     """phi = log3(R), the rotation vector of R, angle in [0, pi]; returns the angle. Uses
     atan2 (accurate at small angles) and, near pi, the symmetric part of R."""
@@ -122,7 +124,7 @@ def log3(R, phi):
         if R[i, i] > R[d, d]:
             d = i
     t = 1.0 - c
-    u = np.empty(3)
+    u = phi  # the axis is built in phi, then scaled by the angle
     u[d] = np.sqrt(max((R[d, d] - c) / t, 0.0))
     for i in range(3):
         if i != d:
@@ -136,7 +138,7 @@ def log3(R, phi):
     return th
 
 
-@njit(error_model="numpy")
+@kernel
 def _f_terms(th):
     """f(theta) of J_log and g = f'(theta)/theta."""
     if th < SERIES_ANGLE:
@@ -151,7 +153,7 @@ def _f_terms(th):
     return f, fp / th
 
 
-@njit(error_model="numpy")
+@kernel
 def jlog3(phi, th, out):
     """J_log(phi) = I + [phi]/2 + f(theta) [phi]^2 into out (3, 3) (Pinocchio's Jlog3)."""
     f, _ = _f_terms(th)
@@ -169,7 +171,7 @@ def jlog3(phi, th, out):
     out[2, 1] += 0.5 * x
 
 
-@njit(error_model="numpy")
+@kernel
 def _jlog3_dot(phi, dphi, th, w, out, tmp):
     """(d/dt J_log(phi)) w for phi' = dphi: [dphi] w / 2 + f ([dphi][phi] + [phi][dphi]) w
     + g (phi . dphi) [phi]^2 w, with g = f'(theta)/theta."""
@@ -193,7 +195,7 @@ def _jlog3_dot(phi, dphi, th, w, out, tmp):
         out[i] += g * pd * b[i]
 
 
-@njit(error_model="numpy")
+@kernel
 def _kinematics(q, P2, Wk, rate, S):
     """Link poses and world axes and, with ``rate`` (q'; length 0: none), omega, alpha and the
     origin's acceleration at q'' = 0 into the work rows Wk (n, WORK_COLUMNS). A root joint's
@@ -273,12 +275,16 @@ def _kinematics(q, P2, Wk, rate, S):
             w[W_OM + a], w[W_AL + a], w[W_AC + a] = om[a], al[a], ac[a]
 
 
-@njit(error_model="numpy")
-def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
+@kernel
+def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates, T):
     n = q.shape[0]
-    Wk = np.zeros((n, WORK_COLUMNS))
-    S = np.empty((SCRATCH_ROWS, 9))  # every small vector and 3 x 3 matrix below is a view
-    Jvw = np.zeros((6, n))
+    flat = T.reshape(T.size)  # the caller's work array (work_rows(n), n): no allocation here
+    a0, a1 = n * WORK_COLUMNS, n * WORK_COLUMNS + SCRATCH_ROWS * 9
+    Wk = flat[:a0].reshape((n, WORK_COLUMNS))
+    S = flat[a0:a1].reshape((SCRATCH_ROWS, 9))  # every small vector and 3 x 3 matrix is a view
+    Jvw = flat[a1:a1 + 6 * n].reshape((6, n))
+    Wk[:, :] = 0.0
+    Jvw[:, :] = 0.0
     if need_rates:
         for i in range(n):  # the base's acceleration -g (gravity in the bias, as RNEA does)
             if P2[i, PARENT] < 0:
@@ -483,21 +489,31 @@ def _tree(q, qd, P1, P2, y, J, M, Jdq, bias, need_M, need_rates):
         M[i, i] += P2[i, ARMATURE]
 
 
-@njit(error_model="numpy")
-def tree_model(q, P1, P2, y, J, M, need_M):
-    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration into y, J, M."""
-    _tree(q, q, P1, P2, y, J, M, y, y, need_M, False)
+@kernel
+def work_rows(n):
+    """Rows of n floats of the work array T that :func:`tree_model` and :func:`tree_dynamics`
+    take (the per-joint rows, the scratch vectors and the frame Jacobian)."""
+    return WORK_COLUMNS + 6 + -(-SCRATCH_ROWS * 9 // n)
 
 
-@njit(error_model="numpy")
-def tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias):
+@kernel
+def tree_model(q, P1, P2, y, J, M, need_M, T):
+    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration into y, J, M; T a
+    work array of at least :func:`work_rows` (n) rows of n."""
+    _tree(q, q, P1, P2, y, J, M, y, y, need_M, False, T)
+
+
+@kernel
+def tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias, T):
     """Compiled :func:`tree_model` plus J'(q, q')q' and the bias C(q, q')q' + D(q)."""
-    _tree(q, qd, P1, P2, y, J, M, Jdq, bias, True, True)
+    _tree(q, qd, P1, P2, y, J, M, Jdq, bias, True, True, T)
 
 
-@njit(error_model="numpy")
+@njit(error_model="numpy")  # it allocates its work array: reference counted
 def tree_terms(q, qd, P1, P2, y, J, M, Jdq, bias):
     """:func:`tree_dynamics` over a batch: q, qd (N, n) into y (N, m), J (N, m, n), M (N, n, n),
     Jdq (N, m), bias (N, n)."""
+    n = q.shape[1]
+    T = np.empty((work_rows(n), n))
     for k in range(q.shape[0]):
-        _tree(q[k], qd[k], P1, P2, y[k], J[k], M[k], Jdq[k], bias[k], True, True)
+        _tree(q[k], qd[k], P1, P2, y[k], J[k], M[k], Jdq[k], bias[k], True, True, T)

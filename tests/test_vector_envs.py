@@ -364,3 +364,43 @@ def test_train_with_n_envs_steps_the_native_vector_env(tmp_path):
     with pytest.raises(ValueError, match="mode='step'"):
         train("planar3r", "ppo", "episode", "cycle", timesteps=64, out=tmp_path, n_envs=4,
               progress=False)
+
+
+@pytest.mark.parametrize("env_id", [P3R, P3R_DYN])
+def test_rows_stepped_on_threads_equal_one_thread(env_id, monkeypatch):
+    """A batch of PARALLEL_ROWS rows or more runs as one block per thread: bit for bit what
+    one thread gives, through autoresets."""
+    import numba
+
+    from ikgym.envs import jit
+
+    num = 2 * jit.PARALLEL_ROWS + 3
+    kwargs = {"inverse": "ej", "task": "cycle", **SHORT["cycle"]}
+    if "Dynamics" in env_id:
+        kwargs["segment_time"] = 0.04
+    actions = np.random.default_rng(2).uniform(-1, 1, (12, num, 3)).astype(np.float32)
+    runs = []
+    for threads in (1, 2):
+        monkeypatch.setattr(numba.config, "NUMBA_NUM_THREADS", threads)
+        vec = gym.make_vec(env_id, num_envs=num, vectorization_mode="vector_entry_point",
+                           **kwargs)
+        vec.reset(seed=3)
+        runs.append([vec.step(a) for a in actions])
+    assert any(s[3].any() for s in runs[0])
+    for one, two in zip(*runs, strict=True):
+        np.testing.assert_array_equal(one[0], two[0])
+        np.testing.assert_array_equal(one[1], two[1])
+        np.testing.assert_array_equal(one[4]["q"], two[4]["q"])
+
+
+def test_panda_vector_rows_equal_single_envs():
+    pytest.importorskip("pinocchio")
+    kwargs = {"inverse": "ej", "task": "cycle", **SHORT["cycle"]}
+    vec = gym.make_vec("ikgym/Panda-v0", num_envs=N, vectorization_mode="vector_entry_point",
+                       **kwargs)
+    actions = np.random.default_rng(1).uniform(-1, 1, (14, N) + vec.single_action_space.shape)
+    actions = actions.astype(np.float32)
+    vec.reset(seed=7)
+    steps = [vec.step(a) for a in actions]
+    assert vec.core.engine == "numba" and any(s[3].any() for s in steps)
+    assert_rows_equal(steps, single_rows("ikgym/Panda-v0", kwargs, actions, 7))

@@ -160,14 +160,45 @@ def targets() -> dict:
     cart = {n: vector_rate(CartPoleVectorEnv, n) for n in (1024, 4096)}
     vector = [{"env": "CartPoleVectorEnv", "num_envs": n, "steps_per_s": r, "ratio": 1.0}
               for n, r in cart.items()]
+    mujoco = mujoco_rollout_rate(4096)
+    vector.append({"env": "MuJoCo rollout, bare Panda", "num_envs": 4096, "steps_per_s": mujoco,
+                   "ratio": mujoco / cart[4096]})
     for env_id, n, target in (("ikgym/Planar3R-v0", 4096, 1e6),
-                              ("ikgym/Planar3R-Dynamics-v0", 1024, 1e5)):
+                              ("ikgym/Planar3R-Dynamics-v0", 1024, 1e5),
+                              ("ikgym/Panda-v0", 4096, mujoco)):
         make = native(env_id, inverse="ej")
         rate = vector_rate(make, n)
         vector.append({"env": f"{env_id} ej", "num_envs": n, "steps_per_s": rate,
                        "ratio": rate / cart[n], "target_steps_per_s": target,
                        "engine": make(1).core.engine})
     return {"single": single, "vector": vector}
+
+
+def mujoco_rollout_rate(num: int, nstep: int = 10) -> float:
+    """Physics steps/s of MuJoCo's multithreaded ``rollout`` on ``num`` copies of the bare Panda
+    (the geometry-free URDF the mujoco backend loads, MuJoCo's default integrator and timestep,
+    zero torque), one MjData per core, best of REPEATS after a warm-up."""
+    import mujoco
+    from mujoco import rollout
+
+    from ikgym.robots import panda
+    from ikgym.robots.urdf import without_geometry
+
+    arm = panda("pose")
+    model = mujoco.MjModel.from_xml_string(without_geometry(arm.urdf, arm.locked_joints))
+    datas = [mujoco.MjData(model) for _ in range(os.cpu_count() or 1)]
+    spec = mujoco.mjtState.mjSTATE_FULLPHYSICS
+    start = np.zeros(mujoco.mj_stateSize(model, spec))
+    mujoco.mj_getState(model, datas[0], start, spec)
+    state0 = np.tile(start, (num, 1))
+    control = np.zeros((num, nstep, model.nu))
+    best = 0.0
+    with rollout.Rollout(nthread=len(datas)) as pool:
+        for _ in range(REPEATS + 1):
+            t0 = time.perf_counter()
+            pool.rollout(model, datas, state0, control, nstep=nstep)
+            best = max(best, num * nstep / (time.perf_counter() - t0))
+    return best
 
 
 def manifest(command: str, seconds: float) -> dict:
