@@ -53,8 +53,9 @@ PEERS_COLUMNS = ("method", "final_error", "time_to_1e-3", "leakage_mean", "repea
                  "cycle_limits_kept", "failed")
 LIMITS_COLUMNS = ("method", "cycles", "repeatability_drift_1", "repeatability_drift_K",
                   "cycle_tracking_max", "limit_violation", "limits_kept", "failed")
-SINGLE_COLUMNS = ("env", "engine", "steps_per_s", "ratio", "target_ratio")
-VECTOR_COLUMNS = ("env", "num_envs", "engine", "steps_per_s", "ratio", "target_steps_per_s")
+SINGLE_COLUMNS = ("env", "engine", "steps_per_s", "ratio", "cpu_ratio", "target_ratio")
+VECTOR_COLUMNS = ("env", "num_envs", "engine", "steps_per_s", "ratio", "cpu_steps_per_s",
+                  "target_steps_per_s")
 SOAK_COLUMNS = ("id", "steps", "asked", "episodes", "terminated", "non_finite", "rss_warm_mb",
                 "rss_growth_mb")
 HELDOUT_COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median",

@@ -16,7 +16,7 @@ from ..robots import PlanarArm, make_robot, positive_int
 from .compiled import BASIS_CODES, CODES, MAX_JOINT_STEP, dynamic_step, kinematic_step
 from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
-from .jit import announce, run_rows
+from .jit import PARALLEL_ROWS, announce, run_rows
 from .tasks import (
     CYCLE,
     DYNAMIC_TASKS,
@@ -347,8 +347,10 @@ class ArmCore:
         if self.task == "cycle":
             closure = np.full(self.num, np.nan)
             legs_done = np.round(self.t / self.segment_time, 9).astype(int)
-            ends = ok & (legs_done >= 3 * (self.cycle + 1))
-            if ends.any():
+            ends = legs_done >= 3 * (self.cycle + 1)
+            if failed is not self._no_row:
+                ends &= ok
+            if np.logical_or.reduce(ends):
                 closure[ends] = np.linalg.norm(self.q[ends] - self.cycle_start_q[ends], axis=-1)
                 reward[ends] -= self.reward_weights.w_closure * closure[ends] ** 2
                 self.cycle[ends] += 1
@@ -357,7 +359,9 @@ class ArmCore:
             info["closure_error"] = closure
         if singular or diverged:
             reward[failed] = self.reward_weights.singular
-        truncated = ok & (self.t >= self.reference_duration - 1e-9)
+        truncated = self.t >= self.reference_duration - 1e-9
+        if failed is not self._no_row:
+            truncated &= ok
         info["singular"], info["diverged"] = singular, diverged
         return obs, reward, failed, truncated, info
 
@@ -396,7 +400,10 @@ class ArmCore:
         displacement, reward, q[, q'], k(q), observation. Rows it could not finish are
         stepped again in numpy (which gives the value or the reason), keeping the others."""
         announce(kernel)
-        run_rows(kernel, args, rows)
+        if self.num < PARALLEL_ROWS:
+            kernel(*args)
+        else:
+            run_rows(kernel, args, rows)
         n, m = self.robot.n, self.robot.m
         x = 2 * n if self.observe_velocity else n  # q[, q'] end here after the 6 scalars
         ok = out[0, 0] if self.num == 1 else np.minimum.reduce(out[:, 0])

@@ -19,7 +19,7 @@ BLOW_UP = 1e6
 WORK = 6
 #: njit for these allocation-free kernels: no reference counting of the arrays they view (as
 #: ``ikgym.robots.inner.kernel``, which this layer may not import)
-kernel = njit(error_model="numpy", _nrt=False)
+kernel = njit(error_model="numpy", _nrt=False)  # type: ignore[call-overload]  # private option
 
 
 def work(n: int) -> np.ndarray:

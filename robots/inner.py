@@ -11,4 +11,4 @@ from __future__ import annotations
 from numba import njit
 
 #: njit for a kernel that allocates no array (``_nrt=False``: no reference counting)
-kernel = njit(error_model="numpy", _nrt=False)
+kernel = njit(error_model="numpy", _nrt=False)  # type: ignore[call-overload]  # private option

@@ -87,7 +87,7 @@ def tree_parameters(model, frame_id: int, task: str, rows, R_ref) -> tuple[np.nd
     return P1, P2
 
 
-@njit(error_model="numpy", _nrt=False, inline="always")
+@njit(error_model="numpy", inline="always")
 def _cross(a, b, out):
     x = a[1] * b[2] - a[2] * b[1]
     y = a[2] * b[0] - a[0] * b[2]

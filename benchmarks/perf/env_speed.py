@@ -2,8 +2,9 @@
 
 Run: ``python -m ikgym.benchmarks.perf.env_speed`` (about a minute). ``--targets FILE`` instead
 measures the target table of the engine (every env id of it beside Acrobot-v1, the vector envs
-beside CartPoleVectorEnv, each with the engine it ran) and writes it as JSON with its manifest
-(``docs/results/speed.json``). Prints, from one run:
+beside CartPoleVectorEnv and MuJoCo's ``rollout`` of the bare Panda, each with the engine it ran;
+wall-time rates and CPU-time rates, which a loaded machine distorts less) and writes it as JSON
+with its manifest (``docs/results/speed.json``). Prints, from one run:
 single-env steps/s of every id and inverse (unwrapped, zero actions, resets included, best of
 ``REPEATS``); native vector-env steps/s at N = 1, 64, 1024, 4096 beside CartPoleVectorEnv; and
 the latency of the first and of later ``gym.make`` / ``gym.make_vec`` calls. Compilation (numba,
@@ -43,21 +44,27 @@ def single_rate(env_id: str, steps: int, **kwargs) -> float:
 
 
 def vector_rate(make, num: int, seconds: float = 0.5) -> float:
+    return vector_rates(make, num, seconds)[0]
+
+
+def vector_rates(make, num: int, seconds: float = 0.5) -> tuple[float, float]:
+    """(steps/s of wall time, steps/s of this process's CPU time summed over its threads)."""
     env = make(num)
     env.reset(seed=0)
     a = np.zeros(env.action_space.shape, env.action_space.dtype)
     if isinstance(env.single_action_space, gym.spaces.Discrete):
         a = np.ones(num, dtype=env.action_space.dtype)
     env.step(a)
-    best = 0.0
+    best, best_cpu = 0.0, 0.0
     for _ in range(REPEATS):
-        steps, t0 = 0, time.perf_counter()
+        steps, t0, c0 = 0, time.perf_counter(), time.process_time()
         while steps == 0 or time.perf_counter() - t0 < seconds:
             env.step(a)
             steps += 1
         best = max(best, steps * num / (time.perf_counter() - t0))
+        best_cpu = max(best_cpu, steps * num / max(time.process_time() - c0, 1e-9))
     env.close()
-    return best
+    return best, best_cpu
 
 
 def native(env_id: str, **kwargs):
@@ -133,44 +140,54 @@ def _single_targets():
 
 
 def _rate(env, steps: int) -> float:
+    return _rates(env, steps)[0]
+
+
+def _rates(env, steps: int) -> tuple[float, float]:
+    """(steps/s of wall time, steps/s of CPU time), each the best of REPEATS rounds. CPU time
+    is what a step costs on a machine other processes share; wall time is what it takes."""
     a = zero_action(env.action_space)
-    best = 0.0
+    best, best_cpu = 0.0, 0.0
     for _ in range(REPEATS + 1):  # the first round warms up
         env.reset(seed=0)
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         for _ in range(steps):
             _, _, terminated, truncated, _ = env.step(a)
             if terminated or truncated:
                 env.reset()
         best = max(best, steps / (time.perf_counter() - t0))
-    return best
+        best_cpu = max(best_cpu, steps / max(time.process_time() - c0, 1e-9))
+    return best, best_cpu
 
 
 def targets() -> dict:
     """The target table: steps/s, the ratio to the reference of the same run, the engine."""
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
 
-    acrobot = single_rate("Acrobot-v1", 5000)
-    single = [{"env": "Acrobot-v1", "steps_per_s": acrobot, "ratio": 1.0}]
+    acrobot_env = gym.make("Acrobot-v1").unwrapped
+    acrobot, acrobot_cpu = _rates(acrobot_env, 5000)
+    single = [{"env": "Acrobot-v1", "steps_per_s": acrobot, "ratio": 1.0,
+               "cpu_steps_per_s": acrobot_cpu, "cpu_ratio": 1.0}]
     for label, make, steps, target in _single_targets():
         env = make().unwrapped
-        rate = _rate(env, steps)
+        rate, cpu = _rates(env, steps)
         single.append({"env": label, "steps_per_s": rate, "ratio": rate / acrobot,
+                       "cpu_steps_per_s": cpu, "cpu_ratio": cpu / acrobot_cpu,
                        "target_ratio": target, "engine": env.core.engine})
-    cart = {n: vector_rate(CartPoleVectorEnv, n) for n in (1024, 4096)}
-    vector = [{"env": "CartPoleVectorEnv", "num_envs": n, "steps_per_s": r, "ratio": 1.0}
-              for n, r in cart.items()]
+    cart = {n: vector_rates(CartPoleVectorEnv, n) for n in (1024, 4096)}
+    vector = [{"env": "CartPoleVectorEnv", "num_envs": n, "steps_per_s": r, "ratio": 1.0,
+               "cpu_steps_per_s": c} for n, (r, c) in cart.items()]
     mujoco = mujoco_rollout_rate(4096)
     vector.append({"env": "MuJoCo rollout, bare Panda", "num_envs": 4096, "steps_per_s": mujoco,
-                   "ratio": mujoco / cart[4096]})
+                   "ratio": mujoco / cart[4096][0]})
     for env_id, n, target in (("ikgym/Planar3R-v0", 4096, 1e6),
                               ("ikgym/Planar3R-Dynamics-v0", 1024, 1e5),
                               ("ikgym/Panda-v0", 4096, mujoco)):
         make = native(env_id, inverse="ej")
-        rate = vector_rate(make, n)
+        rate, cpu = vector_rates(make, n)
         vector.append({"env": f"{env_id} ej", "num_envs": n, "steps_per_s": rate,
-                       "ratio": rate / cart[n], "target_steps_per_s": target,
-                       "engine": make(1).core.engine})
+                       "ratio": rate / cart[n][0], "cpu_steps_per_s": cpu,
+                       "target_steps_per_s": target, "engine": make(1).core.engine})
     return {"single": single, "vector": vector}
 
 
