@@ -132,6 +132,11 @@ def augmenting_jacobian(basis, E, C, q, Dh):
                 Dh[k, j] += C[rs, k] * ds + C[rc, k] * dc
 
 
+#: a factored [J; Dh] whose Hadamard ratio clears the floor by this factor is regular without
+#: the Gram test (the two forms differ by rounding only, far below this factor)
+CLEAR_FACTOR = 1e3
+
+
 @kernel
 def _regular(code, J, Dh, W):
     """Whether the row clears the conditioning floor of its inverse (Inverse.matrix)."""
@@ -139,11 +144,22 @@ def _regular(code, J, Dh, W):
 
 
 @kernel
+def _factored_regular(J, Dh, W):
+    """:func:`_regular` for ej right after a solve with [J; Dh] (W[0] the matrix, W[2] its
+    elimination): the pivots clear most rows; near the floor the Gram test decides, as in
+    numpy."""
+    n = J.shape[1]
+    if inv.factored_conditioning(W[0, :n, :n], W[2, :n, :n]) >= CLEAR_FACTOR * CONDITION_FLOOR:
+        return True
+    return _regular(0, J, Dh, W)
+
+
+@kernel
 def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
+    if code == 0:  # solve first: its elimination clears the conditioning test
+        return inv.extended_jacobian_inverse(J, Dh, Jinv, W) and _factored_regular(J, Dh, W)
     if not _regular(code, J, Dh, W):
         return False
-    if code == 0:
-        return inv.extended_jacobian_inverse(J, Dh, Jinv, W)
     if code == 1:
         return inv.pseudo_inverse(J, Jinv, W)
     if code == 2:
@@ -170,7 +186,7 @@ def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma
     for k in range(m):
         v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
     if code == 0:
-        return _regular(code, J, Dh, W) and inv.extended_velocity(J, Dh, v, out, W)
+        return inv.extended_velocity(J, Dh, v, out, W) and _factored_regular(J, Dh, W)
     if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
     for k in range(m):  # v <- v - null_scale J a (the null-space term folded in)

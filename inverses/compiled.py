@@ -207,6 +207,24 @@ def leakage(J, M, Jinv, W):
 
 
 @kernel
+def factored_conditioning(A, U):
+    """Hadamard's ratio ``det(A)^2 / prod_i |a_i|^2`` of a square A from its eliminated copy U
+    (what :func:`solve` leaves in its scratch: det A = +-prod U_ii): no second elimination. It
+    equals :func:`conditioning` up to rounding, so callers use it to clear rows far above the
+    floor and take :func:`conditioning` near it."""
+    k = A.shape[0]
+    ratio = 1.0
+    for i in range(k):
+        s = 0.0
+        for j in range(k):
+            s += A[i, j] * A[i, j]
+        if not s > 0:
+            return 0.0
+        ratio *= U[i, i] * U[i, i] / s
+    return ratio
+
+
+@kernel
 def conditioning(J, Dh, extended, W):
     """``det(A A^T) / prod_i (a_i . a_i)`` of A = [J; Dh] (``extended``) or J (k its rows), as
     :func:`ikgym.inverses.checks.conditioning`; the determinant of the row-normalised Gram

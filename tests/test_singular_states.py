@@ -112,3 +112,27 @@ def test_compiled_conditioning_equals_numpy_and_ignores_scale(seed, log_scale, e
     assert scaled == pytest.approx(float(expected), rel=1e-9, abs=1e-15)
     assert (scaled >= CONDITION_FLOOR) == (expected >= CONDITION_FLOOR) or abs(
         expected - CONDITION_FLOOR) < 1e-20
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.integers(0, 2**32 - 1))
+def test_factored_conditioning_equals_the_gram_test(seed):
+    """The ratio the ej kernel reads off the pivots of its [J; Dh] solve equals numpy's Hadamard
+    ratio; where it clears the floor by CLEAR_FACTOR, so does numpy's (the kernel's shortcut)."""
+    from ikgym.envs.compiled import CLEAR_FACTOR
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(2, 8))
+    A = rng.normal(size=(n, n)) * np.exp(rng.uniform(-5, 5, (n, 1)))  # rows of unequal scale
+    if rng.random() < 0.4:  # a (near-)singular one
+        A[-1] = A[0] * rng.normal() + 10.0 ** rng.uniform(-12, -3) * rng.normal(size=n)
+    W = inv.work(n)
+    X = np.empty((n, 1))
+    if not inv.solve(A, np.ones((n, 1)), X, W[2]):
+        return
+    got, expected = inv.factored_conditioning(A, W[2]), float(conditioning(A))
+    # the Gram form loses digits as the ratio falls (hence the kernel's shortcut above the floor
+    # only): equal to 1e-6 where the ratio is 1e-9 or more, to 1e-15 absolutely below
+    assert got == pytest.approx(expected, rel=1e-6 if expected >= 1e-9 else 0, abs=1e-15)
+    if got >= CLEAR_FACTOR * CONDITION_FLOOR:
+        assert expected >= CONDITION_FLOOR
