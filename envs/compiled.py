@@ -308,10 +308,15 @@ def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, 
     if code == 0:
         augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, ref, t, y_d, yd_dot)
-    Jt, MJ, Lam, rhs, F = B1[:n, :m], B2_[:n, :m], B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
+    # one solve with M for [J^T | Gamma_0 - bias]: M^-1 J^T and Y = M^-1 (Gamma_0 - bias); then
+    # q'' = M^-1 (Gamma_0 - bias + J^T (F - J#^T Gamma_0)) = Y + M^-1 J^T (F - J#^T Gamma_0)
+    Jt, MJ, g = B1[:n, :m + 1], B2_[:n, :m + 1], B3[3, :n, 0]
+    Lam, rhs, F = B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
     for i in range(n):
+        g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= code <= 3 else 0.0)
         for k in range(m):
             Jt[i, k] = J[k, i]
+        Jt[i, m] = g[i] - bias[i]
     if not inv.solve(M, Jt, MJ, S):
         return False
     for k in range(m):
@@ -331,25 +336,18 @@ def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, 
         return False
     if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
-    g, tau, X = B3[3, :n, 0], B3[4, :n, :1], B3[5, :n, :1]
-    for i in range(n):
-        g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= code <= 3 else 0.0)
-    for k in range(m):  # Jinv^T g
-        s_ = 0.0
+    for k in range(m):  # F - J#^T Gamma_0
+        s_ = F[k, 0]
         for i in range(n):
-            s_ += Jinv[i, k] * g[i]
+            s_ -= Jinv[i, k] * g[i]
         rhs[k, 0] = s_
     for i in range(n):
-        s_ = g[i] - bias[i]
+        s_ = MJ[i, m]
         for k in range(m):
-            s_ += J[k, i] * (F[k, 0] - rhs[k, 0])
-        tau[i, 0] = s_
-    if not inv.solve(M, tau, X, S):
-        return False
-    for i in range(n):
-        if not np.isfinite(X[i, 0]):
+            s_ += MJ[i, k] * rhs[k, 0]
+        if not np.isfinite(s_):
             return False
-        qdd[i] = X[i, 0]
+        qdd[i] = s_
     return True
 
 
@@ -368,7 +366,7 @@ def dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q,
     bias = np.empty(n)
     W, S = np.empty((inv.WORK, n, n)), np.empty((n, n))
     T = np.empty((max(2 * n + 2, work_rows(n), -(-64 // n)), n))  # the models' work rows
-    B1, B2_, B3 = np.empty((n, n)), np.empty((n, n)), np.empty((6, n, n))
+    B1, B2_, B3 = np.empty((n, n + 1)), np.empty((n, n + 1)), np.empty((6, n, n))
     KQ, KA = np.empty((4, n)), np.empty((4, n))
     Q, V, xq, xv = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     s_ = n - m
