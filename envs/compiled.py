@@ -13,13 +13,13 @@ blend run here; ``core.engine`` says which engine a configuration runs.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ..inverses import CONDITION_FLOOR
 from ..inverses import compiled as inv
+from ..robots.inner import kernel
 from ..robots.planar import planar_dynamics, planar_model
 from ..robots.puma560 import puma_dynamics, puma_model
-from ..robots.tree import tree_dynamics, tree_model
+from ..robots.tree import tree_dynamics, tree_model, work_rows
 from .jit import entry
 
 #: the RK4 stage times as fractions of the step
@@ -31,27 +31,27 @@ MAX_JOINT_STEP = np.pi
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
 
 
-@njit(error_model="numpy")
+@kernel
 def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     if kind == 0:
         planar_model(q, P1, P2, P3, y, J, M, need_M, T)
     elif kind == 1:
         puma_model(q, y, J, M, need_M)
     else:
-        tree_model(q, P1, P2, y, J, M, need_M)
+        tree_model(q, P1, P2, y, J, M, need_M, T)
 
 
-@njit(error_model="numpy")
+@kernel
 def _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
     if kind == 0:
         planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
     elif kind == 1:
-        puma_dynamics(q, qd, y, J, M, Jdq, bias)
+        puma_dynamics(q, qd, y, J, M, Jdq, bias, T)
     else:
-        tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias)
+        tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias, T)
 
 
-@njit(error_model="numpy")
+@kernel
 def reference(wp, seg, ref, t, y_d, yd_dot):
     """y_d(t), y_d'(t): through the waypoints wp (W, m), rest to rest (as tasks.evaluate), or,
     where ref[0] == 1 (2), on the ellipse (figure-eight) wp = (y0, U, V) of period ref[1] over
@@ -91,7 +91,7 @@ def reference(wp, seg, ref, t, y_d, yd_dot):
 BASIS_CODES = {"linear": 0, "polynomial": 1, "fourier": 2}
 
 
-@njit(error_model="numpy")
+@kernel
 def augmenting_jacobian(basis, E, C, q, Dh):
     """Dh(q) = C^T D phi(q) into Dh (s, n) for the coefficients C (p, s) of the Ritz basis
     ``basis`` (:mod:`ikgym.fitting.bases`): linear D phi = I; polynomial (exponents E (p, n))
@@ -132,18 +132,34 @@ def augmenting_jacobian(basis, E, C, q, Dh):
                 Dh[k, j] += C[rs, k] * ds + C[rc, k] * dc
 
 
-@njit(error_model="numpy")
+#: a factored [J; Dh] whose Hadamard ratio clears the floor by this factor is regular without
+#: the Gram test (the two forms differ by rounding only, far below this factor)
+CLEAR_FACTOR = 1e3
+
+
+@kernel
 def _regular(code, J, Dh, W):
     """Whether the row clears the conditioning floor of its inverse (Inverse.matrix)."""
     return code == 3 or inv.conditioning(J, Dh, code == 0, W) >= CONDITION_FLOOR
 
 
-@njit(error_model="numpy")
+@kernel
+def _factored_regular(J, Dh, W):
+    """:func:`_regular` for ej right after a solve with [J; Dh] (W[0] the matrix, W[2] its
+    elimination): the pivots clear most rows; near the floor the Gram test decides, as in
+    numpy."""
+    n = J.shape[1]
+    if inv.factored_conditioning(W[0, :n, :n], W[2, :n, :n]) >= CLEAR_FACTOR * CONDITION_FLOOR:
+        return True
+    return _regular(0, J, Dh, W)
+
+
+@kernel
 def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
+    if code == 0:  # solve first: its elimination clears the conditioning test
+        return inv.extended_jacobian_inverse(J, Dh, Jinv, W) and _factored_regular(J, Dh, W)
     if not _regular(code, J, Dh, W):
         return False
-    if code == 0:
-        return inv.extended_jacobian_inverse(J, Dh, Jinv, W)
     if code == 1:
         return inv.pseudo_inverse(J, Jinv, W)
     if code == 2:
@@ -158,7 +174,7 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
     return True
 
 
-@njit(error_model="numpy")
+@kernel
 def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg,
           ref, t, q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
@@ -170,7 +186,7 @@ def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma
     for k in range(m):
         v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
     if code == 0:
-        return _regular(code, J, Dh, W) and inv.extended_velocity(J, Dh, v, out, W)
+        return inv.extended_velocity(J, Dh, v, out, W) and _factored_regular(J, Dh, W)
     if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
     for k in range(m):  # v <- v - null_scale J a (the null-space term folded in)
@@ -208,7 +224,7 @@ def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a
     y, y_d, yd_dot, v = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
     K, x = np.empty((4, n)), np.empty(n)  # the RK4 stage derivatives, the stage state
-    W, T = np.empty((inv.WORK, n, n)), np.empty((n + 1, n))
+    W, T = np.empty((inv.WORK, n, n)), np.empty((max(n + 1, work_rows(n)), n))
     s_ = n - m
     Q = np.empty(n)
     Di, Ci = np.zeros((s_, n)), np.zeros(C0.shape)
@@ -282,7 +298,7 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
             "duration", "w_error", "w_leakage", "gamma0_gain", "max_speed")
 
 
-@njit(error_model="numpy")
+@kernel
 def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain,
            q_ref, wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S,
            B1, B2_, B3):
@@ -292,10 +308,15 @@ def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, 
     if code == 0:
         augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, ref, t, y_d, yd_dot)
-    Jt, MJ, Lam, rhs, F = B1[:n, :m], B2_[:n, :m], B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
+    # one solve with M for [J^T | Gamma_0 - bias]: M^-1 J^T and Y = M^-1 (Gamma_0 - bias); then
+    # q'' = M^-1 (Gamma_0 - bias + J^T (F - J#^T Gamma_0)) = Y + M^-1 J^T (F - J#^T Gamma_0)
+    Jt, MJ, g = B1[:n, :m + 1], B2_[:n, :m + 1], B3[3, :n, 0]
+    Lam, rhs, F = B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
     for i in range(n):
+        g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= code <= 3 else 0.0)
         for k in range(m):
             Jt[i, k] = J[k, i]
+        Jt[i, m] = g[i] - bias[i]
     if not inv.solve(M, Jt, MJ, S):
         return False
     for k in range(m):
@@ -315,25 +336,18 @@ def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, 
         return False
     if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
-    g, tau, X = B3[3, :n, 0], B3[4, :n, :1], B3[5, :n, :1]
-    for i in range(n):
-        g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= code <= 3 else 0.0)
-    for k in range(m):  # Jinv^T g
-        s_ = 0.0
+    for k in range(m):  # F - J#^T Gamma_0
+        s_ = F[k, 0]
         for i in range(n):
-            s_ += Jinv[i, k] * g[i]
+            s_ -= Jinv[i, k] * g[i]
         rhs[k, 0] = s_
     for i in range(n):
-        s_ = g[i] - bias[i]
+        s_ = MJ[i, m]
         for k in range(m):
-            s_ += J[k, i] * (F[k, 0] - rhs[k, 0])
-        tau[i, 0] = s_
-    if not inv.solve(M, tau, X, S):
-        return False
-    for i in range(n):
-        if not np.isfinite(X[i, 0]):
+            s_ += MJ[i, k] * rhs[k, 0]
+        if not np.isfinite(s_):
             return False
-        qdd[i] = X[i, 0]
+        qdd[i] = s_
     return True
 
 
@@ -350,8 +364,9 @@ def dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q,
     y, y_d, yd_dot, Jdq = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
     bias = np.empty(n)
-    W, T, S = np.empty((inv.WORK, n, n)), np.empty((2 * n + 2, n)), np.empty((n, n))
-    B1, B2_, B3 = np.empty((n, n)), np.empty((n, n)), np.empty((6, n, n))
+    W, S = np.empty((inv.WORK, n, n)), np.empty((n, n))
+    T = np.empty((max(2 * n + 2, work_rows(n), -(-64 // n)), n))  # the models' work rows
+    B1, B2_, B3 = np.empty((n, n + 1)), np.empty((n, n + 1)), np.empty((6, n, n))
     KQ, KA = np.empty((4, n)), np.empty((4, n))
     Q, V, xq, xv = np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     s_ = n - m
