@@ -89,3 +89,29 @@ def test_output_path_that_is_a_file_exits_2(tmp_path, capsys):
     target.write_text("x")
     assert main(["bench", "--quick", "--robot", "planar3r", "--out", str(target)]) == 2
     assert "not writable" in capsys.readouterr().err
+
+
+def test_the_bench_runs_the_compiled_engine(quick_run):
+    _, rows = quick_run
+    for (robot, _), row in rows.items():
+        assert row["ik_engine"] == row["cycle_engine"] == row["hold_engine"] == "numba"
+        if robot == "planar3r":
+            assert row["hold-pymunk_engine"] == "numpy"  # pymunk integrates that one
+
+
+def test_the_rebaseline_counts_what_moved_and_reads_rounding_zeros_as_equal():
+    from ikgym.benchmarks.studies.rebaseline import compare
+
+    def board(**figures):
+        return {"rows": [{"robot": "planar3r", "method": m, "mode": "-", "seconds": 1.0,
+                          "pareto_front": 1, **f} for m, f in figures.items()]}
+
+    old = board(dc={"leakage_mean": 2e-31, "drift": 0.5}, pinv={"drift": 0.2, "x": 1.0})
+    new = board(dc={"leakage_mean": 3e-31, "drift": 0.5 * (1 + 1e-9)},
+                pinv={"drift": 0.3}, pink={"drift": 0.1})
+    out = compare(old, new)
+    assert out["compared"] == 3 and out["moved"] == 3 and out["moved_small"] == 2
+    assert out["largest_small_relative"] == pytest.approx(1e-9, rel=1e-3)
+    assert {(x["method"], x["figure"]) for x in out["moved_more"]} == {("pinv", "drift"),
+                                                                       ("pinv", "x")}
+    assert out["rows_only_new"] == ["pink"]

@@ -1,5 +1,6 @@
 """The closed-path distribution, the path-conditioned env, the planner and the held-out scores."""
 
+import functools
 import json
 
 import numpy as np
@@ -328,6 +329,8 @@ def test_bench_heldout_adds_the_columns_and_the_path_only_methods(tmp_path, monk
     from ikgym.benchmarks.rl import heldout as H
 
     monkeypatch.setattr(H, "LABEL_PATHS", 3)
+    monkeypatch.setattr(H, "FIT_PATHS", 32)  # the plumbing, not the fits' or plans' quality
+    monkeypatch.setattr(H, "plan", functools.partial(plan, starts=1, probes=4))
     rows, meta = bench("planar3r", ["pinv", "ej-ritz"], quick=True, out=tmp_path, workers=1,
                        cycles=1, progress=False, heldout=2, paths_dir=tmp_path / "none")
     by = {r["method"]: r for r in rows}
