@@ -7,7 +7,7 @@ import pytest
 
 from ikgym.benchmarks.methods import BASELINES
 from ikgym.benchmarks.rl import heldout as H
-from ikgym.benchmarks.rl.batch import Row, make_vector_env, reset_options, run_rows
+from ikgym.benchmarks.rl.batch import NEVER_MOVED, Row, make_vector_env, reset_options, run_rows
 from ikgym.benchmarks.rl.blend import blend_kwargs
 from ikgym.benchmarks.rl.chart import ResidualChart
 from ikgym.benchmarks.rl.generalize import FIT_TOL
@@ -110,3 +110,16 @@ def test_score_rows_is_score_unit_for_every_kind_of_method(shifted3r):
             single = H.score_unit("planar3r", m, paths[i], 3, i)
             _same(single, row)
             assert row["z"] == single["z"] and row["seconds"] > 0
+
+
+def test_a_row_singular_at_its_start_reports_a_finite_failure():
+    """A residual whose [J; Dh] is singular at the path's q0 (the published constant amortised
+    residual on PUMA shifted path 56): the row never moves, a single env refuses the start."""
+    path = _paths("puma560", 57)[56]
+    ritz = AugmentingMap.from_dict(_ritz("puma560"))
+    chart = ResidualChart(ritz, 2.0)
+    z = (-0.19685969907213288, -0.6157562657656671, 1.194827430919029e-05)
+    with pytest.raises(ValueError, match="singular"):
+        H.make_env("puma560", path, chart.map(z), 3).reset(seed=0)
+    (row,) = run_rows("puma560", [Row(path, chart.map(z))], 3, base=ritz)
+    assert row["singular"] and row["cycles"] == 0 and row["leakage"] == NEVER_MOVED

@@ -16,9 +16,11 @@ blend's alpha) or take a ``policy``'s actions step by step (a step-mode agent: i
 :func:`run_rows` returns per row what :func:`~.heldout.score_unit` reports of its single env:
 ``leakage`` (mean over the steps), ``drift_K``, ``cycles`` (closures), ``closure_1``,
 ``singular`` (stopped singular or diverged), ``margin`` (:func:`extended_margin` along the
-first cycle, ``"ej"`` rows) and ``leaves_box``. A row equals its single env up to the rounding
-of c0 + scale a_i (the test compares them to 1e-12). Rows are grouped by the kernel's reference
-kind (waypoints, ellipse, figure-eight), one env per group, ``chunk`` rows at most. A
+first cycle, ``"ej"`` rows) and ``leaves_box``; the leakage is the mean over the steps where
+it is defined (:data:`NEVER_MOVED` for a row singular at its start). A row equals its single
+env up to the rounding of c0 + scale a_i (the test compares them to 1e-12). Rows are grouped by
+the kernel's reference kind (waypoints, ellipse, figure-eight), one env per group, ``chunk`` rows
+at most. A
 configuration the compiled kernel lacks (the EJ/DC blend) runs one row per env: numpy's batched
 model terms round differently with the batch size (M to 1e-15), which a run that does not close
 amplifies to order one, so a row's figures would depend on the other rows.
@@ -40,6 +42,9 @@ from ...robots import make_robot
 from .path_env import PERIOD
 from .paths import FEATURE_POINTS, ClosedPath
 
+#: the leakage reported for a row whose own inverse is singular at its q0: it stops at its
+#: first step without moving (a single env refuses such a start; the planner's SINGULAR)
+NEVER_MOVED = 1e6
 #: most rows one vector env holds at a time (longer batches run in chunks)
 CHUNK = 1024
 
@@ -210,7 +215,9 @@ def _run_group(robot, rows: list[Row], cycles: int, base, policy, period, trace,
         margin = None
         if env.inverse.name == "ej" and policy is None:  # a step-mode agent has no one map
             margin = extended_margin(robot, row.ritz_map or env.inverse.map, q[:first + 1])
-        result: dict = {"leakage": float(np.mean(L[1:ended[i] + 1, i])),
+        stepped = L[1:ended[i] + 1, i]
+        stepped = stepped[np.isfinite(stepped)]
+        result: dict = {"leakage": float(np.mean(stepped)) if stepped.size else NEVER_MOVED,
                   "drift_K": float(np.linalg.norm(q[-1] - q[0])),
                   "cycles": len(closures[i]),
                   "closure_1": closures[i][0] if closures[i] else None,

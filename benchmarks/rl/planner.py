@@ -28,13 +28,13 @@ from ...fitting import AugmentingMap, Box, integrands, make_basis, ritz_matrices
 from ...inverses import leakage
 from ...robots import make_robot
 from ..scenarios import rollout
-from .batch import Row, run_rows
+from .batch import NEVER_MOVED, Row, run_rows
 from .chart import ON_BOX, ResidualChart
 from .path_env import PERIOD, PathCycleEnv
 from .paths import ClosedPath, follow
 
 #: objective of a constant residual whose run hits a singularity
-SINGULAR = 1e6
+SINGULAR = NEVER_MOVED
 
 
 class ConstantPolicy:
