@@ -112,14 +112,17 @@ def test_score_rows_is_score_unit_for_every_kind_of_method(shifted3r):
             assert row["z"] == single["z"] and row["seconds"] > 0
 
 
-def test_a_row_singular_at_its_start_reports_a_finite_failure():
-    """A residual whose [J; Dh] is singular at the path's q0 (the published constant amortised
-    residual on PUMA shifted path 56): the row never moves, a single env refuses the start."""
+def test_a_step_whose_leakage_is_undefined_leaves_the_mean_finite():
+    """The published constant amortised residual on PUMA shifted path 56 stops singular; the
+    single env's trace ends on a step whose leakage is inf, which the cache refuses. The row
+    reports the mean over the steps where it is defined, and the single env's other fields."""
     path = _paths("puma560", 57)[56]
-    ritz = AugmentingMap.from_dict(_ritz("puma560"))
-    chart = ResidualChart(ritz, 2.0)
-    z = (-0.19685969907213288, -0.6157562657656671, 1.194827430919029e-05)
-    with pytest.raises(ValueError, match="singular"):
-        H.make_env("puma560", path, chart.map(z), 3).reset(seed=0)
-    (row,) = run_rows("puma560", [Row(path, chart.map(z))], 3, base=ritz)
-    assert row["singular"] and row["cycles"] == 0 and row["leakage"] == NEVER_MOVED
+    ritz = _ritz("puma560")
+    z = ((-0.19685969907213288, -0.6157562657656671, 1.194827430919029e-05),)
+    method = H.HeldoutMethod("amortized-constant", "chart", ritz=ritz, kappa=2.0, z=z)
+    single = H.score_unit("puma560", method, path.to_dict(), 3, 0)
+    (row,) = H.score_rows("puma560", method, [path.to_dict()], 3, [0])
+    assert single["leakage"] == np.inf and single["singular"]
+    assert np.isfinite(row["leakage"]) and row["leakage"] < NEVER_MOVED
+    _same({**single, "leakage": row["leakage"]}, row)
+    assert H.check_unit({**row, "key": "k"})

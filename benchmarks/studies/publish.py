@@ -44,9 +44,13 @@ def commit() -> str | None:
         return None
 
 
-def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
+def publish(runs: list[Path], to: Path, commands: list[str],
+            extra: list[Path] | None = None) -> dict:
     to.mkdir(parents=True, exist_ok=True)
     copied, walls, held = [], {}, {}
+    for f in extra or []:  # a study's own result file, under its own name
+        shutil.copyfile(f, to / f.name)
+        copied.append(f.name)
     for run in runs:
         for f in sorted([*run.glob("heldout_paths_*.json"), *run.glob("leaderboard-*.json")]):
             shutil.copyfile(f, to / f.name)
@@ -105,8 +109,11 @@ def main(argv=None) -> int:
     p.add_argument("--to", default="docs/results")
     p.add_argument("--command", action="append", default=[],
                    help="a command that produced the files (repeat)")
+    p.add_argument("--file", action="append", default=[],
+                   help="a study's result file to publish as it is named (repeat)")
     args = p.parse_args(argv)
-    m = publish([Path(r) for r in args.run or ["results/study"]], Path(args.to), args.command)
+    m = publish([Path(r) for r in args.run or ["results/study"]], Path(args.to), args.command,
+                [Path(f) for f in args.file])
     print(f"published {len(m['files'])} files and {len(m['agents'])} agent cards to {args.to}")
     return 0
 
