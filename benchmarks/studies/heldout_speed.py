@@ -1,6 +1,7 @@
 """Seconds per held-out unit: one single path env per (method, path) against the rows of one
-vector env per method (:func:`~..rl.heldout.score_rows`), in one run, and the largest relative
-difference of their figures on the units both computed.
+vector env per method (:func:`~..rl.heldout.score_rows`), in one run, method by method (each
+method's batch, then its single envs), and the largest relative difference of their figures on
+the units both computed.
 
 Run: ``python -m ikgym.benchmarks.studies.heldout_speed --out FILE [--paths 64] [--single 4]``
 (the single-env side runs ``--single`` paths of each method; the load average is recorded).
@@ -53,13 +54,19 @@ def measure(robot: str, count: int, single: int, cycles: int, folder: Path) -> d
     paths, _ = test_set_for(folder, robot, count)
     dicts = [p.to_dict() for p in paths]
     methods = methods_for(robot)
-    t = time.perf_counter()
-    rows = {m.name: score_rows(robot, m, dicts, cycles) for m in methods}
-    batch_seconds = time.perf_counter() - t
-    t = time.perf_counter()
-    units = {m.name: [score_unit(robot, m, dicts[i], cycles, i) for i in range(single)]
-             for m in methods}
-    single_seconds = time.perf_counter() - t
+    rows, units, per_method = {}, {}, {}
+    for m in methods:
+        t = time.perf_counter()
+        rows[m.name] = score_rows(robot, m, dicts, cycles)
+        t_batch = time.perf_counter() - t
+        t = time.perf_counter()
+        units[m.name] = [score_unit(robot, m, dicts[i], cycles, i) for i in range(single)]
+        t_single = time.perf_counter() - t
+        per_method[m.name] = {"batch_seconds_per_unit": t_batch / count,
+                              "single_seconds_per_unit": t_single / single,
+                              "speedup": (t_single / single) / (t_batch / count)}
+    batch_seconds = sum(v["batch_seconds_per_unit"] * count for v in per_method.values())
+    single_seconds = sum(v["single_seconds_per_unit"] * single for v in per_method.values())
     worst = max(difference(u, rows[name][i]) for name, us in units.items()
                 for i, u in enumerate(us))
     # the planner's env evaluations: z = 0 and three candidates on one cycle of each path
@@ -83,7 +90,7 @@ def measure(robot: str, count: int, single: int, cycles: int, folder: Path) -> d
                        "seconds_per_unit": single_seconds / (single * len(methods))},
             "speedup": (single_seconds / (single * len(methods)))
             / (batch_seconds / (count * len(methods))),
-            "max_relative_difference": worst,
+            "max_relative_difference": worst, "per_method": per_method,
             "planner_env_evaluations": {"paths": single, "evaluations_per_path": len(zs),
                                         "single_seconds": round(planner_single, 3),
                                         "batch_seconds": round(planner_batch, 3),
