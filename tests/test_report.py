@@ -62,3 +62,18 @@ def test_unknown_unclosed_or_unbacked_blocks_are_errors(tmp_path):
 def test_the_repositorys_pages_equal_the_published_results():
     """README.md and docs/**/*.md against docs/results/ (what ``ikgym report --check`` does)."""
     assert report(ROOT, check=True) == []
+
+
+def test_publishing_held_out_results_keeps_the_earlier_files_in_the_manifest(tmp_path):
+    from ikgym.benchmarks.studies.publish import publish
+
+    board, held, to = tmp_path / "board", tmp_path / "held", tmp_path / "results"
+    board.mkdir(), held.mkdir()
+    (board / "leaderboard-planar3r.json").write_text(json.dumps({"meta": {"seconds": 9.0}}))
+    (held / "heldout.json").write_text(json.dumps({"schema": "s", "planar3r": {
+        "meta": {"seconds": 3.0, "test_set": "/x/t.json"}, "sets": {}}}))
+    publish([board], to, ["ikgym bench"])
+    manifest = publish([held], to, ["ikgym heldout"])
+    assert {"leaderboard-planar3r.json", "heldout.json"} <= set(manifest["files"])
+    assert manifest["commands"] == ["ikgym bench", "ikgym heldout"]
+    assert manifest["wall_seconds"] == {"leaderboard-planar3r": 9.0, "heldout/planar3r": 3.0}

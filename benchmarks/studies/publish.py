@@ -5,7 +5,8 @@ copies the test sets, every ``leaderboard-<robot>.json`` and the path agents' ca
 weights: those are listed with their SHA-256 and the command that trains them) from each
 ``--run`` folder into ``--to``, merges their ``heldout.json`` files (one entry per robot) into
 one, and writes ``manifest.json`` last: the commit, the commands, package versions, the machine
-and the wall times the files record.
+and the wall times the files record, added to the earlier manifest's (a file published again
+gets its new commit).
 """
 
 from __future__ import annotations
@@ -82,11 +83,11 @@ def publish(runs: list[Path], to: Path, commands: list[str],
     earlier = json.loads((to / "manifest.json").read_text()) if (to / "manifest.json").exists() \
         else {}
     new = dict.fromkeys(copied, commit())  # the files this publish wrote, and their commit
-    if not held:  # a partial publish (leaderboards only) adds to the earlier manifest
-        commands = [*earlier.get("commands", []), *commands]
-        copied = [*earlier.get("files", []), *copied]
-        agents = {**earlier.get("agents", {}), **agents}
-        walls = {**earlier.get("wall_seconds", {}), **walls}
+    # every publish adds to the earlier manifest: the files it did not write keep their entries
+    commands = list(dict.fromkeys([*earlier.get("commands", []), *commands]))
+    copied = [*earlier.get("files", []), *copied]
+    agents = {**earlier.get("agents", {}), **agents}
+    walls = {**earlier.get("wall_seconds", {}), **walls}
     commits = {**earlier.get("commits", dict.fromkeys(earlier.get("files", []),
                                                       earlier.get("commit"))), **new}
     manifest = {"commit": commit(), "commits": commits, "commands": commands,
