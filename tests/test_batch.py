@@ -7,7 +7,7 @@ import pytest
 
 from ikgym.benchmarks.methods import BASELINES
 from ikgym.benchmarks.rl import heldout as H
-from ikgym.benchmarks.rl.batch import Row, make_vector_env, reset_options, run_rows
+from ikgym.benchmarks.rl.batch import NEVER_MOVED, Row, make_vector_env, reset_options, run_rows
 from ikgym.benchmarks.rl.blend import blend_kwargs
 from ikgym.benchmarks.rl.chart import ResidualChart
 from ikgym.benchmarks.rl.generalize import FIT_TOL
@@ -110,3 +110,19 @@ def test_score_rows_is_score_unit_for_every_kind_of_method(shifted3r):
             single = H.score_unit("planar3r", m, paths[i], 3, i)
             _same(single, row)
             assert row["z"] == single["z"] and row["seconds"] > 0
+
+
+def test_a_step_whose_leakage_is_undefined_leaves_the_mean_finite():
+    """The published constant amortised residual on PUMA shifted path 56 stops singular; the
+    single env's trace ends on a step whose leakage is inf, which the cache refuses. The row
+    reports the mean over the steps where it is defined, and the single env's other fields."""
+    path = _paths("puma560", 57)[56]
+    ritz = _ritz("puma560")
+    z = ((-0.19685969907213288, -0.6157562657656671, 1.194827430919029e-05),)
+    method = H.HeldoutMethod("amortized-constant", "chart", ritz=ritz, kappa=2.0, z=z)
+    single = H.score_unit("puma560", method, path.to_dict(), 3, 0)
+    (row,) = H.score_rows("puma560", method, [path.to_dict()], 3, [0])
+    assert single["leakage"] == np.inf and single["singular"]
+    assert np.isfinite(row["leakage"]) and row["leakage"] < NEVER_MOVED
+    _same({**single, "leakage": row["leakage"]}, row)
+    assert H.check_unit({**row, "key": "k"})

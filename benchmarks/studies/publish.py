@@ -5,7 +5,8 @@ copies the test sets, every ``leaderboard-<robot>.json`` and the path agents' ca
 weights: those are listed with their SHA-256 and the command that trains them) from each
 ``--run`` folder into ``--to``, merges their ``heldout.json`` files (one entry per robot) into
 one, and writes ``manifest.json`` last: the commit, the commands, package versions, the machine
-and the wall times the files record.
+and the wall times the files record, added to the earlier manifest's (a file published again
+gets its new commit).
 """
 
 from __future__ import annotations
@@ -20,9 +21,13 @@ from ...fitting.files import write_atomic
 from ..provenance import commit, machine, versions
 
 
-def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
+def publish(runs: list[Path], to: Path, commands: list[str],
+            extra: list[Path] | None = None) -> dict:
     to.mkdir(parents=True, exist_ok=True)
     copied, walls, held = [], {}, {}
+    for f in extra or []:  # a study's own result file, under its own name
+        shutil.copyfile(f, to / f.name)
+        copied.append(f.name)
     for run in runs:
         for f in sorted([*run.glob("heldout_paths_*.json"), *run.glob("leaderboard-*.json")]):
             shutil.copyfile(f, to / f.name)
@@ -54,11 +59,11 @@ def publish(runs: list[Path], to: Path, commands: list[str]) -> dict:
     earlier = json.loads((to / "manifest.json").read_text()) if (to / "manifest.json").exists() \
         else {}
     new = dict.fromkeys(copied, commit())  # the files this publish wrote, and their commit
-    if not held:  # a partial publish (leaderboards only) adds to the earlier manifest
-        commands = [*earlier.get("commands", []), *commands]
-        copied = [*earlier.get("files", []), *copied]
-        agents = {**earlier.get("agents", {}), **agents}
-        walls = {**earlier.get("wall_seconds", {}), **walls}
+    # every publish adds to the earlier manifest: the files it did not write keep their entries
+    commands = list(dict.fromkeys([*earlier.get("commands", []), *commands]))
+    copied = [*earlier.get("files", []), *copied]
+    agents = {**earlier.get("agents", {}), **agents}
+    walls = {**earlier.get("wall_seconds", {}), **walls}
     commits = {**earlier.get("commits", dict.fromkeys(earlier.get("files", []),
                                                       earlier.get("commit"))), **new}
     manifest = {"commit": commit(), "commits": commits, "commands": commands,
@@ -79,8 +84,11 @@ def main(argv=None) -> int:
     p.add_argument("--to", default="docs/results")
     p.add_argument("--command", action="append", default=[],
                    help="a command that produced the files (repeat)")
+    p.add_argument("--file", action="append", default=[],
+                   help="a study's result file to publish as it is named (repeat)")
     args = p.parse_args(argv)
-    m = publish([Path(r) for r in args.run or ["results/study"]], Path(args.to), args.command)
+    m = publish([Path(r) for r in args.run or ["results/study"]], Path(args.to), args.command,
+                [Path(f) for f in args.file])
     print(f"published {len(m['files'])} files and {len(m['agents'])} agent cards to {args.to}")
     return 0
 
