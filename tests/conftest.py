@@ -93,3 +93,16 @@ def process_alive(pid: int, start: int) -> bool:
         return False
     fields = stat[stat.rfind(")") + 2:].split()
     return fields[0] != "Z" and int(fields[19]) == start
+
+
+def settles(condition, seconds: float = 10.0) -> bool:
+    """``condition()`` becomes true within ``seconds`` (polled every 0.1 s): what a watchdog or
+    a signal handler does on a loaded machine is bounded, not instant."""
+    import time
+
+    end = time.monotonic() + seconds
+    while not condition():
+        if time.monotonic() > end:
+            return False
+        time.sleep(0.1)
+    return True

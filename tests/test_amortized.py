@@ -1,5 +1,7 @@
 """The amortised baselines: the model trained by gradient through the quasi-static surrogate."""
 
+import json
+
 import numpy as np
 import pytest
 
@@ -75,6 +77,7 @@ def test_the_study_scores_the_published_labels_models_on_the_published_test_set(
     monkeypatch.setattr(A, "MODELS", ("constant", "ridge"))
     results = Path(__file__).resolve().parents[1] / "docs" / "results"
     rows = amortized_study.study("puma560", results)
+    n = len(json.loads((results / "heldout_paths_puma560.json").read_text())["paths"])
     assert [r["model"] for r in rows] == ["z = 0 (ej-ritz)", "constant", "ridge"]
-    for r in rows:
-        assert 0 <= r["infeasible"] < r["paths"] == 16 and 0 < r["median"] <= r["mean"] * 16
+    for r in rows:  # the median of n non-negative leakages is at most their sum
+        assert 0 <= r["infeasible"] < r["paths"] == n and 0 < r["median"] <= r["mean"] * n

@@ -14,7 +14,7 @@ import pytest
 from ikgym.benchmarks.cli import main
 from ikgym.benchmarks.executors import make_executor, probe
 
-from conftest import process_alive
+from conftest import process_alive, settles
 
 pytest.importorskip("ray")
 
@@ -196,9 +196,9 @@ def test_a_ray_task_that_never_returns_is_one_line_and_is_stopped(tmp_path):
     assert err[0].startswith("error: Ray task nap(600) did not return within 3 s")
     assert "IKGYM_RAY_TIMEOUT" in err[0]
     assert 3 <= float(seconds) < 3 + 10  # the timeout, plus the poll and a loaded machine
-    time.sleep(1)
     processes = dict(map(int, p.split(":")) for p in pids.split())
-    assert processes and not any(process_alive(p, s) for p, s in processes.items())
+    assert processes and settles(lambda: not any(process_alive(p, s)
+                                                 for p, s in processes.items()))
     assert not os.path.exists(folder)
 
 
@@ -268,6 +268,5 @@ def test_a_ray_start_past_its_timeout_is_one_line_and_leaves_nothing(tmp_path):
     err = run.stderr.strip().splitlines()
     assert run.returncode == 1 and len(err) == 1, run.stderr[-2000:]
     assert "did not start within 1 s; stopped it; set IKGYM_RAY_START_TIMEOUT" in err[0]
-    time.sleep(1)
-    left = [p for p in ray_watch.processes() if str(tmp_path) in ray_watch.cmdline(p)]
-    assert left == []
+    assert settles(lambda: not [p for p in ray_watch.processes()
+                                if str(tmp_path) in ray_watch.cmdline(p)])
