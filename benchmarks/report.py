@@ -14,6 +14,9 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``heldout-<robot>``
     ``heldout.json`` (``ikgym bench --heldout N`` / ``ikgym heldout``): both test sets' rows, the
     planner's compute, the amortised models' costs;
+``heldout-summary``
+    ``heldout.json``: each robot's model test set, the planner, ej-ritz, pinv, the constant
+    amortised residual and every RL group;
 ``speed``
     ``speed.json`` (``python -m ikgym.benchmarks.perf.env_speed --targets``): the single envs'
     and the vector envs' steps/s against their references, or any
@@ -40,8 +43,8 @@ from ..fitting.files import write_atomic
 from .rl.agents import read_bounded
 
 ROBOTS = ("planar3r", "puma560", "panda")
-BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS), "speed",
-          "peers", "soak")
+BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
+          "heldout-summary", "speed", "peers", "soak")
 BLOCK = re.compile(r"<!-- report:(?P<name>[A-Za-z0-9_.-]+) -->\n(?P<body>.*?)"
                    r"<!-- /report:(?P=name) -->", re.S)
 OPEN = re.compile(r"<!-- report:([^ ]*) -->")
@@ -129,6 +132,23 @@ def heldout_block(results: Path, robot: str) -> str:
     return "\n".join(out)
 
 
+#: the summary's rows: the references and the best-known amortised model; agent groups join them
+SUMMARY_METHODS = ("planner", "ej-ritz", "pinv", "amortized-constant", "amortized-constant+guard")
+SUMMARY_COLUMNS = ("robot", "method", "seeds", "heldout_leakage", "ci95", "leakage_median",
+                   "failure_rate")
+
+
+def heldout_summary(results: Path) -> str:
+    """Each robot's model test set: the planner, ej-ritz, pinv, the constant amortised residual
+    and every RL group (a row with seeds), as the README answers the study's question."""
+    rows = []
+    for robot, data in load(results, "heldout.json").items():
+        if isinstance(data, dict) and "model" in data.get("sets", {}):
+            rows += [{"robot": robot, **r} for r in data["sets"]["model"]["rows"]
+                     if r["method"] in SUMMARY_METHODS or isinstance(r.get("seeds"), int)]
+    return "\n".join(table(SUMMARY_COLUMNS, rows))
+
+
 def leaderboard_block(results: Path, robot: str) -> str:
     from .leaderboard import markdown
 
@@ -180,7 +200,9 @@ def render(name: str, results: Path) -> str:
     if name not in BLOCKS:
         raise ValueError(f"unknown report block {name!r}; known: {', '.join(BLOCKS)}")
     kind, _, robot = name.partition("-")
-    if kind == "heldout":
+    if name == "heldout-summary":
+        body = heldout_summary(results)
+    elif kind == "heldout":
         body = heldout_block(results, robot)
     elif kind == "leaderboard":
         body = leaderboard_block(results, robot)

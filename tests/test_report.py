@@ -77,3 +77,16 @@ def test_publishing_held_out_results_keeps_the_earlier_files_in_the_manifest(tmp
     assert {"leaderboard-planar3r.json", "heldout.json"} <= set(manifest["files"])
     assert manifest["commands"] == ["ikgym bench", "ikgym heldout"]
     assert manifest["wall_seconds"] == {"leaderboard-planar3r": 9.0, "heldout/planar3r": 3.0}
+
+
+def test_the_heldout_summary_keeps_the_references_and_every_rl_group(tmp_path):
+    res = results(tmp_path / "res")
+    held = json.loads((res / "heldout.json").read_text())
+    rows = held["planar3r"]["sets"]["model"]["rows"]
+    rows += [{"method": "ppo-linear", "seeds": 10, "heldout_leakage": 3.0},
+             {"method": "amortized-knn", "seeds": None, "heldout_leakage": 9.0}]
+    (res / "heldout.json").write_text(json.dumps(held))
+    text = regenerate("<!-- report:heldout-summary -->\n<!-- /report:heldout-summary -->\n", res)
+    assert "| planar3r | ej-ritz | - | 1.5 |" in text
+    assert "| planar3r | ppo-linear | 10 | 3 |" in text
+    assert "amortized-knn" not in text

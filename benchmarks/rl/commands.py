@@ -10,6 +10,8 @@ from ..arguments import folder as out_folder
 
 #: the robots the path study runs on (its closed-path distribution exists for these)
 PATH_ROBOTS = ("planar3r", "puma560")
+#: the robots with held-out paths (the Panda's sampler exists; no path agent trains on it)
+HELDOUT_ROBOTS = (*PATH_ROBOTS, "panda")
 
 
 def seeds(text: str) -> list[int]:
@@ -120,8 +122,9 @@ def add_commands(sub) -> None:
     t.set_defaults(run=_train_paths)
 
     h = sub.add_parser("heldout", help="score every method on held-out closed paths")
-    h.add_argument("--robot", default="planar3r", choices=PATH_ROBOTS,
-                   help="planar3r (default) or puma560")
+    h.add_argument("--robot", default="planar3r", choices=HELDOUT_ROBOTS,
+                   help="planar3r (default), puma560 or panda (robots extra; its paths score "
+                        "the baselines, the planner and the amortised models)")
     h.add_argument("--agents", default="results/paths", type=out_folder, help="path agents folder")
     h.add_argument("--out", default="results", type=out_folder,
                    help="output folder (heldout.json, .md)")
