@@ -181,9 +181,9 @@ class Puma560(Manipulator):
 
 
 @kernel
-def puma_model(q, y, J, M, need_M):
-    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the printed
-    formulas of :class:`Puma560`."""
+def _puma_terms(q):
+    """The sines and cosines of one configuration and the arm's reach r with its partials
+    r2 = dr/dq2, r3 = dr/dq3, which puma_model and puma_dynamics both start from."""
     s1, c1 = np.sin(q[0]), np.cos(q[0])
     s2, c2 = np.sin(q[1]), np.cos(q[1])
     s3, c3 = np.sin(q[2]), np.cos(q[2])
@@ -191,6 +191,14 @@ def puma_model(q, y, J, M, need_M):
     r = A2 * c2 + D4 * s23 - A3 * c23
     r2 = -A2 * s2 + D4 * c23 + A3 * s23
     r3 = D4 * c23 + A3 * s23
+    return s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3
+
+
+@kernel
+def puma_model(q, y, J, M, need_M):
+    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the printed
+    formulas of :class:`Puma560`."""
+    s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3 = _puma_terms(q)
     y[0], y[1], y[2] = -D_OFFSET * s1 + c1 * r, D_OFFSET * c1 + s1 * r, q[3]
     J[:, :] = 0.0
     J[0, 0], J[0, 1], J[0, 2] = -D_OFFSET * c1 - s1 * r, c1 * r2, c1 * r3
@@ -214,13 +222,7 @@ def puma_dynamics(q, qd, y, J, M, Jdq, bias, T):
     formulas of :class:`Puma560` (its ``_jacobian_derivative``, ``_inertia_derivative`` and
     ``_gravity``). T: a work array of at least 64 floats (C-contiguous)."""
     puma_model(q, y, J, M, True)
-    s1, c1 = np.sin(q[0]), np.cos(q[0])
-    s2, c2 = np.sin(q[1]), np.cos(q[1])
-    s3, c3 = np.sin(q[2]), np.cos(q[2])
-    s23, c23 = np.sin(q[1] + q[2]), np.cos(q[1] + q[2])
-    r = A2 * c2 + D4 * s23 - A3 * c23
-    r2 = -A2 * s2 + D4 * c23 + A3 * s23
-    r3 = D4 * c23 + A3 * s23
+    s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3 = _puma_terms(q)
     r22 = -A2 * c2 - D4 * s23 + A3 * c23
     r23 = -D4 * s23 + A3 * c23
     w1, w2, w3 = qd[0], qd[1], qd[2]
