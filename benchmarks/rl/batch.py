@@ -103,9 +103,13 @@ def observe(env: KinematicVectorEnv, observation: np.ndarray,
     return np.clip(np.concatenate([observation[:, keep], features], axis=-1), -high, high)
 
 
-def _kind(path: ClosedPath) -> str:
-    """The kernel's reference kind of a path: rows of one env share it."""
-    return "waypoints" if path.family == "triangle" else path.family
+def kind_groups(paths: Sequence[ClosedPath]) -> dict[str, list[int]]:
+    """The indices of the paths of each reference kind of the kernel (waypoints for
+    triangles, else the curve family): the rows of one vector env share a kind."""
+    groups: dict[str, list[int]] = {}
+    for i, path in enumerate(paths):
+        groups.setdefault("waypoints" if path.family == "triangle" else path.family, []).append(i)
+    return groups
 
 
 def _scale(maps: Sequence[AugmentingMap], base: AugmentingMap) -> tuple[float, np.ndarray]:
@@ -137,10 +141,7 @@ def run_rows(robot, rows: Sequence[Row], cycles: int, *, base: AugmentingMap | N
         raise ValueError(f"chunk must be in [1, {MAX_NUM_ENVS}], got {chunk!r}")
     r = make_robot(robot)
     out: list[dict | None] = [None] * len(rows)
-    groups: dict[str, list[int]] = {}
-    for i, row in enumerate(rows):
-        groups.setdefault(_kind(row.path), []).append(i)
-    for index in groups.values():
+    for index in kind_groups([row.path for row in rows]).values():
         for start in range(0, len(index), chunk):
             part = index[start:start + chunk]
             for i, result in zip(part, _run_group(r, [rows[i] for i in part], cycles, base,

@@ -19,14 +19,10 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ...envs.config import MAX_NUM_ENVS
 from ...robots import make_robot
-from .batch import make_vector_env, observe, reset_options
+from .batch import kind_groups, make_vector_env, observe, reset_options
 from .chart import ResidualChart
 from .path_env import PERIOD
 from .paths import ClosedPath, PathSampler
-
-
-def _kind(path: ClosedPath) -> str:
-    return "waypoints" if path.family == "triangle" else path.family
 
 
 class DecisionVecEnv(VecEnv):
@@ -68,10 +64,7 @@ class DecisionVecEnv(VecEnv):
         return obs.astype(self.observation_space.dtype)
 
     def _groups(self) -> dict[str, list[int]]:
-        groups: dict[str, list[int]] = {}
-        for i, p in enumerate(self.paths):
-            groups.setdefault(_kind(p), []).append(i)
-        return groups
+        return kind_groups(self.paths)
 
     def decide(self, z: np.ndarray) -> tuple[np.ndarray, np.ndarray, list[dict]]:
         """Every row's cycle under its z (n, k): (clipped returns, last observations, infos)."""
