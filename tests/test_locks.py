@@ -18,9 +18,21 @@ pytestmark = pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
 
 
 def heldout(out, *extra):
+    # PYTHONFAULTHANDLER: a run that hangs prints every thread's stack on SIGABRT (see stopped)
     return subprocess.Popen([sys.executable, "-m", "ikgym", "heldout", "--paths", "64",
                              "--out", str(out), *extra], stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, text=True, start_new_session=True)
+                            stderr=subprocess.PIPE, text=True, start_new_session=True,
+                            env={**os.environ, "PYTHONFAULTHANDLER": "1"})
+
+
+def stopped(run, seconds: float) -> int:
+    """The run's exit code within ``seconds``; else its stacks, as the test's failure."""
+    try:
+        return run.wait(seconds)
+    except subprocess.TimeoutExpired:
+        run.send_signal(signal.SIGABRT)
+        _, err = run.communicate(timeout=30)
+        raise AssertionError(f"still running {seconds:g} s after the signal:\n{err}") from None
 
 
 def wait_for_lock(out, run, seconds=120.0) -> dict:
@@ -59,7 +71,7 @@ def test_the_lock_goes_when_heldout_is_stopped_by_a_signal(tmp_path, sig, code, 
         assert wait_for_lock(tmp_path, run)["pid"] == run.pid
         time.sleep(0.5)  # inside the scoring
         os.killpg(run.pid, sig) if sig == signal.SIGINT else run.send_signal(sig)
-        assert run.wait(60) == code
+        assert stopped(run, 60) == code
     finally:
         run.kill()
     err = run.stderr.read().strip().splitlines()
