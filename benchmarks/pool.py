@@ -47,6 +47,8 @@ def _watch_parent(parent: int, direct: bool) -> None:
 def _init_worker(parent: int) -> None:
     """Pool initializer: die with ``parent`` and leave SIGINT to it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    for sig in (signal.SIGTERM, signal.SIGHUP):  # forked while the parent held them
+        signal.signal(sig, signal.SIG_DFL)
     direct = os.getppid() == parent
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
@@ -81,10 +83,37 @@ def check_workers(workers, force: bool = False) -> int:
                          f"{workers!r}; pass --force-workers to override") from None
 
 
+@contextlib.contextmanager
+def _held(signals):
+    """While the block runs (in the main thread), ``signals`` are recorded instead of acted
+    on; yields the list they are recorded in."""
+    caught: list[int] = []
+    if threading.current_thread() is not threading.main_thread():
+        yield caught
+        return
+    previous = {sig: signal.signal(sig, lambda sig, _: caught.append(sig)) for sig in signals}
+    try:
+        yield caught
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+class _WorkerPool(ProcessPoolExecutor):
+    def submit(self, fn, /, *args, **kwargs):
+        # The pool forks its workers here. A signal handler that raises (KeyboardInterrupt,
+        # Terminated) inside the interpreter's after-fork hooks is lost ("Exception ignored
+        # in: _releaseLock"), and the run would go on: so the signals wait for the fork.
+        with _held((signal.SIGINT, signal.SIGTERM, signal.SIGHUP)) as caught:
+            future = super().submit(fn, *args, **kwargs)
+        for sig in dict.fromkeys(caught):
+            signal.raise_signal(sig)
+        return future
+
+
 def worker_pool(workers: int) -> ProcessPoolExecutor:
     """A pool of ``workers`` processes bound to this one (see the module docstring)."""
-    return ProcessPoolExecutor(max_workers=workers, initializer=_init_worker,
-                               initargs=(os.getpid(),))
+    return _WorkerPool(max_workers=workers, initializer=_init_worker, initargs=(os.getpid(),))
 
 
 def stop(pool: ProcessPoolExecutor) -> None:
@@ -133,17 +162,8 @@ def deferred_sigint(raises: type[BaseException] = KeyboardInterrupt):
     """Hold SIGINT and SIGTERM while the block runs (writing results), then act on them: the
     files are written all or none; ``raises`` is what a held SIGINT raises after the block.
     Outside the main thread, a no-op."""
-    if threading.current_thread() is not threading.main_thread():
+    with _held((signal.SIGINT, signal.SIGTERM)) as caught:
         yield
-        return
-    caught: list[int] = []
-    held = (signal.SIGINT, signal.SIGTERM)
-    previous = {sig: signal.signal(sig, lambda sig, _: caught.append(sig)) for sig in held}
-    try:
-        yield
-    finally:
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
     if signal.SIGTERM in caught:
         signal.raise_signal(signal.SIGTERM)  # now with its own handler
     if caught:

@@ -91,3 +91,52 @@ def test_a_lock_left_by_kill_9_is_taken_over_silently(tmp_path, capsys):
     with folder_lock(tmp_path, "ikgym heldout") as path:
         assert json.loads(path.read_text())["pid"] == os.getpid() != dead
     assert capsys.readouterr() == ("", "") and not (tmp_path / LOCK).exists()
+
+
+
+def _signal_state():
+    return (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGTERM),
+            signal.getsignal(signal.SIGHUP), os.getpid())
+
+
+def test_pool_workers_leave_ctrl_c_to_the_parent():
+    """Each worker ignores SIGINT and lives through it (SIGTERM and SIGHUP keep their default);
+    the parent's own handlers are as they were after the workers were forked."""
+    from ikgym.benchmarks.pool import stop, worker_pool
+
+    pool = worker_pool(2)
+    try:
+        states = [f.result(timeout=120) for f in [pool.submit(_signal_state) for _ in range(4)]]
+        for pid in {pid for *_, pid in states}:
+            os.kill(pid, signal.SIGINT)
+        after = [f.result(timeout=120) for f in [pool.submit(_signal_state) for _ in range(4)]]
+    finally:
+        stop(pool)
+    assert [s[:3] for s in states + after] == [(signal.SIG_IGN, signal.SIG_DFL,
+                                                 signal.SIG_DFL)] * 8
+    assert _signal_state()[:3] == (signal.default_int_handler, signal.SIG_DFL, signal.SIG_DFL)
+
+
+@pytest.mark.parametrize("sig, raised", [("SIGINT", "KeyboardInterrupt"),
+                                         ("SIGHUP", "Terminated")])
+def test_a_signal_while_the_pool_forks_is_not_lost(sig, raised):
+    """A signal that arrives while the pool forks a worker is acted on once the fork is done.
+    (It used to raise inside the interpreter's after-fork hooks, where an exception is only
+    printed as "Exception ignored", and the run went on: a CI run hung there.)"""
+    script = f"""
+import os, signal
+from ikgym.benchmarks.pool import Terminated, stop, terminate_cleanly, worker_pool
+os.register_at_fork(after_in_parent=lambda: os.kill(os.getpid(), signal.{sig}))
+pool = worker_pool(1)
+try:
+    with terminate_cleanly():
+        pool.submit(abs, -1).result(timeout=60)
+    print("lost")
+except (KeyboardInterrupt, Terminated) as err:
+    print(type(err).__name__)
+finally:
+    stop(pool)
+"""
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=120)
+    assert run.stdout.split() == [raised] and "Exception ignored" not in run.stderr, run.stderr
