@@ -6,8 +6,9 @@ Rows the kernel cannot finish cleanly (a vanishing pivot, a blown-up J#, a confi
 the conditioning floor or a joint step beyond MAX_JOINT_STEP) come back flagged; the core then
 steps them through the numpy path, which gives the value or the reason. Robots with a
 ``compiled_model()`` (the planar arms, the PUMA, the URDF arms' kinematic tree) and the
-inverses pinv, dc, dls, ej with every Ritz basis (linear, polynomial, Fourier) and the pinv/dc
-blend run here; ``core.engine`` says which engine a configuration runs.
+inverses pinv, dc, dls, ej with every Ritz basis (linear, polynomial, Fourier) and the blend of
+any two of them (its parts' codes are run-time arguments, :func:`inverse_codes`) run here;
+``core.engine`` says which engine a configuration runs.
 """
 
 from __future__ import annotations
@@ -29,6 +30,17 @@ STAGE = np.array([0.0, 0.5, 0.5, 1.0])
 MAX_JOINT_STEP = np.pi
 #: inverse codes of the kernel
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
+#: the blend's code: its two parts' codes follow it in the kernels' ``codes``
+BLEND = CODES["blend"]
+
+
+def inverse_codes(inverse) -> np.ndarray:
+    """The kernels' ``codes`` of an :class:`~ikgym.envs.inverse_choice.Inverse`: [its code,
+    the blend's first part, its second part] (-1, -1 for one that is no blend)."""
+    first, second = getattr(inverse, "first", None), getattr(inverse, "second", None)
+    parts = (-1, -1) if first is None or second is None else (CODES[first.name],
+                                                              CODES[second.name])
+    return np.array((CODES[inverse.name],) + parts, dtype=np.int64)
 
 
 @kernel
@@ -155,7 +167,14 @@ def _factored_regular(J, Dh, W):
 
 
 @kernel
-def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
+def uses(codes, code):
+    """Whether the inverse ``codes`` (:func:`inverse_codes`) is, or blends, inverse ``code``."""
+    return codes[0] == code or (codes[0] == BLEND and (codes[1] == code or codes[2] == code))
+
+
+@kernel
+def _part(code, J, M, Dh, damping, Jinv, W):
+    """J# of the one inverse ``code`` (ej, pinv, dc, dls) into Jinv, with its singular test."""
     if code == 0:  # solve first: its elimination clears the conditioning test
         return inv.extended_jacobian_inverse(J, Dh, Jinv, W) and _factored_regular(J, Dh, W)
     if not _regular(code, J, Dh, W):
@@ -164,9 +183,17 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
         return inv.pseudo_inverse(J, Jinv, W)
     if code == 2:
         return inv.dynamically_consistent_inverse(J, M, Jinv, W)
-    if code == 3:
-        return inv.damped_least_squares(J, damping, Jinv, W)
-    if not inv.pseudo_inverse(J, P, W) or not inv.dynamically_consistent_inverse(J, M, Jinv, W):
+    return inv.damped_least_squares(J, damping, Jinv, W)
+
+
+@kernel
+def inverse_matrix(codes, J, M, Dh, w, damping, Jinv, W, P):
+    """J# into Jinv; for a blend (1 - w) J1# + w J2# of its parts codes[1], codes[2] (as
+    Blend.matrix: each part with zero action and its own singular test), P the first part."""
+    if codes[0] != BLEND:
+        return _part(codes[0], J, M, Dh, damping, Jinv, W)
+    if not (_part(codes[1], J, M, Dh, damping, P, W)
+            and _part(codes[2], J, M, Dh, damping, Jinv, W)):
         return False
     for i in range(Jinv.shape[0]):
         for j in range(Jinv.shape[1]):
@@ -175,28 +202,31 @@ def _matrix(code, J, M, Dh, w, damping, Jinv, W, P):
 
 
 @kernel
-def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg,
+def _qdot(kind, P1, P2, P3, codes, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg,
           ref, t, q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
-    """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out."""
+    """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out (no
+    null-space term for ej and the blend: their action acts through J#)."""
     m, n = J.shape
-    _model(kind, q, P1, P2, P3, y, J, M, code == 2 or code == 4, T)
-    if code == 0:
+    code = codes[0]
+    _model(kind, q, P1, P2, P3, y, J, M, uses(codes, 2), T)
+    if uses(codes, 0):
         augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, ref, t, y_d, yd_dot)
     for k in range(m):
         v[k] = yd_dot[k] - gamma * (y[k] - y_d[k])
     if code == 0:
         return inv.extended_velocity(J, Dh, v, out, W) and _factored_regular(J, Dh, W)
-    if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
+    if not inverse_matrix(codes, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
+    null = code != BLEND
     for k in range(m):  # v <- v - null_scale J a (the null-space term folded in)
-        if code != 4:
+        if null:
             s = 0.0
             for j in range(n):
                 s += J[k, j] * a[j]
             v[k] -= null_scale * s
     for i in range(n):
-        s = null_scale * a[i] if code != 4 else 0.0
+        s = null_scale * a[i] if null else 0.0
         for k in range(m):
             s += Jinv[i, k] * v[k]
         if not np.isfinite(s):
@@ -205,18 +235,28 @@ def _qdot(kind, P1, P2, P3, code, basis, E, C, Dh, a, null_scale, damping, gamma
     return True
 
 
+@kernel
+def _coefficients(codes, C0, rs, a, C):
+    """The row's Ritz coefficients: c* + residual_scale a for ej, c* for a blend's ej part."""
+    s_ = C.shape[1]
+    for j in range(C0.shape[0]):
+        for k in range(s_):
+            C[j, k] = C0[j, k] + rs * a[j * s_ + k] if codes[0] == 0 else C0[j, k]
+
+
 #: indices of the scalar parameters in ``kinematic_step``'s ``fpar``
 FPAR = ("null_scale", "damping", "gamma", "dt", "residual_scale", "segment_time", "duration",
         "w_error", "w_leakage")
 
 
 @entry
-def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a_raw,
+def kinematic_step(kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, a_raw,
                    waypoints, ref, y0, start_q, high, out):
     """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
     delta, drift, ee displacement, reward, q(t + dt), k(q), observation. ok 0: redo in numpy.
-    For "ej", C0 (p, s) is the Ritz baseline, C = C0 + residual_scale a and Dh = C^T D phi(q)
-    for the Ritz basis ``basis`` (exponents E for the polynomial one)."""
+    ``codes`` is the inverse (:func:`inverse_codes`). For "ej", C0 (p, s) is the Ritz baseline,
+    C = C0 + residual_scale a and Dh = C^T D phi(q) for the Ritz basis ``basis`` (exponents E
+    for the polynomial one); a blend's ej part runs C = C0."""
     N, n = q.shape
     m = waypoints.shape[2]
     null_scale, damping, gamma, dt, rs = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4]
@@ -234,10 +274,8 @@ def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a
     for i in range(N):
         for k in range(ai.shape[0]):
             ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
-        if code == 0:
-            for j in range(C0.shape[0]):
-                for k in range(s_):
-                    Ci[j, k] = C0[j, k] + rs * ai[j * s_ + k]
+        if uses(codes, 0):
+            _coefficients(codes, C0, rs, ai, Ci)
         wp = waypoints[i]
         qi, ti, good = Q, t[i], True
         for k in range(n):
@@ -247,7 +285,7 @@ def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a
                 c = STAGE[st]
                 for k in range(n):
                     x[k] = qi[k] + c * h * K[st - 1, k] if st else qi[k]
-                good = _qdot(kind, P1, P2, P3, code, basis, E, Ci, Di, ai, null_scale, damping,
+                good = _qdot(kind, P1, P2, P3, codes, basis, E, Ci, Di, ai, null_scale, damping,
                              gamma, wp, seg, ref, ti + c * h, x, y, J, M, Jinv, y_d, yd_dot,
                              K[st], W, P, T, v)
                 if not good:
@@ -266,10 +304,10 @@ def kinematic_step(kind, P1, P2, P3, code, basis, E, C0, fpar, substeps, t, q, a
             continue
         t_new = t[i] + dt
         _model(kind, qi, P1, P2, P3, y, J, M, True, T)
-        if code == 0:
+        if uses(codes, 0):
             augmenting_jacobian(basis, E, Ci, qi, Di)
         reference(wp, seg, ref, t_new, y_d, yd_dot)
-        if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
+        if not inverse_matrix(codes, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue
         b = 6 + n + m
         ob = o[b:b + D]
@@ -299,13 +337,13 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
 
 
 @kernel
-def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain,
+def _accel(kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain,
            q_ref, wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S,
            B1, B2_, B3):
     """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
     m, n = J.shape
     _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
-    if code == 0:
+    if uses(codes, 0):
         augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, ref, t, y_d, yd_dot)
     # one solve with M for [J^T | Gamma_0 - bias]: M^-1 J^T and Y = M^-1 (Gamma_0 - bias); then
@@ -313,7 +351,7 @@ def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, 
     Jt, MJ, g = B1[:n, :m + 1], B2_[:n, :m + 1], B3[3, :n, 0]
     Lam, rhs, F = B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
     for i in range(n):
-        g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= code <= 3 else 0.0)
+        g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= codes[0] <= 3 else 0.0)
         for k in range(m):
             Jt[i, k] = J[k, i]
         Jt[i, m] = g[i] - bias[i]
@@ -334,7 +372,7 @@ def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, 
             Lam[k, kk] = s_
     if not inv.solve(Lam, rhs, F, S):
         return False
-    if not _matrix(code, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
+    if not inverse_matrix(codes, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
         return False
     for k in range(m):  # F - J#^T Gamma_0
         s_ = F[k, 0]
@@ -352,7 +390,7 @@ def _accel(kind, P1, P2, P3, P4, code, basis, E, C, Dh, a, null_scale, damping, 
 
 
 @entry
-def dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q, qd, a_raw,
+def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q, qd, a_raw,
                  waypoints, ref, y0, start_q, q_ref, high, out):
     """One env step of every row (analytic backend). ``out`` (N, 6 + 2n + m +
     D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
@@ -377,10 +415,8 @@ def dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q,
     for i in range(N):
         for k in range(ai.shape[0]):
             ai[k] = min(max(a_raw[i, k], -1.0), 1.0)
-        if code == 0:
-            for j in range(C0.shape[0]):
-                for k in range(s_):
-                    Ci[j, k] = C0[j, k] + rs * ai[j * s_ + k]
+        if uses(codes, 0):
+            _coefficients(codes, C0, rs, ai, Ci)
         wp = waypoints[i]
         ti, good = t[i], True
         for k in range(n):
@@ -394,7 +430,7 @@ def dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q,
                     else:
                         xq[k], xv[k] = Q[k], V[k]
                     KQ[st, k] = xv[k]
-                good = _accel(kind, P1, P2, P3, P4, code, basis, E, Ci, Di, ai, null_scale,
+                good = _accel(kind, P1, P2, P3, P4, codes, basis, E, Ci, Di, ai, null_scale,
                               damping, kp, kd, gain, q_ref, wp, seg, ref, ti + c * h, xq, xv,
                               KA[st], y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_,
                               B3)
@@ -417,10 +453,10 @@ def dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, substeps, t, q,
             continue
         t_new = t[i] + dt
         _model(kind, Q, P1, P2, P3, y, J, M, True, T)
-        if code == 0:
+        if uses(codes, 0):
             augmenting_jacobian(basis, E, Ci, Q, Di)
         reference(wp, seg, ref, t_new, y_d, yd_dot)
-        if not _matrix(code, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
+        if not inverse_matrix(codes, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
             continue
         b = 6 + 2 * n + m
         ob = o[b:b + D]

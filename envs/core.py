@@ -13,7 +13,7 @@ import numpy as np
 
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
-from .compiled import BASIS_CODES, CODES, MAX_JOINT_STEP, dynamic_step, kinematic_step
+from .compiled import BASIS_CODES, MAX_JOINT_STEP, dynamic_step, inverse_codes, kinematic_step
 from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
 from .jit import PARALLEL_ROWS, announce, run_rows
@@ -146,28 +146,31 @@ class ArmCore:
         self._no_row = np.zeros(N, dtype=bool)
 
     def _compiled_model(self):
-        """(kind, parameters, basis, E, C0) of the compiled kernels for this robot and inverse,
-        or None where they do not apply (``kernel="numpy"``, a model without a compiled one, a
-        blend other than pinv/dc): the Ritz basis code with its Fourier order and linear flag,
-        the polynomial exponents E and the Ritz baseline c* (zeros for other inverses)."""
+        """(kind, parameters, codes, basis, E, C0) of the compiled kernels for this robot and
+        inverse, or None where they do not apply (``kernel="numpy"``, a model without a
+        compiled one): the inverse codes (:func:`~.compiled.inverse_codes`), the Ritz basis code
+        with its Fourier order and linear flag, the polynomial exponents E and the Ritz
+        baseline c* of the extended Jacobian (the env's, or the blend's ej part's; zeros
+        without one)."""
         from ..fitting import Fourier, Polynomial
 
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
-        if self.kernel != "numba" or model is None or inverse.name not in CODES:
+        if self.kernel != "numba" or model is None:
             return None
-        if isinstance(inverse, Blend) and (inverse.first.name, inverse.second.name) != ("pinv",
-                                                                                        "dc"):
-            return None
+        parts = (inverse.first, inverse.second) if isinstance(inverse, Blend) else (inverse,)
+        maps = [p.map for p in parts if isinstance(p, ExtendedJacobian)]
+        if any(mp is not maps[0] for mp in maps):
+            return None  # two ej parts of their own maps: the kernels take one
         basis, E = np.zeros(3, dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
         C0 = np.zeros((self.robot.n, 1))
-        if isinstance(inverse, ExtendedJacobian):
-            b, C0 = inverse.map.basis, inverse.map.coefficients
+        if maps:
+            b, C0 = maps[0].basis, maps[0].coefficients
             if isinstance(b, Polynomial):
                 basis[0], E = BASIS_CODES["polynomial"], b.exponents.astype(np.int64)
             elif isinstance(b, Fourier):
                 basis[:] = BASIS_CODES["fourier"], b.order, int(b.linear)
         kind, params = model()
-        return kind, params, basis, np.ascontiguousarray(E), C0
+        return kind, params, inverse_codes(inverse), basis, np.ascontiguousarray(E), C0
 
     @property
     def engine(self) -> str:
@@ -549,14 +552,13 @@ class KinematicCore(ArmCore):
         compiled = self._compiled_model()
         if compiled is None:
             return None
-        kind, params, basis, E, C0 = compiled
+        kind, params, codes, basis, E, C0 = compiled
         inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.gamma,
                          self.dt, getattr(inverse, "residual_scale", 0.0), self.segment_time,
                          0.0, self.reward_weights.w_error, self.reward_weights.w_leakage])
         shape = (self.num, 6 + n + m + self.obs_high.size)
-        return (kind, params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar,
-                shape)
+        return kind, params, codes, basis, E, np.ascontiguousarray(C0), fpar, shape
 
     def step(self, a):
         if not self._kernel or not self._compiled_reference():
@@ -624,15 +626,14 @@ class DynamicCore(ArmCore):
         compiled = None if self.backend != "analytic" else self._compiled_model()
         if compiled is None:
             return None
-        kind, params, basis, E, C0 = compiled
+        kind, params, codes, basis, E, C0 = compiled
         inverse, n, m = self.inverse, self.robot.n, self.robot.m
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.kp,
                          self.kd, self.dt, getattr(inverse, "residual_scale", 0.0),
                          self.segment_time, 0.0, self.reward_weights.w_error,
                          self.reward_weights.w_leakage, self.gamma0_gain, self.max_speed])
         shape = (self.num, 6 + 2 * n + m + self.obs_high.size)
-        return (kind, params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar,
-                shape)
+        return kind, params, codes, basis, E, np.ascontiguousarray(C0), fpar, shape
 
     def step(self, a):
         if not self._kernel or not self._compiled_reference():

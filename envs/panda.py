@@ -23,7 +23,8 @@ def ritz_map(robot_task: str = "pose", basis: str = "linear", degree: int = 1,
 def _panda_env(cls, robot_task, inverse, task, ritz_map_, basis, degree, kwargs):
     from ..robots import panda
 
-    if inverse == "ej" and ritz_map_ is None:
+    uses_ej = inverse == "ej" or (inverse == "blend" and "ej" in kwargs.get("blend", ()))
+    if uses_ej and ritz_map_ is None:  # the ej, or the blend's ej part, on the Panda's map
         ritz_map_ = ritz_map(robot_task, basis, degree)
     return cls(panda(robot_task), inverse, task, ritz_map=ritz_map_, basis=basis,
                degree=degree, **kwargs)

@@ -1,5 +1,5 @@
 """The compiled engine: which configurations run it (``core.engine``), and that it equals the
-numpy reference to 1e-12 for every Ritz basis."""
+numpy reference to 1e-12 for every Ritz basis and every blend of two inverses."""
 
 from __future__ import annotations
 
@@ -8,12 +8,17 @@ import itertools
 import gymnasium as gym
 import numpy as np
 import pytest
+from hypothesis import given
+from hypothesis import strategies as st
 
 import ikgym.envs  # noqa: F401 (registers the ids)
 from ikgym.envs import ENV_IDS, INVERSES
-from ikgym.envs.compiled import augmenting_jacobian
+from ikgym.envs.compiled import augmenting_jacobian, inverse_codes, inverse_matrix
 from ikgym.envs.core import BASIS_CODES
+from ikgym.envs.inverse_choice import make_inverse
 from ikgym.fitting import Fourier, Polynomial
+from ikgym.inverses import compiled as inv
+from ikgym.robots import planar3r
 
 BASES = (("linear", 1), ("polynomial", 2), ("fourier", 1))
 #: configurations the kernels do not cover yet: the numpy path runs them, and this list says so
@@ -23,19 +28,46 @@ NOT_COMPILED: dict[str, str] = {}
 PANDA_IDS = ("ikgym/Panda-v0", "ikgym/Panda-Dynamics-v0")
 
 
+def _accepted_blends() -> list[tuple[str, str]]:
+    """Every (first, second) the envs accept as ``blend=`` (make_inverse decides)."""
+    pairs = []
+    for pair in itertools.product(INVERSES, repeat=2):
+        try:
+            make_inverse("blend", planar3r(), blend=pair, ritz_map=_UNIT_MAP)
+        except ValueError:
+            continue
+        pairs.append(pair)
+    return pairs
+
+
+def _unit_map():
+    from ikgym.fitting import AugmentingMap, Linear
+
+    return AugmentingMap(Linear(3), np.array([[1.0], [0.0], [0.0]]))
+
+
+_UNIT_MAP = _unit_map()  #: a map for the acceptance probe (no fit)
+BLENDS = _accepted_blends()
+#: the two blends the held-out study and the path agents run, checked step by step
+STUDY_BLENDS = (("dc", "ej"), ("pinv", "dc"))
+
+
 def _configurations():
     for env_id, inverse, (basis, degree) in itertools.product(ENV_IDS, INVERSES, BASES):
-        if inverse not in ("ej", "blend") and basis != "linear":
-            continue  # the basis is the extended Jacobian's alone
-        dynamic = "Dynamics" in env_id
-        tasks = ("reach", "cycle", "hold") if dynamic else ("reach", "cycle")
-        backends = ("analytic", "pymunk") if env_id == "ikgym/Planar3R-Dynamics-v0" else (
-            ("analytic",) if dynamic else (None,))
-        for task, backend in itertools.product(tasks, backends):
-            yield env_id, inverse, basis, degree, task, backend
-    for env_id, inverse in itertools.product(PANDA_IDS, ("ej", "pinv", "dc")):
+        pairs = BLENDS if inverse == "blend" else [None]
+        for pair in pairs:
+            if basis != "linear" and (inverse != "ej" and "ej" not in (pair or ())):
+                continue  # the basis is the extended Jacobian's alone
+            dynamic = "Dynamics" in env_id
+            tasks = ("reach", "cycle", "hold") if dynamic else ("reach", "cycle")
+            backends = ("analytic", "pymunk") if env_id == "ikgym/Planar3R-Dynamics-v0" else (
+                ("analytic",) if dynamic else (None,))
+            for task, backend in itertools.product(tasks, backends):
+                yield env_id, inverse, pair, basis, degree, task, backend
+    for env_id, inverse in itertools.product(PANDA_IDS, ("ej", "pinv", "dc", "blend")):
         task = "hold" if "Dynamics" in env_id else "cycle"
-        yield env_id, inverse, "linear", 1, task, None
+        for pair in STUDY_BLENDS if inverse == "blend" else [None]:
+            yield env_id, inverse, pair, "linear", 1, task, None
 
 
 def _reason(env_id, backend):
@@ -44,39 +76,121 @@ def _reason(env_id, backend):
     return NOT_COMPILED.get(env_id)
 
 
+def _id(c) -> str:
+    return "-".join("/".join(x) if isinstance(x, tuple) else str(x) for x in c if x is not None)
+
+
 CONFIGS = [pytest.param(*c, marks=[pytest.mark.xfail(strict=True, raises=AssertionError,
-                                                 reason=_reason(c[0], c[5]))]
-                        if _reason(c[0], c[5]) else [], id="-".join(map(str, c)))
+                                                 reason=_reason(c[0], c[6]))]
+                        if _reason(c[0], c[6]) else [], id=_id(c))
            for c in _configurations()]
 
 
-@pytest.mark.parametrize("env_id,inverse,basis,degree,task,backend", CONFIGS)
-def test_every_configuration_runs_compiled(env_id, inverse, basis, degree, task, backend):
+def test_the_matrix_holds_every_accepted_blend():
+    assert {("dc", "ej"), ("pinv", "dc")} <= set(BLENDS) and ("dls", "ej") not in BLENDS
+    assert {c[2] for c in _configurations() if c[1] == "blend"} == set(BLENDS)
+
+
+@pytest.mark.parametrize("env_id,inverse,blend,basis,degree,task,backend", CONFIGS)
+def test_every_configuration_runs_compiled(env_id, inverse, blend, basis, degree, task,
+                                           backend):
     if env_id in PANDA_IDS:
         pytest.importorskip("pinocchio")
     kwargs = {"inverse": inverse, "basis": basis, "degree": degree, "task": task}
+    if blend is not None:
+        kwargs["blend"] = blend
     if backend is not None:
         kwargs["backend"] = backend
     env = gym.make(env_id, **kwargs).unwrapped
     assert env.core.engine == "numba"
 
 
+def _steps(env_id, kernel, steps=12, **kwargs) -> np.ndarray:
+    """Observation and q after each of ``steps`` random-action steps under ``kernel``."""
+    env = gym.make(env_id, kernel=kernel, **kwargs).unwrapped
+    assert env.core.engine == kernel
+    env.reset(seed=1)
+    rng = np.random.default_rng(3)
+    actions = rng.uniform(-1, 1, (steps,) + env.action_space.shape)
+    return np.array([np.concatenate([env.step(a)[0], env.core.q[0]]) for a in actions])
+
+
+def _kernel_equals_numpy(env_id, **kwargs):
+    np.testing.assert_allclose(_steps(env_id, "numba", **kwargs),
+                               _steps(env_id, "numpy", **kwargs), rtol=0, atol=1e-12)
+
+
 @pytest.mark.parametrize("env_id", ["ikgym/Planar3R-v0", "ikgym/Puma560-v0",
                                     "ikgym/Planar3R-Dynamics-v0"])
 @pytest.mark.parametrize("basis,degree", BASES[1:])
 def test_kernel_equals_numpy_for_the_nonlinear_bases(env_id, basis, degree):
-    rng = np.random.default_rng(3)
-    runs = []
-    for kernel in ("numba", "numpy"):
-        env = gym.make(env_id, inverse="ej", basis=basis, degree=degree, task="cycle",
-                       kernel=kernel).unwrapped
-        assert env.core.engine == kernel
-        env.reset(seed=1)
-        actions = rng.uniform(-1, 1, (12,) + env.action_space.shape)
-        rng = np.random.default_rng(3)
-        rows = [np.concatenate([env.step(a)[0], env.core.q[0]]) for a in actions]
-        runs.append(np.array(rows))
-    np.testing.assert_allclose(runs[0], runs[1], rtol=0, atol=1e-12)
+    _kernel_equals_numpy(env_id, inverse="ej", basis=basis, degree=degree, task="cycle")
+
+
+@pytest.mark.parametrize("env_id", list(ENV_IDS) + list(PANDA_IDS))
+@pytest.mark.parametrize("blend", STUDY_BLENDS, ids="/".join)
+def test_kernel_equals_numpy_for_the_blends(env_id, blend):
+    if env_id in PANDA_IDS:
+        pytest.importorskip("pinocchio")
+    task = "hold" if "Dynamics" in env_id else "cycle"
+    _kernel_equals_numpy(env_id, inverse="blend", blend=blend, task=task)
+
+
+def test_kernel_equals_numpy_for_a_blend_of_a_polynomial_ej():
+    _kernel_equals_numpy("ikgym/Planar3R-v0", inverse="blend", blend=("dc", "ej"),
+                         basis="polynomial", degree=2, task="cycle")
+
+
+def _kernel_inverse(inverse, q):
+    """w -> (ok, J#, delta) of the compiled :func:`inverse_matrix` at q (weight w for a
+    blend), with the numpy J, M and, for an ej part, its Dh."""
+    robot = inverse.robot
+    J, M = robot.jacobian(q), robot.inertia(q)
+    ej = [p for p in (inverse, getattr(inverse, "first", None), getattr(inverse, "second", None))
+          if p is not None and p.name == "ej"]
+    Dh = ej[0].Dh(q, np.zeros(ej[0].action_dim)) if ej else np.zeros((robot.s, robot.n))
+    Jinv, P, W = np.empty((robot.n, robot.m)), np.empty((robot.n, robot.m)), inv.work(robot.n)
+
+    def at(w):
+        ok = inverse_matrix(inverse_codes(inverse), J, M, np.ascontiguousarray(Dh), w, 0.05,
+                            Jinv, W, P)
+        return ok, Jinv.copy(), inv.leakage(J, M, Jinv, W)
+
+    return at, J, M
+
+
+@pytest.fixture(scope="module")
+def blends3r():
+    """Every accepted blend of the 3R and its ej alone, on the env's Ritz map."""
+    robot = planar3r()
+    return {pair: make_inverse("blend", robot, blend=pair) for pair in BLENDS} | {
+        "ej": make_inverse("ej", robot)}
+
+
+angles = st.lists(st.floats(0.2, 1.3), min_size=3, max_size=3)
+
+
+@given(q=angles, w=st.floats(0.0, 1.0))
+def test_the_compiled_blend_is_a_right_inverse_equal_to_numpy(blends3r, q, w):
+    q = np.array(q)
+    for pair in BLENDS:
+        blend = blends3r[pair]
+        at, J, M = _kernel_inverse(blend, q)
+        ok, Jinv, _ = at(w)
+        assert ok, pair
+        np.testing.assert_allclose(J @ Jinv, np.eye(2), rtol=0, atol=1e-10)
+        want = blend.matrix(q, J, M, np.array([2 * w - 1]))
+        np.testing.assert_allclose(Jinv, want, rtol=0, atol=1e-12 * max(1, np.abs(want).max()))
+
+
+@given(q=angles, w=st.floats(0.0, 1.0))
+def test_the_compiled_dc_ej_blend_leaks_alpha_squared_the_ej(blends3r, q, w):
+    """J M^-1 (I - J^T J#^T) = alpha J M^-1 (I - J^T J^E#T) with alpha = w (blend.py)."""
+    q = np.array(q)
+    ok, _, leak = _kernel_inverse(blends3r[("dc", "ej")], q)[0](w)
+    ok_ej, _, leak_ej = _kernel_inverse(blends3r["ej"], q)[0](0.0)
+    assert ok and ok_ej and leak_ej > 0
+    np.testing.assert_allclose(leak, w**2 * leak_ej, rtol=1e-9, atol=1e-20)
 
 
 @pytest.mark.parametrize("basis", [Polynomial(4, 3), Fourier(4, 2), Fourier(3, 1, False)])

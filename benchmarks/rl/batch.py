@@ -20,10 +20,10 @@ first cycle, ``"ej"`` rows) and ``leaves_box``; the leakage is the mean over the
 it is defined (:data:`NEVER_MOVED` for a row singular at its start). A row equals its single
 env up to the rounding of c0 + scale a_i (the test compares them to 1e-12). Rows are grouped by
 the kernel's reference kind (waypoints, ellipse, figure-eight), one env per group, ``chunk`` rows
-at most. A
-configuration the compiled kernel lacks (the EJ/DC blend) runs one row per env: numpy's batched
-model terms round differently with the batch size (M to 1e-15), which a run that does not close
-amplifies to order one, so a row's figures would depend on the other rows.
+at most; every method, the EJ/DC blends included, runs compiled. A configuration that runs
+numpy (``kernel="numpy"``) runs one row per env: numpy's batched model terms round differently
+with the batch size (M to 1e-15), which a run that does not close amplifies to order one, so a
+row's figures would depend on the other rows.
 """
 
 from __future__ import annotations
