@@ -126,3 +126,29 @@ def test_a_step_whose_leakage_is_undefined_leaves_the_mean_finite():
     assert np.isfinite(row["leakage"]) and row["leakage"] < NEVER_MOVED
     _same({**single, "leakage": row["leakage"]}, row)
     assert H.check_unit({**row, "key": "k"})
+
+
+def test_blend_rows_run_as_one_compiled_vector_env_equal_to_score_unit(shifted3r, monkeypatch):
+    """The held-out blends' paths are the rows of one vector env on the compiled engine (as
+    every other method), with per-row constant actions, and equal the single path envs."""
+    from ikgym.benchmarks.rl import batch
+
+    made = []
+
+    def spy(robot, rows, *args, **kwargs):
+        env = real(robot, rows, *args, **kwargs)
+        made.append((rows, env.engine))
+        return env
+
+    real = batch.make_vector_env
+    monkeypatch.setattr(batch, "make_vector_env", spy)
+    groups = batch.kind_groups(shifted3r)
+    paths = [shifted3r[i] for i in max(groups.values(), key=len)][:4]  # one kind: one env
+    assert len(paths) >= 3
+    for alpha in (0.25, 0.75):
+        method = H.HeldoutMethod(f"blend-{alpha:g}", "blend", "blend", alpha=alpha)
+        made.clear()
+        rows = H.score_rows("planar3r", method, [p.to_dict() for p in paths], 3)
+        assert made == [(len(paths), "numba")]
+        for p, row in zip(paths, rows, strict=True):
+            _same(H.score_unit("planar3r", method, p.to_dict(), 3), row)
