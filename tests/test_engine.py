@@ -243,3 +243,19 @@ def test_compiled_curve_reference_equals_the_python_one(family):
         want, want_rate = path(t)
         np.testing.assert_allclose(y, want, rtol=0, atol=1e-12)
         np.testing.assert_allclose(yd, want_rate, rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("env_id,kernel_name", [("ikgym/Planar3R-v0", "kinematic_step"),
+                                                ("ikgym/Planar3R-Dynamics-v0", "dynamic_step")])
+def test_the_blends_run_the_one_specialisation_of_the_entry_kernel(env_id, kernel_name):
+    """The inverse and the blend's parts are run-time arguments: no compile per pair."""
+    from ikgym.envs import compiled
+
+    kernel = getattr(compiled, kernel_name)
+    for kwargs in ({"inverse": "ej"}, {"inverse": "dls"}, *({"inverse": "blend", "blend": b}
+                                                            for b in BLENDS)):
+        env = gym.make(env_id, **kwargs).unwrapped
+        env.reset(seed=0)
+        env.step(np.zeros(env.action_space.shape))
+        assert env.core.engine == "numba"
+    assert len(kernel.signatures) == 1

@@ -19,6 +19,7 @@ import json
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import gymnasium as gym
 import numpy as np
@@ -48,9 +49,12 @@ def heldout_rows(robot: str, count: int, cycles: int) -> dict:
     paths = load_paths(RESULTS / f"heldout_paths_{robot}.json", robot)[:count]
     dicts = [p.to_dict() for p in paths]
     out: dict = {"paths": len(dicts), "cycles": cycles}
-    ritz = BASELINES["ej-ritz"].ritz_map(make_robot(robot), FIT_TOL).to_dict()
+    ritz = BASELINES["ej-ritz"].ritz_map(make_robot(robot), FIT_TOL)
+    assert ritz is not None  # ej-ritz has a map
+    ej_ritz = HeldoutMethod("ej-ritz", ritz=ritz.to_dict())
+    score_rows(robot, ej_ritz, dicts[:1], 1)  # loads the kernels: not timed
     t = time.perf_counter()
-    score_rows(robot, HeldoutMethod("ej-ritz", ritz=ritz), dicts, cycles)
+    score_rows(robot, ej_ritz, dicts, cycles)
     out["ej-ritz"] = {"compiled_seconds_per_unit": (time.perf_counter() - t) / len(dicts)}
     for alpha in BLENDS:
         method = HeldoutMethod(f"blend-{alpha:g}", "blend", "blend", alpha=alpha)
@@ -84,7 +88,7 @@ def env_rates(quick: bool) -> list[dict]:
                               ("blend dc/ej", {"inverse": "blend", "blend": BLEND}),
                               ("blend dc/ej numpy", {"inverse": "blend", "blend": BLEND,
                                                      "kernel": "numpy"})):
-            env = gym.make(env_id, **kwargs).unwrapped
+            env: Any = gym.make(env_id, **kwargs).unwrapped
             numpy = kwargs.get("kernel") == "numpy"
             rate, cpu = _rates(env, max(steps // 20, 10) if numpy else steps)
             rows.append({"env": env_id, "inverse": label, "num_envs": 1, "steps_per_s": rate,
