@@ -170,7 +170,10 @@ class ArmCore:
             elif isinstance(b, Fourier):
                 basis[:] = BASIS_CODES["fourier"], b.order, int(b.linear)
         kind, params = model()
-        return kind, params, inverse_codes(inverse), basis, np.ascontiguousarray(E), C0
+        # C0 as a writable copy: a map's read-only coefficients would be a second
+        # specialisation of the entry kernels beside the other inverses' zeros
+        return (kind, params, inverse_codes(inverse), basis, np.ascontiguousarray(E),
+                np.array(C0, dtype=np.float64, order="C"))
 
     @property
     def engine(self) -> str:
