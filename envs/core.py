@@ -159,8 +159,8 @@ class ArmCore:
             return None
         parts = (inverse.first, inverse.second) if isinstance(inverse, Blend) else (inverse,)
         maps = [p.map for p in parts if isinstance(p, ExtendedJacobian)]
-        if any(mp is not maps[0] for mp in maps):
-            return None  # two ej parts of their own maps: the kernels take one
+        if any(mp.to_dict() != maps[0].to_dict() for mp in maps[1:]):
+            return None  # two ej parts of different maps: the kernels take one
         basis, E = np.zeros(3, dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
         C0 = np.zeros((self.robot.n, 1))
         if maps:

@@ -259,3 +259,15 @@ def test_the_blends_run_the_one_specialisation_of_the_entry_kernel(env_id, kerne
         env.step(np.zeros(env.action_space.shape))
         assert env.core.engine == "numba"
     assert len(kernel.signatures) == 1
+
+
+def test_a_blend_of_two_ej_parts_loaded_from_one_map_file_runs_compiled(tmp_path):
+    """Each ej part loads its own copy of the file: equal maps, one Dh for the kernels."""
+    from ikgym.envs.inverse_choice import ritz_map_for
+
+    path = tmp_path / "map.json"
+    ritz_map_for(planar3r()).save(str(path))
+    env = gym.make("ikgym/Planar3R-v0", inverse="blend", blend=("ej", "ej"),
+                   ritz_map=str(path)).unwrapped
+    assert env.core.inverse.first.map is not env.core.inverse.second.map
+    assert env.core.engine == "numba"
