@@ -4,7 +4,8 @@ Run: ``python -m ikgym.benchmarks.perf.env_speed`` (about a minute). ``--targets
 measures the target table of the engine (every env id of it beside Acrobot-v1, the vector envs
 beside CartPoleVectorEnv and MuJoCo's ``rollout`` of the bare Panda, each with the engine it ran;
 wall-time rates and CPU-time rates, which a loaded machine distorts less) and writes it as JSON
-with its manifest (``docs/results/speed.json``). Prints, from one run:
+with its manifest (``docs/results/speed.json``); ``--single`` prints that table's single envs
+only. Prints, from one run:
 single-env steps/s of every id and inverse (unwrapped, zero actions, resets included, best of
 ``REPEATS``); native vector-env steps/s at N = 1, 64, 1024, 4096 beside CartPoleVectorEnv; and
 the latency of the first and of later ``gym.make`` / ``gym.make_vec`` calls. Compilation (numba,
@@ -159,10 +160,8 @@ def _rates(env, steps: int) -> tuple[float, float]:
     return best, best_cpu
 
 
-def targets() -> dict:
-    """The target table: steps/s, the ratio to the reference of the same run, the engine."""
-    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
-
+def single_targets() -> list[dict]:
+    """The target table's single envs beside Acrobot-v1 of the same run."""
     acrobot_env = gym.make("Acrobot-v1").unwrapped
     acrobot, acrobot_cpu = _rates(acrobot_env, 5000)
     single = [{"env": "Acrobot-v1", "steps_per_s": acrobot, "ratio": 1.0,
@@ -173,6 +172,14 @@ def targets() -> dict:
         single.append({"env": label, "steps_per_s": rate, "ratio": rate / acrobot,
                        "cpu_steps_per_s": cpu, "cpu_ratio": cpu / acrobot_cpu,
                        "target_ratio": target, "engine": env.core.engine})
+    return single
+
+
+def targets() -> dict:
+    """The target table: steps/s, the ratio to the reference of the same run, the engine."""
+    from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
+
+    single = single_targets()
     cart = {n: vector_rates(CartPoleVectorEnv, n) for n in (1024, 4096)}
     vector = [{"env": "CartPoleVectorEnv", "num_envs": n, "steps_per_s": r, "ratio": 1.0,
                "cpu_steps_per_s": c} for n, (r, c) in cart.items()]
@@ -230,8 +237,17 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--targets", metavar="FILE", help="measure the target table and write "
                         "it as JSON (docs/results/speed.json)")
+    parser.add_argument("--single", action="store_true", help="only the target table's single "
+                        "envs (printed, nothing written), with the load average")
     args = parser.parse_args()
-    if args.targets:
+    if args.single:
+        print(f"load average {os.getloadavg()[0]:.2f}")
+        for row in single_targets():
+            print(f"{row['env']:32s} {row['cpu_steps_per_s']:9.0f} CPU steps/s "
+                  f"{row['cpu_ratio']:6.2f}x (target {row.get('target_ratio', 1.0)}x), "
+                  f"wall {row['steps_per_s']:9.0f} {row['ratio']:6.2f}x")
+        print(f"load average {os.getloadavg()[0]:.2f}")
+    elif args.targets:
         for row in (out := write_targets(args.targets))["single"] + out["vector"]:
             print(json.dumps(row), file=sys.stdout)
     else:
