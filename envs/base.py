@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from .core import RENDER_MODES, RESIDUAL_MODES, TASK_BOUND, ArmCore
+from .core import RENDER_MODES, RESIDUAL_MODES, TASK_BOUND, ArmCore, row_info
 from .tasks import Reference
 
 if TYPE_CHECKING:
@@ -38,7 +38,9 @@ def check_actions(action, shape: tuple, rows: bool) -> np.ndarray:
     a = raw.astype(np.float64)
     # the sum is finite when every entry is (cheaper than isfinite().all()); when it is not
     # (an inf or NaN entry, or finite entries whose sum overflows) the exact test decides
-    if not math.isfinite(np.add.reduce(a, axis=None)) and not np.isfinite(a).all():
+    with np.errstate(over="ignore"):
+        total = np.add.reduce(a, axis=None)
+    if not math.isfinite(total) and not np.isfinite(a).all():
         if rows:
             i = int(np.flatnonzero(~np.all(np.isfinite(a), axis=-1))[0])
             raise ValueError(f"actions must be finite; row {i} is {raw[i].tolist()!r}")
@@ -65,6 +67,7 @@ class ArmEnv(gym.Env):
         self.observation_space = spaces.Box(-high, high, dtype=np.float64)
         self._renderer: ArmRenderer | None = None
         self._needs_reset = True
+        self._action = np.zeros((1, self.core.inverse.action_dim))
         #: the end-effector positions of the episode's last PATH_WINDOW steps (what render draws)
         self.path: deque[np.ndarray] = deque(maxlen=PATH_WINDOW)
 
@@ -98,21 +101,24 @@ class ArmEnv(gym.Env):
         self._needs_reset = False
         self.path.clear()
         self.path.append(self.core.y0[0].copy())
-        info = _row(self.core.info(np.zeros((1, self.core.inverse.action_dim))), 0)
+        info = row_info(self.core.info(np.zeros((1, self.core.inverse.action_dim))))
         return self.core.observation()[0], info
 
     def step(self, action):
         if self._needs_reset:
             raise gym.error.ResetNeeded("call reset() before step(): the episode has ended "
                                         "or not begun")
-        a = check_actions(action, self.action_space.shape, rows=False)
-        obs, reward, terminated, truncated, info = self.core.step(a.reshape(1, -1))
-        info = _row(info, 0)
-        terminated, truncated = bool(terminated[0]), bool(truncated[0])
+        a = self._action  # the kernel's (1, d) float64 row, refilled each step
+        if (type(action) is np.ndarray and action.shape == a.shape[1:]
+                and action.dtype.kind == "f" and math.isfinite(sum(action.tolist()))):
+            a[0] = action  # the common case, checked without a numpy reduction
+        else:  # anything else is checked in full, with the error naming the problem
+            a[0] = check_actions(action, self.action_space.shape, rows=False)
+        obs, reward, terminated, truncated, info = self.core.step_one(a)
         if not terminated:
             self.path.append(self.core.y[0].copy())  # a copy: a view keeps the whole array
         self._needs_reset = terminated or truncated
-        return obs[0], float(reward[0]), terminated, truncated, info
+        return obs, reward, terminated, truncated, info
 
     def render(self):
         if self.render_mode is None:
@@ -137,21 +143,6 @@ class ArmEnv(gym.Env):
 
     def __setstate__(self, state):
         self.__dict__.update(state)
-
-
-def _row(info: dict, i: int) -> dict:
-    """Row i of the batched info as the single env's dict of scalars."""
-    out = {"t": float(info["t"][i]), "task_error": float(info["task_error"][i]),
-           "leakage": float(info["leakage"][i]), "drift": float(info["drift"][i]),
-           "cycle": int(info["cycle"][i]), "ee_displacement": float(info["ee_displacement"][i]),
-           "q": info["q"][i]}
-    closure = info.get("closure_error")
-    if closure is not None and closure[i] == closure[i]:  # not NaN
-        out["closure_error"] = float(closure[i])
-    for key in ("singular", "diverged"):
-        if i in info.get(key, ()):
-            out[key] = info[key][i]
-    return out
 
 
 #: the former name of :class:`ArmEnv`

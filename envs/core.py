@@ -144,6 +144,8 @@ class ArmCore:
         #: (rows the kernel finished, their q, their q') while a step is redone in numpy
         self._kernel_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._no_row = np.zeros(N, dtype=bool)
+        #: n, m and where q[, q'] end in the kernel's output row after its 6 scalars
+        self._layout = (n, m, 2 * n if self.observe_velocity else n)
 
     def _compiled_model(self):
         """(kind, parameters, basis, E, C0) of the compiled kernels for this robot and inverse,
@@ -363,7 +365,58 @@ class ArmCore:
 
         Returns observations, rewards, terminated, truncated and the info arrays; ``singular``
         and ``diverged`` in the info map a row to its message."""
-        return self._step(self._prepare(a))
+        if not (self._kernel and self._compiled_reference()):
+            return self._step(self._prepare(a))
+        a = self._kernel_action(a)
+        return self._compiled_step(a, *self._kernel_call(a))
+
+    def step_one(self, a: np.ndarray) -> tuple:
+        """The step of the single env (N = 1) under a (1, d) float64 action: observation (D,),
+        reward, terminated, truncated and the info of Python scalars (:func:`row_info`).
+
+        Where the compiled kernel finishes the row, all of it is read off the kernel's output
+        row as scalars: a numpy operation on one row costs as much as on many, so the N-row
+        bookkeeping of :meth:`step` would cost more than the kernel."""
+        if not (self._kernel and self._compiled_reference()):
+            return row_step(self.step(a))
+        a = self._kernel_action(a)
+        kernel, args, _ = self._kernel_call(a)
+        announce(kernel)
+        kernel(*args)
+        out = args[-1]
+        o = out[0]
+        ok, error, leakage, drift, ee, reward = o[:6].tolist()
+        if not ok:
+            return row_step(self._redo(a, out))
+        n, m, x = self._layout
+        self.last_action = a
+        self.q = out[:, 6:6 + n].copy()
+        if self.observe_velocity:
+            self.qd = out[:, 6 + n:6 + x].copy()
+        self.y = out[:, 6 + x:6 + x + m]
+        t = float(self.t[0]) + self.dt
+        self.t[0] = t
+        cycle = int(self.cycle[0])
+        info = {"t": t, "task_error": error, "leakage": leakage, "drift": drift, "cycle": cycle,
+                "ee_displacement": ee, "q": o[6:6 + n]}
+        if self.task == "cycle" and legs_done(t, self.segment_time) >= 3 * (cycle + 1):
+            closure = float(np.linalg.norm(self.q - self.cycle_start_q, axis=-1)[0])
+            reward -= self.reward_weights.w_closure * (closure * closure)
+            self.cycle[0] = cycle + 1
+            self.cycle_start_q[0] = self.q[0]
+            info["closure_error"] = closure
+        return o[6 + x + m:], reward, False, t >= self.reference_duration - 1e-9, info
+
+    def _kernel_action(self, a: np.ndarray) -> np.ndarray:
+        """The actions as the kernel takes them (it clips; held in ``residual_mode="episode"``)."""
+        if self.residual_mode == "episode":
+            a = self._prepare(a)
+        return np.asarray(a, dtype=np.float64)
+
+    def _kernel_call(self, a: np.ndarray) -> tuple:
+        """(compiled kernel, its arguments ending with a fresh output array, the indices of the
+        per-row ones) for one step under the actions a (set by the subclasses)."""
+        raise NotImplementedError
 
     def _prepare(self, a: np.ndarray) -> np.ndarray:
         """The actions in force: clipped to the box, and held in ``residual_mode="episode"``."""
@@ -408,8 +461,8 @@ class ArmCore:
         closure = None
         if self.task == "cycle":
             closure = np.full(self.num, np.nan)
-            legs_done = np.round(self.t / self.segment_time, 9).astype(int)
-            ends = legs_done >= 3 * (self.cycle + 1)
+            legs = np.round(self.t / self.segment_time, 9).astype(int)
+            ends = legs >= 3 * (self.cycle + 1)
             if failed is not self._no_row:
                 ends &= ok
             if np.logical_or.reduce(ends):
@@ -456,7 +509,7 @@ class ArmCore:
     def _advance(self, a, singular: dict, diverged: dict):
         raise NotImplementedError
 
-    def _compiled_step(self, a, kernel, args: tuple, rows: tuple, out: np.ndarray):
+    def _compiled_step(self, a, kernel, args: tuple, rows: tuple):
         """One step through the compiled ``kernel`` (``args`` end with its output ``out``,
         ``rows`` index the per-row ones): out per row is ok, |e|, delta, drift, ee
         displacement, reward, q[, q'], k(q), observation. Rows it could not finish are
@@ -466,16 +519,10 @@ class ArmCore:
             kernel(*args)
         else:
             run_rows(kernel, args, rows)
-        n, m = self.robot.n, self.robot.m
-        x = 2 * n if self.observe_velocity else n  # q[, q'] end here after the 6 scalars
-        ok = out[0, 0] if self.num == 1 else np.minimum.reduce(out[:, 0])
-        if not ok:  # redo in numpy, keeping the compiled rows
-            qd = out[:, 6 + n:6 + x].copy() if self.observe_velocity else self.qd
-            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), qd)
-            try:
-                return self._step(self._prepare(a))
-            finally:
-                self._kernel_rows = None
+        out = args[-1]
+        n, m, x = self._layout
+        if not np.minimum.reduce(out[:, 0]):
+            return self._redo(a, out)
         self.last_action = a
         self.q = out[:, 6:6 + n].copy()
         if self.observe_velocity:
@@ -486,6 +533,44 @@ class ArmCore:
                 "drift": out[:, 3], "cycle": self.cycle.copy(), "ee_displacement": out[:, 4],
                 "q": self.q.copy()}
         return self._finish(out[:, 6 + x + m:], out[:, 5], self._no_row, info, {}, {})
+
+    def _redo(self, a, out: np.ndarray):
+        """The step in numpy for the rows the kernel could not finish (which gives the value or
+        the reason), keeping the rows it finished."""
+        n, _, x = self._layout
+        qd = out[:, 6 + n:6 + x].copy() if self.observe_velocity else self.qd
+        self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), qd)
+        try:
+            return self._step(self._prepare(a))
+        finally:
+            self._kernel_rows = None
+
+
+def legs_done(t: float, segment_time: float) -> int:
+    """The legs of the reference completed by time t, as ``_finish`` counts them for every row
+    (``np.round(t / segment_time, 9).astype(int)``: numpy rounds by scaling, rint, unscaling)."""
+    return int(round(t / segment_time * 1e9) / 1e9)
+
+
+def row_info(info: dict, i: int = 0) -> dict:
+    """Row i of the batched info as the single env's dict of scalars."""
+    out = {"t": float(info["t"][i]), "task_error": float(info["task_error"][i]),
+           "leakage": float(info["leakage"][i]), "drift": float(info["drift"][i]),
+           "cycle": int(info["cycle"][i]), "ee_displacement": float(info["ee_displacement"][i]),
+           "q": info["q"][i]}
+    closure = info.get("closure_error")
+    if closure is not None and closure[i] == closure[i]:  # not NaN
+        out["closure_error"] = float(closure[i])
+    for key in ("singular", "diverged"):
+        if i in info.get(key, ()):
+            out[key] = info[key][i]
+    return out
+
+
+def row_step(result: tuple, i: int = 0) -> tuple:
+    """Row i of a batched step's (obs, reward, terminated, truncated, info) as a single env's."""
+    obs, reward, terminated, truncated, info = result
+    return obs[i], float(reward[i]), bool(terminated[i]), bool(truncated[i]), row_info(info, i)
 
 
 def _row_option(value, name: str, size: int, i: int, num: int) -> np.ndarray:
@@ -558,19 +643,14 @@ class KinematicCore(ArmCore):
         return (kind, params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar,
                 shape)
 
-    def step(self, a):
-        if not self._kernel or not self._compiled_reference():
-            return super().step(a)
-        if self.residual_mode == "episode":
-            a = self._prepare(a)  # the kernel clips
-        a = np.asarray(a, dtype=np.float64)
+    def _kernel_call(self, a):
         kind, (P1, P2, P3, _), code, basis, E, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
-        out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        return self._compiled_step(a, kinematic_step, (
+        out = np.empty(shape)  # fresh each step: the info and state are views of it
+        return kinematic_step, (
             kind, P1, P2, P3, code, basis, E, C0, fpar, self.substeps, self.t, self.q, a,
             self._kernel_waypoints(), self._ref, self.y0, self.cycle_start_q, self.obs_high,
-            out), (10, 11, 12, 13, 15, 16, 18), out)
+            out), (10, 11, 12, 13, 15, 16, 18)
 
 
 class DynamicCore(ArmCore):
@@ -634,19 +714,14 @@ class DynamicCore(ArmCore):
         return (kind, params, CODES[inverse.name], basis, E, np.ascontiguousarray(C0), fpar,
                 shape)
 
-    def step(self, a):
-        if not self._kernel or not self._compiled_reference():
-            return super().step(a)
-        if self.residual_mode == "episode":
-            a = self._prepare(a)  # the kernel clips
-        a = np.asarray(a, dtype=np.float64)
+    def _kernel_call(self, a):
         kind, (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
-        out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        return self._compiled_step(a, dynamic_step, (
+        out = np.empty(shape)  # fresh each step: the info and state are views of it
+        return dynamic_step, (
             kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, self.t, self.q,
             self.qd, a, self._kernel_waypoints(), self._ref, self.y0, self.cycle_start_q,
-            self.q_ref, self.obs_high, out), (11, 12, 13, 14, 15, 17, 18, 21), out)
+            self.q_ref, self.obs_high, out), (11, 12, 13, 14, 15, 17, 18, 21)
 
     def reset_rows(self, rows, rngs, options=None):
         super().reset_rows(rows, rngs, options)
