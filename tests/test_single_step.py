@@ -84,3 +84,21 @@ def test_non_finite_or_overflowing_actions(action):
     else:
         with pytest.raises(ValueError, match="action must be finite"):
             env.step(action)
+
+
+def test_path_observation_equals_the_clipped_concatenation():
+    """PathObservation keeps each path's clipped features and appends them to the env's own
+    (already clipped) observation: the same as clipping (obs[keep], features) every step."""
+    from ikgym.benchmarks.rl.path_env import make_path_env
+
+    env = make_path_env("planar3r", cycles=1)
+    inner = env.unwrapped
+    obs, _ = env.reset(seed=0)
+    paths = [inner.current] + list(inner.sampler.sample(np.random.default_rng(3), 2))
+    rng = np.random.default_rng(4)
+    for k in range(12):
+        inner.current = paths[k % 3]
+        raw = inner.step(rng.uniform(-1, 1, inner.action_space.shape))[0]
+        expected = np.clip(np.concatenate([raw[env.keep], inner.current.features()]),
+                           *env.bounds)
+        np.testing.assert_array_equal(env.observation(raw), expected)

@@ -83,12 +83,16 @@ class PathObservation(gym.ObservationWrapper):
         super().__init__(env)
         inner = env.unwrapped
         n, m = inner.robot.n, inner.robot.m
-        self.keep = np.arange(2 * n + 2 * m)
+        self.keep = np.arange(2 * n + 2 * m)  # a prefix of the env's observation
         space = env.observation_space
-        bound = np.full(FEATURE_POINTS * m, inner.TASK_BOUND)
-        box = gym.spaces.Box(np.concatenate([space.low[self.keep], -bound]),
-                             np.concatenate([space.high[self.keep], bound]), dtype=space.dtype)
+        self.bound = np.full(FEATURE_POINTS * m, inner.TASK_BOUND)
+        box = gym.spaces.Box(np.concatenate([space.low[self.keep], -self.bound]),
+                             np.concatenate([space.high[self.keep], self.bound]),
+                             dtype=space.dtype)
         self.observation_space, self.bounds = box, (box.low, box.high)
+        #: the path whose features are in ``_features`` (clipped once per path, not per step)
+        self._path: ClosedPath | None = None
+        self._features = np.zeros(0)
 
     @property
     def cycle_env(self) -> PathCycleEnv:
@@ -98,8 +102,10 @@ class PathObservation(gym.ObservationWrapper):
     def observation(self, observation):
         path = self.cycle_env.current
         assert path is not None  # reset drew it before observing
-        features = path.features()
-        return np.clip(np.concatenate([observation[self.keep], features]), *self.bounds)
+        if path is not self._path:
+            self._path, self._features = path, np.clip(path.features(), -self.bound, self.bound)
+        # the env clipped its observation to the same bounds already
+        return np.concatenate((observation[:self.keep.size], self._features))
 
 
 def make_path_env(robot="planar3r", inverse: str = "ej", **kwargs) -> PathObservation:
