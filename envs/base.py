@@ -101,7 +101,8 @@ class ArmEnv(gym.Env):
         self._needs_reset = False
         self.path.clear()
         self.path.append(self.core.y0[0].copy())
-        info = row_info(self.core.info(np.zeros((1, self.core.inverse.action_dim))))
+        info = row_info(self.core.info(np.zeros((1, self.core.inverse.action_dim)),
+                                       self.core.start_leakage))
         return self.core.observation()[0], info
 
     def step(self, action):

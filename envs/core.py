@@ -46,6 +46,8 @@ CURVE_CODES = {"ellipse": 1.0, "eight": 2.0}
 TASK_BOUND = 10.0
 #: bound on the joint-rate entries of the dynamic envs' observation
 MAX_SPEED_BOUND = 100.0
+#: distinct episode starts whose check and delta a core keeps
+MAX_STARTS = 64
 
 
 def rk4(f, t, x: tuple, h: float) -> tuple:
@@ -144,6 +146,9 @@ class ArmCore:
         #: (rows the kernel finished, their q, their q') while a step is redone in numpy
         self._kernel_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._no_row = np.zeros(N, dtype=bool)
+        #: delta(q0) of each row's start under the zero action, and the starts checked so far
+        self.start_leakage = np.zeros(N)
+        self._starts: dict[bytes, float] = {}
         #: n, m and where q[, q'] end in the kernel's output row after its 6 scalars
         self._layout = (n, m, 2 * n if self.observe_velocity else n)
 
@@ -213,20 +218,30 @@ class ArmCore:
             y_d = np.array(REACH[robot_key(robot)][1])
         return q0, y_d[None], sc.duration
 
-    def _check_start(self, q0: np.ndarray) -> None:
-        """A start where the inverse (or, for the dynamics, J) is singular is refused."""
-        terms = self.robot.terms(q0)
+    def _check_start(self, q0: np.ndarray) -> float:
+        """delta(q0) under the zero action; a start where the inverse (or, for the dynamics, J)
+        is singular is refused. Computed once per start (the tasks restart from one q0) and
+        kept for up to MAX_STARTS of them: the start of an episode costs no inverse."""
+        key = q0.tobytes()
+        known = self._starts.get(key)
+        if known is not None:
+            return known
+        terms = self.robot.terms(q0[None])  # batched, as info() evaluates the row
         errors: dict = {}
-        self.inverse.matrix(q0[None], terms.J[None], terms.M[None],
-                            np.zeros((1, self.inverse.action_dim)), errors)
+        delta = self.inverse.leakage(q0[None], terms.J, terms.M,
+                                     np.zeros((1, self.inverse.action_dim)), errors)
         if not errors and self.observe_velocity:
             try:
-                full_row_rank(terms.J, "J")
+                full_row_rank(terms.J[0], "J")
             except InverseError as err:
                 errors[0] = str(err)
         if errors:
             raise ValueError(f"q0 = {q0.tolist()} is a singular configuration for inverse "
                              f"{self.inverse.name!r}: {errors[0]}; choose another q0")
+        if len(self._starts) >= MAX_STARTS:
+            self._starts.clear()
+        self._starts[key] = float(delta[0])
+        return self._starts[key]
 
     def reset_rows(self, rows, rngs, options: dict | None = None) -> None:
         """Start a new episode in ``rows`` (indices), drawing from ``rngs[i]``."""
@@ -263,7 +278,7 @@ class ArmCore:
                 duration = float(given.duration)
             if start.shape != (n,) or not np.all(np.isfinite(start)):
                 raise ValueError(f"q0 must be {n} finite joint angles, got {start.tolist()!r}")
-            self._check_start(start)
+            self.start_leakage[i] = self._check_start(start)
             if waypoints.shape[0] != self.waypoints.shape[1]:
                 self.waypoints = np.zeros((self.num,) + waypoints.shape)
             self.waypoints[i], self.reference_duration = waypoints, duration
@@ -480,14 +495,18 @@ class ArmCore:
         info["singular"], info["diverged"] = singular, diverged
         return obs, reward, failed, truncated, info
 
-    def info(self, a) -> dict:
-        """The per-row info of the current state (arrays over the rows)."""
+    def info(self, a, leakage: np.ndarray | None = None) -> dict:
+        """The per-row info of the current state (arrays over the rows); ``leakage``: delta of
+        the rows where it is known (``start_leakage`` right after a reset)."""
         terms = self.robot.terms(self.q)
         self.y = terms.y
         y_d, _ = self.reference(self.t)
-        errors: dict = {}
-        delta = self.inverse.leakage(self.q, terms.J, terms.M, a, errors)
-        delta[list(errors)] = np.inf
+        if leakage is None:
+            errors: dict = {}
+            delta = self.inverse.leakage(self.q, terms.J, terms.M, a, errors)
+            delta[list(errors)] = np.inf
+        else:
+            delta = leakage.copy()
         return {
             "t": self.t.copy(),
             "task_error": np.linalg.norm(terms.y - y_d, axis=-1),

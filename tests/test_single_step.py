@@ -10,7 +10,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ikgym.envs import KinematicEnv
-from ikgym.envs.core import legs_done, row_step
+from ikgym.envs.core import legs_done, row_info, row_step
 
 P3R, PUMA = "ikgym/Planar3R-v0", "ikgym/Puma560-v0"
 P3R_DYN, PUMA_DYN = "ikgym/Planar3R-Dynamics-v0", "ikgym/Puma560-Dynamics-v0"
@@ -21,6 +21,10 @@ def assert_same_step(one, batched):
     np.testing.assert_array_equal(o1, o2)
     assert (r1, te1, tr1) == (r2, te2, tr2)
     assert type(r1) is float and type(te1) is bool and type(tr1) is bool
+    assert_same_info(i1, i2)
+
+
+def assert_same_info(i1, i2):
     assert i1.keys() == i2.keys()
     for key, value in i2.items():
         if key == "q":
@@ -102,3 +106,27 @@ def test_path_observation_equals_the_clipped_concatenation():
         expected = np.clip(np.concatenate([raw[env.keep], inner.current.features()]),
                            *env.bounds)
         np.testing.assert_array_equal(env.observation(raw), expected)
+
+
+@pytest.mark.parametrize(("env_id", "kwargs"), [
+    (P3R, {"task": "reach", "random_target": True}), (PUMA, {"task": "cycle"}),
+    (P3R_DYN, {"inverse": "dc"}), (PUMA_DYN, {"inverse": "pinv", "task": "reach"}),
+])
+def test_a_reset_from_a_known_start_gives_the_full_info(env_id, kwargs):
+    """The start's check and delta are kept per q0: the reset's info equals info() computed in
+    full at the start, on the first and on later resets, and a new q0 is checked afresh."""
+    env = gym.make(env_id, **kwargs).unwrapped
+    zero = np.zeros((1, env.action_space.shape[0]))
+    for k in range(3):
+        options = {"q0": env.core.q[0] + 0.01} if k == 2 else None
+        _, info = env.reset(seed=k, options=options)
+        assert_same_info(info, row_info(env.core.info(zero)))
+    assert len(env.core._starts) == 2
+
+
+def test_a_singular_start_is_refused_on_every_reset():
+    env = KinematicEnv("planar3r", "pinv")
+    for _ in range(2):
+        with pytest.raises(ValueError, match="singular configuration"):
+            env.reset(options={"q0": [0.5, 0.0, 0.0]})
+    assert not env.core._starts
