@@ -68,6 +68,7 @@ class ArmEnv(gym.Env):
         self._renderer: ArmRenderer | None = None
         self._needs_reset = True
         self._action = np.zeros((1, self.core.inverse.action_dim))
+        self._action_shape = self.action_space.shape
         #: the end-effector positions of the episode's last PATH_WINDOW steps (what render draws)
         self.path: deque[np.ndarray] = deque(maxlen=PATH_WINDOW)
 
@@ -110,7 +111,7 @@ class ArmEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset() before step(): the episode has ended "
                                         "or not begun")
         a = self._action  # the kernel's (1, d) float64 row, refilled each step
-        if (type(action) is np.ndarray and action.shape == a.shape[1:]
+        if (type(action) is np.ndarray and action.shape == self._action_shape
                 and action.dtype.kind == "f" and math.isfinite(sum(action.tolist()))):
             a[0] = action  # the common case, checked without a numpy reduction
         else:  # anything else is checked in full, with the error naming the problem

@@ -382,7 +382,9 @@ class ArmCore:
         and ``diverged`` in the info map a row to its message."""
         if not (self._kernel and self._compiled_reference()):
             return self._step(self._prepare(a))
-        a = self._kernel_action(a)
+        if self.residual_mode == "episode":
+            a = self._prepare(a)  # else the kernel clips
+        a = np.asarray(a, dtype=np.float64)
         return self._compiled_step(a, *self._kernel_call(a))
 
     def step_one(self, a: np.ndarray) -> tuple:
@@ -394,7 +396,8 @@ class ArmCore:
         bookkeeping of :meth:`step` would cost more than the kernel."""
         if not (self._kernel and self._compiled_reference()):
             return row_step(self.step(a))
-        a = self._kernel_action(a)
+        if self.residual_mode == "episode":
+            a = self._prepare(a)
         kernel, args, _ = self._kernel_call(a)
         announce(kernel)
         kernel(*args)
@@ -421,12 +424,6 @@ class ArmCore:
             self.cycle_start_q[0] = self.q[0]
             info["closure_error"] = closure
         return o[6 + x + m:], reward, False, t >= self.reference_duration - 1e-9, info
-
-    def _kernel_action(self, a: np.ndarray) -> np.ndarray:
-        """The actions as the kernel takes them (it clips; held in ``residual_mode="episode"``)."""
-        if self.residual_mode == "episode":
-            a = self._prepare(a)
-        return np.asarray(a, dtype=np.float64)
 
     def _kernel_call(self, a: np.ndarray) -> tuple:
         """(compiled kernel, its arguments ending with a fresh output array, the indices of the
@@ -663,6 +660,7 @@ class KinematicCore(ArmCore):
                 shape)
 
     def _kernel_call(self, a):
+        assert self._kernel  # called only where the kernel runs
         kind, (P1, P2, P3, _), code, basis, E, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state are views of it
@@ -734,6 +732,7 @@ class DynamicCore(ArmCore):
                 shape)
 
     def _kernel_call(self, a):
+        assert self._kernel  # called only where the kernel runs
         kind, (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state are views of it
