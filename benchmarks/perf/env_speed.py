@@ -5,7 +5,7 @@ measures the target table of the engine (every env id of it beside Acrobot-v1, t
 beside CartPoleVectorEnv and MuJoCo's ``rollout`` of the bare Panda, each with the engine it ran;
 wall-time rates and CPU-time rates, which a loaded machine distorts less) and writes it as JSON
 with its manifest (``docs/results/speed.json``); ``--single`` prints that table's single envs
-only. Prints, from one run:
+only, ``--profile`` what one step of each of them costs (kernel, rest, reset). Prints, from one run:
 single-env steps/s of every id and inverse (unwrapped, zero actions, resets included, best of
 ``REPEATS``); native vector-env steps/s at N = 1, 64, 1024, 4096 beside CartPoleVectorEnv; and
 the latency of the first and of later ``gym.make`` / ``gym.make_vec`` calls. Compilation (numba,
@@ -15,6 +15,7 @@ cached on disk) is warmed up before timing.
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import os
 import sys
@@ -175,6 +176,36 @@ def single_targets() -> list[dict]:
     return single
 
 
+def _per_call(fn, calls: int) -> float:
+    """CPU microseconds a call of fn, the best of REPEATS + 1 rounds of ``calls`` calls."""
+    best = np.inf
+    for _ in range(REPEATS + 1):
+        c0 = time.process_time()
+        for _ in range(calls):
+            fn()
+        best = min(best, (time.process_time() - c0) / calls)
+    return best * 1e6
+
+
+def step_profile() -> list[dict]:
+    """What one step of each single env of the target table costs, in CPU microseconds: the
+    step (zero action, resets included), the compiled kernel called alone on the env's own
+    arguments (the numba dispatch included), the rest of the step (Python), and a reset."""
+    acrobot = gym.make("Acrobot-v1").unwrapped
+    rows = [{"env": "Acrobot-v1", "step_us": 1e6 / _rates(acrobot, 5000)[1]}]
+    for label, make, steps, _ in _single_targets():
+        env = make().unwrapped
+        step = 1e6 / _rates(env, steps)[1]
+        core = env.core
+        kernel, args, _ = core._kernel_call(np.zeros((1, core.inverse.action_dim)))
+        call = _per_call(functools.partial(kernel, *args), 2000)
+        env.reset(seed=0)
+        reset = _per_call(env.reset, 5 if "PathCycle" in label else 50)
+        rows.append({"env": label, "step_us": step, "kernel_us": call, "rest_us": step - call,
+                     "reset_us": reset})
+    return rows
+
+
 def targets() -> dict:
     """The target table: steps/s, the ratio to the reference of the same run, the engine."""
     from gymnasium.envs.classic_control.cartpole import CartPoleVectorEnv
@@ -239,8 +270,18 @@ if __name__ == "__main__":
                         "it as JSON (docs/results/speed.json)")
     parser.add_argument("--single", action="store_true", help="only the target table's single "
                         "envs (printed, nothing written), with the load average")
+    parser.add_argument("--profile", action="store_true", help="what one step of each "
+                        "single env costs: the kernel, the rest, a reset (CPU microseconds)")
     args = parser.parse_args()
-    if args.single:
+    if args.profile:
+        print(f"load average {os.getloadavg()[0]:.2f}")
+        print(f"{'CPU us':32s} {'step':>7s} {'kernel':>7s} {'rest':>7s} {'reset':>9s}")
+        for row in step_profile():
+            print(f"{row['env']:32s} {row['step_us']:7.1f}" + "".join(
+                f" {row[k]:{w}.1f}" for k, w in (("kernel_us", 7), ("rest_us", 7),
+                                                 ("reset_us", 9)) if k in row))
+        print(f"load average {os.getloadavg()[0]:.2f}")
+    elif args.single:
         print(f"load average {os.getloadavg()[0]:.2f}")
         for row in single_targets():
             print(f"{row['env']:32s} {row['cpu_steps_per_s']:9.0f} CPU steps/s "
