@@ -7,6 +7,7 @@ observations. Rows are independent: a row that turns singular or diverges ends a
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -564,8 +565,10 @@ class ArmCore:
 
 def legs_done(t: float, segment_time: float) -> int:
     """The legs of the reference completed by time t, as ``_finish`` counts them for every row
-    (``np.round(t / segment_time, 9).astype(int)``: numpy rounds by scaling, rint, unscaling)."""
-    return int(round(t / segment_time * 1e9) / 1e9)
+    (``np.round(t / segment_time, 9).astype(int)``: numpy rounds by scaling, rint, unscaling).
+    Beyond the floats (a subnormal segment_time) no leg is counted, as numpy's cast makes it."""
+    scaled = t / segment_time * 1e9
+    return int(round(scaled) / 1e9) if math.isfinite(scaled) else 0
 
 
 def row_info(info: dict, i: int = 0) -> dict:

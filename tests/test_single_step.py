@@ -73,6 +73,10 @@ def test_legs_done_counts_as_the_batched_finish(t, segment_time):
                                                       9).astype(int)[0])
 
 
+def test_a_count_beyond_the_floats_is_no_leg():
+    assert legs_done(0.05, 1e-310) == 0  # numpy's cast of inf gives a negative count: no leg
+
+
 @pytest.mark.parametrize("action", [
     np.array([np.nan, 0.0, 0.0], np.float32), np.array([0.0, np.inf, 0.0]),
     np.array([1e308, 1e308, 0.0]), [0.0, 0.0, float("nan")],
