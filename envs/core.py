@@ -7,6 +7,7 @@ observations. Rows are independent: a row that turns singular or diverges ends a
 
 from __future__ import annotations
 
+import math
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
@@ -46,6 +47,8 @@ CURVE_CODES = {"ellipse": 1.0, "eight": 2.0}
 TASK_BOUND = 10.0
 #: bound on the joint-rate entries of the dynamic envs' observation
 MAX_SPEED_BOUND = 100.0
+#: distinct episode starts whose check and delta a core keeps
+MAX_STARTS = 64
 
 
 def rk4(f, t, x: tuple, h: float) -> tuple:
@@ -144,6 +147,11 @@ class ArmCore:
         #: (rows the kernel finished, their q, their q') while a step is redone in numpy
         self._kernel_rows: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
         self._no_row = np.zeros(N, dtype=bool)
+        #: delta(q0) of each row's start under the zero action, and the starts checked so far
+        self.start_leakage = np.zeros(N)
+        self._starts: dict[bytes, float] = {}
+        #: n, m and where q[, q'] end in the kernel's output row after its 6 scalars
+        self._layout = (n, m, 2 * n if self.observe_velocity else n)
 
     def _compiled_model(self):
         """(kind, parameters, codes, basis, E, C0) of the compiled kernels for this robot and
@@ -217,20 +225,30 @@ class ArmCore:
             y_d = np.array(REACH[robot_key(robot)][1])
         return q0, y_d[None], sc.duration
 
-    def _check_start(self, q0: np.ndarray) -> None:
-        """A start where the inverse (or, for the dynamics, J) is singular is refused."""
-        terms = self.robot.terms(q0)
+    def _check_start(self, q0: np.ndarray) -> float:
+        """delta(q0) under the zero action; a start where the inverse (or, for the dynamics, J)
+        is singular is refused. Computed once per start (the tasks restart from one q0) and
+        kept for up to MAX_STARTS of them: the start of an episode costs no inverse."""
+        key = q0.tobytes()
+        known = self._starts.get(key)
+        if known is not None:
+            return known
+        terms = self.robot.terms(q0[None])  # batched, as info() evaluates the row
         errors: dict = {}
-        self.inverse.matrix(q0[None], terms.J[None], terms.M[None],
-                            np.zeros((1, self.inverse.action_dim)), errors)
+        delta = self.inverse.leakage(q0[None], terms.J, terms.M,
+                                     np.zeros((1, self.inverse.action_dim)), errors)
         if not errors and self.observe_velocity:
             try:
-                full_row_rank(terms.J, "J")
+                full_row_rank(terms.J[0], "J")
             except InverseError as err:
                 errors[0] = str(err)
         if errors:
             raise ValueError(f"q0 = {q0.tolist()} is a singular configuration for inverse "
                              f"{self.inverse.name!r}: {errors[0]}; choose another q0")
+        if len(self._starts) >= MAX_STARTS:
+            self._starts.clear()
+        self._starts[key] = float(delta[0])
+        return self._starts[key]
 
     def reset_rows(self, rows, rngs, options: dict | None = None) -> None:
         """Start a new episode in ``rows`` (indices), drawing from ``rngs[i]``."""
@@ -267,7 +285,7 @@ class ArmCore:
                 duration = float(given.duration)
             if start.shape != (n,) or not np.all(np.isfinite(start)):
                 raise ValueError(f"q0 must be {n} finite joint angles, got {start.tolist()!r}")
-            self._check_start(start)
+            self.start_leakage[i] = self._check_start(start)
             if waypoints.shape[0] != self.waypoints.shape[1]:
                 self.waypoints = np.zeros((self.num,) + waypoints.shape)
             self.waypoints[i], self.reference_duration = waypoints, duration
@@ -369,7 +387,55 @@ class ArmCore:
 
         Returns observations, rewards, terminated, truncated and the info arrays; ``singular``
         and ``diverged`` in the info map a row to its message."""
-        return self._step(self._prepare(a))
+        if not (self._kernel and self._compiled_reference()):
+            return self._step(self._prepare(a))
+        if self.residual_mode == "episode":
+            a = self._prepare(a)  # else the kernel clips
+        a = np.asarray(a, dtype=np.float64)
+        return self._compiled_step(a, *self._kernel_call(a))
+
+    def step_one(self, a: np.ndarray) -> tuple:
+        """The step of the single env (N = 1) under a (1, d) float64 action: observation (D,),
+        reward, terminated, truncated and the info of Python scalars (:func:`row_info`).
+
+        Where the compiled kernel finishes the row, all of it is read off the kernel's output
+        row as scalars: a numpy operation on one row costs as much as on many, so the N-row
+        bookkeeping of :meth:`step` would cost more than the kernel."""
+        if not (self._kernel and self._compiled_reference()):
+            return row_step(self.step(a))
+        if self.residual_mode == "episode":
+            a = self._prepare(a)
+        kernel, args, _ = self._kernel_call(a)
+        announce(kernel)
+        kernel(*args)
+        out = args[-1]
+        o = out[0]
+        ok, error, leakage, drift, ee, reward = o[:6].tolist()
+        if not ok:
+            return row_step(self._redo(a, out))
+        n, m, x = self._layout
+        self.last_action = a
+        self.q = out[:, 6:6 + n].copy()
+        if self.observe_velocity:
+            self.qd = out[:, 6 + n:6 + x].copy()
+        self.y = out[:, 6 + x:6 + x + m]
+        t = float(self.t[0]) + self.dt
+        self.t[0] = t
+        cycle = int(self.cycle[0])
+        info = {"t": t, "task_error": error, "leakage": leakage, "drift": drift, "cycle": cycle,
+                "ee_displacement": ee, "q": o[6:6 + n]}
+        if self.task == "cycle" and legs_done(t, self.segment_time) >= 3 * (cycle + 1):
+            closure = float(np.linalg.norm(self.q - self.cycle_start_q, axis=-1)[0])
+            reward -= self.reward_weights.w_closure * (closure * closure)
+            self.cycle[0] = cycle + 1
+            self.cycle_start_q[0] = self.q[0]
+            info["closure_error"] = closure
+        return o[6 + x + m:], reward, False, t >= self.reference_duration - 1e-9, info
+
+    def _kernel_call(self, a: np.ndarray) -> tuple:
+        """(compiled kernel, its arguments ending with a fresh output array, the indices of the
+        per-row ones) for one step under the actions a (set by the subclasses)."""
+        raise NotImplementedError
 
     def _prepare(self, a: np.ndarray) -> np.ndarray:
         """The actions in force: clipped to the box, and held in ``residual_mode="episode"``."""
@@ -414,8 +480,8 @@ class ArmCore:
         closure = None
         if self.task == "cycle":
             closure = np.full(self.num, np.nan)
-            legs_done = np.round(self.t / self.segment_time, 9).astype(int)
-            ends = legs_done >= 3 * (self.cycle + 1)
+            legs = np.round(self.t / self.segment_time, 9).astype(int)
+            ends = legs >= 3 * (self.cycle + 1)
             if failed is not self._no_row:
                 ends &= ok
             if np.logical_or.reduce(ends):
@@ -433,14 +499,18 @@ class ArmCore:
         info["singular"], info["diverged"] = singular, diverged
         return obs, reward, failed, truncated, info
 
-    def info(self, a) -> dict:
-        """The per-row info of the current state (arrays over the rows)."""
+    def info(self, a, leakage: np.ndarray | None = None) -> dict:
+        """The per-row info of the current state (arrays over the rows); ``leakage``: delta of
+        the rows where it is known (``start_leakage`` right after a reset)."""
         terms = self.robot.terms(self.q)
         self.y = terms.y
         y_d, _ = self.reference(self.t)
-        errors: dict = {}
-        delta = self.inverse.leakage(self.q, terms.J, terms.M, a, errors)
-        delta[list(errors)] = np.inf
+        if leakage is None:
+            errors: dict = {}
+            delta = self.inverse.leakage(self.q, terms.J, terms.M, a, errors)
+            delta[list(errors)] = np.inf
+        else:
+            delta = leakage.copy()
         return {
             "t": self.t.copy(),
             "task_error": np.linalg.norm(terms.y - y_d, axis=-1),
@@ -462,7 +532,7 @@ class ArmCore:
     def _advance(self, a, singular: dict, diverged: dict):
         raise NotImplementedError
 
-    def _compiled_step(self, a, kernel, args: tuple, rows: tuple, out: np.ndarray):
+    def _compiled_step(self, a, kernel, args: tuple, rows: tuple):
         """One step through the compiled ``kernel`` (``args`` end with its output ``out``,
         ``rows`` index the per-row ones): out per row is ok, |e|, delta, drift, ee
         displacement, reward, q[, q'], k(q), observation. Rows it could not finish are
@@ -472,16 +542,10 @@ class ArmCore:
             kernel(*args)
         else:
             run_rows(kernel, args, rows)
-        n, m = self.robot.n, self.robot.m
-        x = 2 * n if self.observe_velocity else n  # q[, q'] end here after the 6 scalars
-        ok = out[0, 0] if self.num == 1 else np.minimum.reduce(out[:, 0])
-        if not ok:  # redo in numpy, keeping the compiled rows
-            qd = out[:, 6 + n:6 + x].copy() if self.observe_velocity else self.qd
-            self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), qd)
-            try:
-                return self._step(self._prepare(a))
-            finally:
-                self._kernel_rows = None
+        out = args[-1]
+        n, m, x = self._layout
+        if not np.minimum.reduce(out[:, 0]):
+            return self._redo(a, out)
         self.last_action = a
         self.q = out[:, 6:6 + n].copy()
         if self.observe_velocity:
@@ -492,6 +556,46 @@ class ArmCore:
                 "drift": out[:, 3], "cycle": self.cycle.copy(), "ee_displacement": out[:, 4],
                 "q": self.q.copy()}
         return self._finish(out[:, 6 + x + m:], out[:, 5], self._no_row, info, {}, {})
+
+    def _redo(self, a, out: np.ndarray):
+        """The step in numpy for the rows the kernel could not finish (which gives the value or
+        the reason), keeping the rows it finished."""
+        n, _, x = self._layout
+        qd = out[:, 6 + n:6 + x].copy() if self.observe_velocity else self.qd
+        self._kernel_rows = (out[:, 0] > 0, out[:, 6:6 + n].copy(), qd)
+        try:
+            return self._step(self._prepare(a))
+        finally:
+            self._kernel_rows = None
+
+
+def legs_done(t: float, segment_time: float) -> int:
+    """The legs of the reference completed by time t, as ``_finish`` counts them for every row
+    (``np.round(t / segment_time, 9).astype(int)``: numpy rounds by scaling, rint, unscaling).
+    Beyond the floats (a subnormal segment_time) no leg is counted, as numpy's cast makes it."""
+    scaled = t / segment_time * 1e9
+    return int(round(scaled) / 1e9) if math.isfinite(scaled) else 0
+
+
+def row_info(info: dict, i: int = 0) -> dict:
+    """Row i of the batched info as the single env's dict of scalars."""
+    out = {"t": float(info["t"][i]), "task_error": float(info["task_error"][i]),
+           "leakage": float(info["leakage"][i]), "drift": float(info["drift"][i]),
+           "cycle": int(info["cycle"][i]), "ee_displacement": float(info["ee_displacement"][i]),
+           "q": info["q"][i]}
+    closure = info.get("closure_error")
+    if closure is not None and closure[i] == closure[i]:  # not NaN
+        out["closure_error"] = float(closure[i])
+    for key in ("singular", "diverged"):
+        if i in info.get(key, ()):
+            out[key] = info[key][i]
+    return out
+
+
+def row_step(result: tuple, i: int = 0) -> tuple:
+    """Row i of a batched step's (obs, reward, terminated, truncated, info) as a single env's."""
+    obs, reward, terminated, truncated, info = result
+    return obs[i], float(reward[i]), bool(terminated[i]), bool(truncated[i]), row_info(info, i)
 
 
 def _row_option(value, name: str, size: int, i: int, num: int) -> np.ndarray:
@@ -563,19 +667,15 @@ class KinematicCore(ArmCore):
         shape = (self.num, 6 + n + m + self.obs_high.size)
         return kind, params, codes, basis, E, np.ascontiguousarray(C0), fpar, shape
 
-    def step(self, a):
-        if not self._kernel or not self._compiled_reference():
-            return super().step(a)
-        if self.residual_mode == "episode":
-            a = self._prepare(a)  # the kernel clips
-        a = np.asarray(a, dtype=np.float64)
+    def _kernel_call(self, a):
+        assert self._kernel  # called only where the kernel runs
         kind, (P1, P2, P3, _), code, basis, E, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
-        out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        return self._compiled_step(a, kinematic_step, (
+        out = np.empty(shape)  # fresh each step: the info and state are views of it
+        return kinematic_step, (
             kind, P1, P2, P3, code, basis, E, C0, fpar, self.substeps, self.t, self.q, a,
             self._kernel_waypoints(), self._ref, self.y0, self.cycle_start_q, self.obs_high,
-            out), (10, 11, 12, 13, 15, 16, 18), out)
+            out), (10, 11, 12, 13, 15, 16, 18)
 
 
 class DynamicCore(ArmCore):
@@ -638,19 +738,15 @@ class DynamicCore(ArmCore):
         shape = (self.num, 6 + 2 * n + m + self.obs_high.size)
         return kind, params, codes, basis, E, np.ascontiguousarray(C0), fpar, shape
 
-    def step(self, a):
-        if not self._kernel or not self._compiled_reference():
-            return super().step(a)
-        if self.residual_mode == "episode":
-            a = self._prepare(a)  # the kernel clips
-        a = np.asarray(a, dtype=np.float64)
+    def _kernel_call(self, a):
+        assert self._kernel  # called only where the kernel runs
         kind, (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
-        out = np.empty(shape)  # fresh each step: the info and state below are views of it
-        return self._compiled_step(a, dynamic_step, (
+        out = np.empty(shape)  # fresh each step: the info and state are views of it
+        return dynamic_step, (
             kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, self.t, self.q,
             self.qd, a, self._kernel_waypoints(), self._ref, self.y0, self.cycle_start_q,
-            self.q_ref, self.obs_high, out), (11, 12, 13, 14, 15, 17, 18, 21), out)
+            self.q_ref, self.obs_high, out), (11, 12, 13, 14, 15, 17, 18, 21)
 
     def reset_rows(self, rows, rngs, options=None):
         super().reset_rows(rows, rngs, options)
