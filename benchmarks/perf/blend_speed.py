@@ -4,7 +4,9 @@ took blends (``kernel="numpy"``: one path env per row, numpy's arithmetic), in o
 - Held-out rows: seconds per (blend-alpha, test path) unit of :func:`~..rl.heldout.score_rows`
   (the rows of one vector env, compiled) against the same rows on the numpy engine (what
   :func:`~..rl.batch.run_rows` did with a blend: one env per row), and the ``ej-ritz``
-  baseline's rows beside them; the two engines' figures compared per unit.
+  baseline's rows beside them; the two engines' figures compared per unit, and the numpy
+  engine against itself with every q0 moved by :data:`NUDGE` rad (how far rounding alone
+  carries a blend's run).
 - Env steps/s of the (dc, ej) blend beside the ej env: single envs (unwrapped, zero action,
   resets included, CPU-time rates beside wall time) and native vector envs.
 
@@ -18,6 +20,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -41,6 +44,19 @@ ROBOTS = ("planar3r", "puma560")
 #: (env id, single-env steps timed, vector sizes)
 ENVS = (("ikgym/Planar3R-v0", 2000, (1024, 4096)), ("ikgym/Puma560-v0", 2000, (1024,)),
         ("ikgym/Planar3R-Dynamics-v0", 500, (1024,)))
+#: rad added to every joint of q0 for the numpy engine's second run
+NUDGE = 1e-13
+
+
+def _agreement(a: list[dict], b: list[dict]) -> dict:
+    """How far the leakage of units ``a`` is from that of ``b``, unit by unit."""
+    rel = [abs(x["leakage"] - y["leakage"]) / max(abs(y["leakage"]), 1e-300)
+           for x, y in zip(a, b, strict=True)]
+    same = [x["singular"] == y["singular"] and x["cycles"] == y["cycles"]
+            for x, y in zip(a, b, strict=True)]
+    return {"leakage_max_relative_difference": max(rel),
+            "units_within_1e-9": int(sum(r <= 1e-9 for r in rel)),
+            "units_same_cycles_and_stop": int(sum(same))}
 
 
 def heldout_rows(robot: str, count: int, cycles: int) -> dict:
@@ -61,21 +77,22 @@ def heldout_rows(robot: str, count: int, cycles: int) -> dict:
         t = time.perf_counter()
         compiled = score_rows(robot, method, dicts, cycles)
         t_compiled = time.perf_counter() - t
-        rows = [Row(p, action=np.array([2 * alpha - 1])) for p in paths]
+        action = np.array([2 * alpha - 1])
         t = time.perf_counter()
-        numpy = run_rows(robot, rows, cycles, kernel="numpy", **blend_kwargs())
+        numpy = run_rows(robot, [Row(p, action=action) for p in paths], cycles,
+                         kernel="numpy", **blend_kwargs())
         t_numpy = time.perf_counter() - t
-        rel = [abs(a["leakage"] - b["leakage"]) / max(abs(b["leakage"]), 1e-300)
-               for a, b in zip(compiled, numpy, strict=True)]
-        same = [a["singular"] == b["singular"] and a["cycles"] == b["cycles"]
-                for a, b in zip(compiled, numpy, strict=True)]
+        nudged = run_rows(robot, [Row(replace(p, q0=np.asarray(p.q0) + NUDGE), action=action)
+                                  for p in paths], cycles, kernel="numpy", **blend_kwargs())
         out[method.name] = {
             "compiled_seconds_per_unit": t_compiled / len(dicts),
             "numpy_seconds_per_unit": t_numpy / len(dicts),
             "speedup": t_numpy / t_compiled,
-            "leakage_max_relative_difference": max(rel),
-            "units_within_1e-9": int(sum(r <= 1e-9 for r in rel)),
-            "units_same_cycles_and_stop": int(sum(same))}
+            **_agreement(compiled, numpy),
+            "numpy_nudged": _agreement(nudged, numpy),
+            "mean_leakage": {name: float(np.mean([u["leakage"] for u in units]))
+                             for name, units in (("compiled", compiled), ("numpy", numpy),
+                                                 ("numpy_nudged", nudged))}}
     return out
 
 
