@@ -173,8 +173,10 @@ def uses(codes, code):
 
 
 @kernel
-def _part(code, J, M, Dh, damping, Jinv, W):
-    """J# of the one inverse ``code`` (ej, pinv, dc, dls) into Jinv, with its singular test."""
+def _part(code, J, M, Dh, damping, Jinv, W, MJ, LL, factored):
+    """J# of the one inverse ``code`` (ej, pinv, dc, dls) into Jinv, with its singular test;
+    ``factored``: dc from MJ = M^-1 J^T and LL = chol(J M^-1 J^T) at hand
+    (inv.operational_factors)."""
     if code == 0:  # solve first: its elimination clears the conditioning test
         return inv.extended_jacobian_inverse(J, Dh, Jinv, W) and _factored_regular(J, Dh, W)
     if not _regular(code, J, Dh, W):
@@ -182,6 +184,8 @@ def _part(code, J, M, Dh, damping, Jinv, W):
     if code == 1:
         return inv.pseudo_inverse(J, Jinv, W)
     if code == 2:
+        if factored:
+            return inv.dynamically_consistent_factored(MJ, LL, Jinv)
         return inv.dynamically_consistent_inverse(J, M, Jinv, W)
     return inv.damped_least_squares(J, damping, Jinv, W)
 
@@ -190,10 +194,17 @@ def _part(code, J, M, Dh, damping, Jinv, W):
 def inverse_matrix(codes, J, M, Dh, w, damping, Jinv, W, P):
     """J# into Jinv; for a blend (1 - w) J1# + w J2# of its parts codes[1], codes[2] (as
     Blend.matrix: each part with zero action and its own singular test), P the first part."""
+    return factored_matrix(codes, J, M, Dh, w, damping, Jinv, W, P, P, W[5], False)
+
+
+@kernel
+def factored_matrix(codes, J, M, Dh, w, damping, Jinv, W, P, MJ, LL, factored):
+    """:func:`inverse_matrix`, the dc parts from the factors MJ, LL where ``factored``
+    (:func:`_part`)."""
     if codes[0] != BLEND:
-        return _part(codes[0], J, M, Dh, damping, Jinv, W)
-    if not (_part(codes[1], J, M, Dh, damping, P, W)
-            and _part(codes[2], J, M, Dh, damping, Jinv, W)):
+        return _part(codes[0], J, M, Dh, damping, Jinv, W, MJ, LL, factored)
+    if not (_part(codes[1], J, M, Dh, damping, P, W, MJ, LL, factored)
+            and _part(codes[2], J, M, Dh, damping, Jinv, W, MJ, LL, factored)):
         return False
     for i in range(Jinv.shape[0]):
         for j in range(Jinv.shape[1]):
@@ -338,24 +349,25 @@ DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segmen
 
 @kernel
 def _accel(kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain,
-           q_ref, wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S,
-           B1, B2_, B3):
+           q_ref, wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, B1,
+           B2_, B3):
     """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
     m, n = J.shape
     _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
     if uses(codes, 0):
         augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, ref, t, y_d, yd_dot)
-    # one solve with M for [J^T | Gamma_0 - bias]: M^-1 J^T and Y = M^-1 (Gamma_0 - bias); then
+    # one Cholesky factorisation of M and one of Lambda = J M^-1 J^T serve every solve of the
+    # stage: MJ = M^-1 [J^T | Gamma_0 - bias], F = Lambda^-1 rhs, the dc inverse MJ Lambda^-1;
     # q'' = M^-1 (Gamma_0 - bias + J^T (F - J#^T Gamma_0)) = Y + M^-1 J^T (F - J#^T Gamma_0)
     Jt, MJ, g = B1[:n, :m + 1], B2_[:n, :m + 1], B3[3, :n, 0]
-    Lam, rhs, F = B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1]
+    Lam, rhs, F, LM, LL = B3[0, :m, :m], B3[1, :m, :1], B3[2, :m, :1], B3[4], B3[5, :m, :m]
     for i in range(n):
         g[i] = gain * (q[i] - q_ref[i]) + (null_scale * a[i] if 1 <= codes[0] <= 3 else 0.0)
         for k in range(m):
             Jt[i, k] = J[k, i]
         Jt[i, m] = g[i] - bias[i]
-    if not inv.solve(M, Jt, MJ, S):
+    if not inv.operational_factors(J, M, Jt, MJ, LM, Lam, LL, True):
         return False
     for k in range(m):
         jq = 0.0
@@ -365,14 +377,9 @@ def _accel(kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping,
         for j in range(n):
             r += MJ[j, k] * bias[j]
         rhs[k, 0] = r
-        for kk in range(m):
-            s_ = 0.0
-            for j in range(n):
-                s_ += J[k, j] * MJ[j, kk]
-            Lam[k, kk] = s_
-    if not inv.solve(Lam, rhs, F, S):
-        return False
-    if not inverse_matrix(codes, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P):
+    inv.cholesky_solve(LL, rhs, F)
+    if not factored_matrix(codes, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P, MJ[:, :m],
+                           LL, True):
         return False
     for k in range(m):  # F - J#^T Gamma_0
         s_ = F[k, 0]
@@ -402,7 +409,7 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
     y, y_d, yd_dot, Jdq = np.empty(m), np.empty(m), np.empty(m), np.empty(m)
     J, M, Jinv, P = np.empty((m, n)), np.empty((n, n)), np.empty((n, m)), np.empty((n, m))
     bias = np.empty(n)
-    W, S = np.empty((inv.WORK, n, n)), np.empty((n, n))
+    W = np.empty((inv.WORK, n, n))
     T = np.empty((max(2 * n + 2, work_rows(n), -(-64 // n)), n))  # the models' work rows
     B1, B2_, B3 = np.empty((n, n + 1)), np.empty((n, n + 1)), np.empty((6, n, n))
     KQ, KA = np.empty((4, n)), np.empty((4, n))
@@ -432,8 +439,7 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
                     KQ[st, k] = xv[k]
                 good = _accel(kind, P1, P2, P3, P4, codes, basis, E, Ci, Di, ai, null_scale,
                               damping, kp, kd, gain, q_ref, wp, seg, ref, ti + c * h, xq, xv,
-                              KA[st], y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, S, B1, B2_,
-                              B3)
+                              KA[st], y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, B1, B2_, B3)
                 if not good:
                     break
             if not good:
@@ -456,7 +462,14 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
         if uses(codes, 0):
             augmenting_jacobian(basis, E, Ci, Q, Di)
         reference(wp, seg, ref, t_new, y_d, yd_dot)
-        if not inverse_matrix(codes, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P):
+        Jt, MJ = B1[:n, :m], B2_[:n, :m]  # the factors for the dc inverse and the leakage
+        for k in range(n):
+            for j in range(m):
+                Jt[k, j] = J[j, k]
+        dc = uses(codes, 2)
+        if not (inv.operational_factors(J, M, Jt, MJ, B3[4], B3[0, :m, :m], B3[5, :m, :m], dc)
+                and factored_matrix(codes, J, M, Di, (1.0 + ai[0]) / 2, damping, Jinv, W, P,
+                                    MJ, B3[5, :m, :m], dc)):
             continue
         b = 6 + 2 * n + m
         ob = o[b:b + D]
@@ -472,7 +485,7 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
             ob[k], ob[n + k], ob[2 * n + k] = np.sin(Q[k]), np.cos(Q[k]), V[k]
             o[6 + k], o[6 + n + k] = Q[k], V[k]
         o[1], o[3], o[4] = np.sqrt(e2), np.sqrt(d2), np.sqrt(ee2)
-        o[2] = inv.leakage(J, M, Jinv, W)
+        o[2] = inv.factored_leakage(J, MJ, Jinv, B3[0, :m, :m])
         o[5] = -(w_error * o[1] ** 2 + w_leakage * o[2]) * dt
         ob[D - 1] = min(t_new / duration, 1.0)
         for k in range(D):

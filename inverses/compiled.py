@@ -105,26 +105,82 @@ def pseudo_inverse(J, out, W):
 
 
 @kernel
+def cholesky(A, L):
+    """L (k, k) lower triangular with L L^T = A for a symmetric A (its lower triangle is read;
+    L's upper triangle is left as it was); False unless every pivot is positive (A not
+    positive definite, or NaN)."""
+    k = A.shape[0]
+    for j in range(k):
+        s = A[j, j]
+        for p in range(j):
+            s -= L[j, p] * L[j, p]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, k):
+            s = A[i, j]
+            for p in range(j):
+                s -= L[i, p] * L[j, p]
+            L[i, j] = s / d
+    return True
+
+
+@kernel
+def cholesky_solve(L, B, X):
+    """X = A^-1 B for A = L L^T (:func:`cholesky`), B (k, r): forward then back substitution,
+    column by column; X may be B itself."""
+    k, r = L.shape[0], B.shape[1]
+    for j in range(r):
+        for i in range(k):  # L z = b
+            s = B[i, j]
+            for p in range(i):
+                s -= L[i, p] * X[p, j]
+            X[i, j] = s / L[i, i]
+        for i in range(k - 1, -1, -1):  # L^T x = z
+            s = X[i, j]
+            for p in range(i + 1, k):
+                s -= L[p, i] * X[p, j]
+            X[i, j] = s / L[i, i]
+
+
+@kernel
+def operational_factors(J, M, Jt, MJ, LM, Lam, LL, with_lam):
+    """The factors every solve with M or Lambda = J M^-1 J^T shares: LM = chol(M),
+    MJ = M^-1 Jt (Jt (n, r): J^T in its m first columns, any further columns solved alike)
+    and, ``with_lam``, Lam = J M^-1 J^T and LL = chol(Lam) (lower triangles); False where a
+    factorisation fails (the validated path decides)."""
+    m = J.shape[0]
+    if not cholesky(M, LM):
+        return False
+    cholesky_solve(LM, Jt, MJ)
+    if not with_lam:
+        return True
+    for k in range(m):
+        for kk in range(k + 1):
+            s = 0.0
+            for j in range(J.shape[1]):
+                s += J[k, j] * MJ[j, kk]
+            Lam[k, kk] = s
+    return cholesky(Lam, LL)
+
+
+@kernel
+def dynamically_consistent_factored(MJ, LL, out):
+    """out = M^-1 J^T (J M^-1 J^T)^-1 = MJ Lambda^-1 from the factors
+    (:func:`operational_factors`): row i solves Lambda x = MJ[i] (Lambda is symmetric)."""
+    cholesky_solve(LL, MJ.T, out.T)
+    return _bounded(out)
+
+
+@kernel
 def dynamically_consistent_inverse(J, M, out, W):
     """out = M^-1 J^T (J M^-1 J^T)^-1, shape (n, m)."""
     m, n = J.shape
-    Jt, MinvJt = W[0, :n, :m], W[1, :n, :m]
+    Jt, MJ = W[0, :n, :m], W[1, :n, :m]
     _transpose_into(J, Jt)
-    if not solve(M, Jt, MinvJt, W[2]):
-        return False
-    G, Xt, B = W[3, :m, :m], W[4, :m, :n], W[5, :m, :n]
-    for i in range(m):  # G = J M^-1 J^T, B = (M^-1 J^T)^T
-        for j in range(m):
-            s = 0.0
-            for k in range(n):
-                s += J[i, k] * MinvJt[k, j]
-            G[i, j] = s
-        for k in range(n):
-            B[i, k] = MinvJt[k, i]
-    if not solve(G, B, Xt, W[2]):
-        return False
-    _transpose_into(Xt, out)
-    return _bounded(out)
+    return (operational_factors(J, M, Jt, MJ, W[2], W[3, :m, :m], W[4, :m, :m], True)
+            and dynamically_consistent_factored(MJ, W[4, :m, :m], out))
 
 
 @kernel
@@ -184,13 +240,20 @@ def extended_velocity(J, Dh, v, out, W):
 
 @kernel
 def leakage(J, M, Jinv, W):
-    """delta = |J M^-1 (I - J^T J#^T)|_F^2 = |A - (A J^T) J#^T|_F^2 with A = J M^-1."""
+    """delta = |J M^-1 (I - J^T J#^T)|_F^2 (:func:`factored_leakage`)."""
     m, n = J.shape
-    Jt, MinvJt, AJt = W[0, :n, :m], W[1, :n, :m], W[3, :m, :m]
+    Jt, MinvJt = W[0, :n, :m], W[1, :n, :m]
     _transpose_into(J, Jt)
-    if not solve(M, Jt, MinvJt, W[2]):
+    if not operational_factors(J, M, Jt, MinvJt, W[2], W[3], W[3], False):
         return np.inf
-    for i in range(m):  # A = MinvJt^T; AJt = A J^T
+    return factored_leakage(J, MinvJt, Jinv, W[3, :m, :m])
+
+
+@kernel
+def factored_leakage(J, MinvJt, Jinv, AJt):
+    """delta = |A - (A J^T) J#^T|_F^2 with A = J M^-1 = MinvJt^T; AJt (m, m) is scratch."""
+    m, n = J.shape
+    for i in range(m):  # AJt = A J^T
         for j in range(m):
             s = 0.0
             for k in range(n):
