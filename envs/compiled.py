@@ -14,12 +14,14 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..fitting.compiled import BASIS_CODES as BASIS_CODES  # the env's core reads it here
+from ..fitting.compiled import augmenting_jacobian
 from ..inverses import CONDITION_FLOOR
 from ..inverses import compiled as inv
+from ..robots.compiled import dynamics as _dynamics
+from ..robots.compiled import model as _model
 from ..robots.inner import kernel
-from ..robots.planar import planar_dynamics, planar_model
-from ..robots.puma560 import puma_dynamics, puma_model
-from ..robots.tree import tree_dynamics, tree_model, work_rows
+from ..robots.tree import work_rows
 from .jit import entry
 
 #: the RK4 stage times as fractions of the step
@@ -29,26 +31,6 @@ STAGE = np.array([0.0, 0.5, 0.5, 1.0])
 MAX_JOINT_STEP = np.pi
 #: inverse codes of the kernel
 CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
-
-
-@kernel
-def _model(kind, q, P1, P2, P3, y, J, M, need_M, T):
-    if kind == 0:
-        planar_model(q, P1, P2, P3, y, J, M, need_M, T)
-    elif kind == 1:
-        puma_model(q, y, J, M, need_M)
-    else:
-        tree_model(q, P1, P2, y, J, M, need_M, T)
-
-
-@kernel
-def _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
-    if kind == 0:
-        planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
-    elif kind == 1:
-        puma_dynamics(q, qd, y, J, M, Jdq, bias, T)
-    else:
-        tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias, T)
 
 
 @kernel
@@ -84,52 +66,6 @@ def reference(wp, seg, ref, t, y_d, yd_dot):
         d = wp[i + 1, k] - wp[i, k]
         y_d[k] = wp[i, k] + d * s
         yd_dot[k] = d * ds / seg
-
-
-#: Ritz basis codes of the kernel (``basis[0]``; ``basis[1]`` is the Fourier order, ``basis[2]``
-#: whether it keeps the linear terms)
-BASIS_CODES = {"linear": 0, "polynomial": 1, "fourier": 2}
-
-
-@kernel
-def augmenting_jacobian(basis, E, C, q, Dh):
-    """Dh(q) = C^T D phi(q) into Dh (s, n) for the coefficients C (p, s) of the Ritz basis
-    ``basis`` (:mod:`ikgym.fitting.bases`): linear D phi = I; polynomial (exponents E (p, n))
-    d q^a / d q_j = a_j q_j^(a_j - 1) prod_{i != j} q_i^(a_i); Fourier [q,] sin(k q_j),
-    cos(k q_j), rows k-major, with derivatives k cos(k q_j), -k sin(k q_j) on the diagonal."""
-    s_, n = Dh.shape
-    p = C.shape[0]
-    for k in range(s_):
-        for j in range(n):
-            Dh[k, j] = 0.0
-    if basis[0] == 0:
-        for k in range(s_):
-            for j in range(n):
-                Dh[k, j] = C[j, k]
-        return
-    if basis[0] == 1:
-        for r in range(p):
-            for j in range(n):
-                e = E[r, j]
-                if e == 0:
-                    continue
-                d = e * q[j] ** (e - 1)
-                for i in range(n):
-                    if i != j:
-                        d *= q[i] ** E[r, i]
-                for k in range(s_):
-                    Dh[k, j] += C[r, k] * d
-        return
-    order, r0 = basis[1], n if basis[2] else 0
-    for j in range(n):
-        if basis[2]:
-            for k in range(s_):
-                Dh[k, j] += C[j, k]
-        for o in range(1, order + 1):
-            rs, rc = r0 + (o - 1) * n + j, r0 + order * n + (o - 1) * n + j
-            ds, dc = o * np.cos(o * q[j]), -o * np.sin(o * q[j])
-            for k in range(s_):
-                Dh[k, j] += C[rs, k] * ds + C[rc, k] * dc
 
 
 #: a factored [J; Dh] whose Hadamard ratio clears the floor by this factor is regular without

@@ -68,10 +68,17 @@ def _enable_cache(kernel) -> None:
         kernel.enable_caching()
 
 
-def entry(fn):
-    """Compile ``fn`` as an entry kernel: cached where a cache folder is writable."""
+def cached(fn):
+    """Compile ``fn`` as a kernel called from Python, cached where a cache folder is writable
+    (the same fallbacks as :func:`entry`, which adds the env's warm-up to it)."""
     kernel = njit(error_model="numpy", nogil=True)(fn)  # nogil: row blocks run on threads
     _enable_cache(kernel)
+    return kernel
+
+
+def entry(fn):
+    """Compile ``fn`` as an env entry kernel (:func:`cached`; ``ikgym compile`` warms it)."""
+    kernel = cached(fn)
     ENTRIES.append(kernel)
     return kernel
 

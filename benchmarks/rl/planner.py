@@ -15,6 +15,7 @@ functional fitted over the training paths' distribution.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
@@ -28,6 +29,7 @@ from ...fitting import AugmentingMap, Box, integrands, make_basis, ritz_matrices
 from ...inverses import leakage
 from ...robots import make_robot
 from ..scenarios import rollout
+from . import continuation
 from .batch import NEVER_MOVED, Row, run_rows
 from .chart import ON_BOX, ResidualChart
 from .path_env import PERIOD, PathCycleEnv
@@ -61,9 +63,21 @@ def cycle_leakage(env: PathCycleEnv, action) -> float:
     return float(np.mean(trace.leakage[1:]))
 
 
+def step_targets(path: ClosedPath, dt: float = 0.05, period: float = PERIOD,
+                 stride: int = 1) -> np.ndarray:
+    """y_d(t_k) (K, m) at the env's step times t_k = k dt of one cycle, every ``stride``-th
+    one (and the period's end)."""
+    ref = path.reference(1, period)
+    steps = int(round(period / dt))
+    times = np.arange(stride, steps + 1, stride) * dt
+    if times[-1] < period - 1e-9:
+        times = np.append(times, period)
+    return np.array([ref(t)[0] for t in times])
+
+
 def quasi_static_leakage(robot, ritz_map: AugmentingMap, path: ClosedPath, coefficients,
                          dt: float = 0.05, period: float = PERIOD, newton: int = 3,
-                         stride: int = 1) -> np.ndarray:
+                         stride: int = 1, engine: str = "numba") -> np.ndarray:
     """The env's mean leakage along one cycle for a batch of coefficients c (A, p, s) of
     ``ritz_map``'s basis, without
     integrating: the extended Jacobian's joint path is the level set {k(q) = y_d(t),
@@ -71,12 +85,20 @@ def quasi_static_leakage(robot, ritz_map: AugmentingMap, path: ClosedPath, coeff
     Newton steps at the env's step times t_k = k dt (every ``stride``-th one: a coarser
     average, for speed). inf where the continuation fails, J-bar
     turns singular or the cycle does not close. The planner's fast surrogate; the planner's
-    choice is then measured in the env."""
+    choice is then measured in the env.
+
+    ``engine="numba"`` runs the compiled kernel (:func:`.continuation.quasi_static_leakage`),
+    ``"numpy"`` the batched numpy loop below, the reference the tests hold the kernel to.
+    """
     robot = make_robot(robot)
+    targets = step_targets(path, dt, period, stride)
+    if engine == "numba":
+        return continuation.quasi_static_leakage(robot, ritz_map, path.q0, targets, newton,
+                                                 CLOSURE)(coefficients)
+    if engine != "numpy":
+        raise ValueError(f"engine must be 'numba' or 'numpy', got {engine!r}")
     c = np.asarray(coefficients, dtype=float).reshape((-1, *ritz_map.coefficients.shape))
     A = len(c)
-    ref = path.reference(1, period)
-    steps = int(round(period / dt))
     q = np.tile(np.asarray(path.q0, dtype=float), (A, 1))
 
     def h_and_Dh(q):
@@ -85,16 +107,12 @@ def quasi_static_leakage(robot, ritz_map: AugmentingMap, path: ClosedPath, coeff
 
     h0 = h_and_Dh(q)[0]
     total, ok = np.zeros(A), np.ones(A, dtype=bool)
-    times = np.arange(stride, steps + 1, stride) * dt
-    if times[-1] < period - 1e-9:
-        times = np.append(times, period)
-    for t in times:
-        y_d = ref(t)[0]
+    for y_d in targets:
         for _ in range(newton):
             h, Dh = h_and_Dh(q)
             Jbar = np.concatenate([robot.jacobian(q), Dh], axis=-2)
             F = np.concatenate([robot.forward(q) - y_d, h - h0], axis=-1)
-            bad = ~(np.abs(np.linalg.det(Jbar)) > 1e-9)
+            bad = ~(np.abs(np.linalg.det(Jbar)) > continuation.SINGULAR_DET)
             ok &= ~bad
             Jbar[bad], F[bad] = np.eye(robot.n), 0.0
             q = q - np.linalg.solve(Jbar, F[..., None])[..., 0]
@@ -102,12 +120,24 @@ def quasi_static_leakage(robot, ritz_map: AugmentingMap, path: ClosedPath, coeff
         J = robot.jacobian(q)
         Jbar = np.concatenate([J, Dh], axis=-2)
         residual = np.linalg.norm(np.concatenate([robot.forward(q) - y_d, h - h0], -1), axis=-1)
-        ok &= (residual < 1e-8) & (np.abs(np.linalg.det(Jbar)) > 1e-9)
+        ok &= ((residual < continuation.CONVERGED)
+               & (np.abs(np.linalg.det(Jbar)) > continuation.SINGULAR_DET))
         Jbar[~ok] = np.eye(robot.n)
         J_inv = np.linalg.inv(Jbar)[..., : robot.m]
         total += np.where(ok, leakage(J, robot.inertia(q), J_inv), 0.0)
     ok &= np.linalg.norm(q - np.asarray(path.q0), axis=-1) < CLOSURE
-    return np.where(ok, total / len(times), np.inf)
+    return np.where(ok, total / len(targets), np.inf)
+
+
+def one_blas_thread():
+    """A context in which BLAS runs on one thread (threadpoolctl, where installed): L-BFGS-B's
+    level-1 BLAS calls on k-vectors cost 3-5x more with OpenBLAS's threads on a loaded machine
+    (docs/heldout.md), and give the same iterates."""
+    try:
+        from threadpoolctl import threadpool_limits
+    except ImportError:  # not installed: the same result, slower
+        return contextlib.nullcontext()
+    return threadpool_limits(1, user_api="blas")
 
 
 @dataclass(frozen=True)
@@ -128,19 +158,24 @@ class Plan:
 
 
 def surrogate(robot, residual_chart: ResidualChart, path: ClosedPath, dt: float,
-              period: float = PERIOD, stride: int = 4):
-    """z (A, k) -> the quasi-static mean leakage of one cycle (inf where infeasible)."""
-    ritz = residual_chart.ritz
+              period: float = PERIOD, stride: int = 4, engine: str = "numba"):
+    """z (A, k) -> the quasi-static mean leakage of one cycle (inf where infeasible), by the
+    compiled kernel (``engine="numpy"``: the reference, :func:`quasi_static_leakage`)."""
+    ritz, newton = residual_chart.ritz, 4
+    if engine == "numba":
+        g = continuation.quasi_static_leakage(make_robot(robot), ritz, path.q0, step_targets(
+            path, dt, period, stride), newton, CLOSURE)
+        return lambda z: g(residual_chart.coefficients(np.atleast_2d(z)))
 
     def f(z):
         return quasi_static_leakage(robot, ritz, path, residual_chart.coefficients(
-            np.atleast_2d(z)), dt, period, newton=4, stride=stride)
+            np.atleast_2d(z)), dt, period, newton=newton, stride=stride, engine=engine)
     return f
 
 
 def plan(robot, residual_chart: ResidualChart, path: ClosedPath, starts: int = 3,
          probes: int = 32, stride: int = 4, dt: float = 0.05, seed: int = 0,
-         measure: bool = True) -> Plan:
+         measure: bool = True, engine: str = "numba") -> Plan:
     """The per-path planner: the constant residual z in [-1, 1]^k of the lowest mean leakage
     on one closed cycle of ``path``, from the model and the path only (deployable).
 
@@ -150,12 +185,12 @@ def plan(robot, residual_chart: ResidualChart, path: ClosedPath, starts: int = 3
     feasible and a one-sided one where only one is (never zeroed); an infeasible iterate costs
     :data:`SINGULAR`, so the line search backs off. The best candidates are then measured in
     the env (one cycle, closure < :data:`CLOSURE`); the result is never worse there than z = 0
-    when z = 0 closes.
+    when z = 0 closes. ``engine`` is the surrogate's (:func:`surrogate`).
     """
     t0 = time.perf_counter()
     robot = make_robot(robot)
     k = residual_chart.k
-    f = surrogate(robot, residual_chart, path, dt, stride=stride)
+    f = surrogate(robot, residual_chart, path, dt, stride=stride, engine=engine)
     calls = [0]
     eps = 1e-5
 
@@ -175,8 +210,9 @@ def plan(robot, residual_chart: ResidualChart, path: ClosedPath, starts: int = 3
     calls[0] += len(x0s)
     feasible = np.flatnonzero(np.isfinite(L0))
     order = feasible[np.argsort(L0[feasible])][:starts]
-    runs = [minimize(fun, x0s[i], jac=True, method="L-BFGS-B", bounds=[(-1, 1)] * k)
-            for i in order]
+    with one_blas_thread():
+        runs = [minimize(fun, x0s[i], jac=True, method="L-BFGS-B", bounds=[(-1, 1)] * k)
+                for i in order]
     candidates = sorted((r for r in runs if r.fun < SINGULAR), key=lambda r: r.fun)
     zero_surrogate = float(L0[0])
     if not measure:

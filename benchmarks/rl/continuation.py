@@ -1,0 +1,142 @@
+"""Joint paths continued along closed task paths by Newton steps, compiled (numba) over a batch.
+
+* :func:`quasi_static_leakage`: the planner's surrogate, the mean leakage of one cycle of the
+  extended Jacobian's joint path, the level set {k(q) = y_d(t_k), h(q) = h(q0)}, for a batch of
+  coefficient sets of the Ritz map (the numpy reference is
+  :func:`~.planner.quasi_static_leakage`).
+* :func:`follow_model`: the path sampler's model-level check (the numpy reference is
+  :func:`~.paths.follow` without a map): a witness joint path of k(q) = y(sigma) by
+  minimum-norm Newton steps q <- q - J^T (J J^T)^-1 (k(q) - y), clipped per joint.
+
+Each row is one small system solved by Gaussian elimination (:func:`ikgym.inverses.compiled.solve`)
+on the robots' compiled models (:func:`ikgym.robots.compiled.model`) and the compiled Ritz
+basis (:mod:`ikgym.fitting.compiled`); the tests hold both kernels to their numpy references.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ...envs.jit import cached
+from ...fitting import AugmentingMap
+from ...fitting.compiled import augmenting_jacobian, augmenting_values, compiled_basis
+from ...inverses import compiled as inv
+from ...robots.compiled import model
+from ...robots.inner import kernel
+from ...robots.tree import work_rows
+
+#: |det [J; Dh]| at or below this is singular (the numpy surrogate's test)
+SINGULAR_DET = 1e-9
+#: a level-set point is converged when |[k(q) - y_d; h(q) - h0]| is below this
+CONVERGED = 1e-8
+
+
+def compiled_arguments(robot) -> tuple:
+    """(kind, P1, P2, P3) of ``robot``'s compiled model, or ValueError if it has none."""
+    compiled = getattr(robot, "compiled_model", None)
+    if compiled is None:
+        raise ValueError(f"{robot!r} has no compiled model (compiled_model()); the compiled "
+                         f"continuation runs the planar arms, the PUMA and the URDF arms")
+    kind, params = compiled()
+    return (kind, *params[:3])
+
+
+def model_work(n: int) -> np.ndarray:
+    """The work rows the compiled models take (as the env kernels')."""
+    return np.empty((max(n + 1, work_rows(n)), n))
+
+
+@kernel
+def _determinant_clears(U, floor):
+    """|det A| > floor from A's eliminated copy U (det A = +-prod U_ii); False for NaN."""
+    det = 1.0
+    for i in range(U.shape[0]):
+        det *= U[i, i]
+    return abs(det) > floor
+
+
+@kernel
+def _extended_system(kind, P1, P2, P3, basis, E, C, q, y_d, h0, need_M, y, J, M, h, Dh, Jbar,
+                     F, T):
+    """[J; Dh](q) into Jbar and F = [k(q) - y_d; h(q) - h0] into F (n, 1); returns |F|."""
+    m, n = J.shape
+    model(kind, q, P1, P2, P3, y, J, M, need_M, T)
+    augmenting_values(basis, E, C, q, h)
+    augmenting_jacobian(basis, E, C, q, Dh)
+    r = 0.0
+    for i in range(n):
+        for j in range(n):
+            Jbar[i, j] = J[i, j] if i < m else Dh[i - m, j]
+        F[i, 0] = y[i] - y_d[i] if i < m else h[i - m] - h0[i - m]
+        r += F[i, 0] * F[i, 0]
+    return np.sqrt(r)
+
+
+@kernel
+def _cycle_leakage(kind, P1, P2, P3, basis, E, C, q0, Y, newton, closure, q, y, J, M, h0, h, Dh,
+                   Jbar, F, X, Eye, Jinv, W, T):
+    """Mean leakage of J^E# (the first m columns of [J; Dh]^-1) at the level-set points of the
+    targets Y (K, m), each reached by ``newton`` Newton steps from the last; inf where a step
+    meets |det [J; Dh]| <= SINGULAR_DET, a point does not converge or the cycle does not close
+    (|q(T) - q0| >= closure)."""
+    n = q0.shape[0]
+    for i in range(n):
+        q[i] = q0[i]
+    augmenting_values(basis, E, C, q, h0)
+    total = 0.0
+    for t in range(Y.shape[0]):
+        for _ in range(newton):
+            _extended_system(kind, P1, P2, P3, basis, E, C, q, Y[t], h0, False, y, J, M, h, Dh,
+                             Jbar, F, T)
+            if not (inv.solve(Jbar, F, X, W[2]) and _determinant_clears(W[2], SINGULAR_DET)):
+                return np.inf
+            for i in range(n):
+                q[i] -= X[i, 0]
+        r = _extended_system(kind, P1, P2, P3, basis, E, C, q, Y[t], h0, True, y, J, M, h, Dh,
+                             Jbar, F, T)
+        if not (r < CONVERGED and inv.solve(Jbar, Eye, Jinv, W[2])
+                and _determinant_clears(W[2], SINGULAR_DET)):
+            return np.inf
+        total += inv.leakage(J, M, Jinv, W)
+    d = 0.0
+    for i in range(n):
+        d += (q[i] - q0[i]) ** 2
+    if not np.sqrt(d) < closure:
+        return np.inf
+    return total / Y.shape[0]
+
+
+@cached
+def quasi_static_kernel(kind, P1, P2, P3, basis, E, C, q0, Y, newton, closure, T, out):
+    """:func:`_cycle_leakage` of every coefficient set C[a] (A, p, s) into out (A,)."""
+    A, n, m = C.shape[0], q0.shape[0], Y.shape[1]
+    s_ = n - m
+    q, y, J, M = np.empty(n), np.empty(m), np.empty((m, n)), np.empty((n, n))
+    h0, h, Dh = np.empty(s_), np.empty(s_), np.empty((s_, n))
+    Jbar, F, X = np.empty((n, n)), np.empty((n, 1)), np.empty((n, 1))
+    Eye, Jinv, W = np.zeros((n, m)), np.empty((n, m)), np.empty((inv.WORK, n, n))
+    for i in range(m):
+        Eye[i, i] = 1.0
+    for a in range(A):
+        out[a] = _cycle_leakage(kind, P1, P2, P3, basis, E, C[a], q0, Y, newton, closure, q, y,
+                                J, M, h0, h, Dh, Jbar, F, X, Eye, Jinv, W, T)
+
+
+def quasi_static_leakage(robot, ritz_map: AugmentingMap, q0, targets, newton: int,
+                         closure: float):
+    """The compiled surrogate (module docstring) of one path, from q0 through the step targets
+    (K, m) y_d(t_k): a function of coefficient sets (A, p, s) of ``ritz_map``'s basis that
+    returns their (A,) mean leakages, inf where infeasible."""
+    kind, P1, P2, P3 = compiled_arguments(robot)
+    basis, E = compiled_basis(ritz_map.basis)
+    shape = (-1, *ritz_map.coefficients.shape)
+    q0, targets = np.asarray(q0, dtype=float), np.ascontiguousarray(targets, dtype=float)
+    T = model_work(robot.n)
+
+    def f(coefficients) -> np.ndarray:
+        c = np.ascontiguousarray(coefficients, dtype=float).reshape(shape)
+        out = np.empty(len(c))
+        quasi_static_kernel(kind, P1, P2, P3, basis, E, c, q0, targets, int(newton),
+                            float(closure), T, out)
+        return out
+    return f
