@@ -11,7 +11,7 @@ from hypothesis import strategies as st
 from ikgym.benchmarks.rl.chart import chart
 from ikgym.benchmarks.rl.generalize import FIT_TOL
 from ikgym.benchmarks.rl.heldout import BASELINES, fitting_box
-from ikgym.benchmarks.rl.paths import PathSampler
+from ikgym.benchmarks.rl.paths import ClosedPath, PathSampler, follow
 from ikgym.benchmarks.rl.planner import plan, quasi_static_leakage
 from ikgym.fitting import AugmentingMap, make_basis
 from ikgym.fitting.compiled import augmenting_jacobian, augmenting_values, compiled_basis
@@ -105,3 +105,35 @@ def test_an_unknown_engine_is_refused():
     r, ch, paths = setting("planar3r")
     with pytest.raises(ValueError, match="engine must be 'numba' or 'numpy'"):
         quasi_static_leakage(r, ch.ritz, paths[0], ch.ritz.coefficients, engine="jax")
+
+
+@pytest.mark.parametrize("robot", ROBOTS)
+@pytest.mark.parametrize("criteria, spread", [("model", 0.6), ("model", 0.9), ("map", 0.6)])
+def test_the_compiled_check_is_the_numpy_one(robot, criteria, spread):
+    """The sampler's check (paths.follow) on raw candidates of every family: the same verdict
+    and reason per path, and the same joint path on the ones kept."""
+    sampler = PathSampler(robot, spread=spread, families=("triangle", "ellipse", "eight"),
+                          criteria=criteria)
+    cands = sampler.candidates(np.random.default_rng(7), 48)
+    ritz, region = ((None, sampler.limits) if criteria == "model"
+                    else (sampler.ritz_map, sampler.region))
+    fast = follow(sampler.robot, ritz, cands, region)
+    ref = follow(sampler.robot, ritz, cands, region, engine="numpy")
+    assert fast.reason == ref.reason
+    assert 0 < ref.ok.sum() < len(cands)  # some kept, some refused
+    np.testing.assert_allclose(fast.q[ref.ok], ref.q[ref.ok], rtol=0, atol=1e-12)
+
+
+def test_where_the_kernels_pseudo_inverse_declines_numpy_continues_the_path():
+    """The stretched 3R (q = 0) has a rank-deficient J: the kernel's J^T (J J^T)^-1 meets a zero
+    pivot, so that path is redone by numpy's SVD pseudo-inverse, with numpy's verdict."""
+    r = make_robot("planar3r")
+    q0 = np.zeros(3)
+    J = r.jacobian(q0)
+    path = ClosedPath("ellipse", tuple(q0), (tuple(r.forward(q0)), tuple(J @ [0.2, -0.1, 0.1]),
+                                             tuple(J @ [0.0, 0.3, -0.2])))
+    good = PathSampler("planar3r").candidates(np.random.default_rng(1), 3)
+    fast, ref = (follow(r, None, [path, *good], None, engine=e) for e in ("numba", "numpy"))
+    assert fast.reason == ref.reason and fast.reason[0] == "it passes near a singularity of J"
+    np.testing.assert_array_equal(fast.q[0], ref.q[0])  # numpy's own path
+    np.testing.assert_allclose(fast.q[ref.ok], ref.q[ref.ok], rtol=0, atol=1e-12)

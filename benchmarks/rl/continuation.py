@@ -134,9 +134,89 @@ def quasi_static_leakage(robot, ritz_map: AugmentingMap, q0, targets, newton: in
     T = model_work(robot.n)
 
     def f(coefficients) -> np.ndarray:
-        c = np.ascontiguousarray(coefficients, dtype=float).reshape(shape)
+        c = np.array(coefficients, dtype=float).reshape(shape)  # a writable copy: one type
         out = np.empty(len(c))
         quasi_static_kernel(kind, P1, P2, P3, basis, E, c, q0, targets, int(newton),
                             float(closure), T, out)
         return out
     return f
+
+
+#: |det [J; Dh]| at or below this stops a Newton step of :func:`follow_kernel` (paths.follow's)
+FOLLOW_DET = 1e-12
+
+
+@kernel
+def _clipped_step(q, X, clip):
+    for i in range(q.shape[0]):
+        q[i] -= min(max(X[i, 0], -clip), clip)
+
+
+@cached
+def follow_kernel(kind, P1, P2, P3, extended, basis, E, C, q0, targets, newton, clip, T, out,
+                  singular, redo):
+    """The Newton continuation of :func:`~.paths.follow` for every path b: from q0[b] through
+    the targets (B, S + 1, m), ``newton`` steps at each, each step clipped to +-``clip`` per
+    joint; the joint path into out (B, S + 1, n). ``extended``: steps of [J; Dh] on
+    [k(q) - y; h(q) - h(q0)] (coefficients C), a step with |det| <= FOLLOW_DET is skipped and
+    flagged in singular[b, k]; else minimum-norm steps J^T (J J^T)^-1 (k(q) - y). redo[b] is
+    set where the pseudo-inverse kernel declines (a vanishing pivot or a blow-up): numpy
+    redoes that path."""
+    B, n, m = q0.shape[0], q0.shape[1], targets.shape[2]
+    s_ = n - m
+    q, y, J, M = np.empty(n), np.empty(m), np.empty((m, n)), np.empty((n, n))
+    h0, h, Dh = np.empty(max(s_, 1)), np.empty(max(s_, 1)), np.empty((max(s_, 1), n))
+    Jbar, F, X = np.empty((n, n)), np.empty((n, 1)), np.empty((n, 1))
+    P, W = np.empty((n, m)), np.empty((inv.WORK, n, n))
+    for b in range(B):
+        for i in range(n):
+            q[i] = q0[b, i]
+        if extended:
+            augmenting_values(basis, E, C, q, h0)
+        for k in range(targets.shape[1]):
+            y_d = targets[b, k]
+            for _ in range(newton):
+                if extended:
+                    _extended_system(kind, P1, P2, P3, basis, E, C, q, y_d, h0, False, y, J, M,
+                                     h, Dh, Jbar, F, T)
+                    if inv.solve(Jbar, F, X, W[2]) and _determinant_clears(W[2], FOLLOW_DET):
+                        _clipped_step(q, X, clip)
+                    else:
+                        singular[b, k] = True
+                    continue
+                model(kind, q, P1, P2, P3, y, J, M, False, T)
+                if not inv.pseudo_inverse(J, P, W):
+                    redo[b] = True
+                    break
+                for i in range(n):
+                    s = 0.0
+                    for j in range(m):
+                        s += P[i, j] * (y[j] - y_d[j])
+                    X[i, 0] = s
+                _clipped_step(q, X, clip)
+            if redo[b]:
+                break
+            for i in range(n):
+                out[b, k, i] = q[i]
+
+
+def follow(robot, ritz_map: AugmentingMap | None, q0, targets, newton: int,
+           clip: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`follow_kernel` for the start configurations q0 (B, n) and the targets
+    (B, S + 1, m), with ``ritz_map``'s extended Jacobian or (None) minimum-norm steps:
+    (joint paths (B, S + 1, n), step singular (B, S + 1), redo (B,))."""
+    kind, P1, P2, P3 = compiled_arguments(robot)
+    q0 = np.ascontiguousarray(q0, dtype=float)
+    targets = np.ascontiguousarray(targets, dtype=float)
+    B, S = targets.shape[:2]
+    if ritz_map is None:
+        basis, E, C = np.zeros(3, dtype=np.int64), np.zeros((1, 1), dtype=np.int64), np.zeros(
+            (robot.n, 1))
+    else:
+        (basis, E), C = compiled_basis(ritz_map.basis), np.array(ritz_map.coefficients,
+                                                                 dtype=float)  # writable
+    out = np.full((B, S, robot.n), np.nan)
+    singular, redo = np.zeros((B, S), dtype=np.bool_), np.zeros(B, dtype=np.bool_)
+    follow_kernel(kind, P1, P2, P3, ritz_map is not None, basis, E, C, q0, targets, int(newton),
+                  float(clip), model_work(robot.n), out, singular, redo)
+    return out, singular, redo

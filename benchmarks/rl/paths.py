@@ -155,9 +155,23 @@ class Followed:
     q: np.ndarray  #: (B, S + 1, n) the joint path at sigma = 0, 1/S, ..., 1
 
 
+#: the checks of :func:`follow` at each point, in the order they are asked (the first one a path
+#: fails is its reason); the Newton steps' extended singularity comes first
+UNREACHABLE = "it is unreachable (no solution of k(q) = y nearby)"
+UNFOLLOWABLE = ("the extended Jacobian cannot follow it (no solution of k(q) = y, h(q) = h(q0) "
+                "nearby)")
+STEP_SINGULAR = "it passes through an extended singularity of [J; Dh] of the Ritz map"
+JUMPS = "the joint path jumps (a branch switch near a singularity)"
+LEAVES = "the joint path leaves the region"
+NEAR_SINGULAR = "it passes near a singularity of J"
+NEAR_EXTENDED = "it passes near an extended singularity of [J; Dh] of the Ritz map"
+#: most a Newton step of :func:`follow` moves one joint (rad)
+STEP_CLIP = 0.3
+
+
 def follow(robot: Manipulator, ritz_map: AugmentingMap | None, paths: list[ClosedPath],
            region: Box | None, samples: int = 48, rcond: float = 0.05, ext_rcond: float = 0.05,
-           max_step: float = 0.5, newton: int = 6) -> Followed:
+           max_step: float = 0.5, newton: int = 6, engine: str = "numba") -> Followed:
     """Continue a joint path along each path (batched Newton steps) and check it.
 
     With a ``ritz_map``: the extended Jacobian's joint path, k(q) = y(sigma), h(q) = h(q0),
@@ -166,21 +180,55 @@ def follow(robot: Manipulator, ritz_map: AugmentingMap | None, paths: list[Close
     by minimum-norm Newton steps on k(q) = y(sigma) alone, which must converge at every point
     (reachable), stay inside ``region`` (the joint limits; None: none), keep J well conditioned
     and move continuously; no closure is asked of it (only an extended Jacobian closes).
+
+    ``engine="numba"`` continues the joint paths in the compiled kernel
+    (:func:`.continuation.follow_kernel`), ``"numpy"`` in the batched numpy loop, the reference
+    the tests hold the kernel to; the checks are the same code.
     """
-    B, n = len(paths), robot.n
-    q = np.array([p.q0 for p in paths], dtype=float)
-    h0 = None if ritz_map is None else ritz_map.h(q)
+    if engine not in ("numba", "numpy"):
+        raise ValueError(f"engine must be 'numba' or 'numpy', got {engine!r}")
+    B = len(paths)
+    q0 = np.array([p.q0 for p in paths], dtype=float)
     sig = np.arange(samples + 1) / samples
     targets = np.stack([p.point(sig) for p in paths], axis=1)  # (S+1, B, m)
-    out = np.empty((B, samples + 1, n))
+    if engine == "numba":
+        from .continuation import follow as compiled
+
+        out, singular, redo = compiled(robot, ritz_map, q0, targets.transpose(1, 0, 2),
+                                       newton, STEP_CLIP)
+        if redo.any():  # where the kernel's pseudo-inverse declines, numpy's SVD decides
+            out[redo], singular[redo] = _continue(robot, ritz_map, q0[redo], targets[:, redo],
+                                                  newton)
+    else:
+        out, singular = _continue(robot, ritz_map, q0, targets, newton)
+    failed = _checks(robot, ritz_map, q0, targets, out, singular, region, rcond, ext_rcond,
+                     max_step)
     reason: list = [None] * B
+    start_error = np.linalg.norm(robot.forward(q0) - targets[0], axis=-1)
+    checks = [STEP_SINGULAR, UNREACHABLE if ritz_map is None else UNFOLLOWABLE, JUMPS, LEAVES,
+              NEAR_SINGULAR, NEAR_EXTENDED]
+    for i in range(B):
+        if start_error[i] > 1e-6:
+            reason[i] = "k(q0) is not the path's start point"
+        elif failed[i].any():
+            reason[i] = checks[int(np.argmax(failed[i].ravel())) % len(checks)]
+        elif ritz_map is not None and np.linalg.norm(out[i, -1] - out[i, 0]) > 1e-6:
+            reason[i] = "the joint path does not close"
+    ok = np.array([r is None for r in reason])
+    return Followed(ok, reason, out)
 
-    def fail(mask, why):
-        for i in np.flatnonzero(mask):
-            if reason[i] is None:
-                reason[i] = why
 
-    def newton_step(q, y_d):
+def _continue(robot: Manipulator, ritz_map: AugmentingMap | None, q0: np.ndarray,
+              targets: np.ndarray, newton: int) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`follow`'s Newton continuation in numpy: the joint paths (B, S + 1, n) through
+    the targets (S + 1, B, m), and where a step met an extended singularity (B, S + 1)."""
+    n = robot.n
+    q = q0.copy()
+    h0 = None if ritz_map is None else ritz_map.h(q)
+    out = np.empty((len(q), len(targets), n))
+    singular = np.zeros((len(q), len(targets)), dtype=bool)
+
+    def newton_step(q, y_d, k):
         y, J = robot.forward(q), robot.jacobian(q)
         if ritz_map is None:
             return np.einsum("bnm,bm->bn", np.linalg.pinv(J), y - y_d)
@@ -188,40 +236,38 @@ def follow(robot: Manipulator, ritz_map: AugmentingMap | None, paths: list[Close
         F = np.concatenate([y - y_d, ritz_map.h(q) - h0], axis=-1)
         Jbar = np.concatenate([J, ritz_map.Dh(q)], axis=-2)
         bad = ~(np.abs(np.linalg.det(Jbar)) > 1e-12)  # also NaN
-        fail(bad, "it passes through an extended singularity of [J; Dh] of the Ritz map")
+        singular[bad, k] = True
         Jbar[bad], F[bad] = np.eye(n), 0.0
         return np.linalg.solve(Jbar, F[..., None])[..., 0]
 
-    start_error = np.linalg.norm(robot.forward(q) - targets[0], axis=-1)
-    fail(start_error > 1e-6, "k(q0) is not the path's start point")
-    for k in range(samples + 1):
-        prev = q.copy()
+    for k in range(len(targets)):
         for _ in range(newton):
-            q = q - np.clip(newton_step(q, targets[k]), -0.3, 0.3)
-        y, J = robot.forward(q), robot.jacobian(q)
-        F = y - targets[k] if ritz_map is None or h0 is None else np.concatenate(
-            [y - targets[k], ritz_map.h(q) - h0], -1)
-        fail(~(np.linalg.norm(F, axis=-1) < 1e-8),
-             "it is unreachable (no solution of k(q) = y nearby)" if h0 is None else
-             "the extended Jacobian cannot follow it (no solution of k(q) = y, h(q) = h(q0) "
-             "nearby)")
-        fail(np.linalg.norm(q - prev, axis=-1) > max_step, "the joint path jumps (a branch "
-             "switch near a singularity)")
-        if region is not None:
-            lo, hi = np.asarray(region.lo), np.asarray(region.hi)
-            fail(np.any((q < lo) | (q > hi), axis=-1), "the joint path leaves the region")
-        sv = np.linalg.svd(J, compute_uv=False)
-        fail(sv[..., -1] < rcond * sv[..., 0], "it passes near a singularity of J")
-        if ritz_map is not None:
-            Jbar = np.concatenate([J, ritz_map.Dh(q)], axis=-2)
-            fail(np.linalg.svd(Jbar, compute_uv=False)[..., -1] < ext_rcond,
-                 "it passes near an extended singularity of [J; Dh] of the Ritz map")
+            q = q - np.clip(newton_step(q, targets[k], k), -STEP_CLIP, STEP_CLIP)
         out[:, k] = q
+    return out, singular
+
+
+def _checks(robot: Manipulator, ritz_map: AugmentingMap | None, q0, targets, out, singular,
+            region: Box | None, rcond: float, ext_rcond: float, max_step: float) -> np.ndarray:
+    """(B, S + 1, 6): which of :func:`follow`'s checks each point of the joint paths fails,
+    in the order of its reasons (step singular, not converged, jump, region, J, [J; Dh])."""
+    y, J = robot.forward(out), robot.jacobian(out)
+    F = y - targets.transpose(1, 0, 2)
     if ritz_map is not None:
-        fail(np.linalg.norm(out[:, -1] - out[:, 0], axis=-1) > 1e-6,
-             "the joint path does not close")
-    ok = np.array([r is None for r in reason])
-    return Followed(ok, reason, out)
+        F = np.concatenate([F, ritz_map.h(out) - ritz_map.h(q0)[:, None]], -1)
+    prev = np.concatenate([q0[:, None], out[:, :-1]], axis=1)
+    sv = np.linalg.svd(J, compute_uv=False)
+    failed = np.zeros(out.shape[:2] + (6,), dtype=bool)
+    failed[..., 0] = singular
+    failed[..., 1] = ~(np.linalg.norm(F, axis=-1) < 1e-8)
+    failed[..., 2] = np.linalg.norm(out - prev, axis=-1) > max_step
+    if region is not None:
+        failed[..., 3] = np.any((out < np.asarray(region.lo)) | (out > np.asarray(region.hi)), -1)
+    failed[..., 4] = sv[..., -1] < rcond * sv[..., 0]
+    if ritz_map is not None:
+        Jbar = np.concatenate([J, ritz_map.Dh(out)], axis=-2)
+        failed[..., 5] = np.linalg.svd(Jbar, compute_uv=False)[..., -1] < ext_rcond
+    return failed
 
 
 # -- the distribution ---------------------------------------------------------------------------
