@@ -2,9 +2,10 @@
 seconds per surrogate call and per planned path, the chosen z of both, and the check of raw
 candidates (verdicts and seconds).
 
-Run: ``python -m ikgym.benchmarks.studies.planner_speed --out FILE [--paths 4] [--folder F]``
-(the first ``--paths`` paths of each robot's model test set in ``--folder``; the load average is
-recorded, and the file carries its provenance).
+Run: ``python -m ikgym.benchmarks.studies.planner_speed --out FILE [--paths 4] [--folder F]
+[--run BENCH_FOLDER]`` (the first ``--paths`` paths of each robot's model test set in
+``--folder``; ``--run``: where a finished ``ikgym bench --heldout`` run spent its time; the load
+average is recorded, and the file carries its provenance).
 """
 
 from __future__ import annotations
@@ -85,12 +86,42 @@ def measure(robot: str, count: int, folder: Path, candidates: int = 64) -> dict:
     return out
 
 
+def split(run: Path) -> dict:
+    """Where a finished ``ikgym bench --heldout`` run (its folder) spent its time: the bench's
+    wall seconds and scenario seconds, and per robot the held-out wall seconds, the labels and
+    the summed unit seconds of the blends, the planner (its optimiser apart) and the rest."""
+    bench = json.loads((run / "leaderboard.json").read_text())["meta"]
+    held = json.loads((run / "heldout.json").read_text())
+    out: dict = {"bench_seconds": bench["seconds"], "scenario_seconds": bench["scenario_seconds"],
+                 "workers": bench["workers"]}
+    for robot, data in held.items():
+        if not isinstance(data, dict) or "sets" not in data:
+            continue
+        units = {"blends": 0.0, "planner_env": 0.0, "planner_optimiser": 0.0, "other": 0.0}
+        for results in data["sets"].values():
+            for method, rows in results["per_path"].items():
+                seconds = sum(u.get("seconds") or 0.0 for u in rows)
+                if method.startswith("blend"):
+                    units["blends"] += seconds
+                elif method == "planner":
+                    units["planner_env"] += seconds
+                    units["planner_optimiser"] += sum(u["planner_seconds"] for u in rows)
+                else:
+                    units["other"] += seconds
+        out[robot] = {"heldout_seconds": data["meta"]["seconds"],
+                      "label_seconds": data["meta"]["label_paths"]["seconds"],
+                      "unit_seconds": {k: round(v, 1) for k, v in units.items()}}
+    return out
+
+
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", required=True, help="the JSON file to write")
     parser.add_argument("--paths", type=int, default=4, help="test paths planned per robot")
     parser.add_argument("--folder", default="docs/results", help="where the test sets are")
     parser.add_argument("--robots", default="planar3r,puma560", help="comma-separated robots")
+    parser.add_argument("--run", help="a finished `ikgym bench --heldout` folder: record where "
+                        "its time went")
     args = parser.parse_args(argv)
     if not 1 <= args.paths <= 64:
         raise SystemExit("need 1 <= --paths <= 64")
@@ -99,6 +130,8 @@ def main(argv=None) -> dict:
     for robot in args.robots.split(","):
         result[robot] = measure(robot, args.paths, Path(args.folder))
         print(robot, json.dumps(result[robot]), flush=True)
+    if args.run:
+        result["bench_run"] = split(Path(args.run))
     result["load_average_after"] = os.getloadavg()
     result["provenance"] = provenance(
         "python -m ikgym.benchmarks.studies.planner_speed " + " ".join(
