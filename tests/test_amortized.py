@@ -65,7 +65,9 @@ def test_amortize_has_a_grad_row_that_uses_no_labels(problem, monkeypatch):
     assert out["grad"]["z"].shape == (1, residual_chart.k) and not out["grad"]["uses_labels"]
     assert out["constant"]["uses_labels"] and out["grad"]["train_seconds"] > 0
     again = A.amortize(robot, residual_chart, paths[:3], labels[:3], paths[2:])  # another set
-    np.testing.assert_array_equal(again["grad"]["z"][1:], out["grad"]["z"])  # trained once
+    # trained once: the same theta, so the same z up to the rounding of U @ theta^T, which BLAS
+    # may sum in another order for another number of rows
+    np.testing.assert_allclose(again["grad"]["z"][1:], out["grad"]["z"], rtol=1e-14, atol=0)
     assert again["grad"]["train_seconds"] == out["grad"]["train_seconds"]
 
 
