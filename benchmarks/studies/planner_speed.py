@@ -43,7 +43,9 @@ def best_of(f, repeats: int) -> float:
 
 def measure(robot: str, count: int, folder: Path, candidates: int = 64) -> dict:
     r = make_robot(robot)
-    ch = chart(robot, BASELINES["ej-ritz"].ritz_map(r, FIT_TOL))
+    ritz = BASELINES["ej-ritz"].ritz_map(r, FIT_TOL)
+    assert ritz is not None  # ej-ritz is a Ritz map
+    ch = chart(robot, ritz)
     paths = test_set_for(folder, robot, 64)[0][:count]
     z = np.vstack([np.zeros(ch.k), 2 * np.random.default_rng(0).random((2 * ch.k, ch.k)) - 1])
     out: dict = {"chart_dimensions": ch.k, "paths": count}
