@@ -82,7 +82,7 @@ def heldout_rows(robot: str, count: int, cycles: int) -> dict:
         numpy = run_rows(robot, [Row(p, action=action) for p in paths], cycles,
                          kernel="numpy", **blend_kwargs())
         t_numpy = time.perf_counter() - t
-        nudged = run_rows(robot, [Row(replace(p, q0=np.asarray(p.q0) + NUDGE), action=action)
+        nudged = run_rows(robot, [Row(replace(p, q0=tuple(np.add(p.q0, NUDGE).tolist())), action=action)
                                   for p in paths], cycles, kernel="numpy", **blend_kwargs())
         out[method.name] = {
             "compiled_seconds_per_unit": t_compiled / len(dicts),
