@@ -82,8 +82,9 @@ def heldout_rows(robot: str, count: int, cycles: int) -> dict:
         numpy = run_rows(robot, [Row(p, action=action) for p in paths], cycles,
                          kernel="numpy", **blend_kwargs())
         t_numpy = time.perf_counter() - t
-        nudged = run_rows(robot, [Row(replace(p, q0=tuple(np.add(p.q0, NUDGE).tolist())), action=action)
-                                  for p in paths], cycles, kernel="numpy", **blend_kwargs())
+        moved = [replace(p, q0=tuple(np.add(p.q0, NUDGE).tolist())) for p in paths]
+        nudged = run_rows(robot, [Row(p, action=action) for p in moved], cycles,
+                          kernel="numpy", **blend_kwargs())
         out[method.name] = {
             "compiled_seconds_per_unit": t_compiled / len(dicts),
             "numpy_seconds_per_unit": t_numpy / len(dicts),
