@@ -287,8 +287,8 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--workers", type=WORKERS,
                    help="parallel workers for --seeds (default: up to 2)")
     t.set_defaults(run=_train)
-    c = sub.add_parser("compile", help="compile the env kernels now (numba; cached for later "
-                       "runs) instead of at the first env step")
+    c = sub.add_parser("compile", help="compile the env and path-planner kernels now (numba; "
+                       "cached for later runs) instead of at their first call")
     c.set_defaults(run=_compile)
     from .rl.commands import add_commands
 
@@ -301,8 +301,9 @@ def parser() -> argparse.ArgumentParser:
 
 def _compile(args) -> int:
     from ..envs.warmup import compile_kernels
+    from .rl import continuation
 
-    for k in compile_kernels():
+    for k in compile_kernels() + continuation.compile_kernels():
         how = "loaded from the cache" if k.from_cache else "compiled"
         where = k.cache_folder or "no cache: every process compiles"
         print(f"{k.kernel}: {how} in {k.seconds:.1f} s ({k.specialisations} specialisation"

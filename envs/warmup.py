@@ -31,18 +31,22 @@ WARM_UP: dict[str, tuple[type, dict]] = {"kinematic_step": (KinematicCore, {}),
                                          "dynamic_step": (DynamicCore, {})}
 
 
+def warm(kernel, call) -> Compiled:
+    """Compile (or load) ``kernel`` by running ``call()``, which calls it, without the notice."""
+    cached = jit.is_cached(kernel)
+    jit._ready.add(kernel)  # the caller reports; no notice
+    start = time.perf_counter()
+    call()
+    return Compiled(kernel.py_func.__name__, time.perf_counter() - start, cached,
+                    len(kernel.signatures), jit.cache_folder(kernel))
+
+
 def compile_kernels() -> list[Compiled]:
     """Compile (or load) every entry kernel; one :class:`Compiled` per kernel."""
     done = []
     for kernel in jit.ENTRIES:
-        name = kernel.py_func.__name__
-        Core, kwargs = WARM_UP[name]
+        Core, kwargs = WARM_UP[kernel.py_func.__name__]
         core = Core(1, "planar3r", "ej", **kwargs)
         core.reset_rows([0], [np.random.default_rng(0)])
-        cached = jit.is_cached(kernel)
-        jit._ready.add(kernel)  # the caller reports; no notice
-        start = time.perf_counter()
-        core.step(np.zeros((1, core.inverse.action_dim)))
-        done.append(Compiled(name, time.perf_counter() - start, cached, len(kernel.signatures),
-                             jit.cache_folder(kernel)))
+        done.append(warm(kernel, lambda c=core: c.step(np.zeros((1, c.inverse.action_dim)))))
     return done

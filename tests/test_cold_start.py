@@ -85,7 +85,12 @@ def test_notice_once_when_a_kernel_compiles(capsys):
 
 
 def test_compile_command_reports_every_entry_kernel(capsys):
+    from ikgym.benchmarks.rl import continuation
+
     assert main(["compile"]) == 0
     out = capsys.readouterr().out.splitlines()
-    assert [line.split(":")[0] for line in out] == [k.py_func.__name__ for k in jit.ENTRIES]
+    planner = [continuation.quasi_static_kernel, continuation.follow_kernel]
+    assert [line.split(":")[0] for line in out] == [k.py_func.__name__
+                                                    for k in jit.ENTRIES + planner]
     assert all(" in " in line and "specialisation" in line for line in out)
+    assert all(k.signatures for k in planner)  # compiled: a later first call needs no notice

@@ -222,3 +222,19 @@ def follow(robot, ritz_map: AugmentingMap | None, q0, targets, newton: int,
     follow_kernel(kind, P1, P2, P3, ritz_map is not None, basis, E, C, q0, targets, int(newton),
                   float(clip), model_work(robot.n), out, singular, redo)
     return out, singular, redo
+
+
+def compile_kernels() -> list:
+    """Compile (or load) the surrogate's and the check's kernels ahead (``ikgym compile``): one
+    call of each on the 3R's linear basis; one :class:`~ikgym.envs.warmup.Compiled` each."""
+    from ...envs.warmup import warm
+    from ...fitting import make_basis
+    from ...robots import make_robot
+
+    robot = make_robot("planar3r")
+    ritz = AugmentingMap(make_basis("linear", robot.n), np.ones((robot.n, 1)))
+    q0 = np.array([0.3, 0.6, 0.9])
+    y = robot.forward(q0)[None]
+    surrogate = quasi_static_leakage(robot, ritz, q0, y, 1, 1.0)
+    return [warm(quasi_static_kernel, lambda: surrogate(ritz.coefficients[None])),
+            warm(follow_kernel, lambda: follow(robot, ritz, q0[None], y[None], 1, 0.1))]
