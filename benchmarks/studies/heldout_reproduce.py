@@ -7,7 +7,8 @@ published one, method by method and unit by unit (the same test paths: their fil
 must agree): how many units have the same mean leakage to 1e-9, the largest relative
 difference, and each side's mean leakage, median and failure rate.
 
-Run: ``python -m ikgym.benchmarks.studies.heldout_reproduce --run FOLDER --out FILE``.
+Run: ``python -m ikgym.benchmarks.studies.heldout_reproduce --run FOLDER --out FILE``
+(``--against`` another run's ``heldout.json``: two cold runs of one commit, say).
 """
 
 from __future__ import annotations
@@ -62,10 +63,12 @@ def compare(published: dict, fresh: dict) -> dict:
 def main(argv=None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--run", required=True, help="folder of a cold held-out run")
+    parser.add_argument("--against", default=str(PUBLISHED),
+                        help="the heldout.json to compare with (default: the published one)")
     parser.add_argument("--out", required=True, help="the JSON file to write")
     args = parser.parse_args(argv)
     fresh = json.loads((Path(args.run) / "heldout.json").read_text())
-    robots = compare(json.loads(PUBLISHED.read_text()), fresh)
+    robots = compare(json.loads(Path(args.against).read_text()), fresh)
     result: dict = {"agree_relative": AGREE, "robots": robots,
                     "fresh_seconds": {r: d["meta"].get("seconds") for r, d in fresh.items()
                                       if isinstance(d, dict) and "meta" in d}}
