@@ -44,7 +44,7 @@ from .rl.agents import read_bounded
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
-          "heldout-summary", "speed", "peers", "soak")
+          "heldout-summary", "speed", "peers", "soak", "amortized")
 BLOCK = re.compile(r"<!-- report:(?P<name>[A-Za-z0-9_.-]+) -->\n(?P<body>.*?)"
                    r"<!-- /report:(?P=name) -->", re.S)
 OPEN = re.compile(r"<!-- report:([^ ]*) -->")
@@ -59,6 +59,8 @@ LIMITS_COLUMNS = ("method", "cycles", "repeatability_drift_1", "repeatability_dr
 SINGLE_COLUMNS = ("env", "engine", "steps_per_s", "ratio", "cpu_ratio", "target_ratio")
 VECTOR_COLUMNS = ("env", "num_envs", "engine", "steps_per_s", "ratio", "cpu_steps_per_s",
                   "target_steps_per_s")
+AMORTIZED_COLUMNS = ("robot", "model", "infeasible", "paths", "mean", "median", "gain_median",
+                     "train_seconds", "infer_seconds_per_path")
 SOAK_COLUMNS = ("id", "steps", "asked", "episodes", "terminated", "non_finite", "rss_warm_mb",
                 "rss_growth_mb")
 HELDOUT_COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median",
@@ -211,6 +213,9 @@ def render(name: str, results: Path) -> str:
     elif name == "soak":
         body = "\n".join(table(SOAK_COLUMNS, _rows(load(results, "soak.json"), "rows",
                                                   results / "soak.json"))) + "\n"
+    elif name == "amortized":
+        body = "\n".join(table(AMORTIZED_COLUMNS, _rows(
+            load(results, "amortized-study.json"), "rows", results / "amortized-study.json")))
     else:
         body = speed_block(results)
     return body if body.endswith("\n") else body + "\n"

@@ -1,12 +1,14 @@
 """The amortised models' choices on a published test set, scored by the quasi-static surrogate.
 
-``python -m ikgym.benchmarks.rl.amortized_study [robot ...]`` trains every ``amortized-*``
-model (:mod:`~.amortized`) on the published planner labels of ``docs/results/heldout.json``
-(the label paths regenerated from their seed and checked to match in number) and prints, per
-model, the surrogate leakage of its choices on the published model-level test set: infeasible
-paths (the continuation fails or does not close), mean and median over the others, the median
-gain over z = 0 (the Ritz map) and the training and inference times. A check of the models on
+``python -m ikgym.benchmarks.rl.amortized_study [robot ...] [--out FILE]`` trains every
+``amortized-*`` model (:mod:`~.amortized`) on the published planner labels of
+``docs/results/heldout.json`` (the label paths regenerated from their seed and checked to match
+in number) and prints, per model, the surrogate leakage of its choices on the published
+model-level test set: infeasible paths (the continuation fails or does not close), mean and
+median over the others, the median gain over z = 0 (the Ritz map) and the training and inference times. A check of the models on
 the surrogate they are trained through, not the held-out score (that is ``ikgym heldout``).
+``--out`` writes the rows (each with its robot) and their provenance as JSON
+(``docs/results/amortized-study.json``, the ``amortized`` report block).
 """
 
 from __future__ import annotations
@@ -57,9 +59,31 @@ def study(robot: str, results=Path("docs/results")) -> list[dict]:
     return rows
 
 
-if __name__ == "__main__":
-    for name in sys.argv[1:] or ["planar3r", "puma560"]:
-        print(json.dumps({"robot": name, "load_average": os.getloadavg()[0]}))
+def main(argv=None) -> list[dict]:
+    import argparse
+    import time
+
+    from ...fitting.files import write_atomic
+    from ..provenance import provenance
+
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("robots", nargs="*", default=["planar3r", "puma560"])
+    parser.add_argument("--out", help="write the rows and their provenance as JSON")
+    args = parser.parse_args(argv)
+    start, loads, rows = time.perf_counter(), [os.getloadavg()[0]], []
+    for name in args.robots:
         for row in study(name):
-            print(json.dumps(row))
-        print(json.dumps({"load_average": os.getloadavg()[0]}))
+            rows.append({"robot": name, **row})
+            print(json.dumps(rows[-1]), flush=True)
+        loads.append(os.getloadavg()[0])
+    if args.out:
+        command = "python -m ikgym.benchmarks.rl.amortized_study " + " ".join(
+            sys.argv[1:] if argv is None else argv)
+        write_atomic(Path(args.out), json.dumps(
+            {"rows": rows, "load_average": [min(loads), max(loads)],
+             "provenance": provenance(command, time.perf_counter() - start)}, indent=1) + "\n")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
