@@ -3,10 +3,11 @@
 ``python -m ikgym.benchmarks.rl.amortized_study [robot ...] [--out FILE]`` trains every
 ``amortized-*`` model (:mod:`~.amortized`) on the published planner labels of
 ``docs/results/heldout.json`` (the label paths regenerated from their seed and checked to match
-in number) and prints, per model, the surrogate leakage of its choices on the published
-model-level test set: infeasible paths (the continuation fails or does not close), mean and
-median over the others, the median gain over z = 0 (the Ritz map) and the training and inference times. A check of the models on
-the surrogate they are trained through, not the held-out score (that is ``ikgym heldout``).
+in number) and prints, per model, the surrogate leakage of its choices on the published model-
+level test set: infeasible paths (the continuation fails or does not close), mean and median
+over the others, the median gain over z = 0 (the Ritz map) and the training and inference
+times. A check of the models on the surrogate they are trained through, not the held-out score
+(that is ``ikgym heldout``).
 ``--out`` writes the rows (each with its robot) and their provenance as JSON
 (``docs/results/amortized-study.json``, the ``amortized`` report block).
 """
