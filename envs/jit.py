@@ -25,8 +25,9 @@ from numba import njit
 
 #: the entry kernels, in the order they were defined
 ENTRIES: list = []
-#: rough cold compile time of each entry kernel on a 2-core machine (the notice says it)
-COMPILE_SECONDS = "10-30 s"
+#: rough cold compile time of one kernel on a 2-core machine (the notice says it): 40 s for
+#: kinematic_step, 20 s for dynamic_step, 2-25 s for the planner's two, idle to loaded
+COMPILE_SECONDS = "2-60 s"
 _fallback: dict[str, str | None] = {}
 _ready: set = set()
 
