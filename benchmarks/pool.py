@@ -48,7 +48,8 @@ def _init_worker(parent: int) -> None:
     """Pool initializer: die with ``parent`` and leave SIGINT to it."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     for sig in (signal.SIGTERM, signal.SIGHUP):  # forked while the parent held them
-        signal.signal(sig, signal.SIG_DFL)
+        ignored = _FORK_HANDLERS.get(sig) == signal.SIG_IGN  # e.g. SIGHUP under nohup
+        signal.signal(sig, signal.SIG_IGN if ignored else signal.SIG_DFL)
     direct = os.getppid() == parent
     if sys.platform.startswith("linux"):
         with contextlib.suppress(OSError, AttributeError):
@@ -99,12 +100,19 @@ def _held(signals):
             signal.signal(sig, handler)
 
 
+#: the parent's handlers of the signals a fork holds, as they were (a forked worker reads them)
+_FORK_HANDLERS: dict = {}
+_FORK_HELD = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
 class _WorkerPool(ProcessPoolExecutor):
     def submit(self, fn, /, *args, **kwargs):
         # The pool forks its workers here. A signal handler that raises (KeyboardInterrupt,
         # Terminated) inside the interpreter's after-fork hooks is lost ("Exception ignored
         # in: _releaseLock"), and the run would go on: so the signals wait for the fork.
-        with _held((signal.SIGINT, signal.SIGTERM, signal.SIGHUP)) as caught:
+        if threading.current_thread() is threading.main_thread():
+            _FORK_HANDLERS.update({sig: signal.getsignal(sig) for sig in _FORK_HELD})
+        with _held(_FORK_HELD) as caught:
             future = super().submit(fn, *args, **kwargs)
         for sig in dict.fromkeys(caught):
             signal.raise_signal(sig)

@@ -100,10 +100,11 @@ def _signal_state():
 
 
 def test_pool_workers_leave_ctrl_c_to_the_parent():
-    """Each worker ignores SIGINT and lives through it (SIGTERM and SIGHUP keep their default);
-    the parent's own handlers are as they were after the workers were forked."""
+    """Each worker ignores SIGINT and lives through it (SIGTERM and SIGHUP are the default, or
+    ignored where the parent ignores them); the parent's own handlers are as they were."""
     from ikgym.benchmarks.pool import stop, worker_pool
 
+    parent = _signal_state()[:3]
     pool = worker_pool(2)
     try:
         states = [f.result(timeout=120) for f in [pool.submit(_signal_state) for _ in range(4)]]
@@ -112,9 +113,10 @@ def test_pool_workers_leave_ctrl_c_to_the_parent():
         after = [f.result(timeout=120) for f in [pool.submit(_signal_state) for _ in range(4)]]
     finally:
         stop(pool)
-    assert [s[:3] for s in states + after] == [(signal.SIG_IGN, signal.SIG_DFL,
-                                                 signal.SIG_DFL)] * 8
-    assert _signal_state()[:3] == (signal.default_int_handler, signal.SIG_DFL, signal.SIG_DFL)
+    # SIGTERM and SIGHUP: the default, unless the parent ignores them (SIGHUP under nohup)
+    kept = tuple(signal.SIG_IGN if h == signal.SIG_IGN else signal.SIG_DFL for h in parent[1:])
+    assert [s[:3] for s in states + after] == [(signal.SIG_IGN, *kept)] * 8
+    assert _signal_state()[:3] == parent
 
 
 @pytest.mark.parametrize("sig, raised", [("SIGINT", "KeyboardInterrupt"),
