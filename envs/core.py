@@ -12,9 +12,10 @@ from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
+from ..fitting.compiled import compiled_basis
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot, positive_int
-from .compiled import BASIS_CODES, MAX_JOINT_STEP, dynamic_step, inverse_codes, kinematic_step
+from .compiled import MAX_JOINT_STEP, dynamic_step, inverse_codes, kinematic_step
 from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped, non_negative, positive
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
 from .jit import PARALLEL_ROWS, announce, run_rows
@@ -160,8 +161,6 @@ class ArmCore:
         with its Fourier order and linear flag, the polynomial exponents E and the Ritz
         baseline c* of the extended Jacobian (the env's, or the blend's ej part's; zeros
         without one)."""
-        from ..fitting import Fourier, Polynomial
-
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
         if self.kernel != "numba" or model is None:
             return None
@@ -169,18 +168,12 @@ class ArmCore:
         maps = [p.map for p in parts if isinstance(p, ExtendedJacobian)]
         if any(mp.to_dict() != maps[0].to_dict() for mp in maps[1:]):
             return None  # two ej parts of different maps: the kernels take one
-        basis, E = np.zeros(3, dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
-        C0 = np.zeros((self.robot.n, 1))
-        if maps:
-            b, C0 = maps[0].basis, maps[0].coefficients
-            if isinstance(b, Polynomial):
-                basis[0], E = BASIS_CODES["polynomial"], b.exponents.astype(np.int64)
-            elif isinstance(b, Fourier):
-                basis[:] = BASIS_CODES["fourier"], b.order, int(b.linear)
+        basis, E = compiled_basis(maps[0].basis if maps else None)
+        C0 = maps[0].coefficients if maps else np.zeros((self.robot.n, 1))
         kind, params = model()
         # C0 as a writable copy: a map's read-only coefficients would be a second
         # specialisation of the entry kernels beside the other inverses' zeros
-        return (kind, params, inverse_codes(inverse), basis, np.ascontiguousarray(E),
+        return (kind, params, inverse_codes(inverse), basis, E,
                 np.array(C0, dtype=np.float64, order="C"))
 
     @property
