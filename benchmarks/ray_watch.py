@@ -5,12 +5,13 @@ Run by path with the standard library only (``python -I ray_watch.py PARENT MARK
 child of the process that starts Ray (:mod:`ikgym.benchmarks.ray_local`). Every
 :data:`POLL` seconds it records the instance's processes: the parent's children whose command
 line holds ``MARKER`` (the instance's own temporary folder, which Ray passes to its GCS server,
-raylet, log monitor and dashboard) and all their descendants (workers and agents, which
-rename themselves ``ray::...``), each with its start time, so a recycled pid is never
-touched. When the parent is gone (this process was re-parented) or on SIGTERM (the parent's
-normal shutdown), it kills every recorded process still alive, and any child one of them
-started since, removes the folder ``MARKER`` if the parent is gone, and exits. Linux only
-(``/proc``); elsewhere it exits at once.
+raylet, log monitor, dashboard and agents) and all their descendants (workers, which rename
+themselves ``ray::...``), each with its start time, so a recycled pid is never touched. When
+the parent is gone (this process was re-parented) or on SIGTERM (the parent's normal
+shutdown, or a start given up), it kills every recorded process still alive, and any process
+born since that holds ``MARKER`` or descends from one of them (an agent the raylet started
+just before it was killed is re-parented, not gone), removes the folder ``MARKER`` if the
+parent is gone, and exits. Linux only (``/proc``); elsewhere it exits at once.
 """
 
 from __future__ import annotations
@@ -53,13 +54,14 @@ def cmdline(pid: int) -> str:
 
 def instance(parent: int, marker: str, table: dict[int, tuple[int, int]],
              watchdog: int | None = None) -> dict[int, int]:
-    """pid -> start time of the instance's processes: the parent's children whose command line
-    holds ``marker`` (but the ``watchdog``, by default this process), and their descendants."""
+    """pid -> start time of the instance's processes: every process whose command line holds
+    ``marker`` (but the ``parent`` and the ``watchdog``, by default this process), whoever its
+    parent is now, and their descendants."""
     watchdog = os.getpid() if watchdog is None else watchdog
     children: dict[int, list[int]] = {}
     for pid, (ppid, _) in table.items():
         children.setdefault(ppid, []).append(pid)
-    todo = [p for p in children.get(parent, []) if p != watchdog and marker in cmdline(p)]
+    todo = [p for p in table if p not in (parent, watchdog) and marker in cmdline(p)]
     found: dict[int, int] = {}
     while todo:
         pid = todo.pop()
@@ -69,13 +71,18 @@ def instance(parent: int, marker: str, table: dict[int, tuple[int, int]],
     return found
 
 
-def sweep(known: dict[int, int], seconds: float = SWEEP) -> int:
+def sweep(known: dict[int, int], seconds: float = SWEEP,
+          marker: tuple[int, str] | None = None) -> int:
     """SIGKILL every process of ``known`` (pid -> start time) that is still the same process,
-    and their children, until none is left or ``seconds`` pass; returns how many were killed."""
+    their children, and (with ``marker`` = (parent, marker)) every process of
+    :func:`instance`, until none is left or ``seconds`` pass; returns how many were killed."""
     killed: set[int] = set()
     end = time.monotonic() + seconds
     while True:
         table = processes()
+        if marker is not None:
+            for pid, start in instance(*marker, table).items():
+                known.setdefault(pid, start)
         for pid, (ppid, start) in table.items():  # adopt children born since the last look
             if ppid in known and table.get(ppid, (0, -1))[1] == known[ppid]:
                 known.setdefault(pid, start)
@@ -100,7 +107,7 @@ def watch(parent: int, marker: str) -> int:
     while not stopping and os.getppid() == parent:
         known.update(instance(parent, marker, processes()))
         time.sleep(POLL)
-    sweep(known)
+    sweep(known, marker=(parent, marker))
     if not stopping and os.path.basename(marker).startswith("ikgym-ray-"):
         shutil.rmtree(marker, ignore_errors=True)  # the parent cannot remove it any more
     return 0

@@ -23,7 +23,7 @@ from ikgym.benchmarks.ray_local import (
     seconds_from_env,
 )
 
-from conftest import process_alive
+from conftest import process_alive, settles
 
 pytestmark = pytest.mark.skipif(not sys.platform.startswith("linux"), reason="/proc")
 
@@ -90,6 +90,29 @@ def test_the_sweep_spares_a_recycled_pid():
         assert sleeper.wait(5) == -signal.SIGKILL
     finally:
         sleeper.kill()
+
+
+def test_the_sweep_kills_an_orphan_that_holds_the_marker(tmp_path):
+    """An agent the raylet started just before the sweep killed the raylet is re-parented,
+    not gone: the sweep finds it by its command line (the start given up in CI left Ray's
+    runtime-env agent alive)."""
+    marker = str(tmp_path / "ikgym-ray-orphan")
+    nap = "import time; time.sleep(60)"
+    orphan = subprocess.run(  # started by a shell that exits at once: re-parented
+        ["sh", "-c", f"{sys.executable} -c '{nap}' --temp-dir={marker} >/dev/null 2>&1 & echo $!"],
+        capture_output=True, text=True, check=True)
+    pid = int(orphan.stdout)
+    other = subprocess.Popen([sys.executable, "-c", nap])
+    try:
+        table = ray_watch.processes()
+        assert table[pid][0] != os.getpid()  # not a child of this process any more
+        assert ray_watch.sweep({}, seconds=2, marker=(os.getpid(), marker)) == 1
+        assert settles(lambda: not process_alive(pid, table[pid][1]), 5)
+        assert other.poll() is None  # its command line does not hold the marker
+    finally:
+        other.kill()
+        with contextlib.suppress(OSError):
+            os.kill(pid, signal.SIGKILL)
 
 
 def test_the_object_store_fits_the_address_space_limit():
