@@ -121,6 +121,10 @@ class ArmCore:
         self.dt, self.substeps = self.integrator.dt, self.integrator.substeps
         self.task, self.duration = sc.task, sc.duration
         self.cycles, self.segment_time = sc.cycles, sc.segment_time
+        if self.task == "cycle" and self.segment_time < self.dt:
+            raise ValueError(f"segment_time = {self.segment_time:g} s is shorter than one step "
+                             f"(dt = {self.dt:g} s): a leg of the cycle lasts at least one "
+                             f"step; raise segment_time or lower dt")
         d = self.inverse.action_dim
         self.obs_high = np.concatenate([np.ones(2 * n)] + (
             [np.full(n, MAX_SPEED_BOUND)] if self.observe_velocity else []) + [
@@ -141,7 +145,6 @@ class ArmCore:
         #: and, for an ellipse, its points (y0, U, V) as the kernel's waypoints
         self._ref = np.zeros(3)
         self._ref_points: np.ndarray | None = None
-        self.last_action = np.zeros((N, d))
         self.reference_duration = self.duration
         #: the compiled kernel's fixed arguments (set by the subclasses), False where it is off
         self._kernel: tuple | Literal[False] = False
@@ -285,7 +288,6 @@ class ArmCore:
             self.t[i], self.q[i], self.qd[i] = 0.0, start, 0.0
             self.cycle_start_q[i], self.cycle[i] = start, 0
             self.has_frozen[i] = False
-            self.last_action[i] = 0.0
         rows = np.asarray(rows, dtype=int)
         self.y[rows] = self.robot.forward(self.q[rows])
         self.y0[rows] = self.y[rows]
@@ -407,7 +409,6 @@ class ArmCore:
         if not ok:
             return row_step(self._redo(a, out))
         n, m, x = self._layout
-        self.last_action = a
         self.q = out[:, 6:6 + n].copy()
         if self.observe_velocity:
             self.qd = out[:, 6 + n:6 + x].copy()
@@ -437,7 +438,6 @@ class ArmCore:
             new = ~self.has_frozen
             self.frozen[new], self.has_frozen[new] = a[new], True
             a = self.frozen.copy()
-        self.last_action = a
         return a
 
     def _step(self, a: np.ndarray):
@@ -539,7 +539,6 @@ class ArmCore:
         n, m, x = self._layout
         if not np.minimum.reduce(out[:, 0]):
             return self._redo(a, out)
-        self.last_action = a
         self.q = out[:, 6:6 + n].copy()
         if self.observe_velocity:
             self.qd = out[:, 6 + n:6 + x].copy()

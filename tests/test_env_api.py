@@ -18,6 +18,7 @@ BAD = [
     ({"substeps": 10**9}, "substeps must be at most"),
     ({"duration": 1e300}, "duration must be at most"),
     ({"segment_time": 1e300, "task": "cycle"}, "segment_time must be at most"),
+    ({"segment_time": 1e-310, "task": "cycle"}, "shorter than one step \\(dt = 0.05 s\\)"),
     ({"q0": "0.5,0,0"}, "q0 must be numbers"),
     ({"q0": ["0.5", "0", "0"]}, "q0 must be numbers"),
     ({"target": [b"1", b"1"]}, "target must be numbers"),
