@@ -55,7 +55,11 @@ def unit_scale(A: np.ndarray, even: bool = False) -> np.ndarray:
     >>> print(unit_scale(np.array([[3.0, 0.0], [0.0, 1e-3]]))[0, 0])
     0.25
     """
-    _, e = np.frexp(np.max(np.abs(A), axis=(-2, -1), keepdims=True))
+    entries = np.abs(A).reshape(A.shape[:-2] + (-1,))
+    top = entries[..., 0].copy()  # max |A| by a loop over the k entries: a numpy reduction
+    for j in range(1, entries.shape[-1]):  # over two tiny axes costs 9x more (as in small.py)
+        np.maximum(top, entries[..., j], out=top)
+    _, e = np.frexp(top[..., None, None])
     if even:
         e = 2 * ((e + 1) // 2)
     return np.ldexp(1.0, -e)
