@@ -4,11 +4,15 @@ under docs/results/)."""
 
 from __future__ import annotations
 
+import json
 import os
 import platform
 import subprocess
+import sys
 from importlib.metadata import PackageNotFoundError, version
 from pathlib import Path
+
+from ..fitting.files import write_atomic
 
 #: the distributions whose versions a result file records (absent ones are recorded as None)
 PACKAGES = ("ikgym", "numpy", "scipy", "gymnasium", "numba", "stable-baselines3", "torch",
@@ -55,3 +59,13 @@ def provenance(command: str, seconds: float | None = None, packages=PACKAGES) ->
     if seconds is not None:
         out["wall_time_s"] = round(float(seconds), 1)
     return out
+
+
+def write_result(out, script: str, argv, seconds: float, results: dict) -> None:
+    """``{"manifest", "results"}`` of ``python -m ikgym.benchmarks.perf.<script>`` into ``out``."""
+    command = f"python -m ikgym.benchmarks.perf.{script} " + " ".join(
+        sys.argv[1:] if argv is None else argv)
+    doc = {"manifest": provenance(command.strip(), seconds), "results": results}
+    Path(out).parent.mkdir(parents=True, exist_ok=True)
+    write_atomic(out, json.dumps(doc, indent=1) + "\n")  # a crash leaves the old file whole
+    print(f"wrote {out}")

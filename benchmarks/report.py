@@ -19,8 +19,18 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     amortised residual and every RL group;
 ``speed``
     ``speed.json`` (``python -m ikgym.benchmarks.perf.env_speed --targets``): the single envs'
-    and the vector envs' steps/s against their references, or any
+    and the vector envs' steps/s against their references and targets (``met``: the CPU-time
+    ratio of a single env, the steps/s of a vector env, at or above its target), or any
     ``{"columns": [...], "rows": [{column: value}, ...]}`` as one table;
+``core-speed``
+    ``core-speed.json`` (``python -m ikgym.benchmarks.perf.speed --out``): the batched models
+    and inverses, and the Ritz fits against the paper's 5 s;
+``fit-speed``
+    ``fit_speed.json`` (``python -m ikgym.benchmarks.perf.fit_speed --out``): every README fit
+    command's wall, fit and process CPU time, with and without BLAS threads;
+``urdf-kernels``
+    ``urdf_speed.json`` (``python -m ikgym.benchmarks.perf.urdf_speed --out``): the compiled
+    kinematic tree's cost per configuration beside Pinocchio's and the numpy path's;
 ``soak``
     ``soak.json`` (``python -m ikgym.benchmarks.perf.soak``): one long episode per env id, its
     steps, episodes, non-finite values and resident memory;
@@ -44,7 +54,8 @@ from .rl.agents import read_bounded
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
-          "heldout-summary", "speed", "peers", "soak", "amortized")
+          "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "peers", "soak",
+          "amortized")
 BLOCK = re.compile(r"<!-- report:(?P<name>[A-Za-z0-9_.-]+) -->\n(?P<body>.*?)"
                    r"<!-- /report:(?P=name) -->", re.S)
 OPEN = re.compile(r"<!-- report:([^ ]*) -->")
@@ -56,9 +67,14 @@ PEERS_COLUMNS = ("method", "final_error", "time_to_1e-3", "leakage_mean", "repea
                  "cycle_limits_kept", "failed")
 LIMITS_COLUMNS = ("method", "cycles", "repeatability_drift_1", "repeatability_drift_K",
                   "cycle_tracking_max", "limit_violation", "limits_kept", "failed")
-SINGLE_COLUMNS = ("env", "engine", "steps_per_s", "ratio", "cpu_ratio", "target_ratio")
+SINGLE_COLUMNS = ("env", "engine", "steps_per_s", "ratio", "cpu_ratio", "target_ratio", "met")
 VECTOR_COLUMNS = ("env", "num_envs", "engine", "steps_per_s", "ratio", "cpu_steps_per_s",
-                  "target_steps_per_s")
+                  "target_steps_per_s", "met")
+FIT_SPEED_COLUMNS = ("command", "BLAS", "wall_s", "fit_s", "process_cpu_s", "rule", "points",
+                     "converged")
+URDF_KERNEL_COLUMNS = ("arm, task", "compiled tree [us/config]",
+                       "pinocchio computeAllTerms loop [us/config]",
+                       "numpy path terms [us/config]")
 AMORTIZED_COLUMNS = ("robot", "model", "infeasible", "paths", "mean", "median", "gain_median",
                      "train_seconds", "infer_seconds_per_path")
 SOAK_COLUMNS = ("id", "steps", "asked", "episodes", "terminated", "non_finite", "rss_warm_mb",
@@ -169,16 +185,76 @@ def _rows(data: dict, key: str, file: Path) -> list[dict]:
     return rows
 
 
+def _met(rows: list[dict], measured: str, target: str) -> list[dict]:
+    """The rows with ``met``: whether ``measured`` reaches ``target`` (blank without a target)."""
+    def verdict(r):
+        m, t = r.get(measured), r.get(target)
+        if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in (m, t)):
+            return None
+        return "met" if m >= t else "not met"
+    return [{**r, "met": verdict(r)} for r in rows]
+
+
 def speed_block(results: Path) -> str:
     data = load(results, "speed.json")
     if "single" in data:  # env_speed --targets: single envs, then vector envs
         file = results / "speed.json"
-        return "\n".join([*table(SINGLE_COLUMNS, _rows(data, "single", file)), "",
-                          *table(VECTOR_COLUMNS, _rows(data, "vector", file))]) + "\n"
+        single = _met(_rows(data, "single", file), "cpu_ratio", "target_ratio")
+        vector = _met(_rows(data, "vector", file), "steps_per_s", "target_steps_per_s")
+        return "\n".join([*table(SINGLE_COLUMNS, single), "",
+                          *table(VECTOR_COLUMNS, vector)]) + "\n"
     columns, rows = data.get("columns"), data.get("rows")
     if not isinstance(columns, list) or not isinstance(rows, list):
         raise ValueError(f"{results / 'speed.json'} must hold columns and rows lists")
     return "\n".join(table(columns, rows)) + "\n"
+
+
+def _results(results: Path, name: str) -> dict:
+    """The ``results`` object of a perf script's file (``{"manifest", "results"}``)."""
+    out = load(results, name).get("results")
+    if not isinstance(out, dict):
+        raise ValueError(f"{results / name} must hold a results object")
+    return out
+
+
+def _section(data: dict, key: str, file: Path) -> dict:
+    out = data.get(key)
+    if not isinstance(out, dict):
+        raise ValueError(f"{file} must hold an object under {key!r}")
+    return out
+
+
+def core_speed_block(results: Path) -> str:
+    data, file = _results(results, "core-speed.json"), results / "core-speed.json"
+    out = []
+    for key in ("models", "fits"):
+        part = _section(data, key, file)
+        columns = part.get("columns")
+        if not isinstance(columns, list):
+            raise ValueError(f"{file} must hold a columns list under {key!r}")
+        out += [*table(columns, _rows(part, "rows", file)), ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def fit_speed_block(results: Path) -> str:
+    data, file = _results(results, "fit_speed.json"), results / "fit_speed.json"
+    rows = []
+    for command in data:
+        for blas, r in _section(data, command, file).items():
+            if not isinstance(r, dict):
+                raise ValueError(f"{file} must hold an object under {command!r}: {blas!r}")
+            rows.append({"command": f"`{command}`", "BLAS": blas, "wall_s": r.get("wall [s]"),
+                         "fit_s": r.get("fit [s]"), "process_cpu_s": r.get("process cpu [s]"),
+                         "rule": r.get("rule"), "points": r.get("points"),
+                         "converged": "yes" if r.get("converged") else r.get("error", "no")})
+    return "\n".join(table(FIT_SPEED_COLUMNS, rows)) + "\n"
+
+
+def urdf_kernels_block(results: Path) -> str:
+    file = results / "urdf_speed.json"
+    kernels = _section(_results(results, "urdf_speed.json"), "kernel", file)
+    rows = [{"arm, task": arm, **_section(kernels, arm, file)} for arm in kernels]
+    return "\n".join(table(URDF_KERNEL_COLUMNS, rows)) + "\n"
 
 
 def peers_block(results: Path) -> str:
@@ -210,6 +286,12 @@ def render(name: str, results: Path) -> str:
         body = leaderboard_block(results, robot)
     elif name == "peers":
         body = peers_block(results)
+    elif name == "core-speed":
+        body = core_speed_block(results)
+    elif name == "fit-speed":
+        body = fit_speed_block(results)
+    elif name == "urdf-kernels":
+        body = urdf_kernels_block(results)
     elif name == "soak":
         body = "\n".join(table(SOAK_COLUMNS, _rows(load(results, "soak.json"), "rows",
                                                   results / "soak.json"))) + "\n"

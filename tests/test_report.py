@@ -90,3 +90,41 @@ def test_the_heldout_summary_keeps_the_references_and_every_rl_group(tmp_path):
     assert "| planar3r | ej-ritz | - | 1.5 |" in text
     assert "| planar3r | ppo-linear | 10 | 3 |" in text
     assert "amortized-knn" not in text
+
+
+def test_the_perf_blocks_come_from_the_scripts_files_and_name_a_bad_one(tmp_path):
+    res = tmp_path / "res"
+    res.mkdir()
+    fit = {"wall [s]": 4.0, "process cpu [s]": 2.0, "fit [s]": 0.1, "rule": "duffy",
+           "points": 2000, "converged": True}
+    files = {
+        "core-speed.json": {"models": {"columns": ["operation", "ms"],
+                                       "rows": [{"operation": "jacobian", "ms": 1.25}]},
+                            "fits": {"columns": ["fit", "points"],
+                                     "rows": [{"fit": "3R linear", "points": 432}]}},
+        "fit_speed.json": {"ikgym fit": {"threads": fit,
+                                         "one BLAS thread": {"wall [s]": 9.0, "error": "boom"}}},
+        "urdf_speed.json": {"kernel": {"panda pose": {"compiled tree [us/config]": 5.9}}},
+    }
+    for name, body in files.items():
+        (res / name).write_text(json.dumps({"manifest": {}, "results": body}))
+    (res / "speed.json").write_text(json.dumps({
+        "single": [{"env": "a", "cpu_ratio": 2.5, "target_ratio": 2},
+                   {"env": "b", "cpu_ratio": 0.4, "target_ratio": 0.5}, {"env": "ref"}],
+        "vector": [{"env": "c", "num_envs": 8, "steps_per_s": 9.0,
+                    "target_steps_per_s": 10.0}]}))
+    page = ("<!-- report:core-speed -->\n<!-- /report:core-speed -->\n"
+            "<!-- report:fit-speed -->\n<!-- /report:fit-speed -->\n"
+            "<!-- report:urdf-kernels -->\n<!-- /report:urdf-kernels -->\n"
+            "<!-- report:speed -->\n<!-- /report:speed -->\n")
+    text = regenerate(page, res)
+    assert "| jacobian | 1.25 |" in text and "| 3R linear | 432 |" in text
+    assert "| `ikgym fit` | threads | 4 | 0.1 | 2 | duffy | 2000 | yes |" in text
+    assert "| `ikgym fit` | one BLAS thread | 9 | - | - | - | - | boom |" in text
+    assert "| panda pose | 5.9 | - | - |" in text
+    assert "| a | - | - | - | 2.5 | 2 | met |" in text
+    assert "| b | - | - | - | 0.4 | 0.5 | not met |" in text
+    assert "| ref | - | - | - | - | - | - |" in text and "| 10 | not met |" in text
+    (res / "urdf_speed.json").write_text(json.dumps({"manifest": {}, "results": {"kernel": []}}))
+    with pytest.raises(ValueError, match="urdf_speed.json must hold an object under 'kernel'"):
+        regenerate(page, res)

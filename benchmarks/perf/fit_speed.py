@@ -17,7 +17,7 @@ import subprocess
 import sys
 import time
 
-from .urdf_speed import write_result
+from ..provenance import write_result
 
 #: the README's fit commands (the 4R's --save dropped: no file is written)
 COMMANDS = (

@@ -1,11 +1,14 @@
 """Speed figures for the README: batched models and inverses, and the Ritz fits.
 
-Run: ``python -m ikgym.benchmarks.perf.speed``. Each figure is the best of several repeats (the
-machine is shared; the best is the least disturbed); ratios compare figures of one run.
+Run: ``python -m ikgym.benchmarks.perf.speed [--out docs/results/core-speed.json]``. Each
+figure is the best of several repeats (the machine is shared; the best is the least disturbed);
+ratios compare figures of one run. ``--out`` writes both tables (``models``, ``fits``: columns
+and rows) with the command, commit, versions, machine and wall time.
 """
 
 from __future__ import annotations
 
+import argparse
 import time
 from collections.abc import Callable
 
@@ -18,6 +21,7 @@ from ...inverses import (
     null_space_basis,
 )
 from ...robots import Puma560, planar3r
+from ..provenance import write_result
 
 PAPER_SECONDS = 5.0  # the paper's 3R linear fit in Mathematica on a 2.4 GHz PC
 
@@ -71,19 +75,40 @@ def fits() -> list[tuple[str, float, FitReport]]:
     return rows
 
 
-def main() -> None:
-    N = 10_000
-    print(f"3R, N = {N} configurations, best of 7 (ms):")
+def tables(N: int = 10_000) -> dict:
+    """Both figures as report tables: ``models`` (ms on N configurations of the 3R) and
+    ``fits`` (converged to 1e-4; "one fit" a call with the adaptive fit's points and rule)."""
     res = models_and_inverses(N)
-    for name, sec in res.items():
-        print(f"  {name:32s} {sec * 1e3:9.2f}")
-    print(f"  batched speed-up over a loop: {res['python_loop_estimate'] / res['total']:.0f}x")
-    print("\nRitz fits converged to 1e-4 in the coefficients:")
-    print(f"  {'fit':20s} {'rule':6s} {'points':>7s} {'adaptive s':>11s} {'final rule s':>13s}"
-          f" {'vs paper 5 s':>13s}")
-    for label, fixed, rep in fits():
-        print(f"  {label:20s} {rep.rule:6s} {rep.points:7d} {rep.seconds:11.3f} {fixed:13.4f}"
-              f" {PAPER_SECONDS / fixed:12.0f}x")
+    models = [{"operation": name, "ms": sec * 1e3} for name, sec in res.items()
+              if name != "python_loop_estimate"]
+    loop = res["python_loop_estimate"]
+    models.append({"operation": "a Python loop over the configurations (all four)",
+                   "ms": loop * 1e3, "vs_batched": loop / res["total"]})
+    fitted = [{"fit": label, "rule": rep.rule, "points": rep.points,
+               "adaptive_s": rep.seconds, "one_fit_s": fixed,
+               "vs_paper_5s": PAPER_SECONDS / fixed}
+              for label, fixed, rep in fits()]
+    return {"configurations": N,
+            "models": {"columns": ["operation", "ms", "vs_batched"], "rows": models},
+            "fits": {"columns": ["fit", "rule", "points", "adaptive_s", "one_fit_s",
+                                 "vs_paper_5s"], "rows": fitted}}
+
+
+def main(argv=None) -> None:
+    p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.perf.speed")
+    p.add_argument("--out", help="write the figures as JSON (e.g. docs/results/core-speed.json)")
+    args = p.parse_args(argv)
+    t0 = time.perf_counter()
+    results = tables()
+    for name in ("models", "fits"):
+        columns = results[name]["columns"]
+        print("  ".join(columns))
+        for row in results[name]["rows"]:
+            print("  ".join(f"{row[c]:.4g}" if isinstance(row.get(c), float) else
+                            str(row.get(c, "-")) for c in columns))
+        print()
+    if args.out:
+        write_result(args.out, "speed", argv, time.perf_counter() - t0, results)
 
 
 if __name__ == "__main__":

@@ -14,10 +14,7 @@ writes the figures as JSON with the command, commit, versions, machine and wall 
 from __future__ import annotations
 
 import argparse
-import json
-import sys
 import time
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -27,7 +24,7 @@ from ikgym.envs.scenarios_panda import FIT_REGION
 from ikgym.fitting import Box, fit
 from ikgym.robots import Puma560, panda, planar3r
 
-from ..provenance import provenance
+from ..provenance import write_result
 from .env_speed import single_rate
 
 #: the envs of issue 19's URDF/PUMA rows: (label, id, kwargs, steps per timed round)
@@ -158,16 +155,6 @@ def env_rates(quick: bool = False) -> dict:
                       "before vs Acrobot": before / ref_before, "speed-up": after / before}
     out["Acrobot-v1 [steps/s]"] = float(np.median(rates))
     return out
-
-
-def write_result(out, script: str, argv, seconds: float, results: dict) -> None:
-    """``{"manifest", "results"}`` of ``python -m ikgym.benchmarks.perf.<script>`` into ``out``."""
-    command = f"python -m ikgym.benchmarks.perf.{script} " + " ".join(
-        sys.argv[1:] if argv is None else argv)
-    doc = {"manifest": provenance(command.strip(), seconds), "results": results}
-    Path(out).parent.mkdir(parents=True, exist_ok=True)
-    Path(out).write_text(json.dumps(doc, indent=1) + "\n")
-    print(f"wrote {out}")
 
 
 def main(argv=None) -> None:
