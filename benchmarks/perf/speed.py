@@ -62,12 +62,16 @@ def models_and_inverses(N: int = 10_000) -> dict:
     return out
 
 
+#: the fits timed, with the target for one fit [s]
+FITS = (("3R linear", planar3r, "linear", 0.005), ("PUMA linear", Puma560, "linear", 0.05),
+        ("PUMA polynomial(2)", Puma560, "polynomial", 0.5))
+
+
 def fits() -> list[tuple[str, float, FitReport]]:
     """Ritz fits at the sizes that converge to 1e-4 in the coefficients."""
     rows = []
-    for label, robot, basis in (("3R linear", planar3r(), "linear"),
-                                ("PUMA linear", Puma560(), "linear"),
-                                ("PUMA polynomial(2)", Puma560(), "polynomial")):
+    for label, make, basis, _ in FITS:
+        robot = make()
         report = fit(robot, basis, tol=1e-4)
         fixed = best_of(lambda r=robot, b=basis, rep=report: fit(
             r, b, points=rep.points, rule=rep.rule), 3)
@@ -84,14 +88,16 @@ def tables(N: int = 10_000) -> dict:
     loop = res["python_loop_estimate"]
     models.append({"operation": "a Python loop over the configurations (all four)",
                    "ms": loop * 1e3, "vs_batched": loop / res["total"]})
+    target = {label: t for label, *_, t in FITS}
     fitted = [{"fit": label, "rule": rep.rule, "points": rep.points,
                "adaptive_s": rep.seconds, "one_fit_s": fixed,
-               "vs_paper_5s": PAPER_SECONDS / fixed}
+               "vs_paper_5s": PAPER_SECONDS / fixed, "target_s": target[label],
+               "met": "met" if fixed <= target[label] else "not met"}
               for label, fixed, rep in fits()]
     return {"configurations": N,
             "models": {"columns": ["operation", "ms", "vs_batched"], "rows": models},
             "fits": {"columns": ["fit", "rule", "points", "adaptive_s", "one_fit_s",
-                                 "vs_paper_5s"], "rows": fitted}}
+                                 "vs_paper_5s", "target_s", "met"], "rows": fitted}}
 
 
 def main(argv=None) -> None:
