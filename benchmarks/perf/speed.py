@@ -26,7 +26,7 @@ from ..provenance import write_result
 PAPER_SECONDS = 5.0  # the paper's 3R linear fit in Mathematica on a 2.4 GHz PC
 
 
-def best_of(f, repeats: int = 7) -> float:
+def best_of(f, repeats: int = 15) -> float:
     f()
     times = []
     for _ in range(repeats):
@@ -74,7 +74,7 @@ def fits() -> list[tuple[str, float, FitReport]]:
         robot = make()
         report = fit(robot, basis, tol=1e-4)
         fixed = best_of(lambda r=robot, b=basis, rep=report: fit(
-            r, b, points=rep.points, rule=rep.rule), 3)
+            r, b, points=rep.points, rule=rep.rule), 7)
         rows.append((label, fixed, report))
     return rows
 
