@@ -1,6 +1,7 @@
 """The env steps compiled with numba: RK4, inverse, reward terms and observation of every row
 in one call (the equations of :class:`~ikgym.envs.core.KinematicCore` and
-:class:`~ikgym.envs.core.DynamicCore`, analytic backend).
+:class:`~ikgym.envs.core.DynamicCore`, analytic backend; for the pymunk and MuJoCo backends,
+which integrate the motion themselves, the controller's torque alone).
 
 Rows the kernel cannot finish cleanly (a vanishing pivot, a blown-up J#, a configuration below
 the conditioning floor or a joint step beyond MAX_JOINT_STEP) come back flagged; the core then
@@ -278,9 +279,12 @@ def kinematic_step(kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, 
         o[0] = 1.0
 
 
-#: indices of the scalar parameters in ``dynamic_step``'s ``fpar``
+#: indices of the scalar parameters in ``dynamic_step``'s ``fpar`` (``torque_only`` > 0: the
+#: controller's torque at (t, q, q') alone, for a backend that integrates it itself)
 DYN_FPAR = ("null_scale", "damping", "kp", "kd", "dt", "residual_scale", "segment_time",
-            "duration", "w_error", "w_leakage", "gamma0_gain", "max_speed")
+            "duration", "w_error", "w_leakage", "gamma0_gain", "max_speed", "torque_only")
+#: |F| at or above which the torque is left to the numpy path, which tells a singular J
+MAX_FORCE = 1e12
 
 
 @kernel
@@ -336,7 +340,9 @@ def _accel(kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping,
 def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q, qd, a_raw,
                  waypoints, ref, y0, start_q, q_ref, high, out):
     """One env step of every row (analytic backend). ``out`` (N, 6 + 2n + m +
-    D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation."""
+    D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation.
+    With ``torque_only`` set, no step: per row ok and, from index 6, the controller's torque
+    Gamma = Gamma_0 + J^T (F - J#^T Gamma_0) at (t, q, q') (the pymunk and MuJoCo backends)."""
     N, n = q.shape
     m = waypoints.shape[2]
     null_scale, damping, kp, kd, dt, rs = fpar[0], fpar[1], fpar[2], fpar[3], fpar[4], fpar[5]
@@ -361,6 +367,19 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
         if uses(codes, 0):
             _coefficients(codes, C0, rs, ai, Ci)
         wp = waypoints[i]
+        if fpar[12] > 0.0:  # the torque alone: _accel leaves Gamma_0 in g, F - J#^T Gamma_0 in r
+            out[i, 0] = 0.0
+            if _accel(kind, P1, P2, P3, P4, codes, basis, E, Ci, Di, ai, null_scale, damping, kp,
+                      kd, gain, q_ref, wp, seg, ref, t[i], q[i], qd[i], KA[0], y, J, M, Jinv,
+                      y_d, yd_dot, Jdq, bias, W, P, T, B1, B2_, B3):
+                g, r, F = B3[3, :n, 0], B3[1, :m, 0], B3[2, :m, 0]
+                for j in range(n):
+                    tau = g[j]
+                    for k in range(m):
+                        tau += J[k, j] * r[k]
+                    out[i, 6 + j] = tau
+                out[i, 0] = 1.0 if np.abs(F).max() < MAX_FORCE else 0.0
+            continue
         ti, good = t[i], True
         for k in range(n):
             Q[k], V[k] = q[i, k], qd[i, k]

@@ -714,11 +714,22 @@ class DynamicCore(ArmCore):
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
-        self._kernel = self._setup_kernel() or False
+        kernel = self._setup_kernel()
+        # the analytic backend steps in the kernel; pymunk and MuJoCo integrate the torque
+        # the kernel computes (its torque_only mode)
+        self._kernel = kernel if self.backend == "analytic" and kernel else False
+        self._torque_kernel = kernel if self.backend != "analytic" else None
+
+    @property
+    def engine(self) -> str:
+        """"numba" where the controller runs compiled (and, on the analytic backend, the whole
+        step), "numpy" where it runs the numpy path."""
+        compiled = self._kernel or self._torque_kernel
+        return "numba" if compiled and self._compiled_reference() else "numpy"
 
     def _setup_kernel(self) -> tuple | None:
-        """The compiled kernel's fixed arguments (analytic backend), or None."""
-        compiled = None if self.backend != "analytic" else self._compiled_model()
+        """The compiled kernel's fixed arguments, or None."""
+        compiled = self._compiled_model()
         if compiled is None:
             return None
         kind, params, codes, basis, E, C0 = compiled
@@ -726,9 +737,30 @@ class DynamicCore(ArmCore):
         fpar = np.array([inverse.null_scale, getattr(inverse, "damping", 0.0), self.kp,
                          self.kd, self.dt, getattr(inverse, "residual_scale", 0.0),
                          self.segment_time, 0.0, self.reward_weights.w_error,
-                         self.reward_weights.w_leakage, self.gamma0_gain, self.max_speed])
+                         self.reward_weights.w_leakage, self.gamma0_gain, self.max_speed,
+                         float(self.backend != "analytic")])
         shape = (self.num, 6 + 2 * n + m + self.obs_high.size)
         return kind, params, codes, basis, E, np.ascontiguousarray(C0), fpar, shape
+
+    def _compiled_torque(self, t, q, qd, a) -> np.ndarray | None:
+        """The controller's torque from the kernel (torque_only), or None where it could not
+        finish a row (the numpy path then gives the torque or the reason)."""
+        if not (self._torque_kernel and self._compiled_reference()):
+            return None
+        kind, (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._torque_kernel
+        fpar[7] = self.reference_duration
+        out = np.empty(shape)
+
+        def arg(x):
+            return np.ascontiguousarray(x, dtype=np.float64)
+
+        announce(dynamic_step)
+        dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, arg(t),
+                     arg(q), arg(qd), arg(a), self._kernel_waypoints(), self._ref, self.y0,
+                     self.cycle_start_q, self.q_ref, self.obs_high, out)
+        if not np.minimum.reduce(out[:, 0]):
+            return None
+        return out[:, 6:6 + self.robot.n]
 
     def _kernel_call(self, a):
         assert self._kernel  # called only where the kernel runs
@@ -756,6 +788,10 @@ class DynamicCore(ArmCore):
 
     def torque(self, t, q, qd, a, singular: dict, terms=None) -> np.ndarray:
         """Gamma = J^T F + (I - J^T J#^T) Gamma_0 at (t, q, q') for every row."""
+        if terms is None:
+            tau = self._compiled_torque(t, q, qd, a)
+            if tau is not None:
+                return tau
         terms = self.robot.terms(q, qd) if terms is None else terms
         J, M, bias = terms.J, terms.M, terms.bias
         y_d, yd_dot = self.reference(t)

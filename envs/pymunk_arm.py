@@ -109,19 +109,20 @@ class PymunkPlanarArm:
     @property
     def q(self) -> np.ndarray:
         """Relative joint angles q_i = theta_i - theta_{i-1}, shape ``(n,)``."""
-        return np.diff(self.theta, prepend=0.0)
+        return _relative([b.angle for b in self.bodies])
 
     @property
     def qd(self) -> np.ndarray:
         """Relative joint rates q'_i = omega_i - omega_{i-1}, shape ``(n,)``."""
-        return np.diff(np.array([b.angular_velocity for b in self.bodies]), prepend=0.0)
+        return _relative([b.angular_velocity for b in self.bodies])
 
     def body_torques(self, torques) -> np.ndarray:
         """Torques on the bodies from joint torques: link i gets tau_i - tau_{i+1}."""
         tau = finite_array(torques, "torques", self.n)
         if tau.shape != (self.n,):
             raise ValueError(f"torques must have shape ({self.n},), got shape {tau.shape}")
-        return tau - np.append(tau[1:], 0.0)
+        t = tau.tolist()
+        return np.array([a - b for a, b in zip(t, [*t[1:], 0.0], strict=True)])
 
     def step(self, dt: float, torques=None) -> None:
         """Advance by ``dt`` in ``substeps`` equal ``space.step`` calls, holding the joint
@@ -136,3 +137,9 @@ class PymunkPlanarArm:
                 body.torque = float(t)
             self.space.step(h)
         self.time += float(dt)
+
+
+def _relative(x: list[float]) -> np.ndarray:
+    """x_i - x_{i-1} (x_{-1} = 0), as ``np.diff(x, prepend=0.0)`` gives it, without its cost
+    (about 10 us a call, 40 calls an env step)."""
+    return np.array([b - a for a, b in zip([0.0, *x[:-1]], x, strict=True)])

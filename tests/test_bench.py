@@ -95,8 +95,8 @@ def test_the_bench_runs_the_compiled_engine(quick_run):
     _, rows = quick_run
     for (robot, _), row in rows.items():
         assert row["ik_engine"] == row["cycle_engine"] == row["hold_engine"] == "numba"
-        if robot == "planar3r":
-            assert row["hold-pymunk_engine"] == "numpy"  # pymunk integrates that one
+        if robot == "planar3r":  # pymunk integrates the torque the kernel computes
+            assert row["hold-pymunk_engine"] == "numba"
 
 
 def test_the_rebaseline_counts_what_moved_and_reads_rounding_zeros_as_equal():

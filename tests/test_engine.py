@@ -71,8 +71,6 @@ def _configurations():
 
 
 def _reason(env_id, backend):
-    if backend == "pymunk":
-        return "pymunk integrates; the controller's torque is computed in numpy"
     return NOT_COMPILED.get(env_id)
 
 
@@ -248,12 +246,14 @@ def test_compiled_curve_reference_equals_the_python_one(family):
 @pytest.mark.parametrize("env_id,kernel_name", [("ikgym/Planar3R-v0", "kinematic_step"),
                                                 ("ikgym/Planar3R-Dynamics-v0", "dynamic_step")])
 def test_the_blends_run_the_one_specialisation_of_the_entry_kernel(env_id, kernel_name):
-    """The inverse and the blend's parts are run-time arguments: no compile per pair."""
+    """The inverse and the blend's parts are run-time arguments: no compile per pair (nor for
+    the torque the pymunk backend integrates)."""
     from ikgym.envs import compiled
 
     kernel = getattr(compiled, kernel_name)
+    backends = ({"backend": "pymunk"},) if "Dynamics" in env_id else ()  # the torque alone
     for kwargs in ({"inverse": "ej"}, {"inverse": "dls"}, *({"inverse": "blend", "blend": b}
-                                                            for b in BLENDS)):
+                                                            for b in BLENDS), *backends):
         env = gym.make(env_id, **kwargs).unwrapped
         env.reset(seed=0)
         env.step(np.zeros(env.action_space.shape))
