@@ -128,3 +128,15 @@ def test_the_perf_blocks_come_from_the_scripts_files_and_name_a_bad_one(tmp_path
     (res / "urdf_speed.json").write_text(json.dumps({"manifest": {}, "results": {"kernel": []}}))
     with pytest.raises(ValueError, match="urdf_speed.json must hold an object under 'kernel'"):
         regenerate(page, res)
+
+
+def test_a_publish_records_the_commit_before_its_copies_dirty_the_checkout(tmp_path, monkeypatch):
+    """docs/results is in the checkout: a commit read after the copies always read +dirty."""
+    from ikgym.benchmarks.studies import publish as pub
+
+    board, to = tmp_path / "board", tmp_path / "results"
+    board.mkdir(), to.mkdir()
+    (board / "leaderboard-planar3r.json").write_text(json.dumps({"meta": {"seconds": 9.0}}))
+    monkeypatch.setattr(pub, "commit", lambda: "abc+dirty" if any(to.iterdir()) else "abc")
+    manifest = pub.publish([board], to, ["ikgym bench"])
+    assert manifest["commit"] == "abc" and manifest["commits"]["leaderboard-planar3r.json"] == "abc"

@@ -23,6 +23,7 @@ from ..provenance import commit, machine, versions
 
 def publish(runs: list[Path], to: Path, commands: list[str],
             extra: list[Path] | None = None) -> dict:
+    made = commit()  # before the copies below make the checkout differ from it
     to.mkdir(parents=True, exist_ok=True)
     copied, walls, held = [], {}, {}
     for f in extra or []:  # a study's own result file, under its own name
@@ -58,7 +59,7 @@ def publish(runs: list[Path], to: Path, commands: list[str],
                                  f"{data['seed']} --decisions {data['decisions']}"}
     earlier = json.loads((to / "manifest.json").read_text()) if (to / "manifest.json").exists() \
         else {}
-    new = dict.fromkeys(copied, commit())  # the files this publish wrote, and their commit
+    new = dict.fromkeys(copied, made)  # the files this publish wrote, and their commit
     # every publish adds to the earlier manifest: the files it did not write keep their entries
     commands = list(dict.fromkeys([*earlier.get("commands", []), *commands]))
     copied = [*earlier.get("files", []), *copied]
@@ -66,7 +67,7 @@ def publish(runs: list[Path], to: Path, commands: list[str],
     walls = {**earlier.get("wall_seconds", {}), **walls}
     commits = {**earlier.get("commits", dict.fromkeys(earlier.get("files", []),
                                                       earlier.get("commit"))), **new}
-    manifest = {"commit": commit(), "commits": commits, "commands": commands,
+    manifest = {"commit": made, "commits": commits, "commands": commands,
                 "files": list(dict.fromkeys(copied)), "agents": agents,
                 "agent_weights": "not tracked (regenerate with each agent's train command; "
                                  "the hash is that of policy.safetensors)",
