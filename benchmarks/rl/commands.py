@@ -7,9 +7,8 @@ import sys
 
 from ..arguments import DECISIONS, N_TRIALS, SEED, WORKERS, bounded, seed_list
 from ..arguments import folder as out_folder
+from . import PATH_ROBOTS
 
-#: the robots the path study runs on (its closed-path distribution exists for these)
-PATH_ROBOTS = ("planar3r", "puma560")
 #: the robots with held-out paths (the Panda's sampler exists; no path agent trains on it)
 HELDOUT_ROBOTS = (*PATH_ROBOTS, "panda")
 

@@ -39,15 +39,13 @@ from ...fitting import AugmentingMap, fit
 from ...fitting.files import output_folder, write_atomic
 from ...robots import ROBOTS as ROBOT_NAMES
 from ...robots import make_robot, positive_int, require_extra
+from . import PATH_ROBOTS
 from .agents import ALGOS, RUN, require_rl, sha256_bytes
 from .blend import RepeatabilityTerm, blend_kwargs
 from .chart import RESIDUAL_BOX, ChartAction, ResidualChart
 from .path_env import PERIOD, make_path_env
 from .paths import PathSampler
 from .train import EpisodeDecision, hyperparameters, new_run_folder, versions
-
-#: the robots whose closed-path distribution exists
-PATH_ROBOTS = ("planar3r", "puma560")
 
 SCHEMA = "ikgym.path-agent/1"
 #: what the agent chooses: a residual on the linear or polynomial(2) Ritz coefficients (once per
