@@ -35,7 +35,7 @@ from ..provenance import provenance
 from ..rl.batch import Row, run_rows
 from ..rl.blend import BLEND, blend_kwargs
 from ..rl.generalize import FIT_TOL
-from ..rl.heldout import BLENDS, CYCLES, HeldoutMethod, score_rows
+from ..rl.heldout import BLENDS, CYCLES, HeldoutMethod, leakage_differences, score_rows
 from ..rl.paths import load_paths
 from .env_speed import _rates, native, vector_rates
 
@@ -50,12 +50,11 @@ NUDGE = 1e-13
 
 def _agreement(a: list[dict], b: list[dict]) -> dict:
     """How far the leakage of units ``a`` is from that of ``b``, unit by unit."""
-    rel = [abs(x["leakage"] - y["leakage"]) / max(abs(y["leakage"]), 1e-300)
-           for x, y in zip(a, b, strict=True)]
+    rel = leakage_differences(a, b)
     same = [x["singular"] == y["singular"] and x["cycles"] == y["cycles"]
             for x, y in zip(a, b, strict=True)]
-    return {"leakage_max_relative_difference": max(rel),
-            "units_within_1e-9": int(sum(r <= 1e-9 for r in rel)),
+    return {"leakage_max_relative_difference": float(np.max(rel)),
+            "units_within_1e-9": int(np.sum(rel <= 1e-9)),
             "units_same_cycles_and_stop": int(sum(same))}
 
 

@@ -448,6 +448,14 @@ def _values(units: list[list[dict]], key: str) -> np.ndarray:
     return np.array([[u[key] for u in seed] for seed in units], dtype=float)
 
 
+def leakage_differences(units: list[dict], reference: list[dict]) -> np.ndarray:
+    """|delta - delta_ref| / |delta_ref|, unit by unit, of two runs of the same units."""
+    if len(units) != len(reference):
+        raise ValueError(f"{len(units)} units against {len(reference)}: not the same units")
+    a, b = _values([units], "leakage")[0], _values([reference], "leakage")[0]
+    return np.abs(a - b) / np.maximum(np.abs(b), 1e-300)
+
+
 def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod],
               path_index: np.ndarray) -> list[dict]:
     """One row per method and per agent group, each unguarded and ``+guard``."""

@@ -22,6 +22,7 @@ import numpy as np
 
 from ...fitting.files import write_atomic
 from ..provenance import provenance
+from ..rl.heldout import leakage_differences
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results" / "heldout.json"
 #: two units agree when their mean leakage differs by at most this, relative
@@ -51,9 +52,7 @@ def compare(published: dict, fresh: dict) -> dict:
                 old = theirs["per_path"].get(method)
                 if not old or len(old) != len(units):
                     continue
-                a = np.array([u["leakage"] for u in units], dtype=float)
-                b = np.array([u["leakage"] for u in old], dtype=float)
-                rel = np.abs(a - b) / np.maximum(np.abs(b), 1e-300)
+                rel = leakage_differences(units, old)
                 rows[method] = {"units": len(units), "agree": int(np.sum(rel <= AGREE)),
                                 "max_relative_difference": float(np.max(rel)),
                                 "published": _summary(old), "fresh": _summary(units)}
