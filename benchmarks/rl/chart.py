@@ -16,6 +16,7 @@ with B (p s, k) an orthonormal basis of that complement and kappa the robot's re
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import cached_property
 
 import gymnasium as gym
 import numpy as np
@@ -42,14 +43,17 @@ class ResidualChart:
         if not (np.isfinite(self.kappa) and 0 < self.kappa <= 100):
             raise ValueError(f"residual box kappa must be in (0, 100], got {self.kappa!r}")
 
-    @property
+    @cached_property
     def B(self) -> np.ndarray:
-        """(p s, k): orthonormal, orthogonal to the orbit tangent {c* E} (row-major c)."""
+        """(p s, k): orthonormal, orthogonal to the orbit tangent {c* E} (row-major c); computed
+        once (an SVD), read-only."""
         c = self.ritz.coefficients
         p, s = c.shape
         tangent = np.stack([(c[:, [j]] @ np.eye(s)[[i]]).ravel()
                             for i in range(s) for j in range(s)], axis=1)
-        return null_space(tangent.T)
+        B = null_space(tangent.T)
+        B.setflags(write=False)
+        return B
 
     @property
     def k(self) -> int:
