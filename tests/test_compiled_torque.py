@@ -48,16 +48,21 @@ def test_the_compiled_torque_equals_the_numpy_controller(cores, q, qd, t, a):
                                    atol=1e-10 * max(1.0, np.abs(expected).max()))
 
 
-def test_the_pymunk_backend_runs_the_compiled_controller_step_for_step():
+def engines_agree(env_id: str, steps: int, **kwargs) -> None:
+    """``steps`` random-action steps of ``env_id`` on each engine: equal to 1e-12."""
     runs = {}
     for kernel in ("numba", "numpy"):
-        env = gym.make(P3R_DYN, backend="pymunk", task="hold", kernel=kernel).unwrapped
+        env = gym.make(env_id, kernel=kernel, **kwargs).unwrapped
         assert env.core.engine == kernel
         env.reset(seed=1)
         rng = np.random.default_rng(3)
         runs[kernel] = np.array([env.step(rng.uniform(-1, 1, env.action_space.shape))[0]
-                                 for _ in range(5)])
+                                 for _ in range(steps)])
     np.testing.assert_allclose(runs["numba"], runs["numpy"], rtol=0, atol=1e-12)
+
+
+def test_the_pymunk_backend_runs_the_compiled_controller_step_for_step():
+    engines_agree(P3R_DYN, 5, backend="pymunk", task="hold")
 
 
 def test_a_singular_state_leaves_the_torque_to_the_numpy_path_and_its_reason():
@@ -72,12 +77,4 @@ def test_a_singular_state_leaves_the_torque_to_the_numpy_path_and_its_reason():
 def test_the_mujoco_backend_runs_the_compiled_controller():
     pytest.importorskip("mujoco")
     pytest.importorskip("pinocchio")
-    runs = {}
-    for kernel in ("numba", "numpy"):
-        env = gym.make("ikgym/Panda-Dynamics-v0", backend="mujoco", kernel=kernel).unwrapped
-        assert env.core.engine == kernel
-        env.reset(seed=0)
-        rng = np.random.default_rng(0)
-        runs[kernel] = np.array([env.step(rng.uniform(-1, 1, env.action_space.shape))[0]
-                                 for _ in range(8)])
-    np.testing.assert_allclose(runs["numba"], runs["numpy"], rtol=0, atol=1e-12)
+    engines_agree("ikgym/Panda-Dynamics-v0", 8, backend="mujoco")
