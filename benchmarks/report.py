@@ -31,6 +31,10 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``urdf-kernels``
     ``urdf_speed.json`` (``python -m ikgym.benchmarks.perf.urdf_speed --out``): the compiled
     kinematic tree's cost per configuration beside Pinocchio's and the numpy path's;
+``agents``
+    ``agents/*.json`` (the path agents' cards that ``studies.publish`` copies): per group of
+    robot, algorithm, basis and rows (``--n-envs``), the seeds, decisions, wall time per
+    seed and the final validation return (the learning curve's last point);
 ``soak``
     ``soak.json`` (``python -m ikgym.benchmarks.perf.soak``): one long episode per env id, its
     steps, episodes, non-finite values and resident memory;
@@ -49,13 +53,15 @@ import json
 import re
 from pathlib import Path
 
+import numpy as np
+
 from ..fitting.files import write_atomic
 from .rl.agents import read_bounded
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
-          "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "peers", "soak",
-          "amortized")
+          "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "agents",
+          "peers", "soak", "amortized")
 BLOCK = re.compile(r"<!-- report:(?P<name>[A-Za-z0-9_.-]+) -->\n(?P<body>.*?)"
                    r"<!-- /report:(?P=name) -->", re.S)
 OPEN = re.compile(r"<!-- report:([^ ]*) -->")
@@ -77,6 +83,10 @@ URDF_KERNEL_COLUMNS = ("arm, task", "compiled tree [us/config]",
                        "numpy path terms [us/config]")
 AMORTIZED_COLUMNS = ("robot", "model", "infeasible", "paths", "mean", "median", "gain_median",
                      "train_seconds", "infer_seconds_per_path")
+AGENT_COLUMNS = ("robot", "algo", "basis", "n_envs", "seeds", "decisions", "wall_s_mean",
+                 "wall_s_range", "final_return_mean", "final_return_sd", "final_return_range")
+#: most agent cards the agents block reads
+MAX_CARDS = 4096
 SOAK_COLUMNS = ("id", "steps", "asked", "episodes", "terminated", "non_finite", "rss_warm_mb",
                 "rss_growth_mb")
 HELDOUT_COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median",
@@ -257,6 +267,37 @@ def urdf_kernels_block(results: Path) -> str:
     return "\n".join(table(URDF_KERNEL_COLUMNS, rows)) + "\n"
 
 
+def agents_block(results: Path) -> str:
+    folder = results / "agents"
+    cards = sorted(folder.glob("*.json"))[:MAX_CARDS + 1] if folder.is_dir() else []
+    if not cards or len(cards) > MAX_CARDS:
+        raise ValueError(f"{folder} must hold 1 to {MAX_CARDS} agent cards")
+    groups: dict[tuple, list[dict]] = {}
+    for file in cards:
+        card = load(folder, file.name)
+        curve = card.get("learning_curve")
+        if not (isinstance(curve, list) and curve and isinstance(curve[-1], list)
+                and len(curve[-1]) == 2):
+            raise ValueError(f"{file} must hold a learning_curve of [decisions, return] pairs")
+        key = tuple(card.get(k) for k in ("robot", "algo", "basis")) + (card.get("n_envs", 1),)
+        groups.setdefault(key, []).append({"seed": card.get("seed"), "final": curve[-1][1],
+                                           "wall": card.get("wall_time_s"),
+                                           "decisions": card.get("decisions")})
+    rows = []
+    for (robot, algo, basis, n_envs), members in groups.items():
+        final = np.array([m["final"] for m in members], dtype=float)
+        wall = np.array([m["wall"] for m in members], dtype=float)
+        rows.append({"robot": robot, "algo": algo, "basis": basis, "n_envs": n_envs,
+                     "seeds": len(members),
+                     "decisions": "/".join(map(str, sorted({m["decisions"] for m in members}))),
+                     "wall_s_mean": float(wall.mean()),
+                     "wall_s_range": [float(wall.min()), float(wall.max())],
+                     "final_return_mean": float(final.mean()),
+                     "final_return_sd": float(final.std(ddof=1)) if len(final) > 1 else None,
+                     "final_return_range": [float(final.min()), float(final.max())]})
+    return "\n".join(table(AGENT_COLUMNS, rows)) + "\n"
+
+
 def peers_block(results: Path) -> str:
     file = results / "peers.json"
     data = load(results, "peers.json")
@@ -292,6 +333,8 @@ def render(name: str, results: Path) -> str:
         body = fit_speed_block(results)
     elif name == "urdf-kernels":
         body = urdf_kernels_block(results)
+    elif name == "agents":
+        body = agents_block(results)
     elif name == "soak":
         body = "\n".join(table(SOAK_COLUMNS, _rows(load(results, "soak.json"), "rows",
                                                   results / "soak.json"))) + "\n"

@@ -140,3 +140,19 @@ def test_a_publish_records_the_commit_before_its_copies_dirty_the_checkout(tmp_p
     monkeypatch.setattr(pub, "commit", lambda: "abc+dirty" if any(to.iterdir()) else "abc")
     manifest = pub.publish([board], to, ["ikgym bench"])
     assert manifest["commit"] == "abc" and manifest["commits"]["leaderboard-planar3r.json"] == "abc"
+
+
+def test_the_agents_block_groups_the_cards_and_names_a_bad_one(tmp_path):
+    agents = tmp_path / "res" / "agents"
+    agents.mkdir(parents=True)
+    for seed, (final, wall) in enumerate([(-8.0, 30.0), (-10.0, 50.0)]):
+        (agents / f"a-s{seed}.json").write_text(json.dumps({
+            "robot": "planar3r", "algo": "sac", "basis": "linear", "seed": seed,
+            "decisions": 1024, "wall_time_s": wall,
+            "learning_curve": [[512, -20.0], [1024, final]]}))
+    text = regenerate("<!-- report:agents -->\n<!-- /report:agents -->\n", tmp_path / "res")
+    assert "| planar3r | sac | linear | 1 | 2 | 1024 | 40 | [30, 50] | -9 | 1.41 | [-10, -8] |" \
+        in text
+    (agents / "a-s1.json").write_text(json.dumps({"robot": "planar3r", "learning_curve": []}))
+    with pytest.raises(ValueError, match="a-s1.json must hold a learning_curve"):
+        regenerate("<!-- report:agents -->\n<!-- /report:agents -->\n", tmp_path / "res")
