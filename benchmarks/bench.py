@@ -16,7 +16,7 @@ from . import leaderboard, plots
 from .executors import make_executor
 from .methods import BASELINES, Method
 from .peers import PEERS, PeerMethod, run_peer
-from .pool import check_workers, deferred_sigint
+from .pool import check_workers, deferred_sigint, raise_received
 from .rl.agents import AgentMethod, scan
 from .scenarios import run_scenario, scenarios_for
 
@@ -79,6 +79,7 @@ def _run_units(units, maps, quick, cycles, seed, workers, progress, executor="lo
         for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
                         disable=not progress):
             s, r, m = futures[fut]
+            raise_received()
             try:
                 results[(s, r, m.name)] = fut.result()
             except BrokenProcessPool:

@@ -145,24 +145,54 @@ class Terminated(BaseException):
         self.signum = signum
 
 
+#: the signals :func:`terminate_cleanly`'s handlers received, in order. A handler's exception
+#: raised while a library runs a C callback is printed and dropped there ("Exception ignored
+#: in": scipy's Sobol set-up, llvmlite's cache notice), and the run would go on to write its
+#: results: :func:`raise_received` raises it again where the run checks.
+_RECEIVED: list[int] = []
+
+
+def _exception(signum: int) -> BaseException:
+    return KeyboardInterrupt() if signum == signal.SIGINT else Terminated(signum)
+
+
+def raise_received() -> None:
+    """Raise what the first signal received should have raised (the run's checkpoints: each
+    finished unit, and before results are written)."""
+    if _RECEIVED:
+        raise _exception(_RECEIVED[0])
+
+
 @contextlib.contextmanager
 def terminate_cleanly():
     """While the block runs (in the main thread), SIGTERM and SIGHUP raise :class:`Terminated`
-    instead of ending the process at once (their default), so ``finally`` blocks run."""
+    instead of ending the process at once (their default), so ``finally`` blocks run, and
+    SIGINT raises KeyboardInterrupt; each is recorded for :func:`raise_received`."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
-    def raise_terminated(signum, _frame):
-        raise Terminated(signum)
+    def received(signum, _frame):
+        _RECEIVED.append(signum)
+        raise _exception(signum)
 
-    held = (signal.SIGTERM, signal.SIGHUP)
-    previous = {sig: signal.signal(sig, raise_terminated) for sig in held}
+    hook = sys.unraisablehook
+
+    def unraisable(info):
+        if not isinstance(info.exc_value, (KeyboardInterrupt, Terminated)):
+            hook(info)  # a dropped signal's exception is not printed: raise_received acts on it
+
+    held = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+    _RECEIVED.clear()
+    previous = {sig: signal.signal(sig, received) for sig in held}
+    sys.unraisablehook = unraisable
     try:
         yield
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+        sys.unraisablehook = hook
+        _RECEIVED.clear()
 
 
 @contextlib.contextmanager
@@ -170,6 +200,7 @@ def deferred_sigint(raises: type[BaseException] = KeyboardInterrupt):
     """Hold SIGINT and SIGTERM while the block runs (writing results), then act on them: the
     files are written all or none; ``raises`` is what a held SIGINT raises after the block.
     Outside the main thread, a no-op."""
+    raise_received()  # a signal a library dropped: nothing is written
     with _held((signal.SIGINT, signal.SIGTERM)) as caught:
         yield
     if signal.SIGTERM in caught:

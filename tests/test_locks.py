@@ -142,3 +142,33 @@ finally:
     run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
                          timeout=120)
     assert run.stdout.split() == [raised] and "Exception ignored" not in run.stderr, run.stderr
+
+
+@pytest.mark.parametrize("sig, raised", [("SIGINT", "KeyboardInterrupt"),
+                                         ("SIGTERM", "Terminated")])
+def test_a_signal_a_library_drops_is_raised_at_the_next_checkpoint(sig, raised):
+    """A handler's exception raised inside a C callback is only printed ("Exception ignored
+    in": scipy's Sobol set-up, llvmlite's cache notice, a __del__) and dropped; 4 of 20 Ctrl-C
+    to `ikgym heldout` ran on and wrote their results. Now the signal is recorded, not printed,
+    and raised again at the run's next checkpoint (here, before the results are written)."""
+    script = f"""
+import signal
+from ikgym.benchmarks.pool import Terminated, deferred_sigint, terminate_cleanly
+
+class Library:
+    def __del__(self):  # an exception raised here is unraisable: Python drops it
+        signal.raise_signal(signal.{sig})
+
+try:
+    with terminate_cleanly():
+        Library()
+        print("dropped")
+        with deferred_sigint():
+            print("written")
+except (KeyboardInterrupt, Terminated) as err:
+    print(type(err).__name__)
+"""
+    run = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True,
+                         timeout=120)
+    assert run.stdout.split() == ["dropped", raised], run.stdout + run.stderr
+    assert run.stderr == "", run.stderr

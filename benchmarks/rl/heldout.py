@@ -56,6 +56,7 @@ from ...robots import make_robot, positive_int
 from ..executors import make_executor
 from ..leaderboard import pareto_fronts
 from ..methods import BASELINES
+from ..pool import raise_received
 from ..scenarios import rollout
 from . import statistics
 from .agents import read_bounded
@@ -544,6 +545,7 @@ def run_units(runner, jobs: list, progress: bool, desc: str) -> list:
     out: list = [None] * len(jobs)
     for fut in tqdm(as_completed(futures), total=len(futures), desc=desc, disable=not progress):
         out[futures[fut]] = fut.result()
+        raise_received()
     return out
 
 
@@ -680,6 +682,7 @@ def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
     with folder_lock(out, "ikgym heldout"):
         rows, meta, results = score(robot, agents_dir, out, count, cycles, executor, workers,
                                     address, test_file, methods, progress, checkpoint=save)
+        raise_received()  # a signal a library dropped: the files are not written
         for name, text in files(results).items():
             write_atomic(out / name, text)
     return rows, meta
