@@ -176,22 +176,29 @@ def terminate_cleanly():
         _RECEIVED.append(signum)
         raise _exception(signum)
 
-    hook = sys.unraisablehook
+    # a dropped signal's exception is not printed (raise_received acts on it): libraries
+    # drop it through sys.unraisablehook, and Cython first prints it through sys.excepthook
+    hooks = sys.unraisablehook, sys.excepthook
+    signals = (KeyboardInterrupt, Terminated)
 
     def unraisable(info):
-        if not isinstance(info.exc_value, (KeyboardInterrupt, Terminated)):
-            hook(info)  # a dropped signal's exception is not printed: raise_received acts on it
+        if not isinstance(info.exc_value, signals):
+            hooks[0](info)
+
+    def excepthook(kind, value, tb):
+        if not isinstance(value, signals):
+            hooks[1](kind, value, tb)
 
     held = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
     _RECEIVED.clear()
     previous = {sig: signal.signal(sig, received) for sig in held}
-    sys.unraisablehook = unraisable
+    sys.unraisablehook, sys.excepthook = unraisable, excepthook
     try:
         yield
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
-        sys.unraisablehook = hook
+        sys.unraisablehook, sys.excepthook = hooks
         _RECEIVED.clear()
 
 

@@ -150,14 +150,19 @@ def test_a_signal_a_library_drops_is_raised_at_the_next_checkpoint(sig, raised):
     """A handler's exception raised inside a C callback is only printed ("Exception ignored
     in": scipy's Sobol set-up, llvmlite's cache notice, a __del__) and dropped; 4 of 20 Ctrl-C
     to `ikgym heldout` ran on and wrote their results. Now the signal is recorded, not printed,
-    and raised again at the run's next checkpoint (here, before the results are written)."""
+    and raised again at the run's next checkpoint (here, before the results are written).
+    Cython prints it through sys.excepthook before dropping it: not printed either."""
     script = f"""
-import signal
+import signal, sys
 from ikgym.benchmarks.pool import Terminated, deferred_sigint, terminate_cleanly
 
 class Library:
     def __del__(self):  # an exception raised here is unraisable: Python drops it
-        signal.raise_signal(signal.{sig})
+        try:
+            signal.raise_signal(signal.{sig})
+        except BaseException as err:  # Cython's noexcept functions print it first
+            sys.excepthook(type(err), err, err.__traceback__)
+            raise
 
 try:
     with terminate_cleanly():
