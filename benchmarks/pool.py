@@ -146,8 +146,8 @@ class Terminated(BaseException):
 
 
 #: the signals :func:`terminate_cleanly`'s handlers received, in order. A handler's exception
-#: raised while a library runs a C callback is printed and dropped there ("Exception ignored
-#: in": scipy's Sobol set-up, llvmlite's cache notice), and the run would go on to write its
+#: raised while a library runs a C callback is dropped there (Python's "Exception ignored in":
+#: scipy's Sobol set-up, llvmlite's cache notice), and the run would go on to write its
 #: results: :func:`raise_received` raises it again where the run checks.
 _RECEIVED: list[int] = []
 
