@@ -274,6 +274,7 @@ def test_ikgym_heldout_scores_reuses_and_refuses_another_robots_test_set(tmp_pat
     args = ["heldout", "--robot", "planar3r", "--paths", "2", "--cycles", "1", "--methods",
             "dc", "--agents", str(tmp_path / "none"), "--out", str(tmp_path), "--workers", "1"]
     assert main(args) == 0
+    assert "it/s" not in capsys.readouterr().err  # stderr is no terminal: no progress bars
     data = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
     rows = {r["method"]: r for r in data["sets"]["model"]["rows"]}
     assert {"ej-ritz", "planner", "dc", "dc+guard", "planner+guard"} <= set(rows)

@@ -77,7 +77,8 @@ def _heldout(args) -> int:
 
     rows, meta = heldout(args.robot, args.agents, args.out, args.paths, args.cycles,
                          args.executor, args.workers, args.address, args.test_set,
-                         args.methods.split(",") if args.methods else None)
+                         args.methods.split(",") if args.methods else None,
+                         progress=sys.stderr.isatty())  # no bars in a log or a pipe
     print("\n".join(table(rows)))
     print(f"{meta['seconds']:.1f} s on {meta['workers']} {meta['executor']} workers; wrote "
           f"{args.out}/heldout.json and heldout.md (test set {meta['test_set']})")
