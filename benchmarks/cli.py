@@ -156,7 +156,8 @@ def _train(args) -> int:
                   f"{card['ritz_return']:.4f}); wrote {folder}")
         return 0
     card, folder = train(args.robot, args.algo, args.mode, args.task, args.timesteps, args.seed,
-                         args.out, progress=not args.no_progress, n_envs=args.n_envs)
+                         args.out, progress=not args.no_progress and sys.stderr.isatty(),
+                         n_envs=args.n_envs)
     asked = card["hyperparameters"]["n_timesteps"]
     rounded = (f", {asked} asked for, rounded up to whole "
                f"{'rollouts' if args.algo == 'ppo' else 'episodes'}"
@@ -278,7 +279,8 @@ def parser() -> argparse.ArgumentParser:
     t.add_argument("--out", default="results/agents", type=out_folder,
                    help="agents folder (default results/agents/); one numbered folder per run, "
                    "<robot>-<algo>-<mode>-<task>-s<seed>_<k>")
-    t.add_argument("--no-progress", action="store_true", help="no progress bar")
+    t.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (there is none when stderr is not a terminal)")
     t.add_argument("--n-envs", type=N_ENVS, default=1,
                    help="envs stepped together in one native vector env (step mode; default 1)")
     t.add_argument("--seeds", help="train one agent per seed (e.g. 0,1,2,3,4 or 0-4) on "
