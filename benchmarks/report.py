@@ -55,8 +55,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ..fitting.files import write_atomic
-from .rl.agents import read_bounded
+from ..fitting.files import read_bounded, write_atomic
+
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),

@@ -109,7 +109,8 @@ class FitReport:
 
 
 def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation,
-           weight="inertia", start=None):
+           weight="inertia", start=None) -> tuple[np.ndarray, float, float, int, float]:
+    """c of eq. (21) on one rule, with its error E(c), tr D, the dropped nodes and cond Q."""
     ing = integrands(robot, nodes, rcond, orientation, weight)
     regular = int(ing.regular.sum())
     if regular < basis.p:
