@@ -10,10 +10,11 @@ import sys
 import warnings
 from pathlib import Path
 
-from ..fitting import BASES, Box, fit
+# only light modules here: the parser of every command is built at each start (ikgym --version
+# included), so what a command needs to run (numba's models, the fit, gymnasium) is imported in it
+from ..fitting.bases import BASES
 from ..fitting.files import Interrupted, output_folder, under
-from ..robots import ROBOTS as NAMED
-from ..robots import MissingExtra, PlanarArm, Puma560, planar3r
+from ..robots.extras import MissingExtra
 from ..robots.presets import PRESETS
 from ..robots.validation import printable
 from . import __version__
@@ -42,6 +43,9 @@ def _floats(text: str, name: str) -> list[float]:
 
 def make_robot(name: str, lengths: str | None = None, masses: str | None = None):
     """A robot from command-line words; ``planar`` takes any number of links."""
+    from ..robots import ROBOTS as NAMED
+    from ..robots import PlanarArm, Puma560, planar3r
+
     if name == "puma560":
         if lengths is not None or masses is not None:
             raise ValueError("--lengths and --masses apply to planar robots, not puma560")
@@ -97,6 +101,8 @@ def _json_safe(value):
 
 
 def _fit(args) -> int:
+    from ..fitting import Box, fit
+
     robot = make_robot(args.robot, args.lengths, args.masses)
     save = _save_path(args.save, args.out)
     region = Box.parse(args.region) if args.region is not None else None

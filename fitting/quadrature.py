@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import numpy as np
-from scipy.stats import qmc
 
 from .regions import Box
 
@@ -77,6 +76,8 @@ def sobol(box: Box, points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     if points < 1:
         raise ValueError(f"points must be >= 1, got {points}")
     m = int(np.ceil(np.log2(points)))
+    from scipy.stats import qmc  # here: scipy.stats costs 0.8 s to import, and only Sobol needs it
+
     unit = qmc.Sobol(d=box.n, scramble=True, seed=seed).random_base2(m)
     nodes = qmc.scale(unit, box.lo, box.hi)
     return nodes, np.full(len(nodes), box.volume / len(nodes))

@@ -328,7 +328,7 @@ BAD_ARGV = [
     (["bench", "--workers", "4000"], "--force-workers"),
     (["bench", "--seed", "-1"], "--seed: -1 is not in [0, 4294967295]"),
     (["bench", "--cycles", "10000000"], "cycles must be at most"),
-    (["bench", "--agents", "/nonexistent"], "is not a folder"),
+    (["bench", "--agents", "{tmp}/missing"], "is not a folder"),  # {tmp}: the test's tmp_path
     (["train", "--timesteps", "1"], "below the minimum"),
     # issue 20: one argument discipline for every subcommand
     (["heldout", "--paths", "\u0662"], "not a plain decimal integer"),  # Arabic-Indic two
@@ -346,13 +346,19 @@ BAD_ARGV = [
     (["train", "--seeds", "\u0660-\u0662"], "ASCII digits"),
     (["train", "--n-envs", "100000000"], "not in [1, 1024]"),
     (["fit", "--save", "../escape.json"], "leaves the output folder"),
-    (["fit", "--save", "/tmp/escape.json"], "leaves the output folder"),
+    (["fit", "--save", "{tmp}/escape.json"], "leaves the output folder"),
 ]
+
+
+def _in(tmp_path, argv: list[str]) -> list[str]:
+    """``argv`` with ``{tmp}`` replaced by the test's folder (no fixed system path is used)."""
+    return [a.replace("{tmp}", str(tmp_path)) for a in argv]
 
 
 @pytest.mark.parametrize("argv, message", BAD_ARGV)
 def test_cli_errors_are_one_line_and_exit_2(tmp_path, capsys, argv, message):
     out = ["--out", str(tmp_path)] if argv[0] != "fit" else []
+    argv = _in(tmp_path, argv)
     try:
         code = main([*argv, *out])
     except SystemExit as exit_:  # argparse's own errors
@@ -366,8 +372,8 @@ def test_cli_errors_are_one_line_and_exit_2(tmp_path, capsys, argv, message):
 def test_cli_errors_as_a_user_sees_them(tmp_path):
     """The same, from a shell: exit code 2, one line, no traceback."""
     cases = [case for case in BAD_ARGV if case[0][0] != "train"][::3]
-    procs = [(subprocess.Popen([*CLI, *argv, *(["--out", str(tmp_path)] if argv[0] != "fit"
-                                               else [])],
+    procs = [(subprocess.Popen([*CLI, *_in(tmp_path, argv),
+                                *(["--out", str(tmp_path)] if argv[0] != "fit" else [])],
                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True),
               argv, message) for argv, message in cases]
     for proc, argv, message in procs:
