@@ -12,6 +12,8 @@ from pathlib import Path
 
 # only light modules here: the parser of every command is built at each start (ikgym --version
 # included), so what a command needs to run (numba's models, the fit, gymnasium) is imported in it
+from ikgym.__main__ import INTERRUPTED
+
 from ..fitting.bases import BASES
 from ..fitting.files import Interrupted, output_folder, under
 from ..robots.extras import MissingExtra
@@ -25,8 +27,6 @@ from .pool import Terminated, terminate_cleanly
 ROBOTS = ("planar3r", "puma560", "planar", *PRESETS)
 #: most links a planar robot may have (its inertia tensors grow as n^4)
 MAX_LINKS = 32
-#: exit code of a run stopped by Ctrl-C (128 + SIGINT), as shells report it
-INTERRUPTED = 130
 
 def _floats(text: str, name: str) -> list[float]:
     parts = text.split(",")
@@ -323,7 +323,11 @@ def main(argv=None) -> int:
     """Run one command; a user-facing error is one line on stderr and exit code 2, Ctrl-C one
     line and exit code 130, SIGTERM or SIGHUP one line and 128 + the signal (earlier results are
     left as they were; locks and temporary files are removed on every one of these paths)."""
-    args = parser().parse_args(argv)
+    try:
+        args = parser().parse_args(argv)
+    except KeyboardInterrupt:
+        print("ikgym: interrupted while starting; nothing was run", file=sys.stderr)
+        return INTERRUPTED
     try:
         with terminate_cleanly():
             return args.run(args)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import re
 import subprocess
 import sys
 from importlib.metadata import metadata, version
@@ -59,3 +60,37 @@ def test_citation_names_the_paper_and_the_software():
     assert cff["type"] == "software" and cff["version"] == version("ikgym")
     (paper,) = cff["references"]
     assert paper["title"].startswith("Design of inverse kinematics algorithms: extended Jacobian")
+
+
+def _name(requirement: str) -> str:
+    """The canonical distribution name of a requirement string (PEP 503)."""
+    return re.sub(r"[-_.]+", "-", re.split(r"[\s<>=!~;\[(]", requirement, maxsplit=1)[0]).lower()
+
+
+def _locked() -> dict[str, str]:
+    lines = (ROOT / "constraints" / "ci.txt").read_text().splitlines()
+    pins = dict(line.split("==") for line in lines if line and not line.startswith("#"))
+    return {_name(k): v for k, v in pins.items()}
+
+
+def test_the_lock_pins_every_package_of_every_extra():
+    """constraints/ci.txt holds an exact version of every dependency and of every extra's
+    package (a package missing from it would be installed at whatever version the index has)."""
+    tomllib = pytest.importorskip("tomllib")  # Python >= 3.11
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    wanted = {_name(r) for r in project["dependencies"]}
+    wanted |= {_name(r) for extra in project["optional-dependencies"].values() for r in extra}
+    locked = _locked()
+    assert wanted - set(locked) == set()
+    assert all(re.fullmatch(r"[0-9][0-9A-Za-z.]*", v) for v in locked.values()), locked
+    assert locked["torch"] == "2.13.0"  # the CPU build on disk, not an index's CUDA build
+
+
+def test_the_contributor_set_up_installs_with_the_lock():
+    """Every pip line of .ci/run's contributor set-up names the lock; the user's light install
+    (the first venv) stays loose."""
+    run = (ROOT / ".ci" / "run").read_text()
+    light, contributor = run.split("# --- README: contributor set-up ---")
+    installs = [line for line in contributor.splitlines() if line.startswith("pip install")]
+    assert installs and all("-c constraints/ci.txt" in line for line in installs)
+    assert "constraints" not in light

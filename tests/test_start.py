@@ -1,0 +1,77 @@
+"""Cheap commands stay cheap: the parser and ``ikgym fit`` load no heavy module, a Ctrl-C while
+the command line is still loading is one line and exit code 130, written files follow the umask."""
+
+from __future__ import annotations
+
+import json
+import os
+import stat
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from ikgym.benchmarks import cli
+
+#: modules no command's parser may load (each costs 0.1-1 s to import)
+HEAVY = ("gymnasium", "ikgym.envs", "scipy.stats", "numba", "torch", "matplotlib",
+         "stable_baselines3", "ray", "mujoco", "pinocchio")
+
+
+def _loaded(code: str, cwd: Path) -> list[str]:
+    """The HEAVY modules loaded by ``code`` in a fresh interpreter."""
+    probe = (f"{code}\nimport json, sys\n"
+             f"print(json.dumps([m for m in {HEAVY!r} if m in sys.modules]))")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True,
+                         cwd=cwd)
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def test_building_every_parser_loads_no_heavy_module(tmp_path):
+    assert _loaded("from ikgym.benchmarks.cli import parser; parser()", tmp_path) == []
+
+
+def test_ikgym_fit_loads_neither_gymnasium_nor_the_envs(tmp_path):
+    code = ("from ikgym.benchmarks.cli import main\n"
+            "assert main(['fit', '--robot', 'puma560', '--points', '256', '--quiet']) == 0")
+    loaded = _loaded(code, tmp_path)
+    assert "gymnasium" not in loaded and "ikgym.envs" not in loaded, loaded
+    assert "numba" in loaded  # the probe sees what the fit does load
+
+
+def test_ctrl_c_while_the_command_line_loads_is_one_line(tmp_path):
+    """A KeyboardInterrupt raised by the import of the CLI module (as a Ctrl-C in the first
+    fraction of a second does) gives one line and 130, not the import's traceback."""
+    code = ("import sys\n"
+            "class Interrupting:\n"
+            "    def find_spec(self, name, path=None, target=None):\n"
+            "        if name == 'ikgym.benchmarks.cli':\n"
+            "            raise KeyboardInterrupt\n"
+            "sys.meta_path.insert(0, Interrupting())\n"
+            "from ikgym.__main__ import run\n"
+            "sys.exit(run())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         cwd=tmp_path)
+    assert out.returncode == 130, out.stderr
+    assert out.stderr.strip().splitlines() == ["ikgym: interrupted while starting; nothing was run"]
+
+
+def test_ctrl_c_while_the_parser_is_built_is_one_line(monkeypatch, capsys):
+    def interrupted():
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(cli, "parser", interrupted)
+    assert cli.main(["--version"]) == 130
+    assert capsys.readouterr().err.strip().splitlines() == [
+        "ikgym: interrupted while starting; nothing was run"]
+
+
+@pytest.mark.parametrize("mask", [0o022, 0o027, 0o077])
+def test_a_saved_map_has_the_mode_of_a_normal_file(tmp_path, mask):
+    """``ikgym fit --save`` under a umask gives 0666 & ~umask (0644 under 022), as any program
+    writing a file does, not the temporary file's 0600."""
+    subprocess.run([sys.executable, "-m", "ikgym", "fit", "--points", "64", "--quiet", "--save",
+                    "map.json", "--out", str(tmp_path)], check=True, capture_output=True,
+                   preexec_fn=lambda: os.umask(mask))
+    assert stat.S_IMODE((tmp_path / "map.json").stat().st_mode) == 0o666 & ~mask
