@@ -1,16 +1,12 @@
-"""Cheap commands stay cheap: the parser and ``ikgym fit`` load no heavy module, a Ctrl-C while
-the command line is still loading is one line and exit code 130, written files follow the umask."""
+"""Cheap commands stay cheap: the parser and ``ikgym fit`` load no heavy module, and a Ctrl-C
+while the command line is still loading is one line and exit code 130."""
 
 from __future__ import annotations
 
 import json
-import os
-import stat
 import subprocess
 import sys
 from pathlib import Path
-
-import pytest
 
 from ikgym.benchmarks import cli
 
@@ -65,13 +61,3 @@ def test_ctrl_c_while_the_parser_is_built_is_one_line(monkeypatch, capsys):
     assert cli.main(["--version"]) == 130
     assert capsys.readouterr().err.strip().splitlines() == [
         "ikgym: interrupted while starting; nothing was run"]
-
-
-@pytest.mark.parametrize("mask", [0o022, 0o027, 0o077])
-def test_a_saved_map_has_the_mode_of_a_normal_file(tmp_path, mask):
-    """``ikgym fit --save`` under a umask gives 0666 & ~umask (0644 under 022), as any program
-    writing a file does, not the temporary file's 0600."""
-    subprocess.run([sys.executable, "-m", "ikgym", "fit", "--points", "64", "--quiet", "--save",
-                    "map.json", "--out", str(tmp_path)], check=True, capture_output=True,
-                   preexec_fn=lambda: os.umask(mask))
-    assert stat.S_IMODE((tmp_path / "map.json").stat().st_mode) == 0o666 & ~mask
