@@ -11,36 +11,23 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
-from ..robots import positive_int
+from ..robots.validation import (
+    finite_number,
+    finite_rows,
+    non_negative,
+    positive,
+    positive_int,
+    shown,
+)
 
 #: bounds of what one env may be asked to hold or run (the CLI's bounds, for the env API)
 MAX_CYCLES, MAX_SUBSTEPS, MAX_DURATION, MAX_SEGMENT_TIME = 100_000, 10_000, 1e9, 1e6
 MAX_NUM_ENVS = 1 << 20
 
 
-def positive(value, name: str, maximum: float | None = None) -> float:
-    """A finite number > 0 (bools refused), at most ``maximum``, as ``float``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    if not (np.isfinite(value) and value > 0):
-        raise ValueError(f"{name} must be a positive number, got {value!r}")
-    if maximum is not None and value > maximum:
-        raise ValueError(f"{name} must be at most {maximum:g}, got {value!r}")
-    return float(value)
-
-
-def non_negative(value, name: str) -> float:
-    """A finite number >= 0 (bools refused), as ``float``."""
-    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    if not (np.isfinite(value) and value >= 0):
-        raise ValueError(f"{name} must be a finite number >= 0, got {value!r}")
-    return float(value)
-
-
 def boolean(value, name: str) -> bool:
     if not isinstance(value, (bool, np.bool_)):
-        raise ValueError(f"{name} must be True or False, got {value!r}")
+        raise ValueError(f"{name} must be True or False, got {shown(value)}")
     return bool(value)
 
 
@@ -48,17 +35,8 @@ def optional_point(value, name: str, size: int | None) -> tuple | None:
     """None, or ``size`` finite numbers as a tuple (hashable, so the dataclass stays frozen)."""
     if value is None:
         return None
-    if isinstance(value, (str, bytes)) or np.asarray(value).dtype.kind not in "fiu":
-        raise ValueError(f"{name} must be numbers, not text or {type(value).__name__}, got "
-                         f"{value!r}")
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be numbers, got {value!r}") from err
-    if arr.ndim != 1 or (size is not None and arr.size != size) or not np.all(np.isfinite(arr)):
-        want = f"{size} finite numbers" if size is not None else "a 1-D list of finite numbers"
-        raise ValueError(f"{name} must be {want}, got {value!r}")
-    return tuple(arr.tolist())
+    want = f"{size} finite numbers" if size is not None else "a 1-D list of finite numbers"
+    return tuple(finite_rows(value, name, size, want, batched=False).tolist())
 
 
 @dataclass(frozen=True)
@@ -114,9 +92,7 @@ class Reward:
     def __post_init__(self):
         for f in ("w_error", "w_leakage", "w_closure"):
             object.__setattr__(self, f, non_negative(getattr(self, f), f))
-        if isinstance(self.singular, bool) or not np.isfinite(self.singular):
-            raise ValueError(f"singular must be a finite number, got {self.singular!r}")
-        object.__setattr__(self, "singular", float(self.singular))
+        object.__setattr__(self, "singular", finite_number(self.singular, "singular"))
 
 
 def grouped(cls, given, flat: dict, defaults: dict | None = None):
@@ -127,7 +103,8 @@ def grouped(cls, given, flat: dict, defaults: dict | None = None):
     label = cls.__name__.lower()
     if given is not None:
         if not isinstance(given, cls):
-            raise ValueError(f"{label} must be an ikgym.envs.{cls.__name__}, got {given!r}")
+            raise ValueError(f"{label} must be an ikgym.envs.{cls.__name__}, got "
+                             f"{shown(given)}")
         if mine:
             raise ValueError(f"pass {', '.join(mine)} inside {label}=, not beside it")
         return given

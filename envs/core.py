@@ -8,15 +8,25 @@ observations. Rows are independent: a row that turns singular or diverges ends a
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
 from ..fitting.compiled import compiled_basis
 from ..inverses import InverseError, full_row_rank, transpose
-from ..robots import PlanarArm, make_robot, positive_int
+from ..robots import PlanarArm, make_robot
+from ..robots.validation import (
+    choice,
+    finite_number,
+    finite_rows,
+    non_negative,
+    positive,
+    positive_int,
+    shown,
+)
 from .compiled import MAX_JOINT_STEP, dynamic_step, inverse_codes, kinematic_step
-from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped, non_negative, positive
+from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
 from .jit import PARALLEL_ROWS, announce, run_rows
 from .tasks import (
@@ -62,12 +72,6 @@ def rk4(f, t, x: tuple, h: float) -> tuple:
                  for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True))
 
 
-def choice(value, name: str, choices) -> str:
-    if value not in choices:
-        raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(choices)}")
-    return value
-
-
 class ArmCore:
     """State and step of N arms. Subclasses give the physics (``_advance``) and ``tasks``."""
 
@@ -85,37 +89,36 @@ class ArmCore:
         self.num = positive_int(num, "num_envs", maximum=MAX_NUM_ENVS)
         id_robot = flat.pop("id_robot", None)  # the registered id's robot (envs/__init__.py)
         if id_robot is not None and isinstance(robot, str) and robot != id_robot:
-            raise ValueError(f"robot={robot!r} under an id of the {id_robot}; make the "
-                             f"{robot}'s own id (ikgym.envs.ENV_IDS) instead")
+            raise ValueError(f"robot={shown(robot)} under an id of the {id_robot}; make that "
+                             f"robot's own id (ikgym.envs.ENV_IDS) instead")
         self.robot = make_robot(robot)
         self.given = set(flat) | {k for k, v in (("scenario", scenario),
                                                  ("integrator", integrator)) if v is not None}
         if scenario is None and task is not None:
             flat["task"] = task
         elif task is not None and isinstance(scenario, Scenario) and scenario.task != task:
-            raise ValueError(f"task={task!r} conflicts with scenario.task={scenario.task!r}; "
-                             f"give the task in one of them")
+            raise ValueError(f"task={shown(task)} conflicts with scenario.task="
+                             f"{shown(scenario.task)}; give the task in one of them")
         self.scenario = grouped(Scenario, scenario, flat, self.defaults["scenario"])
         self.integrator = grouped(Integrator, integrator, flat, self.defaults["integrator"])
         self.reward_weights = grouped(Reward, reward, flat)
         self._configure(flat)  # the subclass's own arguments
         if flat:
-            raise ValueError(f"unknown argument(s) {', '.join(map(repr, flat))} for "
+            raise ValueError(f"unknown argument(s) {shown(list(flat))} for "
                              f"{type(self).__name__.replace('Core', 'Env')}")
         choice(self.scenario.task, "task", self.tasks)
         self.residual_mode = choice(residual_mode, "residual_mode", RESIDUAL_MODES)
         self.kernel = choice(kernel, "kernel", KERNELS)
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"unknown render_mode {render_mode!r}; choose one of "
-                             f"{', '.join(RENDER_MODES)} or None")
+        if render_mode is not None:
+            choice(render_mode, "render_mode", RENDER_MODES)
         self.render_mode = render_mode
         self.gamma = positive(gamma, "gamma")
         n, m = self.robot.n, self.robot.m
         sc = self.scenario
         if sc.q0 is not None and len(sc.q0) != n:
-            raise ValueError(f"q0 must be {n} finite joint angles, got {list(sc.q0)!r}")
+            raise ValueError(f"q0 must be {n} finite joint angles, got {len(sc.q0)} values")
         if sc.target is not None and len(sc.target) != m:
-            raise ValueError(f"target must be {m} finite numbers, got {list(sc.target)!r}")
+            raise ValueError(f"target must be {m} finite numbers, got {len(sc.target)} values")
         self.inverse = make_inverse(inverse, self.robot, ritz_map, residual_scale, null_scale,
                                     damping, basis, degree, blend)
         self.dt, self.substeps = self.integrator.dt, self.integrator.substeps
@@ -247,13 +250,16 @@ class ArmCore:
         return self._starts[key]
 
     def reset_rows(self, rows, rngs, options: dict | None = None) -> None:
-        """Start a new episode in ``rows`` (indices), drawing from ``rngs[i]``."""
-        options = dict(options or {})
+        """Start a new episode in ``rows`` (indices), drawing from ``rngs[i]``; ``options`` as
+        the env's reset takes them (the vector env's own ``reset_mask`` taken out)."""
+        options = reset_options(options)
         q0, target = options.pop("q0", None), options.pop("target", None)
         reference = options.pop("reference", None)
-        options.pop("reset_mask", None)
+        if "reset_mask" in options:
+            raise ValueError("options['reset_mask'] is for a vector env's reset (the rows to "
+                             "reset); a single env resets its one arm: leave it out")
         if options:
-            raise ValueError(f"unknown reset option(s) {', '.join(map(repr, options))}; "
+            raise ValueError(f"unknown reset option(s) {shown(list(options))}; "
                              f"use q0, target and reference")
         per_row = isinstance(reference, (list, tuple))
         if reference is None and self._rows_ref is not None and len(rows) < self.num:
@@ -337,20 +343,25 @@ class ArmCore:
         for attr in ("waypoints", "segment_time", "duration"):
             if not hasattr(reference, attr):
                 raise ValueError(f"options['reference'] needs a {attr!r} attribute (e.g. an "
-                                 f"ikgym.envs.tasks.Reference), got {reference!r}")
-        wp = np.asarray(reference.waypoints, dtype=float)
-        if wp.ndim != 2 or wp.shape[1] != m or not np.all(np.isfinite(wp)):
+                                 f"ikgym.envs.tasks.Reference), got {shown(reference)}")
+        wp = finite_rows(reference.waypoints, "options['reference'].waypoints", m,
+                         f"(W, {m}) finite numbers")
+        if wp.ndim != 2:
             raise ValueError(f"options['reference'].waypoints must be (W, {m}) finite numbers")
-        if not np.isclose(reference.segment_time, self.segment_time):
-            raise ValueError(f"options['reference'].segment_time = {reference.segment_time} "
+        segment_time = finite_number(reference.segment_time, "options['reference'].segment_time")
+        if not np.isclose(segment_time, self.segment_time):
+            raise ValueError(f"options['reference'].segment_time = {segment_time} "
                              f"differs from the env's segment_time = {self.segment_time}; make "
-                             f"the env with segment_time={reference.segment_time}")
-        if not (np.isfinite(reference.duration) and reference.duration > 0):
-            raise ValueError("options['reference'].duration must be a positive number")
+                             f"the env with segment_time={segment_time}")
+        positive(reference.duration, "options['reference'].duration")
         if isinstance(reference, Reference):
             return None  # its waypoints are the core's own representation
         if row and callable(reference) and hasattr(reference, "compiled_form"):
             return reference
+        if row:  # a plain callable in the list would be followed by its waypoints alone
+            raise ValueError("options['reference'] as a list takes References (waypoints) or "
+                             "closed curves with a compiled_form; give a single env's callable "
+                             "as options['reference'] itself")
         if self.num != 1 or not callable(reference):
             raise ValueError("a callable options['reference'] is for a single env; vector envs "
                              "take a Reference (waypoints), or a list of one reference per "
@@ -590,12 +601,19 @@ def row_step(result: tuple, i: int = 0) -> tuple:
     return obs[i], float(reward[i]), bool(terminated[i]), bool(truncated[i]), row_info(info, i)
 
 
+def reset_options(options) -> dict:
+    """Gymnasium's reset ``options``, a dict or None, as a fresh dict."""
+    if options is not None and not isinstance(options, Mapping):
+        raise ValueError(f"options must be a dict (or None), got {type(options).__name__}")
+    return dict(options or {})
+
+
 def _row_option(value, name: str, size: int, i: int, num: int) -> np.ndarray:
     """Row i of a reset option given for every row (size,) or row by row (num, size)."""
-    arr = np.asarray(value, dtype=float)
+    arr = finite_rows(value, f"options[{name!r}]", size, f"{size} finite numbers")
     if arr.shape == (num, size):
         arr = arr[i]
-    if arr.shape != (size,) or not np.all(np.isfinite(arr)):
+    if arr.shape != (size,):
         raise ValueError(f"options[{name!r}] must be {size} finite numbers (or {num} rows of "
                          f"them), got shape {arr.shape}")
     return arr
@@ -699,16 +717,8 @@ class DynamicCore(ArmCore):
             self.physics = physics_arm(self.robot)  # the URDF arm MuJoCo integrates
         self.kp = non_negative(flat.pop("kp", 25.0), "kp")
         self.kd = non_negative(flat.pop("kd", 10.0), "kd")
-        gain = flat.pop("gamma0_gain", HOLD_GAIN)
-        if isinstance(gain, bool) or not isinstance(gain, (int, float, np.integer, np.floating)) \
-                or not np.isfinite(gain):
-            raise ValueError(f"gamma0_gain must be a finite number, got {gain!r}")
-        self.gamma0_gain = float(gain)
-        self.max_speed = flat.pop("max_speed", 50.0)
-        if isinstance(self.max_speed, bool) or not (
-                np.isfinite(self.max_speed) and 0 < self.max_speed <= MAX_SPEED_BOUND):
-            raise ValueError(f"max_speed must be in (0, {MAX_SPEED_BOUND}], got "
-                             f"{self.max_speed!r}")
+        self.gamma0_gain = finite_number(flat.pop("gamma0_gain", HOLD_GAIN), "gamma0_gain")
+        self.max_speed = positive(flat.pop("max_speed", 50.0), "max_speed", MAX_SPEED_BOUND)
         self.q_ref = np.array(HOLD_Q_REF[robot_key(self.robot)])
         self.sim: PymunkPlanarArm | MujocoArm | None = None  #: the pymunk or MuJoCo arm
 

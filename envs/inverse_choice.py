@@ -12,9 +12,12 @@ the row's value is zero (the env then ends that row's episode).
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
 from ..fitting import AugmentingMap, Linear, fit
+from ..fitting.bases import BASES
 from ..inverses import (
     CONDITION_FLOOR,
     InverseError,
@@ -27,7 +30,7 @@ from ..inverses import (
     transpose,
 )
 from ..robots import Manipulator
-from .config import positive
+from ..robots.validation import choice, positive, positive_int, shown
 
 INVERSES = ("ej", "dc", "pinv", "dls", "blend")
 #: |J#| entries from this bound on count as blown up and are re-derived by the validated path
@@ -206,6 +209,8 @@ def ritz_map_for(robot: Manipulator, basis: str = "linear", degree: int = 2,
                  tol: float = 1e-4) -> AugmentingMap:
     """The Ritz baseline fitted over the paper's region (default rule), once per process for
     each robot model (keyed by its type and repr, which name every parameter)."""
+    choice(basis, "basis", BASES)  # a name and an integer: the key must be hashable
+    degree = positive_int(degree, "degree")
     key = (type(robot).__module__, type(robot).__qualname__, repr(robot), basis, degree, tol)
     if key not in _RITZ_MAPS:
         _RITZ_MAPS[key] = fit(robot, basis, degree=degree, tol=tol).map
@@ -223,8 +228,11 @@ class ExtendedJacobian(Inverse):
                  residual_scale: float = 0.1, basis: str = "linear", degree: int = 2):
         super().__init__(robot)
         self.residual_scale = positive(residual_scale, "residual_scale")
-        if isinstance(ritz_map, str):
+        if isinstance(ritz_map, (str, os.PathLike)):
             ritz_map = AugmentingMap.load(ritz_map)
+        if ritz_map is not None and not isinstance(ritz_map, AugmentingMap):
+            raise ValueError(f"ritz_map must be an AugmentingMap, the path of one saved as JSON "
+                             f"or None (the fitted baseline), got {shown(ritz_map)}")
         self.map = ritz_map if ritz_map is not None else ritz_map_for(robot, basis, degree)
         if self.map.n != robot.n or self.map.s != robot.s:
             raise ValueError(f"ritz_map is for n = {self.map.n}, s = {self.map.s}; the robot "
@@ -317,8 +325,7 @@ def make_inverse(name: str, robot: Manipulator, ritz_map: AugmentingMap | str | 
                  basis: str = "linear", degree: int = 2, blend: tuple = ("pinv", "dc")
                  ) -> Inverse:
     """The inverse called ``name`` (one of :data:`INVERSES`) for ``robot``."""
-    if name not in INVERSES:
-        raise ValueError(f"unknown inverse {name!r}; choose one of {', '.join(INVERSES)}")
+    choice(name, "inverse", INVERSES)
     positive(residual_scale, "residual_scale")
     positive(null_scale, "null_scale")
     positive(damping, "damping")
@@ -327,10 +334,10 @@ def make_inverse(name: str, robot: Manipulator, ritz_map: AugmentingMap | str | 
     if name == "dls":
         return DampedLeastSquares(robot, null_scale, damping)
     if name == "blend":
-        if (len(blend) != 2 or "blend" in blend or not all(b in INVERSES for b in blend)
-                or "dls" in blend):
+        if (not isinstance(blend, (tuple, list)) or len(blend) != 2
+                or not all(isinstance(b, str) and b in ("ej", "dc", "pinv") for b in blend)):
             raise ValueError(f"blend must name two right inverses out of ej, dc, pinv, got "
-                             f"{blend!r}")
+                             f"{shown(blend)}")
         return Blend(robot, *(make_inverse(b, robot, ritz_map, residual_scale, null_scale,
                                            damping, basis, degree) for b in blend))
     return {"pinv": PseudoInverse, "dc": DynamicallyConsistent}[name](robot, null_scale)

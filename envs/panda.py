@@ -21,9 +21,22 @@ def ritz_map(robot_task: str = "pose", basis: str = "linear", degree: int = 1,
 
 
 def _panda_env(cls, robot_task, inverse, task, ritz_map_, basis, degree, kwargs):
+    from ..fitting.bases import BASES
     from ..robots import panda
+    from ..robots.urdf import TASKS
+    from ..robots.validation import choice, positive_int
 
-    uses_ej = inverse == "ej" or (inverse == "blend" and "ej" in kwargs.get("blend", ()))
+    if "robot" in kwargs:  # else a TypeError (multiple values), which gym.make echoes whole
+        raise ValueError("the Panda's ids make the Panda (robot_task='pose' or 'position'); "
+                         "make another robot's own id (ikgym.envs.ENV_IDS) instead of robot=")
+    # the map's cache is keyed by them: names and an integer, not a TypeError from the lookup
+    choice(robot_task, "robot_task", TASKS)
+    choice(basis, "basis", BASES)
+    positive_int(degree, "degree")
+
+    blend = kwargs.get("blend", ())  # checked by make_inverse
+    uses_ej = inverse == "ej" or (inverse == "blend" and isinstance(blend, (tuple, list))
+                                  and "ej" in blend)
     if uses_ej and ritz_map_ is None:  # the ej, or the blend's ej part, on the Panda's map
         ritz_map_ = ritz_map(robot_task, basis, degree)
     return cls(panda(robot_task), inverse, task, ritz_map=ritz_map_, basis=basis,

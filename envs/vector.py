@@ -23,10 +23,10 @@ from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
-from ..robots import positive_int
+from ..robots.validation import positive_int, shown
 from .base import check_actions
 from .config import MAX_NUM_ENVS
-from .core import ArmCore, DynamicCore, KinematicCore
+from .core import ArmCore, DynamicCore, KinematicCore, reset_options
 
 INFO_KEYS = ("t", "task_error", "leakage", "drift", "cycle", "ee_displacement", "q")
 
@@ -69,24 +69,25 @@ class ArmVectorEnv(VectorEnv):
         names = {m.name.lower(): m for m in AutoresetMode} | {m.value: m for m in AutoresetMode}
         if not isinstance(mode, AutoresetMode):  # "next_step" or Gymnasium's "NextStep"
             if not isinstance(mode, str) or mode not in names:
-                raise ValueError(f"unknown autoreset_mode {mode!r}; choose one of "
+                raise ValueError(f"unknown autoreset_mode {shown(mode)}; choose one of "
                                  f"{', '.join(names)} (or a gymnasium AutoresetMode)")
             mode = names[mode]
         self.metadata = {**self.metadata, "autoreset_mode": mode}
 
     def reset(self, *, seed=None, options=None):
         N = self.num_envs
-        options = dict(options or {})
+        options = reset_options(options)
         mask = options.pop("reset_mask", None)
         rows = np.arange(N) if mask is None else np.flatnonzero(_reset_mask(mask, N))
         if seed is not None or self._rngs is None:
             if seed is None or isinstance(seed, (int, np.integer)):
                 seeds = [None] * N if seed is None else [int(seed) + i for i in range(N)]
-            else:
+            elif isinstance(seed, (list, tuple, np.ndarray)) and np.ndim(seed) == 1 \
+                    and len(seed) == N:
                 seeds = list(seed)
-                if len(seeds) != N:
-                    raise ValueError(f"seed must be an int or a list of {N} seeds (one per "
-                                     f"env), got {len(seeds)}")
+            else:
+                raise ValueError(f"seed must be an int or a list of {N} seeds (one per env), "
+                                 f"got {shown(seed)}")
             fresh = [seeding.np_random(s)[0] for s in seeds]
             if self._rngs is None:
                 self._rngs = fresh

@@ -35,8 +35,7 @@ class AugmentingMapTask(AugmentingMapTerms, mink.Task):
 
     def __init__(self, ritz_map: AugmentingMap, q0, cost=1.0, gain: float = 1.0,
                  lm_damping: float = 0.0):
-        super().__init__(cost=self._weights(ritz_map, q0, cost), gain=gain,
-                         lm_damping=lm_damping)
+        super().__init__(**self._task_args(ritz_map, q0, cost, gain, lm_damping))
 
 
 class MinkIK(PeerIK):

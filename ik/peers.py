@@ -36,6 +36,7 @@ from scipy.spatial.transform import Rotation
 from ..fitting import AugmentingMap
 from ..robots import Manipulator, PlanarArm, Puma560, UrdfArm, make_robot
 from ..robots.urdf import planar_urdf
+from ..robots.validation import finite_rows, non_negative, positive, shown
 
 #: what each library's documented arm example sets (frame task lm_damping, posture cost, the
 #: solver's Tikhonov damping, a damping task), with daqp as the QP solver of both
@@ -97,18 +98,21 @@ class AugmentingMapTerms:
     cost: Any
     gain: float
 
-    def _weights(self, ritz_map: AugmentingMap, q0, cost) -> np.ndarray:
-        """Keep the map and h(q0); the cost as s weights (a ValueError says what is wrong)."""
-        q0 = np.asarray(q0, dtype=float)
-        if q0.shape != (ritz_map.n,) or not np.all(np.isfinite(q0)):
-            raise ValueError(f"q0 must be {ritz_map.n} finite joint angles, got "
-                             f"{np.ravel(q0).tolist()}")
-        weights = np.broadcast_to(np.asarray(cost, dtype=float), (ritz_map.s,)).copy()
-        if not np.all(np.isfinite(weights) & (weights >= 0)):
-            raise ValueError(f"cost must be finite and >= 0 (one value or s = {ritz_map.s}), "
-                             f"got {cost!r}")
+    def _task_args(self, ritz_map: AugmentingMap, q0, cost, gain, lm_damping) -> dict:
+        """Keep the map and h(q0); the library Task's checked arguments: ``cost`` as s weights
+        (finite, >= 0), ``gain`` in [0, 1] (both libraries' low-pass gain), ``lm_damping``
+        finite and >= 0. A ValueError says what is wrong."""
+        if not isinstance(ritz_map, AugmentingMap):
+            raise ValueError(f"ritz_map must be an AugmentingMap, got {shown(ritz_map)}")
+        s = ritz_map.s
+        q0 = finite_rows(q0, "q0", ritz_map.n, f"{ritz_map.n} joint angles", batched=False)
+        weights = finite_rows(cost, "cost", None, f"one weight or s = {s}")
+        if weights.ndim > 1 or weights.size not in (1, s) or np.any(weights < 0):
+            raise ValueError(f"cost must be one weight or s = {s}, each >= 0, got {shown(cost)}")
         self.map, self.h0 = ritz_map, ritz_map.h(q0)
-        return weights
+        return {"cost": np.broadcast_to(weights, (s,)).copy(),
+                "gain": non_negative(gain, "gain", maximum=1.0),
+                "lm_damping": non_negative(lm_damping, "lm_damping")}
 
     def _q(self, configuration) -> np.ndarray:
         q = configuration.q
@@ -143,14 +147,15 @@ class PeerIK(ABC):
                  ritz_map: AugmentingMap | None = None, as_constraint: bool = True,
                  ritz_cost: float = 1.0, limits=None):
         self.robot = make_robot(robot)
-        self.dt = float(dt)
-        if not (np.isfinite(self.dt) and self.dt > 0):
-            raise ValueError(f"dt must be a positive number of seconds, got {dt!r}")
+        self.dt = positive(dt, "dt")
         self.twin, self.position_axes = urdf_twin(self.robot)
         n = self.robot.n
         q0 = None if q0 is None else self._check_q(q0, "q0")
         q_ref = q0 if q_ref is None else self._check_q(q_ref, "q_ref")
         if ritz_map is not None:
+            if not isinstance(ritz_map, AugmentingMap):
+                raise ValueError(f"ritz_map must be an AugmentingMap or None, got "
+                                 f"{shown(ritz_map)}")
             if q0 is None:
                 raise ValueError("ritz_map needs q0: the task keeps h(q) at h(q0)")
             if ritz_map.n != n:
@@ -163,10 +168,13 @@ class PeerIK(ABC):
         limits = self.twin.joint_limits if limits is None else limits
         if limits is None:
             raise ValueError(f"{twin!r} has no joint limits; pass limits=(lower, upper)")
-        lo, hi = (np.asarray(b, dtype=float) for b in limits)
-        if lo.shape != (n,) or hi.shape != (n,) or not np.all(lo < hi):
-            raise ValueError(f"limits must be (lower, upper), {n} numbers each with "
-                             f"lower < upper, got {limits!r}")
+        if not (isinstance(limits, (tuple, list, np.ndarray)) and len(limits) == 2):
+            raise ValueError(f"limits must be (lower, upper), got {shown(limits)}")
+        lo, hi = (finite_rows(b, f"limits[{i}]", n, f"{n} joint limits", batched=False)
+                  for i, b in enumerate(limits))
+        if not np.all(lo < hi):
+            raise ValueError(f"limits must have lower < upper in every joint, got "
+                             f"{shown(lo)} and {shown(hi)}")
         #: the joint limits the solver enforces (the URDF's, or ``limits``)
         self.joint_limits = (lo.copy(), hi.copy())
         self._build(q_ref, q0, ritz_cost)
@@ -178,11 +186,7 @@ class PeerIK(ABC):
         return f"{type(self).__name__}({self.robot!r}, dt={self.dt}, {kind})"
 
     def _check_q(self, q, name) -> np.ndarray:
-        q = np.asarray(q, dtype=float)
-        if q.shape != (self.robot.n,) or not np.all(np.isfinite(q)):
-            raise ValueError(f"{name} must be {self.robot.n} finite joint angles, got "
-                             f"{np.ravel(q).tolist()}")
-        return q
+        return finite_rows(q, name, self.robot.n, f"{self.robot.n} joint angles", batched=False)
 
     def position_cost(self) -> np.ndarray:
         """1 on the frame's task axes, 0 on the others (the planar arm's z)."""
@@ -197,7 +201,8 @@ class PeerIK(ABC):
     def frame_target(self, y_d, q) -> tuple[np.ndarray, np.ndarray]:
         """The frame's target (position, rotation) for the task coordinates ``y_d``: position
         entries on the task axes (the rest as at q), rotation R_ref exp(phi_d) for a pose."""
-        y_d = np.asarray(y_d, dtype=float)
+        m = self.robot.m
+        y_d = finite_rows(y_d, "y_d", m, f"the m = {m} task coordinates", batched=False)
         p, R = self._frame_pose(q)
         p = p.copy()
         p[self.position_axes] = y_d[: self.position_axes.size]

@@ -10,6 +10,7 @@ from .base import Manipulator
 from .planar import PlanarArm
 from .presets import PRESETS
 from .puma560 import Puma560
+from .validation import shown
 
 
 def planar3r(**kwargs) -> PlanarArm:
@@ -41,7 +42,7 @@ def make_robot(robot) -> Manipulator:
     """
     if isinstance(robot, Manipulator):
         return robot
-    if robot not in ROBOTS:
-        raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOTS)} "
+    if not isinstance(robot, str) or robot not in ROBOTS:  # a list or dict too, not a TypeError
+        raise ValueError(f"unknown robot {shown(robot)}; choose one of {', '.join(ROBOTS)} "
                          f"or pass a Manipulator")
     return ROBOTS[robot]()

@@ -1,7 +1,11 @@
-"""Argument checks shared by the models: every bad input becomes a ``ValueError`` naming it."""
+"""Argument checks shared by every package: every bad argument is a ``ValueError`` that names it
+and says what to give, quoting the value escaped and cut short (:func:`shown`), whatever its size.
+``ValueError`` also for a wrong type: ``gym.make`` re-raises a ``TypeError`` with every keyword
+argument appended, unbounded."""
 
 from __future__ import annotations
 
+import math
 import os
 import stat
 
@@ -21,13 +25,13 @@ def finite_array(value, name: str, last_dim: int | None = None) -> np.ndarray:
     try:
         arr = np.asarray(value, dtype=float)
     except (TypeError, ValueError) as err:
-        raise ValueError(f"{name} must be numeric, got {value!r}") from err
+        raise ValueError(f"{name} must be numeric, got {shown(value)}") from err
     if last_dim is not None and (arr.ndim == 0 or arr.shape[-1] != last_dim):
         raise ValueError(
             f"{name} must have shape (..., {last_dim}), got shape {arr.shape}"
         )
     if not np.all(np.isfinite(arr)):
-        raise ValueError(f"{name} must be finite, got {value!r}")
+        raise ValueError(f"{name} must be finite, got {shown(value)}")
     return arr
 
 
@@ -42,9 +46,9 @@ def positive_vector(value, name: str, length: int | None = None) -> np.ndarray:
     arr = finite_array(value, name)
     if arr.ndim != 1 or (length is not None and arr.size != length):
         want = f"{length} values" if length is not None else "a 1-D sequence"
-        raise ValueError(f"{name} must be {want}, got {value!r}")
+        raise ValueError(f"{name} must be {want}, got {shown(value)}")
     if np.any(arr <= 0):
-        raise ValueError(f"{name} must be positive, got {value!r}")
+        raise ValueError(f"{name} must be positive, got {shown(value)}")
     return arr
 
 
@@ -60,10 +64,13 @@ def positive_int(value, name: str, minimum: int = 1, maximum: int | None = None)
     """
     integral = isinstance(value, (int, np.integer)) or (
         isinstance(value, (float, np.floating)) and float(value).is_integer())
-    if isinstance(value, bool) or not integral or value < minimum:
-        raise ValueError(f"{name} must be an integer >= {minimum}, got {value!r}")
+    if isinstance(value, bool) or not integral:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {shown(value)} "
+                         f"({type(value).__name__})")
+    if value < minimum:
+        raise ValueError(f"{name} must be an integer >= {minimum}, got {shown(value)}")
     if maximum is not None and value > maximum:
-        raise ValueError(f"{name} must be at most {maximum}, got {value!r}")
+        raise ValueError(f"{name} must be at most {maximum}, got {shown(value)}")
     return int(value)
 
 
@@ -76,6 +83,106 @@ def printable(text, limit: int = 200) -> str:
     """
     s = repr(str(text))
     return s if len(s) <= limit else s[: limit - 4] + "...'"
+
+
+#: characters of a user's value an error message quotes at most
+SHOWN = 200
+
+
+def shown(value) -> str:
+    """``value`` as an error message quotes it: text as :func:`printable` gives it (quoted,
+    control characters escaped, cut to :data:`SHOWN`), anything else as its repr, escaped and
+    cut the same way.
+
+    >>> shown("a" * 1000)[-8:], shown([1.0, float("nan")]), shown(True)
+    ("aaaa...'", '[1.0, nan]', 'True')
+    """
+    if isinstance(value, str):
+        return printable(value, SHOWN)
+    try:
+        text = repr(value)
+    except Exception:  # an int past Python's digit limit, a repr that raises
+        kind = type(value).__name__
+        return f"{'an' if kind[:1] in 'aeiou' else 'a'} {kind} too long to print"
+    if len(text) <= SHOWN and text.isprintable():
+        return text
+    return printable(text, SHOWN)[1:-1]  # printable's escapes and cut, without its quotes
+
+
+def finite_number(value, name: str, want: str = "a finite number") -> float:
+    """``value`` as a float if it is a real, finite number (bools, text and arrays are not)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ValueError(f"{name} must be {want}, got {shown(value)} ({type(value).__name__})")
+    try:
+        x = float(value)
+    except OverflowError:  # an int beyond the floats
+        x = math.inf
+    if not math.isfinite(x):
+        raise ValueError(f"{name} must be {want}, got {shown(value)}")
+    return x
+
+
+def positive(value, name: str, maximum: float | None = None) -> float:
+    """A finite number > 0 (at most ``maximum``), as ``float``.
+
+    >>> positive(True, "dt")
+    Traceback (most recent call last):
+    ...
+    ValueError: dt must be a positive number, got True (bool)
+    """
+    x = finite_number(value, name, "a positive number")
+    if x <= 0:
+        raise ValueError(f"{name} must be a positive number, got {shown(value)}")
+    if maximum is not None and x > maximum:
+        raise ValueError(f"{name} must be at most {maximum:g}, got {shown(value)}")
+    return x
+
+
+def non_negative(value, name: str, maximum: float | None = None) -> float:
+    """A finite number >= 0 (in [0, ``maximum``]), as ``float``.
+
+    >>> non_negative(-5, "gain", maximum=1.0)
+    Traceback (most recent call last):
+    ...
+    ValueError: gain must be a number in [0, 1], got -5
+    """
+    want = "a finite number >= 0" if maximum is None else f"a number in [0, {maximum:g}]"
+    x = finite_number(value, name, want)
+    if x < 0 or (maximum is not None and x > maximum):
+        raise ValueError(f"{name} must be {want}, got {shown(value)}")
+    return x
+
+
+def finite_rows(value, name: str, size: int | None, what: str, batched: bool = True
+                ) -> np.ndarray:
+    """``value`` as a float array of shape (..., size) (``batched=False``: (size,); ``size``
+    None: any) of finite real numbers; ``what`` says what the entries are (in the message).
+
+    >>> finite_rows([0.1, float("inf")], "y_d", 2, "2 task coordinates")
+    Traceback (most recent call last):
+    ...
+    ValueError: y_d must be finite, got array([0.1, inf])
+    """
+    try:
+        raw = np.asarray(value)
+    except ValueError:  # ragged nesting
+        raw = np.asarray(None)
+    if raw.dtype.kind not in "fiu":
+        raise ValueError(f"{name} must be numbers ({what}), got {shown(value)}")
+    arr = raw.astype(float)
+    if (size is not None and arr.shape[-1:] != (size,)) or (not batched and arr.ndim != 1):
+        want = f"end in {what}" if batched else f"be {what}"
+        raise ValueError(f"{name} must {want}, got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        raise ValueError(f"{name} must be finite, got {shown(arr)}")
+    return arr
+
+
+def choice(value, name: str, choices) -> str:
+    """``value`` if it is one of ``choices`` (names), else a ValueError listing them."""
+    if not isinstance(value, str) or value not in choices:
+        raise ValueError(f"unknown {name} {shown(value)}; choose one of {', '.join(choices)}")
+    return value
 
 
 def read_bounded(path, limit: int, what: str) -> bytes:
