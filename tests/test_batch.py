@@ -11,8 +11,9 @@ from ikgym.benchmarks.rl.batch import NEVER_MOVED, Row, make_vector_env, reset_o
 from ikgym.benchmarks.rl.blend import blend_kwargs
 from ikgym.benchmarks.rl.chart import ResidualChart
 from ikgym.benchmarks.rl.generalize import FIT_TOL
-from ikgym.benchmarks.rl.paths import load_paths
+from ikgym.benchmarks.rl.paths import ClosedPath, load_paths
 from ikgym.fitting import AugmentingMap
+from ikgym.inverses import CONDITION_FLOOR, conditioning
 from ikgym.robots import make_robot
 
 FIELDS = ("leakage", "drift_K", "cycles", "closure_1", "singular", "margin", "leaves_box")
@@ -112,18 +113,38 @@ def test_score_rows_is_score_unit_for_every_kind_of_method(shifted3r):
             assert row["z"] == single["z"] and row["seconds"] > 0
 
 
+#: h(q) = c^T q on the planar 3R, c[1] tuned (bisection) so that step 11 of SINGULAR_PATH lands
+#: on det [J; c^T] = 0: its Hadamard ratio (the env's conditioning, singular below 1e-12) is
+#: rounding there (~1e-16) and above 1e-4 at every earlier state and RK4 stage; the crossing is
+#: steep, so relative changes of c or of the path up to 1e-8 still land below the floor
+SINGULAR_C = (0.4, -2.0863279261185457, -0.7)
+#: the published shifted planar-3R test path 11
+SINGULAR_PATH = ClosedPath("eight", (1.0112360699383955, 1.3745315559763582, 0.24038826458727577),
+                           ((-1.0669698595790718, 2.0262928078974136),
+                            (-0.19859892434381612, 0.520529584969383),
+                            (0.6948429151347132, 0.24614677328548193)))
+
+
 def test_a_step_whose_leakage_is_undefined_leaves_the_mean_finite():
-    """The published constant amortised residual on PUMA shifted path 56 stops singular; the
-    single env's trace ends on a step whose leakage is inf, which the cache refuses. The row
-    reports the mean over the steps where it is defined, and the single env's other fields."""
-    path = _paths("puma560", 57)[56]
-    ritz = _ritz("puma560")
-    z = ((-0.19685969907213288, -0.6157562657656671, 1.194827430919029e-05),)
-    method = H.HeldoutMethod("amortized-constant", "chart", ritz=ritz, kappa=2.0, z=z)
-    single = H.score_unit("puma560", method, path.to_dict(), 3, 0)
-    (row,) = H.score_rows("puma560", method, [path.to_dict()], 3, [0])
+    """A run that lands on the extended singularity (SINGULAR_C) has leakage inf there and
+    stops singular at the next step: the single env's mean is inf, which the cache refuses.
+    The row reports the mean over the steps where it is defined, and the single env's other
+    fields."""
+    ritz = {"schema": "ikgym.augmenting_map/1", "basis": {"name": "linear", "n": 3},
+            "coefficients": [[c] for c in SINGULAR_C]}
+    h = AugmentingMap.from_dict(ritz)
+    (traced,) = run_rows("planar3r", [Row(SINGULAR_PATH)], 3, ritz_map=h, trace=True)
+    q, step = traced["q"], traced["step_leakage"]
+    ratio = conditioning(np.concatenate([make_robot("planar3r").jacobian(q), h.Dh(q)], -2))
+    assert len(q) == 13 and ratio[-1] < 0.01 * CONDITION_FLOOR  # lands at step 11, stops
+    assert ratio[:11].min() > 1e8 * CONDITION_FLOOR
+    assert np.isinf(step[-2:]).all() and np.isfinite(step[:-2]).all()
+    method = H.HeldoutMethod("h", ritz=ritz)
+    single = H.score_unit("planar3r", method, SINGULAR_PATH.to_dict(), 3)
+    (row,) = H.score_rows("planar3r", method, [SINGULAR_PATH.to_dict()], 3)
     assert single["leakage"] == np.inf and single["singular"]
-    assert np.isfinite(row["leakage"]) and row["leakage"] < NEVER_MOVED
+    assert row["leakage"] == pytest.approx(np.mean(step[1:-2]), rel=1e-12)
+    assert row["leakage"] < NEVER_MOVED
     _same({**single, "leakage": row["leakage"]}, row)
     assert H.check_unit({**row, "key": "k"})
 
