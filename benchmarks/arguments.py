@@ -5,15 +5,22 @@ from __future__ import annotations
 import argparse
 import math
 import re
+import unicodedata
 
-_INT = re.compile(r"[+-]?[0-9]+")
+_INT = re.compile(r"[+-]?[0-9]+")  # [0-9], not \d: that takes any Unicode digit ("٣", "６")
+#: the most digits of an integer typed on the command line (every size ikgym takes is < 2^64;
+#: Python's int() refuses more than 4300 with a hint about sys.set_int_max_str_digits)
+MAX_DIGITS = 20
 _FLOAT = re.compile(r"[+-]?([0-9]+(\.[0-9]*)?|\.[0-9]+)([eE][+-]?[0-9]+)?")
 
 
 def integer(text: str) -> int:
     """A plain decimal integer (no ``1_0``, no ``0x10``, no ``1e3``): argparse ``type``."""
     if not _INT.fullmatch(text.strip()):
-        raise argparse.ArgumentTypeError(f"{text!r} is not a plain decimal integer")
+        raise argparse.ArgumentTypeError(f"{text[:40]!r} is not a plain decimal integer")
+    if len(text.strip().lstrip("+-")) > MAX_DIGITS:
+        raise argparse.ArgumentTypeError(f"{text.strip()[:20]}... has more than {MAX_DIGITS} "
+                                         f"digits; give a smaller number")
     return int(text)
 
 
@@ -46,10 +53,11 @@ def bounded(lo: int, hi: int):
 
 
 def folder(text: str) -> str:
-    """An argparse ``type`` for ``--out``: a non-empty folder name without control characters."""
+    """An argparse ``type`` for ``--out``: a non-empty folder name without control characters
+    (C0, DEL and C1: U+0080-U+009F, which some terminals take as escapes, e.g. U+009B CSI)."""
     if not text.strip():
         raise argparse.ArgumentTypeError("an empty folder name; give an output folder")
-    if any(ord(c) < 32 or ord(c) == 127 for c in text):
+    if any(unicodedata.category(c) == "Cc" for c in text):
         raise argparse.ArgumentTypeError(f"{text!r} holds control characters")
     return text
 
@@ -71,7 +79,9 @@ def seed_list(text: str) -> list[int]:
     """
     parts = text.split("-") if "-" in text else text.split(",")
     if not all(_INT.fullmatch(p.strip()) for p in parts) or ("-" in text and len(parts) != 2):
-        raise ValueError(f"--seeds must be like 0,1,2 or 0-4 (ASCII digits), got {text!r}")
+        raise ValueError(f"--seeds must be like 0,1,2 or 0-4 (ASCII digits), got {text[:80]!r}")
+    if any(len(p.strip().lstrip("+")) > MAX_DIGITS for p in parts):
+        raise ValueError(f"--seeds must be in [0, 2^32 - 1], got {text[:80]!r}")
     values = [int(p) for p in parts]
     if min(values) < 0 or max(values) > 2**32 - 1:
         raise ValueError(f"--seeds must be in [0, 2^32 - 1], got {text!r}")

@@ -23,6 +23,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import os
+import re
 import socket
 import tempfile
 import threading
@@ -31,6 +32,7 @@ from concurrent.futures import Future
 from pathlib import Path
 
 from ..robots import require_extra
+from ..robots.validation import positive_int, printable, shown
 from .pool import stop, worker_pool
 from .ray_local import (
     MAX_SECONDS,
@@ -98,6 +100,33 @@ def resolve(address: str) -> str | None:
         return None
 
 
+#: a host: a name or IPv4 address in ASCII letters, digits, '-', '_' and '.' (RFC 1123), or an
+#: IPv6 address in brackets; a port: 1 to 5 ASCII digits. Written out, not \d or str.isdigit,
+#: which take any Unicode digit (int("６３７９") is 6379)
+_HOST = re.compile(r"[A-Za-z0-9_](?:[A-Za-z0-9_.-]{0,252})|\[[0-9A-Fa-f:.]{2,45}\]")
+_PORT = re.compile(r"[0-9]{1,5}")
+
+
+def host_port(address: str) -> tuple[str, int]:
+    """``host:port`` or ``ray://host:port`` as (host, port), ASCII only, port in [1, 65535];
+    ValueError otherwise, naming the part to change (an IPv6 host is written in brackets,
+    ``[::1]:6379``)."""
+    host, sep, port = address.removeprefix("ray://").rpartition(":")
+    quoted = printable(address, 80)
+    if not sep:
+        raise ValueError(f"Ray address {quoted} must be auto, host:port or ray://host:port "
+                         f"(e.g. 127.0.0.1:6379)")
+    if not _PORT.fullmatch(port) or not 1 <= int(port) <= 65535:
+        raise ValueError(f"Ray address {quoted}: the port {printable(port, 20)} must be a number "
+                         f"in [1, 65535] in ASCII digits 0-9 (e.g. 127.0.0.1:6379)")
+    if not _HOST.fullmatch(host):
+        raise ValueError(f"Ray address {quoted}: the host {printable(host, 60)} must be a name or "
+                         f"IPv4 address in ASCII letters, digits, '-', '_' and '.' (an IPv6 "
+                         f"address in brackets, [::1]); write an internationalised name in "
+                         f"punycode (xn--...)")
+    return host.removeprefix("[").removesuffix("]"), int(port)
+
+
 def probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
     """Raise ConnectionError unless the Ray address answers (TCP) within ``timeout`` s.
 
@@ -112,15 +141,14 @@ def probe(address: str, timeout: float = PROBE_TIMEOUT) -> None:
             probe(resolved, timeout)
         except ConnectionError as err:
             raise ConnectionError(f"Ray address 'auto' (= {resolved}) does not answer: "
-                                  f"{err}") from None
+                                  f"{err}") from None  # resolved is checked ASCII by now
+        except ValueError as err:
+            raise ValueError(f"Ray address 'auto' resolves to {printable(resolved, 80)} "
+                             f"($RAY_ADDRESS, else {CURRENT_CLUSTER}): {err}") from None
         return
-    hostport = address.removeprefix("ray://")
-    host, sep, port = hostport.rpartition(":")
-    if not sep or not port.isdigit() or not host:
-        raise ValueError(f"Ray address {address!r} must be auto, host:port or ray://host:port "
-                         f"(e.g. 127.0.0.1:6379)")
+    host, port = host_port(address)
     try:
-        conn = socket.create_connection((host, int(port)), timeout=timeout)
+        conn = socket.create_connection((host, port), timeout=timeout)
     except OSError as err:
         raise ConnectionError(
             f"Ray address {address!r} does not answer within {timeout:g} s ({err}); start a "
@@ -348,9 +376,11 @@ def make_executor(kind: str = "local", workers: int | None = None,
     """A :class:`LocalExecutor` or :class:`RayExecutor` (see the module docstring)."""
     if kind not in EXECUTORS:
         raise ValueError(f"unknown executor {kind!r}; choose one of {', '.join(EXECUTORS)}")
-    if workers is not None and (isinstance(workers, bool) or int(workers) != workers
-                                or workers < 1):
-        raise ValueError(f"workers must be a positive integer, got {workers!r}")
+    if workers is not None:
+        try:
+            workers = positive_int(workers, "workers")
+        except ValueError:  # one message for 0, 2.5, nan, inf and "2"
+            raise ValueError(f"workers must be a positive integer, got {shown(workers)}") from None
     if kind == "local":
         if address is not None:
             raise ValueError("--address applies to --executor ray only")

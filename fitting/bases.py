@@ -10,11 +10,13 @@ from __future__ import annotations
 import itertools
 import math
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Protocol
 
 import numpy as np
 
 from ..robots import positive_int
+from ..robots.validation import shown
 
 
 class Basis(Protocol):
@@ -38,13 +40,12 @@ def _integers(obj, *names: str) -> None:
 #: most basis functions p a built-in basis may have: the Ritz matrix Q is p x p and every
 #: quadrature node evaluates D phi, p x n (10^4 functions: Q alone is 800 MB)
 MAX_FUNCTIONS = 10_000
-#: most exponent tuples the polynomial basis may enumerate, (degree + 1)^n (a few seconds)
-MAX_ENUMERATION = 10**7
 
 
 def _bounded(p: int, what: str) -> None:
     if p > MAX_FUNCTIONS:
-        raise ValueError(f"{what} has p = {p} basis functions, more than {MAX_FUNCTIONS} (the "
+        count = p if p < 10**9 else f"{p:.3g}"
+        raise ValueError(f"{what} has p = {count} basis functions, more than {MAX_FUNCTIONS} (the "
                          f"Ritz matrix is p x p and each quadrature node evaluates p x n "
                          f"derivatives); lower the degree")
 
@@ -85,25 +86,24 @@ class Polynomial:
 
     def __post_init__(self):
         _integers(self, "n", "degree")
-        _bounded(math.comb(self.n + self.degree, self.degree) - 1,
-                 f"a polynomial basis of degree {self.degree} in {self.n} joints")
-        if (self.degree + 1) ** self.n > MAX_ENUMERATION:
-            raise ValueError(f"a polynomial basis of degree {self.degree} in {self.n} joints "
-                             f"enumerates (degree + 1)^n = {self.degree + 1}^{self.n} exponent "
-                             f"tuples, more than {MAX_ENUMERATION:.0e}; lower the degree or use "
-                             f"the fourier basis")
+        _bounded(self.p, f"a polynomial basis of degree {self.degree} in {self.n} joints")
 
-    @property
+    @cached_property
     def exponents(self) -> np.ndarray:
-        """(p, n) integer exponents, ordered by total degree, then lexicographically."""
-        rows = [a for d in range(1, self.degree + 1)
-                for a in itertools.product(range(d + 1), repeat=self.n) if sum(a) == d]
+        """(p, n) integer exponents, ordered by total degree, then lexicographically (one
+        monomial per multiset of d joints, d = 1..degree: p of them, not (degree + 1)^n)."""
+        rows = [tuple(np.bincount(joints, minlength=self.n).tolist())
+                for d in range(1, self.degree + 1)
+                for joints in itertools.combinations_with_replacement(range(self.n), d)]
         rows.sort(key=lambda a: (sum(a), tuple(-x for x in a)))
-        return np.array(rows, dtype=int)
+        E = np.array(rows, dtype=int).reshape(-1, self.n)
+        E.flags.writeable = False  # cached: shared by every call
+        return E
 
     @property
     def p(self) -> int:
-        return len(self.exponents)
+        """C(n + degree, degree) - 1: the monomials of degree 1..degree in n variables."""
+        return math.comb(self.n + self.degree, self.degree) - 1
 
     def _factors(self, q):
         """q_j^(a_j) for every monomial a and joint j, (..., p, n), from a table of powers."""
@@ -182,6 +182,18 @@ class Fourier:
 BASES = ("linear", "polynomial", "fourier")
 
 
+def axis_nodes(basis: Basis) -> int:
+    """The fewest nodes per axis of a tensor rule on which D phi can have full rank: along q_j it
+    spans 1 (linear), q_j^0..q_j^(degree - 1) (polynomial: degree), or 1, cos k q_j, sin k q_j
+    (Fourier: 2 order + 1) functions of q_j, which k nodes determine only for k at least that
+    many (1 for other bases)."""
+    if isinstance(basis, Polynomial):
+        return basis.degree
+    if isinstance(basis, Fourier):
+        return 2 * basis.order + 1
+    return 1
+
+
 def make_basis(name: str, n: int, degree: int = 2) -> Basis:
     """Basis by name: ``linear``, ``polynomial`` (of ``degree``), ``fourier`` (order ``degree``)."""
     if name == "linear":
@@ -190,7 +202,7 @@ def make_basis(name: str, n: int, degree: int = 2) -> Basis:
         return Polynomial(n, degree)
     if name == "fourier":
         return Fourier(n, degree)
-    raise ValueError(f"unknown basis {name!r}; choose one of {', '.join(BASES)}")
+    raise ValueError(f"unknown basis {shown(name)}; choose one of {', '.join(BASES)}")
 
 
 def from_spec(spec: dict) -> Basis:
@@ -199,5 +211,6 @@ def from_spec(spec: dict) -> Basis:
     name = spec.pop("name", None)
     kinds = {"linear": Linear, "polynomial": Polynomial, "fourier": Fourier}
     if name not in kinds:
-        raise ValueError(f"unknown basis {name!r} in spec; choose one of {', '.join(BASES)}")
+        raise ValueError(f"unknown basis {shown(name)} in spec; choose one of "
+                         f"{', '.join(BASES)}")
     return kinds[name](**spec)

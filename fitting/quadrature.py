@@ -9,6 +9,14 @@ from .regions import Box
 RULES = ("gauss", "sobol", "duffy")
 
 
+def node_count(rule: str, size: int, n: int, copies: int = 1) -> int:
+    """Nodes of ``rule`` at ``size`` in ``n`` joints: per_axis^n (Gauss), d per_axis^n (Duffy,
+    ``copies`` = d pyramids), the power of two at or above ``size`` (Sobol)."""
+    if rule == "sobol":
+        return 1 << (int(size) - 1).bit_length()
+    return (copies if rule == "duffy" else 1) * int(size) ** n
+
+
 def gauss_legendre(box: Box, per_axis: int) -> tuple[np.ndarray, np.ndarray]:
     """Tensor-product Gauss-Legendre rule with ``per_axis`` nodes per joint: (nodes, weights)."""
     if per_axis < 1:
@@ -75,7 +83,7 @@ def sobol(box: Box, points: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]
     """Scrambled Sobol points (a power of two, rounded up) with equal weights volume / N."""
     if points < 1:
         raise ValueError(f"points must be >= 1, got {points}")
-    m = int(np.ceil(np.log2(points)))
+    m = (int(points) - 1).bit_length()  # 2^m = node_count("sobol", points, n)
     from scipy.stats import qmc  # here: scipy.stats costs 0.8 s to import, and only Sobol needs it
 
     unit = qmc.Sobol(d=box.n, scramble=True, seed=seed).random_base2(m)

@@ -18,6 +18,12 @@ _OPS: dict[type, Callable[..., float]] = {
 #: what a bound may be written with: plain decimal numbers, pi, + - * / and parentheses
 _BOUND = re.compile(r"[0-9.eE+\-*/() \t]*(pi[0-9.eE+\-*/() \t]*)*")
 MAX_BOUND_CHARS = 200
+#: a joint range is resolved when differences across it keep half the float64 digits: it must be
+#: wider than sqrt(eps) ~ 1.5e-8 times max(1, |lo|, |hi|) (absolute below 1, relative above)
+MIN_WIDTH = float(np.sqrt(np.finfo(float).eps))
+#: the largest |bound|: beyond 1 / sqrt(eps) ~ 6.7e7 the rounding of q alone exceeds that
+#: resolution (q is radians or metres; sin and cos of such angles carry no digits of the range)
+MAX_BOUND = 1 / MIN_WIDTH
 
 
 def _number(text: str) -> float:
@@ -69,6 +75,24 @@ class Box:
                 f"region is empty or inverted on joint {i + 1}: lo={lo[i]} >= hi={hi[i]}; "
                 f"give lo < hi for every joint"
             )
+        big = np.flatnonzero(np.maximum(np.abs(lo), np.abs(hi)) > MAX_BOUND)
+        if big.size:
+            i = int(big[0])
+            raise ValueError(
+                f"region bound on joint {i + 1} is too large: ({lo[i]:.4g}, {hi[i]:.4g}) leaves "
+                f"+-{MAX_BOUND:.2g} (1/sqrt(eps), beyond which float64 cannot resolve q to "
+                f"{MIN_WIDTH:.1e}); give bounds within +-{MAX_BOUND:.2g}")
+        scale = MIN_WIDTH * np.maximum(1.0, np.maximum(np.abs(lo), np.abs(hi)))
+        thin = np.flatnonzero(hi - lo < scale)
+        if thin.size:
+            i = int(thin[0])
+            raise ValueError(
+                f"region is degenerate on joint {i + 1}: ({float(lo[i])!r}, {float(hi[i])!r}) is "
+                f"{hi[i] - lo[i]:.3g} wide, narrower than sqrt(eps) x max(1, |lo|, |hi|) = "
+                f"{scale[i]:.3g} (the quadrature cannot resolve it); widen joint {i + 1}'s range")
+        if np.sum(np.log(hi - lo)) > np.log(np.finfo(float).max):
+            raise ValueError(f"region volume overflows float64 ({lo.size} joints, widths up to "
+                             f"{np.max(hi - lo):.3g}); give narrower ranges")
         object.__setattr__(self, "lo", tuple(lo.tolist()))
         object.__setattr__(self, "hi", tuple(hi.tolist()))
 

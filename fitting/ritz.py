@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import os
 import sys
 import time
@@ -15,10 +16,11 @@ from tqdm.auto import tqdm
 
 from ..inverses import RCOND, dynamically_consistent_frame, regular_mask
 from ..inverses.null_space import procrustes_rotation
-from ..robots import Manipulator
+from ..robots import Manipulator, positive_int
+from ..robots.validation import finite_number, shown
 from . import quadrature
 from .augmenting_map import AugmentingMap
-from .bases import Basis, make_basis
+from .bases import Basis, axis_nodes, make_basis
 from .exceptions import IllConditionedError
 from .functional import approximation_error, integrands, ritz_matrices
 from .regions import Box
@@ -38,6 +40,14 @@ ALIGN_MEMORY = 6
 MEMORY_BUDGET = 4 << 30
 
 
+def _count(value, name: str) -> int:
+    """A number of points: an integer >= 1 (``positive_int``), as ``int``."""
+    try:
+        return positive_int(value, name)
+    except ValueError:
+        raise ValueError(f"{name} must be a positive integer, got {shown(value)}") from None
+
+
 def memory_budget() -> int:
     try:
         return min(MEMORY_BUDGET, os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES") // 2)
@@ -53,9 +63,37 @@ def bytes_per_node(p: int, n: int) -> int:
 
 
 def point_limit(p: int, n: int) -> int:
-    """Most quadrature points a fit of ``p`` basis functions in ``n`` joints may ask for (the
-    rules round up to at most twice the request: Sobol to a power of 2, Duffy to d k^n)."""
+    """Most quadrature nodes a rule of a fit of ``p`` basis functions in ``n`` joints may have
+    (half the memory budget: a margin for the temporaries ``bytes_per_node`` leaves out)."""
     return max(1, memory_budget() // (2 * bytes_per_node(p, n)))
+
+
+#: most work a fit may take, in multiply-adds of :func:`rule_work` summed over its rules: about
+#: a minute at the 1.5e9 a second that one core reaches on the paper's fits
+MAX_WORK = 1e11
+#: multiply-adds a product streamed from memory (the alignment's, over all nodes) costs per one
+#: done in cache (the BLAS-3 assembly of Q), as measured on the frame alignment
+STREAMED = 16
+
+
+def rule_work(p: int, n: int, s: int, nodes: int, invariant: bool) -> float:
+    """Multiply-adds of one solve of eq. (21) on a rule of ``nodes`` nodes, at most:
+
+    * per node, the model pass and the inverses (~256 n^3) and D phi P^DC D phi^T (n p (p + n));
+    * per rule, cond(Q) and its Cholesky factor (~4 p^3);
+    * for the invariant functional, :data:`MAX_ALIGN` alternating steps (:func:`align_work`).
+    """
+    work = float(nodes * (256 * n**3 + n * p * (p + n)) + 4 * p**3)
+    if invariant:
+        work += MAX_ALIGN * align_work(p, s, nodes)
+    return work
+
+
+def align_work(p: int, s: int, nodes: int) -> float:
+    """Multiply-adds of one step of :func:`_invariant`: three streamed products over the
+    (N s, p) array G (X = G^T c, R = A R(q)) and three with Q (Q c, Q^-1 R), and the Procrustes
+    rotation at every node (an s x s SVD, ~256 s^3)."""
+    return float(STREAMED * 3 * s * p * (nodes + p) + 256 * s**3 * nodes)
 
 
 @dataclass(frozen=True)
@@ -109,15 +147,17 @@ class FitReport:
 
 
 def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation,
-           weight="inertia", start=None) -> tuple[np.ndarray, float, float, int, float]:
-    """c of eq. (21) on one rule, with its error E(c), tr D, the dropped nodes and cond Q."""
+           weight="inertia", start=None,
+           advance=lambda work: None) -> tuple[np.ndarray, float, float, int, float]:
+    """c of eq. (21) on one rule, with its error E(c), tr D, the dropped nodes and cond Q.
+    ``advance(work)`` is told the multiply-adds done (:func:`rule_work`), step by step."""
     ing = integrands(robot, nodes, rcond, orientation, weight)
     regular = int(ing.regular.sum())
     if regular < basis.p:
         raise ValueError(
-            f"too few quadrature points for the basis: {regular} regular points for "
-            f"{basis.p} basis functions; ask for more points (at least {basis.p})"
-        )
+            f"too few quadrature points for the basis: {regular} of the rule's {len(nodes)} "
+            f"nodes are regular (J is near-singular at the others), fewer than the {basis.p} "
+            f"basis functions; ask for more points, or a region away from the singularity")
     Dphi = basis.jacobian(nodes[ing.regular])  # (N, p, n), the same for every step below
     Q, R, D = ritz_matrices(basis, ing, nodes, weights, Dphi)
     cond = float(np.linalg.cond(Q))
@@ -128,14 +168,15 @@ def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation,
     except LinAlgError:
         raise IllConditionedError(cond, basis.p) from None
     c = cho_solve(factor, R)
+    advance(rule_work(basis.p, robot.n, ing.W.shape[-1], len(nodes), False))
     if orientation == "invariant":
         c, R = _invariant(basis, ing, nodes, weights, factor, c if start is None else start,
-                          Dphi)
+                          Dphi, advance)
         c, R = _gauge(c, R, Q)
     return c, approximation_error(c, Q, R, D), float(np.trace(D)), len(nodes) - regular, cond
 
 
-def _invariant(basis, ing, nodes, weights, factor, c, Dphi=None):
+def _invariant(basis, ing, nodes, weights, factor, c, Dphi=None, advance=lambda work: None):
     """Minimise (14) over c and over the frame W -> W R(q), R(q) orthogonal, alternately.
 
     Only R of eq. (21) depends on the frame; for fixed c the best frame at each node is the one
@@ -149,7 +190,8 @@ def _invariant(basis, ing, nodes, weights, factor, c, Dphi=None):
     :data:`ALIGN_MEMORY` steps extrapolates from them; a mixed step is kept only where it lowers
     E* (else the plain step, which always does, and the memory restarts), so the iteration keeps
     the alternation's descent and reaches its fixed point in ~25-40 steps. ``Dphi`` (D phi at the
-    regular nodes) is computed once for all steps.
+    regular nodes) is computed once for all steps; ``advance(work)`` is told each step's
+    multiply-adds (:func:`align_work`).
     """
     Dphi = basis.jacobian(nodes[ing.regular]) if Dphi is None else Dphi
     Q = _factor_product(factor)
@@ -174,6 +216,7 @@ def _invariant(basis, ing, nodes, weights, factor, c, Dphi=None):
     X: list[np.ndarray] = []  # past iterates, flattened
     F: list[np.ndarray] = []  # and their residuals Q^-1 R(x) - x
     for _ in range(MAX_ALIGN):
+        advance(align_work(p, s, N))
         g = cho_solve(factor, R)
         f = g - x
         if np.max(np.abs(f)) <= 1e-12 * np.max(np.abs(g)):
@@ -278,6 +321,10 @@ def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str):
     if orientation == "echelon":
         probe, _ = quadrature.sobol(region, 128, seed=1)
         probe = probe[regular_mask(robot.jacobian(probe), rcond)]
+        if not len(probe):
+            raise ValueError(f"J is near-singular (sigma_min / sigma_max < rcond = {rcond:g}) "
+                             f"at every probe of the region {region.to_dict()}; fit over a "
+                             f"region where the arm is not singular")
         J, M = robot.jacobian(probe), robot.inertia(probe)
         flips = dynamically_consistent_frame(J, M, rcond, "continuous").W[..., -2:, 0] * \
             dynamically_consistent_frame(J, M, rcond, "echelon").W[..., -2:, 0]
@@ -289,11 +336,16 @@ def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str):
 
 def _refinements(rule: str, n: int, points: int | None, max_points: int, copies: int = 1):
     """Rule sizes, coarse to fine: nodes per axis (Gauss, Duffy) or total points (Sobol). Given
-    ``points``: that rule and a coarser one (for the error estimate); else a growing sequence.
-    ``copies``: the Duffy rule's d pyramids (d k^n nodes)."""
+    ``points``: the smallest rule of at least that many nodes and a coarser one (for the error
+    estimate); else a growing sequence up to ``max_points`` nodes. ``copies``: the Duffy rule's
+    d pyramids (d k^n nodes)."""
     if rule in ("gauss", "duffy"):
         if points is not None:
-            k = max(1, int(np.ceil((points / copies) ** (1 / n) - 1e-9)))
+            k = max(1, round(math.exp((math.log(points) - math.log(copies)) / n)))
+            while copies * k**n < points:  # exactly: the least k with d k^n >= points
+                k += 1
+            while k > 1 and copies * (k - 1) ** n >= points:
+                k -= 1
             yield from (max(1, k - 2), k)
             return
         k = 3
@@ -308,6 +360,91 @@ def _refinements(rule: str, n: int, points: int | None, max_points: int, copies:
         while N <= max_points:
             yield N
             N *= 2
+
+
+def _least(ok, lo: int, hi: int) -> int | None:
+    """The smallest r in [lo, hi] with ``ok(r)`` (``ok`` monotone: False, ..., False, True, ...),
+    or None."""
+    if lo > hi or not ok(hi):
+        return None
+    while lo < hi:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if ok(mid) else (mid + 1, hi)
+    return lo
+
+
+def _plan(rule: str, robot: Manipulator, basis: Basis, points: int | None, max_points: int,
+          copies: int, invariant: bool, max_work: float) -> list[tuple[int, int, float]]:
+    """The rules of a fit, coarse to fine, as (size, nodes, :func:`rule_work`), checked before
+    any of them runs: each can determine the p coefficients (at least p nodes, and for a tensor
+    rule :func:`bases.axis_nodes` per axis), has at most :func:`point_limit` nodes, and the fit's
+    first two rules (all of them, given ``points``) cost at most ``max_work``. ValueError
+    otherwise, with the number of points to ask for."""
+    n, s, p = robot.n, robot.s, basis.p
+    limit = point_limit(p, n)
+    axis = axis_nodes(basis) if rule in ("gauss", "duffy") else 1
+
+    def enough_for(size, N):  # a rule that can determine c
+        return N >= p and size >= axis
+
+    def rules(request):
+        return [(k, N, rule_work(p, n, s, N, invariant))
+                for k in _refinements(rule, n, request, max_points, copies)
+                for N in [quadrature.node_count(rule, k, n, copies)]]
+
+    what = f"{p} basis functions in {n} joints"
+    # the smallest request whose coarser rule (the error estimate's) can determine c
+    enough = max(4 * p, copies * (3 + max(axis, int(p ** (1 / n)))) ** n)  # k - 2 > p^(1/n)
+    least = _least(lambda r: enough_for(*rules(r)[0][:2]), 1, enough)
+    assert least is not None
+    least_nodes = rules(least)[-1][1]
+    if least_nodes > limit:
+        raise ValueError(
+            f"the basis is too large for the memory: the least {rule} rule that can determine "
+            f"the coefficients of {what}, with a coarser one to compare against, has "
+            f"{least_nodes} nodes, more than the {limit} that fit in "
+            f"{memory_budget() >> 20} MiB; lower the degree")
+    if points is None:
+        plan = [r for r in rules(None) if enough_for(*r[:2])]
+        if len(plan) < 2:
+            raise ValueError(
+                f"too few quadrature points for the basis: the refinement up to max_points = "
+                f"{max_points} has {len(plan)} {rule} rule(s) that can determine the {p} "
+                f"coefficients of {what}, and needs two; raise max_points, or ask for at least "
+                f"{least} points")
+        fixed = plan[:2]
+    else:
+        if points > limit:  # (before rules(points): a huge request has no float work)
+            raise ValueError(
+                f"points = {points} is more than the {limit} quadrature points that fit in "
+                f"{memory_budget() >> 20} MiB for {what} (~{bytes_per_node(p, n)} bytes per "
+                f"point); ask for fewer points")
+        plan = fixed = rules(points)
+        if not enough_for(*plan[0][:2]):
+            per_axis = f" and {axis} per axis" if axis > 1 else ""
+            raise ValueError(
+                f"too few quadrature points for the basis: points = {points} gives a {rule} "
+                f"rule of {plan[-1][1]} nodes whose error is estimated against a coarser rule "
+                f"of {plan[0][1]}, and each needs at least the {p} nodes{per_axis} that {what} "
+                f"need; ask for at least {least} points (a rule of {least_nodes} nodes)")
+        if plan[-1][1] > limit:
+            raise ValueError(
+                f"points = {points} gives a {rule} rule of {plan[-1][1]} nodes, more than the "
+                f"{limit} that fit in {memory_budget() >> 20} MiB for {what} "
+                f"(~{bytes_per_node(p, n)} bytes per node); ask for fewer points")
+    work = sum(w for *_, w in fixed)
+    if work > max_work:
+        top = limit if points is None else points  # the most points worth asking for
+        over = _least(lambda r: sum(w for *_, w in rules(r)) > max_work, least, top)
+        most = top if over is None else over - 1
+        lower = "lower the degree" if most < least else \
+            f"ask for at most {most} points, or lower the degree"
+        steps = f", up to {MAX_ALIGN} frame alignments each" if invariant else ""
+        raise ValueError(
+            f"the fit would cost ~{work:.1e} multiply-adds ({what}, {rule} rules of "
+            f"{' + '.join(str(N) for _, N, _ in fixed)} nodes{steps}; see ritz.rule_work), "
+            f"more than the bound of {max_work:.0e} (about a minute on one core); {lower}")
+    return plan
 
 
 def fit(
@@ -325,15 +462,24 @@ def fit(
     orientation: str | None = None,
     weight="inertia",
     progress: bool = False,
+    max_work: float = MAX_WORK,
 ) -> FitReport:
     """Fit h(q) = c^T phi(q) minimising the approximation error (14) over ``region``.
 
     ``basis`` is a basis object or a name (``linear``, ``polynomial`` and ``fourier``, the last two
-    of ``degree``); ``region`` defaults to the paper's (0, pi/2)^n. With ``points`` the rule has
-    about that many nodes and the quadrature error is estimated against a coarser rule; without,
+    of ``degree``); ``region`` defaults to the paper's (0, pi/2)^n. With ``points`` the rule is
+    the smallest of at least that many nodes (Gauss: k^n, Duffy: d k^n, Sobol: a power of 2;
+    ``FitReport.points`` says how many) and the quadrature error is estimated against a coarser
+    rule (k - 2 per axis, or half the Sobol points); a ``points`` for which that coarser rule has
+    fewer nodes than the basis has functions is refused, with the least that works. Without,
     the rule is refined until the coefficients change by less than ``tol`` (default
     :data:`DEFAULT_TOL` of the rule: 1e-6 for Gauss and Duffy, 1e-5 for Sobol); if
     ``max_points`` comes first, a RuntimeWarning says so and ``converged`` is False.
+
+    ``max_work`` bounds the multiply-adds (:func:`rule_work`, default :data:`MAX_WORK`, about
+    a minute): a fit whose rules (the first two of a refinement) would cost more is refused
+    before any work, saying what to lower; a refinement stops (and warns) before a rule that
+    would take it past the bound.
 
     ``rule`` is ``"gauss"``, ``"sobol"``, ``"duffy"`` (Gauss with a Duffy transform towards
     the edge where J is singular, found automatically) or ``"auto"`` (see ``_auto_rule``).
@@ -347,8 +493,9 @@ def fit(
     ``weight`` is G(q) of the inverse to approximate: ``"inertia"`` (M, the DC inverse, the
     paper's), ``"identity"`` (the pseudo-inverse) or a callable G(q) -> (N, n, n); one code
     path (``functional.integrands``). ``region`` defaults to the robot's ``joint_limits`` if it
-    has them, else the paper's (0, pi/2)^n. ``progress``: a tqdm bar over the refinement on
-    stderr (rules, points, the last change; ``ikgym fit`` shows it on a terminal).
+    has them, else the paper's (0, pi/2)^n. ``progress``: a tqdm bar on stderr over the
+    multiply-adds of the fit, advanced in every alignment step (with the rule's points and the
+    last change; ``ikgym fit`` shows it on a terminal).
 
     The paper's 3R, linear basis, (0, pi/2)^3: eq. (22) to the printed digits,
 
@@ -373,8 +520,23 @@ def fit(
     if orientation is None:
         orientation = "echelon" if robot.s == 1 else "invariant"
     if orientation not in FIT_ORIENTATIONS:
-        raise ValueError(f"unknown orientation {orientation!r}; choose one of "
+        raise ValueError(f"unknown orientation {shown(orientation)}; choose one of "
                          f"{', '.join(FIT_ORIENTATIONS)}")
+    if orientation == "echelon" and robot.s != 1:  # as null_space_basis, before any work
+        raise ValueError(f"orientation='echelon' is defined for s = 1, got s = {robot.s}; use "
+                         f"'invariant' (the default for s > 1) or 'continuous'")
+    points = None if points is None else _count(points, "points")
+    max_points = _count(max_points, "max_points")
+    for label, value in (("tol", tol), ("max_work", max_work)):
+        if value is not None and finite_number(value, label, "positive and finite") <= 0:
+            raise ValueError(f"{label} must be positive and finite, got {shown(value)}")
+    rcond_range = ("in (0, 1): the sigma_min / sigma_max of J below which a node counts as "
+                   "near-singular and is dropped")
+    if not 0 < finite_number(rcond, "rcond", rcond_range) < 1:
+        raise ValueError(f"rcond must be {rcond_range}; got {shown(rcond)}")
+    if region is not None and not isinstance(region, Box):
+        raise TypeError(f"region must be a Box (Box(lo, hi), or Box.parse('0:pi/2,...')), got "
+                        f"{type(region).__name__}")
     region = default_region(robot) if region is None else region
     if region.n != robot.n:
         raise ValueError(f"region has {region.n} joints but the robot has n = {robot.n}")
@@ -383,61 +545,57 @@ def fit(
     if rule == "auto":
         rule, edge = _auto_rule(robot, region, rcond, orientation)
     if rule not in quadrature.RULES:
-        raise ValueError(f"unknown quadrature rule {rule!r}; choose one of "
+        raise ValueError(f"unknown quadrature rule {shown(rule)}; choose one of "
                          f"{', '.join(quadrature.RULES)} or auto")
     if rule == "duffy" and edge is None:
         edge = singular_edge(robot, region)
     if rule == "duffy" and edge is None:
         raise ValueError("rule='duffy' needs an edge of the region along which J is singular; "
                          "there is none here: use rule='gauss'")
-    limit = point_limit(basis.p, robot.n)
-    for label, value in (("points", points), ("max_points", max_points)):
-        if value is not None and (isinstance(value, bool) or int(value) != value or value < 1):
-            raise ValueError(f"{label} must be a positive integer, got {value!r}")
-    if points is not None and points > limit:
-        raise ValueError(
-            f"points = {points} is more than the {limit} quadrature points that fit in "
-            f"{memory_budget() >> 20} MiB for {basis.p} basis functions in {robot.n} joints "
-            f"(~{bytes_per_node(basis.p, robot.n)} bytes per point); ask for fewer points")
-    max_points = min(max_points, limit)  # the refinement stops there (and warns)
+    max_points = min(max_points, point_limit(basis.p, robot.n))  # refinement stops there
     tol = DEFAULT_TOL[rule] if tol is None else tol
-    if not (tol > 0):
-        raise ValueError(f"tol must be positive, got {tol!r}")
-
-    previous, change, result = None, np.inf, None
     copies = len(edge[0]) if edge is not None else 1
-    bar = tqdm(list(_refinements(rule, robot.n, points, max_points, copies)), desc="Ritz fit",
-               unit="rule", file=sys.stderr, disable=not progress, leave=False)
-    for size in bar:
+    plan = _plan(rule, robot, basis, points, max_points, copies, orientation == "invariant",
+                 max_work)
+
+    previous, change, result, spent = None, np.inf, None, 0.0
+    bar = tqdm(total=min(sum(w for *_, w in plan), max_work), desc="Ritz fit", unit="op",
+               unit_scale=True, file=sys.stderr, disable=not progress, leave=False)
+
+    def advance(work: float) -> None:
+        nonlocal spent
+        spent += work
+        bar.update(work)
+
+    stop, knob = f"max_points = {max_points}", "max_points"
+    for size, count, work in plan:
+        if points is None and previous is not None and spent + work > max_work:
+            stop, knob = f"max_work = {max_work:.0e} before {count} points", "max_work"
+            break  # and warns
         if edge is not None:  # the Duffy rule (edge is set exactly when rule == "duffy")
             nodes, weights = quadrature.duffy(region, size, *edge)
         elif rule == "gauss":
             nodes, weights = quadrature.gauss_legendre(region, size)
         else:
             nodes, weights = quadrature.sobol(region, size, seed)
-        if len(nodes) < basis.p and previous is None:
-            continue  # coarse rule cannot determine c; go finer
-        result = (*_solve(basis, robot, nodes, weights, rcond, orientation, weight, previous),
-                  len(nodes))
+        bar.set_postfix_str(f"{len(nodes)} points" + (
+            f", change {change:.1e} (tol {tol:.0e})" if np.isfinite(change) else ""))
+        result = (*_solve(basis, robot, nodes, weights, rcond, orientation, weight, previous,
+                          advance), len(nodes))
         if previous is not None:
             change = float(np.max(np.abs(result[0] - previous)))
-            bar.set_postfix_str(f"{len(nodes)} points, change {change:.1e} (tol {tol:.0e})")
             if points is None and change < tol:
                 break
         previous = result[0]
     bar.close()
-    if result is None:
-        raise ValueError(
-            f"too few quadrature points for the basis: {basis.p} basis functions need at "
-            f"least {basis.p} points; ask for more points"
-        )
+    assert result is not None  # _plan gives at least two rules
     c, error, trace_d, dropped, cond, n_nodes = result
     converged = points is not None or change < tol
     if not converged:
         warnings.warn(
             f"Ritz fit not converged: the coefficients still changed by {change:.1e} > tol = "
-            f"{tol:.1e} at {n_nodes} points (max_points = {max_points}); raise tol or "
-            f"max_points, or fix the number of points", RuntimeWarning, stacklevel=2)
+            f"{tol:.1e} at {n_nodes} points (stopped by {stop}); raise tol or {knob}, or fix "
+            f"the number of points", RuntimeWarning, stacklevel=2)
     meta = {"robot": repr(robot), "region": region.to_dict(), "orientation": orientation,
             "weight": weight if isinstance(weight, str) else getattr(weight, "__name__", "G")}
     if edge is not None:

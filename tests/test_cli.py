@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import subprocess
 import sys
 from pathlib import Path
@@ -57,12 +58,19 @@ def test_fit_json_points_of_the_duffy_rule(capsys):
     assert run_json(capsys, "--points", "4096")["points"] == 2 * 13**3
 
 
-def test_fit_json_without_a_coarser_rule_is_still_strict_json(capsys):
-    # 8 points = 2 per axis: the coarser rule (1 per axis) cannot determine c, so there is no
-    # quadrature-error estimate; it must come out as null, not as the non-JSON Infinity
-    data = run_json(capsys, "--points", "8")
-    assert data["quadrature_error"] is None
-    assert np.shape(data["coefficients"]) == (3, 1)
+def test_fit_points_without_a_coarser_rule_are_refused(capsys):
+    # 8 points = 2 per axis: the coarser rule (1 per axis) cannot determine c, so there would be
+    # no quadrature-error estimate; the fit says the least number of points that has one
+    assert main(["fit", "--points", "8", "--json"]) == 2
+    assert "ask for at least" in capsys.readouterr().err
+
+
+def test_fit_json_is_strict_json():
+    """A non-finite figure of a report comes out as null, not as the non-JSON Infinity."""
+    from ikgym.benchmarks.cli import _json_safe
+
+    assert _json_safe({"error": math.inf, "c": [[1.0, -math.inf]]}) == {"error": None,
+                                                                        "c": [[1.0, None]]}
 
 
 def test_fit_puma560_with_points(capsys):
