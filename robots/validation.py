@@ -185,11 +185,34 @@ def choice(value, name: str, choices) -> str:
     return value
 
 
-def read_bounded(path, limit: int, what: str) -> bytes:
-    """The bytes of the regular file ``path`` (at most ``limit``), read once (a FIFO or device
-    is refused without blocking on it)."""
+def json_number(x, lo: float = -math.inf, hi: float = math.inf) -> bool:
+    """Whether ``x`` is a JSON number (not a bool, not a string such as "0.1") that is finite
+    and in [lo, hi]; an integer too large for a float (10**400) is out of range, not an
+    OverflowError."""
+    if isinstance(x, bool) or not isinstance(x, (int, float)):
+        return False
     try:
-        fd = os.open(path, os.O_RDONLY | os.O_NONBLOCK)
+        x = float(x)
+    except OverflowError:
+        return False
+    return math.isfinite(x) and lo <= x <= hi
+
+
+def json_numbers(value, shape: tuple[int, ...]) -> bool:
+    """Whether ``value`` is nested lists of :func:`json_number` of exactly ``shape``."""
+    if not shape:
+        return json_number(value)
+    return (isinstance(value, list) and len(value) == shape[0]
+            and all(json_numbers(v, shape[1:]) for v in value))
+
+
+def read_bounded(path, limit: int, what: str, follow_symlinks: bool = True) -> bytes:
+    """The bytes of the regular file ``path`` (at most ``limit``), read once (a FIFO or device
+    is refused without blocking on it; ``follow_symlinks=False``: a symbolic link too, in the
+    same open)."""
+    flags = os.O_RDONLY | os.O_NONBLOCK | (0 if follow_symlinks else getattr(os, "O_NOFOLLOW", 0))
+    try:
+        fd = os.open(path, flags)
     except OSError as err:
         raise ValueError(f"unreadable {what} ({err.strerror})") from None
     if not stat.S_ISREG(os.fstat(fd).st_mode):  # before fdopen, which refuses a directory

@@ -17,10 +17,13 @@ whitelist (:func:`check_card`: known fields and types, ``inverse`` "ej", only th
 settings ``residual_mode`` and ``residual_scale`` within bounds, a policy spec of a known class
 with bounded sizes); the policy is rebuilt from the spec (:mod:`ikgym.benchmarks.rl.weights`)
 and the weights are loaded from the very bytes whose SHA-256 matched the card, read once in the
-worker process that uses them. Nothing in the folder is executed. The hash proves only that the
-weights and the card belong together (whoever ships the folder ships both), not who trained
-them: a hostile folder can make an agent score badly, never run code. A folder that fails a
-check is skipped with its reason listed in the leaderboard (``meta["skipped_agents"]``).
+worker process that uses them, their safetensors header checked against the rebuilt policy
+before the library parses it (:func:`~.weights.load_weights`). The folder's files are its own:
+a symbolic link (to data elsewhere) is refused. Nothing in the folder is executed. The hash
+proves only that the weights and the card belong together (whoever ships the folder ships
+both), not who trained them: a hostile folder can make an agent score badly, never run code. A
+folder that fails a check is skipped with its reason listed in the leaderboard
+(``meta["skipped_agents"]``).
 
 :func:`discover` turns every complete folder into an :class:`AgentMethod`, a
 :class:`~ikgym.benchmarks.methods.Method` whose ``make_policy(env)`` rebuilds the policy (inside
@@ -45,7 +48,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 import re
 import warnings
 from dataclasses import dataclass, field
@@ -57,12 +59,13 @@ import numpy as np
 from ...envs import DynamicEnv
 from ...envs.base import RESIDUAL_MODES
 from ...fitting import AugmentingMap
-from ...fitting.files import load_json, read_bounded
+from ...fitting.files import parse_json, read_bounded
 from ...robots import ROBOTS, MissingExtra, make_robot, require_extra
+from ...robots.validation import json_number, printable
 from ..methods import Method
-from .weights import check_spec, rebuild
+from .weights import WEIGHTS, check_spec, rebuild
 
-CARD, MODEL, WEIGHTS = "card.json", "model.zip", "policy.safetensors"
+CARD, MODEL = "card.json", "model.zip"
 SCHEMA = "ikgym.agent/2"
 ALGOS = {"ppo": "PPO", "sac": "SAC"}  #: algo key -> stable-baselines3 class name
 TASKS = ("cycle", "reach")
@@ -84,6 +87,20 @@ def sha256_bytes(data: bytes) -> str:
 
 def sha256(path) -> str:
     return sha256_bytes(Path(path).read_bytes())
+
+
+def read_agent_file(folder, name: str, limit: int) -> bytes:
+    """The bytes of the file ``name`` of an agent folder (at most ``limit``), read once. An agent
+    folder holds its own data: the folder or the file as a symbolic link (to data elsewhere) is
+    refused, as is anything but a regular file (:func:`read_bounded`)."""
+    folder = Path(folder)
+    if folder.is_symlink():
+        raise ValueError("the agent folder is a symbolic link; copy the agent folder instead of "
+                         "linking it")
+    if (folder / name).is_symlink():
+        raise ValueError(f"{name} is a symbolic link, not a regular file; copy the file into the "
+                         f"agent folder")
+    return read_bounded(folder / name, limit, name, follow_symlinks=False)  # nor one made since
 
 
 # -- what an agent observes ---------------------------------------------------------------------
@@ -121,12 +138,12 @@ class AgentPolicy:
 
 
 @lru_cache(maxsize=32)
-def _load_policy(path: str, digest: str, algo: str, spec_json: str):
+def _load_policy(folder: str, digest: str, algo: str, spec_json: str):
     require_rl()
     import torch
 
     torch.set_num_threads(1)  # tiny MLPs: one thread is fastest, and bench runs 2 workers
-    data = read_bounded(Path(path), MAX_WEIGHTS_BYTES, WEIGHTS)  # read once: hash these bytes
+    data = read_agent_file(folder, WEIGHTS, MAX_WEIGHTS_BYTES)  # read once: hash these bytes
     if sha256_bytes(data) != digest:
         raise ValueError(f"{WEIGHTS} does not match its card's SHA-256 (changed after "
                          f"training?)")
@@ -136,7 +153,7 @@ def _load_policy(path: str, digest: str, algo: str, spec_json: str):
 def load_policy(card: dict, folder) -> object:
     """The card's policy with the weights in ``folder``, whose bytes are hashed as loaded
     (cached per process, keyed by the hash)."""
-    return _load_policy(str(Path(folder) / WEIGHTS), card["weights_sha256"], card["algo"],
+    return _load_policy(str(folder), card["weights_sha256"], card["algo"],
                         json.dumps(card["policy"], sort_keys=True))
 
 
@@ -190,9 +207,11 @@ def from_card(card: dict, folder: Path) -> AgentMethod:
         group=re.sub(r"-s\d+$", "", name), card=card)
 
 
-def _choice(card, key, choices):
-    if card.get(key) not in choices:
-        raise ValueError(f"{key} must be one of {', '.join(choices)}, got {card.get(key)!r}")
+def check_choice(card: dict, key: str, choices) -> None:
+    """``card[key]`` is one of ``choices`` (ValueError naming the key otherwise)."""
+    if not isinstance(card.get(key), str) or card[key] not in choices:
+        raise ValueError(f"{key} must be one of {', '.join(choices)}, got "
+                         f"{printable(card.get(key), 60)}")
 
 
 def check_eval_kwargs(kwargs, mode: str) -> dict:
@@ -202,19 +221,17 @@ def check_eval_kwargs(kwargs, mode: str) -> dict:
     unknown, missing = set(kwargs) - set(EVAL_KWARGS), set(EVAL_KWARGS) - set(kwargs)
     if unknown or missing:
         raise ValueError(f"eval_env_kwargs must be exactly {', '.join(EVAL_KWARGS)}"
-                         + (f"; unknown: {', '.join(sorted(map(str, unknown)))}" if unknown
-                            else "")
+                         + (f"; unknown: {printable(', '.join(sorted(map(str, unknown))), 80)}"
+                            if unknown else "")
                          + (f"; missing: {', '.join(sorted(missing))}" if missing else ""))
     if kwargs["residual_mode"] != mode:
-        raise ValueError(f"eval_env_kwargs residual_mode {kwargs['residual_mode']!r} is not the "
-                         f"card's mode {mode!r}")
+        raise ValueError(f"eval_env_kwargs residual_mode {printable(kwargs['residual_mode'], 40)} "
+                         f"is not the card's mode {mode!r}")
     lo, hi = EVAL_KWARGS["residual_scale"]
-    scale = kwargs["residual_scale"]
     assert isinstance(lo, float) and isinstance(hi, float)
-    if (not isinstance(scale, (int, float)) or isinstance(scale, bool) or not math.isfinite(scale)
-            or not lo <= scale <= hi):
+    if not json_number(kwargs["residual_scale"], lo, hi):
         raise ValueError(f"eval_env_kwargs residual_scale must be a number in [{lo:g}, {hi:g}], "
-                         f"got {scale!r}")
+                         f"got {printable(kwargs['residual_scale'], 40)}")
     return kwargs
 
 
@@ -227,16 +244,16 @@ def check_card(card) -> dict:
         old = " (model.zip only: a pickle, which ikgym bench never loads; retrain the agent)" \
             if card.get("schema") == "ikgym.agent/1" else ""
         raise ValueError(f"{CARD} is not of schema {SCHEMA!r}{old}")
-    _choice(card, "robot", tuple(ROBOTS))
-    _choice(card, "algo", tuple(ALGOS))
-    _choice(card, "mode", RESIDUAL_MODES)
-    _choice(card, "task", TASKS)
+    check_choice(card, "robot", tuple(ROBOTS))
+    check_choice(card, "algo", tuple(ALGOS))
+    check_choice(card, "mode", RESIDUAL_MODES)
+    check_choice(card, "task", TASKS)
     if card.get("inverse") != "ej":
         raise ValueError(f"inverse must be 'ej' (agents are residuals on the extended "
-                         f"Jacobian), got {card.get('inverse')!r}")
+                         f"Jacobian), got {printable(card.get('inverse'), 40)}")
     seed = card.get("seed")
     if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**32:
-        raise ValueError(f"seed must be an integer in [0, 2^32), got {seed!r}")
+        raise ValueError(f"seed must be an integer in [0, 2^32), got {printable(seed, 40)}")
     check_eval_kwargs(card.get("eval_env_kwargs"), card["mode"])
     digest = card.get("weights_sha256")
     if not isinstance(digest, str) or not re.fullmatch(r"[0-9a-f]{64}", digest):
@@ -258,12 +275,11 @@ def check_card(card) -> dict:
 def read_card(folder: Path) -> dict:
     """The card of an agent folder, checked, and its weights' hash; ValueError says what is
     wrong."""
-    card = load_json(folder / CARD, CARD, MAX_CARD_BYTES)
-    check_card(card)
-    if not (folder / WEIGHTS).is_file():
+    card = check_card(parse_json(read_agent_file(folder, CARD, MAX_CARD_BYTES), CARD))
+    if not (folder / WEIGHTS).exists() and not (folder / WEIGHTS).is_symlink():
         raise ValueError(f"no {WEIGHTS}")
-    if card["weights_sha256"] != sha256_bytes(read_bounded(folder / WEIGHTS, MAX_WEIGHTS_BYTES,
-                                                            WEIGHTS)):
+    weights = read_agent_file(folder, WEIGHTS, MAX_WEIGHTS_BYTES)
+    if card["weights_sha256"] != sha256_bytes(weights):
         raise ValueError(f"{WEIGHTS} does not match its card (interrupted retraining?)")
     return card
 

@@ -18,13 +18,17 @@ def seeds(text: str) -> list[int]:
     return seed_list(text)
 
 
-def executor_options(p) -> None:
+def executor_options(p, force: bool = True) -> None:
+    """--executor, --address, --workers and (``force``) --force-workers, as ``ikgym bench``."""
     p.add_argument("--executor", default="local", choices=("local", "ray"),
                    help="local process pool (default) or ray (the scale extra)")
     p.add_argument("--address", help="Ray cluster to join: auto, host:port or ray://host:port "
                    "(default with --executor ray: a local Ray instance of --workers CPUs)")
     p.add_argument("--workers", type=WORKERS,
                    help="parallel workers (default: up to 2; at most the machine's cores)")
+    if force:
+        p.add_argument("--force-workers", action="store_true",
+                       help="allow more --workers than the machine has cores")
 
 
 def train_seeds(args, train) -> list:
@@ -50,9 +54,11 @@ def train_path_unit(robot, algo, seed, basis, decisions, out, n_envs):
 
 def _train_paths(args) -> int:
     from ..executors import make_executor
+    from ..pool import check_workers
     from .agents import require_rl
 
     require_rl()
+    workers = check_workers(args.workers, args.force_workers)
     algos = args.algo.split(",")
     units = [(args.robot, a, s, args.basis, args.decisions, args.out, args.n_envs)
              for a in algos for s in seeds(args.seeds)]
@@ -60,7 +66,7 @@ def _train_paths(args) -> int:
 
     from tqdm.auto import tqdm
 
-    with make_executor(args.executor, args.workers, args.address) as pool:
+    with make_executor(args.executor, workers, args.address) as pool:
         futures = [pool.submit(train_path_unit, *unit) for unit in units]
         bar = tqdm(as_completed(futures), total=len(futures), desc="ikgym train-paths",
                    unit="agent", disable=not sys.stderr.isatty())
@@ -73,13 +79,18 @@ def _train_paths(args) -> int:
 
 
 def _heldout(args) -> int:
+    from ...robots.validation import printable
     from .heldout import heldout, table
 
     rows, meta = heldout(args.robot, args.agents, args.out, args.paths, args.cycles,
                          args.executor, args.workers, args.address, args.test_set,
                          args.methods.split(",") if args.methods else None,
-                         progress=sys.stderr.isatty())  # no bars in a log or a pipe
+                         progress=sys.stderr.isatty(),  # no bars in a log or a pipe
+                         force_workers=args.force_workers)
     print("\n".join(table(rows)))
+    for what, reason in meta["skipped"].items():  # one line each, as ikgym bench says it
+        print(f"ikgym heldout: skipped {printable(what)}: {' '.join(reason.split())}",
+              file=sys.stderr)
     print(f"{meta['seconds']:.1f} s on {meta['workers']} {meta['executor']} workers; wrote "
           f"{args.out}/heldout.json and heldout.md (test set {meta['test_set']})")
     return 0
@@ -156,5 +167,5 @@ def add_commands(sub) -> None:
                    help="seed of the TPE sampler and of the trials' agents (default 0)")
     u.add_argument("--out", default="results/tune", type=out_folder,
                    help="output folder of the summary and the storage (default results/tune)")
-    executor_options(u)
+    executor_options(u, force=False)  # tune() checks --workers against the cores itself
     u.set_defaults(run=_tune)

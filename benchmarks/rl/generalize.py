@@ -22,7 +22,6 @@ choice, alpha J^E# + (1 - alpha) J^DC# every step (:mod:`~.blend`), from the sta
 from __future__ import annotations
 
 import json
-import math
 import re
 import time
 import warnings
@@ -37,15 +36,25 @@ import numpy as np
 from ...envs.config import MAX_NUM_ENVS
 from ...fitting import AugmentingMap, fit
 from ...fitting.files import output_folder, write_atomic
-from ...robots import ROBOTS as ROBOT_NAMES
 from ...robots import make_robot, positive_int, require_extra
+from ...robots.validation import json_number, printable
 from . import PATH_ROBOTS
-from .agents import ALGOS, RUN, require_rl, sha256_bytes
+from .agents import (
+    ALGOS,
+    CARD,
+    RUN,
+    WEIGHTS,
+    check_choice,
+    read_agent_file,
+    require_rl,
+    sha256_bytes,
+)
 from .blend import RepeatabilityTerm, blend_kwargs
 from .chart import RESIDUAL_BOX, ChartAction, ResidualChart
 from .path_env import PERIOD, make_path_env
 from .paths import PathSampler
 from .train import EpisodeDecision, hyperparameters, new_run_folder, versions
+from .weights import BUILD_ERRORS, build_error, load_weights
 
 SCHEMA = "ikgym.path-agent/1"
 #: what the agent chooses: a residual on the linear or polynomial(2) Ritz coefficients (once per
@@ -54,7 +63,6 @@ SCHEMA = "ikgym.path-agent/1"
 BASES = ("linear", "polynomial", "blend", "step")
 #: weight of the explicit repeatability term of the ``step`` agents (:class:`RepeatabilityTerm`)
 W_LEVEL_SET = 10.0
-WEIGHTS, CARD = "policy.safetensors", "card.json"
 #: the residual box of the path study: wider than ikgym train's 0.1, whose box corner binds
 RESIDUAL_SCALE = 0.3
 #: training step (s): the one-cycle return at 0.1 s agrees with 0.05 s (the bench's) to 4-5
@@ -322,8 +330,14 @@ RESIDUAL_SCALE_BOUNDS = (1e-6, 10.0)
 KAPPA_BOUNDS = (1e-3, 100.0)
 
 
-def _finite(x) -> bool:
-    return isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
+#: the leakage weight of a card that does not record one (written before it was tuned per robot)
+W_LEAKAGE = 0.1
+
+
+def policy_kwargs(card: dict) -> dict:
+    """The card's ``hyperparameters.policy_kwargs`` ({} if it has none: SB3's defaults), as the
+    card check and the loader both read it."""
+    return card["hyperparameters"].get("policy_kwargs", {})
 
 
 def check_policy_kwargs(kw) -> dict:
@@ -335,11 +349,11 @@ def check_policy_kwargs(kw) -> dict:
     unknown = set(kw) - {"net_arch", "log_std_init", "use_sde"}
     if unknown:
         raise ValueError(f"hyperparameters.policy_kwargs: unknown keys "
-                         f"{', '.join(sorted(map(str, unknown)))} (allowed: net_arch, "
-                         f"log_std_init, use_sde)")
+                         f"{printable(', '.join(sorted(map(str, unknown))), 80)[1:-1]} (allowed: "
+                         f"net_arch, log_std_init, use_sde)")
     if not isinstance(kw.get("use_sde", False), bool):
         raise ValueError("hyperparameters.policy_kwargs.use_sde must be true or false")
-    arch = kw.get("net_arch", [64, 64])
+    arch = kw.get("net_arch", [])
     named = isinstance(arch, dict) and set(arch) <= {"pi", "vf", "qf"}
     lists = list(arch.values()) if named else [arch]
     for layers in lists:
@@ -347,9 +361,9 @@ def check_policy_kwargs(kw) -> dict:
                 isinstance(w, int) and not isinstance(w, bool) and 1 <= w <= MAX_WIDTH
                 for w in layers)):
             raise ValueError(f"hyperparameters.policy_kwargs.net_arch must be at most "
-                             f"{MAX_LAYERS} layers of 1..{MAX_WIDTH} units, got {arch!r}")
-    if "log_std_init" in kw and not (_finite(kw["log_std_init"])
-                                     and -20 <= kw["log_std_init"] <= 5):
+                             f"{MAX_LAYERS} layers of 1..{MAX_WIDTH} units, got "
+                             f"{printable(arch, 80)}")
+    if "log_std_init" in kw and not json_number(kw["log_std_init"], -20, 5):
         raise ValueError("hyperparameters.policy_kwargs.log_std_init must be a number in "
                          "[-20, 5]")
     return kw
@@ -358,30 +372,25 @@ def check_policy_kwargs(kw) -> dict:
 def check_path_card(card) -> dict:
     """A path agent's card checked field by field; ValueError names the field."""
     if not isinstance(card, dict):
-        raise ValueError(f"{CARD} must hold a JSON object, got a {type(card).__name__}")
+        raise ValueError(f"a card must hold a JSON object, got a {type(card).__name__}")
     if card.get("schema") != SCHEMA:
-        raise ValueError(f"{CARD} is not a path agent of schema {SCHEMA!r}")
-    if card.get("algo") not in ALGOS:
-        raise ValueError(f"algo must be one of {', '.join(ALGOS)}, got {card.get('algo')!r}")
-    if card.get("basis") not in BASES:
-        raise ValueError(f"basis must be one of {', '.join(BASES)}, got {card.get('basis')!r}")
-    if not isinstance(card.get("robot"), str) or card["robot"] not in ROBOT_NAMES:
-        raise ValueError(f"robot must be one of {', '.join(ROBOT_NAMES)}")
+        raise ValueError(f"not a path agent's card (schema {SCHEMA!r})")
+    check_choice(card, "algo", tuple(ALGOS))
+    check_choice(card, "basis", BASES)
+    check_choice(card, "robot", PATH_ROBOTS)
     seed = card.get("seed")
     if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed < 2**32:
-        raise ValueError(f"seed must be an integer in [0, 2^32), got {seed!r}")
+        raise ValueError(f"seed must be an integer in [0, 2^32), got {printable(seed, 40)}")
     lo, hi = RESIDUAL_SCALE_BOUNDS
-    if not (_finite(card.get("residual_scale")) and lo <= card["residual_scale"] <= hi):
+    if not json_number(card.get("residual_scale"), lo, hi):
         raise ValueError(f"residual_scale must be a number in [{lo:g}, {hi:g}], got "
-                         f"{card.get('residual_scale')!r}")
-    if card.get("kappa") is not None and not (_finite(card["kappa"])
-                                              and KAPPA_BOUNDS[0] <= card["kappa"]
-                                              <= KAPPA_BOUNDS[1]):
+                         f"{printable(card.get('residual_scale'), 40)}")
+    if card.get("kappa") is not None and not json_number(card["kappa"], *KAPPA_BOUNDS):
         raise ValueError(f"kappa must be a number in [{KAPPA_BOUNDS[0]:g}, {KAPPA_BOUNDS[1]:g}]")
     for key in ("decisions", "wall_time_s"):
-        if not (_finite(card.get(key)) and card[key] >= 0):
+        if not json_number(card.get(key), 0):
             raise ValueError(f"{key} must be a non-negative number")
-    if not (_finite(card.get("w_leakage", 0.1)) and card.get("w_leakage", 0.1) >= 0):
+    if not json_number(card.get("w_leakage", W_LEAKAGE), 0):
         raise ValueError("w_leakage must be a non-negative number")
     digest = card.get("weights_sha256")
     if not isinstance(digest, str) or not re.fullmatch(r"[0-9a-f]{64}", digest):
@@ -389,7 +398,7 @@ def check_path_card(card) -> dict:
     hp = card.get("hyperparameters")
     if not isinstance(hp, dict):
         raise ValueError("hyperparameters must be an object")
-    check_policy_kwargs(hp.get("policy_kwargs", {}))
+    check_policy_kwargs(policy_kwargs(card))
     try:
         ritz = AugmentingMap.from_dict(card.get("ritz_map"))  # type: ignore[arg-type]
     except (ValueError, TypeError, KeyError) as err:
@@ -402,70 +411,88 @@ def check_path_card(card) -> dict:
 
 def read_agent(folder: Path) -> PathAgent:
     """The agent in ``folder``; ValueError (one line) if its card is missing, unreadable, not a
-    regular file, too large, fails :func:`check_path_card`, or does not match its weights."""
-    from .agents import read_bounded
-
-    data = read_bounded(folder / CARD, MAX_CARD_BYTES, f"{folder / CARD}")
+    regular file of the folder (a symbolic link is refused), too large, fails
+    :func:`check_path_card`, or does not match its weights (which are checked as safetensors
+    where they are loaded, against the policy the card builds: :func:`load_policy`)."""
+    data = read_agent_file(folder, CARD, MAX_CARD_BYTES)
     try:
         text = data.decode()
         card = json.loads(text)
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
-        raise ValueError(f"{folder / CARD} is not valid JSON ({err})") from None
+        raise ValueError(f"{CARD} is not valid JSON ({err})") from None
     try:
         check_path_card(card)
     except ValueError as err:
-        raise ValueError(f"{folder / CARD}: {err}") from None
-    weights = read_bounded(folder / WEIGHTS, MAX_WEIGHTS_BYTES, f"{folder / WEIGHTS}")
+        raise ValueError(f"{CARD}: {err}") from None
+    weights = read_agent_file(folder, WEIGHTS, MAX_WEIGHTS_BYTES)
     if card["weights_sha256"] != sha256_bytes(weights):
-        raise ValueError(f"{folder / WEIGHTS} does not match its card (interrupted run?)")
+        raise ValueError(f"{WEIGHTS} does not match its card (interrupted run?)")
     name = f"{card['algo']}-{card['basis']}-s{card['seed']}"
     return PathAgent(name, re.sub(r"-s\d+$", "", name), str(folder), text)
 
 
-def discover(root, robot: str) -> list[PathAgent]:
-    """The complete path agents of ``robot`` in ``root``; incomplete or inconsistent folders
-    (a crash between the two writes) are skipped with a warning, never scored."""
+def scan(root, robot: str) -> tuple[list[PathAgent], dict[str, str]]:
+    """(agents, skipped): the complete path agents of ``robot`` in ``root`` (the latest run of
+    each name), and {folder: why it was skipped} for the others (a crash between the two
+    writes, a card that fails its checks or weights that do not match it, a symbolic link, an
+    earlier run): never scored."""
     root = Path(root)
     if not root.is_dir():
-        return []
+        return [], {}
     found: dict[str, tuple[int, PathAgent]] = {}  # name -> (run, agent): the latest run wins
-    for folder in sorted(p for p in root.iterdir() if p.is_dir() and not p.is_symlink()):
+    skipped: dict[str, str] = {}
+    for folder in sorted(p for p in root.iterdir() if p.is_dir()):
         if not (folder / CARD).exists() and not (folder / WEIGHTS).exists():
             continue
         try:
             agent = read_agent(folder)
         except ValueError as err:
-            warnings.warn(f"skipping path agent: {err}", stacklevel=2)
+            skipped[str(folder)] = str(err)
             continue
         if agent.card["robot"] == robot:
             match = RUN.match(folder.name)
             run = int(match["run"]) if match else 0
-            if agent.name not in found or run > found[agent.name][0]:
-                found[agent.name] = (run, agent)
-    return [agent for _, agent in sorted(found.values(), key=lambda ra: ra[1].folder)]
+            kept = found.get(agent.name)
+            if kept is not None and kept[0] >= run:
+                skipped[agent.folder] = f"superseded by {printable(kept[1].folder)}, a later run"
+                continue
+            if kept is not None:
+                skipped[kept[1].folder] = f"superseded by {printable(agent.folder)}, a later run"
+            found[agent.name] = (run, agent)
+    agents = [agent for _, agent in sorted(found.values(), key=lambda ra: ra[1].folder)]
+    return agents, skipped
+
+
+def discover(root, robot: str) -> list[PathAgent]:
+    """The agents of :func:`scan`, with a warning for each folder skipped."""
+    agents, skipped = scan(root, robot)
+    for folder, reason in skipped.items():
+        warnings.warn(f"skipping path agent {folder}: {reason}", stacklevel=2)
+    return agents
 
 
 @lru_cache(maxsize=16)
 def load_policy(folder: str, card_text: str):
-    """The SB3 model of an agent, its policy tensors loaded from safetensors (no pickle)."""
+    """The SB3 model of an agent, its policy tensors loaded from safetensors (no pickle);
+    ValueError if they do not fit the card's policy (:func:`~.weights.load_weights`)."""
     require_rl()
-    st = require_extra("rl", "safetensors.torch")
     import torch
 
     torch.set_num_threads(1)
     card = json.loads(card_text)
-    from .agents import read_bounded
-
-    data = read_bounded(Path(folder) / WEIGHTS, MAX_WEIGHTS_BYTES, f"{folder}/{WEIGHTS}")
+    data = read_agent_file(folder, WEIGHTS, MAX_WEIGHTS_BYTES)
     if sha256_bytes(data) != card["weights_sha256"]:
-        raise ValueError(f"{folder}/{WEIGHTS} changed since its card was written")
+        raise ValueError(f"{WEIGHTS} changed since its card was written")
     ritz = AugmentingMap.from_dict(card["ritz_map"])
     env = decision_env(card["robot"], ritz, residual_scale=card["residual_scale"],
                        blend=card["basis"] == "blend", step=card["basis"] == "step",
-                       w_leakage=card.get("w_leakage", 0.1), kappa=card.get("kappa"))
-    hp = {"policy_kwargs": card["hyperparameters"]["policy_kwargs"]}
+                       w_leakage=card.get("w_leakage", W_LEAKAGE), kappa=card.get("kappa"))
+    hp: dict = {"policy_kwargs": policy_kwargs(card)}
     if card["algo"] == "sac":
         hp["buffer_size"] = 1
-    model = build(card["algo"], env, hp, 0)
-    model.policy.load_state_dict(st.load(data))
+    try:
+        model = build(card["algo"], env, hp, 0)
+    except BUILD_ERRORS as err:
+        raise build_error(err) from None
+    load_weights(model.policy, data)
     return model

@@ -52,11 +52,12 @@ import numpy as np
 
 from ...fitting import AugmentingMap
 from ...fitting.files import folder_lock, output_folder, write_atomic
-from ...robots import make_robot, positive_int
+from ...robots import MissingExtra, make_robot, positive_int
+from ...robots.validation import json_number, printable
 from ..executors import make_executor
 from ..leaderboard import pareto_fronts
 from ..methods import BASELINES
-from ..pool import raise_received
+from ..pool import check_workers, raise_received
 from ..scenarios import rollout
 from . import statistics
 from .agents import read_bounded
@@ -64,7 +65,7 @@ from .amortized import MODELS, amortize
 from .batch import Row, extended_margin, fitting_box, run_rows
 from .blend import blend_kwargs
 from .chart import RESIDUAL_BOX, ResidualChart
-from .generalize import FIT_TOL, PathAgent, discover, load_policy
+from .generalize import FIT_TOL, PathAgent, load_policy, scan
 from .paths import (
     FAMILIES,
     TEST_SEED,
@@ -317,10 +318,7 @@ def unit_key(kind: str, robot: str, spec: dict, path: dict, cycles: int, z=None)
 
 
 def _number(x, lo=-math.inf, hi=math.inf, optional=False) -> bool:
-    if x is None:
-        return optional
-    return (isinstance(x, (int, float)) and not isinstance(x, bool) and math.isfinite(x)
-            and lo <= x <= hi)
+    return optional if x is None else json_number(x, lo, hi)
 
 
 def check_unit(u, label: bool = False) -> bool:
@@ -341,9 +339,19 @@ def check_unit(u, label: bool = False) -> bool:
             and _number(u.get("margin"), 0, 1e3, optional=True) and _number(u.get("seconds"), 0))
 
 
-def read_results(out: Path) -> dict:
+def skip(skipped: dict | None, what: str, reason: str) -> None:
+    """Record in ``skipped`` ({what: reason}) that ``what`` (an agent folder, a results file)
+    was not used, and why; warn if there is no record to keep it in."""
+    if skipped is None:
+        warnings.warn(f"skipping {what}: {reason}", stacklevel=3)
+    else:
+        skipped[what] = reason
+
+
+def read_results(out: Path, skipped: dict | None = None) -> dict:
     """What ``<out>/heldout.json`` holds ({} before the first run), size-bounded and read
-    without blocking on a FIFO."""
+    without blocking on a FIFO; a file of another schema is reused for nothing, which is
+    recorded in ``skipped`` (:func:`skip`)."""
     file = Path(out) / "heldout.json"
     if not file.exists():
         return {}
@@ -353,8 +361,7 @@ def read_results(out: Path) -> dict:
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
         raise ValueError(f"{file} is not valid JSON ({err}); move it away") from None
     if not isinstance(results, dict) or results.get("schema") != PROTOCOL:
-        warnings.warn(f"{file} is not of schema {PROTOCOL!r}; nothing reused from it",
-                      stacklevel=2)
+        skip(skipped, str(file), f"not of schema {PROTOCOL!r}; nothing reused from it")
         return {}
     return results
 
@@ -377,8 +384,9 @@ def cached_units(results: dict, robot: str) -> tuple[dict, dict, int]:
                     units[u["key"]] = u
                 else:
                     rejected += 1
-    for u in (mine.get("labels") or {}).get("units", []) if isinstance(mine.get("labels"),
-                                                                       dict) else []:
+    stored = mine.get("labels")
+    stored = stored.get("units") if isinstance(stored, dict) else None
+    for u in stored if isinstance(stored, list) else []:
         if check_unit(u, label=True):
             labels[u["key"]] = u
         else:
@@ -414,11 +422,16 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
     return methods, fits
 
 
-def agent_methods(agents_dir, robot: str) -> list[HeldoutMethod]:
+def agent_methods(agents_dir, robot: str, skipped: dict | None = None) -> list[HeldoutMethod]:
+    """The path agents of ``robot`` in ``agents_dir`` as methods; the folders skipped, and why,
+    recorded in ``skipped`` (:func:`skip`)."""
+    agents, why = scan(agents_dir, robot)
+    for folder, reason in why.items():
+        skip(skipped, folder, reason)
     return [HeldoutMethod(a.name, "agent", ritz=a.card["ritz_map"], agent=a,
                           cost={k: a.card.get(k) for k in ("decisions", "env_steps",
                                                            "wall_time_s")})
-            for a in discover(agents_dir, robot)]
+            for a in agents]
 
 
 # -- the test sets ------------------------------------------------------------------------------
@@ -536,7 +549,10 @@ def markdown(robot: str, data: dict) -> str:
 
 
 # -- the run ------------------------------------------------------------------------------------
-def run_units(runner, jobs: list, progress: bool, desc: str) -> list:
+def run_units(runner, jobs: list, progress: bool, desc: str, tolerate=()) -> list:
+    """The results of ``jobs`` ((fn, args) each), in order. A job whose index is in ``tolerate``
+    (an agent's) that fails with ValueError or MissingExtra (its policy does not load) has that
+    error as its result; any other failure is raised."""
     from concurrent.futures import as_completed
 
     from tqdm.auto import tqdm
@@ -544,7 +560,13 @@ def run_units(runner, jobs: list, progress: bool, desc: str) -> list:
     futures = {runner.submit(fn, *args): i for i, (fn, args) in enumerate(jobs)}
     out: list = [None] * len(jobs)
     for fut in tqdm(as_completed(futures), total=len(futures), desc=desc, disable=not progress):
-        out[futures[fut]] = fut.result()
+        i = futures[fut]
+        try:
+            out[i] = fut.result()
+        except (ValueError, MissingExtra) as err:
+            if i not in tolerate:
+                raise
+            out[i] = err
         raise_received()
     return out
 
@@ -552,22 +574,28 @@ def run_units(runner, jobs: list, progress: bool, desc: str) -> list:
 def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: int = CYCLES,
           executor: str = "local", workers: int | None = None, address: str | None = None,
           test_file=None, methods: list[str] | None = None, progress: bool = True,
-          results: dict | None = None, checkpoint=None) -> tuple[list[dict], dict, dict]:
+          results: dict | None = None, checkpoint=None,
+          skipped: dict | None = None) -> tuple[list[dict], dict, dict]:
     """Score every method on both test sets without writing results: (rows of the ``model``
     set, meta, results); ``results`` (default :func:`read_results` of ``out``) updated.
     ``checkpoint(results)`` is called with what is computed so far (the labels, then each
-    finished set, marked ``"partial"``), so an interrupted run resumes from it."""
+    finished set, marked ``"partial"``), so an interrupted run resumes from it.
+
+    What was not used, and why (agent folders that fail their checks or whose policy does not
+    load in the worker, a results file of another schema) is ``meta["skipped"]``, added to
+    ``skipped``, or warned about if that is None."""
     if robot not in ROBOTS:
         raise ValueError(f"held-out paths exist for {', '.join(ROBOTS)}, not {robot!r}")
     count = positive_int(count, "paths", maximum=MAX_TEST_PATHS)
     cycles = positive_int(cycles, "cycles", maximum=MAX_CYCLES)
     t0 = time.perf_counter()
-    previous = read_results(out) if results is None else results
+    notes: dict[str, str] = {}  # {agent folder or file: why it was not used}
+    previous = read_results(out, notes) if results is None else results
     cache, label_cache, rejected = cached_units(previous, robot)
     sets = {name: test_set_for(out, robot, count, name, test_file if name == "model" else None)
             for name in TEST_SETS}
     base, fits = baselines(robot)
-    base += agent_methods(agents_dir, robot)
+    base += agent_methods(agents_dir, robot, notes)
     if methods:
         keep = {"ej-ritz", "planner", *methods}
         base = [m for m in base if m.name in keep or m.group in keep]
@@ -587,7 +615,12 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
             label_cache[keys[i]] = {**u, "key": keys[i]}
         labels = [label_cache[k] for k in keys]
         previous["schema"] = PROTOCOL
-        partial: dict = {"meta": {"partial": True}, "sets": {},
+        # the earlier sets stay in the file until this run replaces them: an interrupted run
+        # loses none of the units they cache
+        mine = previous.get(robot)
+        earlier = mine.get("sets") if isinstance(mine, dict) else None
+        partial: dict = {"meta": {"partial": True},
+                         "sets": dict(earlier) if isinstance(earlier, dict) else {},
                          "labels": {"units": labels, "seed": LABEL_SEED}}
         if checkpoint is not None:
             checkpoint({**previous, robot: partial})
@@ -624,11 +657,21 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                     jobs.append((score_rows, (robot, m, [paths[i].to_dict() for i, _ in part],
                                               cycles, [i for i, _ in part])))
                     where.append((m.name, part))
-            new = run_units(runner, jobs, progress, f"ikgym heldout {robot} {set_name}")
+            agents = {m.name: m.agent for m in chosen if m.agent is not None}
+            new = run_units(runner, jobs, progress, f"ikgym heldout {robot} {set_name}",
+                            {j for j, (name, _) in enumerate(where) if name in agents})
+            failed = {name: str(found) for (name, _), found in zip(where, new, strict=True)
+                      if isinstance(found, Exception)}
+            for name, reason in failed.items():  # the agent is dropped from every set
+                notes[agents[name].folder] = reason
+                del per_path[name]
+            chosen = [m for m in chosen if m.name not in failed]
+            base = [m for m in base if m.name not in failed]
             for (name, part), found in zip(where, new, strict=True):
-                for (i, key), u in zip(part, found, strict=True):
-                    per_path[name][i] = {**u, "key": key}
-            computed += sum(len(part) for _, part in where)
+                if name not in failed:
+                    for (i, key), u in zip(part, found, strict=True):
+                        per_path[name][i] = {**u, "key": key}
+                    computed += len(part)
             index = statistics.path_replicates(len(paths))
             rows = summarise(per_path, chosen, index)
             costs = {m.name: m.cost for m in chosen if m.cost}
@@ -655,7 +698,9 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                             "on_box": float(np.mean(np.abs(Z).max(axis=1) >= 0.999))},
             "units_computed": computed, "cache_rejected": rejected, "executor": executor,
             "workers": workers, "seconds": round(time.perf_counter() - t0, 2),
-            "test_set": sets["model"][1].as_posix()}
+            "test_set": sets["model"][1].as_posix(), "skipped": notes}
+    for what, reason in notes.items():
+        skip(skipped, what, reason)
     previous["schema"] = PROTOCOL
     previous[robot] = {"meta": meta, "sets": out_sets,
                        "labels": {"units": labels, "seed": LABEL_SEED}}
@@ -663,25 +708,40 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
 
 
 def files(results: dict) -> dict[str, str]:
-    """heldout.json and heldout.md of ``results``."""
-    robots = [r for r in results if r != "schema"]
+    """heldout.json and heldout.md of ``results``; a robot whose entry is not a complete run's
+    (an interrupted run's checkpoint, or a hand-edited file read back) is named in heldout.md,
+    not rendered."""
+    def section(robot: str) -> str:
+        try:
+            if not results[robot]["meta"].get("partial"):
+                return markdown(robot, results[robot])
+        except (KeyError, TypeError, ValueError, IndexError, AttributeError):
+            pass
+        return (f"## {printable(robot, 40)}: no complete results in heldout.json (an "
+                f"interrupted run?); run ikgym heldout for it\n")
+
     return {"heldout.json": json.dumps(results, indent=1) + "\n",
-            "heldout.md": "\n".join(markdown(r, results[r]) for r in robots)}
+            "heldout.md": "\n".join(section(r) for r in results if r != "schema")}
 
 
 def heldout(robot: str = "planar3r", agents_dir="results/paths", out="results",
             count: int = TEST_PATHS, cycles: int = CYCLES, executor: str = "local",
             workers: int | None = None, address: str | None = None, test_file=None,
-            methods: list[str] | None = None, progress: bool = True) -> tuple[list[dict], dict]:
+            methods: list[str] | None = None, progress: bool = True,
+            force_workers: bool = False) -> tuple[list[dict], dict]:
     """Score every method on the held-out paths; writes heldout.{json,md} to ``out`` (under the
-    folder's lock)."""
+    folder's lock). ``workers`` (default: up to 2) may not exceed the cores of the machine
+    unless ``force_workers``, as in ``ikgym bench``. What was not used, and why, is
+    ``meta["skipped"]`` ({agent folder or file: reason})."""
+    workers = check_workers(workers, force_workers)
     out = output_folder(out)
     def save(results):
         write_atomic(out / "heldout.json", json.dumps(results, indent=1) + "\n")
 
     with folder_lock(out, "ikgym heldout"):
         rows, meta, results = score(robot, agents_dir, out, count, cycles, executor, workers,
-                                    address, test_file, methods, progress, checkpoint=save)
+                                    address, test_file, methods, progress, checkpoint=save,
+                                    skipped={})  # not warned: returned in meta["skipped"]
         raise_received()  # a signal a library dropped: the files are not written
         for name, text in files(results).items():
             write_atomic(out / name, text)

@@ -39,8 +39,9 @@ from scipy.optimize import least_squares
 
 from ...envs.tasks import Reference, smoothstep
 from ...fitting import AugmentingMap, Box, fit
-from ...fitting.files import write_atomic
+from ...fitting.files import parse_json, read_bounded, write_atomic
 from ...robots import ROBOTS, Manipulator, make_robot
+from ...robots.validation import json_numbers, printable
 
 FAMILIES = ("triangle", "ellipse", "eight")
 #: the training distribution's families; ``eight`` is the shifted test set's new family
@@ -394,6 +395,18 @@ def degenerate(path: ClosedPath, tol: float = 1e-3) -> str | None:
     return None
 
 
+def real_array(value, shape: tuple[int, ...], what: str) -> np.ndarray:
+    """``value`` (lists or an array) as a float array of ``shape``, of real numbers only (a
+    string "0.1" is not converted) and finite; ValueError ``what`` otherwise."""
+    try:
+        arr = np.asarray(value)
+    except (TypeError, ValueError):  # ragged lists
+        arr = np.empty(0)
+    if arr.dtype.kind not in "iuf" or arr.shape != shape or not np.isfinite(arr).all():
+        raise ValueError(f"{what}, got {printable(value, 80)}")
+    return arr.astype(float)
+
+
 def parse_path(robot: Manipulator, sampler: PathSampler, given) -> ClosedPath:
     """A user-given path (a ClosedPath, or a dict: ``family``, ``points`` and optionally
     ``q0``), checked: degenerate, unreachable or unfollowable paths raise ValueError.
@@ -410,15 +423,11 @@ def parse_path(robot: Manipulator, sampler: PathSampler, given) -> ClosedPath:
     else:
         if not isinstance(given, dict) or given.get("family") not in FAMILIES:
             raise ValueError(f"options['path'] must be a ClosedPath or a dict with family "
-                             f"({' or '.join(FAMILIES)}) and points, got {given!r}")
-        try:
-            pts = np.asarray(given.get("points"), dtype=float)
-        except (TypeError, ValueError):
-            pts = np.empty(0)
-        if pts.shape != (3, robot.m) or not np.all(np.isfinite(pts)):
-            raise ValueError(f"path points must be 3 finite points of {robot.m} task "
-                             f"coordinates, got {given.get('points')!r}")
-        q0s = ([np.asarray(given["q0"], float)] if given.get("q0") is not None
+                             f"({' or '.join(FAMILIES)}) and points, got {printable(given, 80)}")
+        pts = real_array(given.get("points"), (3, robot.m),
+                         f"path points must be 3 finite points of {robot.m} task coordinates")
+        q0s = ([real_array(given["q0"], (robot.n,), f"path q0 must be {robot.n} finite joint "
+                           f"angles")] if given.get("q0") is not None
                else start_configurations(robot, pts[0], region))
         starts = [ClosedPath(given["family"], tuple(q.tolist()), tuple(map(tuple, pts.tolist())))
                   for q in q0s]
@@ -483,37 +492,50 @@ MAX_PATHS_BYTES = 1 << 24
 
 
 def load_paths(path, robot: str, max_paths: int = 4096) -> list[ClosedPath]:
-    """The paths in a test-set file, checked as the data it is (size-bounded, read without
-    blocking on a FIFO, each path's family, shapes and numbers checked); ValueError if it is
-    not one, of another robot, or holds more than ``max_paths``."""
-    from .agents import read_bounded
-
+    """The paths in a test-set file, checked as the data it is (size-bounded, strict JSON read
+    without blocking on a FIFO, each path's family and its numbers: JSON numbers, finite, of
+    the robot's shapes) and as paths: each must pass the checks it was drawn under
+    (:meth:`PathSampler.check`: k(q0) its start, reachable, inside the joint limits, clear of
+    singularities of J) and enclose an area. ValueError naming the path and the field or check
+    if it is not one, of another robot, or holds more than ``max_paths``."""
     r = make_robot(robot)
-    try:
-        data = json.loads(read_bounded(Path(path), MAX_PATHS_BYTES, f"test set {str(path)!r}"))
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
-        raise ValueError(f"unreadable test set {str(path)!r} ({err})") from None
+    what = f"test set {printable(path)}"
+    data = parse_json(read_bounded(Path(path), MAX_PATHS_BYTES, what), what)
     if not isinstance(data, dict) or data.get("schema") != SCHEMA:
-        raise ValueError(f"{str(path)!r} is not a test set of schema {SCHEMA!r}")
+        raise ValueError(f"{printable(path)} is not a test set of schema {SCHEMA!r}")
     if data.get("robot") != robot:
-        raise ValueError(f"test set {str(path)!r} is for robot {data.get('robot')!r}, not "
+        raise ValueError(f"{what} is for robot {printable(data.get('robot'), 40)}, not "
                          f"{robot!r}; pass the test set of {robot!r}")
+    seed = data.get("seed")
+    if seed is not None and not (isinstance(seed, int) and not isinstance(seed, bool)
+                                 and 0 <= seed < 2**32):
+        raise ValueError(f"{what}: seed must be null or an integer in [0, 2^32), got "
+                         f"{printable(seed, 40)}")
     paths = data.get("paths")
     if not isinstance(paths, list) or not paths:
-        raise ValueError(f"test set {str(path)!r}: paths must be a non-empty list")
+        raise ValueError(f"{what}: paths must be a non-empty list")
     if len(paths) > max_paths:
-        raise ValueError(f"test set {str(path)!r} holds {len(paths)} paths, more than the "
-                         f"{max_paths} allowed; pass a smaller test set")
+        raise ValueError(f"{what} holds {len(paths)} paths, more than the {max_paths} allowed; "
+                         f"pass a smaller test set")
+    numbers = "finite JSON numbers (not strings or booleans)"
     out = []
     for i, p in enumerate(paths):
-        try:
-            if not isinstance(p, dict) or p.get("family") not in FAMILIES:
-                raise ValueError(f"family must be one of {', '.join(FAMILIES)}")
-            c = ClosedPath.from_dict(p)
-            if (len(c.q0) != r.n or np.shape(c.points) != (3, r.m)
-                    or not np.all(np.isfinite(c.array)) or not np.all(np.isfinite(c.q0))):
-                raise ValueError(f"q0 must be {r.n} and points 3 x {r.m} finite numbers")
-        except (KeyError, TypeError, ValueError) as err:
-            raise ValueError(f"test set {str(path)!r}, path {i}: {err}") from None
-        out.append(c)
+        where = f"{what}, path {i}"
+        if not isinstance(p, dict) or not isinstance(p.get("family"), str) \
+                or p["family"] not in FAMILIES:
+            raise ValueError(f"{where}: family must be one of {', '.join(FAMILIES)}")
+        if set(p) != {"family", "q0", "points"}:
+            raise ValueError(f"{where} must have exactly the fields family, q0 and points")
+        if not json_numbers(p["q0"], (r.n,)):
+            raise ValueError(f"{where}: q0 must be a list of {r.n} {numbers}, got "
+                             f"{printable(p['q0'], 80)}")
+        if not json_numbers(p["points"], (3, r.m)):
+            raise ValueError(f"{where}: points must be 3 lists of {r.m} {numbers}, got "
+                             f"{printable(p['points'], 80)}")
+        out.append(ClosedPath.from_dict(p))
+    found = PathSampler(r).check(out)  # a file is not trusted to hold what the sampler drew
+    for i, (path_, reason) in enumerate(zip(out, found.reason, strict=True)):
+        reason = reason or degenerate(path_)
+        if reason:
+            raise ValueError(f"{what}, path {i}: not a test path: {reason}")
     return out
