@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import sys
 import time
 from concurrent.futures import as_completed
 from concurrent.futures.process import BrokenProcessPool
@@ -12,6 +13,7 @@ from tqdm.auto import tqdm
 
 from ..fitting.files import InterruptedAfterWriting, folder_lock, output_folder, stage_set
 from ..robots import make_robot, positive_int
+from ..robots.validation import printable
 from . import leaderboard, plots
 from .executors import make_executor
 from .methods import BASELINES, Method
@@ -56,13 +58,13 @@ def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> 
         return available
     names = list(names)
     if not names or any(not str(n).strip() for n in names):
-        raise ValueError(f"--methods has an empty name ({','.join(map(str, names))!r}); give "
-                         f"comma-separated names, e.g. pinv,dc,ej-ritz")
+        raise ValueError(f"--methods has an empty name ({printable(','.join(map(str, names)))});"
+                         f" give comma-separated names, e.g. pinv,dc,ej-ritz")
     known = {m.name for m in available}
-    unknown = [n for n in names if n not in known]
-    if unknown:
-        raise ValueError(f"unknown method(s) {', '.join(unknown)}; choose from "
-                         f"{', '.join(dict.fromkeys(m.name for m in available))}")
+    unknown = list(dict.fromkeys(n for n in names if n not in known))
+    if unknown:  # the names echoed escaped (a terminal escape in them is shown, not run)
+        raise ValueError(f"unknown method(s) {printable(', '.join(map(str, unknown)))}; choose "
+                         f"from {', '.join(dict.fromkeys(m.name for m in available))}")
     return [m for n in dict.fromkeys(names) for m in available if m.name == n]
 
 
@@ -102,7 +104,7 @@ def _run_units(units, maps, quick, cycles, seed, workers, progress, executor="lo
 
 def bench(robot: str = "all", method_names=None, quick: bool = False, out="results",
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
-          progress: bool = True, agents_dir=None, force_workers: bool = False,
+          progress: bool | None = None, agents_dir=None, force_workers: bool = False,
           executor: str = "local", address: str | None = None, heldout: int = 0,
           paths_dir=None) -> tuple[list[dict], dict]:
     """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``
@@ -128,11 +130,17 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     ``planner_fraction`` (and rows for the methods that exist only there); ``heldout.json`` and
     ``.md`` are written with the leaderboard. 0 (default): not scored. The held-out scores
     always use the full run's Ritz fits (tol 1e-4, also with ``quick``) and K = 3 cycles.
+
+    ``progress``: progress bars on stderr; None (default): only when stderr is a terminal (a log
+    or a pipe gets none), as ``ikgym heldout`` and ``train`` decide.
     """
     if robot not in ROBOT_CHOICES:
-        raise ValueError(f"unknown robot {robot!r}; choose one of {', '.join(ROBOT_CHOICES)}")
+        raise ValueError(f"unknown robot {printable(robot)}; choose one of "
+                         f"{', '.join(ROBOT_CHOICES)}")
     if robot == "panda":  # its own leaderboard: never over the paper's 3R/PUMA one
         out = Path(out) / "panda"
+    if progress is None:
+        progress = sys.stderr.isatty()
     seed = positive_int(seed, "seed", minimum=0, maximum=2**32 - 1)
     cycles = (2 if quick else 10) if cycles is None else cycles
     cycles = positive_int(cycles, "cycles", maximum=MAX_CYCLES)
@@ -141,7 +149,7 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
         agents_dir = Path(out) / "agents"
     else:
         if str(agents_dir).strip() == "" or not Path(agents_dir).is_dir():
-            raise ValueError(f"--agents {str(agents_dir)!r} is not a folder; give the folder "
+            raise ValueError(f"--agents {printable(agents_dir)} is not a folder; give the folder "
                              f"ikgym train wrote (default <out>/agents)")
         agents_dir = Path(agents_dir)
     skipped: dict[str, str] = {}
@@ -210,11 +218,12 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
     if heldout:
         from .rl import heldout as held
 
-        results = held.read_results(out)
+        results = held.read_results(out, skipped)
         for r in robots:
             rows_r, meta_r, results = held.score(r, paths_dir, out, heldout, executor=executor,
                                                  workers=workers, address=address,
-                                                 progress=progress, results=results)
+                                                 progress=progress, results=results,
+                                                 skipped=skipped)
             ranked = leaderboard.join_heldout(ranked, r, rows_r, meta_r)
         files.update(held.files(results))
         meta["heldout"] = {r: {k: results[r]["meta"][k] for k in

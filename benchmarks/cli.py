@@ -135,10 +135,12 @@ def _bench(args) -> int:
     rows, meta = bench(args.robot, methods, args.quick, args.out, args.workers, args.cycles,
                        args.seed, agents_dir=args.agents, force_workers=args.force_workers,
                        executor=args.executor, address=args.address, heldout=args.heldout,
-                       paths_dir=args.path_agents)
+                       paths_dir=args.path_agents,
+                       progress=not args.no_progress and sys.stderr.isatty())
     print(markdown(rows, meta))
     for folder, reason in meta["skipped_agents"].items():
-        print(f"ikgym bench: skipped agent {folder}: {reason}", file=sys.stderr)
+        print(f"ikgym bench: skipped agent {printable(folder)}: {printable(reason)[1:-1]}",
+              file=sys.stderr)
     print("time per scenario [s]: " + ", ".join(
         f"{k} {v:.2f}" for k, v in meta["scenario_seconds"].items()))
     out = Path(args.out) / "panda" if args.robot == "panda" else Path(args.out)
@@ -260,6 +262,8 @@ def parser() -> argparse.ArgumentParser:
                    "study's set; adds heldout_leakage, heldout_drift_K, planner_fraction)")
     b.add_argument("--path-agents", help="path agents scored with --heldout (default "
                    "<out>/paths; written by ikgym train-paths)")
+    b.add_argument("--no-progress", action="store_true",
+                   help="no progress bars (there are none when stderr is not a terminal)")
     _executor_options(b)
     b.set_defaults(run=_bench)
 
@@ -336,6 +340,7 @@ def main(argv=None) -> int:
         return 128 + err.signum
     except (ValueError, OSError, MissingExtra) as err:
         message = " ".join(str(err).split()) or type(err).__name__
+        message = "".join(c if c.isprintable() else repr(c)[1:-1] for c in message)
         print(f"ikgym {args.command}: error: {message}", file=sys.stderr)
         return 2
     except Interrupted as err:

@@ -140,35 +140,94 @@ def join_heldout(rows: list[dict], robot: str, heldout_rows: list[dict], meta: d
     return rows + extra
 
 
-def _fmt(v) -> str:
+#: characters that are text in Markdown only when escaped: GFM's cell separator, the inline
+#: syntax (code, emphasis, strikethrough, links, MyST's dollar math) and raw HTML
+_MARKDOWN = {**{c: "\\" + c for c in "\\|`*_~]$"}, "<": "&lt;", ">": "&gt;", "&": "&amp;"}
+
+
+class Markdown(str):
+    """Text already written as Markdown: :func:`fmt` puts it in a cell as it is."""
+
+
+def md(text) -> str:
+    """``text`` as Markdown inline text (a table cell, a heading, a list item) that renders as
+    itself: the table stays a table and no markup or HTML comes through. Control characters
+    and other non-printable code points (newlines, terminal escapes) are shown as their Python
+    escapes (``\\n``, ``\\x1b``). Left as they are, so that plain names read the same: a ``*``
+    or ``_`` between spaces, a ``_`` inside a word (neither can open or close emphasis) and a
+    ``]`` not followed by ``(`` (no inline link without one).
+
+    >>> print(md("x_y | <b>*\\n"))
+    x_y \\| &lt;b&gt;\\*\\n
+    """
+    s, out = str(text), []
+    for i, c in enumerate(s):
+        # the neighbours as rendered: a non-printable one shows as its (non-space) escape
+        before, after = s[i - 1] if i else " ", s[i + 1] if i + 1 < len(s) else " "
+        if not c.isprintable():
+            out.append(repr(c)[1:-1])
+        elif (c in "*_" and before == after == " " or c == "]" and after != "("
+              or c == "_" and before.isalnum() and after.isalnum()):
+            out.append(c)
+        else:
+            out.append(_MARKDOWN.get(c, c))
+    return "".join(out)
+
+
+def code(text) -> Markdown:
+    """``text`` as a code span, or as :func:`md` text when a code span would not show it as it
+    is, in a table or outside one (backticks, backslashes, pipes, non-printable characters), or
+    would hold a report marker (``<!--``), which the next ``ikgym report`` would read."""
+    s = str(text)
+    plain = s and s.isprintable() and s.strip() == s and not any(c in s for c in "`\\|<")
+    return Markdown(f"`{s}`" if plain else md(s))
+
+
+def fmt(v) -> str:
+    """One table cell: ``-`` for a missing figure, ``*`` for true, numbers to 3 digits, an
+    interval ``[lo, hi]``, a paired difference, anything else as :func:`md` text."""
     if v is None:
         return "-"
+    if isinstance(v, Markdown):
+        return v
     if isinstance(v, bool):
         return "*" if v else ""
     if isinstance(v, float):
         return f"{v:.3g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.2e}"
-    return str(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, dict) and isinstance(v.get("difference"), (int, float)) \
+            and isinstance(v.get("p_bootstrap"), (int, float)):
+        return f"{v['difference']:+.3g} (p {v['p_bootstrap']:.2g})"
+    if isinstance(v, list) and len(v) == 2 and not any(isinstance(x, (list, dict)) for x in v):
+        return f"[{fmt(v[0])}, {fmt(v[1])}]"
+    return md(v)
 
 
 DIVERGED = ("`(div t)`: the hold run diverged (|q'| > max_speed) at t seconds; the figure is "
             "the largest displacement before that.")
 
 
+def _decimal(v) -> str:
+    """A number to one decimal (anything else as :func:`fmt` shows it)."""
+    return f"{v:.1f}" if isinstance(v, (int, float)) and not isinstance(v, bool) else fmt(v)
+
+
 def _cell(row, column) -> str:
-    text = _fmt(row.get(column))
+    text = fmt(row.get(column))
     t = row.get(f"{column}_diverged_at")
-    return f"{text} (div {t:.1f})" if t is not None else text
+    return text if t is None else f"{text} (div {_decimal(t)})"
 
 
 def markdown(rows: list[dict], meta: dict) -> str:
     out = ["# ikgym leaderboard", "",
-           f"ikgym {meta['version']}, seed {meta['seed']}, K = {meta['cycles']} cycles, "
-           f"{'quick' if meta['quick'] else 'full'} run, {meta['seconds']:.1f} s.", "",
-           RANKING, ""]
+           f"ikgym {fmt(meta['version'])}, seed {fmt(meta['seed'])}, K = {fmt(meta['cycles'])} "
+           f"cycles, {'quick' if meta['quick'] else 'full'} run, {_decimal(meta['seconds'])} s.",
+           "", RANKING, ""]
     for robot in dict.fromkeys(r["robot"] for r in rows):
         held = any("heldout_leakage" in r for r in rows if r["robot"] == robot)
         cols = [c for c in COLUMNS[1:] if held or c not in HELDOUT_COLUMNS]
-        out += [f"## {robot}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        out += [f"## {md(robot)}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for r in rows:
             if r["robot"] == robot and r.get("mode") != "paths":
                 out.append("| " + " | ".join(_cell(r, c) for c in cols) + " |")
@@ -178,7 +237,7 @@ def markdown(rows: list[dict], meta: dict) -> str:
     skipped = meta.get("skipped_agents") or {}
     if skipped:
         out += ["## Skipped agents", ""]
-        out += [f"- `{folder}`: {reason}" for folder, reason in skipped.items()] + [""]
+        out += [f"- {code(folder)}: {md(reason)}" for folder, reason in skipped.items()] + [""]
     return "\n".join(out)
 
 
@@ -186,21 +245,21 @@ def _pm(row, name) -> str:
     if row.get(name) is None:
         return "-"
     std = row.get(f"{name}_std")
-    return _fmt(row[name]) if not std else f"{_fmt(row[name])} ± {_fmt(std)}"
+    return fmt(row[name]) if not std else f"{fmt(row[name])} ± {fmt(std)}"
 
 
 def _agent_table(robot: str, rows: list[dict]) -> list[str]:
     aggs = [a for a in aggregate(rows) if a["robot"] == robot]
     if not aggs:
         return []
-    out = [f"### {robot}: agents over seeds", "", AGGREGATION, "",
+    out = [f"### {md(robot)}: agents over seeds", "", AGGREGATION, "",
            "| " + " | ".join(AGENT_COLUMNS) + " |", "|" + "---|" * len(AGENT_COLUMNS)]
     for r in [r for r in rows if r["robot"] == robot and r["method"] == "ej-ritz"] + aggs:
-        cells = [r["method"], r.get("mode", "-"), str(r.get("seeds", "-"))]
+        cells = [fmt(r["method"]), fmt(r.get("mode")), fmt(r.get("seeds"))]
         cells += [_pm(r, c) for c in AGENT_COLUMNS[3:-1]]
-        cells.append(r["pareto"] if isinstance(r["pareto"], str) else _fmt(r["pareto"]))
+        cells.append(fmt(r["pareto"]))
         out.append("| " + " | ".join(cells) + " |")
-    failed = [f"{a['method']}: {a['failures']}" for a in aggs if a["failures"]]
+    failed = [f"{md(a['method'])}: {a['failures']}" for a in aggs if a["failures"]]
     if failed:
         out.append("")
         out.append("Seeds whose runs hit a singularity or diverged: " + ", ".join(failed) + ".")
@@ -212,16 +271,15 @@ def _heldout_table(robot: str, rows: list[dict]) -> list[str]:
     mine = [r for r in rows if r["robot"] == robot and "heldout_leakage" in r]
     if not mine:
         return []
-    out = [f"### {robot}: held-out closed paths ({mine[0]['heldout_paths']} paths)", "",
-           HELDOUT.format(cycles=mine[0]["heldout_cycles"]), "",
+    out = [f"### {md(robot)}: held-out closed paths ({fmt(mine[0]['heldout_paths'])} paths)",
+           "", HELDOUT.format(cycles=fmt(mine[0]["heldout_cycles"])), "",
            "| " + " | ".join(HELDOUT_TABLE) + " |", "|" + "---|" * len(HELDOUT_TABLE)]
     for r in mine:
         cells = []
         for c in HELDOUT_TABLE:
             name = c if c in r or c in ("method", "mode", "seeds") else f"heldout_{c}"
-            text = _fmt(r.get(name))
-            ci = r.get(f"{c}_ci95")
-            cells.append(text if ci is None else f"{text} [{_fmt(ci[0])}, {_fmt(ci[1])}]")
+            text, ci = fmt(r.get(name)), r.get(f"{c}_ci95")
+            cells.append(text if ci is None else f"{text} {fmt(ci)}")
         out.append("| " + " | ".join(cells) + " |")
     return out + [""]
 

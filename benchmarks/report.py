@@ -44,28 +44,43 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 
 ``--check`` writes nothing and exits 1 when a block differs from what the files give (the test
 suite runs it). A block whose name is not one of :data:`BLOCKS` is an error; a file without
-blocks, or without some of them, is fine.
+blocks, or without some of them, is fine, but a run that finds no block at all is an error (not
+the repository, or the wrong files). A result file is read as data: bounded in size and nesting,
+strict JSON with finite numbers only (its writers write null for a figure that does not exist,
+shown as ``-``), and every text it holds is escaped where it reaches a page
+(:func:`ikgym.benchmarks.leaderboard.md`): a name never breaks a table nor brings markup or HTML.
 """
 
 from __future__ import annotations
 
-import json
+import math
 import re
+from contextlib import contextmanager
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
 
-from ..fitting.files import read_bounded, write_atomic
-
+from ..fitting.files import parse_json, read_bounded, write_atomic
+from ..robots.validation import printable, shown
+from .leaderboard import code, fmt, markdown, md
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "agents",
           "peers", "soak", "amortized")
-BLOCK = re.compile(r"<!-- report:(?P<name>[A-Za-z0-9_.-]+) -->\n(?P<body>.*?)"
-                   r"<!-- /report:(?P=name) -->", re.S)
-OPEN = re.compile(r"<!-- report:([^ ]*) -->")
-MAX_BYTES = 1 << 28
+#: the file each block reads, in the results folder
+SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
+           **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
+           "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
+           "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
+           "soak": "soak.json", "amortized": "amortized-study.json"}
+#: a block's opening or closing marker; a name stops at a space or an angle bracket, so one
+#: pass over the page finds every marker (a lazy block pattern was quadratic in the markers)
+MARK = re.compile(r"<!-- (/?)report:([^\s<>]*) -->")
+MAX_BYTES = 1 << 26  #: most bytes of a result file (12 times the largest published one)
+MAX_CARD_BYTES = 1 << 20  #: most bytes of an agent card (a published one is 2 kB)
+MAX_PAGE_BYTES = 1 << 24  #: most bytes of a Markdown page
 #: the held-out table's columns (heldout.json rows)
 #: the peers' tables' columns (peers.json rows, and its joint-limit study)
 PEERS_COLUMNS = ("method", "final_error", "time_to_1e-3", "leakage_mean", "repeatability_drift_1",
@@ -94,61 +109,106 @@ HELDOUT_COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median
                    "gain_median", "leaves_box", "fell_back", "vs_ritz", "pareto")
 
 
-def load(results: Path, name: str) -> dict:
+def _escaped(text) -> str:
+    """A path, key or message in a message: escaped as :func:`printable` escapes it (terminal
+    escapes shown, not run), without its quotes."""
+    return printable(str(text), limit=1000)[1:-1]
+
+
+def _non_finite(data) -> str | None:
+    """The field of the first non-finite number in ``data`` (``a.b[2].c``), or None. JSON has
+    no such numbers, but 1e400 parses as inf."""
+    stack = [(data, "")]
+    while stack:
+        value, where = stack.pop()
+        if isinstance(value, float) and not math.isfinite(value):
+            return where
+        if isinstance(value, dict):
+            stack += [(v, f"{where}.{_escaped(k)}" if where else _escaped(k))
+                      for k, v in reversed(value.items())]
+        elif isinstance(value, list):
+            stack += [(v, f"{where}[{i}]") for i, v in reversed(list(enumerate(value)))]
+    return None
+
+
+def load(results: Path, name: str, limit: int = MAX_BYTES) -> dict:
+    """A result file's object: bounded, strict JSON, finite numbers only (parsed and checked
+    once per content: heldout.json feeds four blocks, which never modify it)."""
     file = results / name
-    try:
-        data = json.loads(read_bounded(file, MAX_BYTES, str(file)))
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
-        raise ValueError(f"{file} is not valid JSON ({err})") from None
+    return _parse(read_bounded(file, limit, _escaped(file)), _escaped(file))
+
+
+@lru_cache(maxsize=2)
+def _parse(text: bytes, file: str) -> dict:
+    data = parse_json(text, file)
     if not isinstance(data, dict):
         raise ValueError(f"{file} must hold a JSON object")
+    where = _non_finite(data)
+    if where is not None:
+        raise ValueError(f"{file}: {where} is not a finite number; a result file holds "
+                         f"finite numbers, and null for a figure that does not exist")
     return data
 
 
-def _fmt(v) -> str:
-    if v is None:
-        return "-"
-    if isinstance(v, bool):
-        return "*" if v else ""
-    if isinstance(v, dict) and "difference" in v:
-        return f"{v['difference']:+.3g} (p {v['p_bootstrap']:.2g})"
-    if isinstance(v, list) and len(v) == 2:
-        return f"[{_fmt(v[0])}, {_fmt(v[1])}]"
-    if isinstance(v, float):
-        return f"{v:.3g}" if abs(v) >= 1e-3 or v == 0 else f"{v:.2e}"
-    return str(v)
+@contextmanager
+def _reading(file: Path):
+    """A result file's layout errors (a missing key, a wrong type) as one ValueError naming it."""
+    try:
+        yield
+    except (KeyError, TypeError, AttributeError, IndexError, OverflowError, RecursionError) as err:
+        what = f"no {shown(err.args[0])}" if isinstance(err, KeyError) and err.args else \
+            f"{type(err).__name__}: {_escaped(err)}"
+        raise ValueError(f"{_escaped(file)} does not hold what ikgym report reads ({what})") \
+            from None
 
 
 def table(columns, rows) -> list[str]:
-    return ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns),
-            *("| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows)]
+    return ["| " + " | ".join(md(c) for c in columns) + " |", "|" + "---|" * len(columns),
+            *("| " + " | ".join(fmt(r.get(c)) for c in columns) + " |" for r in rows)]
+
+
+def _rows(data: dict, key: str, file: Path, required=()) -> list[dict]:
+    """The list of objects under ``key``, each holding the ``required`` fields."""
+    rows = data.get(key)
+    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
+        raise ValueError(f"{_escaped(file)} must hold a list of objects under {printable(key)}")
+    for i, r in enumerate(rows):
+        missing = [c for c in required if c not in r]
+        if missing:
+            raise ValueError(f"{_escaped(file)}: {_escaped(key)}[{i}] has no {', '.join(missing)}; "
+                             f"each row holds {', '.join(required)}")
+    return rows
 
 
 def heldout_block(results: Path, robot: str) -> str:
+    file = results / "heldout.json"
     data = load(results, "heldout.json").get(robot)
     if not isinstance(data, dict):
-        raise ValueError(f"{results / 'heldout.json'} has no results for {robot}; run "
+        raise ValueError(f"{_escaped(file)} has no results for {robot}; run "
                          f"ikgym bench --robot {robot} --heldout N")
     meta = data["meta"]
     out = ["*Partial: the run was stopped after the sets below.*", ""] if meta.get("partial") \
         else []
-    for name, s in data["sets"].items():
+    sets = _section(data, "sets", file)
+    if not sets:
+        raise ValueError(f"{_escaped(file)} has no test sets for {robot}")
+    for name, s in sets.items():
         plan = s["costs"].get("planner", {})
-        out += [f"**{name} test set**: {s['paths']} paths "
-                f"({', '.join(f'{k} {v}' for k, v in s['families'].items() if v)}), "
-                f"{meta.get('cycles', 3)} cycles each. Planner: "
-                f"{_fmt(plan.get('seconds_per_path'))} s "
-                f"and {_fmt(plan.get('evaluations_per_path'))} surrogate evaluations per path, "
-                f"optimum on the residual box for {_fmt(plan.get('on_box'))} of the paths.", "",
-                *table(HELDOUT_COLUMNS, s["rows"]), ""]
-    costs = next(iter(data["sets"].values()))["costs"]
+        out += [f"**{md(name)} test set**: {fmt(s['paths'])} paths "
+                f"({', '.join(f'{md(k)} {fmt(v)}' for k, v in s['families'].items() if v)}), "
+                f"{fmt(meta.get('cycles', 3))} cycles each. Planner: "
+                f"{fmt(plan.get('seconds_per_path'))} s "
+                f"and {fmt(plan.get('evaluations_per_path'))} surrogate evaluations per path, "
+                f"optimum on the residual box for {fmt(plan.get('on_box'))} of the paths.", "",
+                *table(HELDOUT_COLUMNS, _rows(s, "rows", file, ("method",))), ""]
+    costs = next(iter(sets.values()))["costs"]
     am = [(k, v) for k, v in costs.items() if k.startswith("amortized-")]
     if am:
         labels = meta.get("label_paths") or {
             "paths": len(data["labels"]["units"]),
             "seconds": sum(u["seconds"] for u in data["labels"]["units"])}
-        out += [f"Amortised models: planner labels of {labels['paths']} training "
-                f"paths took {_fmt(labels['seconds'])} s in all; training and "
+        out += [f"Amortised models: planner labels of {fmt(labels['paths'])} training "
+                f"paths took {fmt(labels['seconds'])} s in all; training and "
                 f"per-path inference:", "",
                 *table(("model", "train_seconds", "infer_seconds_per_path"),
                        [{"model": k, **v} for k, v in am]), ""]
@@ -172,27 +232,20 @@ def heldout_summary(results: Path) -> str:
     rows = []
     for robot, data in load(results, "heldout.json").items():
         if isinstance(data, dict) and "model" in data.get("sets", {}):
-            rows += [{"robot": robot, **r} for r in data["sets"]["model"]["rows"]
+            rows += [{"robot": robot, **r} for r in _rows(data["sets"]["model"], "rows",
+                                                          results / "heldout.json", ("method",))
                      if r["method"] in SUMMARY_METHODS or isinstance(r.get("seeds"), int)]
     return "\n".join(table(SUMMARY_COLUMNS, rows))
 
 
 def leaderboard_block(results: Path, robot: str) -> str:
-    from .leaderboard import markdown
-
-    data = load(results, f"leaderboard-{robot}.json")
-    rows = [r for r in data.get("rows", []) if r.get("robot") == robot]
+    file = results / f"leaderboard-{robot}.json"
+    data = load(results, file.name)
+    rows = [r for r in _rows(data, "rows", file, ("robot", "method")) if r["robot"] == robot]
     if not rows:
-        raise ValueError(f"{results}/leaderboard-{robot}.json has no rows for {robot}")
+        raise ValueError(f"{_escaped(file)} has no rows for {robot}")
     text = markdown(rows, data["meta"])
     return text[text.index(f"## {robot}"):].rstrip() + "\n"
-
-
-def _rows(data: dict, key: str, file: Path) -> list[dict]:
-    rows = data.get(key)
-    if not isinstance(rows, list) or not all(isinstance(r, dict) for r in rows):
-        raise ValueError(f"{file} must hold a list of objects under {key!r}")
-    return rows
 
 
 def _met(rows: list[dict], measured: str, target: str) -> list[dict]:
@@ -206,31 +259,35 @@ def _met(rows: list[dict], measured: str, target: str) -> list[dict]:
 
 
 def speed_block(results: Path) -> str:
-    data = load(results, "speed.json")
+    data, file = load(results, "speed.json"), results / "speed.json"
     if "single" in data:  # env_speed --targets: single envs, then vector envs
-        file = results / "speed.json"
-        single = _met(_rows(data, "single", file), "cpu_ratio", "target_ratio")
-        vector = _met(_rows(data, "vector", file), "steps_per_s", "target_steps_per_s")
+        single = _met(_rows(data, "single", file, ("env",)), "cpu_ratio", "target_ratio")
+        vector = _met(_rows(data, "vector", file, ("env",)), "steps_per_s", "target_steps_per_s")
         return "\n".join([*table(SINGLE_COLUMNS, single), "",
                           *table(VECTOR_COLUMNS, vector)]) + "\n"
-    columns, rows = data.get("columns"), data.get("rows")
-    if not isinstance(columns, list) or not isinstance(rows, list):
-        raise ValueError(f"{results / 'speed.json'} must hold columns and rows lists")
-    return "\n".join(table(columns, rows)) + "\n"
+    columns = _columns(data, file)
+    return "\n".join(table(columns, _rows(data, "rows", file, columns[:1]))) + "\n"
+
+
+def _columns(data: dict, file: Path, where: str = "") -> list[str]:
+    columns = data.get("columns")
+    if not (isinstance(columns, list) and columns and all(isinstance(c, str) for c in columns)):
+        raise ValueError(f"{_escaped(file)} must hold a list of column names{where}")
+    return columns
 
 
 def _results(results: Path, name: str) -> dict:
     """The ``results`` object of a perf script's file (``{"manifest", "results"}``)."""
     out = load(results, name).get("results")
     if not isinstance(out, dict):
-        raise ValueError(f"{results / name} must hold a results object")
+        raise ValueError(f"{_escaped(results / name)} must hold a results object")
     return out
 
 
 def _section(data: dict, key: str, file: Path) -> dict:
     out = data.get(key)
     if not isinstance(out, dict):
-        raise ValueError(f"{file} must hold an object under {key!r}")
+        raise ValueError(f"{_escaped(file)} must hold an object under {printable(key)}")
     return out
 
 
@@ -239,10 +296,8 @@ def core_speed_block(results: Path) -> str:
     out = []
     for key in ("models", "fits"):
         part = _section(data, key, file)
-        columns = part.get("columns")
-        if not isinstance(columns, list):
-            raise ValueError(f"{file} must hold a columns list under {key!r}")
-        out += [*table(columns, _rows(part, "rows", file)), ""]
+        columns = _columns(part, file, f" under {key!r}")
+        out += [*table(columns, _rows(part, "rows", file, columns[:1])), ""]
     return "\n".join(out).rstrip() + "\n"
 
 
@@ -252,8 +307,9 @@ def fit_speed_block(results: Path) -> str:
     for command in data:
         for blas, r in _section(data, command, file).items():
             if not isinstance(r, dict):
-                raise ValueError(f"{file} must hold an object under {command!r}: {blas!r}")
-            rows.append({"command": f"`{command}`", "BLAS": blas, "wall_s": r.get("wall [s]"),
+                raise ValueError(f"{_escaped(file)} must hold an object under "
+                                 f"{printable(command)}: {printable(blas)}")
+            rows.append({"command": code(command), "BLAS": blas, "wall_s": r.get("wall [s]"),
                          "fit_s": r.get("fit [s]"), "process_cpu_s": r.get("process cpu [s]"),
                          "rule": r.get("rule"), "points": r.get("points"),
                          "converged": "yes" if r.get("converged") else r.get("error", "no")})
@@ -267,26 +323,35 @@ def urdf_kernels_block(results: Path) -> str:
     return "\n".join(table(URDF_KERNEL_COLUMNS, rows)) + "\n"
 
 
+def _number(value, what: str, file: Path) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{_escaped(file)} must hold a number as {what}")
+    return float(value)
+
+
 def agents_block(results: Path) -> str:
     folder = results / "agents"
     cards = sorted(folder.glob("*.json"))[:MAX_CARDS + 1] if folder.is_dir() else []
     if not cards or len(cards) > MAX_CARDS:
-        raise ValueError(f"{folder} must hold 1 to {MAX_CARDS} agent cards")
+        raise ValueError(f"{_escaped(folder)} must hold 1 to {MAX_CARDS} agent cards")
     groups: dict[tuple, list[dict]] = {}
     for file in cards:
-        card = load(folder, file.name)
+        card = load(folder, file.name, MAX_CARD_BYTES)
         curve = card.get("learning_curve")
         if not (isinstance(curve, list) and curve and isinstance(curve[-1], list)
                 and len(curve[-1]) == 2):
-            raise ValueError(f"{file} must hold a learning_curve of [decisions, return] pairs")
-        key = tuple(card.get(k) for k in ("robot", "algo", "basis")) + (card.get("n_envs", 1),)
-        groups.setdefault(key, []).append({"seed": card.get("seed"), "final": curve[-1][1],
-                                           "wall": card.get("wall_time_s"),
-                                           "decisions": card.get("decisions")})
+            raise ValueError(f"{_escaped(file)} must hold a learning_curve of [decisions, return] "
+                             f"pairs")
+        with _reading(file):
+            key = tuple(card.get(k) for k in ("robot", "algo", "basis")) + (card.get("n_envs", 1),)
+            groups.setdefault(key, []).append({
+                "seed": card.get("seed"), "decisions": card.get("decisions"),
+                "final": _number(curve[-1][1], "the learning curve's last return", file),
+                "wall": _number(card.get("wall_time_s"), "wall_time_s", file)})
     rows = []
     for (robot, algo, basis, n_envs), members in groups.items():
-        final = np.array([m["final"] for m in members], dtype=float)
-        wall = np.array([m["wall"] for m in members], dtype=float)
+        final = np.array([m["final"] for m in members])
+        wall = np.array([m["wall"] for m in members])
         rows.append({"robot": robot, "algo": algo, "basis": basis, "n_envs": n_envs,
                      "seeds": len(members),
                      "decisions": "/".join(map(str, sorted({m["decisions"] for m in members}))),
@@ -301,68 +366,89 @@ def agents_block(results: Path) -> str:
 def peers_block(results: Path) -> str:
     file = results / "peers.json"
     data = load(results, "peers.json")
-    rows, bench = _rows(data, "rows", file), data.get("bench", {})
+    rows, bench = _rows(data, "rows", file, ("robot", "method")), data.get("bench", {})
     out: list[str] = []
-    for robot in dict.fromkeys(r.get("robot") for r in rows):
+    for robot in dict.fromkeys(r["robot"] for r in rows):
         cycles = bench.get(robot, {}).get("cycles") if isinstance(bench, dict) else None
-        out += [f"**{robot}** (K = {_fmt(cycles)})", "",
-                *table(PEERS_COLUMNS, [r for r in rows if r.get("robot") == robot]), ""]
+        out += [f"**{md(robot)}** (K = {fmt(cycles)})", "",
+                *table(PEERS_COLUMNS, [r for r in rows if r["robot"] == robot]), ""]
     limits = data.get("limits")
     if isinstance(limits, dict):
-        out += [f"**limits** ({limits.get('robot')}, {limits.get('joint')} limited to "
-                f"{_fmt(limits.get('limits'))} rad instead of {_fmt(limits.get('urdf_limits'))})",
-                "", *table(LIMITS_COLUMNS, _rows(limits, "rows", file))]
+        out += [f"**limits** ({fmt(limits.get('robot'))}, {fmt(limits.get('joint'))} limited to "
+                f"{fmt(limits.get('limits'))} rad instead of {fmt(limits.get('urdf_limits'))})",
+                "", *table(LIMITS_COLUMNS, _rows(limits, "rows", file, ("method",)))]
     return "\n".join(out).rstrip() + "\n"
+
+
+def soak_block(results: Path) -> str:
+    file = results / "soak.json"
+    return "\n".join(table(SOAK_COLUMNS, _rows(load(results, "soak.json"), "rows", file,
+                                               SOAK_COLUMNS))) + "\n"
+
+
+def amortized_block(results: Path) -> str:
+    file = results / "amortized-study.json"
+    return "\n".join(table(AMORTIZED_COLUMNS, _rows(load(results, file.name), "rows", file,
+                                                    ("robot", "model"))))
 
 
 def render(name: str, results: Path) -> str:
     if name not in BLOCKS:
-        raise ValueError(f"unknown report block {name!r}; known: {', '.join(BLOCKS)}")
+        raise ValueError(f"unknown report block {printable(name)}; known: {', '.join(BLOCKS)}")
     kind, _, robot = name.partition("-")
-    if name == "heldout-summary":
-        body = heldout_summary(results)
-    elif kind == "heldout":
-        body = heldout_block(results, robot)
-    elif kind == "leaderboard":
-        body = leaderboard_block(results, robot)
-    elif name == "peers":
-        body = peers_block(results)
-    elif name == "core-speed":
-        body = core_speed_block(results)
-    elif name == "fit-speed":
-        body = fit_speed_block(results)
-    elif name == "urdf-kernels":
-        body = urdf_kernels_block(results)
-    elif name == "agents":
-        body = agents_block(results)
-    elif name == "soak":
-        body = "\n".join(table(SOAK_COLUMNS, _rows(load(results, "soak.json"), "rows",
-                                                  results / "soak.json"))) + "\n"
-    elif name == "amortized":
-        body = "\n".join(table(AMORTIZED_COLUMNS, _rows(
-            load(results, "amortized-study.json"), "rows", results / "amortized-study.json")))
-    else:
-        body = speed_block(results)
+    with _reading(results / SOURCES[name]):
+        if name == "heldout-summary":
+            body = heldout_summary(results)
+        elif kind == "heldout":
+            body = heldout_block(results, robot)
+        elif kind == "leaderboard":
+            body = leaderboard_block(results, robot)
+        else:
+            body = {"peers": peers_block, "core-speed": core_speed_block,
+                    "fit-speed": fit_speed_block, "urdf-kernels": urdf_kernels_block,
+                    "agents": agents_block, "soak": soak_block, "amortized": amortized_block,
+                    "speed": speed_block}[name](results)
     return body if body.endswith("\n") else body + "\n"
+
+
+def blocks(text: str, where: str = "") -> list[tuple[str, int, int]]:
+    """(name, start, end) of every block's body in ``text``, in one pass over its markers;
+    ValueError on an unknown name, a block not closed, nested or sharing its marker's line, or
+    a close without its block."""
+    found, opened = [], None
+    for m in MARK.finditer(text):
+        closing, name = m.group(1), m.group(2)
+        if name not in BLOCKS:
+            raise ValueError(f"{where}: unknown report block {printable(name)}; known: "
+                             f"{', '.join(BLOCKS)}")
+        if opened is not None and not (closing and opened.group(2) == name):
+            raise ValueError(f"{where}: <!-- report:{opened.group(2)} --> is not closed "
+                             f"(<!-- /report:{opened.group(2)} -->) before the next marker")
+        if closing:
+            if opened is None:
+                raise ValueError(f"{where}: <!-- /report:{name} --> closes no open block")
+            found.append((name, opened.end() + 1, m.start()))
+            opened = None
+        elif text[m.end():m.end() + 1] != "\n":
+            raise ValueError(f"{where}: <!-- report:{name} --> must end its line")
+        else:
+            opened = m
+    if opened is not None:
+        raise ValueError(f"{where}: <!-- report:{opened.group(2)} --> is not closed "
+                         f"(<!-- /report:{opened.group(2)} -->)")
+    return found
 
 
 def regenerate(text: str, results: Path, where: str = "") -> str:
     """``text`` with every block rewritten; ValueError on an unknown or unclosed block."""
-    names = OPEN.findall(text)
-    closed = [m["name"] for m in BLOCK.finditer(text)]
-    for n in names:
-        if n not in BLOCKS:
-            raise ValueError(f"{where}: unknown report block {n!r}; known: {', '.join(BLOCKS)}")
-    if sorted(names) != sorted(closed):
-        raise ValueError(f"{where}: a report block is not closed (<!-- /report:NAME -->)")
     cache: dict[str, str] = {}
-
-    def body(m):
-        name = m["name"]
+    out, last = [], 0
+    for name, start, end in blocks(text, where):
         if name not in cache:
             cache[name] = render(name, results)
-        return f"<!-- report:{name} -->\n{cache[name]}<!-- /report:{name} -->"
-    return BLOCK.sub(body, text)
+        out += [text[last:start], cache[name]]
+        last = end
+    return "".join(out) + text[last:]
 
 
 def markdown_files(root: Path) -> list[Path]:
@@ -372,14 +458,43 @@ def markdown_files(root: Path) -> list[Path]:
                     else [])
 
 
+REPOSITORY = "the repository (the folder holding README.md, docs/ and docs/results/)"
+
+
+def _page(file: Path) -> str:
+    try:
+        return read_bounded(file, MAX_PAGE_BYTES, _escaped(file)).decode()
+    except UnicodeDecodeError:
+        raise ValueError(f"{_escaped(file)} is not UTF-8 text") from None
+
+
 def report(root=".", results=None, check: bool = False, files=None) -> list[str]:
-    """Regenerate (or with ``check`` compare) the blocks; returns the files that differ."""
+    """Regenerate (or with ``check`` compare) the blocks; returns the files that differ.
+    ValueError when there is nothing to regenerate: ``root`` is not the repository (no
+    README.md nor docs/), or none of the files holds a block, or the results folder is
+    missing."""
     root = Path(root)
+    if files:
+        pages = [Path(x) for x in files]
+    elif not root.is_dir():
+        raise ValueError(f"--root {printable(str(root))} is not a folder; give {REPOSITORY}")
+    else:
+        pages = markdown_files(root)
+        if not pages:
+            raise ValueError(f"--root {printable(str(root))} holds no README.md and no docs/*.md; "
+                             f"give {REPOSITORY}")
+    texts = {f: text for f in pages if MARK.search(text := _page(f))}  # the pages with blocks
+    if not texts:
+        raise ValueError(f"no report block (<!-- report:NAME -->) in "
+                         f"{printable(', '.join(map(str, pages)))}; nothing to regenerate: give "
+                         f"{REPOSITORY}, or Markdown files with blocks")
     results = Path(results) if results else root / "docs" / "results"
+    if not results.is_dir():
+        raise ValueError(f"no results folder {printable(str(results))}; give --results, or as "
+                         f"--root {REPOSITORY}")
     differ = []
-    for f in [Path(x) for x in files] if files else markdown_files(root):
-        text = f.read_text()
-        new = regenerate(text, results, str(f))
+    for f, text in texts.items():
+        new = regenerate(text, results, _escaped(f))
         if new != text:
             differ.append(str(f))
             if not check:
@@ -402,5 +517,5 @@ def _run(args) -> int:
     differ = report(args.root, args.results, args.check, args.files)
     verb = "differ from" if args.check else "regenerated from"
     for f in differ:
-        print(f"{f}: report blocks {verb} the results")
+        print(f"{_escaped(f)}: report blocks {verb} the results")
     return 1 if args.check and differ else 0

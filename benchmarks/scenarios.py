@@ -84,7 +84,14 @@ def make_env(scenario: str, robot: str, method: Method, ritz_map, quick: bool, c
 
 def metrics(scenario: str, trace: Trace) -> dict:
     """The leaderboard figures of one scenario's trace. Leakage statistics are over the steps
-    (index 1 on): the reset state's info is computed before any action is known."""
+    (index 1 on): the reset state's info is computed before any action is known. A figure that
+    is not finite (a run that stops singular ends on an inf leakage) is None, as result files
+    hold it (strict JSON); ``<scenario>_singular`` or ``_diverged`` says why."""
+    return {k: None if isinstance(v, float) and not np.isfinite(v) else v
+            for k, v in _figures(scenario, trace).items()}
+
+
+def _figures(scenario: str, trace: Trace) -> dict:
     stepped = trace.leakage[1:]
     if scenario == "ik":
         below = np.flatnonzero(trace.task_error < 1e-3)
