@@ -110,6 +110,13 @@ def folder_lock(folder, command: str = "ikgym"):
         except OSError as err:
             raise OSError(f"cannot create the lock file {str(path)!r} "
                           f"({err.strerror})") from None
+        info = os.fstat(fd)
+        if not stat.S_ISREG(info.st_mode) or info.st_nlink != 1:  # never write through it
+            os.close(fd)
+            kind = "a hard link to another file" if stat.S_ISREG(info.st_mode) else \
+                "not a regular file"
+            raise FolderLocked(f"refusing to use the lock file {printable(str(path))}: it is "
+                               f"{kind}; remove it") from None
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
@@ -343,6 +350,9 @@ def parse_json(data: bytes, what: str, depth: int = MAX_JSON_DEPTH,
         value = json.loads(data, parse_constant=constant)
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
         raise ValueError(f"{what} is not JSON ({' '.join(str(err).split())})") from None
+    except ValueError:  # Python's own limit on the digits of an integer (4300)
+        raise ValueError(f"{what} holds an integer with more digits than Python converts "
+                         f"(sys.get_int_max_str_digits)") from None
     count, stack = 0, [value]
     while stack:
         v = stack.pop()

@@ -16,8 +16,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import ikgym.envs  # noqa: F401  (registers the ids)
-import ikgym.robots.validation as checks
 import ikgym.ik.repeatable as repeatable
+import ikgym.robots.validation as checks
 from ikgym.envs.tasks import Reference
 from ikgym.fitting import AugmentingMap, Linear
 from ikgym.ik import RepeatableIK

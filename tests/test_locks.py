@@ -177,3 +177,22 @@ except (KeyboardInterrupt, Terminated) as err:
                          timeout=120)
     assert run.stdout.split() == ["dropped", raised], run.stdout + run.stderr
     assert run.stderr == "", run.stderr
+
+
+@pytest.mark.parametrize("kind", ["hard link", "symlink", "fifo"])
+def test_the_lock_never_writes_through_a_link(tmp_path, kind):
+    """A ``.ikgym.lock`` that is a hard link (or symlink, or FIFO) is refused in one line; the
+    file it links to keeps its content."""
+    precious = tmp_path / "precious.txt"
+    precious.write_text("keep me\n")
+    out = tmp_path / "out"
+    out.mkdir()
+    if kind == "hard link":
+        os.link(precious, out / LOCK)
+    elif kind == "symlink":
+        (out / LOCK).symlink_to(precious)
+    else:
+        os.mkfifo(out / LOCK)
+    with pytest.raises(OSError, match="lock file"), folder_lock(out):
+        pass
+    assert precious.read_text() == "keep me\n"
