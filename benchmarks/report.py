@@ -28,6 +28,9 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``fit-speed``
     ``fit_speed.json`` (``python -m ikgym.benchmarks.perf.fit_speed --out``): every README fit
     command's wall, fit and process CPU time, with and without BLAS threads;
+``start-time``
+    ``start-time.json`` (``python -m ikgym.benchmarks.perf.start_time``): the median start of
+    ``ikgym --version`` and every ``COMMAND --help`` beside ``python -c "import gymnasium"``;
 ``urdf-kernels``
     ``urdf_speed.json`` (``python -m ikgym.benchmarks.perf.urdf_speed --out``): the compiled
     kinematic tree's cost per configuration beside Pinocchio's and the numpy path's;
@@ -68,13 +71,14 @@ from .leaderboard import code, fmt, markdown, md
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "agents",
-          "peers", "soak", "amortized")
+          "peers", "soak", "amortized", "start-time")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
-           "soak": "soak.json", "amortized": "amortized-study.json"}
+           "soak": "soak.json", "amortized": "amortized-study.json",
+           "start-time": "start-time.json"}
 #: a block's opening or closing marker; a name stops at a space or an angle bracket, so one
 #: pass over the page finds every marker (a lazy block pattern was quadratic in the markers)
 MARK = re.compile(r"<!-- (/?)report:([^\s<>]*) -->")
@@ -316,6 +320,13 @@ def fit_speed_block(results: Path) -> str:
     return "\n".join(table(FIT_SPEED_COLUMNS, rows)) + "\n"
 
 
+def start_time_block(results: Path) -> str:
+    data, file = _results(results, "start-time.json"), results / "start-time.json"
+    medians = _section(data, "median_s", file)
+    rows = [{"command": code(name), "median_s": seconds} for name, seconds in medians.items()]
+    return "\n".join(table(("command", "median_s"), rows)) + "\n"
+
+
 def urdf_kernels_block(results: Path) -> str:
     file = results / "urdf_speed.json"
     kernels = _section(_results(results, "urdf_speed.json"), "kernel", file)
@@ -407,7 +418,7 @@ def render(name: str, results: Path) -> str:
             body = {"peers": peers_block, "core-speed": core_speed_block,
                     "fit-speed": fit_speed_block, "urdf-kernels": urdf_kernels_block,
                     "agents": agents_block, "soak": soak_block, "amortized": amortized_block,
-                    "speed": speed_block}[name](results)
+                    "speed": speed_block, "start-time": start_time_block}[name](results)
     return body if body.endswith("\n") else body + "\n"
 
 

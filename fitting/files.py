@@ -335,6 +335,10 @@ def json_depth(data: bytes) -> int:
     return worst
 
 
+#: most digits of an integer in a JSON file (Python refuses to convert more than 4300)
+MAX_INT_DIGITS = 4300
+
+
 def parse_json(data: bytes, what: str, depth: int = MAX_JSON_DEPTH,
                items: int = MAX_JSON_ITEMS):
     """JSON ``data`` of a file a user handed in: nesting at most ``depth`` (checked before
@@ -346,13 +350,16 @@ def parse_json(data: bytes, what: str, depth: int = MAX_JSON_DEPTH,
     def constant(name):
         raise ValueError(f"{what} holds {name}, which is not JSON")
 
+    def integer(text):  # within Python's own limit on the digits it converts (4300)
+        if len(text.lstrip("-")) > MAX_INT_DIGITS:
+            raise ValueError(f"{what} holds an integer of {len(text)} digits, more than "
+                             f"{MAX_INT_DIGITS}")
+        return int(text)
+
     try:
-        value = json.loads(data, parse_constant=constant)
+        value = json.loads(data, parse_constant=constant, parse_int=integer)
     except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as err:
         raise ValueError(f"{what} is not JSON ({' '.join(str(err).split())})") from None
-    except ValueError:  # Python's own limit on the digits of an integer (4300)
-        raise ValueError(f"{what} holds an integer with more digits than Python converts "
-                         f"(sys.get_int_max_str_digits)") from None
     count, stack = 0, [value]
     while stack:
         v = stack.pop()

@@ -63,6 +63,7 @@ def test_map_loader_raises_only_value_error_on_any_bytes(tmp_path, data):
     (b"[" * 100_000 + b"]" * 100_000, "nested deeper than 32"),
     (b'{"coefficients": [NaN]}', "NaN, which is not JSON"),
     (b"[" + b"0," * (1 << 22) + b"0]", "more than"),
+    (b'{"seed": -' + b"9" * 5000 + b"}", "the file holds an integer of 5001 digits"),
 ])
 def test_json_is_bounded_before_and_while_parsing(text, message):
     with pytest.raises(ValueError, match=message):
