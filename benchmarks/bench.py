@@ -11,6 +11,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from ..envs.warmup import compile_missing
 from ..fitting.files import InterruptedAfterWriting, folder_lock, output_folder, stage_set
 from ..robots import make_robot, positive_int
 from ..robots.validation import printable
@@ -183,6 +184,10 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
     maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
     units = [(s, r, m) for r, m in units for s in scenarios_for(r)
              if s in getattr(m, "scenarios", (s,))]
+    compiled = compile_missing()  # here, once, not by every worker side by side
+    for name, seconds in compiled.items():
+        print(f"ikgym bench: compiled the numba kernel {name} in {seconds:.1f} s (once; cached "
+              f"for every later run)", file=sys.stderr, flush=True)
     results, failed = _run_units(units, maps, quick, cycles, seed, workers, progress,
                                  executor, address)
     skipped.update(failed)
@@ -209,6 +214,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
             "agents": {f"{m.robot}/{m.name}": agent_summary(m) for m in kept
                        if getattr(m, "card", None) and m.robot in robots},
             "skipped_agents": skipped,
+            "compile_seconds": {k: round(v, 1) for k, v in compiled.items()},
             "workers": workers, "executor": executor,
             "seconds": time.perf_counter() - t0,
             "scenario_seconds": {k: round(v, 3) for k, v in timing.items()},

@@ -28,15 +28,18 @@ ENV_IDS = {  # id_robot: robot= under another robot's id is refused, not silentl
     "ikgym/Puma560-Dynamics-v0": (_DYN, {"robot": "puma560", "id_robot": "puma560"}),
 }
 
+#: what gym.make gives every id unless told otherwise: the first step never waits for numba's
+#: compiler (numpy until the kernel is compiled in the background, see ikgym.envs.jit)
+MAKE_DEFAULTS = {"kernel": "auto"}
 for _id, ((_entry, _vector), _kwargs) in ENV_IDS.items():
     if _id not in registry:
         # episodes end by the task's own truncation at T (its length depends on the task)
-        register(id=_id, entry_point=_entry, vector_entry_point=_vector, kwargs=_kwargs,
-                 disable_env_checker=False)
+        register(id=_id, entry_point=_entry, vector_entry_point=_vector,
+                 kwargs={**MAKE_DEFAULTS, **_kwargs}, disable_env_checker=False)
 for _id, (_entry, _vector) in PANDA_ENV_IDS.items():  # the Panda's (robots extra)
     if _id not in registry:
         register(id=_id, entry_point=_entry, vector_entry_point=_vector,
-                 disable_env_checker=False)
+                 kwargs=dict(MAKE_DEFAULTS), disable_env_checker=False)
 
 __all__ = [
     "BACKENDS", "DYNAMIC_TASKS", "ENV_IDS", "INVERSES", "KINEMATIC_TASKS", "PANDA_ENV_IDS",

@@ -104,6 +104,7 @@ class ArmEnv(gym.Env):
         self.path.append(self.core.y0[0].copy())
         info = row_info(self.core.info(np.zeros((1, self.core.inverse.action_dim)),
                                        self.core.start_leakage))
+        info["engine"] = self.core.engine  # "numba" or "numpy", for the whole episode
         return self.core.observation()[0], info
 
     def step(self, action):

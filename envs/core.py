@@ -25,10 +25,11 @@ from ..robots.validation import (
     positive_int,
     shown,
 )
+from . import jit
 from .compiled import MAX_JOINT_STEP, dynamic_step, inverse_codes, kinematic_step
 from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped
 from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
-from .jit import PARALLEL_ROWS, announce, run_rows
+from .jit import PARALLEL_ROWS, first_call, run_rows
 from .tasks import (
     CYCLE,
     DYNAMIC_TASKS,
@@ -49,9 +50,11 @@ RESIDUAL_MODES = ("step", "episode")
 BACKENDS = ("analytic", "pymunk", "mujoco")
 RENDER_MODES = ("rgb_array", "human")
 #: "numba": the compiled step where it exists (kinematic and analytic dynamic envs of the planar
-#: arms, the PUMA and the URDF arms), else
-#: numpy; "numpy": always the numpy/LAPACK path (the leaderboard's reference arithmetic)
-KERNELS = ("numba", "numpy")
+#: arms, the PUMA and the URDF arms), else numpy, compiling on first use if need be; "auto" (the
+#: gym.make default): the same where the kernel is compiled or cached, else numpy while it
+#: compiles in the background, switching at a reset of every row once it is ready (an episode
+#: never changes engine); "numpy": always the numpy/LAPACK path (the reference arithmetic)
+KERNELS = ("numba", "auto", "numpy")
 #: the compiled kernel's codes of the closed curves (``ref[0]``; 0 is waypoints)
 CURVE_CODES = {"ellipse": 1.0, "eight": 2.0}
 #: bound on the task-error and reference-rate entries of the observation (clipped to it)
@@ -78,6 +81,8 @@ class ArmCore:
     tasks: tuple[str, ...] = KINEMATIC_TASKS
     observe_velocity = False
     defaults: dict[str, dict] = {"scenario": {}, "integrator": {}}
+    #: the compiled entry kernel of this kind of arm (ikgym.envs.compiled)
+    entry_kernel: Any = None
 
     def __init__(self, num: int, robot="planar3r", inverse: str = "ej", task: str | None = None, *,
                  scenario: Scenario | None = None, integrator: Integrator | None = None,
@@ -109,6 +114,8 @@ class ArmCore:
         choice(self.scenario.task, "task", self.tasks)
         self.residual_mode = choice(residual_mode, "residual_mode", RESIDUAL_MODES)
         self.kernel = choice(kernel, "kernel", KERNELS)
+        #: whether the compiled kernel runs this episode (kernel "auto" decides at each reset)
+        self._live = self.kernel == "numba"
         if render_mode is not None:
             choice(render_mode, "render_mode", RENDER_MODES)
         self.render_mode = render_mode
@@ -168,7 +175,7 @@ class ArmCore:
         baseline c* of the extended Jacobian (the env's, or the blend's ej part's; zeros
         without one)."""
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
-        if self.kernel != "numba" or model is None:
+        if self.kernel == "numpy" or model is None:
             return None
         parts = (inverse.first, inverse.second) if isinstance(inverse, Blend) else (inverse,)
         maps = [p.map for p in parts if isinstance(p, ExtendedJacobian)]
@@ -186,10 +193,24 @@ class ArmCore:
     def engine(self) -> str:
         """"numba" where a step runs the compiled kernel, "numpy" where it runs the numpy path
         (``kernel="numpy"``, or a configuration the kernels lack)."""
-        return "numba" if self._kernel and self._compiled_reference() else "numpy"
+        return "numba" if self._has_kernel() and self._compiled() else "numpy"
 
-    def _compiled_reference(self) -> bool:
-        return self.custom_reference is None or self._ref_points is not None
+    def _compiled(self) -> bool:
+        """Whether this episode runs the compiled kernel where the configuration has one."""
+        return self._live and (self.custom_reference is None or self._ref_points is not None)
+
+    def _choose_engine(self) -> None:
+        """``kernel="auto"``, at a reset of every row: the compiled kernel once it needs no
+        compiling, else numpy while a background process compiles it
+        (:func:`~ikgym.envs.jit.compile_behind`)."""
+        if self.kernel == "auto" and not self._live and self._has_kernel():
+            self._live = jit.ready(self.entry_kernel)
+            if not self._live:
+                jit.compile_behind(self.entry_kernel)
+
+    def _has_kernel(self) -> bool:
+        """Whether this configuration has a compiled kernel (:meth:`_setup_kernel`)."""
+        return bool(self._kernel)
 
     def _kernel_waypoints(self) -> np.ndarray:
         return self.waypoints if self._ref_points is None else self._ref_points
@@ -252,6 +273,8 @@ class ArmCore:
     def reset_rows(self, rows, rngs, options: dict | None = None) -> None:
         """Start a new episode in ``rows`` (indices), drawing from ``rngs[i]``; ``options`` as
         the env's reset takes them (the vector env's own ``reset_mask`` taken out)."""
+        if len(rows) == self.num:  # no row is mid-episode: the engine may change
+            self._choose_engine()
         options = reset_options(options)
         q0, target = options.pop("q0", None), options.pop("target", None)
         reference = options.pop("reference", None)
@@ -393,7 +416,7 @@ class ArmCore:
 
         Returns observations, rewards, terminated, truncated and the info arrays; ``singular``
         and ``diverged`` in the info map a row to its message."""
-        if not (self._kernel and self._compiled_reference()):
+        if not (self._kernel and self._compiled()):
             return self._step(self._prepare(a))
         if self.residual_mode == "episode":
             a = self._prepare(a)  # else the kernel clips
@@ -407,13 +430,13 @@ class ArmCore:
         Where the compiled kernel finishes the row, all of it is read off the kernel's output
         row as scalars: a numpy operation on one row costs as much as on many, so the N-row
         bookkeeping of :meth:`step` would cost more than the kernel."""
-        if not (self._kernel and self._compiled_reference()):
+        if not (self._kernel and self._compiled()):
             return row_step(self.step(a))
         if self.residual_mode == "episode":
             a = self._prepare(a)
         kernel, args, _ = self._kernel_call(a)
-        announce(kernel)
-        kernel(*args)
+        with first_call(kernel):
+            kernel(*args)
         out = args[-1]
         o = out[0]
         ok, error, leakage, drift, ee, reward = o[:6].tolist()
@@ -541,11 +564,11 @@ class ArmCore:
         ``rows`` index the per-row ones): out per row is ok, |e|, delta, drift, ee
         displacement, reward, q[, q'], k(q), observation. Rows it could not finish are
         stepped again in numpy (which gives the value or the reason), keeping the others."""
-        announce(kernel)
-        if self.num < PARALLEL_ROWS:
-            kernel(*args)
-        else:
-            run_rows(kernel, args, rows)
+        with first_call(kernel):
+            if self.num < PARALLEL_ROWS:
+                kernel(*args)
+            else:
+                run_rows(kernel, args, rows)
         out = args[-1]
         n, m, x = self._layout
         if not np.minimum.reduce(out[:, 0]):
@@ -633,6 +656,7 @@ class KinematicCore(ArmCore):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) integrated by RK4."""
 
     tasks = KINEMATIC_TASKS
+    entry_kernel = kinematic_step
     defaults = {"scenario": {}, "integrator": {"dt": 0.05, "substeps": 1}}
 
     def qdot(self, t, q, a, singular: dict) -> np.ndarray:
@@ -692,6 +716,7 @@ class DynamicCore(ArmCore):
     """M q'' + C q' + D = Gamma, Gamma = J^T F + (I - J^T J#^T) Gamma_0 (see DynamicEnv)."""
 
     tasks = DYNAMIC_TASKS
+    entry_kernel = dynamic_step
     observe_velocity = True
     defaults = {"scenario": {"task": "hold", "duration": 10.0},
                 "integrator": {"dt": 0.02, "substeps": 4}}
@@ -730,12 +755,9 @@ class DynamicCore(ArmCore):
         self._kernel = kernel if self.backend == "analytic" and kernel else False
         self._torque_kernel = kernel if self.backend != "analytic" else None
 
-    @property
-    def engine(self) -> str:
-        """"numba" where the controller runs compiled (and, on the analytic backend, the whole
-        step), "numpy" where it runs the numpy path."""
-        compiled = self._kernel or self._torque_kernel
-        return "numba" if compiled and self._compiled_reference() else "numpy"
+    def _has_kernel(self) -> bool:
+        """The controller runs compiled (and, on the analytic backend, the whole step)."""
+        return bool(self._kernel or self._torque_kernel)
 
     def _setup_kernel(self) -> tuple | None:
         """The compiled kernel's fixed arguments, or None."""
@@ -755,7 +777,7 @@ class DynamicCore(ArmCore):
     def _compiled_torque(self, t, q, qd, a) -> np.ndarray | None:
         """The controller's torque from the kernel (torque_only), or None where it could not
         finish a row (the numpy path then gives the torque or the reason)."""
-        if not (self._torque_kernel and self._compiled_reference()):
+        if not (self._torque_kernel and self._compiled()):
             return None
         kind, (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._torque_kernel
         fpar[7] = self.reference_duration
@@ -764,10 +786,10 @@ class DynamicCore(ArmCore):
         def arg(x):
             return np.ascontiguousarray(x, dtype=np.float64)
 
-        announce(dynamic_step)
-        dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, arg(t),
-                     arg(q), arg(qd), arg(a), self._kernel_waypoints(), self._ref, self.y0,
-                     self.cycle_start_q, self.q_ref, self.obs_high, out)
+        with first_call(dynamic_step):
+            dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps,
+                         arg(t), arg(q), arg(qd), arg(a), self._kernel_waypoints(), self._ref,
+                         self.y0, self.cycle_start_q, self.q_ref, self.obs_high, out)
         if not np.minimum.reduce(out[:, 0]):
             return None
         return out[:, 6:6 + self.robot.n]

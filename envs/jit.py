@@ -5,7 +5,14 @@ the robot and inverse kernels they call are compiled into them and cached with t
 keeps the cache beside the package (``__pycache__``) or in the user's cache folder; where
 neither is writable (a read-only install and a read-only HOME) the kernels go to a private
 temporary folder, with one warning, or, where that fails too, compile in every process.
-The first call of an entry kernel that has to compile prints one line on stderr.
+The first call of an entry kernel that has to compile prints one line on stderr, and compiles
+under a lock in the cache folder: of the processes that need a kernel at once (the workers of
+a bench, a test run, a user's envs) one compiles it, the others wait and load it from the cache.
+
+An env made with ``kernel="auto"`` (the ``gym.make`` default) never waits for the compiler: where
+its entry kernel is not yet in the cache it steps on the numpy path and :func:`compile_behind`
+starts one background process that fills the cache (``python -m ikgym.envs.warmup``); the env
+takes the compiled kernel at the first reset after that process is done.
 
 The entry kernels release the GIL: :func:`run_rows` steps a large batch as blocks of rows on
 ``NUMBA_NUM_THREADS`` threads (every core by default) with the one serial kernel, so using both
@@ -14,7 +21,9 @@ cores costs no second compilation.
 
 from __future__ import annotations
 
+import contextlib
 import os
+import subprocess
 import sys
 import tempfile
 import warnings
@@ -101,17 +110,83 @@ def is_cached(kernel) -> bool:
         return False
 
 
-def announce(kernel) -> None:
-    """Before ``kernel``'s first call in this process: one line on stderr if it compiles."""
-    if kernel in _ready:
+@contextlib.contextmanager
+def compile_lock(kernel):
+    """Hold the machine's lock of ``kernel``'s compile (an advisory ``flock`` on a file in its
+    cache folder, released by the kernel when its holder dies); nothing where it has no cache
+    folder (every process compiles its own then)."""
+    import fcntl
+
+    where = cache_folder(kernel)
+    if where is None:
+        yield
         return
+    os.makedirs(where, exist_ok=True)
+    fd = os.open(os.path.join(where, f"{kernel.py_func.__name__}.ikgym-compile.lock"),
+                 os.O_RDWR | os.O_CREAT | getattr(os, "O_NOFOLLOW", 0), 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)  # releases the flock
+
+
+@contextlib.contextmanager
+def first_call(kernel):
+    """Around ``kernel``'s first call in this process: the call runs under
+    :func:`compile_lock`, with one line on stderr if it compiles (a process that waited for
+    another's compile loads the kernel from the cache instead)."""
+    if kernel in _ready:
+        yield
+        return
+    with compile_lock(kernel):
+        if not is_cached(kernel):
+            where = cache_folder(kernel)
+            after = (f"cached in {where}" if where else "not cached: no writable cache folder")
+            print(f"ikgym: compiling the numba kernel {kernel.py_func.__name__} once (about "
+                  f"{COMPILE_SECONDS}; {after}; `ikgym compile` does it ahead)",
+                  file=sys.stderr, flush=True)
+        yield
     _ready.add(kernel)
-    if not is_cached(kernel):
-        where = cache_folder(kernel)
-        after = (f"cached in {where}" if where else "not cached: no writable cache folder")
-        print(f"ikgym: compiling the numba kernel {kernel.py_func.__name__} once (about "
-              f"{COMPILE_SECONDS}; {after}; `ikgym compile` does it ahead)", file=sys.stderr,
-              flush=True)
+
+
+#: the background compiles this process started, by kernel name
+_behind: dict[str, subprocess.Popen | None] = {}
+
+
+def compile_behind(kernel) -> bool:
+    """Start, once per process, a background process that compiles ``kernel`` into its cache
+    (``python -m ikgym.envs.warmup NAME``, under :func:`compile_lock`, so a machine compiles it
+    once); one line on stderr says so. False where there is no cache folder to fill."""
+    name = kernel.py_func.__name__
+    if cache_folder(kernel) is None:
+        return False
+    if name not in _behind:
+        env = dict(os.environ)
+        if _fallback.get("dir"):  # the private cache folder this process fell back to
+            env["NUMBA_CACHE_DIR"] = str(_fallback["dir"])
+        _behind[name] = subprocess.Popen(
+            [sys.executable, "-m", "ikgym.envs.warmup", name], env=env,
+            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+            start_new_session=True)  # a Ctrl-C of the user's program does not stop it
+        print(f"ikgym: the env steps on numpy while the numba kernel {name} compiles in the "
+              f"background (about {COMPILE_SECONDS}, once per machine); it runs compiled from "
+              f"the first reset after that (kernel='numba' waits for it instead)",
+              file=sys.stderr, flush=True)
+    return True
+
+
+def ready(kernel) -> bool:
+    """Whether ``kernel`` can run without compiling (:func:`is_cached`); a background compile
+    that failed is said once on stderr (the env then stays on numpy)."""
+    name = kernel.py_func.__name__
+    proc = _behind.get(name)
+    if proc is not None and proc.poll():  # it ended with an error
+        print(f"ikgym: the background compile of {name} failed (exit code {proc.returncode});"
+              f" the env stays on numpy (kernel='numba' compiles in this process)",
+              file=sys.stderr, flush=True)
+        _behind[name] = None  # said once, not started again
+    return is_cached(kernel)
 
 
 #: batches with fewer rows step in the calling thread (a thread hand-off costs ~20 us)

@@ -110,10 +110,10 @@ def folder_lock(folder, command: str = "ikgym"):
         except OSError as err:
             raise OSError(f"cannot create the lock file {str(path)!r} "
                           f"({err.strerror})") from None
-        info = os.fstat(fd)
-        if not stat.S_ISREG(info.st_mode) or info.st_nlink != 1:  # never write through it
+        st = os.fstat(fd)
+        if not stat.S_ISREG(st.st_mode) or st.st_nlink != 1:  # never write through it
             os.close(fd)
-            kind = "a hard link to another file" if stat.S_ISREG(info.st_mode) else \
+            kind = "a hard link to another file" if stat.S_ISREG(st.st_mode) else \
                 "not a regular file"
             raise FolderLocked(f"refusing to use the lock file {printable(str(path))}: it is "
                                f"{kind}; remove it") from None

@@ -13,11 +13,20 @@ from __future__ import annotations
 
 import os
 
+import gymnasium as gym
 import numpy as np
 import pytest
 from hypothesis import settings
 
+import ikgym.envs  # noqa: F401  (registers the ids whose defaults are set below)
 from ikgym.robots import PlanarArm, Puma560, planar3r
+
+# The suite's envs run the engine they name: gym.make's default kernel="auto" would step the
+# first envs of a run on a cold numba cache on numpy, their figures depending on when the
+# background compile ends. tests/test_engine_choice.py tests "auto" itself.
+for _spec in gym.registry.values():
+    if _spec.id.startswith("ikgym/") and _spec.kwargs.get("kernel") == "auto":
+        _spec.kwargs["kernel"] = "numba"
 
 settings.register_profile("dev", max_examples=10, deadline=None)
 settings.register_profile("ci", max_examples=50, deadline=None, print_blob=True)

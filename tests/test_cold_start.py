@@ -68,19 +68,20 @@ def test_notice_once_when_a_kernel_compiles(capsys):
     def kernel(x):
         return x + 1
 
-    jit.announce(kernel)
-    jit.announce(kernel)
+    for _ in range(2):
+        with jit.first_call(kernel):
+            kernel(1)
     err = capsys.readouterr().err
     assert err.count("compiling the numba kernel kernel once") == 1
     assert "not cached" in err  # a kernel without a cache says so
-    kernel(1)
 
     @njit
     def other(x):
         return x
 
     other(1)  # compiled already in this process: no notice
-    jit.announce(other)
+    with jit.first_call(other):
+        other(1)
     assert capsys.readouterr().err == ""
 
 

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...envs.jit import announce, cached
+from ...envs.jit import cached, first_call
 from ...fitting import AugmentingMap
 from ...fitting.compiled import augmenting_jacobian, augmenting_values, compiled_basis
 from ...inverses import compiled as inv
@@ -136,9 +136,9 @@ def quasi_static_leakage(robot, ritz_map: AugmentingMap, q0, targets, newton: in
     def f(coefficients) -> np.ndarray:
         c = np.array(coefficients, dtype=float).reshape(shape)  # a writable copy: one type
         out = np.empty(len(c))
-        announce(quasi_static_kernel)  # one line on stderr if it compiles
-        quasi_static_kernel(kind, P1, P2, P3, basis, E, c, q0, targets, int(newton),
-                            float(closure), T, out)
+        with first_call(quasi_static_kernel):  # one line on stderr if it compiles
+            quasi_static_kernel(kind, P1, P2, P3, basis, E, c, q0, targets, int(newton),
+                                float(closure), T, out)
         return out
     return f
 
@@ -218,9 +218,9 @@ def follow(robot, ritz_map: AugmentingMap | None, q0, targets, newton: int,
                                                                  dtype=float)  # writable
     out = np.full((B, S, robot.n), np.nan)
     singular, redo = np.zeros((B, S), dtype=np.bool_), np.zeros(B, dtype=np.bool_)
-    announce(follow_kernel)
-    follow_kernel(kind, P1, P2, P3, ritz_map is not None, basis, E, C, q0, targets, int(newton),
-                  float(clip), model_work(robot.n), out, singular, redo)
+    with first_call(follow_kernel):
+        follow_kernel(kind, P1, P2, P3, ritz_map is not None, basis, E, C, q0, targets,
+                      int(newton), float(clip), model_work(robot.n), out, singular, redo)
     return out, singular, redo
 
 
