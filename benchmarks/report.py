@@ -28,6 +28,10 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``fit-speed``
     ``fit_speed.json`` (``python -m ikgym.benchmarks.perf.fit_speed --out``): every README fit
     command's wall, fit and process CPU time, with and without BLAS threads;
+``cold-start``
+    ``cold-start.json`` (``python -m ikgym.benchmarks.perf.cold_start``): with an empty numba
+    cache, the README snippet's first step and when it runs compiled, the snippet waiting for
+    the compiler, a cold ``ikgym bench --quick``; a warm process beside CartPole-v1's;
 ``start-time``
     ``start-time.json`` (``python -m ikgym.benchmarks.perf.start_time``): the median start of
     ``ikgym --version`` and every ``COMMAND --help`` beside ``python -c "import gymnasium"``;
@@ -66,19 +70,19 @@ import numpy as np
 
 from ..fitting.files import parse_json, read_bounded, write_atomic
 from ..robots.validation import printable, shown
-from .leaderboard import code, fmt, markdown, md
+from .leaderboard import Markdown, code, fmt, markdown, md
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "agents",
-          "peers", "soak", "amortized", "start-time")
+          "peers", "soak", "amortized", "start-time", "cold-start")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
            "soak": "soak.json", "amortized": "amortized-study.json",
-           "start-time": "start-time.json"}
+           "start-time": "start-time.json", "cold-start": "cold-start.json"}
 #: a block's opening or closing marker; a name stops at a space or an angle bracket, so one
 #: pass over the page finds every marker (a lazy block pattern was quadratic in the markers)
 MARK = re.compile(r"<!-- (/?)report:([^\s<>]*) -->")
@@ -320,6 +324,29 @@ def fit_speed_block(results: Path) -> str:
     return "\n".join(table(FIT_SPEED_COLUMNS, rows)) + "\n"
 
 
+#: the figures of cold-start.json, in the order and words the table gives them
+COLD_START = {
+    "first_step_auto_s": 'first step of the README snippet (`kernel="auto"`, on numpy)',
+    "compiled_after_s": "the same process, first step of an episode on the compiled kernel",
+    "first_step_numba_s": 'first step with `kernel="numba"` (waits for the compiler)',
+    "bench_quick_s": "`ikgym bench --quick`",
+    "warm_make_reset_step_s": "a warm process: import, make, reset, step (filled cache)",
+    "cartpole_make_reset_step_s": "the same for Gymnasium's `CartPole-v1`",
+}
+
+
+def cold_start_block(results: Path) -> str:
+    data, file = _results(results, "cold-start.json"), results / "cold-start.json"
+    missing = [k for k in COLD_START if k not in data]
+    if missing:
+        raise ValueError(f"{_escaped(file)} has no {', '.join(missing)}")
+    rows = [{"what": Markdown(what), "seconds": data[key]} for key, what in COLD_START.items()]
+    load = data.get("load_average")
+    note = (f"\nLoad average {fmt(load[0])} at the start, {fmt(load[1])} at the end (2 cores)."
+            if isinstance(load, list) and len(load) == 2 else "")
+    return "\n".join(table(("what", "seconds"), rows)) + "\n" + note
+
+
 def start_time_block(results: Path) -> str:
     data, file = _results(results, "start-time.json"), results / "start-time.json"
     medians = _section(data, "median_s", file)
@@ -418,7 +445,8 @@ def render(name: str, results: Path) -> str:
             body = {"peers": peers_block, "core-speed": core_speed_block,
                     "fit-speed": fit_speed_block, "urdf-kernels": urdf_kernels_block,
                     "agents": agents_block, "soak": soak_block, "amortized": amortized_block,
-                    "speed": speed_block, "start-time": start_time_block}[name](results)
+                    "speed": speed_block, "start-time": start_time_block,
+                    "cold-start": cold_start_block}[name](results)
     return body if body.endswith("\n") else body + "\n"
 
 

@@ -124,6 +124,7 @@ def test_a_reset_from_a_known_start_gives_the_full_info(env_id, kwargs):
     for k in range(3):
         options = {"q0": env.core.q[0] + 0.01} if k == 2 else None
         _, info = env.reset(seed=k, options=options)
+        assert info.pop("engine") == env.core.engine  # the reset's own key: the episode's engine
         assert_same_info(info, row_info(env.core.info(zero)))
     assert len(env.core._starts) == 2
 

@@ -1,11 +1,19 @@
-"""The cold start: compiling the env kernels into an empty numba cache, then loading them.
+"""The cold start: what a user waits for with an empty numba cache, and a warm start beside
+Gymnasium's CartPole-v1.
 
-Run: ``python -m ikgym.benchmarks.perf.cold_start [--source DIR]``. A child process with a fresh
-``NUMBA_CACHE_DIR`` makes Planar3R-v0 and Planar3R-Dynamics-v0 and takes one step of each
-(which compiles every kernel the envs run); a second child does the same on the filled cache.
-Each reports wall and CPU seconds (CPU time is the figure that survives a loaded machine) and the
-number of compiled specialisations of ikgym's own functions. ``--source`` runs another checkout
-(a folder holding ``ikgym/robots``, ``ikgym/envs``, ... as ``git archive`` gives them).
+Run: ``python -m ikgym.benchmarks.perf.cold_start [--out docs/results/cold-start.json]``. Each
+figure is the wall time of a fresh process (interpreter start included) with its own empty
+``NUMBA_CACHE_DIR``:
+
+* ``first_step_auto_s``: the README's env snippet (``gym.make``, its default ``kernel="auto"``)
+  to its first step, and ``compiled_after_s``: to the first reset whose episode runs compiled
+  (the env resets and steps on numpy meanwhile, as a training loop would);
+* ``first_step_numba_s``: the same snippet with ``kernel="numba"``, which waits for the compiler;
+* ``bench_quick_s``: ``ikgym bench --quick``;
+* ``warm_make_reset_step_s`` beside ``cartpole_make_reset_step_s``: a process that imports,
+  makes, resets and steps once, on a filled cache, medians of ``--repeats`` runs;
+
+with the machine's load average before and after.
 """
 
 from __future__ import annotations
@@ -13,59 +21,100 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import resource
+import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
 import time
 
-CHILD = """
-import gc, json, time
-import numpy as np
-import gymnasium as gym
-import ikgym.envs
-from numba.core.registry import CPUDispatcher
+from ..provenance import write_result
+
+SNIPPET = """
+import json, time
 start = time.perf_counter()
-for env_id in ("ikgym/Planar3R-v0", "ikgym/Planar3R-Dynamics-v0"):
-    env = gym.make(env_id)
-    env.reset(seed=0)
-    env.step(np.zeros(env.action_space.shape, np.float32))
-kernels = [d for d in gc.get_objects() if isinstance(d, CPUDispatcher)
-           and d.py_func.__module__.startswith("ikgym")]
-print(json.dumps({"first_steps_s": time.perf_counter() - start,
-                  "specialisations": sum(len(d.signatures) for d in kernels),
-                  "functions": sum(bool(d.signatures) for d in kernels)}))
+import gymnasium as gym, numpy as np
+import ikgym.envs
+env = gym.make("ikgym/Planar3R-v0", inverse="ej", task="cycle", kernel={kernel!r})
+obs, info = env.reset(seed=0)
+env.step(env.action_space.sample())
+first = time.perf_counter() - start
+engine, compiled, resets = info["engine"], None, 0
+while engine != "numba" and time.perf_counter() - start < {wait}:
+    for _ in range(100):
+        *_, terminated, truncated, _ = env.step(env.action_space.sample())
+        if terminated or truncated:
+            break
+    obs, info = env.reset()
+    engine, resets = info["engine"], resets + 1
+if engine == "numba":
+    env.step(env.action_space.sample())
+    compiled = time.perf_counter() - start
+print(json.dumps({{"first_step_s": first, "compiled_after_s": compiled, "resets": resets}}))
 """
+CARTPOLE = ("import gymnasium as gym; env = gym.make('CartPole-v1'); env.reset(seed=0); "
+            "env.step(env.action_space.sample())")
+WARM = ("import gymnasium as gym, ikgym.envs; env = gym.make('ikgym/Planar3R-v0', "
+        "inverse='ej', task='cycle'); env.reset(seed=0); env.step(env.action_space.sample())")
 
 
-def run(cache: str, source: str | None) -> dict:
-    env = dict(os.environ, NUMBA_CACHE_DIR=cache)
-    if source:
-        env["PYTHONPATH"] = source
-    before = resource.getrusage(resource.RUSAGE_CHILDREN)
+def _run(argv, cache: str, cwd: str) -> tuple[float, str]:
     start = time.perf_counter()
-    out = subprocess.run([sys.executable, "-c", CHILD], env=env, capture_output=True,
-                         text=True, check=True, cwd=tempfile.gettempdir())
-    after = resource.getrusage(resource.RUSAGE_CHILDREN)
-    result = json.loads(out.stdout.strip().splitlines()[-1])
-    result["wall_s"] = time.perf_counter() - start
-    result["cpu_s"] = (after.ru_utime - before.ru_utime) + (after.ru_stime - before.ru_stime)
-    return result
+    out = subprocess.run(argv, env=dict(os.environ, NUMBA_CACHE_DIR=cache), cwd=cwd,
+                         capture_output=True, text=True, check=True)
+    return time.perf_counter() - start, out.stdout
 
 
-def cold_start(source: str | None = None) -> dict:
-    """{"cold": ..., "warm": ...}: the two runs' figures and the machine's load."""
-    with tempfile.TemporaryDirectory(prefix="ikgym-cold-") as cache:
-        cold = run(cache, source)
-        warm = run(cache, source)
-    return {"cold": cold, "warm": warm, "load_average": os.getloadavg()[0]}
+def cold_start(repeats: int, wait: float) -> dict:
+    work = tempfile.mkdtemp(prefix="ikgym-cold-")
+    try:
+        def fresh(name):
+            path = os.path.join(work, name)
+            os.mkdir(path)
+            return path
+
+        load = os.getloadavg()[0]
+        _, out = _run([sys.executable, "-c", SNIPPET.format(kernel="auto", wait=wait)],
+                      fresh("auto"), work)
+        auto = json.loads(out.strip().splitlines()[-1])
+        _, out = _run([sys.executable, "-c", SNIPPET.format(kernel="numba", wait=0)],
+                      fresh("numba"), work)
+        numba = json.loads(out.strip().splitlines()[-1])
+        ikgym = shutil.which("ikgym") or sys.exit("ikgym is not on PATH: pip install -e .")
+        bench, _ = _run([ikgym, "bench", "--quick", "--out", fresh("bench-out")],
+                        fresh("bench"), work)
+        warm_cache = os.path.join(work, "numba")  # filled by the kernel="numba" run
+        warm, cart = [], []
+        for _ in range(repeats):
+            warm.append(_run([sys.executable, "-c", WARM], warm_cache, work)[0])
+            cart.append(_run([sys.executable, "-c", CARTPOLE], warm_cache, work)[0])
+        return {"first_step_auto_s": round(auto["first_step_s"], 2),
+                "compiled_after_s": (None if auto["compiled_after_s"] is None
+                                     else round(auto["compiled_after_s"], 1)),
+                "resets_before_compiled": auto["resets"],
+                "first_step_numba_s": round(numba["first_step_s"], 1),
+                "bench_quick_s": round(bench, 1),
+                "warm_make_reset_step_s": round(statistics.median(warm), 2),
+                "cartpole_make_reset_step_s": round(statistics.median(cart), 2),
+                "load_average": [round(load, 2), round(os.getloadavg()[0], 2)]}
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
 
 
 def main(argv=None) -> None:
-    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    p.add_argument("--source", help="run this checkout instead of the installed ikgym")
+    p = argparse.ArgumentParser(prog="python -m ikgym.benchmarks.perf.cold_start",
+                                description=__doc__.splitlines()[0])
+    p.add_argument("--repeats", type=int, default=9, choices=range(1, 101), metavar="N",
+                   help="warm processes of each kind (default 9, at most 100)")
+    p.add_argument("--wait", type=int, default=600, choices=range(1, 3601), metavar="S",
+                   help="longest wait for the compiled engine, seconds (default 600, at most "
+                   "3600)")
+    p.add_argument("--out", default="docs/results/cold-start.json", help="result file")
     args = p.parse_args(argv)
-    print(json.dumps(cold_start(args.source), indent=1))
+    start = time.perf_counter()
+    results = cold_start(args.repeats, args.wait)
+    print(json.dumps(results, indent=1))
+    write_result(args.out, "cold_start", argv, time.perf_counter() - start, results)
 
 
 if __name__ == "__main__":
