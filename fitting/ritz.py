@@ -285,17 +285,24 @@ EDGE_RCOND = 1e-6
 MAX_FACE = 3
 
 
+def _probe(region: Box, count: int, seed: int) -> np.ndarray:
+    """``count`` uniform random points of the box: a probe needs no low discrepancy, and the
+    Sobol rule's scipy.stats (1 s to import) would load with every env that fits its map."""
+    lo, hi = np.asarray(region.lo), np.asarray(region.hi)
+    return lo + (hi - lo) * np.random.default_rng(seed).random((count, len(lo)))
+
+
 def singular_edge(robot: Manipulator, region: Box):
     """A face of the box on which J is singular: ((a, b, ...), (upper_a, upper_b, ...)) or None.
 
     Probes every set of d = 2, ..., min(n - 1, :data:`MAX_FACE`) joints at each corner of their
-    face (smallest sets first), with the other joints at a few Sobol points: the face counts
+    face (smallest sets first), with the other joints at a few random points: the face counts
     when sigma_min / sigma_max < ``EDGE_RCOND`` (1e-6) at all of them (the 3R's q2 = q3 = 0 on
     (0, pi/2)^3, and the planar 4R's q2 = q3 = q4 = 0: all links aligned, whatever q1).
     """
     n = robot.n
     lo, hi = np.asarray(region.lo), np.asarray(region.hi)
-    probe = quadrature.sobol(region, 8, seed=2)[0]
+    probe = _probe(region, 8, seed=2)
     for d in range(2, min(n - 1, MAX_FACE) + 1):
         for axes in itertools.combinations(range(n), d):
             for corner in itertools.product((False, True), repeat=d):
@@ -319,7 +326,7 @@ def _auto_rule(robot: Manipulator, region: Box, rcond: float, orientation: str):
     if robot.n > 4:
         return "sobol", None
     if orientation == "echelon":
-        probe, _ = quadrature.sobol(region, 128, seed=1)
+        probe = _probe(region, 128, seed=1)
         probe = probe[regular_mask(robot.jacobian(probe), rcond)]
         if not len(probe):
             raise ValueError(f"J is near-singular (sigma_min / sigma_max < rcond = {rcond:g}) "
