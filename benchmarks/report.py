@@ -32,6 +32,8 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     ``cold-start.json`` (``python -m ikgym.benchmarks.perf.cold_start``): with an empty numba
     cache, the README snippet's first step and when it runs compiled, the snippet waiting for
     the compiler, a cold ``ikgym bench --quick``; a warm process beside CartPole-v1's;
+``cold-start-summary``
+    ``cold-start.json``: the same figures as one sentence (the README's);
 ``start-time``
     ``start-time.json`` (``python -m ikgym.benchmarks.perf.start_time``): the median start of
     ``ikgym --version`` and every ``COMMAND --help`` beside ``python -c "import gymnasium"``;
@@ -75,14 +77,16 @@ from .leaderboard import Markdown, code, fmt, markdown, md
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "agents",
-          "peers", "soak", "amortized", "start-time", "cold-start")
+          "peers", "soak", "amortized", "start-time", "cold-start",
+          "cold-start-summary")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
            "soak": "soak.json", "amortized": "amortized-study.json",
-           "start-time": "start-time.json", "cold-start": "cold-start.json"}
+           "start-time": "start-time.json", "cold-start": "cold-start.json",
+           "cold-start-summary": "cold-start.json"}
 #: a block's opening or closing marker; a name stops at a space or an angle bracket, so one
 #: pass over the page finds every marker (a lazy block pattern was quadratic in the markers)
 MARK = re.compile(r"<!-- (/?)report:([^\s<>]*) -->")
@@ -347,6 +351,17 @@ def cold_start_block(results: Path) -> str:
     return "\n".join(table(("what", "seconds"), rows)) + "\n" + note
 
 
+def cold_start_summary(results: Path) -> str:
+    cold_start_block(results)  # the same checks
+    d = _results(results, "cold-start.json")
+    return (f"With an empty numba cache the first step comes {fmt(d['first_step_auto_s'])} s "
+            f"after the start of Python, on numpy, and the env runs compiled from "
+            f"{fmt(d['compiled_after_s'])} s on (`kernel=\"numba\"` waits "
+            f"{fmt(d['first_step_numba_s'])} s for the compiler); a warm process takes "
+            f"{fmt(d['warm_make_reset_step_s'])} s, CartPole-v1's "
+            f"{fmt(d['cartpole_make_reset_step_s'])} s.")
+
+
 def start_time_block(results: Path) -> str:
     data, file = _results(results, "start-time.json"), results / "start-time.json"
     medians = _section(data, "median_s", file)
@@ -446,7 +461,8 @@ def render(name: str, results: Path) -> str:
                     "fit-speed": fit_speed_block, "urdf-kernels": urdf_kernels_block,
                     "agents": agents_block, "soak": soak_block, "amortized": amortized_block,
                     "speed": speed_block, "start-time": start_time_block,
-                    "cold-start": cold_start_block}[name](results)
+                    "cold-start": cold_start_block,
+                    "cold-start-summary": cold_start_summary}[name](results)
     return body if body.endswith("\n") else body + "\n"
 
 

@@ -34,9 +34,9 @@ from numba import njit
 
 #: the entry kernels, in the order they were defined
 ENTRIES: list = []
-#: rough cold compile time of one kernel on a 2-core machine (the notice says it): 40 s for
-#: kinematic_step, 20 s for dynamic_step, 2-25 s for the planner's two, idle to loaded
-COMPILE_SECONDS = "2-60 s"
+#: what the notices say a cold compile of an entry kernel costs: docs/results/cold-start.json's
+#: first_step_numba_s, rounded (a test keeps them equal)
+COMPILE_SECONDS = "60 s on 2 cores"
 _fallback: dict[str, str | None] = {}
 _ready: set = set()
 

@@ -5,6 +5,7 @@ figures."""
 
 from __future__ import annotations
 
+import json
 import os
 import subprocess
 import sys
@@ -57,7 +58,7 @@ def test_a_vector_env_changes_engine_only_when_every_row_resets(cold):
     env.reset(seed=0)
     assert env.core.engine == "numpy"
     cold["ready"] = True
-    env.core.reset_rows([1], [np.random.default_rng(i) for i in range(4)])  # an autoreset of one row
+    env.core.reset_rows([1], [np.random.default_rng(i) for i in range(4)])  # one row autoresets
     assert env.core.engine == "numpy"  # the other rows are mid-episode
     env.reset(seed=0)
     assert env.core.engine == "numba"
@@ -96,3 +97,12 @@ def test_the_background_compile_fills_the_cache_the_env_reads(tmp_path):
                          env=env, capture_output=True, text=True, timeout=900, cwd=tmp_path)
     assert run.returncode == 0, run.stderr
     assert jit.is_cached(kinematic_step)
+
+
+def test_the_notices_quote_the_measured_compile_time():
+    """The stderr notices' "about N s" is docs/results/cold-start.json's wait for the compiler."""
+    from pathlib import Path
+
+    file = Path(__file__).resolve().parents[1] / "docs" / "results" / "cold-start.json"
+    measured = json.loads(file.read_text())["results"]["first_step_numba_s"]
+    assert jit.COMPILE_SECONDS == f"{round(measured, -1):.0f} s on 2 cores"
