@@ -76,8 +76,9 @@ class KinematicEnv(ArmEnv):
     compiled step where it exists, compiled on first use if need be; "auto", the ``gym.make``
     default, the same once it needs no compiling and numpy until then, switching at a reset;
     or "numpy", the reference path; ``reset``'s info says which runs the episode, ``engine``).
-    The scenario, integrator and reward arguments may instead be given grouped: ``scenario=Scenario(...)``,
-    ``integrator=Integrator(...)``, ``reward=Reward(...)`` (:mod:`ikgym.envs.config`).
+    The scenario, integrator and reward arguments may instead be given grouped:
+    ``scenario=Scenario(...)``, ``integrator=Integrator(...)``, ``reward=Reward(...)``
+    (:mod:`ikgym.envs.config`).
     ``reset(options={"q0": ..., "target": ...})`` overrides the start and the target for
     one episode. A q0 where the inverse is singular is a ``ValueError`` at reset; stepping
     after the episode ended raises ``gymnasium.error.ResetNeeded``.
