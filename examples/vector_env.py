@@ -17,7 +17,7 @@ envs = gym.make_vec("ikgym/Planar3R-v0", num_envs=num_envs,
                     vectorization_mode="vector_entry_point", inverse="ej", task="cycle")
 obs, infos = envs.reset(seed=0)
 actions = np.zeros(envs.action_space.shape, dtype=np.float32)  # the plain Ritz map
-envs.step(actions)  # the first step compiles the numba kernel (once per install, then cached)
+envs.step(actions)  # on numpy until the kernel is compiled (in the background, once)
 steps = 100
 start = time.perf_counter()
 for _ in range(steps):
