@@ -300,7 +300,11 @@ def parser() -> argparse.ArgumentParser:
                    help="parallel workers for --seeds (default: up to 2)")
     t.set_defaults(run=_train)
     c = sub.add_parser("compile", help="compile the env and path-planner kernels now (numba; "
-                       "cached for later runs) instead of at their first call")
+                       "cached for later runs) instead of at their first call",
+                       description="Compile (or load from numba's cache) the env's entry "
+                       "kernels and the held-out planner's two, and say for each what it did and "
+                       "how long it took. Envs made by gym.make never wait for this: they step "
+                       "on numpy while a kernel compiles in the background.")
     c.set_defaults(run=_compile)
     from .rl.commands import add_commands
 

@@ -559,7 +559,10 @@ def report(root=".", results=None, check: bool = False, files=None) -> list[str]
 
 def add_command(sub) -> None:
     r = sub.add_parser("report", help="regenerate the report blocks of README.md and docs/ "
-                       "from docs/results/")
+                       "from docs/results/",
+                       description="Rewrite every <!-- report:NAME --> block of README.md and "
+                       "docs/**/*.md from the published result files in docs/results/; with "
+                       "--check, write nothing and exit 1 where a block differs.")
     r.add_argument("--root", default=".", help="the repository (README.md, docs/)")
     r.add_argument("--results", help="the published results (default <root>/docs/results)")
     r.add_argument("--check", action="store_true", help="write nothing; exit 1 if a block "

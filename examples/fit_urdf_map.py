@@ -1,10 +1,12 @@
 """Fit and save a Ritz map for an arm read from a URDF (the Franka Panda), then load it back.
 
 Needs the robots extra. ``python examples/fit_urdf_map.py [POINTS] [OUT]`` (default 8192 Sobol
-points, ``panda_map.json``). The region is the Panda's joint-limit box; the map is plain JSON.
+points, ``results/panda_map.json``). The region is the Panda's joint-limit box; the map is
+plain JSON.
 """
 
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -12,7 +14,8 @@ from ikgym.fitting import AugmentingMap, fit
 from ikgym.robots import panda
 
 points = int(sys.argv[1]) if len(sys.argv) > 1 else 8192
-out = sys.argv[2] if len(sys.argv) > 2 else "panda_map.json"
+out = Path(sys.argv[2] if len(sys.argv) > 2 else "results/panda_map.json")
+out.parent.mkdir(parents=True, exist_ok=True)
 
 arm = panda()  # pose task (m = 6) of the 7-joint arm: one degree of redundancy, s = 1
 lo, hi = arm.joint_limits

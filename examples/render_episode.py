@@ -1,7 +1,7 @@
 """Render an episode of ikgym/Planar3R-v0 to an animated GIF and its last frame to a PNG.
 
-``python examples/render_episode.py [STEPS] [OUT]`` (default 60 steps, ``episode.gif`` and
-``episode.png``). Frames come from ``render_mode="rgb_array"``; Pillow (a matplotlib
+``python examples/render_episode.py [STEPS] [OUT]`` (default 60 steps, ``results/episode.gif``
+and ``results/episode.png``). Frames come from ``render_mode="rgb_array"``; Pillow (a matplotlib
 dependency) writes the GIF.
 """
 
@@ -15,7 +15,8 @@ from PIL import Image
 import ikgym.envs  # noqa: F401  (registers the ikgym/ ids)
 
 steps = int(sys.argv[1]) if len(sys.argv) > 1 else 60
-out = Path(sys.argv[2] if len(sys.argv) > 2 else "episode.gif")
+out = Path(sys.argv[2] if len(sys.argv) > 2 else "results/episode.gif")
+out.parent.mkdir(parents=True, exist_ok=True)
 
 env = gym.make("ikgym/Planar3R-v0", inverse="ej", task="cycle", render_mode="rgb_array")
 env.reset(seed=0)

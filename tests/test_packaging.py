@@ -39,12 +39,13 @@ def test_top_level_help_names_every_command_without_markup():
     assert "``" not in text and ":class:" not in text
 
 
-@pytest.mark.parametrize("command", ["fit", "bench", "train", "train-paths", "heldout", "tune"])
-def test_every_option_has_help(command):
+@pytest.mark.parametrize("command", sorted(_subparsers(parser())))
+def test_every_command_and_option_has_help(command):
     sub = _subparsers(parser())[command]
     missing = [a.option_strings[0] for a in sub._actions
                if a.option_strings and a.help in (None, "")]
     assert not missing, f"ikgym {command}: options without help: {missing}"
+    assert sub.description, f"ikgym {command} --help has no description"
     assert "``" not in sub.format_help()
 
 

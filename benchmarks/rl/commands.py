@@ -111,7 +111,11 @@ def _tune(args) -> int:
 
 def add_commands(sub) -> None:
     t = sub.add_parser("train-paths", help="train path-conditioned episode-mode agents "
-                       "(rl extra): one residual per closed path, chosen from the path")
+                       "(rl extra): one residual per closed path, chosen from the path",
+                       description="Train agents that choose one residual on the Ritz "
+                       "coefficients per closed path, from the path's features, on paths drawn "
+                       "from the training distribution (never the test sets); write each "
+                       "agent's weights (safetensors) and card under --out. Needs the rl extra.")
     t.add_argument("--robot", default="planar3r", choices=PATH_ROBOTS,
                    help="planar3r (default) or puma560")
     t.add_argument("--algo", default="ppo", help="ppo (default), sac or ppo,sac (one agent per "
@@ -132,7 +136,11 @@ def add_commands(sub) -> None:
     executor_options(t)
     t.set_defaults(run=_train_paths)
 
-    h = sub.add_parser("heldout", help="score every method on held-out closed paths")
+    h = sub.add_parser("heldout", help="score every method on held-out closed paths",
+                       description="Score every method (the inverses, the Ritz maps, the "
+                       "planner, the amortised models, the path agents of --agents) on the "
+                       "published held-out test sets of closed paths, on the model set and the "
+                       "shifted set; write heldout.json and heldout.md under --out.")
     h.add_argument("--robot", default="planar3r", choices=HELDOUT_ROBOTS,
                    help="planar3r (default), puma560 or panda (robots extra; its paths score "
                         "the baselines, the planner and the amortised models)")
@@ -150,7 +158,11 @@ def add_commands(sub) -> None:
     h.set_defaults(run=_heldout)
 
     u = sub.add_parser("tune", help="Optuna search over path-agent hyperparameters (rl and "
-                       "scale extras)")
+                       "scale extras)",
+                       description="Search the path agents' hyperparameters with Optuna on "
+                       "validation paths (never the test sets), each trial a short training "
+                       "run; the study lives in a storage file under --out. Needs the rl and "
+                       "scale extras.")
     u.add_argument("--robot", default="planar3r", choices=PATH_ROBOTS,
                    help="planar3r (default) or puma560")
     u.add_argument("--algo", default="ppo", choices=("ppo", "sac"), help="ppo (default) or sac")
