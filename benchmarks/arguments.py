@@ -94,3 +94,16 @@ def seed_list(text: str) -> list[int]:
     if len(values) > MAX_SEEDS or len(set(values)) != len(values):
         raise ValueError(f"--seeds must be at most {MAX_SEEDS} distinct seeds, got {text!r}")
     return values
+
+
+def executor_options(p) -> None:
+    """--executor, --address, --workers and --force-workers, alike for every command that runs
+    work in parallel."""
+    p.add_argument("--executor", default="local", choices=("local", "ray"),
+                   help="local process pool (default) or ray (the scale extra)")
+    p.add_argument("--address", help="Ray cluster to join: auto, host:port or ray://host:port "
+                   "(default with --executor ray: a local Ray instance of --workers CPUs)")
+    p.add_argument("--workers", type=WORKERS,
+                   help="parallel workers (default: up to 2; at most the machine's cores)")
+    p.add_argument("--force-workers", action="store_true",
+                   help="allow more --workers than the machine has cores")

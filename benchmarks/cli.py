@@ -20,7 +20,7 @@ from ..robots.extras import MissingExtra
 from ..robots.presets import PRESETS
 from ..robots.validation import printable
 from . import __version__
-from .arguments import N_ENVS, SEED, WORKERS, integer, number
+from .arguments import N_ENVS, SEED, executor_options, integer, number
 from .arguments import folder as out_folder
 from .pool import Terminated, terminate_cleanly
 
@@ -187,13 +187,6 @@ class OneLineParser(argparse.ArgumentParser):
         self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
 
 
-def _executor_options(p) -> None:
-    p.add_argument("--executor", default="local", choices=("local", "ray"),
-                   help="local process pool (default) or ray (the scale extra)")
-    p.add_argument("--address", help="Ray cluster to join: auto, host:port or ray://host:port "
-                   "(default with --executor ray: a local Ray instance of --workers CPUs)")
-
-
 DESCRIPTION = ("Gymnasium environments and benchmarks for redundancy resolution: fit an extended "
                "Jacobian that approximates the dynamically consistent inverse (Ritz method), "
                "score every inverse on the paper's experiments, train agents that choose it.")
@@ -248,10 +241,6 @@ def parser() -> argparse.ArgumentParser:
                    help="2 cycles, 2 s hold, coarser fits: well under a minute")
     b.add_argument("--out", default="results", type=out_folder,
                    help="output folder (default results/; --robot panda: results/panda/)")
-    b.add_argument("--workers", type=WORKERS,
-                   help="parallel processes (default: up to 2; at most the machine's cores)")
-    b.add_argument("--force-workers", action="store_true",
-                   help="allow more --workers than the machine has cores")
     b.add_argument("--cycles", type=integer, help="closed cycles K (default 10, quick 2)")
     b.add_argument("--seed", type=SEED, default=0,
                    help="seed of the scenarios' random draws, in [0, 2^32) (default 0)")
@@ -264,7 +253,7 @@ def parser() -> argparse.ArgumentParser:
                    "<out>/paths; written by ikgym train-paths)")
     b.add_argument("--no-progress", action="store_true",
                    help="no progress bars (there are none when stderr is not a terminal)")
-    _executor_options(b)
+    executor_options(b)
     b.set_defaults(run=_bench)
 
     t = sub.add_parser(
@@ -295,9 +284,7 @@ def parser() -> argparse.ArgumentParser:
                    help="envs stepped together in one native vector env (step mode; default 1)")
     t.add_argument("--seeds", help="train one agent per seed (e.g. 0,1,2,3,4 or 0-4) on "
                    "--executor instead of --seed")
-    _executor_options(t)
-    t.add_argument("--workers", type=WORKERS,
-                   help="parallel workers for --seeds (default: up to 2)")
+    executor_options(t)  # for --seeds
     t.set_defaults(run=_train)
     c = sub.add_parser("compile", help="compile the env and path-planner kernels now (numba; "
                        "cached for later runs) instead of at their first call",

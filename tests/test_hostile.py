@@ -345,6 +345,8 @@ BAD_ARGV = [
     (["train", "--seeds", "0-1000000000"], "at most 1024 seeds"),
     (["train", "--seeds", "\u0660-\u0662"], "ASCII digits"),
     (["train", "--n-envs", "100000000"], "not in [1, 1024]"),
+    (["tune", "--workers", "4000"], "--force-workers"),  # a flag the message names exists
+    (["train", "--seeds", "0,1", "--workers", "4000"], "--force-workers"),
     (["fit", "--save", "../escape.json"], "leaves the output folder"),
     (["fit", "--save", "{tmp}/escape.json"], "leaves the output folder"),
 ]

@@ -95,3 +95,11 @@ def test_the_contributor_set_up_installs_with_the_lock():
     installs = [line for line in contributor.splitlines() if line.startswith("pip install")]
     assert installs and all("-c constraints/ci.txt" in line for line in installs)
     assert "constraints" not in light
+
+
+def test_every_command_with_workers_takes_force_workers():
+    """The cores check names --force-workers, so every command it guards has the flag."""
+    for name, sub in _subparsers(parser()).items():
+        flags = {f for a in sub._actions for f in a.option_strings}
+        if "--workers" in flags:
+            assert "--force-workers" in flags, f"ikgym {name} has --workers, no --force-workers"

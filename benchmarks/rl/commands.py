@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import sys
 
-from ..arguments import DECISIONS, N_TRIALS, SEED, WORKERS, bounded, seed_list
+from ..arguments import DECISIONS, N_TRIALS, SEED, bounded, executor_options, seed_list
 from ..arguments import folder as out_folder
 from . import PATH_ROBOTS
 
@@ -18,26 +18,16 @@ def seeds(text: str) -> list[int]:
     return seed_list(text)
 
 
-def executor_options(p, force: bool = True) -> None:
-    """--executor, --address, --workers and (``force``) --force-workers, as ``ikgym bench``."""
-    p.add_argument("--executor", default="local", choices=("local", "ray"),
-                   help="local process pool (default) or ray (the scale extra)")
-    p.add_argument("--address", help="Ray cluster to join: auto, host:port or ray://host:port "
-                   "(default with --executor ray: a local Ray instance of --workers CPUs)")
-    p.add_argument("--workers", type=WORKERS,
-                   help="parallel workers (default: up to 2; at most the machine's cores)")
-    if force:
-        p.add_argument("--force-workers", action="store_true",
-                       help="allow more --workers than the machine has cores")
-
-
 def train_seeds(args, train) -> list:
     """``ikgym train --seeds``: one agent per seed, mapped over the executor."""
     from ..executors import make_executor
 
     units = [(args.robot, args.algo, args.mode, args.task, args.timesteps, s, args.out, None,
               None, False) for s in seeds(args.seeds)]
-    with make_executor(args.executor, args.workers, args.address) as pool:
+    from ..pool import check_workers
+
+    workers = check_workers(args.workers, args.force_workers)
+    with make_executor(args.executor, workers, args.address) as pool:
         return pool.map(train, units)
 
 
@@ -103,7 +93,7 @@ def _tune(args) -> int:
     require_rl()
     s = tune(args.robot, args.algo, args.n_trials, args.study, args.storage,
              args.workers or 1, args.executor, args.address, args.decisions, seed=args.seed,
-             out=args.out, progress=sys.stderr.isatty())
+             out=args.out, progress=sys.stderr.isatty(), force_workers=args.force_workers)
     print(f"study {s['study']}: {s['trials']} trials ({s['complete']} complete, {s['pruned']} "
           f"pruned); best validation return {s['best_value']} with {s['best_params']}")
     return 0
@@ -179,5 +169,5 @@ def add_commands(sub) -> None:
                    help="seed of the TPE sampler and of the trials' agents (default 0)")
     u.add_argument("--out", default="results/tune", type=out_folder,
                    help="output folder of the summary and the storage (default results/tune)")
-    executor_options(u, force=False)  # tune() checks --workers against the cores itself
+    executor_options(u)
     u.set_defaults(run=_tune)

@@ -191,7 +191,7 @@ def tune(robot: str = "planar3r", algo: str = "ppo", n_trials: int = 8, study: s
          storage: str | None = None, workers: int = 1, executor: str = "local",
          address: str | None = None, decisions: int = 600, evals: int = 4,
          validation: int = 16, seed: int = 0, out="results/tune",
-         progress: bool = False) -> dict:
+         progress: bool = False, force_workers: bool = False) -> dict:
     """Run ``n_trials`` trials over ``workers`` workers; returns (and writes) the summary.
 
     Everything is checked before any work: the study name (a plain file name), the storage (a
@@ -201,7 +201,7 @@ def tune(robot: str = "planar3r", algo: str = "ppo", n_trials: int = 8, study: s
     optuna = require_optuna()
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     n_trials = positive_int(n_trials, "n_trials", maximum=10_000)
-    workers = check_workers(workers)
+    workers = check_workers(workers, force_workers)
     decisions = positive_int(decisions, "decisions", maximum=10**8)
     name = study_name(study, robot, algo)
     if workers > 1 and storage is None:
