@@ -206,32 +206,31 @@ def test_cards_sb3_refuses_to_build_are_one_line(path_agent, tmp_path, change, m
 
 
 # -- finding 3: symbolic links inside agent folders --------------------------------------------
-@pytest.mark.parametrize("link", [CARD, WEIGHTS, "folder"])
-def test_symlinks_in_path_agent_folders_are_skipped(path_agent, tmp_path, link):
+def _linked_agents(agent, tmp_path, link: str):
+    """An agents folder holding ``agent`` whose ``link`` (a file name, or "folder") is a
+    symbolic link to a copy outside it."""
     outside, root = tmp_path / "outside", tmp_path / "agents"
     root.mkdir()
     if link == "folder":
-        (root / path_agent.name).symlink_to(copy_agent(path_agent, tmp_path, "outside"))
+        (root / agent.name).symlink_to(copy_agent(agent, tmp_path, "outside"))
     else:
-        folder = copy_agent(path_agent, root)
+        folder = copy_agent(agent, root)
         outside.mkdir()
         (folder / link).rename(outside / link)
         (folder / link).symlink_to(outside / link)
+    return root
+
+
+@pytest.mark.parametrize("link", [CARD, WEIGHTS, "folder"])
+def test_symlinks_in_path_agent_folders_are_skipped(path_agent, tmp_path, link):
+    root = _linked_agents(path_agent, tmp_path, link)
     with pytest.warns(UserWarning, match="is a symbolic link"):
         assert discover(root, "planar3r") == []
 
 
-@pytest.mark.parametrize("link", ["card.json", "policy.safetensors", "folder"])
+@pytest.mark.parametrize("link", [CARD, WEIGHTS, "folder"])
 def test_symlinks_in_bench_agent_folders_are_skipped(bench_agent, tmp_path, link):
-    outside, root = tmp_path / "outside", tmp_path / "agents"
-    root.mkdir()
-    if link == "folder":
-        (root / bench_agent.name).symlink_to(copy_agent(bench_agent, tmp_path, "outside"))
-    else:
-        folder = copy_agent(bench_agent, root)
-        outside.mkdir()
-        (folder / link).rename(outside / link)
-        (folder / link).symlink_to(outside / link)
+    root = _linked_agents(bench_agent, tmp_path, link)
     methods, skipped = bench_agents.scan(root)
     assert methods == [] and "symbolic link" in skipped[str(root / bench_agent.name)]
 
