@@ -154,26 +154,30 @@ def first_call(kernel):
 _behind: dict[str, subprocess.Popen | None] = {}
 
 
-def compile_behind(kernel) -> bool:
+def compile_behind(kernel) -> None:
     """Start, once per process, a background process that compiles ``kernel`` into its cache
     (``python -m ikgym.envs.warmup NAME``, under :func:`compile_lock`, so a machine compiles it
-    once); one line on stderr says so. False where there is no cache folder to fill."""
+    once); one line on stderr says so, or says that there is no cache folder to fill."""
     name = kernel.py_func.__name__
+    if name in _behind:
+        return
     if cache_folder(kernel) is None:
-        return False
-    if name not in _behind:
-        env = dict(os.environ)
-        if _fallback.get("dir"):  # the private cache folder this process fell back to
-            env["NUMBA_CACHE_DIR"] = str(_fallback["dir"])
-        _behind[name] = subprocess.Popen(
-            [sys.executable, "-m", "ikgym.envs.warmup", name], env=env,
-            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-            start_new_session=True)  # a Ctrl-C of the user's program does not stop it
-        print(f"ikgym: the env steps on numpy while the numba kernel {name} compiles in the "
-              f"background (about {COMPILE_SECONDS}, once per machine); it runs compiled from "
-              f"the first reset after that (kernel='numba' waits for it instead)",
-              file=sys.stderr, flush=True)
-    return True
+        _behind[name] = None
+        print(f"ikgym: no writable cache folder for numba, so the env steps on numpy (set "
+              f"NUMBA_CACHE_DIR to a writable folder, or pass kernel='numba' to compile "
+              f"{name} in this process)", file=sys.stderr, flush=True)
+        return
+    env = dict(os.environ)
+    if _fallback.get("dir"):  # the private cache folder this process fell back to
+        env["NUMBA_CACHE_DIR"] = str(_fallback["dir"])
+    _behind[name] = subprocess.Popen(
+        [sys.executable, "-m", "ikgym.envs.warmup", name], env=env, stdin=subprocess.DEVNULL,
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+        start_new_session=True)  # a Ctrl-C of the user's program does not stop it
+    print(f"ikgym: the env steps on numpy while the numba kernel {name} compiles in the "
+          f"background (about {COMPILE_SECONDS}, once per machine); it runs compiled from the "
+          f"first reset after that (kernel='numba' waits for it instead)", file=sys.stderr,
+          flush=True)
 
 
 def ready(kernel) -> bool:

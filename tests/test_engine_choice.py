@@ -27,7 +27,6 @@ def cold(monkeypatch):
 
     def behind(kernel):
         state["started"] += 1
-        return True
 
     monkeypatch.setattr(jit, "compile_behind", behind)
     return state
@@ -75,9 +74,21 @@ def test_one_background_compile_per_process_and_kernel(monkeypatch, capsys):
     started = []
     monkeypatch.setattr(jit, "_behind", {})
     monkeypatch.setattr(jit.subprocess, "Popen", lambda argv, **kw: started.append(argv))
-    assert jit.compile_behind(kinematic_step) and jit.compile_behind(kinematic_step)
+    jit.compile_behind(kinematic_step)
+    jit.compile_behind(kinematic_step)
     assert started == [[sys.executable, "-m", "ikgym.envs.warmup", "kinematic_step"]]
     assert capsys.readouterr().err.count("compiles in the background") == 1
+
+
+def test_without_a_cache_folder_the_env_stays_on_numpy_and_says_so(monkeypatch, capsys):
+    monkeypatch.setattr(jit, "_behind", {})
+    monkeypatch.setattr(jit, "cache_folder", lambda kernel: None)
+    monkeypatch.setattr(jit, "ready", lambda kernel: False)
+    env = KinematicVectorEnv(1, "planar3r", "ej", kernel="auto")
+    for _ in range(2):
+        env.reset(seed=0)
+        assert env.core.engine == "numpy"
+    assert capsys.readouterr().err.count("no writable cache folder for numba") == 1
 
 
 def test_gym_make_defaults_to_auto():
