@@ -14,18 +14,23 @@ from tqdm.auto import tqdm
 from ..envs.warmup import compile_missing
 from ..fitting.files import InterruptedAfterWriting, folder_lock, output_folder, stage_set
 from ..robots import make_robot, positive_int
-from ..robots.validation import printable
+from ..robots.validation import positive, printable
 from . import leaderboard, plots
 from .executors import make_executor
-from .methods import BASELINES, Method
-from .peers import PEERS, PeerMethod, run_peer
+from .methods import Method, ProtocolRow
 from .pool import check_workers, deferred_sigint, raise_received
+from .protocol.registry import builtin_rows, plugin_rows, run_unit, spec_row
+from .protocol.results import Results, results_name
+from .protocol.runner import TIME_LIMIT
+from .protocol.suites import SUITES
 from .rl.agents import AgentMethod, scan
-from .scenarios import run_scenario, scenarios_for
+from .scenarios import scenarios_for
 
 ROBOT_CHOICES = ("planar3r", "puma560", "panda", "all")  # "all": the paper's two
 #: most closed cycles K one bench may ask for (one cycle of the 3R is ~0.3 s per method)
 MAX_CYCLES = 1000
+#: the most seconds one run of a method may be given (--time-limit)
+MAX_TIME_LIMIT = 86_400.0
 
 
 def agent_summary(method) -> dict:
@@ -36,8 +41,11 @@ def agent_summary(method) -> dict:
     return {"path": method.path, **{k: method.card.get(k) for k in keep}}
 
 
-def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> list[Method]:
-    """The requested methods by name (default: every baseline, and every agent found).
+def select_methods(names=None, agents_dir=None, skipped: dict | None = None,
+                   specs=()) -> list[Method]:
+    """The requested methods by name (default: every built-in row, every installed plugin's
+    (entry-point group ``ikgym.methods``) and every agent found), then the protocol methods
+    named by ``specs`` ("module:attribute", :func:`~.protocol.registry.spec_row`).
 
     ``agents_dir``: a folder of agents written by ``ikgym train`` (see
     :mod:`ikgym.benchmarks.rl.agents`); each complete agent in it becomes one more method, named
@@ -45,7 +53,14 @@ def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> 
     name for two robots are two methods, each scored on its own robot). Folders that are not
     complete agents are recorded in ``skipped`` ({folder: reason}), or warned about.
     """
-    available = list(BASELINES.values()) + list(PEERS.values())
+    available = builtin_rows() + plugin_rows()
+    given = [spec_row(spec) for spec in dict.fromkeys(specs)]
+    taken = {m.name for m in available}
+    for row in given:
+        if row.name in taken:
+            raise ValueError(f"--method {row.spec}: its name {row.name!r} is taken by another "
+                             f"method; give the method another name")
+        taken.add(row.name)
     if agents_dir is not None:
         if skipped is None:
             from .rl.agents import discover
@@ -56,7 +71,7 @@ def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> 
             available += found
             skipped.update(why)
     if names is None:
-        return available
+        return (available if not given else []) + given
     names = list(names)
     if not names or any(not str(n).strip() for n in names):
         raise ValueError(f"--methods has an empty name ({printable(','.join(map(str, names)))});"
@@ -66,19 +81,18 @@ def select_methods(names=None, agents_dir=None, skipped: dict | None = None) -> 
     if unknown:  # the names echoed escaped (a terminal escape in them is shown, not run)
         raise ValueError(f"unknown method(s) {printable(', '.join(map(str, unknown)))}; choose "
                          f"from {', '.join(dict.fromkeys(m.name for m in available))}")
-    return [m for n in dict.fromkeys(names) for m in available if m.name == n]
+    return [m for n in dict.fromkeys(names) for m in available if m.name == n] + given
 
 
 def _run_units(units, maps, quick, cycles, seed, workers, progress, executor="local",
-               address=None):
+               address=None, limit=TIME_LIMIT):
     """Every (scenario, robot, method) unit in the pool: {unit: (figures, trace)}, and
     {agent path: why it failed} for agents that could not be scored (their units dropped)."""
     results, failed = {}, {}
     pool = make_executor(executor, workers, address)
     try:
-        futures = {pool.submit(run_peer if isinstance(m, PeerMethod) else run_scenario, s, r, m,
-                               maps[(r, m.name)], quick, cycles, seed):
-                   (s, r, m) for s, r, m in units}
+        futures = {pool.submit(run_unit, s, r, m, maps[(r, m.name)], quick, cycles, seed,
+                               limit): (s, r, m) for s, r, m in units}
         for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
                         disable=not progress):
             s, r, m = futures[fut]
@@ -107,7 +121,8 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
           progress: bool | None = None, agents_dir=None, force_workers: bool = False,
           executor: str = "local", address: str | None = None, heldout: int = 0,
-          paths_dir=None) -> tuple[list[dict], dict]:
+          paths_dir=None, method_specs=(), time_limit: float = TIME_LIMIT
+          ) -> tuple[list[dict], dict]:
     """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``
     (``<out>/panda`` for ``robot="panda"``: the Panda's leaderboard never replaces the 3R/PUMA
     one).
@@ -134,6 +149,14 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
 
     ``progress``: progress bars on stderr; None (default): only when stderr is a terminal (a log
     or a pipe gets none), as ``ikgym heldout`` and ``train`` decide.
+
+    ``method_specs``: protocol methods named "module:attribute" (``--method``), scored beside
+    (or, without ``method_names``, instead of) the built-in rows; each run of one that passes
+    ``time_limit`` seconds is a failure with that reason. Every entered method (``--method``
+    or a plugin's) also gets a results file of its suite (``paper-v1``, or ``paper-quick-v1``
+    with ``quick``; none where ``cycles`` makes the run another):
+    ``<out>/<method>.<suite>.<robot>.json`` (:class:`~.protocol.results.Results`, for
+    ``ikgym compare``).
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {printable(robot)}; choose one of "
@@ -154,7 +177,8 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
                              f"ikgym train wrote (default <out>/agents)")
         agents_dir = Path(agents_dir)
     skipped: dict[str, str] = {}
-    chosen = select_methods(method_names, agents_dir, skipped)
+    chosen = select_methods(method_names, agents_dir, skipped, method_specs)
+    time_limit = positive(time_limit, "time_limit", MAX_TIME_LIMIT)
     robots = ("planar3r", "puma560") if robot == "all" else (robot,)
     units = [(r, m) for r in robots for m in chosen
              if m.robot in (None, r) and r in getattr(m, "robots", (r,))]
@@ -174,22 +198,23 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     out = output_folder(out)
     with folder_lock(out, "ikgym bench"):
         return _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed,
-                      progress, executor, address, heldout, paths_dir)
+                      progress, executor, address, heldout, paths_dir, time_limit)
 
 
 def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, progress,
-           executor="local", address=None, heldout=0, paths_dir=None):
+           executor="local", address=None, heldout=0, paths_dir=None,
+           time_limit=TIME_LIMIT):
     t0 = time.perf_counter()
     tol = 1e-3 if quick else 1e-4
     maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
     units = [(s, r, m) for r, m in units for s in scenarios_for(r)
-             if s in getattr(m, "scenarios", (s,))]
+             if s in (getattr(m, "scenarios", None) or (s,))]
     compiled = compile_missing()  # here, once, not by every worker side by side
     for name, seconds in compiled.items():
         print(f"ikgym bench: compiled the numba kernel {name} in {seconds:.1f} s (once; cached "
               f"for every later run)", file=sys.stderr, flush=True)
     results, failed = _run_units(units, maps, quick, cycles, seed, workers, progress,
-                                 executor, address)
+                                 executor, address, time_limit)
     skipped.update(failed)
     scored = [u for u in units if not (isinstance(u[2], AgentMethod) and u[2].path in failed)]
     if not scored:
@@ -237,6 +262,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
                            for r in robots}
         meta["seconds"] = time.perf_counter() - t0
     files.update(leaderboard.files(ranked, meta))
+    files.update(entered_results(chosen, results, robots, quick, cycles, meta, time_limit))
     for r in robots:
         files.update(plots.render(r, {(s, n): tr for (rr, s, n), tr in traces.items()
                                       if rr == r}))
@@ -244,3 +270,104 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
     with deferred_sigint(InterruptedAfterWriting):  # one rename switches the whole set
         staged.commit()
     return ranked, meta
+
+
+def entered_results(chosen, results: dict, robots, quick: bool, cycles: int, meta: dict,
+                    time_limit: float) -> dict[str, str]:
+    """{file: text} of a results file per entered method (a protocol row that is no built-in
+    peer) and robot, where the run is a suite's (``paper-v1`` or ``paper-quick-v1``)."""
+    suite = next((s for s in SUITES.values() if s.kind == "scenarios"
+                  and (s.quick, s.cycles) == (quick, cycles)), None)
+    entered = [m for m in chosen if isinstance(m, ProtocolRow) and not hasattr(m, "library")]
+    if suite is None or not entered:
+        return {}
+    files = {}
+    for r in robots:
+        for m in entered:
+            units = {s: figures for (s, rr, n), (figures, _) in results.items()
+                     if rr == r and n == m.name}
+            if not units:
+                continue
+            summary = {k: v for figures in units.values() for k, v in figures.items()}
+            info = {"suite": suite.to_dict(), "spec": m.spec, "time_limit_s": time_limit,
+                    "version": meta["version"], "seed": meta["seed"]}
+            text = Results(m.name, suite.id, r, units, summary, info).to_json()
+            files[results_name(m.name, suite.id, r)] = text
+    return files
+
+
+def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names=None,
+                out="results", workers: int | None = None, method_specs=(),
+                paths: int | None = None, time_limit: float = TIME_LIMIT,
+                progress: bool | None = None, force_workers: bool = False,
+                executor: str = "local", address: str | None = None) -> list[Results]:
+    """Score protocol methods (``method_specs``, plugins and peers named in ``method_names``) on
+    a held-out suite, every (method, path) unit in the pool; write
+    ``<out>/<method>.<suite>.<robot>.json`` for each, as one set under the folder's lock. The
+    built-in inverses' held-out units are the published study's (``ikgym heldout``)."""
+    from .protocol.registry import run_path_unit
+    from .protocol.results import path_summary
+    from .protocol.suites import get_suite
+
+    s = get_suite(suite)
+    if s.kind != "paths":
+        raise ValueError(f"{suite} is a suite of the paper's scenarios: run it with --quick or "
+                         f"without --suite")
+    robots = s.robots if robot == "all" else (robot,)
+    for r in robots:
+        if r not in s.robots:
+            raise ValueError(f"{suite} has paths for {', '.join(s.robots)}, not {printable(r)}")
+    count = None if paths is None else positive_int(paths, "paths", maximum=4096)
+    time_limit = positive(time_limit, "time_limit", MAX_TIME_LIMIT)
+    if progress is None:
+        progress = sys.stderr.isatty()
+    workers = check_workers(workers, force_workers)
+    rows = [m for m in select_methods(method_names if method_names else [], None, None,
+                                      method_specs) if isinstance(m, ProtocolRow)]
+    if method_names and len(rows) < len(set(method_names)) + len(set(method_specs)):
+        raise ValueError(f"{suite} scores protocol methods (--method, plugins, the peers); the "
+                         f"built-in inverses' held-out results are the published study's "
+                         f"(ikgym heldout)")
+    if not rows:
+        raise ValueError(f"name the methods to score on {suite}: --method module:attribute")
+    t0 = time.perf_counter()
+    sets = {(r, t.name): [p.to_dict() for p in t.paths(r)[:count]] for r in robots
+            for t in s.sets}
+    maps = {(r, m.name): m.ritz_map(make_robot(r), 1e-4) for r in robots for m in rows}
+    jobs = [(m, r, name, i, p) for m in rows for (r, name), ps in sets.items()
+            for i, p in enumerate(ps) if r in (getattr(m, "robots", None) or (r,))]
+    out = output_folder(out)
+    with folder_lock(out, "ikgym bench"):
+        pool = make_executor(executor, workers, address)
+        found: dict = {}
+        try:
+            futures = {pool.submit(run_path_unit, m, r, p, s.cycles, maps[(r, m.name)],
+                                   time_limit): (m.name, r, name, i)
+                       for m, r, name, i, p in jobs}
+            for fut in tqdm(as_completed(futures), total=len(futures), desc=f"ikgym {suite}",
+                            disable=not progress):
+                raise_received()
+                found[futures[fut]] = fut.result()
+        except BaseException:
+            pool.stop()
+            raise
+        pool.close()
+        made, files = [], {}
+        for m in rows:
+            for r in robots:
+                units = {name: [found[(m.name, r, name, i)] for i in range(len(ps))]
+                         for (rr, name), ps in sets.items() if rr == r
+                         and (m.name, r, name, 0) in found}
+                if not units:
+                    continue
+                info = {"suite": s.to_dict(), "spec": m.spec, "paths": paths,
+                        "time_limit_s": time_limit, "version": version("ikgym"),
+                        "seconds": round(time.perf_counter() - t0, 1)}
+                res = Results(m.name, s.id, r, units,
+                              {k: path_summary(u) for k, u in units.items()}, info)
+                files[results_name(m.name, s.id, r)] = res.to_json()
+                made.append(res)
+        staged = stage_set(out, files)
+        with deferred_sigint(InterruptedAfterWriting):
+            staged.commit()
+    return made

@@ -1,5 +1,5 @@
-"""The ``ikgym`` command line: ``fit``, ``bench``, ``train``, ``train-paths``, ``heldout``,
-``tune`` and ``compile`` (``python -m ikgym`` is the same)."""
+"""The ``ikgym`` command line: ``fit``, ``bench``, ``compare``, ``train``, ``train-paths``,
+``heldout``, ``tune`` and ``compile`` (``python -m ikgym`` is the same)."""
 
 from __future__ import annotations
 
@@ -128,15 +128,32 @@ def _fit(args) -> int:
 
 
 def _bench(args) -> int:
-    from .bench import bench
+    from .bench import bench, bench_paths
     from .leaderboard import markdown
 
     methods = args.methods.split(",") if args.methods is not None else None
-    rows, meta = bench(args.robot, methods, args.quick, args.out, args.workers, args.cycles,
+    progress = not args.no_progress and sys.stderr.isatty()
+    suite = args.suite or ("paper-quick-v1" if args.quick else "paper-v1")
+    if suite.startswith("heldout"):
+        for res in bench_paths(suite, args.robot if args.robot != "all" else "planar3r",
+                               methods, args.out, args.workers, args.method or (), args.paths,
+                               args.time_limit, progress, args.force_workers, args.executor,
+                               args.address):
+            print(f"{printable(res.method)[1:-1]} on {res.suite}, {res.robot}: " + "; ".join(
+                f"{name}: failure rate {row['failure_rate']:.3f}, median leakage "
+                f"{'-' if row['leakage_median'] is None else format(row['leakage_median'], '.4g')}"
+                for name, row in res.summary.items()))
+        print(f"wrote the results files to {printable(str(args.out))}")
+        return 0
+    if suite not in ("paper-v1", "paper-quick-v1"):
+        raise ValueError(f"unknown suite {printable(suite)}; choose paper-v1, paper-quick-v1 "
+                         f"or heldout-v1")
+    quick = args.quick or suite == "paper-quick-v1"
+    rows, meta = bench(args.robot, methods, quick, args.out, args.workers, args.cycles,
                        args.seed, agents_dir=args.agents, force_workers=args.force_workers,
                        executor=args.executor, address=args.address, heldout=args.heldout,
-                       paths_dir=args.path_agents,
-                       progress=not args.no_progress and sys.stderr.isatty())
+                       paths_dir=args.path_agents, progress=progress,
+                       method_specs=args.method or (), time_limit=args.time_limit)
     print(markdown(rows, meta))
     for folder, reason in meta["skipped_agents"].items():
         print(f"ikgym bench: skipped agent {printable(folder)}: {printable(reason)[1:-1]}",
@@ -251,10 +268,34 @@ def parser() -> argparse.ArgumentParser:
                    "study's set; adds heldout_leakage, heldout_drift_K, planner_fraction)")
     b.add_argument("--path-agents", help="path agents scored with --heldout (default "
                    "<out>/paths; written by ikgym train-paths)")
+    b.add_argument("--method", action="append", metavar="MODULE:ATTR",
+                   help="score your own method: an object with name and velocity(q, y_d, "
+                   "yd_dot), a class or a factory, imported from sys.path and the current "
+                   "folder (repeatable; see docs 'Benchmark your method')")
+    b.add_argument("--suite", help="paper-v1 (default), paper-quick-v1 (the same as --quick) "
+                   "or heldout-v1 (the held-out closed paths, for --method and plugin methods)")
+    b.add_argument("--paths", type=integer, metavar="N",
+                   help="with --suite heldout-v1: the first N paths of each set (default 64)")
+    b.add_argument("--time-limit", type=number, default=600.0, metavar="S",
+                   help="seconds one run of a method may take before it is a failure (default "
+                   "600)")
     b.add_argument("--no-progress", action="store_true",
                    help="no progress bars (there are none when stderr is not a terminal)")
     executor_options(b)
     b.set_defaults(run=_bench)
+
+    c = sub.add_parser("compare", help="place your results beside the published rows",
+                       description="Print a results file's row (from ikgym bench --method or "
+                       "evaluate().save) beside every published row of its suite and robot, "
+                       "with paired per-path tests on the held-out suite, and write a plot of "
+                       "the per-path leakage (PNG).")
+    c.add_argument("results", help="a results file, e.g. results/mine.heldout-v1.planar3r.json")
+    c.add_argument("--published",
+                   help="folder of the published results (default: the checkout's "
+                   "docs/results)")
+    c.add_argument("--plot", help="the plot's path (default: beside the results file, .png)")
+    c.add_argument("--json", action="store_true", help="print the comparison as JSON")
+    c.set_defaults(run=_compare)
 
     t = sub.add_parser(
         "train", help="train an SB3 agent on the residual Ritz coefficients (rl extra)",
@@ -302,9 +343,21 @@ def parser() -> argparse.ArgumentParser:
     return p
 
 
+def _compare(args) -> int:
+    from .protocol.compare import dumps, markdown
+    from .protocol.results import Results
+
+    results = Results.load(args.results)
+    plot = args.plot or str(Path(args.results).with_suffix(".png"))
+    comparison = results.compare(args.published, plot if results.suite.startswith("heldout")
+                                 else None)
+    print(dumps(comparison) if args.json else markdown(comparison))
+    return 0
+
+
 def _compile(args) -> int:
     from ..envs.warmup import compile_kernels
-    from .rl import continuation
+    from .paths import continuation
 
     for k in compile_kernels() + continuation.compile_kernels():
         how = "loaded from the cache" if k.from_cache else "compiled"

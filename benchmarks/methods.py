@@ -1,7 +1,12 @@
-"""Methods on the leaderboard: a method is a policy on an environment (adding one adds a row)."""
+"""Rows of the leaderboard: a built-in inverse as a policy on an environment (:class:`Method`), or
+a protocol method (:class:`ProtocolRow`: an object with ``velocity(q, y_d, yd_dot)``, made where
+its unit runs). Adding one adds a row."""
 
 from __future__ import annotations
 
+import importlib
+import os
+import sys
 from dataclasses import dataclass, field
 
 from ..envs import ZeroPolicy
@@ -48,3 +53,50 @@ BASELINES = {
         Method("ej-ritz-pinv", "ej", "linear", weight="identity"),
     )
 }
+
+
+@dataclass(frozen=True)
+class ProtocolRow(Method):
+    """A protocol method (:class:`ikgym.benchmarks.IKMethod`) as a row: ``spec`` names it
+    ("module:attribute", a method object, a class or a factory called with no arguments), and
+    each unit makes its own with :meth:`make` (in the worker that runs it)."""
+
+    spec: str = ""
+    scenarios: tuple | None = None  #: the scenarios it runs (None: each it applies to)
+
+    def make(self, ritz_map=None):
+        """The method object of ``spec``."""
+        return load_spec(self.spec)
+
+    def ritz_map(self, robot: Manipulator, tol: float) -> AugmentingMap | None:
+        return None
+
+
+def load_spec(spec: str):
+    """The method named by "module:attribute" (the module imported as Python imports it: on
+    ``sys.path``); a class or a factory is called with no arguments. ValueError naming what to
+    change where the module, the attribute or the call fails."""
+    module, sep, attr = spec.partition(":")
+    if not sep or not module or not attr or not all(
+            part.isidentifier() for part in module.split(".") + attr.split(".")):
+        raise ValueError(f"--method {spec!r} must be module:attribute (e.g. "
+                         f"mypkg.mymethod:make_method)")
+    here = os.getcwd()
+    if here not in sys.path and "" not in sys.path:  # the current folder, as python -m has it
+        sys.path.append(here)
+    try:
+        obj = importlib.import_module(module)
+    except ImportError as err:
+        raise ValueError(f"--method {spec!r}: cannot import {module!r} ({err}); run from the "
+                         f"folder that holds it or add it to PYTHONPATH") from None
+    for part in attr.split("."):
+        if not hasattr(obj, part):
+            raise ValueError(f"--method {spec!r}: {module!r} has no attribute {part!r}")
+        obj = getattr(obj, part)
+    if callable(obj) and not callable(getattr(obj, "velocity", None)) or isinstance(obj, type):
+        try:
+            obj = obj()
+        except Exception as err:
+            raise ValueError(f"--method {spec!r}: calling {attr}() raised "
+                             f"{type(err).__name__}: {err}") from None
+    return obj

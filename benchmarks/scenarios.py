@@ -14,11 +14,34 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..envs import DynamicEnv, KinematicEnv
+from ..envs.config import Integrator, Scenario
 from ..envs.scenarios_panda import HOLD_KWARGS
+from ..envs.tasks import CYCLE, REACH, Reference, robot_key
 from .methods import Method
 
 #: every scenario, in run order (``hold-pymunk`` for the 3R only: see ``scenarios_for``)
 SCENARIOS = ("ik", "cycle", "hold", "hold-pymunk")
+#: the scenarios a discrete-time method runs as steps toward y_d(t + dt)
+STEPPED = ("ik", "cycle")
+
+
+def paper_q0(scenario: str, robot) -> np.ndarray:
+    """q(0) of ``scenario`` for ``robot``: corner A of the closed path, else the IK run's."""
+    key = robot_key(robot)
+    return np.array(CYCLE[key][0] if scenario == "cycle" else REACH[key][0], dtype=float)
+
+
+def paper_start(scenario: str, robot, cycles: int):
+    """q(0), the reference and dt of the env's kinematic ``scenario`` for ``robot``."""
+    sc, dt = Scenario(), Integrator().dt
+    key = robot_key(robot)
+    if scenario == "ik":
+        q0, y_d = REACH[key]
+        return np.array(q0, dtype=float), Reference.constant(y_d, sc.duration), dt
+    if scenario == "cycle":
+        corners = np.array(CYCLE[key], dtype=float)
+        return corners[0], Reference.cycle(robot.forward(corners), cycles, sc.segment_time), dt
+    raise ValueError(f"a discrete-time method runs {', '.join(STEPPED)}, not {scenario!r}")
 
 
 def scenarios_for(robot: str) -> tuple[str, ...]:
@@ -41,16 +64,23 @@ class Trace:
     singular: str | None  #: why the episode ended at a singular configuration (the env's message)
     diverged: str | None  #: why the episode ended with a diverged motion (the env's message)
     seconds: float
+    failed: str | None = None  #: why the method stopped the run (raised, non-finite, too slow)
 
 
-def rollout(env, policy, seed: int = 0) -> Trace:
-    """Run one episode with ``policy.predict(obs, deterministic=True)`` and keep the infos."""
+def rollout(env, policy, seed: int = 0, stop: tuple = ()) -> Trace:
+    """Run one episode with ``policy.predict(obs, deterministic=True)`` and keep the infos; an
+    exception of the types ``stop`` raised by a step ends the trace there (``failed`` says
+    why)."""
     t0 = time.perf_counter()
     obs, info = env.reset(seed=seed)
-    infos, closures, total, terminated = [info], [], 0.0, False
+    infos, closures, total, terminated, failed = [info], [], 0.0, False, None
     while True:
         action, _ = policy.predict(obs, deterministic=True)
-        obs, reward, terminated, truncated, info = env.step(action)
+        try:
+            obs, reward, terminated, truncated, info = env.step(action)
+        except stop as err:
+            failed, terminated = f"{err} at t = {infos[-1]['t']:.4g} s", True
+            break
         infos.append(info)
         total += reward
         if "closure_error" in info:
@@ -65,13 +95,14 @@ def rollout(env, policy, seed: int = 0) -> Trace:
                  ee_displacement=col("ee_displacement"), closures=np.array(closures),
                  reward=total, terminated=bool(terminated),
                  singular=info.get("singular"), diverged=info.get("diverged"),
-                 seconds=time.perf_counter() - t0)
+                 seconds=time.perf_counter() - t0, failed=failed)
 
 
-def make_env(scenario: str, robot: str, method: Method, ritz_map, quick: bool, cycles: int):
+def make_env(scenario: str, robot, inverse, ritz_map, quick: bool, cycles: int, **env_kwargs):
+    """The env of ``scenario`` for ``inverse`` (a name or an :class:`~ikgym.envs.Inverse`)."""
     # the compiled engine (envs/compiled.py), the envs' own step; the numpy functions stay the
     # reference it is tested against (the leaderboards were re-baselined on it)
-    common = {"inverse": method.inverse, "ritz_map": ritz_map, **method.env_kwargs}
+    common = {"inverse": inverse, "ritz_map": ritz_map, **env_kwargs}
     if scenario == "ik":
         return KinematicEnv(robot, task="reach", **common)
     if scenario == "cycle":
@@ -121,7 +152,7 @@ def _figures(scenario: str, trace: Trace) -> dict:
 def run_scenario(scenario: str, robot: str, method: Method, ritz_map, quick: bool,
                  cycles: int, seed: int):
     """One (scenario, robot, method) unit: (metrics, trace). Picklable for process pools."""
-    env = make_env(scenario, robot, method, ritz_map, quick, cycles)
+    env = make_env(scenario, robot, method.inverse, ritz_map, quick, cycles, **method.env_kwargs)
     trace = rollout(env, method.make_policy(env), seed)
     env.close()
     out = metrics(scenario, trace)

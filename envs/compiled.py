@@ -50,7 +50,7 @@ def inverse_codes(inverse) -> np.ndarray:
 def reference(wp, seg, ref, t, y_d, yd_dot):
     """y_d(t), y_d'(t): through the waypoints wp (W, m), rest to rest (as tasks.evaluate), or,
     where ref[0] == 1 (2), on the ellipse (figure-eight) wp = (y0, U, V) of period ref[1] over
-    ref[2] cycles (as benchmarks.rl.paths.curve): y0 + U (cos theta - 1) + V sin theta
+    ref[2] cycles (as benchmarks.paths.closed.curve): y0 + U (cos theta - 1) + V sin theta
     (y0 + U sin theta + V sin theta cos theta), theta = 2 pi s(tau)."""
     if ref[0] != 0.0:
         period = ref[1]

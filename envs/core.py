@@ -28,7 +28,7 @@ from ..robots.validation import (
 from . import jit
 from .compiled import MAX_JOINT_STEP, dynamic_step, inverse_codes, kinematic_step
 from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped
-from .inverse_choice import Blend, ExtendedJacobian, _repair, _safe, make_inverse
+from .inverse_choice import BUILT_IN, Blend, ExtendedJacobian, _repair, _safe, make_inverse
 from .jit import PARALLEL_ROWS, first_call, run_rows
 from .tasks import (
     CYCLE,
@@ -175,8 +175,8 @@ class ArmCore:
         baseline c* of the extended Jacobian (the env's, or the blend's ej part's; zeros
         without one)."""
         inverse, model = self.inverse, getattr(self.robot, "compiled_model", None)
-        if self.kernel == "numpy" or model is None:
-            return None
+        if self.kernel == "numpy" or model is None or type(inverse) not in BUILT_IN:
+            return None  # an outside inverse runs in numpy
         parts = (inverse.first, inverse.second) if isinstance(inverse, Blend) else (inverse,)
         maps = [p.map for p in parts if isinstance(p, ExtendedJacobian)]
         if any(mp.to_dict() != maps[0].to_dict() for mp in maps[1:]):
@@ -660,8 +660,11 @@ class KinematicCore(ArmCore):
     defaults = {"scenario": {}, "integrator": {"dt": 0.05, "substeps": 1}}
 
     def qdot(self, t, q, a, singular: dict) -> np.ndarray:
-        terms = self.robot.terms(q)
         y_d, yd_dot = self.reference(t)
+        controller = getattr(self.inverse, "task_velocity", None)
+        if controller is not None:  # a method that closes its own loop: q' = f(q, y_d, y_d')
+            return controller(q, y_d, yd_dot, singular)
+        terms = self.robot.terms(q)
         v = yd_dot - self.gamma * (terms.y - y_d)
         return self.inverse.velocity(q, terms.J, v, a, terms.M, singular)
 
@@ -827,6 +830,9 @@ class DynamicCore(ArmCore):
         terms = self.robot.terms(q, qd) if terms is None else terms
         J, M, bias = terms.J, terms.M, terms.bias
         y_d, yd_dot = self.reference(t)
+        controller = getattr(self.inverse, "task_torque", None)
+        if controller is not None:  # a method's own torque law (the hold's y_d'' is 0)
+            return controller(q, qd, y_d, yd_dot, np.zeros_like(y_d), singular)
         # k(q) as robot.forward sums it (not terms.y, equal to rounding): the hold runs that
         # diverge amplify rounding, and this keeps them bit-identical to the published ones
         ydd_cmd = (-self.kd * ((J @ qd[..., None])[..., 0] - yd_dot)

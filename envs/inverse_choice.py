@@ -320,11 +320,22 @@ class Blend(Inverse):
         return self._project(J, Jinv, np.asarray(gamma0, dtype=float))
 
 
-def make_inverse(name: str, robot: Manipulator, ritz_map: AugmentingMap | str | None = None,
-                 residual_scale: float = 0.1, null_scale: float = 1.0, damping: float = 0.05,
-                 basis: str = "linear", degree: int = 2, blend: tuple = ("pinv", "dc")
-                 ) -> Inverse:
-    """The inverse called ``name`` (one of :data:`INVERSES`) for ``robot``."""
+#: the inverses the compiled kernels know (any other Inverse runs on the numpy path)
+BUILT_IN = (PseudoInverse, DynamicallyConsistent, DampedLeastSquares, ExtendedJacobian, Blend)
+
+
+def make_inverse(name: str | Inverse, robot: Manipulator,
+                 ritz_map: AugmentingMap | str | None = None, residual_scale: float = 0.1,
+                 null_scale: float = 1.0, damping: float = 0.05, basis: str = "linear",
+                 degree: int = 2, blend: tuple = ("pinv", "dc")) -> Inverse:
+    """The inverse called ``name`` (one of :data:`INVERSES`) for ``robot``, or ``name`` itself
+    where it is an :class:`Inverse` made for a robot of the same n and m (an outside method's,
+    e.g. :class:`ikgym.benchmarks.protocol.method.MethodInverse`)."""
+    if isinstance(name, Inverse):
+        if (name.robot.n, name.robot.m) != (robot.n, robot.m):
+            raise ValueError(f"the inverse {name!r} is for n = {name.robot.n}, m = "
+                             f"{name.robot.m}; the env's robot has n = {robot.n}, m = {robot.m}")
+        return name
     choice(name, "inverse", INVERSES)
     positive(residual_scale, "residual_scale")
     positive(null_scale, "null_scale")

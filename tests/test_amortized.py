@@ -5,10 +5,10 @@ import json
 import numpy as np
 import pytest
 
-from ikgym.benchmarks.rl import amortized as A
-from ikgym.benchmarks.rl.chart import chart
-from ikgym.benchmarks.rl.paths import PathSampler
-from ikgym.benchmarks.rl.planner import surrogate
+from ikgym.benchmarks.paths import amortized as A
+from ikgym.benchmarks.paths.chart import chart
+from ikgym.benchmarks.paths.closed import PathSampler
+from ikgym.benchmarks.paths.planner import surrogate
 
 
 @pytest.fixture(scope="module")

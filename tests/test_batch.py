@@ -6,12 +6,12 @@ import numpy as np
 import pytest
 
 from ikgym.benchmarks.methods import BASELINES
+from ikgym.benchmarks.paths.batch import NEVER_MOVED, Row, make_vector_env, reset_options, run_rows
+from ikgym.benchmarks.paths.chart import ResidualChart
+from ikgym.benchmarks.paths.closed import ClosedPath, load_paths
 from ikgym.benchmarks.rl import heldout as H
-from ikgym.benchmarks.rl.batch import NEVER_MOVED, Row, make_vector_env, reset_options, run_rows
 from ikgym.benchmarks.rl.blend import blend_kwargs
-from ikgym.benchmarks.rl.chart import ResidualChart
 from ikgym.benchmarks.rl.generalize import FIT_TOL
-from ikgym.benchmarks.rl.paths import ClosedPath, load_paths
 from ikgym.fitting import AugmentingMap
 from ikgym.inverses import CONDITION_FLOOR, conditioning
 from ikgym.robots import make_robot
@@ -152,7 +152,7 @@ def test_a_step_whose_leakage_is_undefined_leaves_the_mean_finite():
 def test_blend_rows_run_as_one_compiled_vector_env_equal_to_score_unit(shifted3r, monkeypatch):
     """The held-out blends' paths are the rows of one vector env on the compiled engine (as
     every other method), with per-row constant actions, and equal the single path envs."""
-    from ikgym.benchmarks.rl import batch
+    from ikgym.benchmarks.paths import batch
 
     made = []
 

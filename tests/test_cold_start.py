@@ -86,7 +86,7 @@ def test_notice_once_when_a_kernel_compiles(capsys):
 
 
 def test_compile_command_reports_every_entry_kernel(capsys):
-    from ikgym.benchmarks.rl import continuation
+    from ikgym.benchmarks.paths import continuation
 
     assert main(["compile"]) == 0
     out = capsys.readouterr().out.splitlines()

@@ -1,4 +1,4 @@
-"""The compiled continuations (benchmarks/rl/continuation.py) against their numpy references: the
+"""The compiled continuations (benchmarks/paths/continuation.py) against their numpy references: the
 planner's quasi-static surrogate and the path sampler's model-level check."""
 
 import functools
@@ -8,11 +8,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ikgym.benchmarks.rl.chart import chart
+from ikgym.benchmarks.paths.chart import chart
+from ikgym.benchmarks.paths.closed import ClosedPath, PathSampler, follow
+from ikgym.benchmarks.paths.planner import plan, quasi_static_leakage
 from ikgym.benchmarks.rl.generalize import FIT_TOL
 from ikgym.benchmarks.rl.heldout import BASELINES, fitting_box
-from ikgym.benchmarks.rl.paths import ClosedPath, PathSampler, follow
-from ikgym.benchmarks.rl.planner import plan, quasi_static_leakage
 from ikgym.fitting import AugmentingMap, make_basis
 from ikgym.fitting.compiled import augmenting_jacobian, augmenting_values, compiled_basis
 from ikgym.robots import make_robot

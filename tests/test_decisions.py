@@ -7,10 +7,10 @@ pytest.importorskip("stable_baselines3")
 from stable_baselines3.common.env_checker import check_env  # noqa: E402
 from stable_baselines3.common.vec_env import VecCheckNan  # noqa: E402
 
-from ikgym.benchmarks.rl.chart import RESIDUAL_BOX
+from ikgym.benchmarks.paths.chart import RESIDUAL_BOX
+from ikgym.benchmarks.paths.closed import PathSampler
 from ikgym.benchmarks.rl.decisions import DecisionVecEnv
 from ikgym.benchmarks.rl.generalize import base_map, decision_env, decision_envs
-from ikgym.benchmarks.rl.paths import PathSampler
 
 
 @pytest.fixture(scope="module")

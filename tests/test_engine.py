@@ -207,8 +207,8 @@ def test_augmenting_jacobian_equals_the_basis(basis):
 
 
 def test_path_cycle_env_runs_its_ellipse_paths_compiled():
-    from ikgym.benchmarks.rl.path_env import PathCycleEnv
-    from ikgym.benchmarks.rl.paths import CurveReference
+    from ikgym.benchmarks.paths.closed import CurveReference
+    from ikgym.benchmarks.paths.path_env import PathCycleEnv
 
     runs = []
     for kernel in ("numba", "numpy"):
@@ -228,7 +228,7 @@ def test_path_cycle_env_runs_its_ellipse_paths_compiled():
 
 @pytest.mark.parametrize("family", ["ellipse", "eight"])
 def test_compiled_curve_reference_equals_the_python_one(family):
-    from ikgym.benchmarks.rl.paths import CurveReference
+    from ikgym.benchmarks.paths.closed import CurveReference
     from ikgym.envs.compiled import reference
 
     rng = np.random.default_rng(5)

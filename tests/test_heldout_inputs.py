@@ -10,9 +10,9 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from ikgym.benchmarks.paths.closed import PathSampler, load_paths, save_paths
 from ikgym.benchmarks.rl.generalize import CARD, SCHEMA, WEIGHTS, base_map, discover, read_agent
 from ikgym.benchmarks.rl.heldout import HeldoutMethod, check_unit, read_results, unit_key
-from ikgym.benchmarks.rl.paths import PathSampler, load_paths, save_paths
 
 
 @pytest.fixture(scope="module")

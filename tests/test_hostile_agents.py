@@ -18,6 +18,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from ikgym.benchmarks.cli import main
+from ikgym.benchmarks.paths.closed import PathSampler, load_paths, save_paths
 from ikgym.benchmarks.rl import agents as bench_agents
 from ikgym.benchmarks.rl.generalize import (
     CARD,
@@ -28,7 +29,6 @@ from ikgym.benchmarks.rl.generalize import (
     train_path_agent,
 )
 from ikgym.benchmarks.rl.heldout import cached_units
-from ikgym.benchmarks.rl.paths import PathSampler, load_paths, save_paths
 
 #: one PPO rollout of 8 decisions: the policy is the yml's (net_arch [64, 64], SB3's default)
 TINY = {"n_steps": 8, "batch_size": 8, "n_epochs": 1}
@@ -348,7 +348,7 @@ def test_test_set_paths_must_be_paths_the_model_follows(test_set, tmp_path, chan
 
 
 def test_a_path_given_at_reset_takes_numbers_only():
-    from ikgym.benchmarks.rl.path_env import PathCycleEnv
+    from ikgym.benchmarks.paths.path_env import PathCycleEnv
 
     path = PathSampler("planar3r").sample(np.random.default_rng(0), 1)[0]
     env = PathCycleEnv("planar3r", cycles=1)

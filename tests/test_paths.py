@@ -9,11 +9,8 @@ from gymnasium.utils.env_checker import check_env
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from ikgym.benchmarks.rl import statistics
-from ikgym.benchmarks.rl.chart import ChartAction, chart
-from ikgym.benchmarks.rl.heldout import HeldoutMethod, summarise
-from ikgym.benchmarks.rl.path_env import PathCycleEnv, make_path_env
-from ikgym.benchmarks.rl.paths import (
+from ikgym.benchmarks.paths.chart import ChartAction, chart
+from ikgym.benchmarks.paths.closed import (
     FEATURE_POINTS,
     ClosedPath,
     PathSampler,
@@ -21,7 +18,8 @@ from ikgym.benchmarks.rl.paths import (
     load_paths,
     save_paths,
 )
-from ikgym.benchmarks.rl.planner import (
+from ikgym.benchmarks.paths.path_env import PathCycleEnv, make_path_env
+from ikgym.benchmarks.paths.planner import (
     ConstantPolicy,
     cycle_leakage,
     fit_over_paths,
@@ -29,7 +27,9 @@ from ikgym.benchmarks.rl.planner import (
     quasi_static_leakage,
     surrogate,
 )
-from ikgym.benchmarks.rl.statistics import path_replicates
+from ikgym.benchmarks.protocol import statistics
+from ikgym.benchmarks.protocol.statistics import path_replicates
+from ikgym.benchmarks.rl.heldout import HeldoutMethod, summarise
 from ikgym.benchmarks.scenarios import rollout
 from ikgym.fitting import approximation_error, integrands, make_basis, ritz_matrices
 

@@ -10,7 +10,9 @@ import pytest
 
 from ikgym.benchmarks.bench import bench, select_methods
 from ikgym.benchmarks.methods import BASELINES
-from ikgym.benchmarks.peers import PEERS, inner_limit, rollout_peer, run_peer
+from ikgym.benchmarks.peers import PEERS, inner_limit
+from ikgym.benchmarks.protocol.registry import run_unit
+from ikgym.benchmarks.protocol.runner import run_method
 from ikgym.robots import make_robot
 
 pytest.importorskip("pinocchio")
@@ -34,7 +36,7 @@ def test_cycle_row(name, ritz_3r):
     at h(q0) and the end offset is J^E# of the end's task error (no null-space drift)."""
     method = PEERS[name]
     ritz = ritz_3r if method.inverse == "ej" else None
-    out, trace = run_peer("cycle", "planar3r", method, ritz, True, 1, 0)
+    out, trace = run_unit("cycle", "planar3r", method, ritz, True, 1, 0)
     assert out["cycles_completed"] == 1 and out["cycle_limits_kept"] is True
     assert "cycle_failed" not in out
     assert out["cycle_tracking_max"] < 5e-3
@@ -62,8 +64,8 @@ def test_a_failing_solver_is_a_row_with_its_failure(monkeypatch, ritz_3r):
         return velocity(self, q, y_d)
 
     monkeypatch.setattr(PeerIK, "velocity", failing)
-    out, trace = run_peer("ik", "planar3r", PEERS["pink"], None, True, 1, 0)
-    assert out["ik_failed"] == "pink: the QP has no solution (test)"
+    out, trace = run_unit("ik", "planar3r", PEERS["pink"], None, True, 1, 0)
+    assert "PeerFailure: pink: the QP has no solution (test)" in out["ik_failed"]
     assert trace.terminated and 1 < trace.t.size < 300
     assert "final_error" in out  # the figures of the part that ran
 
@@ -71,9 +73,10 @@ def test_a_failing_solver_is_a_row_with_its_failure(monkeypatch, ritz_3r):
 def test_missing_extra_is_one_line_naming_it(monkeypatch):
     monkeypatch.setitem(sys.modules, "mink", None)  # import mink now fails
     monkeypatch.delitem(sys.modules, "ikgym.ik.mink", raising=False)
-    trace, failure, kept = rollout_peer("ik", make_robot("planar3r"), PEERS["mink"], None, 1)
-    assert failure.startswith("this needs the peers extra") and "\n" not in failure
-    assert kept is None and trace.t.size == 1
+    out, trace = run_unit("ik", "planar3r", PEERS["mink"], None, True, 1, 0)
+    failure = out["ik_failed"]
+    assert "MissingExtra: this needs the peers extra" in failure and "\n" not in failure
+    assert trace is None and "ik_limits_kept" not in out
 
 
 def test_bench_shows_the_peer_rows(tmp_path):
@@ -96,8 +99,8 @@ def test_the_ritz_constraint_keeps_a_limit_the_extended_jacobian_crosses(name, r
     j, (lo, hi), q = inner_limit(robot, ritz_3r)
     beyond = np.maximum(lo[j] - q[:, j], q[:, j] - hi[j]).max()
     assert beyond > 0.05 and lo[j] < q[0, j] < hi[j]  # the EJ crosses, the start is inside
-    trace, failure, kept = rollout_peer("cycle", robot, PEERS[name], ritz_3r, 2, limits=(lo, hi))
-    assert failure is None and kept is True
+    out, trace = run_method(PEERS[name].make(ritz_3r, (lo, hi)), "cycle", robot, cycles=2)
+    assert "cycle_failed" not in out and out["cycle_limits_kept"] is True
     assert np.all((trace.q[:, j] >= lo[j] - 1e-9) & (trace.q[:, j] <= hi[j] + 1e-9))
     np.testing.assert_allclose(ritz_3r.h(trace.q), ritz_3r.h(trace.q[:1]).repeat(len(trace.q), 0),
                                atol=1e-12)

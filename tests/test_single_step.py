@@ -97,7 +97,7 @@ def test_non_finite_or_overflowing_actions(action):
 def test_path_observation_equals_the_clipped_concatenation():
     """PathObservation keeps each path's clipped features and appends them to the env's own
     (already clipped) observation: the same as clipping (obs[keep], features) every step."""
-    from ikgym.benchmarks.rl.path_env import make_path_env
+    from ikgym.benchmarks.paths.path_env import make_path_env
 
     env = make_path_env("planar3r", cycles=1)
     inner = env.unwrapped

@@ -128,7 +128,8 @@ def test_policy_is_the_trained_one_through_the_same_env(trained):
 def test_agent_runs_in_the_dynamic_hold_scenario(trained):
     out, _ = trained
     agent = next(a for a in discover(out) if a.mode == "step")
-    env = make_env("hold", "planar3r", agent, agent.ritz_map(None, 0), True, 1)
+    env = make_env("hold", "planar3r", agent.inverse, agent.ritz_map(None, 0), True, 1,
+                   **agent.env_kwargs)
     assert isinstance(env, DynamicEnv)
     policy = agent.make_policy(env)
     obs, _ = env.reset(seed=0)

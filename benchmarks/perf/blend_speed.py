@@ -3,7 +3,7 @@ took blends (``kernel="numpy"``: one path env per row, numpy's arithmetic), in o
 
 - Held-out rows: seconds per (blend-alpha, test path) unit of :func:`~..rl.heldout.score_rows`
   (the rows of one vector env, compiled) against the same rows on the numpy engine (what
-  :func:`~..rl.batch.run_rows` did with a blend: one env per row), and the ``ej-ritz``
+  :func:`~..paths.batch.run_rows` did with a blend: one env per row), and the ``ej-ritz``
   baseline's rows beside them; the two engines' figures compared per unit, and the numpy
   engine against itself with every q0 moved by :data:`NUDGE` rad (how far rounding alone
   carries a blend's run).
@@ -31,12 +31,12 @@ import ikgym.envs  # noqa: F401 (registers the ids)
 
 from ...robots import make_robot
 from ..methods import BASELINES
+from ..paths.batch import Row, run_rows
+from ..paths.closed import load_paths
 from ..provenance import provenance
-from ..rl.batch import Row, run_rows
 from ..rl.blend import BLEND, blend_kwargs
 from ..rl.generalize import FIT_TOL
 from ..rl.heldout import BLENDS, CYCLES, HeldoutMethod, leakage_differences, score_rows
-from ..rl.paths import load_paths
 from .env_speed import _rates, native, vector_rates
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"

@@ -125,7 +125,7 @@ def main() -> None:
 
 #: the single envs of the target table: (label, maker, steps timed, target ratio vs Acrobot)
 def _single_targets():
-    from ..rl.path_env import PathCycleEnv
+    from ..paths.path_env import PathCycleEnv
 
     return [
         ("ikgym/Planar3R-v0 ej", lambda: gym.make("ikgym/Planar3R-v0"), 3000, 2.0),

@@ -23,11 +23,11 @@ import numpy as np
 
 from ...fitting import AugmentingMap
 from ...robots import make_robot
+from ..paths.amortized import amortize
+from ..paths.chart import chart
+from ..paths.closed import PathSampler, load_paths
+from ..paths.planner import surrogate
 from . import heldout as H
-from .amortized import amortize
-from .chart import chart
-from .paths import PathSampler, load_paths
-from .planner import surrogate
 
 
 def study(robot: str, results=Path("docs/results")) -> list[dict]:

@@ -15,9 +15,9 @@ import numpy as np
 
 from ...fitting import AugmentingMap, Linear
 from ...robots import make_robot
+from ..paths.closed import PathSampler
 from .generalize import VALIDATION_PATHS, VALIDATION_SEED, PathList, base_map, decision_env
 from .generalize import discover as discover_agents
-from .paths import PathSampler
 
 
 def validation_return(robot: str, ritz_map: AugmentingMap, count: int = VALIDATION_PATHS) -> float:

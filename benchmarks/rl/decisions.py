@@ -19,10 +19,10 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
 from ...envs.config import MAX_NUM_ENVS
 from ...robots import make_robot
-from .batch import kind_groups, make_vector_env, observe, reset_options
-from .chart import ResidualChart
-from .path_env import PERIOD
-from .paths import ClosedPath, PathSampler
+from ..paths.batch import kind_groups, make_vector_env, observe, reset_options
+from ..paths.chart import ResidualChart
+from ..paths.closed import ClosedPath, PathSampler
+from ..paths.path_env import PERIOD
 
 
 class DecisionVecEnv(VecEnv):

@@ -38,6 +38,9 @@ from ...fitting import AugmentingMap, fit
 from ...fitting.files import output_folder, write_atomic
 from ...robots import make_robot, positive_int, require_extra
 from ...robots.validation import json_number, printable
+from ..paths.chart import RESIDUAL_BOX, ChartAction, ResidualChart
+from ..paths.closed import PathSampler
+from ..paths.path_env import PERIOD, make_path_env
 from . import PATH_ROBOTS
 from .agents import (
     ALGOS,
@@ -50,9 +53,6 @@ from .agents import (
     sha256_bytes,
 )
 from .blend import RepeatabilityTerm, blend_kwargs
-from .chart import RESIDUAL_BOX, ChartAction, ResidualChart
-from .path_env import PERIOD, make_path_env
-from .paths import PathSampler
 from .train import EpisodeDecision, hyperparameters, new_run_folder, versions
 from .weights import BUILD_ERRORS, build_error, load_weights
 
@@ -173,8 +173,8 @@ def leakage_weight(robot: str) -> float:
     """w_leakage such that the linear Ritz map's leakage over one cycle of the median validation
     path costs :data:`LEAKAGE_RETURN` (delta is in different units on every robot; on the
     model-filtered paths a few runs near an extended singularity would set the mean)."""
+    from ..paths.planner import ConstantPolicy
     from ..scenarios import rollout
-    from .planner import ConstantPolicy
 
     ritz = base_map(robot, "linear")
     sampler = PathSampler(make_robot(robot), ritz)

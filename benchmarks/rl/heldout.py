@@ -57,25 +57,24 @@ from ...robots.validation import json_number, printable
 from ..executors import make_executor
 from ..leaderboard import pareto_fronts
 from ..methods import BASELINES
-from ..pool import check_workers, raise_received
-from ..scenarios import rollout
-from . import statistics
-from .agents import read_bounded
-from .amortized import MODELS, amortize
-from .batch import Row, extended_margin, fitting_box, run_rows
-from .blend import blend_kwargs
-from .chart import RESIDUAL_BOX, ResidualChart
-from .generalize import FIT_TOL, PathAgent, load_policy, scan
-from .paths import (
+from ..paths.amortized import MODELS, amortize
+from ..paths.batch import Row, extended_margin, fitting_box, run_rows
+from ..paths.chart import RESIDUAL_BOX, ResidualChart
+from ..paths.closed import (
     FAMILIES,
-    TEST_SEED,
-    TRAIN_FAMILIES,
     ClosedPath,
     PathSampler,
     load_paths,
     save_paths,
 )
-from .planner import CLOSURE, ConstantPolicy, fit_over_paths, plan
+from ..paths.planner import CLOSURE, ConstantPolicy, fit_over_paths, plan
+from ..pool import check_workers, raise_received
+from ..protocol import statistics
+from ..protocol.suites import HELDOUT_SETS
+from ..scenarios import rollout
+from .agents import read_bounded
+from .blend import blend_kwargs
+from .generalize import FIT_TOL, PathAgent, load_policy, scan
 
 CYCLES = 3
 TEST_PATHS = 64
@@ -91,7 +90,7 @@ LABEL_SEED, LABEL_PATHS = 2, 32
 #: constant blends alpha J^E# + (1 - alpha) J^DC# scored beside the others
 BLENDS = (0.25, 0.5, 0.75)
 #: the test sets: seed, spread of the joint displacements, families
-TEST_SETS = {"model": (TEST_SEED, 0.6, TRAIN_FAMILIES), "shifted": (TEST_SEED + 1, 0.9, FAMILIES)}
+TEST_SETS = {s.name: (s.seed, s.spread, s.families) for s in HELDOUT_SETS}  # heldout-v1
 #: the guard's least scale-invariant extended margin (:func:`extended_margin`)
 GUARD_MARGIN = 0.02
 #: a path whose joint path ends further than this from q(0) after K cycles is unclosed
@@ -275,7 +274,7 @@ def score_rows(robot: str, method: HeldoutMethod, paths: list[dict], cycles: int
 
 
 def make_env(robot, path, ritz_map, cycles, **kwargs):
-    from .path_env import make_path_env
+    from ..paths.path_env import make_path_env
 
     return make_path_env(robot, path=path, ritz_map=ritz_map, cycles=cycles, **kwargs)
 

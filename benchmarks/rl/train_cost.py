@@ -16,9 +16,9 @@ import time
 import numpy as np
 
 from ...robots import make_robot, require_extra
-from .chart import RESIDUAL_BOX
+from ..paths.chart import RESIDUAL_BOX
+from ..paths.closed import PathSampler
 from .generalize import base_map, build, decision_env, decision_envs, path_hyperparameters
-from .paths import PathSampler
 
 
 def measure(robot: str = "planar3r", rows=(1, 8, 64), decisions: int = 256) -> dict:

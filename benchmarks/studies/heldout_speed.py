@@ -18,9 +18,9 @@ from pathlib import Path
 import numpy as np
 
 from ...fitting.files import write_atomic
-from ..rl.chart import RESIDUAL_BOX, ResidualChart
+from ..paths.chart import RESIDUAL_BOX, ResidualChart
+from ..paths.planner import env_leakage, env_leakages
 from ..rl.heldout import HeldoutMethod, baselines, score_rows, score_unit, test_set_for
-from ..rl.planner import env_leakage, env_leakages
 
 FIELDS = ("leakage", "drift_K", "closure_1", "margin")
 

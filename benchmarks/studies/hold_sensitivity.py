@@ -33,7 +33,7 @@ def hold(method: str, kernel: str, scale: float) -> tuple[dict, np.ndarray, np.n
     fitted = m.ritz_map(make_robot("planar3r"), 1e-4)
     assert fitted is not None
     ritz = AugmentingMap(fitted.basis, fitted.coefficients * (1 + scale))
-    env = make_env("hold", "planar3r", m, ritz, False, 10)
+    env = make_env("hold", "planar3r", m.inverse, ritz, False, 10, **m.env_kwargs)
     if kernel == "numpy":  # the numpy reference path of the same env
         env.unwrapped.core._kernel = False
     trace = rollout(env, m.make_policy(env), 0)

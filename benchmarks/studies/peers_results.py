@@ -24,7 +24,8 @@ from ...ik.peers import SETTINGS, urdf_twin
 from ...robots import make_robot
 from ..bench import bench
 from ..methods import BASELINES
-from ..peers import PEER_ROBOTS, PEER_SCENARIOS, PEERS, inner_limit, rollout_peer
+from ..peers import PEER_ROBOTS, PEER_SCENARIOS, PEERS, inner_limit
+from ..protocol.runner import run_method
 from ..provenance import provenance
 
 #: the rows the peers are read beside
@@ -52,9 +53,9 @@ def limits_study(robot: str = "panda", cycles: int = 10, cut: float = 0.3) -> di
 
     rows = [{"method": "ej-ritz", "limit_violation": violation(q), "cycles": 1}]
     for name, method in PEERS.items():
-        trace, failure, kept = rollout_peer("cycle", arm, method,
-                                            ritz if method.inverse == "ej" else None, cycles,
-                                            limits=(lo, hi))
+        out, trace = run_method(method.make(ritz if method.inverse == "ej" else None,
+                                            (lo, hi)), "cycle", arm, cycles=cycles)
+        kept, failure = out.get("cycle_limits_kept"), out.get("cycle_failed")
         rows.append({"method": name, "cycles": int(trace.closures.size),
                      "repeatability_drift_1": float(trace.closures[0])
                      if trace.closures.size else None,

@@ -2,12 +2,12 @@
 
 ``python -m ikgym.benchmarks.studies.planner_gap --paths 6`` on the first held-out-style paths
 the linear Ritz map follows (the earlier test set's definition), each scored by the quasi-static
-surrogate (:func:`~ikgym.benchmarks.rl.planner.quasi_static_leakage`, every 4th step):
+surrogate (:func:`~ikgym.benchmarks.paths.planner.quasi_static_leakage`, every 4th step):
 
 * before: the earlier optimiser, L-BFGS-B on c = c* + 0.3 a, a in [-1, 1]^3, whose gradient
   was set to zero whenever any finite-difference probe was infeasible (from a = 0 and two
   random starts), against a 17^3 grid of the same box;
-* after: :func:`~ikgym.benchmarks.rl.planner.plan` in the chart (k = 2, box kappa |c*|_F),
+* after: :func:`~ikgym.benchmarks.paths.planner.plan` in the chart (k = 2, box kappa |c*|_F),
   against a 41^2 grid of the chart's box.
 
 gap = (L_method - L_grid) / L_grid (negative: the method beats the grid). Written to ``--out``.
@@ -24,10 +24,10 @@ from scipy.optimize import minimize
 
 from ...fitting.files import write_atomic
 from ...robots import make_robot
-from ..rl.chart import chart
+from ..paths.chart import chart
+from ..paths.closed import TEST_SEED, PathSampler
+from ..paths.planner import SINGULAR, plan, quasi_static_leakage, surrogate
 from ..rl.generalize import base_map
-from ..rl.paths import TEST_SEED, PathSampler
-from ..rl.planner import SINGULAR, plan, quasi_static_leakage, surrogate
 
 OLD_SCALE = 0.3
 

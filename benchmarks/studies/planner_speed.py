@@ -21,12 +21,12 @@ import numpy as np
 
 from ...fitting.files import write_atomic
 from ...robots import make_robot
+from ..paths.chart import chart
+from ..paths.closed import FAMILIES, PathSampler, follow
+from ..paths.planner import plan, surrogate
 from ..provenance import provenance
-from ..rl.chart import chart
 from ..rl.generalize import FIT_TOL
 from ..rl.heldout import BASELINES, test_set_for
-from ..rl.paths import FAMILIES, PathSampler, follow
-from ..rl.planner import plan, surrogate
 
 ENGINES = ("numpy", "numba")
 

@@ -2,9 +2,9 @@
 
 ``python -m ikgym.benchmarks.studies.residual_box --robots planar3r,puma560 --paths 16``
 plans ``--paths`` training paths (the amortised models' label seed, never the test sets) in the
-chart (:class:`~ikgym.benchmarks.rl.chart.ResidualChart`) with a wide box ``--kappa`` and
+chart (:class:`~ikgym.benchmarks.paths.chart.ResidualChart`) with a wide box ``--kappa`` and
 reports the optima's |z|_inf in units of |c*|_F (kappa |z|_inf): the quantiles from which
-:data:`~ikgym.benchmarks.rl.chart.RESIDUAL_BOX` is chosen, and the fraction that sits on the wide
+:data:`~ikgym.benchmarks.paths.chart.RESIDUAL_BOX` is chosen, and the fraction that sits on the wide
 box itself. Written to ``--out`` (JSON).
 """
 
@@ -19,11 +19,11 @@ import numpy as np
 from ...fitting.files import write_atomic
 from ...robots import make_robot
 from ..executors import make_executor
-from ..rl.chart import ON_BOX, ResidualChart
+from ..paths.chart import ON_BOX, ResidualChart
+from ..paths.closed import ClosedPath, PathSampler
+from ..paths.planner import plan
 from ..rl.generalize import base_map
 from ..rl.heldout import LABEL_SEED, fitting_box
-from ..rl.paths import ClosedPath, PathSampler
-from ..rl.planner import plan
 
 
 def optimum(robot: str, kappa: float, path: dict) -> list[float]:

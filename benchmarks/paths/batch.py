@@ -39,8 +39,8 @@ from ...envs.core import TASK_BOUND
 from ...envs.scenarios_panda import fit_region
 from ...fitting import AugmentingMap, Box
 from ...robots import make_robot
+from .closed import FEATURE_POINTS, ClosedPath
 from .path_env import PERIOD
-from .paths import FEATURE_POINTS, ClosedPath
 
 #: the leakage reported for a row whose own inverse is singular at its q0: it stops at its
 #: first step without moving (a single env refuses such a start; the planner's SINGULAR)

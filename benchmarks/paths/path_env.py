@@ -18,7 +18,7 @@ import gymnasium as gym
 import numpy as np
 
 from ...envs import KinematicEnv
-from .paths import FEATURE_POINTS, ClosedPath, PathSampler, parse_path
+from .closed import FEATURE_POINTS, ClosedPath, PathSampler, parse_path
 
 #: seconds per loop (the bench's triangle: 3 legs of 2 s)
 PERIOD = 6.0

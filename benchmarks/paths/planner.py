@@ -32,8 +32,8 @@ from ..scenarios import rollout
 from . import continuation
 from .batch import NEVER_MOVED, Row, run_rows
 from .chart import ON_BOX, ResidualChart
+from .closed import ClosedPath, follow
 from .path_env import PERIOD, PathCycleEnv
-from .paths import ClosedPath, follow
 
 #: objective of a constant residual whose run hits a singularity
 SINGULAR = NEVER_MOVED

@@ -23,7 +23,7 @@ from scipy.optimize import minimize
 
 from ...robots import require_extra
 from .chart import ResidualChart
-from .paths import ClosedPath
+from .closed import ClosedPath
 from .planner import surrogate
 
 MODELS = ("constant", "knn", "ridge", "mlp", "grad")
