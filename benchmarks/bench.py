@@ -21,7 +21,7 @@ from .methods import Method, ProtocolRow
 from .pool import check_workers, deferred_sigint, raise_received
 from .protocol.registry import builtin_rows, plugin_rows, run_unit, spec_row
 from .protocol.results import Results, results_name
-from .protocol.runner import TIME_LIMIT
+from .protocol.runner import MAX_TIME_LIMIT, TIME_LIMIT
 from .protocol.suites import SUITES
 from .rl.agents import AgentMethod, scan
 from .scenarios import scenarios_for
@@ -29,8 +29,6 @@ from .scenarios import scenarios_for
 ROBOT_CHOICES = ("planar3r", "puma560", "panda", "all")  # "all": the paper's two
 #: most closed cycles K one bench may ask for (one cycle of the 3R is ~0.3 s per method)
 MAX_CYCLES = 1000
-#: the most seconds one run of a method may be given (--time-limit)
-MAX_TIME_LIMIT = 86_400.0
 
 
 def agent_summary(method) -> dict:
@@ -273,7 +271,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
 
 
 def entered_results(chosen, results: dict, robots, quick: bool, cycles: int, meta: dict,
-                    time_limit: float) -> dict[str, str]:
+                    time_limit: float) -> dict[str, str | bytes]:
     """{file: text} of a results file per entered method (a protocol row that is no built-in
     peer) and robot, where the run is a suite's (``paper-v1`` or ``paper-quick-v1``)."""
     suite = next((s for s in SUITES.values() if s.kind == "scenarios"
@@ -281,7 +279,7 @@ def entered_results(chosen, results: dict, robots, quick: bool, cycles: int, met
     entered = [m for m in chosen if isinstance(m, ProtocolRow) and not hasattr(m, "library")]
     if suite is None or not entered:
         return {}
-    files = {}
+    files: dict[str, str | bytes] = {}
     for r in robots:
         for m in entered:
             units = {s: figures for (s, rr, n), (figures, _) in results.items()
@@ -322,8 +320,11 @@ def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names
     if progress is None:
         progress = sys.stderr.isatty()
     workers = check_workers(workers, force_workers)
-    rows = [m for m in select_methods(method_names if method_names else [], None, None,
-                                      method_specs) if isinstance(m, ProtocolRow)]
+    if not method_names and not method_specs:
+        raise ValueError(f"name the methods to score on {suite}: --method module:attribute "
+                         f"(or --methods with a plugin's or a peer's name)")
+    rows = [m for m in select_methods(method_names or None, None, None, method_specs)
+            if isinstance(m, ProtocolRow)]
     if method_names and len(rows) < len(set(method_names)) + len(set(method_specs)):
         raise ValueError(f"{suite} scores protocol methods (--method, plugins, the peers); the "
                          f"built-in inverses' held-out results are the published study's "
@@ -352,7 +353,8 @@ def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names
             pool.stop()
             raise
         pool.close()
-        made, files = [], {}
+        made: list[Results] = []
+        files: dict[str, str | bytes] = {}
         for m in rows:
             for r in robots:
                 units = {name: [found[(m.name, r, name, i)] for i in range(len(ps))]

@@ -89,6 +89,9 @@ def load_spec(spec: str):
     except ImportError as err:
         raise ValueError(f"--method {spec!r}: cannot import {module!r} ({err}); run from the "
                          f"folder that holds it or add it to PYTHONPATH") from None
+    except Exception as err:  # the module itself fails (a SyntaxError, an error at import)
+        raise ValueError(f"--method {spec!r}: importing {module!r} raised "
+                         f"{type(err).__name__}: {err}") from None
     for part in attr.split("."):
         if not hasattr(obj, part):
             raise ValueError(f"--method {spec!r}: {module!r} has no attribute {part!r}")

@@ -16,6 +16,7 @@ h held exactly, the ``+ritz`` rows' drift is J^E# of it: task lag, not null-spac
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -38,7 +39,7 @@ class PeerSolver:
 
     def __init__(self, name: str, library: str, ritz_map=None, limits=None):
         self.name, self.library, self.ritz_map, self.limits = name, library, ritz_map, limits
-        self.solver = None
+        self.solver: Any = None  #: the library's PeerIK, made at reset
         self.joint_limits = None  #: the limits the solver enforces, known after reset
 
     def reset(self, robot, q0, dt: float) -> None:

@@ -33,6 +33,7 @@ class DampedPosture:
 
 def main(argv=None):
     from ikgym.benchmarks import compare, evaluate  # the benchmark, not the method, needs ikgym
+    from ikgym.benchmarks.protocol.compare import markdown
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--paths", type=int, help="held-out paths per set (default: all 64)")
@@ -43,8 +44,9 @@ def main(argv=None):
         results = evaluate(DampedPosture(), suite, "planar3r", paths=args.paths)
         path = results.save(f"{args.out}/{results.method}.{suite}.planar3r.json")
         plot = f"{args.out}/{results.method}.{suite}.planar3r.png"
-        print(compare(results, plot=plot if suite.startswith("heldout") else None)["suite"],
-              "->", path)
+        table = compare(results, plot=plot if suite.startswith("heldout") else None)
+        print(markdown(table))
+        print(f"wrote {path}")
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ import pytest
 EXAMPLES = sorted((Path(__file__).resolve().parents[1] / "examples").glob("*.py"))
 #: short budgets (first argument) of the examples that take one
 BUDGETS = {"ppo_planar3r.py": ["256"], "vector_env.py": ["16"], "fit_urdf_map.py": ["1024"],
-           "render_episode.py": ["5"]}
+           "render_episode.py": ["5"], "your_method.py": ["--paths", "4"]}
 #: the module that stands for each extra
 EXTRAS = {"rl": "stable_baselines3", "robots": "pinocchio", "scale": "ray"}
 

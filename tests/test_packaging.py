@@ -32,8 +32,8 @@ def test_version_from_metadata_everywhere(tmp_path):
 def test_top_level_help_names_every_command_without_markup():
     text = parser().format_help()
     commands = _subparsers(parser())
-    assert set(commands) == {"fit", "bench", "train", "train-paths", "heldout", "tune",
-                             "compile", "report"}
+    assert set(commands) == {"fit", "bench", "compare", "train", "train-paths", "heldout",
+                             "tune", "compile", "report"}
     for name in commands:
         assert f"    {name}" in text
     assert "``" not in text and ":class:" not in text

@@ -12,7 +12,7 @@ coefficients; :func:`make_path_env` builds both.
 
 from __future__ import annotations
 
-from typing import cast
+from typing import Any, cast
 
 import gymnasium as gym
 import numpy as np
@@ -34,7 +34,7 @@ class PathCycleEnv(KinematicEnv):
     ``inverse`` and ``ritz_map`` the env runs.
     """
 
-    def __init__(self, robot="planar3r", inverse: str = "ej", *, path=None, sampler=None,
+    def __init__(self, robot="planar3r", inverse: Any = "ej", *, path=None, sampler=None,
                  period: float = PERIOD, **kwargs):
         kwargs.pop("task", None)
         if not (np.isfinite(period) and period > 0):
@@ -108,6 +108,6 @@ class PathObservation(gym.ObservationWrapper):
         return np.concatenate((observation[:self.keep.size], self._features))
 
 
-def make_path_env(robot="planar3r", inverse: str = "ej", **kwargs) -> PathObservation:
+def make_path_env(robot="planar3r", inverse: Any = "ej", **kwargs) -> PathObservation:
     """A :class:`PathCycleEnv` as an agent sees it (:class:`PathObservation`)."""
     return PathObservation(PathCycleEnv(robot, inverse, **kwargs))

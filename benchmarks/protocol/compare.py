@@ -184,14 +184,14 @@ def markdown(comparison: dict) -> str:
 
     lines = [f"# {md(comparison['method'])} on {comparison['suite']}, {comparison['robot']}", ""]
     if "rows" in comparison:
-        cols = list(comparison["rows"][0])
-        lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-        lines += ["| " + " | ".join(fmt(r.get(c)) for c in cols) + " |"
+        keys = list(comparison["rows"][0])
+        lines += ["| " + " | ".join(keys) + " |", "|" + "---|" * len(keys)]
+        lines += ["| " + " | ".join(fmt(r.get(c)) for c in keys) + " |"
                   for r in comparison["rows"]]
         return "\n".join(lines) + "\n"
-    cols = ("method", "failure_rate", "leakage_median", "leakage_closed_mean", "paths")
-    tests = ("fails_only_mine", "fails_only_theirs", "p_failure", "lower", "higher", "p_sign",
-             "median_difference", "ci95", "p_wilcoxon")
+    cols: tuple = ("method", "failure_rate", "leakage_median", "leakage_closed_mean", "paths")
+    tests: tuple = ("fails_only_mine", "fails_only_theirs", "p_failure", "lower", "higher",
+                    "p_sign", "median_difference", "ci95", "p_wilcoxon")
     for name, rows in comparison["sets"].items():
         lines += [f"## {name} set", "", "| " + " | ".join(cols + tests) + " |",
                   "|" + "---|" * (len(cols) + len(tests))]

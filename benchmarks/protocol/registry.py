@@ -42,6 +42,7 @@ def spec_row(spec: str) -> ProtocolRow:
     except ValueError as err:
         raise ValueError(f"--method {printable(spec)}: {err}") from None
     declared = getattr(method, "scenarios", None)
+    declared = (declared,) if isinstance(declared, str) else declared
     return ProtocolRow(method.name, "-", spec=spec,
                        scenarios=None if declared is None else tuple(map(str, declared)))
 

@@ -115,8 +115,11 @@ class Results:
                           ("units", dict), ("meta", dict)):
             if not isinstance(data.get(key), kind):
                 raise ValueError(f"{what}: {key!r} must be a JSON {kind.__name__}")
-        suite = get_suite(data["suite"])
-        choice(data["robot"], "robot", suite.robots)
+        try:
+            suite = get_suite(data["suite"])
+            choice(data["robot"], "robot", suite.robots)
+        except ValueError as err:
+            raise ValueError(f"{what}: {err}") from None
         if suite.kind == "paths":
             check_path_units(data["units"], suite, what)
         else:

@@ -24,14 +24,15 @@ from ...envs import ZeroPolicy
 from ...envs.config import Integrator, Reward
 from ...inverses import leakage
 from ...robots import Manipulator, make_robot
+from ...robots.validation import choice, positive
 from ..paths.batch import fitting_box
 from ..paths.closed import ClosedPath
 from ..paths.path_env import PERIOD, make_path_env
-from ..scenarios import STEPPED, Trace, make_env, metrics, paper_q0, paper_start, rollout
+from ..scenarios import SCENARIOS, STEPPED, Trace, make_env, metrics, paper_q0, paper_start, rollout
 from .method import MethodFailure, MethodInverse, check_method, one_line, takes_dt
 
-#: seconds one run of a method may take (``time_limit``), by default
-TIME_LIMIT = 600.0
+#: seconds one run of a method may take (``time_limit``), by default, and at most
+TIME_LIMIT, MAX_TIME_LIMIT = 600.0, 86_400.0
 #: joint-limit tolerance [rad] of ``limits_kept`` (a QP keeps q inside up to its precision)
 LIMIT_TOL = 1e-9
 
@@ -40,6 +41,7 @@ LIMIT_TOL = 1e-9
 def time_limit(seconds: float):
     """A deadline (``time.monotonic()``) for the block; in the main thread SIGALRM also stops
     a method that never returns (a call that sleeps or loops)."""
+    seconds = positive(seconds, "time_limit", MAX_TIME_LIMIT)
     deadline = time.monotonic() + seconds
     alarm = hasattr(signal, "setitimer") and threading.current_thread() is threading.main_thread()
     if alarm:
@@ -70,6 +72,8 @@ def start(method, robot: Manipulator, q0, dt: float) -> None:
 def not_applicable(method, scenario: str) -> str | None:
     """Why ``method`` does not run ``scenario``, or None."""
     declared = getattr(method, "scenarios", None)
+    if isinstance(declared, str):
+        declared = (declared,)
     if declared is not None and scenario not in declared:
         return f"the method runs {', '.join(declared)} only"
     if scenario.startswith("hold") and not (callable(getattr(method, "torque", None))
@@ -123,6 +127,7 @@ def run_method(method, scenario: str, robot, quick: bool = False, cycles: int = 
     """One (scenario, robot, method) unit of the paper suite: (figures, trace); the trace is
     None where the method does not apply or failed before its first step."""
     check_method(method)
+    choice(scenario, "scenario", SCENARIOS)
     arm = make_robot(robot)
     why = not_applicable(method, scenario)
     if why:
@@ -137,8 +142,10 @@ def run_method(method, scenario: str, robot, quick: bool = False, cycles: int = 
                 cycle_time = 3 * ref.segment_time if scenario == "cycle" else None
                 trace = discrete_rollout(inverse, arm, q0, ref, dt, cycle_time)
             else:
-                env = make_env(scenario, arm, MethodInverse(method, arm, None, deadline), None,
-                               quick, cycles, kernel="numpy")
+                inverse = MethodInverse(method, arm, None, deadline)
+                env = make_env(scenario, arm, inverse, None, quick, cycles, kernel="numpy")
+                if takes_dt(method.velocity):  # its J# probed at the env's step
+                    inverse.dt = env.unwrapped.dt
                 start(method, arm, paper_q0(scenario, arm), env.unwrapped.dt)
                 trace = rollout(env, ZeroPolicy(env.action_space, method.name),
                                 stop=(MethodFailure,))
@@ -183,8 +190,8 @@ def run_path(method, robot, path, cycles: int, limit: float = TIME_LIMIT) -> dic
             else:
                 env = make_path_env(arm, inverse=MethodInverse(method, arm, None, deadline),
                                     path=p, cycles=cycles, kernel="numpy")
-                start(method, arm, p.q0, env.unwrapped.dt)
-                trace = rollout(env, ZeroPolicy(env.action_space, method.name),
+                start(method, arm, p.q0, env.cycle_env.dt)
+                trace = rollout(env, ZeroPolicy(env.cycle_env.action_space, method.name),
                                 stop=(MethodFailure,))
                 env.close()
         except MethodFailure as err:

@@ -56,6 +56,8 @@ def limits_study(robot: str = "panda", cycles: int = 10, cut: float = 0.3) -> di
         out, trace = run_method(method.make(ritz if method.inverse == "ej" else None,
                                             (lo, hi)), "cycle", arm, cycles=cycles)
         kept, failure = out.get("cycle_limits_kept"), out.get("cycle_failed")
+        if trace is None:
+            raise RuntimeError(f"{name} did not start on {robot}: {failure}")
         rows.append({"method": name, "cycles": int(trace.closures.size),
                      "repeatability_drift_1": float(trace.closures[0])
                      if trace.closures.size else None,
