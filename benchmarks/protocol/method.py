@@ -14,7 +14,7 @@ q <- q + f(q, y_d(t + dt), y_d'(t + dt), dt) dt. Optional:
     called at the start of every run with the :class:`~ikgym.robots.Manipulator` and q(0)
     (also ``dt=`` where it takes it);
 ``right_inverse(q) -> (n, m)``
-    the method's J#(q), for the leakage delta = |J M^-1 (I - J^T J#^T)|_F^2; where absent,
+    the method's J#(q), for the leakage ``delta = |J M^-1 (I - J^T J#^T)|_F^2``; where absent,
     probed column by column from ``velocity`` (:meth:`MethodInverse.probe`);
 ``torque(q, qd, y_d, yd_dot, ydd) -> (n,)``
     the joint torque of the dynamic scenarios (the hold); where absent, the hold runs the env's
@@ -117,7 +117,7 @@ class MethodInverse(Inverse):
         return f"MethodInverse({self.name!r}, {self.robot!r})"
 
     def call(self, what: str, fn, *args, shape: tuple, **kwargs) -> np.ndarray:
-        """fn(*args) checked: a finite float array of ``shape``, in time."""
+        """``fn(*args)`` checked: a finite float array of ``shape``, in time."""
         try:
             out = fn(*args, **kwargs)
         except MethodFailure:

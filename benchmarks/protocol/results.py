@@ -6,7 +6,7 @@
 
 The summary leads with what is robust. For ``paper-*`` suites it is the leaderboard row (one run
 per scenario). For ``heldout-*`` it is, per test set, the primary endpoints: the failure rate (a
-path not closed after K cycles, |q(T) - q(0)| > 1e-3, or stopped singular, diverged or by the
+path not closed after K cycles, ``|q(T) - q(0)| > 1e-3``, or stopped singular, diverged or by the
 method) and the median leakage over the paths; then the secondary mean leakage over the paths
 that closed. For the median a run that stopped (singular, diverged, or by the method) counts at
 +inf (it never makes a method look better); a run that completed without closing keeps its

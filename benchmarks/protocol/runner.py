@@ -4,7 +4,7 @@ A continuous-time method runs inside the scenario's ikgym env as its inverse
 (:class:`~.method.MethodInverse`): the env's RK4 integrator, reference, termination, leakage and
 figures, the same as for the built-in inverses (``pinv`` through the protocol gives the built-in
 ``pinv`` row). A discrete-time method (``velocity`` takes ``dt=``; mink, pink) steps
-q <- q + q' dt toward y_d(t + dt), with the task error |k(q) - y_d(t)| after the step and the
+q <- q + q' dt toward y_d(t + dt), with the task error ``|k(q) - y_d(t)|`` after the step and the
 leakage of its J# at the state the step starts from (:func:`discrete_rollout`).
 
 Every failure of a method (it raises, returns NaN or the wrong shape, passes ``time_limit``) ends
@@ -171,7 +171,7 @@ def run_method(method, scenario: str, robot, quick: bool = False, cycles: int = 
 def run_path(method, robot, path, cycles: int, limit: float = TIME_LIMIT) -> dict:
     """One (method, closed path) unit of the held-out suite, the fields of the held-out study's
     units (:func:`ikgym.benchmarks.rl.heldout.score_unit`): mean leakage over the steps, the
-    drift |q(T) - q(0)| after ``cycles`` cycles, the cycles completed, the first cycle's
+    drift ``|q(T) - q(0)|`` after ``cycles`` cycles, the cycles completed, the first cycle's
     closure, whether it stopped singular or diverged, whether it left the fitting box, and
     ``failed`` (why the method stopped the run, or None)."""
     check_method(method)
