@@ -303,8 +303,8 @@ def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names
     a held-out suite, every (method, path) unit in the pool; write
     ``<out>/<method>.<suite>.<robot>.json`` for each, as one set under the folder's lock. The
     built-in inverses' held-out units are the published study's (``ikgym heldout``)."""
+    from .protocol.endpoints import path_summary
     from .protocol.registry import run_path_unit
-    from .protocol.results import path_summary
     from .protocol.suites import get_suite
 
     s = get_suite(suite)

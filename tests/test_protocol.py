@@ -37,16 +37,10 @@ from hypothesis import strategies as st
 
 from ikgym.benchmarks.methods import BASELINES, ProtocolRow, load_spec
 from ikgym.benchmarks.protocol import registry
+from ikgym.benchmarks.protocol.endpoints import failed, path_summary, stopped
 from ikgym.benchmarks.protocol.method import MethodInverse
 from ikgym.benchmarks.protocol.registry import plugin_rows, run_unit, spec_row
-from ikgym.benchmarks.protocol.results import (
-    SCHEMA,
-    Results,
-    evaluate,
-    failed,
-    path_summary,
-    stopped,
-)
+from ikgym.benchmarks.protocol.results import SCHEMA, Results, evaluate
 from ikgym.benchmarks.protocol.runner import run_method, run_path
 from ikgym.benchmarks.protocol.suites import get_suite
 from ikgym.benchmarks.scenarios import paper_start, run_scenario

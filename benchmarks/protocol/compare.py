@@ -25,7 +25,7 @@ from scipy import stats
 
 from ...fitting.files import parse_json, read_bounded
 from ...robots.validation import printable
-from .results import Results, failed, median_leakage, path_summary
+from .endpoints import failed, median_leakage, path_summary
 from .suites import get_suite
 
 #: bootstrap resamples of the median difference (a 95 % interval stable to ~2 digits)
@@ -85,7 +85,7 @@ def published_folder(published=None) -> Path:
     return beside if beside.is_dir() else Path("docs/results")
 
 
-def compare(results: Results, published=None, plot=None) -> dict:
+def compare(results, published=None, plot=None) -> dict:
     """The comparison (module docstring): {"suite", "robot", "method", "rows"[, "sets"]} and,
     given ``plot`` (a path), the PNG written there. ``published``: the folder of the published
     results (default :func:`published_folder`)."""
@@ -130,13 +130,13 @@ def compare(results: Results, published=None, plot=None) -> dict:
     return out
 
 
-def published_set_units(sets: dict, results: Results) -> dict:
+def published_set_units(sets: dict, results) -> dict:
     """{set: {method: units}} of the published methods, cut to the user's paths."""
     return {name: {m: u[:len(mine)] for m, u in sets.get(name, {}).get("per_path", {}).items()}
             for name, mine in results.units.items()}
 
 
-def plot_paths(results: Results, published: dict, path) -> Path:
+def plot_paths(results, published: dict, path) -> Path:
     """One panel per test set: every method's per-path leakage (log scale, a stopped run at the
     top), the user's method first and marked."""
     import matplotlib

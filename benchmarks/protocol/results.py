@@ -22,11 +22,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-import numpy as np
-
 from ...fitting.files import parse_json, read_bounded, write_atomic
 from ...robots.validation import choice, json_number, positive_int, printable
 from ..provenance import provenance
+from .compare import compare
+from .endpoints import path_summary
 from .method import check_method
 from .runner import TIME_LIMIT, run_method, run_path
 from .suites import Suite, get_suite
@@ -34,8 +34,6 @@ from .suites import Suite, get_suite
 SCHEMA = "ikgym.results/1"
 #: a results file is read only up to this size
 MAX_BYTES = 1 << 24
-#: a path whose joint path ends further than this from q(0) after K cycles is unclosed
-UNCLOSED = 1e-3
 #: the numeric fields of a held-out unit, each a JSON number or null
 UNIT_NUMBERS = ("leakage", "drift_K", "closure_1", "seconds")
 
@@ -45,35 +43,6 @@ def results_name(method: str, suite: str, robot: str) -> str:
     other than letters, digits, ``+``, ``-`` and ``_`` in the name as ``_``)."""
     safe = re.sub(r"[^A-Za-z0-9+_-]", "_", method)
     return f"{safe}.{suite}.{robot}.json"
-
-
-def failed(unit: dict) -> bool:
-    """Whether a held-out unit is a failure: not closed, stopped singular or by the method."""
-    return bool(unit.get("failed") or unit.get("singular") or unit.get("drift_K") is None
-                or unit["drift_K"] > UNCLOSED)
-
-
-def stopped(unit: dict) -> bool:
-    """Whether a held-out run stopped before its end (singular, diverged, by the method)."""
-    return bool(unit.get("failed") or unit.get("singular") or unit.get("leakage") is None)
-
-
-def median_leakage(units: list[dict]) -> np.ndarray:
-    """The per-path leakage of the median endpoint: +inf for a run that stopped."""
-    return np.array([math.inf if stopped(u) else u["leakage"] for u in units])
-
-
-def path_summary(units: list[dict]) -> dict:
-    """The endpoints of one test set's units (module docstring)."""
-    fails = np.array([failed(u) for u in units])
-    L = median_leakage(units)
-    closed = L[~fails]
-    return {"paths": len(units), "failure_rate": float(fails.mean()),
-            "leakage_median": float(np.median(L)) if np.isfinite(np.median(L)) else None,
-            "leakage_closed_mean": float(closed.mean()) if closed.size else None,
-            "drift_median": float(np.median([u["drift_K"] if u["drift_K"] is not None
-                                             else math.inf for u in units])),
-            "method_failures": int(sum(bool(u.get("failed")) for u in units))}
 
 
 @dataclass(frozen=True)
@@ -129,8 +98,6 @@ class Results:
 
     def compare(self, published=None, plot=None):
         """This row beside every published row of its suite and robot (:func:`.compare`)."""
-        from .compare import compare
-
         return compare(self, published, plot)
 
 
