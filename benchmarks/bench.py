@@ -18,7 +18,7 @@ from ..robots.validation import positive, printable
 from . import leaderboard, plots
 from .executors import make_executor
 from .methods import Method, ProtocolRow
-from .pool import check_workers, deferred_sigint, raise_received
+from .pool import check_workers, deferred_sigint, raise_received, run_units
 from .protocol.registry import builtin_rows, plugin_rows, run_unit, spec_row
 from .protocol.results import Results, results_name
 from .protocol.runner import MAX_TIME_LIMIT, TIME_LIMIT
@@ -339,20 +339,12 @@ def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names
             for i, p in enumerate(ps) if r in (getattr(m, "robots", None) or (r,))]
     out = output_folder(out)
     with folder_lock(out, "ikgym bench"):
-        pool = make_executor(executor, workers, address)
-        found: dict = {}
-        try:
-            futures = {pool.submit(run_path_unit, m, r, p, s.cycles, maps[(r, m.name)],
-                                   time_limit): (m.name, r, name, i)
-                       for m, r, name, i, p in jobs}
-            for fut in tqdm(as_completed(futures), total=len(futures), desc=f"ikgym {suite}",
-                            disable=not progress):
-                raise_received()
-                found[futures[fut]] = fut.result()
-        except BaseException:
-            pool.stop()
-            raise
-        pool.close()
+        with make_executor(executor, workers, address) as runner:
+            done = run_units(runner, [(run_path_unit, (m, r, p, s.cycles, maps[(r, m.name)],
+                                                       time_limit))
+                                      for m, r, _, _, p in jobs], progress, f"ikgym {suite}")
+        found = {(m.name, r, name, i): unit for (m, r, name, i, _), unit
+                 in zip(jobs, done, strict=True)}
         made: list[Results] = []
         files: dict[str, str | bytes] = {}
         for m in rows:

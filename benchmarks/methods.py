@@ -68,9 +68,6 @@ class ProtocolRow(Method):
         """The method object of ``spec``."""
         return load_spec(self.spec)
 
-    def ritz_map(self, robot: Manipulator, tol: float) -> AugmentingMap | None:
-        return None
-
 
 def load_spec(spec: str):
     """The method named by "module:attribute" (the module imported as Python imports it: on

@@ -22,7 +22,7 @@ import numpy as np
 
 from ..ik import RepeatableIK
 from ..ik.peers import urdf_twin
-from .methods import Method, ProtocolRow
+from .methods import ProtocolRow
 from .scenarios import paper_start
 
 #: the scenarios the peers run (the kinematic ones) and the bench's robots they load
@@ -66,9 +66,6 @@ class PeerMethod(ProtocolRow):
 
     def make(self, ritz_map=None, limits=None) -> PeerSolver:
         return PeerSolver(self.name, self.library, ritz_map, limits)
-
-    def ritz_map(self, robot, tol: float):
-        return Method.ritz_map(self, robot, tol)
 
 
 PEERS = {

@@ -20,7 +20,7 @@ import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 
-from ..robots import positive_int
+from ..robots import MissingExtra, positive_int
 
 PR_SET_PDEATHSIG = 1
 POLL = 0.2  # s: how often a worker checks that its parent is alive
@@ -214,3 +214,25 @@ def deferred_sigint(raises: type[BaseException] = KeyboardInterrupt):
         signal.raise_signal(signal.SIGTERM)  # now with its own handler
     if caught:
         raise raises
+
+
+def run_units(runner, jobs: list, progress: bool, desc: str, tolerate=()) -> list:
+    """The results of ``jobs`` ((fn, args) each), in order. A job whose index is in ``tolerate``
+    (an agent's) that fails with ValueError or MissingExtra (its policy does not load) has that
+    error as its result; any other failure is raised."""
+    from concurrent.futures import as_completed
+
+    from tqdm.auto import tqdm
+
+    futures = {runner.submit(fn, *args): i for i, (fn, args) in enumerate(jobs)}
+    out: list = [None] * len(jobs)
+    for fut in tqdm(as_completed(futures), total=len(futures), desc=desc, disable=not progress):
+        i = futures[fut]
+        try:
+            out[i] = fut.result()
+        except (ValueError, MissingExtra) as err:
+            if i not in tolerate:
+                raise
+            out[i] = err
+        raise_received()
+    return out

@@ -17,6 +17,7 @@ import signal
 import threading
 import time
 from contextlib import contextmanager
+from typing import Any, cast
 
 import numpy as np
 
@@ -122,6 +123,29 @@ def discrete_rollout(inverse: MethodInverse, robot: Manipulator, q0, ref, dt: fl
                  failed=failure)
 
 
+def trace_of(method, arm: Manipulator, q0, limit: float, stepped=None, make=None) -> Trace:
+    """The method's run from q0 within ``limit`` seconds: ``stepped`` (reference, dt, cycle
+    time) for a discrete-time method, else in the env ``make(inverse)``. A MethodFailure before
+    the first step (reset, or J# at q(0)) is raised; later ones end the trace."""
+    with time_limit(limit) as deadline:
+        if stepped is not None:
+            ref, dt, cycle_time = stepped
+            start(method, arm, q0, dt)
+            return discrete_rollout(MethodInverse(method, arm, dt, deadline), arm, q0, ref, dt,
+                                    cycle_time)
+        inverse = MethodInverse(method, arm, None, deadline)
+        env = make(inverse)
+        inner = cast(Any, env.unwrapped)
+        if takes_dt(method.velocity):  # its J# probed at the env's step
+            inverse.dt = inner.dt
+        start(method, arm, q0, inner.dt)
+        try:
+            return rollout(env, ZeroPolicy(inner.action_space, method.name),
+                           stop=(MethodFailure,))
+        finally:
+            env.close()
+
+
 def run_method(method, scenario: str, robot, quick: bool = False, cycles: int = 10,
                limit: float = TIME_LIMIT) -> tuple[dict, Trace | None]:
     """One (scenario, robot, method) unit of the paper suite: (figures, trace); the trace is
@@ -133,25 +157,15 @@ def run_method(method, scenario: str, robot, quick: bool = False, cycles: int = 
     if why:
         return {f"{scenario}_not_applicable": why}, None
     discrete = takes_dt(method.velocity) and scenario in STEPPED
-    with time_limit(limit) as deadline:
-        try:
-            if discrete:
-                q0, ref, dt = paper_start(scenario, arm, cycles)
-                start(method, arm, q0, dt)
-                inverse = MethodInverse(method, arm, dt, deadline)
-                cycle_time = 3 * ref.segment_time if scenario == "cycle" else None
-                trace = discrete_rollout(inverse, arm, q0, ref, dt, cycle_time)
-            else:
-                inverse = MethodInverse(method, arm, None, deadline)
-                env = make_env(scenario, arm, inverse, None, quick, cycles, kernel="numpy")
-                if takes_dt(method.velocity):  # its J# probed at the env's step
-                    inverse.dt = env.unwrapped.dt
-                start(method, arm, paper_q0(scenario, arm), env.unwrapped.dt)
-                trace = rollout(env, ZeroPolicy(env.action_space, method.name),
-                                stop=(MethodFailure,))
-                env.close()
-        except MethodFailure as err:  # at the start: reset, or J# at q(0)
-            return {f"{scenario}_failed": f"{err} at t = 0 s"}, None
+    stepped = None
+    if discrete:
+        _, ref, dt = paper_start(scenario, arm, cycles)
+        stepped = (ref, dt, 3 * ref.segment_time if scenario == "cycle" else None)
+    try:
+        trace = trace_of(method, arm, paper_q0(scenario, arm), limit, stepped, lambda inverse:
+                         make_env(scenario, arm, inverse, None, quick, cycles, kernel="numpy"))
+    except MethodFailure as err:
+        return {f"{scenario}_failed": f"{err} at t = 0 s"}, None
     out = metrics(scenario, trace) if trace.t.size > 1 else {}
     if discrete and trace.t.size > 1 and scenario == "cycle":  # the part of drift that is lag
         out["cycle_end_task_error"] = float(trace.task_error[-1])
@@ -180,26 +194,16 @@ def run_path(method, robot, path, cycles: int, limit: float = TIME_LIMIT) -> dic
     why = not_applicable(method, "path")
     if why:
         return {"not_applicable": why}
-    with time_limit(limit) as deadline:
-        try:
-            if takes_dt(method.velocity):
-                dt = Integrator().dt
-                start(method, arm, p.q0, dt)
-                trace = discrete_rollout(MethodInverse(method, arm, dt, deadline), arm,
-                                         np.array(p.q0), p.reference(cycles, PERIOD), dt, PERIOD)
-            else:
-                env = make_path_env(arm, inverse=MethodInverse(method, arm, None, deadline),
-                                    path=p, cycles=cycles, kernel="numpy")
-                start(method, arm, p.q0, env.cycle_env.dt)
-                trace = rollout(env, ZeroPolicy(env.cycle_env.action_space, method.name),
-                                stop=(MethodFailure,))
-                env.close()
-        except MethodFailure as err:
-            trace, failed = None, f"{err} at t = 0 s"
-    if trace is None:
+    dt = Integrator().dt
+    stepped = (p.reference(cycles, PERIOD), dt, PERIOD) if takes_dt(method.velocity) else None
+    try:
+        trace = trace_of(method, arm, np.array(p.q0), limit, stepped, lambda inverse:
+                         make_path_env(arm, inverse=inverse, path=p, cycles=cycles,
+                                       kernel="numpy"))
+    except MethodFailure as err:
         return {"leakage": None, "drift_K": None, "cycles": 0, "closure_1": None,
                 "singular": False, "margin": None, "leaves_box": False, "z": None,
-                "failed": failed, "seconds": 0.0}
+                "failed": f"{err} at t = 0 s", "seconds": 0.0}
     box = fitting_box(robot)
     return {"leakage": float(np.mean(trace.leakage[1:])) if trace.t.size > 1 else None,
             "drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),

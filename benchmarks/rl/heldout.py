@@ -52,7 +52,7 @@ import numpy as np
 
 from ...fitting import AugmentingMap
 from ...fitting.files import folder_lock, output_folder, write_atomic
-from ...robots import MissingExtra, make_robot, positive_int
+from ...robots import make_robot, positive_int
 from ...robots.validation import json_number, printable
 from ..executors import make_executor
 from ..leaderboard import pareto_fronts
@@ -68,7 +68,7 @@ from ..paths.closed import (
     save_paths,
 )
 from ..paths.planner import CLOSURE, ConstantPolicy, fit_over_paths, plan
-from ..pool import check_workers, raise_received
+from ..pool import check_workers, raise_received, run_units
 from ..protocol import statistics
 from ..protocol.suites import HELDOUT_SETS
 from ..scenarios import rollout
@@ -548,28 +548,6 @@ def markdown(robot: str, data: dict) -> str:
 
 
 # -- the run ------------------------------------------------------------------------------------
-def run_units(runner, jobs: list, progress: bool, desc: str, tolerate=()) -> list:
-    """The results of ``jobs`` ((fn, args) each), in order. A job whose index is in ``tolerate``
-    (an agent's) that fails with ValueError or MissingExtra (its policy does not load) has that
-    error as its result; any other failure is raised."""
-    from concurrent.futures import as_completed
-
-    from tqdm.auto import tqdm
-
-    futures = {runner.submit(fn, *args): i for i, (fn, args) in enumerate(jobs)}
-    out: list = [None] * len(jobs)
-    for fut in tqdm(as_completed(futures), total=len(futures), desc=desc, disable=not progress):
-        i = futures[fut]
-        try:
-            out[i] = fut.result()
-        except (ValueError, MissingExtra) as err:
-            if i not in tolerate:
-                raise
-            out[i] = err
-        raise_received()
-    return out
-
-
 def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: int = CYCLES,
           executor: str = "local", workers: int | None = None, address: str | None = None,
           test_file=None, methods: list[str] | None = None, progress: bool = True,
