@@ -299,10 +299,10 @@ def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names
                 paths: int | None = None, time_limit: float = TIME_LIMIT,
                 progress: bool | None = None, force_workers: bool = False,
                 executor: str = "local", address: str | None = None) -> list[Results]:
-    """Score protocol methods (``method_specs``, plugins and peers named in ``method_names``) on
-    a held-out suite, every (method, path) unit in the pool; write
-    ``<out>/<method>.<suite>.<robot>.json`` for each, as one set under the folder's lock. The
-    built-in inverses' held-out units are the published study's (``ikgym heldout``)."""
+    """Score methods (``method_specs``, and the built-in, plugin or peer names in
+    ``method_names``) on a held-out suite, every (method, path) unit in the pool; write
+    ``<out>/<method>.<suite>.<robot>.json`` for each, as one set under the folder's lock. A
+    built-in inverse's units are the held-out study's ``fixed`` units (the same run)."""
     from .protocol.endpoints import path_summary
     from .protocol.registry import run_path_unit
     from .protocol.suites import get_suite
@@ -322,15 +322,8 @@ def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names
     workers = check_workers(workers, force_workers)
     if not method_names and not method_specs:
         raise ValueError(f"name the methods to score on {suite}: --method module:attribute "
-                         f"(or --methods with a plugin's or a peer's name)")
-    rows = [m for m in select_methods(method_names or None, None, None, method_specs)
-            if isinstance(m, ProtocolRow)]
-    if method_names and len(rows) < len(set(method_names)) + len(set(method_specs)):
-        raise ValueError(f"{suite} scores protocol methods (--method, plugins, the peers); the "
-                         f"built-in inverses' held-out results are the published study's "
-                         f"(ikgym heldout)")
-    if not rows:
-        raise ValueError(f"name the methods to score on {suite}: --method module:attribute")
+                         f"and/or --methods (built-in, plugin or peer names)")
+    rows = select_methods(method_names or None, None, None, method_specs)
     t0 = time.perf_counter()
     sets = {(r, t.name): [p.to_dict() for p in t.paths(r)[:count]] for r in robots
             for t in s.sets}
@@ -354,7 +347,7 @@ def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names
                          and (m.name, r, name, 0) in found}
                 if not units:
                     continue
-                info = {"suite": s.to_dict(), "spec": m.spec, "paths": paths,
+                info = {"suite": s.to_dict(), "spec": getattr(m, "spec", None), "paths": paths,
                         "time_limit_s": time_limit, "version": version("ikgym"),
                         "seconds": round(time.perf_counter() - t0, 1)}
                 res = Results(m.name, s.id, r, units,

@@ -273,7 +273,8 @@ def parser() -> argparse.ArgumentParser:
                    "yd_dot), a class or a factory, imported from sys.path and the current "
                    "folder (repeatable; see docs 'Benchmark your method')")
     b.add_argument("--suite", help="paper-v1 (default), paper-quick-v1 (the same as --quick) "
-                   "or heldout-v1 (the held-out closed paths, for --method and plugin methods)")
+                   "or heldout-v1 (the held-out closed paths: name the methods with --method "
+                   "and/or --methods; writes a results file per method)")
     b.add_argument("--paths", type=integer, metavar="N",
                    help="with --suite heldout-v1: the first N paths of each set (default 64)")
     b.add_argument("--time-limit", type=number, default=600.0, metavar="S",

@@ -59,8 +59,7 @@ def test_bad_entries_are_one_line_errors(tmp_path):
                           (["--method", "no_such_module:x"], "cannot import"),
                           (["--suite", "heldout-v9", "--method", "outside_methods:Pinv"],
                            "unknown suite"),
-                          (["--suite", "heldout-v1", "--methods", "pinv"],
-                           "built-in inverses' held-out results")):
+                          (["--suite", "heldout-v1"], "name the methods")):
         run = ikgym("bench", "--robot", "planar3r", "--out", str(tmp_path), *args, cwd=tmp_path)
         assert run.returncode == 2 and message in run.stderr, (args, run.stderr)
         assert "Traceback" not in run.stderr
@@ -68,3 +67,19 @@ def test_bad_entries_are_one_line_errors(tmp_path):
     other.write_text('{"schema": "ikgym.results/1", "suite": "paper-v1"}')
     run = ikgym("compare", str(other), cwd=tmp_path)
     assert run.returncode == 2 and "must be a JSON" in run.stderr
+
+
+def test_built_in_rows_on_heldout_are_the_published_units(tmp_path):
+    """The same registry and pool score the built-in inverses on heldout-v1: their units are the
+    held-out study's (a closing run reproduces to rounding)."""
+    run = ikgym("bench", "--robot", "planar3r", "--suite", "heldout-v1", "--paths", "4",
+                "--methods", "pinv,ej-ritz-poly2", "--out", str(tmp_path), cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    published = json.loads((Path(__file__).resolve().parents[1] / "docs" / "results"
+                            / "heldout.json").read_text())["planar3r"]["sets"]
+    for name in ("pinv", "ej-ritz-poly2"):
+        units = json.loads((tmp_path / f"{name}.heldout-v1.planar3r.json").read_text())["units"]
+        for set_name in ("model", "shifted"):
+            mine = [u["leakage"] for u in units[set_name]]
+            theirs = [u["leakage"] for u in published[set_name]["per_path"][name][:4]]
+            assert mine == pytest.approx(theirs, rel=1e-9)

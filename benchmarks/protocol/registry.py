@@ -16,12 +16,14 @@ from __future__ import annotations
 
 from importlib.metadata import entry_points
 
+from ...envs import ZeroPolicy
 from ...robots.validation import printable
 from ..methods import BASELINES, Method, ProtocolRow, load_spec
+from ..paths.path_env import make_path_env
 from ..peers import PEERS, PeerMethod
-from ..scenarios import run_scenario
+from ..scenarios import rollout, run_scenario
 from .method import check_method
-from .runner import TIME_LIMIT, run_method, run_path
+from .runner import TIME_LIMIT, path_unit, run_method, run_path
 
 #: the entry-point group an installed package registers its methods in
 GROUP = "ikgym.methods"
@@ -65,7 +67,18 @@ def run_unit(scenario: str, robot: str, row: Method, ritz_map, quick: bool, cycl
     return run_scenario(scenario, robot, row, ritz_map, quick, cycles, seed)
 
 
-def run_path_unit(row: ProtocolRow, robot: str, path: dict, cycles: int, ritz_map=None,
+def run_path_unit(row: Method, robot: str, path: dict, cycles: int, ritz_map=None,
                   limit: float = TIME_LIMIT) -> dict:
-    """One (protocol row, closed path) unit of a held-out suite. Picklable."""
-    return run_path(make(row, ritz_map), robot, path, cycles, limit)
+    """One (row, closed path) unit of a held-out suite: a protocol method through
+    :func:`.runner.run_path`, a built-in inverse in the path env (its compiled kernel; the
+    held-out study's ``fixed`` units). Picklable."""
+    if isinstance(row, ProtocolRow):
+        return run_path(make(row, ritz_map), robot, path, cycles, limit)
+    if type(row).make_policy is not Method.make_policy:
+        raise ValueError(f"{row.name!r} is a trained agent of the paper's scenarios, not a "
+                         f"method of closed paths; the held-out study scores path agents")
+    env = make_path_env(robot, inverse=row.inverse, ritz_map=ritz_map, path=path,
+                        cycles=cycles, **row.env_kwargs)
+    trace = rollout(env, ZeroPolicy(env.cycle_env.action_space, row.name))
+    env.close()
+    return path_unit(trace, robot)

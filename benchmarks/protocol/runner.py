@@ -204,6 +204,11 @@ def run_path(method, robot, path, cycles: int, limit: float = TIME_LIMIT) -> dic
         return {"leakage": None, "drift_K": None, "cycles": 0, "closure_1": None,
                 "singular": False, "margin": None, "leaves_box": False, "z": None,
                 "failed": f"{err} at t = 0 s", "seconds": 0.0}
+    return path_unit(trace, robot)
+
+
+def path_unit(trace: Trace, robot) -> dict:
+    """The held-out unit of a closed-path run's trace (:func:`run_path`)."""
     box = fitting_box(robot)
     return {"leakage": float(np.mean(trace.leakage[1:])) if trace.t.size > 1 else None,
             "drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
