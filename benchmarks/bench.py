@@ -17,7 +17,7 @@ from ..robots import make_robot, positive_int
 from ..robots.validation import positive, printable
 from . import leaderboard, plots
 from .executors import make_executor
-from .methods import Method, ProtocolRow
+from .methods import Method
 from .pool import check_workers, deferred_sigint, raise_received, run_units
 from .protocol.registry import builtin_rows, plugin_rows, run_unit, spec_row
 from .protocol.results import Results, results_name
@@ -227,6 +227,8 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
             **({"group": m.group, "seed": m.seed} if getattr(m, "group", "") else {})})
         figures, trace = results[(s, r, m.name)]
         row.update(figures)
+        if trace is None:  # a method that does not apply, or failed before its first step
+            continue
         row["seconds"] += trace.seconds
         timing[s] = timing.get(s, 0.0) + trace.seconds
         traces[(r, s, m.name)] = trace
@@ -276,7 +278,7 @@ def entered_results(chosen, results: dict, robots, quick: bool, cycles: int, met
     peer) and robot, where the run is a suite's (``paper-v1`` or ``paper-quick-v1``)."""
     suite = next((s for s in SUITES.values() if s.kind == "scenarios"
                   and (s.quick, s.cycles) == (quick, cycles)), None)
-    entered = [m for m in chosen if isinstance(m, ProtocolRow) and not hasattr(m, "library")]
+    entered = [m for m in chosen if m.spec]
     if suite is None or not entered:
         return {}
     files: dict[str, str | bytes] = {}
@@ -347,7 +349,7 @@ def bench_paths(suite: str = "heldout-v1", robot: str = "planar3r", method_names
                          and (m.name, r, name, 0) in found}
                 if not units:
                     continue
-                info = {"suite": s.to_dict(), "spec": getattr(m, "spec", None), "paths": paths,
+                info = {"suite": s.to_dict(), "spec": m.spec or None, "paths": paths,
                         "time_limit_s": time_limit, "version": version("ikgym"),
                         "seconds": round(time.perf_counter() - t0, 1)}
                 res = Results(m.name, s.id, r, units,

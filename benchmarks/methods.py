@@ -9,6 +9,8 @@ import os
 import sys
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from ..envs import ZeroPolicy
 from ..envs.scenarios_panda import fit_region
 from ..fitting import AugmentingMap, fit
@@ -29,6 +31,7 @@ class Method:
     group: str = ""  #: rows of one group are aggregated over seeds (agents); "" for baselines
     seed: int | None = None  #: the training seed of an agent
     weight: str = "inertia"  #: the inverse the Ritz fit approximates: DC ("inertia") or pinv
+    spec: str = ""  #: an outside row's "module:attribute" ("" for the built-in rows)
 
     def make_policy(self, env):
         """The zero action: the plain inverse, or for EJ methods the Ritz baseline itself."""
@@ -61,12 +64,50 @@ class ProtocolRow(Method):
     ("module:attribute", a method object, a class or a factory called with no arguments), and
     each unit makes its own with :meth:`make` (in the worker that runs it)."""
 
-    spec: str = ""
     scenarios: tuple | None = None  #: the scenarios it runs (None: each it applies to)
 
     def make(self, ritz_map=None):
         """The method object of ``spec``."""
         return load_spec(self.spec)
+
+
+@dataclass(frozen=True)
+class PolicyRow(Method):
+    """A residual policy for the envs as a row: ``spec`` names an object with ``inverse`` (the
+    env's inverse it steers: "ej" runs on the Ritz fit, "pinv", "dc", "dls", "blend") and
+    ``predict(observation)`` (a stable-baselines3 model's: (action, state), or the action
+    alone), or a callable observation -> action. It runs in the scenario's env (the compiled
+    kernel), as an agent does; the zero action is the plain inverse."""
+
+    def make_policy(self, env):
+        return OutsidePolicy(load_spec(self.spec), env.action_space)
+
+
+class OutsidePolicy:
+    """``predict(obs, deterministic=True) -> (action, None)`` of an outside policy."""
+
+    def __init__(self, policy, action_space):
+        self.policy, self.shape = policy, action_space.shape
+
+    def predict(self, observation, state=None, episode_start=None, deterministic=True):
+        predict = getattr(self.policy, "predict", None)
+        out = (predict(observation, deterministic=deterministic) if predict
+               else self.policy(observation))
+        action = out[0] if isinstance(out, tuple) else out
+        try:
+            action = np.asarray(action, dtype=float).reshape(self.shape)
+        except (TypeError, ValueError):
+            raise ValueError(f"the policy returned {type(action).__name__} "
+                             f"{str(action)[:60]!r}, not {self.shape} numbers") from None
+        return action, state
+
+
+def is_policy(obj) -> bool:
+    """Whether an outside object is a residual policy (``inverse`` and ``predict`` or a call)
+    rather than a velocity-level method."""
+    return (not callable(getattr(obj, "velocity", None)) and isinstance(getattr(obj, "inverse",
+                                                                                 None), str)
+            and (callable(getattr(obj, "predict", None)) or callable(obj)))
 
 
 def load_spec(spec: str):
@@ -93,7 +134,8 @@ def load_spec(spec: str):
         if not hasattr(obj, part):
             raise ValueError(f"--method {spec!r}: {module!r} has no attribute {part!r}")
         obj = getattr(obj, part)
-    if callable(obj) and not callable(getattr(obj, "velocity", None)) or isinstance(obj, type):
+    if isinstance(obj, type) or callable(obj) and not callable(getattr(obj, "velocity", None)) \
+            and not is_policy(obj):
         try:
             obj = obj()
         except Exception as err:

@@ -83,3 +83,21 @@ def test_built_in_rows_on_heldout_are_the_published_units(tmp_path):
             mine = [u["leakage"] for u in units[set_name]]
             theirs = [u["leakage"] for u in published[set_name]["per_path"][name][:4]]
             assert mine == pytest.approx(theirs, rel=1e-9)
+
+
+def test_residual_policies_and_failing_methods_are_rows(tmp_path):
+    """A policy for the envs (inverse + predict) runs in the env as an agent does: the zero
+    residual is the ej-ritz row. A policy that returns no action and a method that raises at
+    once are rows with their failure; the bench goes on."""
+    run = ikgym("bench", "--robot", "planar3r", "--quick", "--methods", "ej-ritz",
+                "--method", "outside_methods:ZeroResidual", "--method", "outside_methods:BadPolicy",
+                "--method", "outside_methods:ResetRaises", "--out", str(tmp_path),
+                "--workers", "2", cwd=tmp_path)
+    assert run.returncode == 0, run.stderr
+    rows = {r["method"]: r for r in json.loads((tmp_path / "leaderboard.json").read_text())
+            ["rows"]}
+    for key in ("leakage_mean", "repeatability_drift_K", "hold_ee_displacement"):
+        assert rows["zero-residual"][key] == rows["ej-ritz"][key]
+    assert "not (3,) numbers" in rows["bad-policy"]["ik_failed"]
+    assert "reset raised" in rows["reset-raises"]["cycle_failed"]
+    assert (tmp_path / "zero-residual.paper-quick-v1.planar3r.json").is_file()

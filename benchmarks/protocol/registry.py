@@ -16,14 +16,14 @@ from __future__ import annotations
 
 from importlib.metadata import entry_points
 
-from ...envs import ZeroPolicy
-from ...robots.validation import printable
-from ..methods import BASELINES, Method, ProtocolRow, load_spec
+from ...envs import INVERSES
+from ...robots.validation import choice, printable
+from ..methods import BASELINES, Method, PolicyRow, ProtocolRow, is_policy, load_spec
 from ..paths.path_env import make_path_env
 from ..peers import PEERS, PeerMethod
 from ..scenarios import rollout, run_scenario
-from .method import check_method
-from .runner import TIME_LIMIT, path_unit, run_method, run_path
+from .method import check_method, method_name, one_line
+from .runner import TIME_LIMIT, path_unit, run_method, run_path, time_limit
 
 #: the entry-point group an installed package registers its methods in
 GROUP = "ikgym.methods"
@@ -35,10 +35,17 @@ def plugin_rows() -> list[ProtocolRow]:
             if ep.name not in BASELINES and ep.name not in PEERS]
 
 
-def spec_row(spec: str) -> ProtocolRow:
+def spec_row(spec: str) -> Method:
     """The row of ``--method module:attribute``: the object is made once here to check it
-    follows the protocol and to learn its ``name`` (and ``scenarios``)."""
+    follows the protocol (a velocity-level method, or a residual policy for the envs:
+    :class:`~ikgym.benchmarks.methods.PolicyRow`) and to learn its ``name`` (and
+    ``scenarios``)."""
     method = load_spec(spec)
+    if is_policy(method):
+        name = method_name(method)
+        inverse = choice(method.inverse, f"--method {printable(spec)}: inverse", INVERSES)
+        return PolicyRow(name, inverse, "linear" if inverse == "ej" else None, spec=spec,
+                         mode="policy")
     try:
         check_method(method)
     except ValueError as err:
@@ -64,6 +71,12 @@ def run_unit(scenario: str, robot: str, row: Method, ritz_map, quick: bool, cycl
     """One (scenario, robot, row) unit: (figures, trace). Picklable for process pools."""
     if isinstance(row, ProtocolRow):
         return run_method(make(row, ritz_map), scenario, robot, quick, cycles, limit)
+    if isinstance(row, PolicyRow):  # an outside policy's failure is its row, as a method's
+        with time_limit(limit):
+            try:
+                return run_scenario(scenario, robot, row, ritz_map, quick, cycles, seed)
+            except Exception as err:
+                return {f"{scenario}_failed": f"the policy: {one_line(err)}"}, None
     return run_scenario(scenario, robot, row, ritz_map, quick, cycles, seed)
 
 
@@ -74,11 +87,11 @@ def run_path_unit(row: Method, robot: str, path: dict, cycles: int, ritz_map=Non
     held-out study's ``fixed`` units). Picklable."""
     if isinstance(row, ProtocolRow):
         return run_path(make(row, ritz_map), robot, path, cycles, limit)
-    if type(row).make_policy is not Method.make_policy:
+    if type(row).make_policy not in (Method.make_policy, PolicyRow.make_policy):
         raise ValueError(f"{row.name!r} is a trained agent of the paper's scenarios, not a "
                          f"method of closed paths; the held-out study scores path agents")
     env = make_path_env(robot, inverse=row.inverse, ritz_map=ritz_map, path=path,
                         cycles=cycles, **row.env_kwargs)
-    trace = rollout(env, ZeroPolicy(env.cycle_env.action_space, row.name))
+    trace = rollout(env, row.make_policy(env))
     env.close()
     return path_unit(trace, robot)
