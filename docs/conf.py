@@ -20,6 +20,7 @@ extensions = [
     "myst_parser",
     "sphinx.ext.autodoc",
     "sphinx.ext.mathjax",
+    "sphinx-mathjax-offline",  # MathJax 3 bundled into _static: math renders offline
     "sphinx.ext.viewcode",
     "sphinxarg.ext",
     "env_pages",
@@ -29,6 +30,9 @@ source_suffix = {".md": "markdown", ".rst": "restructuredtext"}
 exclude_patterns = ["_build", "drafts", "README.md"]
 myst_enable_extensions = ["dollarmath", "colon_fence", "deflist"]
 myst_heading_anchors = 3
+
+# no "smart" dashes or quotes: options print as --tol, and copy-paste works
+smartquotes = False
 
 html_theme = "furo"
 html_title = f"ikgym {release}"
