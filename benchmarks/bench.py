@@ -11,6 +11,7 @@ from pathlib import Path
 
 from tqdm.auto import tqdm
 
+from ..envs.config import Scenario
 from ..envs.warmup import compile_missing
 from ..fitting.files import InterruptedAfterWriting, folder_lock, output_folder, stage_set
 from ..robots import make_robot, positive_int
@@ -83,14 +84,14 @@ def select_methods(names=None, agents_dir=None, skipped: dict | None = None,
 
 
 def _run_units(units, maps, quick, cycles, seed, workers, progress, executor="local",
-               address=None, limit=TIME_LIMIT):
+               address=None, limit=TIME_LIMIT, rest=0.0):
     """Every (scenario, robot, method) unit in the pool: {unit: (figures, trace)}, and
     {agent path: why it failed} for agents that could not be scored (their units dropped)."""
     results, failed = {}, {}
     pool = make_executor(executor, workers, address)
     try:
         futures = {pool.submit(run_unit, s, r, m, maps[(r, m.name)], quick, cycles, seed,
-                               limit): (s, r, m) for s, r, m in units}
+                               limit, rest): (s, r, m) for s, r, m in units}
         for fut in tqdm(as_completed(futures), total=len(futures), desc="ikgym bench",
                         disable=not progress):
             s, r, m = futures[fut]
@@ -119,8 +120,8 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
           workers: int | None = None, cycles: int | None = None, seed: int = 0,
           progress: bool | None = None, agents_dir=None, force_workers: bool = False,
           executor: str = "local", address: str | None = None, heldout: int = 0,
-          paths_dir=None, method_specs=(), time_limit: float = TIME_LIMIT
-          ) -> tuple[list[dict], dict]:
+          paths_dir=None, method_specs=(), time_limit: float = TIME_LIMIT,
+          rest: float = 0.0) -> tuple[list[dict], dict]:
     """Run the scenarios, write leaderboard.{md,csv,json} and the figures to ``out``
     (``<out>/panda`` for ``robot="panda"``: the Panda's leaderboard never replaces the 3R/PUMA
     one).
@@ -155,6 +156,9 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     with ``quick``; none where ``cycles`` makes the run another):
     ``<out>/<method>.<suite>.<robot>.json`` (:class:`~.protocol.results.Results`, for
     ``ikgym compare``).
+
+    ``rest``: seconds the cycle holds A after its K cycles (0, one or two legs of 2 s), which
+    adds ``repeatability_drift_rest`` (:func:`~.scenarios.metrics`: lag or drift).
     """
     if robot not in ROBOT_CHOICES:
         raise ValueError(f"unknown robot {printable(robot)}; choose one of "
@@ -177,6 +181,7 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     skipped: dict[str, str] = {}
     chosen = select_methods(method_names, agents_dir, skipped, method_specs)
     time_limit = positive(time_limit, "time_limit", MAX_TIME_LIMIT)
+    rest = Scenario(rest=rest).rest
     robots = ("planar3r", "puma560") if robot == "all" else (robot,)
     units = [(r, m) for r in robots for m in chosen
              if m.robot in (None, r) and r in getattr(m, "robots", (r,))]
@@ -196,12 +201,12 @@ def bench(robot: str = "all", method_names=None, quick: bool = False, out="resul
     out = output_folder(out)
     with folder_lock(out, "ikgym bench"):
         return _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed,
-                      progress, executor, address, heldout, paths_dir, time_limit)
+                      progress, executor, address, heldout, paths_dir, time_limit, rest)
 
 
 def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, progress,
            executor="local", address=None, heldout=0, paths_dir=None,
-           time_limit=TIME_LIMIT):
+           time_limit=TIME_LIMIT, rest=0.0):
     t0 = time.perf_counter()
     tol = 1e-3 if quick else 1e-4
     maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
@@ -212,7 +217,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
         print(f"ikgym bench: compiled the numba kernel {name} in {seconds:.1f} s (once; cached "
               f"for every later run)", file=sys.stderr, flush=True)
     results, failed = _run_units(units, maps, quick, cycles, seed, workers, progress,
-                                 executor, address, time_limit)
+                                 executor, address, time_limit, rest)
     skipped.update(failed)
     scored = [u for u in units if not (isinstance(u[2], AgentMethod) and u[2].path in failed)]
     if not scored:
@@ -235,6 +240,7 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
     ranked = leaderboard.rank(list(rows.values()))
     kept = [m for m in chosen if not isinstance(m, AgentMethod) or m.path not in failed]
     meta = {"version": version("ikgym"), "seed": seed, "cycles": cycles, "quick": quick,
+            "rest_s": rest,
             "robots": list(robots), "methods": list(dict.fromkeys(m.name for m in kept)),
             "agents": {f"{m.robot}/{m.name}": agent_summary(m) for m in kept
                        if getattr(m, "card", None) and m.robot in robots},
@@ -276,7 +282,7 @@ def entered_results(chosen, results: dict, robots, quick: bool, cycles: int, met
                     time_limit: float) -> dict[str, str | bytes]:
     """{file: text} of a results file per entered method (a protocol row that is no built-in
     peer) and robot, where the run is a suite's (``paper-v1`` or ``paper-quick-v1``)."""
-    suite = next((s for s in SUITES.values() if s.kind == "scenarios"
+    suite = next((s for s in SUITES.values() if s.kind == "scenarios" and not meta["rest_s"]
                   and (s.quick, s.cycles) == (quick, cycles)), None)
     entered = [m for m in chosen if m.spec]
     if suite is None or not entered:

@@ -153,7 +153,8 @@ def _bench(args) -> int:
                        args.seed, agents_dir=args.agents, force_workers=args.force_workers,
                        executor=args.executor, address=args.address, heldout=args.heldout,
                        paths_dir=args.path_agents, progress=progress,
-                       method_specs=args.method or (), time_limit=args.time_limit)
+                       method_specs=args.method or (), time_limit=args.time_limit,
+                       rest=args.rest)
     print(markdown(rows, meta))
     for folder, reason in meta["skipped_agents"].items():
         print(f"ikgym bench: skipped agent {printable(folder)}: {printable(reason)[1:-1]}",
@@ -259,6 +260,9 @@ def parser() -> argparse.ArgumentParser:
     b.add_argument("--out", default="results", type=out_folder,
                    help="output folder (default results/; --robot panda: results/panda/)")
     b.add_argument("--cycles", type=integer, help="closed cycles K (default 10, quick 2)")
+    b.add_argument("--rest", type=number, default=0.0, metavar="S",
+                   help="seconds the cycle holds its start after the K cycles (0, 2 or 4): adds "
+                   "repeatability_drift_rest, where a lag has settled and drift stays")
     b.add_argument("--seed", type=SEED, default=0,
                    help="seed of the scenarios' random draws, in [0, 2^32) (default 0)")
     b.add_argument("--agents", help="folder of trained agents to score beside the baselines "

@@ -9,7 +9,7 @@
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -31,8 +31,9 @@ def paper_q0(scenario: str, robot) -> np.ndarray:
     return np.array(CYCLE[key][0] if scenario == "cycle" else REACH[key][0], dtype=float)
 
 
-def paper_start(scenario: str, robot, cycles: int):
-    """q(0), the reference and dt of the env's kinematic ``scenario`` for ``robot``."""
+def paper_start(scenario: str, robot, cycles: int, rest: float = 0.0):
+    """q(0), the reference and dt of the env's kinematic ``scenario`` for ``robot`` (``rest``
+    seconds at A after the cycles)."""
     sc, dt = Scenario(), Integrator().dt
     key = robot_key(robot)
     if scenario == "ik":
@@ -40,7 +41,9 @@ def paper_start(scenario: str, robot, cycles: int):
         return np.array(q0, dtype=float), Reference.constant(y_d, sc.duration), dt
     if scenario == "cycle":
         corners = np.array(CYCLE[key], dtype=float)
-        return corners[0], Reference.cycle(robot.forward(corners), cycles, sc.segment_time), dt
+        legs = Scenario(segment_time=sc.segment_time, rest=rest).rest_legs
+        return corners[0], Reference.cycle(robot.forward(corners), cycles, sc.segment_time,
+                                           legs), dt
     raise ValueError(f"a discrete-time method runs {', '.join(STEPPED)}, not {scenario!r}")
 
 
@@ -65,6 +68,7 @@ class Trace:
     diverged: str | None  #: why the episode ended with a diverged motion (the env's message)
     seconds: float
     failed: str | None = None  #: why the method stopped the run (raised, non-finite, too slow)
+    closure_steps: np.ndarray = field(default_factory=lambda: np.zeros(0, int))  #: their steps
 
 
 def rollout(env, policy, seed: int = 0, stop: tuple = ()) -> Trace:
@@ -74,6 +78,7 @@ def rollout(env, policy, seed: int = 0, stop: tuple = ()) -> Trace:
     t0 = time.perf_counter()
     obs, info = env.reset(seed=seed)
     infos, closures, total, terminated, failed = [info], [], 0.0, False, None
+    steps: list[int] = []
     while True:
         action, _ = policy.predict(obs, deterministic=True)
         try:
@@ -85,6 +90,7 @@ def rollout(env, policy, seed: int = 0, stop: tuple = ()) -> Trace:
         total += reward
         if "closure_error" in info:
             closures.append(info["closure_error"])
+            steps.append(len(infos) - 1)
         if terminated or truncated:
             break
 
@@ -95,34 +101,44 @@ def rollout(env, policy, seed: int = 0, stop: tuple = ()) -> Trace:
                  ee_displacement=col("ee_displacement"), closures=np.array(closures),
                  reward=total, terminated=bool(terminated),
                  singular=info.get("singular"), diverged=info.get("diverged"),
-                 seconds=time.perf_counter() - t0, failed=failed)
+                 seconds=time.perf_counter() - t0, failed=failed,
+                 closure_steps=np.array(steps, dtype=int))
 
 
-def make_env(scenario: str, robot, inverse, ritz_map, quick: bool, cycles: int, **env_kwargs):
-    """The env of ``scenario`` for ``inverse`` (a name or an :class:`~ikgym.envs.Inverse`)."""
+def make_env(scenario: str, robot, inverse, ritz_map, quick: bool, cycles: int,
+             rest: float = 0.0, **env_kwargs):
+    """The env of ``scenario`` for ``inverse`` (a name or an :class:`~ikgym.envs.Inverse`);
+    ``rest``: seconds held at A after the cycles (:meth:`metrics`)."""
     # the compiled engine (envs/compiled.py), the envs' own step; the numpy functions stay the
     # reference it is tested against (the leaderboards were re-baselined on it)
     common = {"inverse": inverse, "ritz_map": ritz_map, **env_kwargs}
     if scenario == "ik":
         return KinematicEnv(robot, task="reach", **common)
     if scenario == "cycle":
-        return KinematicEnv(robot, task="cycle", cycles=cycles, **common)
+        return KinematicEnv(robot, task="cycle", cycles=cycles, rest=rest, **common)
     backend = "pymunk" if scenario == "hold-pymunk" else "analytic"
     hold: dict = {"backend": backend, "duration": 2.0 if quick else 10.0,
                   **HOLD_KWARGS.get(robot, {})}
     return DynamicEnv(robot, task="hold", **hold, **common)
 
 
-def metrics(scenario: str, trace: Trace) -> dict:
+def metrics(scenario: str, trace: Trace, rest: bool = False) -> dict:
     """The leaderboard figures of one scenario's trace. Leakage statistics are over the steps
     (index 1 on): the reset state's info is computed before any action is known. A figure that
     is not finite (a run that stops singular ends on an inf leakage) is None, as result files
-    hold it (strict JSON); ``<scenario>_singular`` or ``_diverged`` says why."""
+    hold it (strict JSON); ``<scenario>_singular`` or ``_diverged`` says why.
+
+    Repeatability, three figures that tell lag from drift: ``repeatability_drift_K`` the
+    distance |q - q(0)| at the end of the K cycles (lag and drift), ``repeatability_drift_last``
+    the last cycle's |q(KT) - q((K-1)T)| (what one more cycle adds) and, for a run with a
+    ``rest`` at A after the cycles, ``repeatability_drift_rest`` the distance at its end (a lag
+    the rest lets settle is gone from it; null-space drift stays). The cycle's other figures
+    are over the K cycles only."""
     return {k: None if isinstance(v, float) and not np.isfinite(v) else v
-            for k, v in _figures(scenario, trace).items()}
+            for k, v in _figures(scenario, trace, rest).items()}
 
 
-def _figures(scenario: str, trace: Trace) -> dict:
+def _figures(scenario: str, trace: Trace, rest: bool = False) -> dict:
     stepped = trace.leakage[1:]
     if scenario == "ik":
         below = np.flatnonzero(trace.task_error < 1e-3)
@@ -134,13 +150,19 @@ def _figures(scenario: str, trace: Trace) -> dict:
         }
     if scenario == "cycle":
         done = trace.closures.size
-        return {
+        rested = rest and done > 0 and not trace.terminated  # the K cycles, then the rest
+        end = int(trace.closure_steps[-1]) if rested else len(trace.t) - 1
+        out = {
             "repeatability_drift_1": float(trace.closures[0]) if done else None,
-            "repeatability_drift_K": float(np.linalg.norm(trace.q[-1] - trace.q[0])),
+            "repeatability_drift_K": float(np.linalg.norm(trace.q[end] - trace.q[0])),
+            "repeatability_drift_last": float(trace.closures[-1]) if done else None,
             "cycles_completed": int(done),
-            "cycle_tracking_max": float(np.max(trace.task_error[1:])),
-            "cycle_leakage_mean": float(np.mean(stepped)),  # along the closed path
+            "cycle_tracking_max": float(np.max(trace.task_error[1:end + 1])),
+            "cycle_leakage_mean": float(np.mean(stepped[:end])),  # along the closed path
         }
+        if rested:
+            out["repeatability_drift_rest"] = float(np.linalg.norm(trace.q[-1] - trace.q[0]))
+        return out
     # the hold run's figure: the largest end-effector displacement from the held point [m]
     key = "hold_ee_displacement_pymunk" if scenario == "hold-pymunk" else "hold_ee_displacement"
     out = {key: float(np.max(trace.ee_displacement))}
@@ -150,12 +172,13 @@ def _figures(scenario: str, trace: Trace) -> dict:
 
 
 def run_scenario(scenario: str, robot: str, method: Method, ritz_map, quick: bool,
-                 cycles: int, seed: int):
+                 cycles: int, seed: int, rest: float = 0.0):
     """One (scenario, robot, method) unit: (metrics, trace). Picklable for process pools."""
-    env = make_env(scenario, robot, method.inverse, ritz_map, quick, cycles, **method.env_kwargs)
+    env = make_env(scenario, robot, method.inverse, ritz_map, quick, cycles, rest,
+                   **method.env_kwargs)
     trace = rollout(env, method.make_policy(env), seed)
     env.close()
-    out = metrics(scenario, trace)
+    out = metrics(scenario, trace, rest > 0)
     out[f"{scenario}_engine"] = env.unwrapped.core.engine  # "numba" where the kernel ran
     if trace.singular:
         out[f"{scenario}_singular"] = trace.singular

@@ -44,7 +44,8 @@ class Scenario:
     """What the arm is asked to do: ``task`` ("reach", "cycle", "hold"), the start ``q0`` and
     ``target`` (reach; default the paper's), ``random_target`` (reach: y_d = k(q) for q drawn
     uniformly in (0.05, pi/2 - 0.05)^n at every reset), ``duration`` T [s] (reach and hold),
-    ``cycles`` and ``segment_time`` [s] (cycle: the closed path A -> B -> C -> A)."""
+    ``cycles`` and ``segment_time`` [s] (cycle: the closed path A -> B -> C -> A), ``rest`` [s]
+    (cycle: then held at A for 0, 1 or 2 legs; where a lag settles and drift stays)."""
 
     task: str = "reach"
     q0: tuple | None = None
@@ -53,6 +54,7 @@ class Scenario:
     duration: float = 15.0
     cycles: int = 3
     segment_time: float = 2.0
+    rest: float = 0.0
 
     def __post_init__(self):
         set_ = object.__setattr__
@@ -62,6 +64,16 @@ class Scenario:
         set_(self, "duration", positive(self.duration, "duration", MAX_DURATION))
         set_(self, "cycles", positive_int(self.cycles, "cycles", maximum=MAX_CYCLES))
         set_(self, "segment_time", positive(self.segment_time, "segment_time", MAX_SEGMENT_TIME))
+        set_(self, "rest", non_negative(self.rest, "rest", MAX_DURATION))
+        if abs(self.rest_legs * self.segment_time - self.rest) > 1e-9 * max(1.0, self.rest) \
+                or self.rest_legs > 2:
+            raise ValueError(f"rest = {self.rest:g} s must be 0, 1 or 2 legs of segment_time = "
+                             f"{self.segment_time:g} s (a third leg would count as a cycle)")
+
+    @property
+    def rest_legs(self) -> int:
+        """The legs held at A after the cycles."""
+        return int(round(self.rest / self.segment_time))
 
 
 @dataclass(frozen=True)

@@ -226,7 +226,7 @@ class ArmCore:
         if self.task == "cycle":
             key = robot_key(robot)
             ref = Reference.cycle(robot.forward(np.array(CYCLE[key])), sc.cycles,
-                                  sc.segment_time)
+                                  sc.segment_time, sc.rest_legs)
             q0 = np.array(CYCLE[key][0]) if q0 is None else np.array(q0, dtype=float)
             return q0, ref.waypoints, ref.duration
         if self.task == "hold":

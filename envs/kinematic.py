@@ -70,8 +70,8 @@ class KinematicEnv(ArmEnv):
     "cycle"), ``ritz_map`` (an AugmentingMap or a JSON path; default: fitted at construction, a
     fraction of a second), ``basis``/``degree`` for that fit, ``residual_scale``, ``null_scale``,
     ``damping`` (DLS), ``residual_mode``, ``dt`` (0.05 s), ``substeps`` (1), ``gamma`` (0.5),
-    ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``random_target``, ``target``,
-    ``q0``,
+    ``duration`` (15 s), ``cycles`` (3), ``segment_time`` (2 s), ``rest`` (0 s: seconds held at
+    A after the cycles, 0 to 2 legs), ``random_target``, ``target``, ``q0``,
     ``w_error``, ``w_leakage``, ``w_closure``, ``render_mode``, ``kernel`` ("numba", the
     compiled step where it exists, compiled on first use if need be; "auto", the ``gym.make``
     default, the same once it needs no compiling and numpy until then, switching at a reset;

@@ -73,9 +73,11 @@ class Reference:
         return cls(np.atleast_2d(np.asarray(y_d, dtype=float)), duration, duration)
 
     @classmethod
-    def cycle(cls, corners, cycles: int, segment_time: float) -> Reference:
+    def cycle(cls, corners, cycles: int, segment_time: float, rest_legs: int = 0) -> Reference:
+        """``cycles`` closed loops through ``corners``, then ``rest_legs`` legs held at the
+        first corner (where the joints' lag settles and their drift stays)."""
         pts = np.asarray(corners, dtype=float)
-        loop = np.concatenate([np.tile(pts, (cycles, 1)), pts[:1]])
+        loop = np.concatenate([np.tile(pts, (cycles, 1)), np.repeat(pts[:1], 1 + rest_legs, 0)])
         return cls(loop, segment_time, segment_time * (len(loop) - 1))
 
     @property

@@ -67,17 +67,17 @@ def make(row: ProtocolRow, ritz_map=None):
 
 
 def run_unit(scenario: str, robot: str, row: Method, ritz_map, quick: bool, cycles: int,
-             seed: int, limit: float = TIME_LIMIT):
+             seed: int, limit: float = TIME_LIMIT, rest: float = 0.0):
     """One (scenario, robot, row) unit: (figures, trace). Picklable for process pools."""
     if isinstance(row, ProtocolRow):
-        return run_method(make(row, ritz_map), scenario, robot, quick, cycles, limit)
+        return run_method(make(row, ritz_map), scenario, robot, quick, cycles, limit, rest)
     if isinstance(row, PolicyRow):  # an outside policy's failure is its row, as a method's
         with time_limit(limit):
             try:
-                return run_scenario(scenario, robot, row, ritz_map, quick, cycles, seed)
+                return run_scenario(scenario, robot, row, ritz_map, quick, cycles, seed, rest)
             except Exception as err:
                 return {f"{scenario}_failed": f"the policy: {one_line(err)}"}, None
-    return run_scenario(scenario, robot, row, ritz_map, quick, cycles, seed)
+    return run_scenario(scenario, robot, row, ritz_map, quick, cycles, seed, rest)
 
 
 def run_path_unit(row: Method, robot: str, path: dict, cycles: int, ritz_map=None,

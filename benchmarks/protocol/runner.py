@@ -87,14 +87,16 @@ def not_applicable(method, scenario: str) -> str | None:
 
 
 def discrete_rollout(inverse: MethodInverse, robot: Manipulator, q0, ref, dt: float,
-                     cycle_time: float | None = None) -> Trace:
+                     cycle_time: float | None = None, cycles: int | None = None) -> Trace:
     """A discrete-time method's run along ``ref`` (y_d(t) -> (y_d, y_d'), ``ref.duration``):
     per step of dt, q <- q + q'(q, y_d(t + dt)) dt; a closed cycle ends every ``cycle_time``
-    seconds (None: the reference is no cycle)."""
+    seconds, up to ``cycles`` of them (None: the reference is no cycle)."""
     t0 = time.perf_counter()
     weights = Reward()
     q, t, failure = np.array(q0, dtype=float), 0.0, None
-    qs, ts, errors, deltas, closures = [q.copy()], [0.0], [0.0], [0.0], []
+    qs, ts, errors, deltas = [q.copy()], [0.0], [0.0], [0.0]
+    closures: list[float] = []
+    closed_at: list[int] = []
     errors[0] = float(np.linalg.norm(robot.forward(q) - ref(0.0)[0]))
     reward, cycle_start, steps = 0.0, q.copy(), int(round(ref.duration / dt))
     try:
@@ -109,8 +111,10 @@ def discrete_rollout(inverse: MethodInverse, robot: Manipulator, q0, ref, dt: fl
             ts.append(t)
             errors.append(err)
             deltas.append(delta)
-            if cycle_time is not None and round(t / cycle_time, 9) % 1 == 0:
+            if cycle_time is not None and round(t / cycle_time, 9) % 1 == 0 \
+                    and (cycles is None or len(closures) < cycles):
                 closures.append(float(np.linalg.norm(q - cycle_start)))
+                closed_at.append(k + 1)
                 reward -= weights.w_closure * closures[-1] ** 2
                 cycle_start = q.copy()
     except MethodFailure as err:
@@ -120,19 +124,20 @@ def discrete_rollout(inverse: MethodInverse, robot: Manipulator, q0, ref, dt: fl
                  ee_displacement=np.linalg.norm(robot.forward(Q) - robot.forward(Q[0]), axis=-1),
                  closures=np.array(closures), reward=reward, terminated=failure is not None,
                  singular=None, diverged=None, seconds=time.perf_counter() - t0,
-                 failed=failure)
+                 failed=failure, closure_steps=np.array(closed_at, dtype=int))
 
 
 def trace_of(method, arm: Manipulator, q0, limit: float, stepped=None, make=None) -> Trace:
     """The method's run from q0 within ``limit`` seconds: ``stepped`` (reference, dt, cycle
-    time) for a discrete-time method, else in the env ``make(inverse)``. A MethodFailure before
-    the first step (reset, or J# at q(0)) is raised; later ones end the trace."""
+    time, cycles) for a discrete-time method, else in the env ``make(inverse)``. A
+    MethodFailure before the first step (reset, or J# at q(0)) is raised; later ones end the
+    trace."""
     with time_limit(limit) as deadline:
         if stepped is not None:
-            ref, dt, cycle_time = stepped
+            ref, dt, cycle_time, cycles = stepped
             start(method, arm, q0, dt)
             return discrete_rollout(MethodInverse(method, arm, dt, deadline), arm, q0, ref, dt,
-                                    cycle_time)
+                                    cycle_time, cycles)
         inverse = MethodInverse(method, arm, None, deadline)
         env = make(inverse)
         inner = cast(Any, env.unwrapped)
@@ -147,7 +152,7 @@ def trace_of(method, arm: Manipulator, q0, limit: float, stepped=None, make=None
 
 
 def run_method(method, scenario: str, robot, quick: bool = False, cycles: int = 10,
-               limit: float = TIME_LIMIT) -> tuple[dict, Trace | None]:
+               limit: float = TIME_LIMIT, rest: float = 0.0) -> tuple[dict, Trace | None]:
     """One (scenario, robot, method) unit of the paper suite: (figures, trace); the trace is
     None where the method does not apply or failed before its first step."""
     check_method(method)
@@ -159,16 +164,19 @@ def run_method(method, scenario: str, robot, quick: bool = False, cycles: int = 
     discrete = takes_dt(method.velocity) and scenario in STEPPED
     stepped = None
     if discrete:
-        _, ref, dt = paper_start(scenario, arm, cycles)
-        stepped = (ref, dt, 3 * ref.segment_time if scenario == "cycle" else None)
+        _, ref, dt = paper_start(scenario, arm, cycles, rest)
+        stepped = (ref, dt, 3 * ref.segment_time if scenario == "cycle" else None, cycles)
     try:
         trace = trace_of(method, arm, paper_q0(scenario, arm), limit, stepped, lambda inverse:
-                         make_env(scenario, arm, inverse, None, quick, cycles, kernel="numpy"))
+                         make_env(scenario, arm, inverse, None, quick, cycles, rest,
+                                  kernel="numpy"))
     except MethodFailure as err:
         return {f"{scenario}_failed": f"{err} at t = 0 s"}, None
-    out = metrics(scenario, trace) if trace.t.size > 1 else {}
+    out = metrics(scenario, trace, rest > 0) if trace.t.size > 1 else {}
     if discrete and trace.t.size > 1 and scenario == "cycle":  # the part of drift that is lag
-        out["cycle_end_task_error"] = float(trace.task_error[-1])
+        rested = rest > 0 and trace.closures.size > 0 and not trace.terminated
+        end = trace.closure_steps[-1] if rested else -1
+        out["cycle_end_task_error"] = float(trace.task_error[end])
     if not discrete:
         out[f"{scenario}_engine"] = "numpy"  # an outside method runs on the numpy path
     limits = getattr(method, "joint_limits", None)
@@ -195,7 +203,8 @@ def run_path(method, robot, path, cycles: int, limit: float = TIME_LIMIT) -> dic
     if why:
         return {"not_applicable": why}
     dt = Integrator().dt
-    stepped = (p.reference(cycles, PERIOD), dt, PERIOD) if takes_dt(method.velocity) else None
+    stepped = ((p.reference(cycles, PERIOD), dt, PERIOD, cycles) if takes_dt(method.velocity)
+               else None)
     try:
         trace = trace_of(method, arm, np.array(p.q0), limit, stepped, lambda inverse:
                          make_path_env(arm, inverse=inverse, path=p, cycles=cycles,
