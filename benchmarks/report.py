@@ -49,7 +49,11 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     steps, episodes, non-finite values and resident memory;
 ``peers``
     ``peers.json`` (``python -m ikgym.benchmarks.studies.peers_results``): mink and pink beside
-    pinv, dc and ej-ritz per robot, and the joint-limit study.
+    pinv, dc and ej-ritz per robot, and the joint-limit study;
+``repeatability``
+    ``repeatability.json`` (``python -m ikgym.benchmarks.studies.repeatability``): per robot and
+    method, the distance at the end of the K cycles, the last cycle's own drift and the distance
+    after a rest at A (lag or drift).
 
 ``--check`` writes nothing and exits 1 when a block differs from what the files give (the test
 suite runs it). A block whose name is not one of :data:`BLOCKS` is an error; a file without
@@ -77,13 +81,14 @@ from .leaderboard import Markdown, code, fmt, markdown, md
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "agents",
-          "peers", "soak", "amortized", "start-time", "cold-start",
+          "peers", "repeatability", "soak", "amortized", "start-time", "cold-start",
           "cold-start-summary")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
+           "repeatability": "repeatability.json",
            "soak": "soak.json", "amortized": "amortized-study.json",
            "start-time": "start-time.json", "cold-start": "cold-start.json",
            "cold-start-summary": "cold-start.json"}
@@ -94,6 +99,9 @@ MAX_BYTES = 1 << 26  #: most bytes of a result file (12 times the largest publis
 MAX_CARD_BYTES = 1 << 20  #: most bytes of an agent card (a published one is 2 kB)
 MAX_PAGE_BYTES = 1 << 24  #: most bytes of a Markdown page
 #: the held-out table's columns (heldout.json rows)
+#: the repeatability table's columns (repeatability.json rows)
+REPEATABILITY_COLUMNS = ("method", "repeatability_drift_K", "repeatability_drift_last",
+                         "repeatability_drift_rest", "cycle_tracking_max", "cycle_end_task_error")
 #: the peers' tables' columns (peers.json rows, and its joint-limit study)
 PEERS_COLUMNS = ("method", "final_error", "time_to_1e-3", "leakage_mean", "repeatability_drift_1",
                  "repeatability_drift_K", "cycle_tracking_max", "cycle_end_task_error",
@@ -433,6 +441,19 @@ def peers_block(results: Path) -> str:
     return "\n".join(out).rstrip() + "\n"
 
 
+def repeatability_block(results: Path) -> str:
+    file = results / "repeatability.json"
+    data = load(results, file.name)
+    rows = _rows(data, "rows", file, ("robot", "method"))
+    manifest = data.get("manifest", {}) if isinstance(data, dict) else {}
+    out = [f"K = {fmt(manifest.get('cycles'))} cycles, then {fmt(manifest.get('rest_s'))} s at A;"
+           f" drift in rad, tracking in the task's units", ""]
+    for robot in dict.fromkeys(r["robot"] for r in rows):
+        out += [f"**{md(robot)}**", "",
+                *table(REPEATABILITY_COLUMNS, [r for r in rows if r["robot"] == robot]), ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
 def soak_block(results: Path) -> str:
     file = results / "soak.json"
     return "\n".join(table(SOAK_COLUMNS, _rows(load(results, "soak.json"), "rows", file,
@@ -460,6 +481,7 @@ def render(name: str, results: Path) -> str:
             body = {"peers": peers_block, "core-speed": core_speed_block,
                     "fit-speed": fit_speed_block, "urdf-kernels": urdf_kernels_block,
                     "agents": agents_block, "soak": soak_block, "amortized": amortized_block,
+                    "repeatability": repeatability_block,
                     "speed": speed_block, "start-time": start_time_block,
                     "cold-start": cold_start_block,
                     "cold-start-summary": cold_start_summary}[name](results)
