@@ -124,8 +124,8 @@ AGENT_COLUMNS = ("robot", "algo", "basis", "n_envs", "seeds", "decisions", "wall
 MAX_CARDS = 4096
 SOAK_COLUMNS = ("id", "steps", "asked", "episodes", "terminated", "non_finite", "rss_warm_mb",
                 "rss_growth_mb")
-HELDOUT_COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median",
-                   "leakage_closed", "failure_rate", "heldout_drift_K", "planner_fraction",
+HELDOUT_COLUMNS = ("method", "seeds", "failure_rate", "leakage_median", "leakage_closed",
+                   "heldout_leakage", "ci95", "heldout_drift_K", "planner_fraction",
                    "gain_median", "leaves_box", "fell_back", "vs_ritz", "pareto")
 
 
@@ -242,8 +242,8 @@ def heldout_block(results: Path, robot: str) -> str:
 
 #: the summary's rows: the references and the best-known amortised model; agent groups join them
 SUMMARY_METHODS = ("planner", "ej-ritz", "pinv", "amortized-constant", "amortized-constant+guard")
-SUMMARY_COLUMNS = ("robot", "method", "seeds", "heldout_leakage", "ci95", "leakage_median",
-                   "failure_rate")
+SUMMARY_COLUMNS = ("robot", "method", "seeds", "failure_rate", "leakage_median",
+                   "leakage_closed", "heldout_leakage", "ci95")
 
 
 def heldout_summary(results: Path) -> str:
