@@ -39,7 +39,7 @@ def test_report_regenerates_blocks_and_check_finds_a_difference(tmp_path):
     assert report(tmp_path, res, check=True, files=[page]) == [str(page)]  # "stale" differs
     assert report(tmp_path, res, files=[page]) == [str(page)]
     text = page.read_text()
-    assert "| ej-ritz | - | 1.5 | [1, 2] |" in text and "stale" not in text
+    assert "| ej-ritz | - | 0 | - | - | 1.5 | [1, 2] |" in text and "stale" not in text
     assert "Prose stays as it is." in text and "| 3R | 1e+04 |" in text
     assert main(["report", "--root", str(tmp_path), "--results", str(res), "--check",
                  str(page)]) == 0
@@ -87,8 +87,8 @@ def test_the_heldout_summary_keeps_the_references_and_every_rl_group(tmp_path):
              {"method": "amortized-knn", "seeds": None, "heldout_leakage": 9.0}]
     (res / "heldout.json").write_text(json.dumps(held))
     text = regenerate("<!-- report:heldout-summary -->\n<!-- /report:heldout-summary -->\n", res)
-    assert "| planar3r | ej-ritz | - | 1.5 |" in text
-    assert "| planar3r | ppo-linear | 10 | 3 |" in text
+    assert "| planar3r | ej-ritz | - | 0 | - | - | 1.5 | [1, 2] |" in text
+    assert "| planar3r | ppo-linear | 10 | - | - | - | 3 | - |" in text
     assert "amortized-knn" not in text
 
 
