@@ -306,7 +306,8 @@ def parser() -> argparse.ArgumentParser:
         "train", help="train an SB3 agent on the residual Ritz coefficients (rl extra)",
         description="Train a stable-baselines3 agent whose action is a residual on the Ritz "
         "coefficients, h(q) = (c* + 0.1 a)^T phi(q) (inverse 'ej'), and save the model and a "
-        "JSON card. Needs the rl extra (in a checkout: pip install -e '.[rl]').")
+        "JSON card. Needs the rl extra (pip install 'ikgym[rl]'; in a checkout pip install -e "
+        "'.[rl]').")
     t.add_argument("--robot", default="planar3r", choices=("planar3r", "puma560"),
                    help="planar3r (default) or puma560")
     t.add_argument("--algo", default="ppo", choices=("ppo", "sac"), help="ppo (default) or sac")

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib
+from pathlib import Path
 
 #: extra -> what it installs (the README's Quick start installs them all)
 EXTRAS = {
@@ -34,6 +35,15 @@ def require_extra(extra: str, *modules: str):
         except ImportError as err:
             raise MissingExtra(
                 f"this needs the {extra} extra ({EXTRAS.get(extra, extra)}), which is not "
-                f"installed ({name}: {err.msg}); in a checkout: "
-                f"pip install -e '.[{extra}]'") from None
+                f"installed ({name}: {err.msg}); {install_hint(extra)}") from None
     return loaded[0] if loaded else None
+
+
+def install_hint(extra: str, root: Path | None = None) -> str:
+    """How to add ``extra`` here: ``pip install -e '.[extra]'`` in a checkout (the source tree
+    ``root`` beside a pyproject.toml, by default this file's), ``pip install 'ikgym[extra]'``
+    for an installed ikgym."""
+    root = Path(__file__).resolve().parents[1] if root is None else Path(root)
+    if (root / "pyproject.toml").is_file() and (root / "robots").is_dir():
+        return f"in the checkout {str(root)!r}: pip install -e '.[{extra}]'"
+    return f"pip install 'ikgym[{extra}]'"

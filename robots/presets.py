@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .extras import EXTRAS, MissingExtra
+from .extras import EXTRAS, MissingExtra, install_hint
 from .urdf import UrdfArm
 
 DISTRIBUTION = "example-robot-data"
@@ -24,8 +24,7 @@ def shipped_urdf(relative: str) -> Path:
         dist = metadata.distribution(DISTRIBUTION)
     except metadata.PackageNotFoundError:
         raise MissingExtra(f"this needs the robots extra ({EXTRAS['robots']}), which is not "
-                           f"installed ({DISTRIBUTION}); in a checkout: "
-                           "pip install -e '.[robots]'") from None
+                           f"installed ({DISTRIBUTION}); {install_hint('robots')}") from None
     suffix = f"example-robot-data/robots/{relative}"
     for f in dist.files or ():
         if str(f).endswith(suffix):

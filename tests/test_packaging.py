@@ -103,3 +103,11 @@ def test_every_command_with_workers_takes_force_workers():
         flags = {f for a in sub._actions for f in a.option_strings}
         if "--workers" in flags:
             assert "--force-workers" in flags, f"ikgym {name} has --workers, no --force-workers"
+
+
+def test_the_missing_extra_hint_matches_the_install(tmp_path):
+    from ikgym.robots.extras import install_hint
+
+    here = install_hint("rl")
+    assert "pip install -e '.[rl]'" in here and "checkout" in here  # this test runs in one
+    assert install_hint("rl", root=tmp_path) == "pip install 'ikgym[rl]'"  # a wheel install
