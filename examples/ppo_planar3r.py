@@ -1,10 +1,9 @@
 """Train stable-baselines3's PPO on an ikgym environment, then compare it with the Ritz map.
 
 Needs the rl extra. ``python examples/ppo_planar3r.py [TIMESTEPS]`` (default 20000: 56 s on 2
-cores at load 2, with a progress bar; 2000 steps take 11 s; the tests
-pass a short budget). The action is a residual on the Ritz
-coefficients, one per episode (``residual_mode="episode"``), so the trained inverse stays a
-repeatable extended Jacobian.
+cores at load 2, with a progress bar; 2000 steps take 11 s; the tests pass a short budget). The
+action is a residual on the Ritz coefficients, one per episode (``residual_mode="episode"``),
+so the trained inverse stays a repeatable extended Jacobian.
 """
 
 import sys
