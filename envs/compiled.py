@@ -8,7 +8,7 @@ the conditioning floor or a joint step beyond MAX_JOINT_STEP) come back flagged;
 steps them through the numpy path, which gives the value or the reason. Robots with a
 ``compiled_model()`` (the planar arms, the PUMA, the URDF arms' kinematic tree) and the
 inverses pinv, dc, dls, ej with every Ritz basis (linear, polynomial, Fourier) and the blend of
-any two of them (its parts' codes are run-time arguments, :func:`inverse_codes`) run here;
+any two of them (its parts' codes are run-time arguments, ``inverse_codes``) run here;
 ``core.engine`` says which engine a configuration runs.
 """
 
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fitting.compiled import BASIS_CODES as BASIS_CODES  # the env's core reads it here
 from ..fitting.compiled import augmenting_jacobian
 from ..inverses import CONDITION_FLOOR
 from ..inverses import compiled as inv
@@ -24,28 +23,12 @@ from ..robots.compiled import dynamics as _dynamics
 from ..robots.compiled import model as _model
 from ..robots.inner import kernel
 from ..robots.tree import work_rows
+from .config import MAX_JOINT_STEP
+from .inverse_choice import BLEND
 from .jit import entry
 
 #: the RK4 stage times as fractions of the step
 STAGE = np.array([0.0, 0.5, 0.5, 1.0])
-#: most a joint angle may move in one step of a kinematic env (rad, 63 rad/s at dt = 0.05);
-#: more ends the episode as diverged (the PUMA's base legitimately swings 1.5 rad in a step)
-MAX_JOINT_STEP = np.pi
-#: inverse codes of the kernel
-CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
-#: the blend's code: its two parts' codes follow it in the kernels' ``codes``
-BLEND = CODES["blend"]
-
-
-def inverse_codes(inverse) -> np.ndarray:
-    """The kernels' ``codes`` of an :class:`~ikgym.envs.inverse_choice.Inverse`: [its code,
-    the blend's first part, its second part] (-1, -1 for one that is no blend)."""
-    first, second = getattr(inverse, "first", None), getattr(inverse, "second", None)
-    parts = (-1, -1) if first is None or second is None else (CODES[first.name],
-                                                              CODES[second.name])
-    return np.array((CODES[inverse.name],) + parts, dtype=np.int64)
-
-
 @kernel
 def reference(wp, seg, ref, t, y_d, yd_dot):
     """y_d(t), y_d'(t): through the waypoints wp (W, m), rest to rest (as tasks.evaluate), or,
@@ -105,7 +88,7 @@ def _factored_regular(J, Dh, W):
 
 @kernel
 def uses(codes, code):
-    """Whether the inverse ``codes`` (:func:`inverse_codes`) is, or blends, inverse ``code``."""
+    """Whether the inverse ``codes`` (``inverse_codes``) is, or blends, inverse ``code``."""
     return codes[0] == code or (codes[0] == BLEND and (codes[1] == code or codes[2] == code))
 
 
@@ -202,7 +185,7 @@ def kinematic_step(kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, 
                    waypoints, ref, y0, start_q, high, out):
     """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
     delta, drift, ee displacement, reward, q(t + dt), k(q), observation. ok 0: redo in numpy.
-    ``codes`` is the inverse (:func:`inverse_codes`). For "ej", C0 (p, s) is the Ritz baseline,
+    ``codes`` is the inverse (``inverse_codes``). For "ej", C0 (p, s) is the Ritz baseline,
     C = C0 + residual_scale a and Dh = C^T D phi(q) for the Ritz basis ``basis`` (exponents E
     for the polynomial one); a blend's ej part runs C = C0."""
     N, n = q.shape

@@ -23,6 +23,9 @@ from ..robots.validation import (
 #: bounds of what one env may be asked to hold or run (the CLI's bounds, for the env API)
 MAX_CYCLES, MAX_SUBSTEPS, MAX_DURATION, MAX_SEGMENT_TIME = 100_000, 10_000, 1e9, 1e6
 MAX_NUM_ENVS = 1 << 20
+#: most a joint angle may move in one step of a kinematic env (rad, 63 rad/s at dt = 0.05);
+#: more ends the episode as diverged (the PUMA's base legitimately swings 1.5 rad in a step)
+MAX_JOINT_STEP = np.pi
 
 
 def boolean(value, name: str) -> bool:

@@ -8,12 +8,13 @@ observations. Rows are independent: a row that turns singular or diverges ends a
 from __future__ import annotations
 
 import math
+import sys
 from collections.abc import Mapping
 from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 
-from ..fitting.compiled import compiled_basis
+from ..fitting.bases import compiled_basis
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot
 from ..robots.validation import (
@@ -26,9 +27,16 @@ from ..robots.validation import (
     shown,
 )
 from . import jit
-from .compiled import MAX_JOINT_STEP, dynamic_step, inverse_codes, kinematic_step
-from .config import MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped
-from .inverse_choice import BUILT_IN, Blend, ExtendedJacobian, _repair, _safe, make_inverse
+from .config import MAX_JOINT_STEP, MAX_NUM_ENVS, Integrator, Reward, Scenario, grouped
+from .inverse_choice import (
+    BUILT_IN,
+    Blend,
+    ExtendedJacobian,
+    _repair,
+    _safe,
+    inverse_codes,
+    make_inverse,
+)
 from .jit import PARALLEL_ROWS, first_call, run_rows
 from .tasks import (
     CYCLE,
@@ -65,6 +73,26 @@ MAX_SPEED_BOUND = 100.0
 MAX_STARTS = 64
 
 
+_entries: dict = {}
+
+
+def entry_kernel(name: str):
+    """The entry kernel ``name`` of :mod:`ikgym.envs.compiled`, which its first use imports
+    (and numba with it: the numpy path never does)."""
+    kernel = _entries.get(name)
+    if kernel is None:
+        from . import compiled
+
+        kernel = _entries[name] = getattr(compiled, name)
+    return kernel
+
+
+def loaded(name: str) -> bool:
+    """Whether the entry kernel ``name`` has run in this process (found out without importing
+    numba)."""
+    return "ikgym.envs.compiled" in sys.modules and bool(entry_kernel(name).signatures)
+
+
 def rk4(f, t, x: tuple, h: float) -> tuple:
     """One classical Runge-Kutta step of x' = f(t, x) for a state tuple of arrays."""
     k1 = f(t, x)
@@ -81,8 +109,8 @@ class ArmCore:
     tasks: tuple[str, ...] = KINEMATIC_TASKS
     observe_velocity = False
     defaults: dict[str, dict] = {"scenario": {}, "integrator": {}}
-    #: the compiled entry kernel of this kind of arm (ikgym.envs.compiled)
-    entry_kernel: Any = None
+    #: the name of this kind of arm's compiled entry kernel (in ikgym.envs.compiled)
+    entry_name = ""
 
     def __init__(self, num: int, robot="planar3r", inverse: str = "ej", task: str | None = None, *,
                  scenario: Scenario | None = None, integrator: Integrator | None = None,
@@ -116,6 +144,7 @@ class ArmCore:
         self.kernel = choice(kernel, "kernel", KERNELS)
         #: whether the compiled kernel runs this episode (kernel "auto" decides at each reset)
         self._live = self.kernel == "numba"
+        self._episodes = 0  #: resets of every row so far (kernel "auto" waits for the second)
         if render_mode is not None:
             choice(render_mode, "render_mode", RENDER_MODES)
         self.render_mode = render_mode
@@ -170,7 +199,7 @@ class ArmCore:
     def _compiled_model(self):
         """(kind, parameters, codes, basis, E, C0) of the compiled kernels for this robot and
         inverse, or None where they do not apply (``kernel="numpy"``, a model without a
-        compiled one): the inverse codes (:func:`~.compiled.inverse_codes`), the Ritz basis code
+        compiled one): the inverse codes (``inverse_codes``), the Ritz basis code
         with its Fourier order and linear flag, the polynomial exponents E and the Ritz
         baseline c* of the extended Jacobian (the env's, or the blend's ej part's; zeros
         without one)."""
@@ -199,14 +228,25 @@ class ArmCore:
         """Whether this episode runs the compiled kernel where the configuration has one."""
         return self._live and (self.custom_reference is None or self._ref_points is not None)
 
+    @property
+    def entry_kernel(self):
+        """This kind of arm's compiled entry kernel (its first use imports numba)."""
+        return entry_kernel(self.entry_name)
+
     def _choose_engine(self) -> None:
         """``kernel="auto"``, at a reset of every row: the compiled kernel once it needs no
         compiling, else numpy while a background process compiles it
-        (:func:`~ikgym.envs.jit.compile_behind`)."""
-        if self.kernel == "auto" and not self._live and self._has_kernel():
-            self._live = jit.ready(self.entry_kernel)
-            if not self._live:
-                jit.compile_behind(self.entry_kernel)
+        (:func:`~ikgym.envs.jit.compile_behind`). Fewer than PARALLEL_ROWS rows run their first
+        episode on numpy unless the kernel already ran in this process: a short script then
+        never imports numba (0.3 s) nor loads the kernel from the cache (0.45 s)."""
+        self._episodes += 1
+        if self.kernel != "auto" or self._live or not self._has_kernel():
+            return
+        if self._episodes == 1 and self.num < PARALLEL_ROWS and not loaded(self.entry_name):
+            return
+        self._live = jit.ready(self.entry_kernel)
+        if not self._live:
+            jit.compile_behind(self.entry_kernel)
 
     def _has_kernel(self) -> bool:
         """Whether this configuration has a compiled kernel (:meth:`_setup_kernel`)."""
@@ -656,7 +696,7 @@ class KinematicCore(ArmCore):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) integrated by RK4."""
 
     tasks = KINEMATIC_TASKS
-    entry_kernel = kinematic_step
+    entry_name = "kinematic_step"
     defaults = {"scenario": {}, "integrator": {"dt": 0.05, "substeps": 1}}
 
     def qdot(self, t, q, a, singular: dict) -> np.ndarray:
@@ -709,7 +749,7 @@ class KinematicCore(ArmCore):
         kind, (P1, P2, P3, _), code, basis, E, C0, fpar, shape = self._kernel
         fpar[6] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state are views of it
-        return kinematic_step, (
+        return self.entry_kernel, (
             kind, P1, P2, P3, code, basis, E, C0, fpar, self.substeps, self.t, self.q, a,
             self._kernel_waypoints(), self._ref, self.y0, self.cycle_start_q, self.obs_high,
             out), (10, 11, 12, 13, 15, 16, 18)
@@ -719,7 +759,7 @@ class DynamicCore(ArmCore):
     """M q'' + C q' + D = Gamma, Gamma = J^T F + (I - J^T J#^T) Gamma_0 (see DynamicEnv)."""
 
     tasks = DYNAMIC_TASKS
-    entry_kernel = dynamic_step
+    entry_name = "dynamic_step"
     observe_velocity = True
     defaults = {"scenario": {"task": "hold", "duration": 10.0},
                 "integrator": {"dt": 0.02, "substeps": 4}}
@@ -789,8 +829,9 @@ class DynamicCore(ArmCore):
         def arg(x):
             return np.ascontiguousarray(x, dtype=np.float64)
 
-        with first_call(dynamic_step):
-            dynamic_step(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps,
+        kernel = self.entry_kernel
+        with first_call(kernel):
+            kernel(kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps,
                          arg(t), arg(q), arg(qd), arg(a), self._kernel_waypoints(), self._ref,
                          self.y0, self.cycle_start_q, self.q_ref, self.obs_high, out)
         if not np.minimum.reduce(out[:, 0]):
@@ -802,7 +843,7 @@ class DynamicCore(ArmCore):
         kind, (P1, P2, P3, P4), code, basis, E, C0, fpar, shape = self._kernel
         fpar[7] = self.reference_duration
         out = np.empty(shape)  # fresh each step: the info and state are views of it
-        return dynamic_step, (
+        return self.entry_kernel, (
             kind, P1, P2, P3, P4, code, basis, E, C0, fpar, self.substeps, self.t, self.q,
             self.qd, a, self._kernel_waypoints(), self._ref, self.y0, self.cycle_start_q,
             self.q_ref, self.obs_high, out), (11, 12, 13, 14, 15, 17, 18, 21)

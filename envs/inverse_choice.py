@@ -208,12 +208,16 @@ _RITZ_MAPS: dict[tuple, AugmentingMap] = {}
 def ritz_map_for(robot: Manipulator, basis: str = "linear", degree: int = 2,
                  tol: float = 1e-4) -> AugmentingMap:
     """The Ritz baseline fitted over the paper's region (default rule), once per process for
-    each robot model (keyed by its type and repr, which name every parameter)."""
+    each robot model (keyed by its type and repr, which name every parameter); the registered
+    envs' defaults come fitted with the package (:mod:`~.baselines`)."""
     choice(basis, "basis", BASES)  # a name and an integer: the key must be hashable
     degree = positive_int(degree, "degree")
     key = (type(robot).__module__, type(robot).__qualname__, repr(robot), basis, degree, tol)
     if key not in _RITZ_MAPS:
-        _RITZ_MAPS[key] = fit(robot, basis, degree=degree, tol=tol).map
+        from .baselines import shipped
+
+        _RITZ_MAPS[key] = (shipped(robot, basis, degree, tol)
+                           or fit(robot, basis, degree=degree, tol=tol).map)
     return _RITZ_MAPS[key]
 
 
@@ -356,3 +360,18 @@ def make_inverse(name: str | Inverse, robot: Manipulator,
 
 #: the former name of :func:`make_inverse`
 InverseChoice = make_inverse
+
+
+#: inverse codes of the kernel
+CODES = {"ej": 0, "pinv": 1, "dc": 2, "dls": 3, "blend": 4}
+#: the blend's code: its two parts' codes follow it in the kernels' ``codes``
+BLEND = CODES["blend"]
+
+
+def inverse_codes(inverse) -> np.ndarray:
+    """The kernels' ``codes`` of an :class:`~ikgym.envs.inverse_choice.Inverse`: [its code,
+    the blend's first part, its second part] (-1, -1 for one that is no blend)."""
+    first, second = getattr(inverse, "first", None), getattr(inverse, "second", None)
+    parts = (-1, -1) if first is None or second is None else (CODES[first.name],
+                                                              CODES[second.name])
+    return np.array((CODES[inverse.name],) + parts, dtype=np.int64)

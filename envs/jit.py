@@ -29,9 +29,6 @@ import tempfile
 import warnings
 from concurrent.futures import ThreadPoolExecutor
 
-import numba
-from numba import njit
-
 #: the entry kernels, in the order they were defined
 ENTRIES: list = []
 #: what the notices say a cold compile of an entry kernel costs: docs/results/cold-start.json's
@@ -58,6 +55,8 @@ def _private_temp() -> str | None:
 
 
 def _enable_cache(kernel) -> None:
+    import numba
+
     try:
         kernel.enable_caching()
         return
@@ -81,6 +80,8 @@ def _enable_cache(kernel) -> None:
 def cached(fn):
     """Compile ``fn`` as a kernel called from Python, cached where a cache folder is writable
     (the same fallbacks as :func:`entry`, which adds the env's warm-up to it)."""
+    from numba import njit
+
     kernel = njit(error_model="numpy", nogil=True)(fn)  # nogil: row blocks run on threads
     _enable_cache(kernel)
     return kernel
@@ -210,6 +211,8 @@ def run_rows(kernel, args: tuple, rows: tuple[int, ...]) -> None:
     """``kernel(*args)``, where ``args[i]`` for i in ``rows`` are the per-row arrays (first axis
     N): batches of PARALLEL_ROWS rows or more run as one block per thread. Blocks of a
     C-contiguous array are C-contiguous, so every block calls the same compiled kernel."""
+    import numba
+
     N = args[rows[0]].shape[0]
     threads = min(numba.config.NUMBA_NUM_THREADS, N // (PARALLEL_ROWS // 2))  # type: ignore[attr-defined]
     if N < PARALLEL_ROWS or threads < 2:

@@ -13,6 +13,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from . import compiled as compiled  # defines the entry kernels (jit.ENTRIES)
 from . import jit
 from .core import DynamicCore, KinematicCore
 

@@ -214,3 +214,19 @@ def from_spec(spec: dict) -> Basis:
         raise ValueError(f"unknown basis {shown(name)} in spec; choose one of "
                          f"{', '.join(BASES)}")
     return kinds[name](**spec)
+
+
+#: Ritz basis codes of the kernels (``basis[0]``; ``basis[1]`` is the Fourier order, ``basis[2]``
+#: whether it keeps the linear terms)
+BASIS_CODES = {"linear": 0, "polynomial": 1, "fourier": 2}
+
+
+def compiled_basis(basis) -> tuple[np.ndarray, np.ndarray]:
+    """(codes, exponents E) of a built-in basis for the kernels (E is (1, 1) unless
+    polynomial)."""
+    codes, E = np.zeros(3, dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
+    if isinstance(basis, Polynomial):
+        codes[0], E = BASIS_CODES["polynomial"], basis.exponents.astype(np.int64)
+    elif isinstance(basis, Fourier):
+        codes[:] = BASIS_CODES["fourier"], basis.order, int(basis.linear)
+    return codes, np.ascontiguousarray(E)

@@ -1,30 +1,16 @@
 """Compiled (numba) kernels of the Ritz bases (:mod:`~.bases`) for one configuration at a time:
 the augmenting map h(q) = C^T phi(q) and its Jacobian Dh(q) = C^T D phi(q), allocation-free,
 for the inner loops of the env engine and the path planner. The basis is a run-time argument
-(``basis`` codes, exponents ``E``: :func:`compiled_basis`); the tests hold the kernels to the
-numpy bases."""
+(``basis`` codes, exponents ``E``: :func:`~.bases.compiled_basis`); the tests hold the kernels
+to the numpy bases."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from ..robots.inner import kernel
-from .bases import Fourier, Polynomial
-
-#: Ritz basis codes of the kernels (``basis[0]``; ``basis[1]`` is the Fourier order, ``basis[2]``
-#: whether it keeps the linear terms)
-BASIS_CODES = {"linear": 0, "polynomial": 1, "fourier": 2}
-
-
-def compiled_basis(basis) -> tuple[np.ndarray, np.ndarray]:
-    """(codes, exponents E) of a built-in basis for the kernels (E is (1, 1) unless
-    polynomial)."""
-    codes, E = np.zeros(3, dtype=np.int64), np.zeros((1, 1), dtype=np.int64)
-    if isinstance(basis, Polynomial):
-        codes[0], E = BASIS_CODES["polynomial"], basis.exponents.astype(np.int64)
-    elif isinstance(basis, Fourier):
-        codes[:] = BASIS_CODES["fourier"], basis.order, int(basis.linear)
-    return codes, np.ascontiguousarray(E)
+from .bases import BASIS_CODES as BASIS_CODES  # the kernels' basis codes (in bases: no numba)
+from .bases import compiled_basis as compiled_basis
 
 
 @kernel

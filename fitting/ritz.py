@@ -11,8 +11,6 @@ import warnings
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import LinAlgError, cho_factor, cho_solve
-from tqdm.auto import tqdm
 
 from ..inverses import RCOND, dynamically_consistent_frame, regular_mask
 from ..inverses.null_space import procrustes_rotation
@@ -163,6 +161,8 @@ def _solve(basis: Basis, robot: Manipulator, nodes, weights, rcond, orientation,
     cond = float(np.linalg.cond(Q))
     if not np.isfinite(cond) or cond > MAX_CONDITION:
         raise IllConditionedError(cond, basis.p)
+    from scipy.linalg import LinAlgError, cho_factor, cho_solve  # here: an env's import skips it
+
     try:
         factor = cho_factor(Q)
     except LinAlgError:
@@ -198,6 +198,8 @@ def _invariant(basis, ing, nodes, weights, factor, c, Dphi=None, advance=lambda 
     # every aligned frame is W R(q) (R = procrustes_rotation(Dh W), Dh W = c^T D phi W), so the
     # steps need only G = D phi W (N, p, s): X^T = G^T c, and R(c) = int G R(q) m dq, both one
     # matrix product over the nodes
+    from scipy.linalg import cho_solve
+
     G = Dphi @ ing.W
     N, p, s = G.shape
     Gt = np.ascontiguousarray(np.swapaxes(G, 1, 2)).reshape(N * s, p)  # rows (k, j): G[k, :, j]
@@ -564,6 +566,8 @@ def fit(
     copies = len(edge[0]) if edge is not None else 1
     plan = _plan(rule, robot, basis, points, max_points, copies, orientation == "invariant",
                  max_work)
+
+    from tqdm.auto import tqdm
 
     previous, change, result, spent = None, np.inf, None, 0.0
     bar = tqdm(total=min(sum(w for *_, w in plan), max_work), desc="Ritz fit", unit="op",

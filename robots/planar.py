@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Manipulator
-from .inner import kernel
 from .validation import finite_array, positive_vector
 
 
@@ -59,9 +58,10 @@ class PlanarArm(Manipulator):
         )
 
     def compiled_model(self) -> tuple[int, tuple]:
-        """(kind, parameters) of this model for the compiled inner loops (:func:`planar_model`,
-        :func:`planar_dynamics`, kind 0): the lengths, the flattened inertia tensor B, the
-        rotational part I and g G (the gravity torque D_k = g sum_j G_jk l_j cos theta_j).
+        """(kind, parameters) of this model for the compiled inner loops
+        (:func:`~.compiled.planar_model`, :func:`~.compiled.planar_dynamics`, kind 0): the
+        lengths, the flattened inertia tensor B, the rotational part I and g G (the gravity
+        torque D_k = g sum_j G_jk l_j cos theta_j).
 
         >>> kind, (lengths, B, I, gG) = PlanarArm().compiled_model()
         >>> kind, lengths.tolist(), B.shape, I.shape, gG.shape
@@ -154,78 +154,3 @@ class PlanarArm(Manipulator):
     def _gravity(self, q):
         th = self._theta(q)
         return self.g * (self.lengths * np.cos(th)) @ self._G
-
-
-@kernel
-def planar_model(q, lengths, B2, rot, y, J, M, need_M, T):
-    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration, into y, J, M: the
-    formulas of :class:`PlanarArm` (column k of J = sum_{j >= k} l_j u_perp(theta_j);
-    M_kl = sum_{j j'} B[j j', k l] l_j l_j' cos(theta_j - theta_j') + I_kl). T: work array
-    (n + 1, n)."""
-    n = q.shape[0]
-    th = 0.0
-    for j in range(n):
-        th += q[j]
-        T[0, j] = th
-    sx, sy = 0.0, 0.0
-    for k in range(n - 1, -1, -1):
-        sx += lengths[k] * np.cos(T[0, k])
-        sy += lengths[k] * np.sin(T[0, k])
-        J[0, k], J[1, k] = -sy, sx
-    y[0], y[1] = sx, sy
-    if need_M:
-        for j in range(n):
-            for jj in range(n):
-                T[1 + j, jj] = lengths[j] * lengths[jj] * np.cos(T[0, j] - T[0, jj])
-        for k in range(n):
-            for l_ in range(n):
-                s = 0.0
-                for j in range(n):
-                    for jj in range(n):
-                        s += T[1 + j, jj] * B2[j * n + jj, k * n + l_]
-                M[k, l_] = s + rot[k, l_]
-
-
-@kernel
-def planar_dynamics(q, qd, lengths, B2, rot, gG, y, J, M, Jdq, bias, T):
-    """Compiled :func:`planar_model` plus J'q' and the bias C(q, q')q' + D(q), from the angles
-    theta_j and rates w_j = theta_j' of the links (s_jj' = l_j l_j' sin(theta_j - theta_j')):
-
-    J'q' = -sum_j l_j u(theta_j) w_j^2,
-    (C q')_k = -sum_{jj'} s_jj' (w_j - w_j') sum_l B[jj', kl] q'_l
-               + 1/2 sum_{jj'} s_jj' (q'^T B[jj'] q') ([k <= j] - [k <= j']),
-    D_k = sum_j gG_jk l_j cos theta_j.  T: work array (2n + 2, n)."""
-    n = q.shape[0]
-    planar_model(q, lengths, B2, rot, y, J, M, True, T)  # T[0]: theta
-    w = 0.0
-    for j in range(n):
-        w += qd[j]
-        T[n + 1, j] = w
-    Jdq[0], Jdq[1] = 0.0, 0.0
-    for j in range(n):
-        c, s_ = lengths[j] * np.cos(T[0, j]), lengths[j] * np.sin(T[0, j])
-        Jdq[0] -= c * T[n + 1, j] ** 2
-        Jdq[1] -= s_ * T[n + 1, j] ** 2
-    for k in range(n):
-        acc = 0.0
-        for j in range(n):
-            acc += gG[j, k] * lengths[j] * np.cos(T[0, j])
-        bias[k] = acc
-    for j in range(n):
-        for jj in range(n):
-            if j == jj:
-                continue
-            sjj = lengths[j] * lengths[jj] * np.sin(T[0, j] - T[0, jj])
-            dw = T[n + 1, j] - T[n + 1, jj]
-            row = j * n + jj
-            quad = 0.0
-            for l_ in range(n):
-                for r in range(n):
-                    quad += B2[row, l_ * n + r] * qd[l_] * qd[r]
-            for k in range(n):
-                acc = 0.0
-                for l_ in range(n):
-                    acc += B2[row, k * n + l_] * qd[l_]
-                bias[k] -= sjj * dw * acc
-                bias[k] += 0.5 * sjj * quad * ((1.0 if k <= j else 0.0)
-                                               - (1.0 if k <= jj else 0.0))

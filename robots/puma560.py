@@ -5,7 +5,6 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Manipulator
-from .inner import kernel
 
 # Printed kinematics: shoulder offset and the reach r(q2, q3) in the arm plane [m].
 D_OFFSET = 0.1501
@@ -52,9 +51,9 @@ class Puma560(Manipulator):
         return "Puma560()"
 
     def compiled_model(self) -> tuple[int, tuple]:
-        """(kind, parameters) for the compiled inner loops (:func:`puma_model`,
-        :func:`puma_dynamics`, kind 1): the printed model is fixed, so the parameters are
-        placeholders.
+        """(kind, parameters) for the compiled inner loops (:func:`~.compiled.puma_model`,
+        :func:`~.compiled.puma_dynamics`, kind 1): the printed model is fixed, so the
+        parameters are placeholders.
 
         >>> Puma560().compiled_model()[0]
         1
@@ -178,76 +177,3 @@ class Puma560(Manipulator):
         z = np.zeros_like(s2)
         d3 = G2 * s23 + G4 * c23
         return np.stack([z, G1 * c2 + G3 * s2 + d3, d3, z], axis=-1)
-
-
-@kernel
-def _puma_terms(q):
-    """The sines and cosines of one configuration and the arm's reach r with its partials
-    r2 = dr/dq2, r3 = dr/dq3, which puma_model and puma_dynamics both start from."""
-    s1, c1 = np.sin(q[0]), np.cos(q[0])
-    s2, c2 = np.sin(q[1]), np.cos(q[1])
-    s3, c3 = np.sin(q[2]), np.cos(q[2])
-    s23, c23 = np.sin(q[1] + q[2]), np.cos(q[1] + q[2])
-    r = A2 * c2 + D4 * s23 - A3 * c23
-    r2 = -A2 * s2 + D4 * c23 + A3 * s23
-    r3 = D4 * c23 + A3 * s23
-    return s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3
-
-
-@kernel
-def puma_model(q, y, J, M, need_M):
-    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the printed
-    formulas of :class:`Puma560`."""
-    s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3 = _puma_terms(q)
-    y[0], y[1], y[2] = -D_OFFSET * s1 + c1 * r, D_OFFSET * c1 + s1 * r, q[3]
-    J[:, :] = 0.0
-    J[0, 0], J[0, 1], J[0, 2] = -D_OFFSET * c1 - s1 * r, c1 * r2, c1 * r3
-    J[1, 0], J[1, 1], J[1, 2] = -D_OFFSET * s1 + c1 * r, s1 * r2, s1 * r3
-    J[2, 3] = 1.0
-    if need_M:
-        M[:, :] = 0.0
-        M[0, 0] = 2.57 + 1.38 * c2**2 + 0.3 * s23**2 + 0.744 * c2 * s23
-        M[0, 1] = M[1, 0] = 0.69 * s2 - 0.134 * c23 + 0.0238 * c2
-        M[0, 2] = M[2, 0] = -0.134 * c23 - 0.00397 * s23
-        M[1, 1] = 6.79 + 0.744 * s3
-        M[1, 2] = M[2, 1] = 0.333 + 0.372 * s3 - 0.011 * c3
-        M[2, 2] = 1.16
-        M[3, 3] = 0.2
-
-
-@kernel
-def puma_dynamics(q, qd, y, J, M, Jdq, bias, T):
-    """Compiled :func:`puma_model` plus J'q' = sum_jr dJ_ij/dq_r q'_j q'_r and the bias
-    C(q, q')q' + D(q), (C q')_k = sum_lr (d_r M_kl - 1/2 d_k M_lr) q'_l q'_r: the printed
-    formulas of :class:`Puma560` (its ``_jacobian_derivative``, ``_inertia_derivative`` and
-    ``_gravity``). T: a work array of at least 64 floats (C-contiguous)."""
-    puma_model(q, y, J, M, True)
-    s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3 = _puma_terms(q)
-    r22 = -A2 * c2 - D4 * s23 + A3 * c23
-    r23 = -D4 * s23 + A3 * c23
-    w1, w2, w3 = qd[0], qd[1], qd[2]
-    # x = -d s1 + c1 r, y = d c1 + s1 r: second derivatives along q' (r33 = r23)
-    rr = r22 * w2 * w2 + 2.0 * r23 * w2 * w3 + r23 * w3 * w3  # sum r_kj w_k w_j
-    rd = r2 * w2 + r3 * w3
-    Jdq[0] = (D_OFFSET * s1 - c1 * r) * w1 * w1 - 2.0 * s1 * rd * w1 + c1 * rr
-    Jdq[1] = (-D_OFFSET * c1 - s1 * r) * w1 * w1 + 2.0 * c1 * rd * w1 + s1 * rr
-    Jdq[2] = 0.0
-    dM = T.reshape(T.size)[:64].reshape((4, 4, 4))
-    dM[:, :, :] = 0.0
-    dM[0, 0, 1] = -2.76 * s2 * c2 + 0.6 * s23 * c23 + 0.744 * (-s2 * s23 + c2 * c23)
-    dM[0, 0, 2] = 0.6 * s23 * c23 + 0.744 * c2 * c23
-    d13 = 0.134 * s23 - 0.00397 * c23
-    dM[0, 1, 1] = dM[1, 0, 1] = 0.69 * c2 + 0.134 * s23 - 0.0238 * s2
-    dM[0, 1, 2] = dM[1, 0, 2] = 0.134 * s23
-    dM[0, 2, 1] = dM[2, 0, 1] = d13
-    dM[0, 2, 2] = dM[2, 0, 2] = d13
-    dM[1, 1, 2] = 0.744 * c3
-    dM[1, 2, 2] = dM[2, 1, 2] = 0.372 * c3 + 0.011 * s3
-    d3 = G2 * s23 + G4 * c23
-    bias[0], bias[1], bias[2], bias[3] = 0.0, G1 * c2 + G3 * s2 + d3, d3, 0.0
-    for k in range(4):
-        acc = 0.0
-        for l_ in range(4):
-            for r_ in range(4):
-                acc += (dM[k, l_, r_] - 0.5 * dM[l_, r_, k]) * qd[l_] * qd[r_]
-        bias[k] += acc

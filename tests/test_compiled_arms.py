@@ -10,7 +10,7 @@ from hypothesis import strategies as st
 
 import ikgym.envs  # noqa: F401  (registers the ids)
 from ikgym.robots import Puma560
-from ikgym.robots.puma560 import puma_dynamics
+from ikgym.robots.compiled import puma_dynamics
 
 angles = st.lists(st.floats(-np.pi, np.pi), min_size=4, max_size=4)
 rates = st.lists(st.floats(-8.0, 8.0), min_size=4, max_size=4)

@@ -13,10 +13,10 @@ from hypothesis import strategies as st
 
 import ikgym.envs  # noqa: F401 (registers the ids)
 from ikgym.envs import ENV_IDS, INVERSES
-from ikgym.envs.compiled import augmenting_jacobian, inverse_codes, inverse_matrix
-from ikgym.envs.inverse_choice import make_inverse
+from ikgym.envs.compiled import augmenting_jacobian, inverse_matrix
+from ikgym.envs.inverse_choice import inverse_codes, make_inverse
 from ikgym.fitting import Fourier, Polynomial
-from ikgym.fitting.compiled import BASIS_CODES
+from ikgym.fitting.bases import BASIS_CODES
 from ikgym.inverses import compiled as inv
 from ikgym.robots import planar3r
 

@@ -1,7 +1,7 @@
-"""kernel="auto", gym.make's default: an env whose compiled kernel would have to compile steps on
-numpy at once, a background process compiles the kernel, and the env takes it at the first
-reset of every row after that; an episode never changes engine, and both engines give the same
-figures."""
+"""kernel="auto", gym.make's default: a single env runs its first episode on numpy (no numba
+imported); from its next reset, where the compiled kernel would have to compile, it steps on numpy
+while a background process compiles the kernel, and it takes the kernel at the first reset of
+every row after that; an episode never changes engine, and both engines give the same figures."""
 
 from __future__ import annotations
 
@@ -44,8 +44,8 @@ def _episode(env, steps=60):
 def test_auto_steps_on_numpy_until_the_kernel_is_ready_then_on_numba(cold):
     env = gym.make("ikgym/Planar3R-v0", inverse="ej", task="cycle", kernel="auto")
     engine, on_numpy = _episode(env)
-    assert engine == "numpy" and cold["started"] == 1
-    assert _episode(env)[0] == "numpy"
+    assert engine == "numpy" and cold["started"] == 0  # the first episode: numba not touched
+    assert _episode(env)[0] == "numpy" and cold["started"] == 1
     cold["ready"] = True
     engine, on_numba = _episode(env)
     assert engine == "numba" and env.unwrapped.core.engine == "numba"
@@ -55,10 +55,26 @@ def test_auto_steps_on_numpy_until_the_kernel_is_ready_then_on_numba(cold):
 def test_a_vector_env_changes_engine_only_when_every_row_resets(cold):
     env = KinematicVectorEnv(4, "planar3r", "ej", "cycle", kernel="auto")
     env.reset(seed=0)
-    assert env.core.engine == "numpy"
+    env.reset(seed=0)
+    assert env.core.engine == "numpy" and cold["started"] == 1
     cold["ready"] = True
     env.core.reset_rows([1], [np.random.default_rng(i) for i in range(4)])  # one row autoresets
     assert env.core.engine == "numpy"  # the other rows are mid-episode
+    env.reset(seed=0)
+    assert env.core.engine == "numba"
+
+
+def test_a_large_vector_env_takes_the_kernel_at_its_first_reset(cold):
+    cold["ready"] = True
+    env = KinematicVectorEnv(jit.PARALLEL_ROWS, "planar3r", "ej", "cycle", kernel="auto")
+    env.reset(seed=0)
+    assert env.core.engine == "numba"
+
+
+def test_a_kernel_that_already_ran_serves_the_first_episode(cold):
+    KinematicVectorEnv(1, "planar3r", "ej", kernel="numba").step(np.zeros((1, 3)))
+    cold["ready"] = True
+    env = KinematicVectorEnv(1, "planar3r", "ej", kernel="auto")
     env.reset(seed=0)
     assert env.core.engine == "numba"
 

@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 from scipy.optimize import minimize
 
 import ikgym.envs  # noqa: F401 (registers the ids)
-from ikgym.envs.compiled import MAX_JOINT_STEP
+from ikgym.envs.config import MAX_JOINT_STEP
 from ikgym.inverses import CONDITION_FLOOR, conditioning
 from ikgym.inverses import compiled as inv
 

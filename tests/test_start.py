@@ -28,12 +28,30 @@ def test_building_every_parser_loads_no_heavy_module(tmp_path):
     assert _loaded("from ikgym.benchmarks.cli import parser; parser()", tmp_path) == []
 
 
+def test_the_readme_snippet_loads_neither_numba_nor_scipy_stats_in_its_first_episode(tmp_path):
+    code = ("import gymnasium as gym, ikgym.envs\n"
+            "env = gym.make('ikgym/Planar3R-v0', inverse='ej', task='cycle')\n"
+            "obs, info = env.reset(seed=0)\n"
+            "env.step(env.action_space.sample())\n"
+            "assert info['engine'] == 'numpy'")
+    loaded = _loaded(code, tmp_path)
+    assert loaded == ["gymnasium", "ikgym.envs"], loaded
+
+
+def test_importing_the_envs_loads_no_numba_scipy_or_plotting(tmp_path):
+    probe = ("import sys, ikgym.envs\n"
+             "print([m for m in sys.modules if m.split('.')[0] in ('numba', 'scipy', 'matplotlib',"
+             " 'torch', 'pymunk', 'tqdm')])")
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
+                         check=True, cwd=tmp_path)
+    assert out.stdout.strip() == "[]", out.stdout
+
+
 def test_ikgym_fit_loads_neither_gymnasium_nor_the_envs(tmp_path):
     code = ("from ikgym.benchmarks.cli import main\n"
             "assert main(['fit', '--robot', 'puma560', '--points', '256', '--quiet']) == 0")
     loaded = _loaded(code, tmp_path)
-    assert "gymnasium" not in loaded and "ikgym.envs" not in loaded, loaded
-    assert "numba" in loaded  # the probe sees what the fit does load
+    assert loaded == ["scipy.stats"], loaded  # its Sobol rule; the fit needs no numba
 
 
 def test_ctrl_c_while_the_command_line_loads_is_one_line(tmp_path):
