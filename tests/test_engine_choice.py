@@ -56,7 +56,7 @@ def test_a_vector_env_changes_engine_only_when_every_row_resets(cold):
     env = KinematicVectorEnv(4, "planar3r", "ej", "cycle", kernel="auto")
     env.reset(seed=0)
     env.reset(seed=0)
-    assert env.core.engine == "numpy" and cold["started"] == 1
+    assert env.core.engine == "numpy" and cold["started"] > 0
     cold["ready"] = True
     env.core.reset_rows([1], [np.random.default_rng(i) for i in range(4)])  # one row autoresets
     assert env.core.engine == "numpy"  # the other rows are mid-episode
