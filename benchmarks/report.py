@@ -342,8 +342,11 @@ COLD_START = {
     "compiled_after_s": "the same process, first step of an episode on the compiled kernel",
     "first_step_numba_s": 'first step with `kernel="numba"` (waits for the compiler)',
     "bench_quick_s": "`ikgym bench --quick`",
-    "warm_make_reset_step_s": "a warm process: import, make, reset, step (filled cache)",
+    "warm_make_reset_step_s": "a warm process: import, make, reset, step (filled cache; the "
+                              "first episode runs on numpy)",
     "cartpole_make_reset_step_s": "the same for Gymnasium's `CartPole-v1`",
+    "warm_compiled_after_s": "a warm process to its first compiled step (the second episode's: "
+                             "numba imported, the kernel loaded from the cache)",
 }
 
 
@@ -367,7 +370,8 @@ def cold_start_summary(results: Path) -> str:
             f"{fmt(d['compiled_after_s'])} s on (`kernel=\"numba\"` waits "
             f"{fmt(d['first_step_numba_s'])} s for the compiler); a warm process takes "
             f"{fmt(d['warm_make_reset_step_s'])} s, CartPole-v1's "
-            f"{fmt(d['cartpole_make_reset_step_s'])} s.")
+            f"{fmt(d['cartpole_make_reset_step_s'])} s, and runs compiled from "
+            f"{fmt(d['warm_compiled_after_s'])} s on.")
 
 
 def start_time_block(results: Path) -> str:

@@ -9,10 +9,14 @@ The first call of an entry kernel that has to compile prints one line on stderr,
 under a lock in the cache folder: of the processes that need a kernel at once (the workers of
 a bench, a test run, a user's envs) one compiles it, the others wait and load it from the cache.
 
-An env made with ``kernel="auto"`` (the ``gym.make`` default) never waits for the compiler: where
-its entry kernel is not yet in the cache it steps on the numpy path and :func:`compile_behind`
-starts one background process that fills the cache (``python -m ikgym.envs.warmup``); the env
-takes the compiled kernel at the first reset after that process is done.
+An env made with ``kernel="auto"`` (the ``gym.make`` default) never waits for the compiler. A
+single env (fewer than PARALLEL_ROWS rows) runs its first episode on the numpy path, so a short
+script imports no numba at all (``ikgym.envs.core.entry_kernel`` imports it at the kernel's
+first use); from its next reset, or from the first one of a larger batch or of a kernel that
+already ran in the process, it takes the compiled kernel where the cache has it, and otherwise
+steps on numpy while :func:`compile_behind` starts one background process that fills the cache
+(``python -m ikgym.envs.warmup``); the env takes the compiled kernel at the first reset after
+that process is done.
 
 The entry kernels release the GIL: :func:`run_rows` steps a large batch as blocks of rows on
 ``NUMBA_NUM_THREADS`` threads (every core by default) with the one serial kernel, so using both

@@ -11,7 +11,9 @@ figure is the wall time of a fresh process (interpreter start included) with its
 * ``first_step_numba_s``: the same snippet with ``kernel="numba"``, which waits for the compiler;
 * ``bench_quick_s``: ``ikgym bench --quick``;
 * ``warm_make_reset_step_s`` beside ``cartpole_make_reset_step_s``: a process that imports,
-  makes, resets and steps once, on a filled cache, medians of ``--repeats`` runs;
+  makes, resets and steps once, on a filled cache, medians of ``--repeats`` runs (its first
+  episode runs on numpy), and ``warm_compiled_after_s``: the snippet on a filled cache to its
+  first compiled step (the second episode's, which imports numba and loads the kernel);
 
 with the machine's load average before and after.
 """
@@ -88,6 +90,9 @@ def cold_start(repeats: int, wait: float) -> dict:
         for _ in range(repeats):
             warm.append(_run([sys.executable, "-c", WARM], warm_cache, work)[0])
             cart.append(_run([sys.executable, "-c", CARTPOLE], warm_cache, work)[0])
+        _, out = _run([sys.executable, "-c", SNIPPET.format(kernel="auto", wait=wait)],
+                      warm_cache, work)
+        warm_auto = json.loads(out.strip().splitlines()[-1])
         return {"first_step_auto_s": round(auto["first_step_s"], 2),
                 "compiled_after_s": (None if auto["compiled_after_s"] is None
                                      else round(auto["compiled_after_s"], 1)),
@@ -96,6 +101,8 @@ def cold_start(repeats: int, wait: float) -> dict:
                 "bench_quick_s": round(bench, 1),
                 "warm_make_reset_step_s": round(statistics.median(warm), 2),
                 "cartpole_make_reset_step_s": round(statistics.median(cart), 2),
+                "warm_compiled_after_s": (None if warm_auto["compiled_after_s"] is None
+                                          else round(warm_auto["compiled_after_s"], 2)),
                 "load_average": [round(load, 2), round(os.getloadavg()[0], 2)]}
     finally:
         shutil.rmtree(work, ignore_errors=True)
