@@ -3,7 +3,7 @@ arm-example IK as a :class:`~ikgym.ik.peers.PeerIK`.
 
 >>> from ikgym.fitting import AugmentingMap, Linear
 >>> h = AugmentingMap(Linear(3), [0.485, -0.064, 0.107])
->>> task = AugmentingMapTask(h, q0=[0.3, 0.4, 0.5], cost=1.0)
+>>> task = RepeatabilityTask(h, q0=[0.3, 0.4, 0.5], cost=1.0)
 >>> task.cost
 array([1.])
 """
@@ -12,30 +12,58 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..fitting import AugmentingMap
 from ..robots import require_extra
 from ..robots.urdf import without_geometry
-from .peers import SETTINGS, AugmentingMapTerms, PeerFailure, PeerIK
+from ..robots.validation import shown
+from .peers import SETTINGS, ModelJoint, PeerFailure, PeerIK, RepeatabilityTerms
 
 require_extra("peers", "mink", "mujoco", "daqp")
 import mink  # noqa: E402  (after the one-line message for a missing extra)
 import mujoco  # noqa: E402
 
+#: MuJoCo's joint types: kind, coordinates, velocities
+_KINDS = {mujoco.mjtJoint.mjJNT_HINGE: ("revolute", 1, 1),
+          mujoco.mjtJoint.mjJNT_SLIDE: ("prismatic", 1, 1),
+          mujoco.mjtJoint.mjJNT_BALL: ("ball", 4, 3),
+          mujoco.mjtJoint.mjJNT_FREE: ("free", 7, 6)}
 
-class AugmentingMapTask(AugmentingMapTerms, mink.Task):
-    """h(q) - h(q0) = 0, the fitted augmenting kinematics held at its start value:
 
-    .. math:: e(q) = h(q) - h(q_0), \\qquad J(q) = Dh(q) = c^T D\\phi(q),
+def mujoco_joints(model) -> tuple[ModelJoint, ...]:
+    """The joints of a MuJoCo model: name, kind, qpos address (jnt_qposadr), dof address
+    (jnt_dofadr)."""
+    if not isinstance(model, mujoco.MjModel):
+        raise ValueError(f"model must be a mujoco.MjModel (mink.Configuration's model), got "
+                         f"{shown(model)}")
+    joints = []
+    for j in range(model.njnt):
+        kind, nq, nv = _KINDS[mujoco.mjtJoint(model.jnt_type[j])]
+        joints.append(ModelJoint(model.joint(j).name, kind, int(model.jnt_qposadr[j]), nq,
+                                 int(model.jnt_dofadr[j]), nv))
+    return tuple(joints)
 
-    in mink's task interface (QP cost 1/2 |Dh Delta q + gain e|^2 weighted by ``cost``, one
-    entry or s); give it to ``mink.solve_ik(..., constraints=[task])`` to hold it exactly,
-    the extended Jacobian's condition with mink's limits still on. The MuJoCo model's qpos must
-    be the map's q (hinge and slide joints only, in the map's order).
+
+class RepeatabilityTask(RepeatabilityTerms, mink.Task):
+    """h(q_a) = h0, the fitted augmenting map held at its target on the joints that carry it:
+
+    .. math:: e(q) = h(q_a) - h_0, \\qquad J(q) = Dh(q_a)\\, S_a,
+
+    in mink's task interface (QP cost 1/2 |J Delta q + gain e|^2 weighted by ``cost``, one entry
+    or s). Give it to ``mink.solve_ik(..., constraints=[task])`` to hold h exactly, the extended
+    Jacobian's condition, with mink's limits still on.
+
+    ``RepeatabilityTask(ritz_map, q0=None, cost=1.0, gain=1.0, lm_damping=0.0, *, joints=None,
+    model=None, max_correction=0.02)``: ``joints`` names the map's n joints in the MjModel (or
+    gives their qpos indices), so the map fits any model (fingers, two arms, a floating base);
+    ``gain`` is mink's task gain, a fraction in [0, 1] per step, NOT ``RepeatableIK.gain`` (a
+    rate gamma in 1/s; gain ~= gamma dt for small gamma dt). All of it is
+    :class:`~ikgym.ik.peers.RepeatabilityTerms`'s.
     """
 
-    def __init__(self, ritz_map: AugmentingMap, q0, cost=1.0, gain: float = 1.0,
-                 lm_damping: float = 0.0):
-        super().__init__(**self._task_args(ritz_map, q0, cost, gain, lm_damping))
+    _model_joints = staticmethod(mujoco_joints)
+
+
+#: the former name of :class:`RepeatabilityTask` (the same class)
+AugmentingMapTask = RepeatabilityTask
 
 
 class MinkIK(PeerIK):
@@ -62,7 +90,7 @@ class MinkIK(PeerIK):
             self.posture.set_target(q_ref)
             self.tasks.append(self.posture)
         else:
-            task = AugmentingMapTask(self.ritz_map, q0, cost=ritz_cost)
+            task = RepeatabilityTask(self.ritz_map, q0, cost=ritz_cost, model=model)
             (self.constraints if self.as_constraint else self.tasks).append(task)
         model.jnt_range[:] = np.column_stack(self.joint_limits)
         model.jnt_limited[:] = 1

@@ -8,7 +8,7 @@ mink (on MuJoCo) and pink (on Pinocchio) solve, at each control step of ``dt`` s
 
 a frame task on the end effector (toward the reference y_d(t + dt)) plus a posture task toward
 q_ref; ``ritz_map`` replaces the posture task by the equality constraint
-Dh(q) Delta q = -(h(q) - h(q0)) (:class:`ikgym.ik.mink.AugmentingMapTask`), which keeps h at h(q0)
+Dh(q) Delta q = -(h(q) - h(q0)) (:class:`ikgym.ik.mink.RepeatabilityTask`), which keeps h at h(q0)
 like the extended Jacobian, with the joint limits still on.
 
 Each library's settings are those of its documented 7-DOF arm example (mink: ``arm_iiwa.py``;
@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import tempfile
 from abc import ABC, abstractmethod
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
@@ -88,50 +89,238 @@ def urdf_twin(robot: Manipulator) -> tuple[UrdfArm, np.ndarray]:
     raise ValueError(f"mink and pink need a URDF arm or the planar 3R, not {robot!r}")
 
 
-class AugmentingMapTerms:
-    """e(q) = h(q) - h(q0) and its Jacobian Dh(q), the terms of both libraries'
-    ``AugmentingMapTask`` (:mod:`ikgym.ik.mink`, :mod:`ikgym.ik.pink`), which mix this class
-    into their ``Task``."""
+#: the default bound on ``|gain e|`` per step, in the map's units (:class:`RepeatabilityTerms`)
+MAX_CORRECTION = 0.02
+
+
+@dataclass(frozen=True)
+class ModelJoint:
+    """One joint of a mink (MuJoCo) or pink (Pinocchio) model as the task sees it: its ``kind``
+    ("revolute", "prismatic", or what else it is: "free", "ball", ...), its configuration
+    coordinates q[idx_q : idx_q + nq] and its velocity columns v[idx_v : idx_v + nv]."""
+
+    name: str
+    kind: str
+    idx_q: int
+    nq: int
+    idx_v: int
+    nv: int
+
+    @property
+    def label(self) -> str:
+        return shown(self.name) if self.name else "an unnamed joint"
+
+    def refusal(self) -> str | None:
+        """What the joint is, if it cannot carry one of the map's coordinates (None: it can)."""
+        if self.kind in ("revolute", "prismatic") and self.nq == self.nv == 1:
+            return None
+        return f"a {self.kind} joint ({self.nq} coordinates, {self.nv} velocities)"
+
+
+def _listed(joints, most: int = 12) -> str:
+    names = [j.label for j in joints]
+    return ", ".join(names[:most] + (["..."] if len(names) > most else []))
+
+
+def joint_selection(selection, n: int) -> tuple | None:
+    """``selection`` checked for what it can be without a model: None, or n different joint
+    names, or n different q indices (ints)."""
+    if selection is None:
+        return None
+    items = tuple(selection) if isinstance(selection, (list, tuple, np.ndarray)) else ()
+    names = all(isinstance(x, str) for x in items)
+    indices = all(isinstance(x, (int, np.integer)) and not isinstance(x, bool) for x in items)
+    if not items or not (names or indices):
+        raise ValueError(f"joints must be a list of the map's n = {n} joint names or of their "
+                         f"q indices, got {shown(selection)}")
+    if len(items) != n:
+        raise ValueError(f"joints must select the map's n = {n} joints, got {len(items)}: "
+                         f"{shown(list(items))}")
+    repeated = next((x for i, x in enumerate(items) if x in items[:i]), None)
+    if repeated is not None:
+        raise ValueError(f"joints must select {n} different joints, got {shown(repeated)} twice")
+    return items if names else tuple(map(int, items))
+
+
+def select_joints(joints, nq: int, selection, n: int) -> tuple[ModelJoint, ...]:
+    """The n joints of a model (``joints``: its ModelJoints, ``nq``: its number of coordinates)
+    whose coordinates are the map's q, in the map's order. ``selection``: None (the model's
+    joints, which must be exactly n), n joint names, or n indices into q. A ValueError says
+    what to pass instead.
+
+    >>> arm = [ModelJoint(f"j{i}", "revolute", i, 1, i, 1) for i in range(3)]
+    >>> [j.name for j in select_joints(arm, 3, [2, 0], 2)]
+    ['j2', 'j0']
+    """
+    selection = joint_selection(selection, n)
+    if selection is None:
+        if len(joints) != n:
+            simple = [j.label for j in joints if j.refusal() is None][:n]
+            raise ValueError(f"the model has {len(joints)} joints ({_listed(joints)}; nq = "
+                             f"{nq}) and the map is for n = {n}: pass joints= the map's {n} "
+                             f"joint names or q indices in the map's order, e.g. joints=["
+                             f"{', '.join(simple)}]")
+        chosen, where = tuple(joints), [""] * n
+    elif isinstance(selection[0], str):
+        by_name = {j.name: j for j in joints if j.name}
+        missing = next((x for x in selection if x not in by_name), None)
+        if missing is not None:
+            raise ValueError(f"joints must name joints of the model: it has no joint "
+                             f"{shown(missing)}; its joints are {_listed(joints)}")
+        chosen, where = tuple(by_name[x] for x in selection), [""] * n
+    else:
+        outside = next((i for i in selection if not 0 <= i < nq), None)
+        if outside is not None:
+            raise ValueError(f"joints must be q indices in [0, nq = {nq}), got {outside}")
+        owners = [next((j for j in joints if j.idx_q <= i < j.idx_q + j.nq), None)
+                  for i in selection]
+        if None in owners:
+            i = selection[owners.index(None)]
+            raise ValueError(f"joints must be q indices of joints; q[{i}] is no joint's")
+        chosen = tuple(owners)
+        where = [f"q[{i}] belongs to {j.label}, which is"
+                 for i, j in zip(selection, owners, strict=True)]
+    for joint, at in zip(chosen, where, strict=True):
+        if joint.refusal() is not None:
+            raise ValueError(f"joints must be 1-DOF revolute or prismatic joints (the map's q "
+                             f"are their angles or lengths): {at or joint.label + ' is'} "
+                             f"{joint.refusal()}")
+    return chosen
+
+
+class RepeatabilityTerms:
+    """h(q_a) = h0, the fitted augmenting map held at a target on the joints a that carry it:
+    the terms of both libraries' ``RepeatabilityTask`` (:mod:`ikgym.ik.mink`,
+    :mod:`ikgym.ik.pink`), which mix this class into their ``Task``:
+
+    .. math:: e(q) = h(q_a) - h_0, \\qquad J(q) = Dh(q_a)\\, S_a,
+
+    q_a the map's n coordinates of the configuration (q at the selected joints' coordinates
+    idx_q), S_a the (n x nv) selection that places Dh (s x n) in their velocity columns idx_v
+    (zeros in the others: the fingers, the other arm, a floating base).
+
+    ``joints``: which joints carry the map (see :func:`select_joints`): None (the model's joints
+    must be exactly the map's n), n joint names of the model, or n indices into q. ``model``:
+    the model to resolve them in now (else the first configuration's); ``q0``: the map's n joint
+    values with h0 = h(q0), or None to set the target later (:meth:`set_target`,
+    :meth:`set_target_from_configuration`).
+
+    ``gain`` is the library's task gain alpha in [0, 1]: the fraction of the error the step
+    removes, Dh Delta q = -alpha e (1: dead-beat). It is NOT ``RepeatableIK.gain``, a feedback
+    rate gamma in 1/s (there on the task error): per step of dt a rate gamma removes
+    1 - exp(-gamma dt) of an error, so alpha ~= gamma dt for small gamma dt (gamma = 0.5 /s at
+    dt = 0.05 s: alpha ~= 0.025).
+
+    ``max_correction`` bounds the correction one step asks for: :meth:`compute_error` returns
+    e scaled to ``|gain e| <= max_correction`` (in the map's units; None: no bound), so a start
+    far from h0 is walked back at most that much a step instead of in one jump the joint
+    velocity limits cannot give. :meth:`compute_jacobian` is Dh, the derivative of the
+    unclipped error (and of :meth:`compute_error` where the bound is not reached). The default
+    0.02 keeps the Panda within its velocity limits at dt = 0.05 s from 0.45 away, the hand
+    held (measured: 1.14 rad/s, 0.53 of the 2.175 rad/s limit; 0.05 asks 2.86 rad/s of mink and
+    puts pink at its limit). It is per step: at a smaller dt the same bound allows a faster rate.
+    """
 
     map: AugmentingMap
-    h0: np.ndarray
+    h0: np.ndarray | None
     cost: Any
     gain: float
 
-    def _task_args(self, ritz_map: AugmentingMap, q0, cost, gain, lm_damping) -> dict:
-        """Keep the map and h(q0); the library Task's checked arguments: ``cost`` as s weights
-        (finite, >= 0), ``gain`` in [0, 1] (both libraries' low-pass gain), ``lm_damping``
-        finite and >= 0. A ValueError says what is wrong."""
+    def __init__(self, ritz_map: AugmentingMap, q0=None, cost=1.0, gain: float = 1.0,
+                 lm_damping: float = 0.0, *, joints=None, model=None,
+                 max_correction: float | None = MAX_CORRECTION):
         if not isinstance(ritz_map, AugmentingMap):
             raise ValueError(f"ritz_map must be an AugmentingMap, got {shown(ritz_map)}")
-        s = ritz_map.s
-        q0 = finite_rows(q0, "q0", ritz_map.n, f"{ritz_map.n} joint angles", batched=False)
+        s, n = ritz_map.s, ritz_map.n
         weights = finite_rows(cost, "cost", None, f"one weight or s = {s}")
         if weights.ndim > 1 or weights.size not in (1, s) or np.any(weights < 0):
             raise ValueError(f"cost must be one weight or s = {s}, each >= 0, got {shown(cost)}")
-        self.map, self.h0 = ritz_map, ritz_map.h(q0)
-        return {"cost": np.broadcast_to(weights, (s,)).copy(),
-                "gain": non_negative(gain, "gain", maximum=1.0),
-                "lm_damping": non_negative(lm_damping, "lm_damping")}
+        gain = non_negative(gain, "gain", maximum=1.0)
+        lm_damping = non_negative(lm_damping, "lm_damping")
+        if max_correction is not None:
+            try:
+                max_correction = positive(max_correction, "max_correction")
+            except ValueError:
+                raise ValueError(f"max_correction must be a positive number (the largest "
+                                 f"|gain e| a step asks for, in the map's units) or None for "
+                                 f"no bound, got {shown(max_correction)}") from None
+        super().__init__(cost=np.broadcast_to(weights, (s,)).copy(), gain=gain,
+                         lm_damping=lm_damping)
+        self.map, self.max_correction, self.h0 = ritz_map, max_correction, None
+        self._selection = joint_selection(joints, n)
+        self.joints: tuple[ModelJoint, ...] | None = None  #: the selected joints, once resolved
+        self._model = None
+        if model is not None:
+            self._resolve(model)
+        if q0 is not None:
+            self.h0 = ritz_map.h(finite_rows(
+                q0, "q0", n, f"the map's n = {n} joint values (for a whole configuration "
+                f"use set_target_from_configuration)", batched=False))
 
-    def _q(self, configuration) -> np.ndarray:
-        q = configuration.q
-        if q.shape != (self.map.n,):
-            raise ValueError(f"the configuration has {q.size} coordinates; the map is for "
-                             f"n = {self.map.n}")
-        return q
+    @staticmethod
+    def _model_joints(model) -> tuple[ModelJoint, ...]:
+        """The library's model's joints (the library's task class gives them)."""
+        raise NotImplementedError
+
+    def _resolve(self, model) -> None:
+        if self._model is not model:
+            self.joints = select_joints(self._model_joints(model), model.nq, self._selection,
+                                        self.map.n)
+            self._q_index = np.array([j.idx_q for j in self.joints])
+            self._v_index = np.array([j.idx_v for j in self.joints])
+            self._model = model
+
+    def map_coordinates(self, configuration) -> np.ndarray:
+        """q_a: the map's n coordinates of ``configuration.q``."""
+        self._resolve(configuration.model)
+        return np.asarray(configuration.q)[self._q_index]
+
+    def set_target(self, h0) -> None:
+        """h0, the map's s values to hold."""
+        s = self.map.s
+        self.h0 = finite_rows(h0, "h0", s, f"the map's s = {s} values", batched=False).copy()
+
+    def set_target_from_configuration(self, configuration) -> None:
+        """h0 = h(q_a) at ``configuration``: hold the map where the robot is."""
+        self.h0 = self.map.h(self.map_coordinates(configuration))
+
+    def compute_unclipped_error(self, configuration) -> np.ndarray:
+        """e(q) = h(q_a) - h0, shape (s,)."""
+        if self.h0 is None:
+            raise ValueError("the task has no target h0: call set_target_from_configuration"
+                             "(configuration) or set_target(h0), or pass q0")
+        return self.map.h(self.map_coordinates(configuration)) - self.h0
 
     def compute_error(self, configuration) -> np.ndarray:
-        """e(q) = h(q) - h(q0), shape (s,)."""
-        return self.map.h(self._q(configuration)) - self.h0
+        """e(q) scaled to ``|gain e| <= max_correction``, shape (s,): what the library multiplies
+        by -gain (the step's asked change of h)."""
+        e = self.compute_unclipped_error(configuration)
+        step = self.gain * float(np.linalg.norm(e))
+        if self.max_correction is None or step <= self.max_correction:
+            return e
+        return e * (self.max_correction / step)
 
     def compute_jacobian(self, configuration) -> np.ndarray:
-        """Dh(q), shape (s, n)."""
-        return self.map.Dh(self._q(configuration))
+        """Dh(q_a) in the selected joints' velocity columns, zeros elsewhere: (s, nv)."""
+        Dh = self.map.Dh(self.map_coordinates(configuration))
+        J = np.zeros((self.map.s, self._model.nv))
+        J[:, self._v_index] = Dh
+        return J
 
     def __repr__(self) -> str:
+        if self.joints is not None:
+            joints = [j.name for j in self.joints]
+        elif self._selection is None:
+            joints = f"the model's {self.map.n}"
+        else:
+            joints = list(self._selection)
         cost = np.asarray(self.cost).tolist()
-        return f"AugmentingMapTask(s={self.map.s}, cost={cost}, gain={self.gain})"
+        return (f"{type(self).__name__}(s={self.map.s}, joints={joints}, cost={cost}, "
+                f"gain={self.gain}, max_correction={self.max_correction})")
+
+
+#: the former name of :class:`RepeatabilityTerms`
+AugmentingMapTerms = RepeatabilityTerms
 
 
 class PeerIK(ABC):

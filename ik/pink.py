@@ -3,38 +3,69 @@ arm-example IK as a :class:`~ikgym.ik.peers.PeerIK`.
 
 >>> from ikgym.fitting import AugmentingMap, Linear
 >>> h = AugmentingMap(Linear(3), [0.485, -0.064, 0.107])
->>> AugmentingMapTask(h, q0=[0.3, 0.4, 0.5], cost=1.0)
-AugmentingMapTask(s=1, cost=[1.0], gain=1.0)
+>>> RepeatabilityTask(h, q0=[0.3, 0.4, 0.5], cost=1.0)
+RepeatabilityTask(s=1, joints=the model's 3, cost=[1.0], gain=1.0, max_correction=0.02)
 """
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 
-from ..fitting import AugmentingMap
 from ..robots import require_extra
-from .peers import SETTINGS, AugmentingMapTerms, PeerFailure, PeerIK
+from ..robots.validation import shown
+from .peers import SETTINGS, ModelJoint, PeerFailure, PeerIK, RepeatabilityTerms
 
 require_extra("peers", "pink", "pinocchio", "qpsolvers", "daqp")
 import pink  # noqa: E402  (after the one-line message for a missing extra)
 import pinocchio as pin  # noqa: E402
 from pink.tasks import DampingTask, FrameTask, PostureTask, Task  # noqa: E402
 
+#: Pinocchio's joint model short names (without "JointModel") by kind; a joint of none of
+#: these kinds is named by its short name ("spherical", "planar", "mimic", ...)
+_KINDS = {"revolute": r"R[XYZ]|RevoluteUnaligned", "prismatic": r"P[XYZ]|PrismaticUnaligned",
+          "continuous (unbounded revolute)": r"RUB[XYZ]|RevoluteUnboundedUnaligned",
+          "free": r"FreeFlyer", "helical": r"H[XYZ]|HelicalUnaligned"}
 
-class AugmentingMapTask(AugmentingMapTerms, Task):
-    """h(q) - h(q0) = 0, the fitted augmenting kinematics held at its start value:
 
-    .. math:: e(q) = h(q) - h(q_0), \\qquad J(q) = Dh(q) = c^T D\\phi(q),
+def _kind(joint) -> str:
+    name = joint.shortname().removeprefix("JointModel")
+    return next((kind for kind, pattern in _KINDS.items() if re.fullmatch(pattern, name)),
+                name.lower())
 
-    in pink's task interface (QP cost 1/2 |Dh Delta q + gain e|^2 weighted by ``cost``, one
-    entry or s); give it to ``pink.solve_ik(..., constraints=[task])`` to hold it exactly,
-    the extended Jacobian's condition with pink's limits still on. The Pinocchio model's q must
-    be the map's q (one coordinate per joint, in the map's order).
+
+def pinocchio_joints(model) -> tuple[ModelJoint, ...]:
+    """The joints of a Pinocchio model (the universe aside): name, kind, idx_q, nq, idx_v, nv."""
+    if not isinstance(model, pin.Model):
+        raise ValueError(f"model must be a pinocchio.Model (pink.Configuration's model), got "
+                         f"{shown(model)}")
+    return tuple(ModelJoint(model.names[i], _kind(joint), joint.idx_q, joint.nq, joint.idx_v,
+                            joint.nv) for i, joint in enumerate(model.joints) if i > 0)
+
+
+class RepeatabilityTask(RepeatabilityTerms, Task):
+    """h(q_a) = h0, the fitted augmenting map held at its target on the joints that carry it:
+
+    .. math:: e(q) = h(q_a) - h_0, \\qquad J(q) = Dh(q_a)\\, S_a,
+
+    in pink's task interface (QP cost 1/2 |J Delta q + gain e|^2 weighted by ``cost``, one entry
+    or s). Give it to ``pink.solve_ik(..., constraints=[task])`` to hold h exactly, the extended
+    Jacobian's condition, with pink's limits still on.
+
+    ``RepeatabilityTask(ritz_map, q0=None, cost=1.0, gain=1.0, lm_damping=0.0, *, joints=None,
+    model=None, max_correction=0.02)``: ``joints`` names the map's n joints in the Pinocchio
+    model (or gives their q indices; the columns are the joints' ``idx_v``), so the map fits
+    any model (fingers, two arms, a floating base); ``gain`` is pink's task gain, a fraction in
+    [0, 1] per step, NOT ``RepeatableIK.gain`` (a rate gamma in 1/s; gain ~= gamma dt for small
+    gamma dt). All of it is :class:`~ikgym.ik.peers.RepeatabilityTerms`'s.
     """
 
-    def __init__(self, ritz_map: AugmentingMap, q0, cost=1.0, gain: float = 1.0,
-                 lm_damping: float = 0.0):
-        super().__init__(**self._task_args(ritz_map, q0, cost, gain, lm_damping))
+    _model_joints = staticmethod(pinocchio_joints)
+
+
+#: the former name of :class:`RepeatabilityTask` (the same class)
+AugmentingMapTask = RepeatabilityTask
 
 
 def pinocchio_model(arm):
@@ -75,7 +106,7 @@ class PinkIK(PeerIK):
             self.posture.set_target(q_ref)
             self.tasks += [self.posture, DampingTask(cost=cfg["damping_task_cost"])]
         else:
-            task = AugmentingMapTask(self.ritz_map, q0, cost=ritz_cost)
+            task = RepeatabilityTask(self.ritz_map, q0, cost=ritz_cost, model=model)
             (self.constraints if self.as_constraint else self.tasks).append(task)
 
     def _frame_pose(self, q):

@@ -107,6 +107,7 @@ def test_augmenting_map_task_jacobian_is_the_derivative_of_its_error(library, se
     ik = (lib.MinkIK if library == "mink" else lib.PinkIK)(
         robot, 0.05, q0=PANDA_READY, ritz_map=_random_map(7, 1, seed))
     task = (ik.constraints)[0]
+    task.max_correction = None  # the unclipped error (the clip: test_repeatability_task.py)
     q = PANDA_READY + np.random.default_rng(seed).uniform(-0.3, 0.3, 7)
 
     def error(x):
