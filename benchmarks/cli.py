@@ -76,6 +76,16 @@ def make_robot(name: str, lengths: str | None = None, masses: str | None = None)
     raise ValueError(f"unknown robot {name!r}; choose one of {', '.join(ROBOTS)}")
 
 
+def mjcf_arm(args):
+    """``ikgym fit --mjcf FILE --joints ... --site S | --body B --task T``'s arm."""
+    from ..robots import MjcfArm
+
+    if args.robot != "planar3r" or args.lengths or args.masses:
+        raise ValueError("--mjcf gives the arm: leave out --robot, --lengths and --masses")
+    joints = None if args.joints is None else [j.strip() for j in args.joints.split(",")]
+    return MjcfArm(args.mjcf, site=args.site, body=args.body, joints=joints, task=args.task)
+
+
 def _save_path(text: str | None, out: str) -> Path | None:
     """``--save``, checked before any work: a file name under ``--out`` (created if needed)."""
     if text is None:
@@ -103,7 +113,8 @@ def _json_safe(value):
 def _fit(args) -> int:
     from ..fitting import Box, fit
 
-    robot = make_robot(args.robot, args.lengths, args.masses)
+    robot = (mjcf_arm(args) if args.mjcf is not None
+             else make_robot(args.robot, args.lengths, args.masses))
     save = _save_path(args.save, args.out)
     region = Box.parse(args.region) if args.region is not None else None
     with warnings.catch_warnings():  # said below in one line, without the warning's source line
@@ -224,6 +235,15 @@ def parser() -> argparse.ArgumentParser:
     f.add_argument("--robot", default="planar3r", help=f"one of {', '.join(ROBOTS)}")
     f.add_argument("--lengths", help="link lengths for planar robots, e.g. 1,1,1")
     f.add_argument("--masses", help="link masses for planar robots, e.g. 1,1,1")
+    f.add_argument("--mjcf", metavar="FILE",
+                   help="fit the arm of a MuJoCo model instead of --robot (robots extra): its "
+                   "--joints, the task of --site or --body")
+    f.add_argument("--joints", help="with --mjcf: comma-separated joint names, in the order of q "
+                   "(default: every joint of the model)")
+    f.add_argument("--site", help="with --mjcf: the site of the hand")
+    f.add_argument("--body", help="with --mjcf: the body of the hand (instead of --site)")
+    f.add_argument("--task", default="position", choices=("position", "pose"),
+                   help="with --mjcf: the hand's position (m = 3, default) or pose (m = 6)")
     f.add_argument("--basis", default="linear", help=f"one of {', '.join(BASES)}")
     f.add_argument("--degree", type=integer, default=2,
                    help="polynomial degree or Fourier order (default 2)")

@@ -238,3 +238,79 @@ class Manipulator(ABC):
 
     def _q(self, q, name: str = "q") -> np.ndarray:
         return finite_array(q, name, self.n)
+
+
+#: relative step of the central differences that give dJ/dq and dM/dq (OneAtATime)
+FD_STEP = 1e-6
+
+
+class OneAtATime(Manipulator):
+    """A model a library computes one configuration at a time (Pinocchio's and MuJoCo's
+    algorithms), looped over the batch. Subclasses give ``_one_jacobian(q) -> (y, J)``,
+    ``_inertia_one(q)`` and ``_one_terms(q, qd) -> (y, J, M, J'q', bias)`` (the last two None
+    without qd); dJ/dq and dM/dq are central differences of J and M (relative error about
+    1e-9)."""
+
+    def _each(self, q, fn, shape):
+        flat = q.reshape(-1, self.n)
+        out = np.empty((len(flat),) + shape)
+        for k, qk in enumerate(flat):
+            out[k] = fn(qk)
+        return out.reshape(q.shape[:-1] + shape)
+
+    def _one_jacobian(self, q) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _inertia_one(self, q) -> np.ndarray:
+        raise NotImplementedError
+
+    def _one_terms(self, q, qd) -> tuple:
+        raise NotImplementedError
+
+    def _jacobian(self, q):
+        return self._each(q, lambda x: self._one_jacobian(x)[1], (self.m, self.n))
+
+    def _forward_jacobian(self, q):
+        both = self._each(q, lambda x: np.column_stack(self._one_jacobian(x)),
+                          (self.m, self.n + 1))
+        return both[..., 0], both[..., 1:]
+
+    def _inertia(self, q):
+        return self._each(q, self._inertia_one, (self.n, self.n))
+
+    def _central(self, q, fn, shape):
+        """d fn / dq_r by central differences, stacked on a last axis r."""
+        def one(x):
+            out = np.empty(shape + (self.n,))
+            for r in range(self.n):
+                h = FD_STEP * max(1.0, abs(x[r]))
+                e = np.zeros(self.n)
+                e[r] = h
+                out[..., r] = (fn(x + e) - fn(x - e)) / (2 * h)
+            return out
+        return self._each(q, one, shape + (self.n,))
+
+    def _jacobian_derivative(self, q):
+        return self._central(q, lambda x: self._one_jacobian(x)[1], (self.m, self.n))
+
+    def _inertia_derivative(self, q):
+        return self._central(q, self._inertia_one, (self.n, self.n))
+
+    def _terms(self, q, qd):
+        flat_q = q.reshape(-1, self.n)
+        flat_v = None if qd is None else np.broadcast_to(qd, q.shape).reshape(-1, self.n)
+        N, n, m = len(flat_q), self.n, self.m
+        y, J, M = np.empty((N, m)), np.empty((N, m, n)), np.empty((N, n, n))
+        Jdot_qd, bias = (None, None) if qd is None else (np.empty((N, m)), np.empty((N, n)))
+        for k in range(N):
+            parts = self._one_terms(flat_q[k], None if flat_v is None else flat_v[k])
+            y[k], J[k], M[k] = parts[:3]
+            if Jdot_qd is not None and bias is not None:
+                Jdot_qd[k], bias[k] = parts[3:]
+        batch = q.shape[:-1]
+
+        def shaped(a, tail):
+            return None if a is None else a.reshape(batch + tail)
+
+        return Terms(shaped(y, (m,)), shaped(J, (m, n)), shaped(M, (n, n)),
+                     shaped(Jdot_qd, (m,)), shaped(bias, (n,)))

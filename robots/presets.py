@@ -73,5 +73,28 @@ def ur5(task: str = "position", **kwargs) -> UrdfArm:
                    task, **kwargs)
 
 
+def panda_mjcf(task: str = "pose", **kwargs):
+    """The Panda of :func:`panda` as a MuJoCo model (:class:`~.mjcf.MjcfArm`): MuJoCo compiles
+    the same URDF into its own model, fingers free in it and held at 0, and MuJoCo's algorithms
+    give every term (tests/test_mjcf.py holds it to the Pinocchio Panda to 1e-12).
+
+    >>> arm = panda_mjcf()
+    >>> arm.n, arm.m, arm.s
+    (7, 6, 1)
+    """
+    from .extras import require_extra
+    from .mjcf import MjcfArm
+    from .urdf import without_geometry
+
+    mujoco = require_extra("robots", "mujoco")
+    kwargs.setdefault("q_ref", PANDA_READY)
+    model = mujoco.MjModel.from_xml_string(without_geometry(
+        shipped_urdf("panda_description/urdf/panda.urdf")))
+    arm = MjcfArm(model, body="panda_hand_tcp", task=task,
+                  joints=[f"panda_joint{i}" for i in range(1, 8)], **kwargs)
+    arm.scenario = "panda" if task == "pose" else "panda-position"
+    return arm
+
+
 #: name -> constructor (the registry lists these without importing Pinocchio)
-PRESETS = {"panda": panda, "xarm7": xarm7, "ur5": ur5}
+PRESETS = {"panda": panda, "xarm7": xarm7, "ur5": ur5, "panda-mjcf": panda_mjcf}

@@ -33,12 +33,12 @@ def make_robot(robot) -> Manipulator:
     """The robot of that name, or ``robot`` itself if it is already a Manipulator.
 
     >>> make_robot("puma560"), sorted(ROBOTS)
-    (Puma560(), ['panda', 'planar3r', 'puma560', 'ur5', 'xarm7'])
+    (Puma560(), ['panda', 'panda-mjcf', 'planar3r', 'puma560', 'ur5', 'xarm7'])
     >>> make_robot("iiwa14")
     Traceback (most recent call last):
     ...
-    ValueError: unknown robot 'iiwa14'; choose one of planar3r, puma560, panda, xarm7, ur5 or pass
-    a Manipulator
+    ValueError: unknown robot 'iiwa14'; choose one of planar3r, puma560, panda, xarm7, ur5,
+    panda-mjcf or pass a Manipulator
     """
     if isinstance(robot, Manipulator):
         return robot

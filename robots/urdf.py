@@ -12,14 +12,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import Manipulator, Terms
+from .base import OneAtATime
 from .extras import require_extra
 from .validation import finite_array, read_bounded
 
 TASKS = ("position", "pose")
 
-#: relative step of the central differences that give dJ/dq and dM/dq
-FD_STEP = 1e-6
 SERIES_ANGLE = 1e-2  # below this rotation angle (rad) d/dt Jlog3 is the series jlog3_rate
 
 
@@ -77,7 +75,7 @@ def _pin():
     return _PIN[0]
 
 
-class UrdfArm(Manipulator):
+class UrdfArm(OneAtATime):
     """A serial arm read from ``urdf``, with the task of the frame ``ee_frame``.
 
     * ``task="position"``: y = p(q), the frame's origin in the world frame (m = 3), or the
@@ -324,46 +322,9 @@ class UrdfArm(Manipulator):
     def _inertia_one(self, q):
         return self._symmetric(_pin().crba(self._model, self._data, q))
 
-    # -- batched kernels --------------------------------------------------------------------------
-    def _each(self, q, fn, shape):
-        flat = q.reshape(-1, self.n)
-        out = np.empty((len(flat),) + shape)
-        for k, qk in enumerate(flat):
-            out[k] = fn(qk)
-        return out.reshape(q.shape[:-1] + shape)
-
     def _forward(self, q):
         return self._each(q, lambda x: self._task_rows(self._placement(x),
                                                        np.zeros((6, self.n)))[0], (self.m,))
-
-    def _jacobian(self, q):
-        return self._each(q, lambda x: self._one_jacobian(x)[1], (self.m, self.n))
-
-    def _forward_jacobian(self, q):
-        both = self._each(q, lambda x: np.column_stack(self._one_jacobian(x)),
-                          (self.m, self.n + 1))
-        return both[..., 0], both[..., 1:]
-
-    def _inertia(self, q):
-        return self._each(q, self._inertia_one, (self.n, self.n))
-
-    def _central(self, q, fn, shape):
-        """d fn / dq_r by central differences, stacked on a last axis r."""
-        def one(x):
-            out = np.empty(shape + (self.n,))
-            for r in range(self.n):
-                h = FD_STEP * max(1.0, abs(x[r]))
-                e = np.zeros(self.n)
-                e[r] = h
-                out[..., r] = (fn(x + e) - fn(x - e)) / (2 * h)
-            return out
-        return self._each(q, one, shape + (self.n,))
-
-    def _jacobian_derivative(self, q):
-        return self._central(q, lambda x: self._one_jacobian(x)[1], (self.m, self.n))
-
-    def _inertia_derivative(self, q):
-        return self._central(q, self._inertia_one, (self.n, self.n))
 
     def _gravity(self, q):
         pin = _pin()
@@ -383,25 +344,6 @@ class UrdfArm(Manipulator):
         flat = both.reshape(-1, 2 * self.n)
         out = np.array([one(x) for x in flat]).reshape(both.shape[:-1] + (self.n,))
         return out
-
-    def _terms(self, q, qd):
-        flat_q = q.reshape(-1, self.n)
-        flat_v = None if qd is None else np.broadcast_to(qd, q.shape).reshape(-1, self.n)
-        N, n, m = len(flat_q), self.n, self.m
-        y, J, M = np.empty((N, m)), np.empty((N, m, n)), np.empty((N, n, n))
-        Jdot_qd, bias = (None, None) if qd is None else (np.empty((N, m)), np.empty((N, n)))
-        for k in range(N):
-            parts = self._one_terms(flat_q[k], None if flat_v is None else flat_v[k])
-            y[k], J[k], M[k] = parts[:3]
-            if Jdot_qd is not None and bias is not None:
-                Jdot_qd[k], bias[k] = parts[3:]
-        batch = q.shape[:-1]
-
-        def shaped(a, tail):
-            return None if a is None else a.reshape(batch + tail)
-
-        return Terms(shaped(y, (m,)), shaped(J, (m, n)), shaped(M, (n, n)),
-                     shaped(Jdot_qd, (m,)), shaped(bias, (n,)))
 
 
 def planar_urdf(lengths=(1.0, 1.0, 1.0), masses=(1.0, 1.0, 1.0), name: str = "planar") -> str:

@@ -26,7 +26,7 @@ def modules(package):
 
 
 #: modules whose examples build URDF arms (the robots extra)
-NEEDS_PINOCCHIO = {"ikgym.robots.urdf", "ikgym.robots.presets"}
+NEEDS_PINOCCHIO = {"ikgym.robots.urdf", "ikgym.robots.presets", "ikgym.robots.mjcf"}
 MODULES = modules(ikgym.robots) + modules(ikgym.inverses) + modules(ikgym.fitting)
 
 

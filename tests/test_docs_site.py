@@ -57,7 +57,7 @@ DOC_BLOCKS = [(page.name, i, block) for page in sorted(DOCS.glob("*.md"))
 @pytest.mark.parametrize("page, index, block", DOC_BLOCKS,
                          ids=[f"{p}-{i}" for p, i, _ in DOC_BLOCKS])
 def test_python_blocks_of_the_pages_run(page, index, block, tmp_path):
-    if "UrdfArm" in block:
+    if "UrdfArm" in block or "MjcfArm" in block:
         pytest.importorskip("pinocchio", reason="the robots extra")
     run = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, capture_output=True,
                          text=True, timeout=900, env={**os.environ, "MPLBACKEND": "Agg"})
