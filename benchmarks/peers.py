@@ -1,5 +1,6 @@
-"""The field's IK solvers as leaderboard methods: mink and pink, with a posture task or with the
-Ritz map as an equality constraint (``mink+ritz``, ``pink+ritz``), on the kinematic scenarios.
+"""The field's IK solvers as leaderboard methods: mink and pink, with a posture task, with the
+posture in the frame task's null space (``mink+nullspace``, ``pink+nullspace``) or with the Ritz
+map as an equality constraint (``mink+ritz``, ``pink+ritz``), on the kinematic scenarios.
 
 Each is a protocol method (:class:`PeerSolver`, a discrete-time ``velocity(q, y_d, yd_dot,
 dt)``: one QP per step toward y_d(t + dt), the libraries' convention), scored by the one runner
@@ -37,13 +38,16 @@ class PeerSolver:
 
     scenarios = PEER_SCENARIOS + ("path",)
 
-    def __init__(self, name: str, library: str, ritz_map=None, limits=None):
+    def __init__(self, name: str, library: str, ritz_map=None, limits=None,
+                 posture: str = "plain"):
         self.name, self.library, self.ritz_map, self.limits = name, library, ritz_map, limits
+        self.posture = posture
         self.solver: Any = None  #: the library's PeerIK, made at reset
         self.joint_limits = None  #: the limits the solver enforces, known after reset
 
     def reset(self, robot, q0, dt: float) -> None:
-        self.solver = peer_solver(self.library, robot, dt, q0, self.ritz_map, self.limits)
+        self.solver = peer_solver(self.library, robot, dt, q0, self.ritz_map, self.limits,
+                                  self.posture)
         self.joint_limits = self.solver.joint_limits
 
     def velocity(self, q, y_d, yd_dot, dt: float):
@@ -63,9 +67,10 @@ class PeerMethod(ProtocolRow):
     library: str = "mink"
     scenarios: tuple | None = PEER_SCENARIOS
     robots: tuple = PEER_ROBOTS
+    posture: str = "plain"  #: without a map: "plain" or "null-space" (ikgym.ik.peers.POSTURES)
 
     def make(self, ritz_map=None, limits=None) -> PeerSolver:
-        return PeerSolver(self.name, self.library, ritz_map, limits)
+        return PeerSolver(self.name, self.library, ritz_map, limits, self.posture)
 
 
 PEERS = {
@@ -73,22 +78,25 @@ PEERS = {
     for m in (
         PeerMethod("mink", "-", library="mink"),
         PeerMethod("pink", "-", library="pink"),
+        PeerMethod("mink+nullspace", "-", library="mink", posture="null-space"),
+        PeerMethod("pink+nullspace", "-", library="pink", posture="null-space"),
         PeerMethod("mink+ritz", "ej", "linear", library="mink"),
         PeerMethod("pink+ritz", "ej", "linear", library="pink"),
     )
 }
 
 
-def peer_solver(library: str, robot, dt: float, q0, ritz_map, limits=None):
+def peer_solver(library: str, robot, dt: float, q0, ritz_map, limits=None,
+                posture: str = "plain"):
     """The library's :class:`~ikgym.ik.peers.PeerIK` (MissingExtra names the peers extra)."""
     if library == "mink":
         from ..ik.mink import MinkIK
 
-        return MinkIK(robot, dt, q0=q0, ritz_map=ritz_map, limits=limits)
+        return MinkIK(robot, dt, q0=q0, ritz_map=ritz_map, limits=limits, posture=posture)
     if library == "pink":
         from ..ik.pink import PinkIK
 
-        return PinkIK(robot, dt, q0=q0, ritz_map=ritz_map, limits=limits)
+        return PinkIK(robot, dt, q0=q0, ritz_map=ritz_map, limits=limits, posture=posture)
     raise ValueError(f"unknown peer library {library!r}; choose mink or pink")
 
 

@@ -15,7 +15,14 @@ import numpy as np
 from ..robots import require_extra
 from ..robots.urdf import without_geometry
 from ..robots.validation import shown
-from .peers import SETTINGS, ModelJoint, PeerFailure, PeerIK, RepeatabilityTerms
+from .peers import (
+    SETTINGS,
+    ModelJoint,
+    NullSpacePostureTerms,
+    PeerFailure,
+    PeerIK,
+    RepeatabilityTerms,
+)
 
 require_extra("peers", "mink", "mujoco", "daqp")
 import mink  # noqa: E402  (after the one-line message for a missing extra)
@@ -66,6 +73,16 @@ class RepeatabilityTask(RepeatabilityTerms, mink.Task):
 AugmentingMapTask = RepeatabilityTask
 
 
+class NullSpacePostureTask(NullSpacePostureTerms, mink.Task):
+    """q -> q_ref in the null space of the task Jacobian ``primary`` (q -> J) in mink's task
+    interface (:class:`~ikgym.ik.peers.NullSpacePostureTerms`); ``cost``: one weight for every
+    joint of q_ref."""
+
+    def __init__(self, primary, q_ref, cost: float, gain: float = 1.0, lm_damping: float = 0.0):
+        super().__init__(cost=np.full(len(q_ref), float(cost)), gain=gain, lm_damping=lm_damping)
+        self._posture(primary, q_ref)
+
+
 class MinkIK(PeerIK):
     """mink's differential IK (``mink.solve_ik``) with the settings of its ``arm_iiwa.py``
     example (:data:`ikgym.ik.peers.SETTINGS`)."""
@@ -85,7 +102,10 @@ class MinkIK(PeerIK):
                                     lm_damping=cfg["lm_damping"])
         self.tasks: list = [self.frame]
         self.constraints: list = []
-        if self.ritz_map is None:
+        if self.ritz_map is None and self.posture_kind == "null-space":
+            self.posture = NullSpacePostureTask(self.robot.jacobian, q_ref, cfg["posture_cost"])
+            self.tasks.append(self.posture)
+        elif self.ritz_map is None:
             self.posture = mink.PostureTask(model, cost=cfg["posture_cost"])
             self.posture.set_target(q_ref)
             self.tasks.append(self.posture)

@@ -323,6 +323,42 @@ class RepeatabilityTerms:
 AugmentingMapTerms = RepeatabilityTerms
 
 
+class NullSpacePostureTerms:
+    """The posture task in the null space of the frame task (the formulation of IsaacLab's
+    ``NullSpacePostureTask`` for pink): e(q) = q - q_ref and, as its Jacobian, the projector
+
+    .. math:: N(q) = I - J(q)^+ J(q),
+
+    J the robot's task Jacobian (``primary``: q -> J, (m, n)), so the QP's posture cost
+    |N Delta q + gain e|^2 asks only for motion the frame task leaves free: with no limit active
+    the QP separates into the frame task on the row space of J and the posture on its kernel,
+    the frame's tracking untouched, while the redundant motion is still pulled to q_ref (both
+    libraries mix this class into their ``Task``)."""
+
+    primary: Any
+    target: np.ndarray
+
+    def _posture(self, primary, q_ref) -> None:
+        self.primary, self.target = primary, np.array(q_ref, dtype=float)
+
+    def compute_error(self, configuration) -> np.ndarray:
+        """e(q) = q - q_ref, shape (n,)."""
+        return np.asarray(configuration.q, dtype=float) - self.target
+
+    def compute_jacobian(self, configuration) -> np.ndarray:
+        """N(q) = I - J^+ J, shape (n, n)."""
+        J = self.primary(np.asarray(configuration.q, dtype=float))
+        return np.eye(J.shape[-1]) - np.linalg.pinv(J) @ J
+
+    def __repr__(self) -> str:
+        return f"NullSpacePostureTask(cost={np.asarray(self.cost).tolist()}, gain={self.gain})"
+
+
+#: the posture kinds of :class:`PeerIK` without a map: the library's own PostureTask, or the
+#: posture in the frame task's null space (:class:`NullSpacePostureTerms`)
+POSTURES = ("plain", "null-space")
+
+
 class PeerIK(ABC):
     """One library's differential IK on ``robot`` at step ``dt``: :meth:`velocity` q' for a
     target y_d, :meth:`right_inverse` its effective J#. ``q_ref``: the posture task's target
@@ -334,8 +370,11 @@ class PeerIK(ABC):
 
     def __init__(self, robot, dt: float, *, q0=None, q_ref=None,
                  ritz_map: AugmentingMap | None = None, as_constraint: bool = True,
-                 ritz_cost: float = 1.0, limits=None):
+                 ritz_cost: float = 1.0, limits=None, posture: str = "plain"):
         self.robot = make_robot(robot)
+        if posture not in POSTURES:
+            raise ValueError(f"posture must be one of {', '.join(POSTURES)}, got {shown(posture)}")
+        self.posture_kind = posture
         self.dt = positive(dt, "dt")
         self.twin, self.position_axes = urdf_twin(self.robot)
         n = self.robot.n
@@ -371,7 +410,7 @@ class PeerIK(ABC):
             if twin.task == "pose" else np.eye(3)
 
     def __repr__(self) -> str:
-        kind = "ritz" if self.ritz_map is not None else "posture"
+        kind = "ritz" if self.ritz_map is not None else f"{self.posture_kind} posture"
         return f"{type(self).__name__}({self.robot!r}, dt={self.dt}, {kind})"
 
     def _check_q(self, q, name) -> np.ndarray:

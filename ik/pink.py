@@ -15,7 +15,14 @@ import numpy as np
 
 from ..robots import require_extra
 from ..robots.validation import shown
-from .peers import SETTINGS, ModelJoint, PeerFailure, PeerIK, RepeatabilityTerms
+from .peers import (
+    SETTINGS,
+    ModelJoint,
+    NullSpacePostureTerms,
+    PeerFailure,
+    PeerIK,
+    RepeatabilityTerms,
+)
 
 require_extra("peers", "pink", "pinocchio", "qpsolvers", "daqp")
 import pink  # noqa: E402  (after the one-line message for a missing extra)
@@ -80,6 +87,15 @@ def pinocchio_model(arm):
     return model
 
 
+class NullSpacePostureTask(NullSpacePostureTerms, Task):
+    """q -> q_ref in the null space of the task Jacobian ``primary`` (q -> J) in pink's task
+    interface (:class:`~ikgym.ik.peers.NullSpacePostureTerms`)."""
+
+    def __init__(self, primary, q_ref, cost: float, gain: float = 1.0, lm_damping: float = 0.0):
+        super().__init__(cost=float(cost), gain=gain, lm_damping=lm_damping)
+        self._posture(primary, q_ref)
+
+
 class PinkIK(PeerIK):
     """pink's differential IK (``pink.solve_ik``) with the settings of its ``arm_panda.py``
     example (:data:`ikgym.ik.peers.SETTINGS`)."""
@@ -102,8 +118,12 @@ class PinkIK(PeerIK):
         self.tasks: list = [self.frame]
         self.constraints: list = []
         if self.ritz_map is None:
-            self.posture = PostureTask(cost=cfg["posture_cost"])
-            self.posture.set_target(q_ref)
+            if self.posture_kind == "null-space":
+                self.posture = NullSpacePostureTask(self.robot.jacobian, q_ref,
+                                                    cfg["posture_cost"])
+            else:
+                self.posture = PostureTask(cost=cfg["posture_cost"])
+                self.posture.set_target(q_ref)
             self.tasks += [self.posture, DampingTask(cost=cfg["damping_task_cost"])]
         else:
             task = RepeatabilityTask(self.ritz_map, q0, cost=ritz_cost, model=model)

@@ -30,7 +30,8 @@ def test_peers_are_methods_of_the_bench():
     assert {"mink", "pink", "mink+ritz", "pink+ritz"} <= names
 
 
-@pytest.mark.parametrize("name", ["mink", "pink", "mink+ritz", "pink+ritz"])
+@pytest.mark.parametrize("name", ["mink", "pink", "mink+ritz", "pink+ritz", "mink+nullspace",
+                                  "pink+nullspace"])
 def test_cycle_row(name, ritz_3r):
     """K = 1 cycle on the 3R: a full row, limits kept; with the map as a constraint h(q) stays
     at h(q0) and the end offset is J^E# of the end's task error (no null-space drift)."""
@@ -49,6 +50,36 @@ def test_cycle_row(name, ritz_3r):
         lag = ritz.inverse(robot.jacobian(q1), q1) @ (robot.forward(q1) - robot.forward(q0))
         np.testing.assert_allclose(q1 - q0, lag, rtol=1e-2, atol=1e-9)
         assert out["repeatability_drift_K"] < 1e-3
+
+
+@pytest.mark.parametrize("library", ["mink", "pink"])
+@pytest.mark.parametrize("robot", ["planar3r", "panda"])
+def test_the_null_space_posture_leaves_the_frame_task_alone(library, robot):
+    """With no limit active the posture in the frame task's null space changes q' only in the
+    kernel of J: J q' equals that of the same QP without any posture task."""
+    from ikgym.benchmarks.peers import peer_solver
+    from ikgym.benchmarks.scenarios import paper_start
+
+    arm = make_robot(robot)
+    q0, ref, dt = paper_start("cycle", arm, 1)
+    solver = peer_solver(library, arm, dt, q0, None, posture="null-space")
+    assert "null-space posture" in repr(solver)
+    rng = np.random.default_rng(0)
+    for _ in range(3):
+        q = q0 + 0.05 * rng.standard_normal(arm.n)
+        N = solver.posture.compute_jacobian(type("Q", (), {"q": q}))
+        J = arm.jacobian(q)
+        np.testing.assert_allclose(J @ N, 0.0, atol=1e-12)
+        np.testing.assert_allclose(N @ N, N, atol=1e-12)
+        y_d = ref(0.3)[0]
+        with_posture = solver.velocity(q, y_d)
+        tasks = list(solver.tasks)
+        solver.tasks[:] = [t for t in tasks if t is not solver.posture]
+        without = solver.velocity(q, y_d)
+        solver.tasks[:] = tasks
+        # mink's QP separates to rounding; pink's to ~1e-6 (its QP's tolerance)
+        np.testing.assert_allclose(J @ with_posture, J @ without, rtol=0, atol=1e-5)
+        assert np.linalg.norm(with_posture - without) > 1e-6  # the posture does move q'
 
 
 def test_a_failing_solver_is_a_row_with_its_failure(monkeypatch, ritz_3r):
