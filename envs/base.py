@@ -64,7 +64,7 @@ class ArmEnv(gym.Env):
         self.render_mode = self.core.render_mode
         self.action_space = spaces.Box(-1.0, 1.0, (self.core.inverse.action_dim,), np.float32)
         high = self.core.obs_high
-        self.observation_space = spaces.Box(-high, high, dtype=np.float64)
+        self.observation_space = spaces.Box(self.core.obs_low, high, dtype=np.float64)
         self._renderer: ArmRenderer | None = None
         self._needs_reset = True
         self._action = np.zeros((1, self.core.inverse.action_dim))

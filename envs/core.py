@@ -168,6 +168,8 @@ class ArmCore:
         self.obs_high = np.concatenate([np.ones(2 * n)] + (
             [np.full(n, MAX_SPEED_BOUND)] if self.observe_velocity else []) + [
             np.full(2 * m, TASK_BOUND), [1.0]])
+        #: the observation's lower bounds: -obs_high, but 0 for the episode phase t / T
+        self.obs_low = np.concatenate([-self.obs_high[:-1], [0.0]])
         N = self.num
         self.t = np.zeros(N)
         self.q, self.qd = np.zeros((N, n)), np.zeros((N, n))

@@ -51,7 +51,7 @@ class ArmVectorEnv(VectorEnv):
         self.single_action_space = spaces.Box(-1.0, 1.0, (self.core.inverse.action_dim,),
                                               np.float32)
         high = self.core.obs_high
-        self.single_observation_space = spaces.Box(-high, high, dtype=np.float64)
+        self.single_observation_space = spaces.Box(self.core.obs_low, high, dtype=np.float64)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.render_mode = None
