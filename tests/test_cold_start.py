@@ -16,7 +16,7 @@ from ikgym.envs import jit
 
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("robots", "inverses", "fitting", "envs", "benchmarks")
-IMPORT = "import ikgym.envs, ikgym.fitting; print('imported')"
+IMPORT = "import ikgym.envs.compiled, ikgym.fitting.compiled; print('imported')"  # the kernels
 
 
 def _read_only_run(tmp_path: Path, temp_writable: bool) -> subprocess.CompletedProcess:
