@@ -10,6 +10,8 @@ array([1.])
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 
 from ..robots import require_extra
@@ -102,6 +104,7 @@ class MinkIK(PeerIK):
                                     lm_damping=cfg["lm_damping"])
         self.tasks: list = [self.frame]
         self.constraints: list = []
+        self.posture: Any = None
         if self.ritz_map is None and self.posture_kind == "null-space":
             self.posture = NullSpacePostureTask(self.robot.jacobian, q_ref, cfg["posture_cost"])
             self.tasks.append(self.posture)

@@ -177,9 +177,9 @@ def select_joints(joints, nq: int, selection, n: int) -> tuple[ModelJoint, ...]:
         if None in owners:
             i = selection[owners.index(None)]
             raise ValueError(f"joints must be q indices of joints; q[{i}] is no joint's")
-        chosen = tuple(owners)
+        chosen = tuple(j for j in owners if j is not None)  # every one, as checked above
         where = [f"q[{i}] belongs to {j.label}, which is"
-                 for i, j in zip(selection, owners, strict=True)]
+                 for i, j in zip(selection, chosen, strict=True)]
     for joint, at in zip(chosen, where, strict=True):
         if joint.refusal() is not None:
             raise ValueError(f"joints must be 1-DOF revolute or prismatic joints (the map's q "
@@ -244,12 +244,12 @@ class RepeatabilityTerms:
                 raise ValueError(f"max_correction must be a positive number (the largest "
                                  f"|gain e| a step asks for, in the map's units) or None for "
                                  f"no bound, got {shown(max_correction)}") from None
-        super().__init__(cost=np.broadcast_to(weights, (s,)).copy(), gain=gain,
-                         lm_damping=lm_damping)
+        super().__init__(cost=np.broadcast_to(weights, (s,)).copy(),  # type: ignore[call-arg]
+                         gain=gain, lm_damping=lm_damping)  # the library's Task, next in the MRO
         self.map, self.max_correction, self.h0 = ritz_map, max_correction, None
         self._selection = joint_selection(joints, n)
         self.joints: tuple[ModelJoint, ...] | None = None  #: the selected joints, once resolved
-        self._model = None
+        self._model: Any = None
         if model is not None:
             self._resolve(model)
         if q0 is not None:
@@ -308,6 +308,7 @@ class RepeatabilityTerms:
         return J
 
     def __repr__(self) -> str:
+        joints: list | str
         if self.joints is not None:
             joints = [j.name for j in self.joints]
         elif self._selection is None:
@@ -337,6 +338,8 @@ class NullSpacePostureTerms:
 
     primary: Any
     target: np.ndarray
+    cost: Any  #: the library Task's
+    gain: float
 
     def _posture(self, primary, q_ref) -> None:
         self.primary, self.target = primary, np.array(q_ref, dtype=float)
