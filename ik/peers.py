@@ -331,7 +331,7 @@ class NullSpacePostureTerms:
     .. math:: N(q) = I - J(q)^+ J(q),
 
     J the robot's task Jacobian (``primary``: q -> J, (m, n)), so the QP's posture cost
-    |N Delta q + gain e|^2 asks only for motion the frame task leaves free: with no limit active
+    ``|N Delta q + gain e|^2`` asks only for motion the frame task leaves free: with no limit active
     the QP separates into the frame task on the row space of J and the posture on its kernel,
     the frame's tracking untouched, while the redundant motion is still pulled to q_ref (both
     libraries mix this class into their ``Task``)."""
