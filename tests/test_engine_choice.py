@@ -14,16 +14,18 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
-from ikgym.envs import KinematicVectorEnv, jit
+from ikgym.envs import KinematicVectorEnv, core, jit
 from ikgym.envs.compiled import kinematic_step
 
 
 @pytest.fixture
 def cold(monkeypatch):
-    """kinematic_step as if neither compiled nor cached: ``state["ready"]`` says when the
-    background compile is done; ``state["started"]`` counts the compiles started."""
-    state = {"ready": False, "started": 0}
+    """kinematic_step as if neither compiled nor cached nor run in this process:
+    ``state["ready"]`` says when the background compile is done, ``state["loaded"]`` whether
+    the kernel ran in this process; ``state["started"]`` counts the compiles started."""
+    state = {"ready": False, "loaded": False, "started": 0}
     monkeypatch.setattr(jit, "ready", lambda kernel: state["ready"])
+    monkeypatch.setattr(core, "loaded", lambda name: state["loaded"])
 
     def behind(kernel):
         state["started"] += 1
@@ -72,8 +74,7 @@ def test_a_large_vector_env_takes_the_kernel_at_its_first_reset(cold):
 
 
 def test_a_kernel_that_already_ran_serves_the_first_episode(cold):
-    KinematicVectorEnv(1, "planar3r", "ej", kernel="numba").step(np.zeros((1, 3)))
-    cold["ready"] = True
+    cold["ready"] = cold["loaded"] = True
     env = KinematicVectorEnv(1, "planar3r", "ej", kernel="auto")
     env.reset(seed=0)
     assert env.core.engine == "numba"

@@ -228,7 +228,7 @@ def test_the_progress_bar_advances_through_the_alignment(monkeypatch):
         def close(self):
             pass
 
-    monkeypatch.setattr(ritz, "tqdm", Bar)
+    monkeypatch.setattr("tqdm.auto.tqdm", Bar)  # the fit imports its bar from there
     fit(R4, points=6**4, rule="gauss", progress=True)
     (bar,) = bars
     assert len(bar.updates) > 10  # two rules, and every alignment step (~25-40 a rule) moves it
