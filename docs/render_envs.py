@@ -1,9 +1,12 @@
-"""Render every registered ``ikgym/`` environment to a PNG for its documentation page.
+"""Render every registered ``ikgym/`` environment for its documentation page: a PNG and an
+animated GIF, both from the env's own ``render()``.
 
-``python docs/render_envs.py [--out docs/_static/envs] [--steps 40]``: each env is reset with
-seed 0, stepped ``--steps`` times with the zero action (the plain inverse) and drawn with
-``render_mode="rgb_array"``; ids whose extra is missing (the Panda's: robots) are skipped with a
-line naming it. The images are tracked in git; rerun this after a change to the drawings.
+``python docs/render_envs.py [--out docs/_static/envs] [--steps 40] [--frames 36]``: each env
+is reset with seed 0 and stepped with the zero action (the plain inverse), drawn with
+``render_mode="rgb_array"``: the PNG after ``--steps`` steps, the GIF over one episode (at most
+``--frames`` frames, at most MAX_GIF_STEPS steps, half size, 8 frames a second); ids whose
+extra is missing (the Panda's: robots) are skipped with a line naming it. The images are
+tracked in git; rerun this after a change to the drawings.
 """
 
 from __future__ import annotations
@@ -19,6 +22,8 @@ from ikgym.robots import MissingExtra
 
 #: most steps a render may take (a few seconds each at worst on the Panda's dynamics)
 MAX_STEPS = 1000
+#: most steps a GIF spans, and most frames it holds
+MAX_GIF_STEPS, MAX_FRAMES = 400, 100
 
 
 def slug(env_id: str) -> str:
@@ -46,15 +51,51 @@ def render(env_id: str, steps: int) -> np.ndarray:
         env.close()
 
 
+def episode_frames(env_id: str, frames: int) -> list[np.ndarray]:
+    """About ``frames`` rgb_array frames spread over one zero-action episode from
+    ``reset(seed=0)`` (at most MAX_GIF_STEPS steps)."""
+    env = gym.make(env_id, render_mode="rgb_array")
+    try:
+        env.reset(seed=0)
+        core = env.unwrapped.core
+        steps = min(MAX_GIF_STEPS, max(1, int(round(core.reference_duration / core.dt))))
+        every = max(1, steps // frames)
+        zero = np.zeros(env.action_space.shape, dtype=env.action_space.dtype)
+        shots = [env.render()]
+        for k in range(1, steps + 1):
+            _, _, terminated, truncated, _ = env.step(zero)
+            if k % every == 0 or terminated or truncated:
+                shots.append(env.render())
+            if terminated or truncated:
+                break
+        return shots
+    finally:
+        env.close()
+
+
+def save_gif(path: Path, shots: list[np.ndarray]) -> None:
+    """The frames as a looping GIF at half size, 8 frames a second (Pillow, matplotlib's)."""
+    from PIL import Image
+
+    images = [Image.fromarray(np.asarray(f, dtype=np.uint8)) for f in shots]
+    images = [im.resize((im.width // 2, im.height // 2), Image.LANCZOS) for im in images]
+    images[0].save(path, save_all=True, append_images=images[1:], duration=125, loop=0,
+                   optimize=True)
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--out", default=str(Path(__file__).parent / "_static" / "envs"),
                    help="folder of the PNGs (default docs/_static/envs)")
     p.add_argument("--steps", type=int, default=40,
                    help=f"zero-action steps before the frame (default 40, at most {MAX_STEPS})")
+    p.add_argument("--frames", type=int, default=36,
+                   help=f"frames of the GIF (default 36, at most {MAX_FRAMES}; 0: no GIF)")
     args = p.parse_args(argv)
     if not 0 <= args.steps <= MAX_STEPS:
         p.error(f"--steps must be in [0, {MAX_STEPS}], got {args.steps}")
+    if not 0 <= args.frames <= MAX_FRAMES:
+        p.error(f"--frames must be in [0, {MAX_FRAMES}], got {args.frames}")
     import matplotlib.pyplot as plt
 
     out = Path(args.out)
@@ -68,6 +109,10 @@ def main(argv=None) -> int:
         path = out / f"{slug(env_id)}.png"
         plt.imsave(path, frame)
         print(f"wrote {path} ({frame.shape[1]} x {frame.shape[0]})")
+        if args.frames:
+            shots = episode_frames(env_id, args.frames)
+            save_gif(out / f"{slug(env_id)}.gif", shots)
+            print(f"wrote {out / slug(env_id)}.gif ({len(shots)} frames)")
     return 0
 
 

@@ -257,6 +257,9 @@ class ArmCore:
     def _kernel_waypoints(self) -> np.ndarray:
         return self.waypoints if self._ref_points is None else self._ref_points
 
+    #: the subclass's own arguments and their defaults (taken out of ``flat`` by _configure)
+    options: dict[str, Any] = {}
+
     def _configure(self, flat: dict) -> None:
         """Take the subclass's own arguments out of ``flat``."""
 
@@ -766,8 +769,13 @@ class DynamicCore(ArmCore):
     defaults = {"scenario": {"task": "hold", "duration": 10.0},
                 "integrator": {"dt": 0.02, "substeps": 4}}
 
+    options = {"backend": "analytic", "kp": 25.0, "kd": 10.0, "gamma0_gain": HOLD_GAIN,
+               "max_speed": 50.0}
+
     def _configure(self, flat):
-        backend = choice(flat.pop("backend", "analytic"), "backend", BACKENDS)
+        given = {k: flat.pop(k) for k in self.options if k in flat}
+        flat.update({k: given.get(k, v) for k, v in self.options.items()})
+        backend = choice(flat.pop("backend"), "backend", BACKENDS)
         self.backend = backend
         if backend == "pymunk":
             if not isinstance(self.robot, PlanarArm):
@@ -785,10 +793,10 @@ class DynamicCore(ArmCore):
                 raise ValueError("backend='mujoco' steps one arm; the vector envs use the "
                                  "analytic backend")
             self.physics = physics_arm(self.robot)  # the URDF arm MuJoCo integrates
-        self.kp = non_negative(flat.pop("kp", 25.0), "kp")
-        self.kd = non_negative(flat.pop("kd", 10.0), "kd")
-        self.gamma0_gain = finite_number(flat.pop("gamma0_gain", HOLD_GAIN), "gamma0_gain")
-        self.max_speed = positive(flat.pop("max_speed", 50.0), "max_speed", MAX_SPEED_BOUND)
+        self.kp = non_negative(flat.pop("kp"), "kp")
+        self.kd = non_negative(flat.pop("kd"), "kd")
+        self.gamma0_gain = finite_number(flat.pop("gamma0_gain"), "gamma0_gain")
+        self.max_speed = positive(flat.pop("max_speed"), "max_speed", MAX_SPEED_BOUND)
         self.q_ref = np.array(HOLD_Q_REF[robot_key(self.robot)])
         self.sim: PymunkPlanarArm | MujocoArm | None = None  #: the pymunk or MuJoCo arm
 

@@ -25,6 +25,32 @@ IDS = [i for i in gym.registry if i.startswith("ikgym/")]
 @pytest.mark.parametrize("env_id", IDS)
 def test_every_env_has_a_rendered_image(env_id):
     assert (DOCS / "_static" / "envs" / f"{env_id.split('/', 1)[1]}.png").stat().st_size > 0
+    from PIL import Image
+
+    with Image.open(DOCS / "_static" / "envs" / f"{env_id.split('/', 1)[1]}.gif") as gif:
+        assert gif.n_frames > 5  # an animation of the episode
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_env_page_snippet_runs_and_its_defaults_are_the_envs(env_id, tmp_path):
+    if "Panda" in env_id:
+        pytest.importorskip("pinocchio", reason="the robots extra")
+    spec = gym.spec(env_id)
+    page = env_pages.page(spec)
+    assert "## Usage" in page and "## Actions by inverse" in page
+    block = re.search(r"^```python\n(.*?)^```", page, re.MULTILINE | re.DOTALL)[1]
+    run = subprocess.run([sys.executable, "-c", block], cwd=tmp_path, capture_output=True,
+                         text=True, timeout=600)
+    assert run.returncode == 0, run.stderr
+    core = gym.make(env_id, kernel="numpy").unwrapped.core
+    checked = 0
+    for name, default in env_pages.arguments(spec):
+        for owner in (core, core.scenario, core.integrator, core.reward_weights):
+            if name not in ("robot", "inverse", "blend", "kernel") and hasattr(owner, name):
+                assert getattr(owner, name) == default, name
+                checked += 1
+                break
+    assert checked >= 12
 
 
 def test_env_page_is_the_docstring_as_myst():
