@@ -26,7 +26,8 @@ class ArmRenderer:
         import matplotlib.pyplot as plt
 
         self.robot, self.mode, self.plt = robot, mode, plt
-        views = 2 if isinstance(robot, Puma560) else 1
+        # a spatial arm from two views: the PUMA's top and arm plane, a URDF/MJCF arm's top and side
+        views = 1 if isinstance(robot, PlanarArm) or robot.m < 3 else 2
         dpi = 80
         self.fig, axes = plt.subplots(1, views, figsize=(size[0] * views / dpi, size[1] / dpi),
                                       dpi=dpi, squeeze=False)
@@ -41,7 +42,7 @@ class ArmRenderer:
             ax.set_xlim(-self.reach, self.reach)
             ax.set_ylim(-self.reach, self.reach)
             ax.grid(alpha=0.3)
-        path = np.asarray(path)
+        path, target = np.asarray(path), np.asarray(target)
         if isinstance(self.robot, Puma560):
             pts = self.robot.skeleton(q)
             top, side = self.axes
@@ -53,14 +54,18 @@ class ArmRenderer:
             side.plot(radial, pts[:, 2], "o-", lw=4, color="tab:blue")
             if len(path):
                 top.plot(path[:, 0], path[:, 1], "-", color="tab:orange", lw=1)
-            top.plot(*np.asarray(target)[:2], "x", ms=12, mew=3, color="tab:red")
+            top.plot(*target[:2], "x", ms=12, mew=3, color="tab:red")
         else:
-            ax = self.axes[0]
             pts = cast(_Jointed, self.robot).joint_positions(q)
-            ax.plot(pts[:, 0], pts[:, 1], "o-", lw=4, color="tab:blue")
-            if len(path):
-                ax.plot(path[:, 0], path[:, 1], "-", color="tab:orange", lw=1)
-            ax.plot(*np.asarray(target)[:2], "x", ms=12, mew=3, color="tab:red")
+            planes = ((0, 1),) if len(self.axes) == 1 else ((0, 1), (0, 2))
+            if len(self.axes) == 2:
+                self.axes[0].set_title("top view (x, y)")
+                self.axes[1].set_title("side view (x, z)")
+            for ax, (a, b) in zip(self.axes, planes, strict=True):
+                ax.plot(pts[:, a], pts[:, b], "o-", lw=4, color="tab:blue")
+                if len(path):
+                    ax.plot(path[:, a], path[:, b], "-", color="tab:orange", lw=1)
+                ax.plot(target[a], target[b], "x", ms=12, mew=3, color="tab:red")
         self.fig.canvas.draw()
         # every backend drawn here is Agg-based; matplotlib types fig.canvas as the base canvas
         rgb = np.asarray(self.fig.canvas.buffer_rgba())[..., :3].copy()  # type: ignore[attr-defined]
