@@ -34,7 +34,8 @@ def render(robot: str, traces: dict) -> dict[str, bytes]:
         if not methods:
             return
         fig, axes = plt.subplots(1, len(methods), figsize=(4.2 * len(methods), 3.4),
-                                 squeeze=False, sharey=True)
+                                 squeeze=False, sharey=True,
+                                 layout="constrained")  # the suptitle clears the panel titles
         for ax, m in zip(axes[0], methods, strict=True):
             draw(ax, traces[(scenario, m)])
             ax.set_title(m)
