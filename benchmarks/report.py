@@ -13,7 +13,7 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     the robot's leaderboard table;
 ``heldout-<robot>``
     ``heldout.json`` (``ikgym bench --heldout N`` / ``ikgym heldout``): both test sets' rows, the
-    planner's compute, the amortised models' costs;
+    planner's compute and the spread of its restarts, the amortised models' costs;
 ``heldout-summary``
     ``heldout.json``: each robot's model test set, the planner, ej-ritz, pinv, the constant
     amortised residual and every RL group;
@@ -214,12 +214,18 @@ def heldout_block(results: Path, robot: str) -> str:
         raise ValueError(f"{_escaped(file)} has no test sets for {robot}")
     for name, s in sets.items():
         plan = s["costs"].get("planner", {})
+        starts = ""
+        if "at_best_median" in plan:  # the spread of the planner's restarts
+            starts = (f" The best was reached by a median of {fmt(plan['at_best_median'])} of "
+                      f"its {fmt(plan.get('starts'))} starts, by one start only on "
+                      f"{fmt(plan.get('single_start'))} of the paths.")
         out += [f"**{md(name)} test set**: {fmt(s['paths'])} paths "
                 f"({', '.join(f'{md(k)} {fmt(v)}' for k, v in s['families'].items() if v)}), "
                 f"{fmt(meta.get('cycles', 3))} cycles each. Planner: "
                 f"{fmt(plan.get('seconds_per_path'))} s "
                 f"and {fmt(plan.get('evaluations_per_path'))} surrogate evaluations per path, "
-                f"optimum on the residual box for {fmt(plan.get('on_box'))} of the paths.", "",
+                f"optimum on the residual box for {fmt(plan.get('on_box'))} of the paths."
+                f"{starts}", "",
                 *table(HELDOUT_COLUMNS, _rows(s, "rows", file, ("method",))), ""]
     costs = next(iter(sets.values()))["costs"]
     am = [(k, v) for k, v in costs.items() if k.startswith("amortized-")]

@@ -27,6 +27,8 @@ from .closed import ClosedPath
 from .planner import surrogate
 
 MODELS = ("constant", "knn", "ridge", "mlp", "grad")
+#: the models trained on the planner's labels (``grad`` descends the surrogate instead)
+LABELLED = ("constant", "knn", "ridge", "mlp")
 #: the grad model's cost of a path where z is infeasible, its weight decay on W (both in units
 #: of the Ritz map's mean training leakage) and its finite-difference step in z
 INFEASIBLE, DECAY, EPS = 10.0, 1e-3, 1e-5
@@ -175,6 +177,6 @@ def amortize(robot, residual_chart: ResidualChart, train: list[ClosedPath], labe
             trained = time.perf_counter() - t0
             t1 = time.perf_counter()
             Z = np.clip(np.asarray(model.predict(Xt)).reshape(len(test), -1), -1, 1)
-        out[name] = {"z": Z, "train_seconds": trained, "uses_labels": name != "grad",
+        out[name] = {"z": Z, "train_seconds": trained, "uses_labels": name in LABELLED,
                      "infer_seconds_per_path": (time.perf_counter() - t1) / max(len(test), 1)}
     return out

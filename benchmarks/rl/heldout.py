@@ -22,7 +22,8 @@ cycle. Leaving the fitting box is not a reason to refuse a residual: it is the c
 
 Methods: every leaderboard baseline (:data:`~..methods.BASELINES`), the Ritz functional fitted
 over training paths (``ej-ritz-paths``, ``ej-ritz-paths-poly2``), the per-path ``planner``
-(:func:`~.planner.plan`, its compute per path reported), the ``amortized-*`` models
+(:func:`~.planner.plan` with its fixed budget, :func:`~.planner.budget`; its compute per path and
+the spread of its restarts reported), the ``amortized-*`` models
 (:mod:`~.amortized`, trained on planner labels of :data:`LABEL_PATHS` training paths), constant
 EJ/DC blends (``blend-<alpha>``) and every path agent found (:mod:`~.generalize`).
 
@@ -34,7 +35,8 @@ and ``gain_median``, its per-path median, and paired tests against ``ej-ritz`` a
 best amortised model.
 
 Results go to ``heldout.json`` (per-path results, each with the residual z it ran, and the key
-it is cached under: :func:`unit_key`, everything the result depends on) and ``heldout.md``. The
+it is cached under: :func:`unit_key`, everything the result depends on, the planner's version
+and budget included for its units and labels) and ``heldout.md``. The
 file is read back as untrusted input (:func:`check_unit`); the run holds the folder's lock.
 """
 
@@ -67,7 +69,7 @@ from ..paths.closed import (
     load_paths,
     save_paths,
 )
-from ..paths.planner import CLOSURE, ConstantPolicy, fit_over_paths, plan
+from ..paths.planner import CLOSURE, ConstantPolicy, budget, fit_over_paths, plan
 from ..pool import check_workers, raise_received, run_units
 from ..protocol import statistics
 from ..protocol.suites import HELDOUT_SETS
@@ -179,8 +181,7 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int,
         if method.kind == "planner":
             found = plan(r, _chart(method, robot), p)
             z = found.z
-            extra = {"planner_seconds": found.seconds, "evaluations": found.evaluations,
-                     "on_box": found.on_box}
+            extra = found.record()
         elif method.kind == "chart":
             assert method.z is not None
             z = np.asarray(method.z[index], dtype=float)
@@ -247,8 +248,7 @@ def score_rows(robot: str, method: HeldoutMethod, paths: list[dict], cycles: int
             if method.kind == "planner":
                 found = plan(r, _chart(method, robot), p)
                 zs[j] = found.z
-                extra[j] = {"planner_seconds": found.seconds, "evaluations": found.evaluations,
-                            "on_box": found.on_box}
+                extra[j] = found.record()
             elif method.kind == "chart":
                 assert method.z is not None
                 zs[j] = np.asarray(method.z[indices[j]], dtype=float)
@@ -288,10 +288,13 @@ class AgentPathPolicy:
 
 
 def label_unit(robot: str, ritz: dict, kappa: float, path: dict) -> dict:
-    """The planner's label z* of one training path (surrogate only). Picklable."""
+    """The planner's label z* of one training path (surrogate only), with its restarts and
+    their spread. Picklable."""
     found = plan(robot, ResidualChart(AugmentingMap.from_dict(ritz), kappa),
                  ClosedPath.from_dict(path), measure=False)
-    return {"z": found.z.tolist(), "surrogate": found.surrogate, "seconds": found.seconds}
+    record = found.record()
+    return {"z": found.z.tolist(), "surrogate": found.surrogate, "seconds": found.seconds,
+            **{k: record[k] for k in ("planner", "evaluations", "restarts", "spread")}}
 
 
 def guard_passes(unit: dict) -> bool:
@@ -310,9 +313,14 @@ def guarded(unit: dict, fallback: dict) -> dict:
 # -- the cache, read back as untrusted input ----------------------------------------------------
 def unit_key(kind: str, robot: str, spec: dict, path: dict, cycles: int, z=None) -> str:
     """Everything a unit depends on: the protocol, robot, the method's definition (map, blend,
-    box, the agent's card and weights), the path itself, the cycles and the residual."""
+    box, the agent's card and weights), the path itself, the cycles and the residual; for the
+    planner's units and labels also the planner's definition (:func:`~.planner.budget`, with
+    its version :data:`~.planner.PLANNER`), so a cached plan of another definition is never
+    served."""
     data = {"protocol": PROTOCOL, "kind": kind, "robot": robot, "method": spec, "path": path,
             "cycles": cycles, "z": None if z is None else np.asarray(z, float).tolist()}
+    if kind == "label" or spec.get("kind") == "planner":
+        data["planner"] = budget()
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:32]
 
 
@@ -320,14 +328,45 @@ def _number(x, lo=-math.inf, hi=math.inf, optional=False) -> bool:
     return optional if x is None else json_number(x, lo, hi)
 
 
+def _vector(z, optional=False) -> bool:
+    if z is None:
+        return optional
+    return isinstance(z, list) and len(z) <= 4096 and all(_number(x, -1e6, 1e6) for x in z)
+
+
+def _plan_fields(u: dict) -> bool:
+    """Whether a planner unit's or label's restarts and spread (when present) are what
+    :meth:`~.planner.Plan.record` writes."""
+    restarts, sp = u.get("restarts"), u.get("spread")
+    if restarts is not None:
+        if not isinstance(restarts, list) or len(restarts) > 4096:
+            return False
+        for r in restarts:
+            if not (isinstance(r, dict) and _vector(r.get("start")) and _vector(r.get("z"))
+                    and _number(r.get("surrogate"), 0, optional=True)
+                    and _number(r.get("env"), 0, optional=True)
+                    and isinstance(r.get("iterations"), int)
+                    and not isinstance(r.get("iterations"), bool)
+                    and 0 <= r["iterations"] <= 10**6):
+                return False
+    if sp is not None:
+        counts = ("starts", "at_best", "infeasible")
+        if not (isinstance(sp, dict) and sp.get("of") in ("env", "surrogate")
+                and all(isinstance(sp.get(c), int) and not isinstance(sp.get(c), bool)
+                        and 0 <= sp[c] <= 4096 for c in counts)
+                and all(_number(sp.get(c), 0, optional=True)
+                        for c in ("best", "median", "worst"))):
+            return False
+    return True
+
+
 def check_unit(u, label: bool = False) -> bool:
     """Whether a cached unit has the fields, types and ranges a computed one has."""
     if not isinstance(u, dict) or not isinstance(u.get("key"), str):
         return False
-    z = u.get("z")
-    if z is not None and not (isinstance(z, list) and len(z) <= 4096
-                              and all(_number(x, -1e6, 1e6) for x in z)):
+    if not _vector(u.get("z"), optional=True) or not _plan_fields(u):
         return False
+    z = u.get("z")
     if label:
         return isinstance(z, list) and _number(u.get("surrogate"), 0) \
             and _number(u.get("seconds"), 0)
@@ -415,10 +454,18 @@ def baselines(robot: str) -> tuple[list[HeldoutMethod], dict]:
             continue
         methods.append(HeldoutMethod(name, ritz=fitted.to_dict()))
         fits[name] = {**info, "c": fitted.coefficients.ravel().tolist()}
-    methods.append(HeldoutMethod("planner", "planner", ritz=linear.to_dict(),
-                                 kappa=RESIDUAL_BOX[robot]))
+    methods.append(planner_method(robot, linear))
     methods += [HeldoutMethod(f"blend-{al:g}", "blend", "blend", alpha=al) for al in BLENDS]
     return methods, fits
+
+
+def planner_method(robot: str, ritz: AugmentingMap | None = None) -> HeldoutMethod:
+    """The ``planner`` method of ``robot``: :func:`~.planner.plan` in the chart of the linear
+    Ritz map ``ritz`` (fitted here when not given) and the robot's residual box."""
+    if ritz is None:
+        ritz = BASELINES["ej-ritz"].ritz_map(make_robot(robot), FIT_TOL)
+        assert ritz is not None
+    return HeldoutMethod("planner", "planner", ritz=ritz.to_dict(), kappa=RESIDUAL_BOX[robot])
 
 
 def agent_methods(agents_dir, robot: str, skipped: dict | None = None) -> list[HeldoutMethod]:
@@ -547,6 +594,21 @@ def markdown(robot: str, data: dict) -> str:
     return "\n".join(lines)
 
 
+def planner_costs(plans: list[dict]) -> dict:
+    """The planner's compute per path over a test set, and how its restarts agreed: the median
+    number of starts that reached the best (:func:`~.planner.spread`) and the fraction of paths
+    whose best only one start reached."""
+    spreads = [u["spread"] for u in plans if isinstance(u.get("spread"), dict)]
+    out = {"seconds_per_path": float(np.mean([u["planner_seconds"] for u in plans])),
+           "evaluations_per_path": float(np.mean([u["evaluations"] for u in plans])),
+           "on_box": float(np.mean([u["on_box"] for u in plans]))}
+    if spreads:
+        out.update(starts=int(max(s["starts"] for s in spreads)),
+                   at_best_median=float(np.median([s["at_best"] for s in spreads])),
+                   single_start=float(np.mean([s["at_best"] <= 1 for s in spreads])))
+    return out
+
+
 # -- the run ------------------------------------------------------------------------------------
 def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: int = CYCLES,
           executor: str = "local", workers: int | None = None, address: str | None = None,
@@ -652,11 +714,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
             index = statistics.path_replicates(len(paths))
             rows = summarise(per_path, chosen, index)
             costs = {m.name: m.cost for m in chosen if m.cost}
-            plans = per_path["planner"]
-            costs["planner"] = {
-                "seconds_per_path": float(np.mean([u["planner_seconds"] for u in plans])),
-                "evaluations_per_path": float(np.mean([u["evaluations"] for u in plans])),
-                "on_box": float(np.mean([u["on_box"] for u in plans]))}
+            costs["planner"] = planner_costs(per_path["planner"])
             rows_of[set_name] = rows
             out_sets[set_name] = {
                 "paths": len(paths), "test_set": str(file),
@@ -668,7 +726,8 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                 checkpoint({**previous, robot: partial})
         workers = runner.workers
     meta: dict = {"robot": robot, "paths": count, "cycles": cycles, "protocol": PROTOCOL,
-            "guard_margin": GUARD_MARGIN, "closure": CLOSURE, "kappa": planner.kappa,
+            "guard_margin": GUARD_MARGIN, "closure": CLOSURE, "planner": budget(),
+            "kappa": planner.kappa,
             "chart_dimensions": chart.k, "fit_tol": FIT_TOL, "distribution_fits": fits,
             "label_paths": {"seed": LABEL_SEED, "paths": LABEL_PATHS,
                             "seconds": label_seconds,
