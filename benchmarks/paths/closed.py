@@ -48,8 +48,13 @@ FAMILIES = ("triangle", "ellipse", "eight")
 TRAIN_FAMILIES = ("triangle", "ellipse")
 FEATURE_POINTS = 6
 SCHEMA = "ikgym.paths/1"
-#: the held-out test set's seed (training envs draw from their own reset seeds)
+#: the held-out test sets' seed (the shifted set's is TEST_SEED + 1; training envs draw from
+#: their own reset seeds)
 TEST_SEED = 20_261_213
+#: the validation paths' seed and count (the training distribution, never a test set): what a
+#: tuned choice is measured on (tests/test_validation_split.py keeps development off the test
+#: seed)
+VALIDATION_SEED, VALIDATION_PATHS = 7, 16
 
 
 @dataclass(frozen=True)

@@ -39,6 +39,8 @@ from ...fitting.files import output_folder, write_atomic
 from ...robots import make_robot, positive_int, require_extra
 from ...robots.validation import json_number, printable
 from ..paths.chart import RESIDUAL_BOX, ChartAction, ResidualChart
+from ..paths.closed import VALIDATION_PATHS as VALIDATION_PATHS  # the learning curves'
+from ..paths.closed import VALIDATION_SEED as VALIDATION_SEED
 from ..paths.closed import PathSampler
 from ..paths.path_env import PERIOD, make_path_env
 from . import PATH_ROBOTS
@@ -69,8 +71,6 @@ RESIDUAL_SCALE = 0.3
 #: digits wherever the run stays regular, at half the cost; agents are scored at 0.05 s
 TRAIN_DT = 0.1
 RETURN_FLOOR = -100.0
-#: validation paths (training distribution, fixed seed) for the learning curves
-VALIDATION_SEED, VALIDATION_PATHS = 7, 16
 
 #: the tolerance of the box Ritz fits the residuals are added to (the full bench's)
 FIT_TOL = 1e-4

@@ -1,7 +1,8 @@
 """The planner's gap to a dense search in its own box, before and after the fix (3R).
 
-``python -m ikgym.benchmarks.studies.planner_gap --paths 6`` on the first held-out-style paths
-the linear Ritz map follows (the earlier test set's definition), each scored by the quasi-static
+``python -m ikgym.benchmarks.studies.planner_gap --paths 6`` on the first validation paths
+(:data:`~ikgym.benchmarks.paths.closed.VALIDATION_SEED`, never a test set) that the linear Ritz
+map follows, each scored by the quasi-static
 surrogate (:func:`~ikgym.benchmarks.paths.planner.quasi_static_leakage`, every 4th step):
 
 * before: the earlier optimiser, L-BFGS-B on c = c* + 0.3 a, a in [-1, 1]^3, whose gradient
@@ -25,7 +26,7 @@ from scipy.optimize import minimize
 from ...fitting.files import write_atomic
 from ...robots import make_robot
 from ..paths.chart import chart
-from ..paths.closed import TEST_SEED, PathSampler
+from ..paths.closed import VALIDATION_SEED, PathSampler
 from ..paths.planner import SINGULAR, plan, quasi_static_leakage, surrogate
 from ..rl.generalize import base_map
 
@@ -70,7 +71,7 @@ def main(argv=None) -> int:
     robot = make_robot("planar3r")
     ritz = base_map("planar3r", "linear")
     ch = chart("planar3r", ritz)
-    paths = PathSampler(robot, ritz, criteria="map").sample(np.random.default_rng(TEST_SEED),
+    paths = PathSampler(robot, ritz, criteria="map").sample(np.random.default_rng(VALIDATION_SEED),
                                                             args.paths)
     rows = []
     for i, path in enumerate(paths):
