@@ -16,7 +16,7 @@ import numpy as np
 
 from .base import OneAtATime
 from .extras import require_extra
-from .urdf import SERIES_ANGLE, jlog3, jlog3_rate
+from .urdf import SERIES_ANGLE, jlog3, jlog3_rate, task_rows
 from .validation import finite_array, read_bounded
 
 TASKS = ("position", "pose")
@@ -162,17 +162,7 @@ class MjcfArm(OneAtATime):
                              f"{self._qpos0.shape}")
         self.joint_names, self.task, self.n = tuple(chosen), task, len(chosen)
         self.joint_limits = (lo, hi)
-        rows = np.arange(3) if axes is None else np.asarray(axes, dtype=int)
-        if task == "pose" and axes is not None:
-            raise ValueError("axes selects position coordinates; use it with task='position'")
-        if rows.ndim != 1 or rows.size == 0 or len(set(rows.tolist())) != rows.size \
-                or not np.all((rows >= 0) & (rows < 3)):
-            raise ValueError(f"axes must be distinct coordinates among 0, 1, 2, got {axes!r}")
-        self._rows = rows
-        self.m = rows.size if task == "position" else 6
-        if self.m > self.n:
-            raise ValueError(f"task {task!r} has m = {self.m} coordinates but only n = {self.n}"
-                             f" joints are selected")
+        self._rows, self.m = task_rows(task, axes, self.n)
         self.q_ref = (lo + hi) / 2 if q_ref is None else self._q(q_ref, "q_ref")
         self.gravity_vector = m.opt.gravity.copy()
         self._R_ref = self._kinematics(self.q_ref)[1].copy()

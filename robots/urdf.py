@@ -21,6 +21,23 @@ TASKS = ("position", "pose")
 SERIES_ANGLE = 1e-2  # below this rotation angle (rad) d/dt Jlog3 is the series jlog3_rate
 
 
+def task_rows(task: str, axes, n: int) -> tuple[np.ndarray, int]:
+    """(the position coordinates the task keeps, m) of a frame task on an arm of n joints:
+    ``axes`` (default all three) for ``"position"``, the pose's six for ``"pose"``; a
+    ValueError says what to change."""
+    rows = np.arange(3) if axes is None else np.asarray(axes, dtype=int)
+    if task == "pose" and axes is not None:
+        raise ValueError("axes selects position coordinates; use it with task='position'")
+    if rows.ndim != 1 or rows.size == 0 or len(set(rows.tolist())) != rows.size \
+            or not np.all((rows >= 0) & (rows < 3)):
+        raise ValueError(f"axes must be distinct coordinates among 0, 1, 2, got {axes!r}")
+    m = rows.size if task == "position" else 6
+    if m > n:
+        raise ValueError(f"task {task!r} has m = {m} coordinates but the arm has only n = {n} "
+                         f"joints; use task='position' or a longer chain")
+    return rows, m
+
+
 def _hat(v) -> np.ndarray:
     return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
 
@@ -152,17 +169,7 @@ class UrdfArm(OneAtATime):
         self._zero = np.zeros(model.nv)
         self.joint_names = tuple(model.names[1:])
         self.n = model.nv
-        rows = np.arange(3) if axes is None else np.asarray(axes, dtype=int)
-        if task == "pose" and axes is not None:
-            raise ValueError("axes selects position coordinates; use it with task='position'")
-        if rows.ndim != 1 or rows.size == 0 or len(set(rows.tolist())) != rows.size \
-                or not np.all((rows >= 0) & (rows < 3)):
-            raise ValueError(f"axes must be distinct coordinates among 0, 1, 2, got {axes!r}")
-        self._rows = rows
-        self.m = rows.size if task == "position" else 6
-        if self.m > self.n:
-            raise ValueError(f"task {task!r} has m = {self.m} coordinates but the arm has only "
-                             f"n = {self.n} joints; use task='position' or a longer chain")
+        self._rows, self.m = task_rows(task, axes, self.n)
         lo, hi = model.lowerPositionLimit.copy(), model.upperPositionLimit.copy()
         if not (np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)) and np.all(lo < hi)):
             raise ValueError(f"{path.name} gives no finite joint limits for every joint")

@@ -105,7 +105,7 @@ def test_a_site_task_of_selected_joints_among_others():
     ({"site": "tip", "joints": ["a", "loose"]}, "loose are not hinge or slide"),
     ({"site": "tip", "joints": ["a", "b"], "task": "wrench"}, "unknown task"),
     ({"site": "tip", "joints": ["a", "b"], "axes": (0, 0)}, "distinct coordinates"),
-    ({"site": "tip", "joints": ["a", "b"]}, "m = 3 coordinates but only n = 2"),
+    ({"site": "tip", "joints": ["a", "b"]}, "m = 3 coordinates but the arm has only n = 2"),
     ({"site": "tip", "joints": ["a", "b"], "axes": (0, 1), "qpos0": [0.0]},
      "qpos0 must have shape"),
 ])
