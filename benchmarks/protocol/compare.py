@@ -21,17 +21,13 @@ import json
 from pathlib import Path
 
 import numpy as np
-from scipy import stats
 
 from ...fitting.files import parse_json, read_bounded
 from ...robots.validation import printable
+from . import statistics
 from .endpoints import failed, median_leakage, path_summary
 from .suites import get_suite
 
-#: bootstrap resamples of the median difference (a 95 % interval stable to ~2 digits)
-RESAMPLES = 2000
-#: per-path leakages this close (relative) are a tie of the sign test (rounding, not a method)
-TIE = 1e-9
 #: the plot's least leakage (the DC inverse's is rounding, ~1e-31)
 PLOT_FLOOR = 1e-6
 #: published files are read only up to this size
@@ -51,29 +47,8 @@ def _read(path: Path, what: str) -> dict:
 def paired(mine: list[dict], theirs: list[dict]) -> dict:
     """The paired tests of the module docstring, ``mine`` against ``theirs`` path by path."""
     n = min(len(mine), len(theirs))
-    a, b = median_leakage(mine[:n]), median_leakage(theirs[:n])
-    fa = np.array([failed(u) for u in mine[:n]])
-    fb = np.array([failed(u) for u in theirs[:n]])
-    only_mine, only_theirs = int(np.sum(fa & ~fb)), int(np.sum(~fa & fb))
-    out: dict = {"paths": n, "fails_only_mine": only_mine, "fails_only_theirs": only_theirs,
-                 "p_failure": float(stats.binomtest(only_mine, only_mine + only_theirs).pvalue)
-                 if only_mine + only_theirs else None}
-    tie = (a == b) | np.isclose(a, b, rtol=TIE, atol=0)
-    lower, higher = int(np.sum((a < b) & ~tie)), int(np.sum((a > b) & ~tie))
-    out.update(lower=lower, higher=higher,
-               p_sign=float(stats.binomtest(lower, lower + higher).pvalue)
-               if lower + higher else None)
-    both = np.isfinite(a) & np.isfinite(b)
-    d = np.where(tie, 0.0, a - b)[both]
-    out["median_difference"] = float(np.median(d)) if d.size else None
-    out["p_wilcoxon"] = out["ci95"] = None
-    if np.count_nonzero(d) >= 6:
-        out["p_wilcoxon"] = float(stats.wilcoxon(d[d != 0]).pvalue)
-    if d.size >= 6 and np.ptp(d) > 0:
-        ci = stats.bootstrap((d,), np.median, n_resamples=RESAMPLES, method="percentile",
-                             random_state=np.random.default_rng(0)).confidence_interval
-        out["ci95"] = [float(ci.low), float(ci.high)]
-    return out
+    return statistics.paired_paths(median_leakage(mine[:n]), [failed(u) for u in mine[:n]],
+                                   median_leakage(theirs[:n]), [failed(u) for u in theirs[:n]])
 
 
 def published_folder(published=None) -> Path:

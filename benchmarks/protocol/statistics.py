@@ -16,6 +16,8 @@ from scipy import stats
 #: bootstrap replicates (a 95 % percentile interval is stable to ~2 digits at this count)
 REPLICATES = 2000
 SEED = 0
+#: per-path leakages this close (relative) are a tie of the sign test (rounding, not a method)
+TIE = 1e-9
 
 
 def _as_2d(values) -> np.ndarray:
@@ -62,3 +64,37 @@ def paired(a, b, path_index: np.ndarray, seed: int = SEED) -> dict:
             "p_bootstrap": p_boot, "p_wilcoxon": p_w,
             "better_paths": int(np.sum(per_path < -1e-12)),
             "worse_paths": int(np.sum(per_path > 1e-12))}
+
+
+def paired_paths(a, failed_a, b, failed_b, seed: int = SEED) -> dict:
+    """The primary endpoints' paired tests of method ``a`` against ``b`` on the same paths.
+
+    ``a``, ``b``: per-path leakage, +inf for a run that stopped; ``failed_a``, ``failed_b``:
+    per-path failure. Failure: the paths where exactly one of the two fails and the exact
+    binomial (McNemar) p-value of that split. Leakage: the sign test (exact binomial on the
+    paths where one is lower; a stopped run counts at +inf), the Wilcoxon signed-rank p-value
+    and a 95 % bootstrap interval of the median difference ``a - b`` over the paths where both
+    completed."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    fa, fb = np.asarray(failed_a, dtype=bool), np.asarray(failed_b, dtype=bool)
+    only_a, only_b = int(np.sum(fa & ~fb)), int(np.sum(~fa & fb))
+    out: dict = {"paths": int(a.size), "fails_only_mine": only_a, "fails_only_theirs": only_b,
+                 "p_failure": float(stats.binomtest(only_a, only_a + only_b).pvalue)
+                 if only_a + only_b else None}
+    with np.errstate(invalid="ignore"):
+        tie = (a == b) | np.isclose(a, b, rtol=TIE, atol=0)
+        both = np.isfinite(a) & np.isfinite(b)
+        d = np.where(tie, 0.0, a - b)[both]
+    lower, higher = int(np.sum((a < b) & ~tie)), int(np.sum((a > b) & ~tie))
+    out.update(lower=lower, higher=higher,
+               p_sign=float(stats.binomtest(lower, lower + higher).pvalue)
+               if lower + higher else None)
+    out["median_difference"] = float(np.median(d)) if d.size else None
+    out["p_wilcoxon"] = out["ci95"] = None
+    if np.count_nonzero(d) >= 6:
+        out["p_wilcoxon"] = float(stats.wilcoxon(d[d != 0]).pvalue)
+    if d.size >= 6 and np.ptp(d) > 0:
+        ci = stats.bootstrap((d,), np.median, n_resamples=REPLICATES, method="percentile",
+                             random_state=np.random.default_rng(seed)).confidence_interval
+        out["ci95"] = [float(ci.low), float(ci.high)]
+    return out

@@ -15,8 +15,9 @@ One protocol for every method. Each method is reported as it runs (``<method>``)
 the guard (``<method>+guard``), the same switch for all: before a path is run, a rehearsal of
 one cycle in the model must close (|q(T) - q(0)| < :data:`~.planner.CLOSURE`) without a
 singular stop, and an extended-Jacobian method must keep its scale-invariant extended margin
-(:func:`extended_margin` >= :data:`GUARD_MARGIN`) along it; a path that fails runs ``ej-ritz``
-(the linear Ritz map) instead. The env is deterministic, so the rehearsal is the run's first
+(:func:`extended_margin` >= :data:`GUARD_MARGIN`) along it. A path that fails runs the first
+of a fixed chain of untrained methods (:data:`FALLBACKS`) whose own rehearsal passes; a path
+where none passes is a failure. The env is deterministic, so the rehearsal is the run's first
 cycle. Leaving the fitting box is not a reason to refuse a residual: it is the column
 ``leaves_box``.
 
@@ -27,12 +28,15 @@ the spread of its restarts reported), the ``amortized-*`` models
 (:mod:`~.amortized`, trained on planner labels of :data:`LABEL_PATHS` training paths), constant
 EJ/DC blends (``blend-<alpha>``) and every path agent found (:mod:`~.generalize`).
 
-Scores per row: mean leakage with a 95 % paired hierarchical bootstrap interval over paths and
-seeds (:mod:`~.statistics`), the median, the mean over the paths the method closed
-(``leakage_closed``) beside the ``failure_rate`` (paths not closed after K cycles or stopped
-singular), drift, ``planner_fraction`` (L_ritz - L) / (L_ritz - L_planner) as a ratio of means
-and ``gain_median``, its per-path median, and paired tests against ``ej-ritz`` and against the
-best amortised model.
+Scores per row (:func:`summarise`), the primary endpoints first: the ``failure_rate`` (paths
+not closed to 1e-3 rad after K cycles, or stopped) with its 95 % hierarchical-bootstrap
+interval over paths and seeds (:mod:`~..protocol.statistics`) and the median leakage over the
+paths (a stopped run at +inf) with its interval, and the paired tests of both against
+``ej-ritz``, the planner and the best amortised model (:data:`BEST_AMORTIZED`, chosen on
+validation paths): McNemar on the failures, the sign test, Wilcoxon and a bootstrap interval
+of the median difference on the leakage. Secondary: the mean leakage over the runs that
+closed (``leakage_closed``), the median drift and ``gain_median``, the per-path median of
+(L_ritz - L) / (L_ritz - L_planner). No figure averages a failing run's leakage.
 
 Results go to ``heldout.json`` (per-path results, each with the residual z it ran, and the key
 it is cached under: :func:`unit_key`, everything the result depends on, the planner's version
@@ -71,7 +75,7 @@ from ..paths.closed import (
 )
 from ..paths.planner import CLOSURE, ConstantPolicy, budget, fit_over_paths, plan
 from ..pool import check_workers, raise_received, run_units
-from ..protocol import statistics
+from ..protocol import endpoints, statistics
 from ..protocol.suites import HELDOUT_SETS
 from ..scenarios import rollout
 from .agents import read_bounded
@@ -93,14 +97,21 @@ LABEL_SEED, LABEL_PATHS = 2, 32
 BLENDS = (0.25, 0.5, 0.75)
 #: the test sets: seed, spread of the joint displacements, families
 TEST_SETS = {s.name: (s.seed, s.spread, s.families) for s in HELDOUT_SETS}  # heldout-v1
-#: the guard's least scale-invariant extended margin (:func:`extended_margin`)
+#: the guard's least scale-invariant extended margin (:func:`extended_margin`), chosen on the
+#: validation paths (:mod:`~..studies.validation`, ``docs/results/validation.json``)
 GUARD_MARGIN = 0.02
-#: a path whose joint path ends further than this from q(0) after K cycles is unclosed
-UNCLOSED = 1e-3
+#: the guard's fallbacks, in order: untrained methods, the first whose rehearsal passes runs
+FALLBACKS = ("ej-ritz", "ej-ritz-poly2", "ej-ritz-pinv", "pinv")
+#: the amortised model each robot's rows are compared with, chosen on the validation paths
+BEST_AMORTIZED = {"planar3r": "amortized-knn", "puma560": "amortized-knn",
+                  "panda": "amortized-knn"}
 PROTOCOL = "ikgym.heldout/2"
-COLUMNS = ("method", "seeds", "heldout_leakage", "ci95", "leakage_median", "leakage_closed",
-           "failure_rate", "heldout_drift_K", "planner_fraction", "gain_median", "leaves_box",
-           "fell_back", "vs_ritz", "pareto")
+COLUMNS = ("method", "seeds", "failure_rate", "failure_ci95", "leakage_median",
+           "median_ci95", "vs_ritz", "vs_planner", "vs_best_amortized", "leakage_closed",
+           "drift_K_median", "gain_median", "leaves_box", "fell_back", "pareto")
+#: the paired comparisons of every row: (row field, reference method or None for the best
+#: amortised model)
+REFERENCES = (("vs_ritz", "ej-ritz"), ("vs_planner", "planner"), ("vs_best_amortized", None))
 
 
 @dataclass(frozen=True)
@@ -297,17 +308,22 @@ def label_unit(robot: str, ritz: dict, kappa: float, path: dict) -> dict:
             **{k: record[k] for k in ("planner", "evaluations", "restarts", "spread")}}
 
 
-def guard_passes(unit: dict) -> bool:
+def guard_passes(unit: dict, margin: float = GUARD_MARGIN) -> bool:
     """The guard (module docstring) on a unit's rehearsal cycle."""
     return (unit["closure_1"] is not None and unit["closure_1"] < CLOSURE
-            and (unit["margin"] is None or unit["margin"] >= GUARD_MARGIN))
+            and (unit["margin"] is None or unit["margin"] >= margin))
 
 
-def guarded(unit: dict, fallback: dict) -> dict:
-    """The unit under the guard: itself if it passes, else the ej-ritz unit of the path."""
-    if guard_passes(unit):
-        return {**unit, "fell_back": False}
-    return {**fallback, "fell_back": True, "z": None}
+def guarded(unit: dict, chain: list[tuple[str, dict]], margin: float = GUARD_MARGIN) -> dict:
+    """The unit under the guard: itself if it passes, else the unit of the first method of
+    ``chain`` ((name, unit) of the same path, :data:`FALLBACKS` in order) that passes the
+    same rehearsal; a failure when none does (``fallback`` None)."""
+    if guard_passes(unit, margin):
+        return {**unit, "fell_back": False, "fallback": None}
+    for name, fallback in chain:
+        if guard_passes(fallback, margin):
+            return {**fallback, "fell_back": True, "fallback": name, "z": None}
+    return {**unit, "fell_back": True, "fallback": None, "failed": True, "z": None}
 
 
 # -- the cache, read back as untrusted input ----------------------------------------------------
@@ -516,54 +532,122 @@ def leakage_differences(units: list[dict], reference: list[dict]) -> np.ndarray:
     return np.abs(a - b) / np.maximum(np.abs(b), 1e-300)
 
 
-def summarise(per_path: dict[str, list[dict]], methods: list[HeldoutMethod],
-              path_index: np.ndarray) -> list[dict]:
-    """One row per method and per agent group, each unguarded and ``+guard``."""
+@dataclass(frozen=True)
+class Endpoints:
+    """A method's runs on one test set as the primary endpoints read them, (seeds, paths) each:
+    ``failed`` (:func:`~..protocol.endpoints.failed`) and ``leakage`` (+inf for a run that
+    stopped, :func:`~..protocol.endpoints.median_leakage`). Per path, a method with seeds
+    fails when more than half of them do, and its leakage is their median."""
+
+    failed: np.ndarray
+    leakage: np.ndarray
+
+    @classmethod
+    def of(cls, units: list[list[dict]]) -> Endpoints:
+        return cls(np.array([[endpoints.failed(u) for u in s] for s in units]),
+                   np.array([endpoints.median_leakage(s) for s in units]))
+
+    @property
+    def path_failed(self) -> np.ndarray:
+        return self.failed.mean(axis=0) > 0.5
+
+    @property
+    def path_leakage(self) -> np.ndarray:
+        return np.median(self.leakage, axis=0)
+
+    def versus(self, other: Endpoints) -> dict:
+        return statistics.paired_paths(self.path_leakage, self.path_failed,
+                                       other.path_leakage, other.path_failed)
+
+
+def _finite(x) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
+
+@dataclass(frozen=True)
+class Named:
+    """A method as :func:`summarise` reads it: its name and agent group."""
+
+    name: str
+    group: str | None = None
+
+
+def methods_of(data: dict) -> list[Named]:
+    """The methods of a scored set (``rows``, ``per_path``), in their order, each with its
+    group (an agent seed's group is the row its name extends: ``ppo-linear-s3`` of
+    ``ppo-linear``)."""
+    rows = [r["method"] for r in data["rows"] if not r["method"].endswith("+guard")]
+    out = []
+    for name in data["per_path"]:
+        group = name if name in rows else next(g for g in rows if name.startswith(g + "-"))
+        out.append(Named(name, None if group == name else group))
+    return out
+
+
+def groups_of(methods) -> dict[str, list[str]]:
+    """{row: its members' names}: an agent group's seeds, or the method itself."""
     groups: dict[str, list[str]] = {}
     for m in methods:
         groups.setdefault(m.group or m.name, []).append(m.name)
-    ritz = [per_path["ej-ritz"]]
+    return groups
+
+
+def summarise(per_path: dict[str, list[dict]], methods, path_index: np.ndarray,
+              margin: float = GUARD_MARGIN, best_amortized: str | None = None) -> list[dict]:
+    """One row per method and per agent group, each unguarded and ``+guard`` (the fallbacks
+    :data:`FALLBACKS` that ``per_path`` holds, in order): the primary endpoints with their
+    95 % intervals (failure rate: hierarchical bootstrap over paths and seeds; median: over
+    paths) and the paired tests against ``ej-ritz``, the planner and ``best_amortized``
+    (:data:`REFERENCES`); then the secondary figures. No figure averages a failing run's
+    leakage."""
+    chain = [f for f in FALLBACKS if f in per_path]
     runs = {}
-    for name, members in groups.items():
+    for name, members in groups_of(methods).items():
         raw = [per_path[n] for n in members]
         runs[name] = raw
-        runs[name + "+guard"] = [[guarded(u, f) for u, f in zip(seed, ritz[0], strict=True)]
-                                 for seed in raw]
-    L_ritz = _values(ritz, "leakage").mean(axis=0)
-    L_plan = _values([per_path["planner"]], "leakage").mean(axis=0)
-    amortized = [f"amortized-{m}" for m in MODELS if f"amortized-{m}" in runs]
-    best_am = min(amortized, key=lambda n: _values(runs[n], "leakage").mean(), default=None)
+        runs[name + "+guard"] = [
+            [guarded(u, [(f, per_path[f][i]) for f in chain if f != name], margin)
+             for i, u in enumerate(seed)] for seed in raw]
+    ends = {name: Endpoints.of(units) for name, units in runs.items()}
+    refs = {field: ends.get(best_amortized if ref is None else ref)
+            for field, ref in REFERENCES}
+    names = {field: best_amortized if ref is None else ref for field, ref in REFERENCES}
+    L_ritz, L_plan = ends["ej-ritz"].path_leakage, ends["planner"].path_leakage
     rows = []
     for name, units in runs.items():
-        L = _values(units, "leakage")
-        mean, lo, hi = statistics.interval(L, path_index)
-        failed = np.array([[u["drift_K"] > UNCLOSED or u["singular"] for u in seed]
-                           for seed in units])
-        closed = L[~failed]
-        gain_den = L_ritz - L_plan
-        gain = np.where(gain_den > 0, (L_ritz - L.mean(axis=0)) / np.where(gain_den > 0,
-                                                                          gain_den, 1), np.nan)
-        den = L_ritz.mean() - L_plan.mean()
+        e = ends[name]
+        L = e.path_leakage
+        medians = np.median(L[path_index], axis=1)
+        lo, hi = np.quantile(medians, [0.025, 0.975], method="inverted_cdf")
+        rate, f_lo, f_hi = statistics.interval(e.failed.astype(float), path_index)
+        closed = _values(units, "leakage")[~e.failed]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            den = L_ritz - L_plan
+            gain = np.where(den > 0, (L_ritz - L) / np.where(den > 0, den, 1), np.nan)
+        drift = np.array([[math.inf if u["drift_K"] is None else u["drift_K"] for u in s]
+                          for s in units])
         row = {"method": name, "seeds": len(units) if len(units) > 1 or
                name.split("+")[0] not in per_path else None,
-               "heldout_leakage": mean, "ci95": [lo, hi],
-               "leakage_median": float(np.median(L.mean(axis=0))),
+               "failure_rate": rate, "failure_ci95": [f_lo, f_hi],
+               "leakage_median": _finite(np.median(L)), "median_ci95": [_finite(lo),
+                                                                        _finite(hi)],
                "leakage_closed": float(closed.mean()) if closed.size else None,
-               "failure_rate": float(failed.mean()),
-               "heldout_drift_K": float(_values(units, "drift_K").mean()),
-               "planner_fraction": float((L_ritz.mean() - mean) / den) if den > 0 else None,
-               "gain_median": float(np.nanmedian(gain)) if np.isfinite(gain).any() else None,
-               "leaves_box": float(np.mean([[u["leaves_box"] for u in s] for s in units])),
-               "vs_ritz": statistics.paired(L, L_ritz, path_index)}
+               "closed_runs": int(closed.size),
+               "drift_K_median": _finite(np.median(np.median(drift, axis=0))),
+               "gain_median": _finite(np.nanmedian(gain)) if (~np.isnan(gain)).any() else None,
+               "leaves_box": float(np.mean([[u["leaves_box"] for u in s] for s in units]))}
+        for field, ref in refs.items():
+            if ref is not None and names[field] != name:
+                row[field] = {"method": names[field], **e.versus(ref)}
         if name.endswith("+guard"):
-            row["fell_back"] = float(np.mean([[u["fell_back"] for u in s] for s in units]))
-        if best_am is not None:
-            row["vs_best_amortized"] = {"method": best_am, **statistics.paired(
-                L, _values(runs[best_am], "leakage"), path_index)}
+            fallbacks = [u["fallback"] for s in units for u in s if u["fell_back"]]
+            row["fell_back"] = len(fallbacks) / sum(map(len, units))
+            row["fallbacks"] = {f or "none": fallbacks.count(f) / sum(map(len, units))
+                                for f in dict.fromkeys(fallbacks)}
         rows.append(row)
     for r in rows:
         r["robot"] = "-"
-    for r, front in zip(rows, pareto_fronts(rows, ("heldout_leakage", "heldout_drift_K")),
+    for r, front in zip(rows, pareto_fronts(rows, ("failure_rate", "leakage_median")),
                         strict=True):
         r["pareto"] = "*" if front == 1 else ""
         del r["robot"]
@@ -574,10 +658,19 @@ def _fmt(value) -> str:
     if value is None:
         return "-"
     if isinstance(value, dict):
-        return f"{value['difference']:+.3g} (p {value['p_bootstrap']:.2g})"
+        return paired_cell(value)
     if isinstance(value, list):
-        return f"[{value[0]:.3g}, {value[1]:.3g}]"
+        return "[" + ", ".join(_fmt(v) for v in value) + "]"
     return f"{value:.3g}" if isinstance(value, float) else str(value)
+
+
+def paired_cell(test: dict) -> str:
+    """A paired comparison in a cell: the median leakage difference, then the paths where the
+    row is lower : higher and the sign test's p-value, e.g. ``-1.2 (40:12, p 1e-04)``."""
+    d = test.get("median_difference")
+    p = test.get("p_sign")
+    return (f"{'-' if d is None else format(d, '+.3g')} ({test['lower']}:{test['higher']}, "
+            f"p {'-' if p is None else format(p, '.2g')})")
 
 
 def table(rows: list[dict], columns=COLUMNS) -> list[str]:
@@ -613,10 +706,12 @@ def planner_costs(plans: list[dict]) -> dict:
 def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: int = CYCLES,
           executor: str = "local", workers: int | None = None, address: str | None = None,
           test_file=None, methods: list[str] | None = None, progress: bool = True,
-          results: dict | None = None, checkpoint=None,
-          skipped: dict | None = None) -> tuple[list[dict], dict, dict]:
+          results: dict | None = None, checkpoint=None, skipped: dict | None = None,
+          sets: dict | None = None) -> tuple[list[dict], dict, dict]:
     """Score every method on both test sets without writing results: (rows of the ``model``
     set, meta, results); ``results`` (default :func:`read_results` of ``out``) updated.
+    ``sets`` ({name: paths file}) scores those paths instead of the test sets (the validation
+    paths, :mod:`~..studies.validation`); the rows returned are the first set's.
     ``checkpoint(results)`` is called with what is computed so far (the labels, then each
     finished set, marked ``"partial"``), so an interrupted run resumes from it.
 
@@ -631,12 +726,17 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
     notes: dict[str, str] = {}  # {agent folder or file: why it was not used}
     previous = read_results(out, notes) if results is None else results
     cache, label_cache, rejected = cached_units(previous, robot)
-    sets = {name: test_set_for(out, robot, count, name, test_file if name == "model" else None)
-            for name in TEST_SETS}
+    if sets is None:
+        paths_of = {name: test_set_for(out, robot, count, name,
+                                       test_file if name == "model" else None)
+                    for name in TEST_SETS}
+    else:
+        paths_of = {name: (load_paths(file, robot, MAX_TEST_PATHS), Path(file))
+                    for name, file in sets.items()}
     base, fits = baselines(robot)
     base += agent_methods(agents_dir, robot, notes)
     if methods:
-        keep = {"ej-ritz", "planner", *methods}
+        keep = {*FALLBACKS, "planner", *methods}
         base = [m for m in base if m.name in keep or m.group in keep]
     planner = next(m for m in base if m.kind == "planner")
     assert planner.ritz is not None and planner.kappa is not None
@@ -668,7 +768,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
         chart = _chart(planner, robot)
         out_sets: dict[str, dict] = {}
         rows_of: dict[str, list[dict]] = {}
-        for set_name, (paths, file) in sets.items():
+        for set_name, (paths, file) in paths_of.items():
             am = amortize(r, chart, train, Z, paths)
             chosen = list(base)
             if not methods or any(n.startswith("amortized") for n in methods):
@@ -712,7 +812,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                         per_path[name][i] = {**u, "key": key}
                     computed += len(part)
             index = statistics.path_replicates(len(paths))
-            rows = summarise(per_path, chosen, index)
+            rows = summarise(per_path, chosen, index, best_amortized=BEST_AMORTIZED[robot])
             costs = {m.name: m.cost for m in chosen if m.cost}
             costs["planner"] = planner_costs(per_path["planner"])
             rows_of[set_name] = rows
@@ -726,7 +826,8 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                 checkpoint({**previous, robot: partial})
         workers = runner.workers
     meta: dict = {"robot": robot, "paths": count, "cycles": cycles, "protocol": PROTOCOL,
-            "guard_margin": GUARD_MARGIN, "closure": CLOSURE, "planner": budget(),
+            "guard_margin": GUARD_MARGIN, "fallbacks": list(FALLBACKS),
+            "best_amortized": BEST_AMORTIZED[robot], "closure": CLOSURE, "planner": budget(),
             "kappa": planner.kappa,
             "chart_dimensions": chart.k, "fit_tol": FIT_TOL, "distribution_fits": fits,
             "label_paths": {"seed": LABEL_SEED, "paths": LABEL_PATHS,
@@ -734,13 +835,13 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                             "on_box": float(np.mean(np.abs(Z).max(axis=1) >= 0.999))},
             "units_computed": computed, "cache_rejected": rejected, "executor": executor,
             "workers": workers, "seconds": round(time.perf_counter() - t0, 2),
-            "test_set": sets["model"][1].as_posix(), "skipped": notes}
+            "test_set": next(iter(paths_of.values()))[1].as_posix(), "skipped": notes}
     for what, reason in notes.items():
         skip(skipped, what, reason)
     previous["schema"] = PROTOCOL
     previous[robot] = {"meta": meta, "sets": out_sets,
                        "labels": {"units": labels, "seed": LABEL_SEED}}
-    return rows_of["model"], meta, previous
+    return next(iter(rows_of.values())), meta, previous
 
 
 def files(results: dict) -> dict[str, str]:

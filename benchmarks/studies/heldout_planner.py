@@ -44,24 +44,6 @@ PLANNER_FIGURES = ("planner_fraction", "gain_median", "vs_best_amortized", "pare
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
 
 
-class _Named:
-    """A method as :func:`~..rl.heldout.summarise` reads it: its name and agent group."""
-
-    def __init__(self, name: str, group: str | None):
-        self.name, self.group = name, group
-
-
-def methods_of(data: dict) -> list[_Named]:
-    """The methods of a published set, in their order, each with its group (an agent seed's
-    group is the row its name extends: ``ppo-linear-s3`` of ``ppo-linear``)."""
-    rows = [r["method"] for r in data["rows"] if not r["method"].endswith("+guard")]
-    out = []
-    for name in data["per_path"]:
-        group = name if name in rows else next(g for g in rows if name.startswith(g + "-"))
-        out.append(_Named(name, None if group == name else group))
-    return out
-
-
 def replaced_methods(data: dict) -> list[str]:
     return ["planner", *(f"amortized-{m}" for m in LABELLED
                          if f"amortized-{m}" in data["per_path"])]
@@ -81,8 +63,9 @@ def merge(published: dict, fresh: dict) -> tuple[dict, list[str]]:
         for name in names:
             data["per_path"][name] = new["per_path"][name]
             data["costs"][name] = new["costs"][name]
-        rows = H.summarise(data["per_path"], methods_of(data),  # type: ignore[arg-type]
-                           statistics.path_replicates(data["paths"]))
+        rows = H.summarise(data["per_path"], H.methods_of(data),
+                           statistics.path_replicates(data["paths"]),
+                           best_amortized=H.BEST_AMORTIZED[out["meta"]["robot"]])
         rows = json.loads(json.dumps(rows))
         old = {r["method"]: r for r in data["rows"]}
         if [r["method"] for r in rows] != list(old):
