@@ -13,27 +13,37 @@ from ..fitting.files import write_atomic
 #: the columns every row carries, in table order
 COLUMNS = ("robot", "method", "mode", "final_error", "time_to_1e-3", "leakage_mean",
            "leakage_max", "repeatability_drift_1", "repeatability_drift_K", "hold_ee_displacement",
-           "hold_ee_displacement_pymunk", "heldout_leakage", "heldout_drift_K", "planner_fraction",
+           "hold_ee_displacement_pymunk", "heldout_failure_rate", "heldout_leakage_median",
+           "heldout_drift_K_median",
            "pareto", "seconds")
 #: the held-out benchmark's scores (:mod:`ikgym.benchmarks.rl.heldout`), joined by method name
-HELDOUT_COLUMNS = ("heldout_leakage", "heldout_drift_K", "planner_fraction")
+HELDOUT_COLUMNS = ("heldout_failure_rate", "heldout_leakage_median", "heldout_drift_K_median")
 #: the held-out table of each robot
-HELDOUT_TABLE = ("method", "mode", "seeds", "heldout_leakage", "leakage_median",
-                 "heldout_failure_rate", "heldout_drift_K", "planner_fraction",
+HELDOUT_TABLE = ("method", "mode", "seeds", "heldout_failure_rate", "heldout_leakage_median",
+                 "heldout_vs_ritz", "heldout_leakage_closed", "heldout_drift_K_median",
                  "heldout_gain_median", "heldout_pareto")
+#: the held-out row's figures the leaderboard row carries, as ``heldout_<figure>`` (an
+#: interval as ``heldout_<figure it bounds>_ci95``)
+HELDOUT_FIGURES = {"failure_rate": "failure_rate", "failure_ci95": "failure_rate_ci95",
+                   "leakage_median": "leakage_median", "median_ci95": "leakage_median_ci95",
+                   "vs_ritz": "vs_ritz", "leakage_closed": "leakage_closed",
+                   "drift_K_median": "drift_K_median", "gain_median": "gain_median"}
 HELDOUT = (
     "Held-out closed paths (`ikgym bench --heldout N`): every method on N closed task paths "
     "no method was fitted or trained on (filtered by model-level criteria only), K = {cycles} "
     "cycles each, each method unguarded and `+guard` (one protocol: a rehearsal cycle must "
-    "close and keep clear of the extended singularity, else ej-ritz runs). `heldout_leakage`: "
-    "mean over the paths of the mean delta; `heldout_drift_K`: mean |q(K cycles) - q(0)|; "
-    "`planner_fraction`: (L_ritz - L) / (L_ritz - L_planner), the share of the per-path "
-    "planner's leakage gain over ej-ritz that the method captures (ratio of means; "
-    "`heldout_gain_median`: the per-path median); `heldout_failure_rate`: paths not closed "
-    "to 1e-3 rad after K cycles or stopped singular. Mode `paths`: methods that exist only "
-    "here (the planner, the fits over the training paths, the amortised models, constant "
-    "EJ/DC blends, the path agents); `heldout_pareto` marks the rows no other beats on both "
-    "leakage and drift. Intervals and paired tests: heldout.json."
+    "close and keep clear of the extended singularity, else the first of ej-ritz, "
+    "ej-ritz-poly2, ej-ritz-pinv, pinv whose own rehearsal passes runs). Primary endpoints: "
+    "`heldout_failure_rate`, paths not closed to 1e-3 rad after K cycles or stopped; "
+    "`heldout_leakage_median`, the median over the paths of the mean delta, a stopped run at "
+    "+inf; `heldout_vs_ritz`, the median difference to ej-ritz with the paths where the row "
+    "is lower : higher and the sign test's p-value. Secondary: `heldout_leakage_closed`, the "
+    "mean over the runs that closed; `heldout_drift_K_median`, the median |q(K cycles) - "
+    "q(0)|; `heldout_gain_median`, the per-path median of (L_ritz - L) / (L_ritz - "
+    "L_planner). Mode `paths`: methods that exist only here (the planner, the fits over the "
+    "training paths, the amortised models, constant EJ/DC blends, the path agents); "
+    "`heldout_pareto` marks the rows no other beats on both failure rate and median leakage. "
+    "Intervals and the other paired tests: heldout.json."
 )
 
 RANKING = (
@@ -132,9 +142,8 @@ def join_heldout(rows: list[dict], robot: str, heldout_rows: list[dict], meta: d
             row = {"robot": robot, "method": h["method"], "mode": "paths", "pareto": None,
                    "pareto_front": None, "seeds": h.get("seeds")}
             extra.append(row)
-        for c in (*HELDOUT_COLUMNS, "leakage_median", "failure_rate", "gain_median"):
-            row[c if c in HELDOUT_COLUMNS else f"heldout_{c}"] = h.get(c)
-        row["heldout_leakage_ci95"] = h.get("ci95")
+        for c, name in HELDOUT_FIGURES.items():
+            row[f"heldout_{name}"] = h.get(c)
         row["heldout_pareto"] = h.get("pareto") == "*" if h.get("pareto") != "-" else None
         row["heldout_paths"], row["heldout_cycles"] = meta["paths"], meta["cycles"]
     return rows + extra
@@ -199,9 +208,21 @@ def fmt(v) -> str:
     if isinstance(v, dict) and isinstance(v.get("difference"), (int, float)) \
             and isinstance(v.get("p_bootstrap"), (int, float)):
         return f"{v['difference']:+.3g} (p {v['p_bootstrap']:.2g})"
+    if isinstance(v, dict) and all(isinstance(v.get(k), int) for k in ("lower", "higher")):
+        return paired_cell(v)
     if isinstance(v, list) and len(v) == 2 and not any(isinstance(x, (list, dict)) for x in v):
         return f"[{fmt(v[0])}, {fmt(v[1])}]"
     return md(v)
+
+
+def paired_cell(test: dict) -> str:
+    """A paired comparison of the primary endpoints (:func:`~.protocol.statistics.paired_paths`)
+    in a cell: the median leakage difference, then the paths where the row is lower : higher
+    and the sign test's p-value, e.g. ``-1.2 (40:12, p 1e-04)``."""
+    d, p = test.get("median_difference"), test.get("p_sign")
+    diff = "-" if not isinstance(d, (int, float)) else f"{d:+.3g}"
+    sign = "-" if not isinstance(p, (int, float)) else f"{p:.2g}"
+    return f"{diff} ({test['lower']}:{test['higher']}, p {sign})"
 
 
 DIVERGED = ("`(div t)`: the hold run diverged (|q'| > max_speed) at t seconds; the figure is "
@@ -225,7 +246,7 @@ def markdown(rows: list[dict], meta: dict) -> str:
            f"cycles, {'quick' if meta['quick'] else 'full'} run, {_decimal(meta['seconds'])} s.",
            "", RANKING, ""]
     for robot in dict.fromkeys(r["robot"] for r in rows):
-        held = any("heldout_leakage" in r for r in rows if r["robot"] == robot)
+        held = any("heldout_failure_rate" in r for r in rows if r["robot"] == robot)
         cols = [c for c in COLUMNS[1:] if held or c not in HELDOUT_COLUMNS]
         out += [f"## {md(robot)}", "", "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
         for r in rows:
@@ -268,7 +289,7 @@ def _agent_table(robot: str, rows: list[dict]) -> list[str]:
 
 
 def _heldout_table(robot: str, rows: list[dict]) -> list[str]:
-    mine = [r for r in rows if r["robot"] == robot and "heldout_leakage" in r]
+    mine = [r for r in rows if r["robot"] == robot and "heldout_failure_rate" in r]
     if not mine:
         return []
     out = [f"### {md(robot)}: held-out closed paths ({fmt(mine[0]['heldout_paths'])} paths)",

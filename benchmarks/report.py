@@ -124,9 +124,10 @@ AGENT_COLUMNS = ("robot", "algo", "basis", "n_envs", "seeds", "decisions", "wall
 MAX_CARDS = 4096
 SOAK_COLUMNS = ("id", "steps", "asked", "episodes", "terminated", "non_finite", "rss_warm_mb",
                 "rss_growth_mb")
-HELDOUT_COLUMNS = ("method", "seeds", "failure_rate", "leakage_median", "leakage_closed",
-                   "heldout_leakage", "ci95", "heldout_drift_K", "planner_fraction",
-                   "gain_median", "leaves_box", "fell_back", "vs_ritz", "pareto")
+HELDOUT_COLUMNS = ("method", "seeds", "failure_rate", "failure_ci95", "leakage_median",
+                   "median_ci95", "vs_ritz", "vs_planner", "vs_best_amortized",
+                   "leakage_closed", "drift_K_median", "gain_median", "leaves_box", "fell_back",
+                   "pareto")
 
 
 def _escaped(text) -> str:
@@ -246,21 +247,25 @@ def heldout_block(results: Path, robot: str) -> str:
     return "\n".join(out)
 
 
-#: the summary's rows: the references and the best-known amortised model; agent groups join them
-SUMMARY_METHODS = ("planner", "ej-ritz", "pinv", "amortized-constant", "amortized-constant+guard")
-SUMMARY_COLUMNS = ("robot", "method", "seeds", "failure_rate", "leakage_median",
-                   "leakage_closed", "heldout_leakage", "ci95")
+#: the summary's rows: the references and the best amortised model (each robot's
+#: ``meta.best_amortized``, chosen on validation paths), guarded and not; agent groups join them
+SUMMARY_METHODS = ("planner", "ej-ritz", "ej-ritz+guard", "pinv")
+SUMMARY_COLUMNS = ("robot", "method", "seeds", "failure_rate", "failure_ci95",
+                   "leakage_median", "median_ci95", "vs_ritz", "vs_planner", "leakage_closed")
 
 
 def heldout_summary(results: Path) -> str:
-    """Each robot's model test set: the planner, ej-ritz, pinv, the constant amortised residual
-    and every RL group (a row with seeds), as the README answers the study's question."""
+    """Each robot's model test set: the planner, ej-ritz, pinv, the best amortised model
+    (chosen on validation paths) and every RL group (a row with seeds), as the README answers
+    the study's question."""
     rows = []
     for robot, data in load(results, "heldout.json").items():
         if isinstance(data, dict) and "model" in data.get("sets", {}):
+            best = str(data["meta"].get("best_amortized"))
+            shown = {*SUMMARY_METHODS, best, best + "+guard"}
             rows += [{"robot": robot, **r} for r in _rows(data["sets"]["model"], "rows",
                                                           results / "heldout.json", ("method",))
-                     if r["method"] in SUMMARY_METHODS or isinstance(r.get("seeds"), int)]
+                     if r["method"] in shown or isinstance(r.get("seeds"), int)]
     return "\n".join(table(SUMMARY_COLUMNS, rows))
 
 

@@ -15,11 +15,11 @@ One protocol for every method. Each method is reported as it runs (``<method>``)
 the guard (``<method>+guard``), the same switch for all: before a path is run, a rehearsal of
 one cycle in the model must close (|q(T) - q(0)| < :data:`~.planner.CLOSURE`) without a
 singular stop, and an extended-Jacobian method must keep its scale-invariant extended margin
-(:func:`extended_margin` >= :data:`GUARD_MARGIN`) along it. A path that fails runs the first
-of a fixed chain of untrained methods (:data:`FALLBACKS`) whose own rehearsal passes; a path
-where none passes is a failure. The env is deterministic, so the rehearsal is the run's first
-cycle. Leaving the fitting box is not a reason to refuse a residual: it is the column
-``leaves_box``.
+(:func:`extended_margin` >= the robot's :data:`GUARD_MARGIN`) along it. A path that fails
+runs the first of a fixed chain of untrained methods (:data:`FALLBACKS`) whose own rehearsal
+passes; a path where none passes is a failure. The env is deterministic, so the rehearsal is
+the run's first cycle. Leaving the fitting box is not a reason to refuse a residual: it is the
+column ``leaves_box``.
 
 Methods: every leaderboard baseline (:data:`~..methods.BASELINES`), the Ritz functional fitted
 over training paths (``ej-ritz-paths``, ``ej-ritz-paths-poly2``), the per-path ``planner``
@@ -61,9 +61,9 @@ from ...fitting.files import folder_lock, output_folder, write_atomic
 from ...robots import make_robot, positive_int
 from ...robots.validation import json_number, printable
 from ..executors import make_executor
-from ..leaderboard import pareto_fronts
+from ..leaderboard import fmt, pareto_fronts
 from ..methods import BASELINES
-from ..paths.amortized import MODELS, amortize
+from ..paths.amortized import amortize
 from ..paths.batch import Row, extended_margin, fitting_box, run_rows
 from ..paths.chart import RESIDUAL_BOX, ResidualChart
 from ..paths.closed import (
@@ -97,14 +97,14 @@ LABEL_SEED, LABEL_PATHS = 2, 32
 BLENDS = (0.25, 0.5, 0.75)
 #: the test sets: seed, spread of the joint displacements, families
 TEST_SETS = {s.name: (s.seed, s.spread, s.families) for s in HELDOUT_SETS}  # heldout-v1
-#: the guard's least scale-invariant extended margin (:func:`extended_margin`), chosen on the
-#: validation paths (:mod:`~..studies.validation`, ``docs/results/validation.json``)
-GUARD_MARGIN = 0.02
+#: each robot's least scale-invariant extended margin of the guard (:func:`extended_margin`),
+#: chosen on validation paths (:mod:`~..studies.validation`, ``docs/results/validation.json``)
+GUARD_MARGIN = {"planar3r": 0.0, "puma560": 0.02, "panda": 0.02}
 #: the guard's fallbacks, in order: untrained methods, the first whose rehearsal passes runs
 FALLBACKS = ("ej-ritz", "ej-ritz-poly2", "ej-ritz-pinv", "pinv")
-#: the amortised model each robot's rows are compared with, chosen on the validation paths
-BEST_AMORTIZED = {"planar3r": "amortized-knn", "puma560": "amortized-knn",
-                  "panda": "amortized-knn"}
+#: the guarded amortised model each robot's rows are compared with, chosen on the same paths
+BEST_AMORTIZED = {"planar3r": "amortized-knn+guard", "puma560": "amortized-knn+guard",
+                  "panda": "amortized-knn+guard"}
 PROTOCOL = "ikgym.heldout/2"
 COLUMNS = ("method", "seeds", "failure_rate", "failure_ci95", "leakage_median",
            "median_ci95", "vs_ritz", "vs_planner", "vs_best_amortized", "leakage_closed",
@@ -308,13 +308,13 @@ def label_unit(robot: str, ritz: dict, kappa: float, path: dict) -> dict:
             **{k: record[k] for k in ("planner", "evaluations", "restarts", "spread")}}
 
 
-def guard_passes(unit: dict, margin: float = GUARD_MARGIN) -> bool:
+def guard_passes(unit: dict, margin: float) -> bool:
     """The guard (module docstring) on a unit's rehearsal cycle."""
     return (unit["closure_1"] is not None and unit["closure_1"] < CLOSURE
             and (unit["margin"] is None or unit["margin"] >= margin))
 
 
-def guarded(unit: dict, chain: list[tuple[str, dict]], margin: float = GUARD_MARGIN) -> dict:
+def guarded(unit: dict, chain: list[tuple[str, dict]], margin: float) -> dict:
     """The unit under the guard: itself if it passes, else the unit of the first method of
     ``chain`` ((name, unit) of the same path, :data:`FALLBACKS` in order) that passes the
     same rehearsal; a failure when none does (``fallback`` None)."""
@@ -593,7 +593,7 @@ def groups_of(methods) -> dict[str, list[str]]:
 
 
 def summarise(per_path: dict[str, list[dict]], methods, path_index: np.ndarray,
-              margin: float = GUARD_MARGIN, best_amortized: str | None = None) -> list[dict]:
+              margin: float, best_amortized: str | None = None) -> list[dict]:
     """One row per method and per agent group, each unguarded and ``+guard`` (the fallbacks
     :data:`FALLBACKS` that ``per_path`` holds, in order): the primary endpoints with their
     95 % intervals (failure rate: hierarchical bootstrap over paths and seeds; median: over
@@ -609,9 +609,8 @@ def summarise(per_path: dict[str, list[dict]], methods, path_index: np.ndarray,
             [guarded(u, [(f, per_path[f][i]) for f in chain if f != name], margin)
              for i, u in enumerate(seed)] for seed in raw]
     ends = {name: Endpoints.of(units) for name, units in runs.items()}
-    refs = {field: ends.get(best_amortized if ref is None else ref)
-            for field, ref in REFERENCES}
-    names = {field: best_amortized if ref is None else ref for field, ref in REFERENCES}
+    names = {column: best_amortized if ref is None else ref for column, ref in REFERENCES}
+    refs = {column: ends.get(name) for column, name in names.items()}
     L_ritz, L_plan = ends["ej-ritz"].path_leakage, ends["planner"].path_leakage
     rows = []
     for name, units in runs.items():
@@ -636,9 +635,9 @@ def summarise(per_path: dict[str, list[dict]], methods, path_index: np.ndarray,
                "drift_K_median": _finite(np.median(np.median(drift, axis=0))),
                "gain_median": _finite(np.nanmedian(gain)) if (~np.isnan(gain)).any() else None,
                "leaves_box": float(np.mean([[u["leaves_box"] for u in s] for s in units]))}
-        for field, ref in refs.items():
-            if ref is not None and names[field] != name:
-                row[field] = {"method": names[field], **e.versus(ref)}
+        for column, ref in refs.items():
+            if ref is not None and names[column] != name:
+                row[column] = {"method": names[column], **e.versus(ref)}
         if name.endswith("+guard"):
             fallbacks = [u["fallback"] for s in units for u in s if u["fell_back"]]
             row["fell_back"] = len(fallbacks) / sum(map(len, units))
@@ -654,28 +653,9 @@ def summarise(per_path: dict[str, list[dict]], methods, path_index: np.ndarray,
     return rows
 
 
-def _fmt(value) -> str:
-    if value is None:
-        return "-"
-    if isinstance(value, dict):
-        return paired_cell(value)
-    if isinstance(value, list):
-        return "[" + ", ".join(_fmt(v) for v in value) + "]"
-    return f"{value:.3g}" if isinstance(value, float) else str(value)
-
-
-def paired_cell(test: dict) -> str:
-    """A paired comparison in a cell: the median leakage difference, then the paths where the
-    row is lower : higher and the sign test's p-value, e.g. ``-1.2 (40:12, p 1e-04)``."""
-    d = test.get("median_difference")
-    p = test.get("p_sign")
-    return (f"{'-' if d is None else format(d, '+.3g')} ({test['lower']}:{test['higher']}, "
-            f"p {'-' if p is None else format(p, '.2g')})")
-
-
 def table(rows: list[dict], columns=COLUMNS) -> list[str]:
     lines = ["| " + " | ".join(columns) + " |", "|" + "---|" * len(columns)]
-    return lines + ["| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |" for r in rows]
+    return lines + ["| " + " | ".join(fmt(r.get(c)) for c in columns) + " |" for r in rows]
 
 
 def markdown(robot: str, data: dict) -> str:
@@ -812,7 +792,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                         per_path[name][i] = {**u, "key": key}
                     computed += len(part)
             index = statistics.path_replicates(len(paths))
-            rows = summarise(per_path, chosen, index, best_amortized=BEST_AMORTIZED[robot])
+            rows = summarise(per_path, chosen, index, GUARD_MARGIN[robot], BEST_AMORTIZED[robot])
             costs = {m.name: m.cost for m in chosen if m.cost}
             costs["planner"] = planner_costs(per_path["planner"])
             rows_of[set_name] = rows
@@ -826,7 +806,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                 checkpoint({**previous, robot: partial})
         workers = runner.workers
     meta: dict = {"robot": robot, "paths": count, "cycles": cycles, "protocol": PROTOCOL,
-            "guard_margin": GUARD_MARGIN, "fallbacks": list(FALLBACKS),
+            "guard_margin": GUARD_MARGIN[robot], "fallbacks": list(FALLBACKS),
             "best_amortized": BEST_AMORTIZED[robot], "closure": CLOSURE, "planner": budget(),
             "kappa": planner.kappa,
             "chart_dimensions": chart.k, "fit_tol": FIT_TOL, "distribution_fits": fits,

@@ -54,6 +54,7 @@ def merge(published: dict, fresh: dict) -> tuple[dict, list[str]]:
     ``fresh`` (a :func:`~..rl.heldout.score` entry on the same test sets) and its rows
     recomputed; ValueError if a figure that does not read the planner moved."""
     out = copy.deepcopy(published)
+    robot = out["meta"]["robot"]
     names: list[str] = []
     for set_name, data in out["sets"].items():
         new = fresh["sets"][set_name]
@@ -65,7 +66,7 @@ def merge(published: dict, fresh: dict) -> tuple[dict, list[str]]:
             data["costs"][name] = new["costs"][name]
         rows = H.summarise(data["per_path"], H.methods_of(data),
                            statistics.path_replicates(data["paths"]),
-                           best_amortized=H.BEST_AMORTIZED[out["meta"]["robot"]])
+                           H.GUARD_MARGIN[robot], H.BEST_AMORTIZED[robot])
         rows = json.loads(json.dumps(rows))
         old = {r["method"]: r for r in data["rows"]}
         if [r["method"] for r in rows] != list(old):

@@ -32,8 +32,8 @@ def recompute(entry: dict, robot: str, command: str) -> dict:
     for data in out["sets"].values():
         data["rows"] = json.loads(json.dumps(H.summarise(
             data["per_path"], H.methods_of(data), statistics.path_replicates(data["paths"]),
-            best_amortized=H.BEST_AMORTIZED[robot])))
-    out["meta"].update(guard_margin=H.GUARD_MARGIN, fallbacks=list(H.FALLBACKS),
+            H.GUARD_MARGIN[robot], H.BEST_AMORTIZED[robot])))
+    out["meta"].update(guard_margin=H.GUARD_MARGIN[robot], fallbacks=list(H.FALLBACKS),
                        best_amortized=H.BEST_AMORTIZED[robot],
                        rows={"command": command, "commit": commit()})
     return out

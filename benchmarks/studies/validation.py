@@ -11,8 +11,9 @@ weights are not in the checkout) and writes ``FOLDER/validation.json``:
   validation paths; the chosen margin has the fewest guarded failures summed over the methods
   the guard decides for (every method but the fallbacks, :data:`~..rl.heldout.FALLBACKS`),
   then the lowest median leakage, then the smallest margin (the guard steps in least);
-* ``best_amortized``: the amortised model with the lowest failure rate, then the lowest median
-  leakage, unguarded.
+* ``best_amortized``: the amortised model under the guard (as it would be deployed) with the
+  lowest failure rate, then the lowest median leakage, at the chosen margin: the row every
+  other is compared with.
 
 ``tests/test_validation_choices.py`` holds :data:`~..rl.heldout.GUARD_MARGIN` and
 :data:`~..rl.heldout.BEST_AMORTIZED` to the published file. Publish the folder with
@@ -84,8 +85,9 @@ def choose_margin(table: list[dict]) -> float:
 
 
 def best_amortized(rows: list[dict]) -> str:
-    """The amortised model of the lowest failure rate, then the lowest median leakage."""
-    models = [r for r in rows if r["method"] in {f"amortized-{m}" for m in MODELS}]
+    """The guarded amortised model of the lowest failure rate, then the lowest median
+    leakage."""
+    models = [r for r in rows if r["method"] in {f"amortized-{m}+guard" for m in MODELS}]
     return min(models, key=lambda r: (r["failure_rate"], np.inf if r["leakage_median"] is None
                                       else r["leakage_median"]))["method"]
 
@@ -99,12 +101,15 @@ def study(robot: str, count: int, folder: Path, workers: int, progress: bool) ->
                                    sets={"validation": file})
     data = results[robot]["sets"]["validation"]
     table = margin_table(data)
+    margin = choose_margin(table)
     rows = [{k: r.get(k) for k in ("method", "failure_rate", "leakage_median",
-                                    "leakage_closed", "fell_back")} for r in data["rows"]]
+                                    "leakage_closed", "fell_back")}
+            for r in H.summarise(data["per_path"], H.methods_of(data),
+                                 statistics.path_replicates(count), margin)]
     return {"paths": count, "seed": VALIDATION_SEED, "paths_file": file.name,
             "paths_sha256": data["test_set_sha256"], "margins": table,
-            "margin": choose_margin(table), "best_amortized": best_amortized(data["rows"]),
-            "rows": rows, "units_computed": meta["units_computed"], "workers": meta["workers"],
+            "margin": margin, "best_amortized": best_amortized(rows), "rows": rows,
+            "units_computed": meta["units_computed"], "workers": meta["workers"],
             "seconds": round(time.perf_counter() - t0, 2)}
 
 
