@@ -14,9 +14,13 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``heldout-<robot>``
     ``heldout.json`` (``ikgym bench --heldout N`` / ``ikgym heldout``): both test sets' rows, the
     planner's compute and the spread of its restarts, the amortised models' costs;
-``heldout-summary``
-    ``heldout.json``: each robot's model test set, the planner, ej-ritz, pinv, the constant
-    amortised residual and every RL group;
+``heldout-summary``, ``heldout-summary-shifted``
+    ``heldout.json``: each robot's model (shifted) test set, the planner, ej-ritz, pinv, the
+    best amortised model and every RL group, the primary endpoints and their paired tests;
+``validation``
+    ``validation.json`` (``python -m ikgym.benchmarks.studies.validation``): per robot, the
+    guarded failures and median leakage at each candidate guard margin on the validation
+    paths, the margin chosen and the best amortised model;
 ``speed``
     ``speed.json`` (``python -m ikgym.benchmarks.perf.env_speed --targets``): the single envs'
     and the vector envs' steps/s against their references and targets (``met``: the CPU-time
@@ -80,12 +84,13 @@ from .leaderboard import Markdown, code, fmt, markdown, md
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
-          "heldout-summary", "speed", "core-speed", "fit-speed", "urdf-kernels", "agents",
-          "peers", "repeatability", "soak", "amortized", "start-time", "cold-start",
-          "cold-start-summary")
+          "heldout-summary", "heldout-summary-shifted", "validation", "speed", "core-speed",
+          "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
+          "start-time", "cold-start", "cold-start-summary")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
+           "heldout-summary-shifted": "heldout.json", "validation": "validation.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
            "repeatability": "repeatability.json",
@@ -251,22 +256,41 @@ def heldout_block(results: Path, robot: str) -> str:
 #: ``meta.best_amortized``, chosen on validation paths), guarded and not; agent groups join them
 SUMMARY_METHODS = ("planner", "ej-ritz", "ej-ritz+guard", "pinv")
 SUMMARY_COLUMNS = ("robot", "method", "seeds", "failure_rate", "failure_ci95",
-                   "leakage_median", "median_ci95", "vs_ritz", "vs_planner", "leakage_closed")
+                   "leakage_median", "median_ci95", "vs_ritz", "vs_planner", "vs_best_amortized",
+                   "leakage_closed")
+VALIDATION_COLUMNS = ("robot", "margin", "methods", "failures", "leakage_median", "fell_back",
+                      "chosen")
 
 
-def heldout_summary(results: Path) -> str:
-    """Each robot's model test set: the planner, ej-ritz, pinv, the best amortised model
-    (chosen on validation paths) and every RL group (a row with seeds), as the README answers
-    the study's question."""
+def heldout_summary(results: Path, test_set: str = "model") -> str:
+    """Each robot's ``test_set``: the planner, ej-ritz, pinv, the best amortised model (chosen
+    on validation paths) and every RL group (a row with seeds), as the README answers the
+    study's question."""
     rows = []
     for robot, data in load(results, "heldout.json").items():
-        if isinstance(data, dict) and "model" in data.get("sets", {}):
+        if isinstance(data, dict) and test_set in data.get("sets", {}):
             best = str(data["meta"].get("best_amortized"))
             shown = {*SUMMARY_METHODS, best, best + "+guard"}
-            rows += [{"robot": robot, **r} for r in _rows(data["sets"]["model"], "rows",
+            rows += [{"robot": robot, **r} for r in _rows(data["sets"][test_set], "rows",
                                                           results / "heldout.json", ("method",))
                      if r["method"] in shown or isinstance(r.get("seeds"), int)]
     return "\n".join(table(SUMMARY_COLUMNS, rows))
+
+
+def validation_block(results: Path) -> str:
+    """Per robot, the validation study's margin table, the chosen margin marked, then the
+    choices in a sentence."""
+    data, file = load(results, "validation.json"), results / "validation.json"
+    rows, chosen = [], []
+    for robot, found in data.items():
+        if isinstance(found, dict) and "margins" in found:
+            rows += [{"robot": robot, **r, "chosen": r["margin"] == found["margin"]}
+                     for r in _rows(found, "margins", file, ("margin",))]
+            chosen.append(f"{md(robot)}: margin {fmt(found['margin'])}, best amortised "
+                          f"{code(found['best_amortized'])} ({fmt(found['paths'])} paths, seed "
+                          f"{fmt(found['seed'])})")
+    return "\n".join([*table(VALIDATION_COLUMNS, rows), "", "Chosen: " + "; ".join(chosen)
+                      + "."])
 
 
 def leaderboard_block(results: Path, robot: str) -> str:
@@ -486,8 +510,10 @@ def render(name: str, results: Path) -> str:
         raise ValueError(f"unknown report block {printable(name)}; known: {', '.join(BLOCKS)}")
     kind, _, robot = name.partition("-")
     with _reading(results / SOURCES[name]):
-        if name == "heldout-summary":
-            body = heldout_summary(results)
+        if name.startswith("heldout-summary"):
+            body = heldout_summary(results, "shifted" if name.endswith("shifted") else "model")
+        elif name == "validation":
+            body = validation_block(results)
         elif kind == "heldout":
             body = heldout_block(results, robot)
         elif kind == "leaderboard":

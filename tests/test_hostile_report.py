@@ -18,8 +18,9 @@ from ikgym.benchmarks.leaderboard import md
 from ikgym.benchmarks.report import MAX_BYTES, regenerate, render, report
 
 ESC = "\x1b[2J"
-ROW = {"method": "ej-ritz", "seeds": None, "heldout_leakage": 1.5, "ci95": [1.0, 2.0],
-       "failure_rate": 0.0, "vs_ritz": {"difference": 0.0, "p_bootstrap": 1.0}}
+ROW = {"method": "ej-ritz", "seeds": None, "failure_rate": 0.0, "leakage_median": 1.5,
+       "median_ci95": [1.0, 2.0],
+       "vs_planner": {"lower": 0, "higher": 2, "median_difference": 1.0, "p_sign": 0.5}}
 SOAK = {"id": "ikgym/Planar3R-v0", "steps": 10, "asked": 10, "episodes": 1, "terminated": 0,
         "non_finite": 0, "rss_warm_mb": 280.5, "rss_growth_mb": 0.0}
 

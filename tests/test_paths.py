@@ -208,23 +208,45 @@ def test_the_hierarchical_bootstrap_covers_the_mean_and_pairs_the_paths():
     assert same["difference"] == 0 and same["p_bootstrap"] > 0.5  # seeds resampled apart
 
 
-def test_summary_rows_guard_every_method_alike():
-    def unit(L, d=0.0, closure=1e-9, margin=0.5, singular=False):
-        return {"leakage": L, "drift_K": d, "closure_1": closure, "margin": margin,
-                "singular": singular, "leaves_box": False, "z": None}
+def _unit(L, d=0.0, closure=1e-9, margin=0.5, singular=False):
+    return {"leakage": L, "drift_K": d, "closure_1": closure, "margin": margin,
+            "singular": singular, "leaves_box": False, "z": None}
 
+
+def test_summary_rows_lead_with_failures_and_medians_and_guard_every_method_alike():
     methods = [HeldoutMethod("ej-ritz"), HeldoutMethod("planner", "planner"),
-               HeldoutMethod("dc", inverse="dc")]
-    per_path = {"ej-ritz": [unit(4.0), unit(6.0)], "planner": [unit(1.0), unit(2.0)],
-                "dc": [unit(0.0, 0.1, 0.05, None), unit(0.0, 0.1, 0.05, None)]}
-    rows = {r["method"]: r for r in summarise(per_path, methods, path_replicates(2))}
-    assert rows["planner"]["planner_fraction"] == 1 and rows["ej-ritz"]["planner_fraction"] == 0
-    assert rows["dc"]["failure_rate"] == 1 and rows["dc"]["heldout_leakage"] == 0
-    guarded_dc = rows["dc+guard"]  # dc does not close: the guard runs ej-ritz on both paths
-    assert guarded_dc["fell_back"] == 1 and guarded_dc["heldout_leakage"] == 5.0
-    assert rows["planner+guard"]["heldout_leakage"] == 1.5
-    assert rows["planner"]["gain_median"] == 1.0
-    assert rows["planner"]["vs_ritz"]["difference"] == -3.5
+               HeldoutMethod("dc", inverse="dc"), HeldoutMethod("pinv", inverse="pinv")]
+    per_path = {"ej-ritz": [_unit(4.0), _unit(6.0), _unit(1e3, d=0.1, closure=None, singular=True)],
+                "planner": [_unit(1.0), _unit(2.0), _unit(3.0)],
+                "dc": [_unit(0.0, 0.1, 0.05, None)] * 3,
+                "pinv": [_unit(8.0, margin=None)] * 3}
+    rows = {r["method"]: r for r in summarise(per_path, methods, path_replicates(3), 0.02)}
+    ritz = rows["ej-ritz"]  # the failing run's 1e3 enters no headline figure
+    assert ritz["failure_rate"] == pytest.approx(1 / 3) and ritz["leakage_median"] == 6.0
+    assert ritz["leakage_closed"] == 5.0 and "heldout_leakage" not in ritz
+    assert rows["dc"]["failure_rate"] == 1 and rows["dc"]["leakage_closed"] is None
+    guarded_dc = rows["dc+guard"]  # dc does not close: ej-ritz, then pinv where it fails
+    assert guarded_dc["fell_back"] == 1 and guarded_dc["failure_rate"] == 0
+    assert guarded_dc["fallbacks"] == {"ej-ritz": pytest.approx(2 / 3),
+                                       "pinv": pytest.approx(1 / 3)}
+    assert guarded_dc["leakage_median"] == 6.0
+    assert rows["planner+guard"]["fell_back"] == 0 and rows["planner"]["gain_median"] == 1.0
+    vs = rows["planner"]["vs_ritz"]  # lower on every path, one where ej-ritz stopped
+    assert vs["lower"] == 3 and vs["higher"] == 0 and vs["fails_only_theirs"] == 1
+    assert vs["median_difference"] == -3.5 and vs["method"] == "ej-ritz"
+    assert rows["ej-ritz"]["vs_planner"]["higher"] == 3
+
+
+def test_the_guard_falls_back_to_the_first_method_that_passes_its_own_rehearsal():
+    from ikgym.benchmarks.rl.heldout import guarded
+
+    bad, near = _unit(1.0, closure=1e-2), _unit(2.0, margin=0.01)
+    chain = [("ej-ritz", bad), ("ej-ritz-poly2", near), ("pinv", _unit(9.0, margin=None))]
+    assert guarded(_unit(0.5), chain, 0.02)["fallback"] is None  # it passes: itself
+    assert guarded(bad, chain, 0.02)["fallback"] == "pinv"
+    assert guarded(bad, chain, 0.005)["fallback"] == "ej-ritz-poly2"  # the margin decides
+    none = guarded(bad, chain[:2], 0.02)  # nothing passes: a failure, never a silent run
+    assert none["failed"] and none["fell_back"] and none["fallback"] is None
 
 
 def test_the_planners_surrogate_is_the_envs_leakage(sampler3r):
@@ -278,10 +300,10 @@ def test_ikgym_heldout_scores_reuses_and_refuses_another_robots_test_set(tmp_pat
     data = json.loads((tmp_path / "heldout.json").read_text())["planar3r"]
     rows = {r["method"]: r for r in data["sets"]["model"]["rows"]}
     assert {"ej-ritz", "planner", "dc", "dc+guard", "planner+guard"} <= set(rows)
-    assert rows["planner"]["planner_fraction"] == 1.0 and rows["ej-ritz"]["planner_fraction"] == 0
-    assert rows["planner"]["heldout_leakage"] <= rows["ej-ritz"]["heldout_leakage"]
-    assert rows["dc"]["heldout_leakage"] < 1e-20 and rows["dc"]["failure_rate"] == 1
-    assert rows["dc+guard"]["fell_back"] == 1
+    assert rows["planner"]["gain_median"] == 1.0 and rows["ej-ritz"]["gain_median"] == 0
+    assert rows["planner"]["leakage_median"] <= rows["ej-ritz"]["leakage_median"]
+    assert rows["dc"]["leakage_median"] < 1e-20 and rows["dc"]["failure_rate"] == 1
+    assert rows["dc+guard"]["fell_back"] == 1 and rows["dc+guard"]["failure_rate"] == 0
     assert len(load_paths(tmp_path / "heldout_paths_planar3r.json", "planar3r")) == 2
     assert len(load_paths(tmp_path / "heldout_paths_planar3r_shifted.json", "planar3r")) == 2
     assert main(args) == 0  # a rerun reuses every unit and gives the same table
@@ -311,7 +333,7 @@ def test_the_guard_refuses_a_map_at_its_extended_singularity(sampler3r):
     path = sampler3r.sample(np.random.default_rng(5), 1)[0]
     ritz = sampler3r.ritz_map
     q0 = np.array(path.q0)
-    assert extended_margin(sampler3r.robot, ritz, q0[None]) > GUARD_MARGIN
+    assert extended_margin(sampler3r.robot, ritz, q0[None]) > max(GUARD_MARGIN.values())
     # c in the row space of J(q0): [J; Dh] is singular at q0, whatever the scale of c
     J = sampler3r.robot.jacobian(q0)
     c = ritz.coefficients.ravel()
@@ -320,13 +342,14 @@ def test_the_guard_refuses_a_map_at_its_extended_singularity(sampler3r):
         singular = AugmentingMap(ritz.basis, scale * (c - (null @ c) * null))
         assert extended_margin(sampler3r.robot, singular, q0[None]) < 1e-9
     unit = {"closure_1": 1e-9, "margin": 1e-12}
-    assert not guard_passes(unit) and guard_passes({**unit, "margin": 0.5})
-    assert not guard_passes({"closure_1": 1e-3, "margin": 0.5})
+    margin = GUARD_MARGIN["planar3r"]
+    assert not guard_passes(unit, 0.02) and guard_passes({**unit, "margin": 0.5}, margin)
+    assert not guard_passes({"closure_1": 1e-3, "margin": 0.5}, margin)
 
 
 def test_bench_heldout_adds_the_columns_and_the_path_only_methods(tmp_path, monkeypatch):
     from ikgym.benchmarks.bench import bench
-    from ikgym.benchmarks.leaderboard import HELDOUT_COLUMNS
+    from ikgym.benchmarks.leaderboard import HELDOUT_FIGURES
     from ikgym.benchmarks.rl import heldout as H
 
     monkeypatch.setattr(H, "LABEL_PATHS", 3)
@@ -339,17 +362,17 @@ def test_bench_heldout_adds_the_columns_and_the_path_only_methods(tmp_path, monk
     scored = {r["method"]: r for r in held["sets"]["model"]["rows"]}
     for name in ("pinv", "ej-ritz"):  # leaderboard rows carry the held-out scores
         assert by[name]["mode"] == "-" and by[name]["leakage_mean"] > 0
-        for c in HELDOUT_COLUMNS:
-            assert by[name][c] == scored[name][c]
-    assert by["ej-ritz"]["planner_fraction"] == 0
+        for c, column in HELDOUT_FIGURES.items():
+            assert by[name][f"heldout_{column}"] == scored[name].get(c)
+    assert by["ej-ritz"]["heldout_gain_median"] == 0
     # methods that exist only on closed paths are rows of their own, outside the ranking
-    assert by["planner"]["mode"] == "paths" and by["planner"]["planner_fraction"] == 1
+    assert by["planner"]["mode"] == "paths" and by["planner"]["heldout_gain_median"] == 1
     assert by["planner"]["pareto"] is None and "leakage_mean" not in by["planner"]
     assert {"dc", "ej-ritz-paths", "blend-0.5", "amortized-knn", "pinv+guard"} <= set(by)
     assert meta["heldout"]["planar3r"]["paths"] == 2
     text = (tmp_path / "leaderboard.md").read_text()
     assert "held-out closed paths (2 paths)" in text and "| planner | paths |" in text
-    assert "heldout_leakage" in (tmp_path / "leaderboard.csv").read_text().splitlines()[0]
+    assert "heldout_failure_rate" in (tmp_path / "leaderboard.csv").read_text().splitlines()[0]
     with pytest.raises(ValueError, match="heldout"):
         bench("planar3r", quick=True, out=tmp_path / "p", heldout=10**6)
 

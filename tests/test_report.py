@@ -14,10 +14,12 @@ FIXTURE = Path(__file__).parent / "fixtures" / "report_blocks.md"
 
 
 def results(folder: Path, leakage: float = 1.5) -> Path:
-    row = {"method": "ej-ritz", "seeds": None, "heldout_leakage": leakage, "ci95": [1.0, 2.0],
-           "failure_rate": 0.0, "vs_ritz": {"difference": 0.0, "p_bootstrap": 1.0}}
+    row = {"method": "ej-ritz", "seeds": None, "failure_rate": 0.0, "failure_ci95": [0.0, 0.0],
+           "leakage_median": leakage, "median_ci95": [1.0, 2.0],
+           "vs_planner": {"lower": 0, "higher": 2, "median_difference": 1.0, "p_sign": 0.5}}
     held = {"schema": "ikgym.heldout/2", "planar3r": {
-        "meta": {"cycles": 3, "label_paths": {"paths": 4, "seconds": 2.0}},
+        "meta": {"cycles": 3, "label_paths": {"paths": 4, "seconds": 2.0},
+                 "best_amortized": "amortized-knn+guard"},
         "sets": {"model": {"paths": 2, "families": {"triangle": 1, "ellipse": 1},
                            "costs": {"planner": {"seconds_per_path": 3.0,
                                                  "evaluations_per_path": 400.0,
@@ -39,7 +41,8 @@ def test_report_regenerates_blocks_and_check_finds_a_difference(tmp_path):
     assert report(tmp_path, res, check=True, files=[page]) == [str(page)]  # "stale" differs
     assert report(tmp_path, res, files=[page]) == [str(page)]
     text = page.read_text()
-    assert "| ej-ritz | - | 0 | - | - | 1.5 | [1, 2] |" in text and "stale" not in text
+    assert "| ej-ritz | - | 0 | [0, 0] | 1.5 | [1, 2] | - | +1 (0:2, p 0.5) |" in text
+    assert "stale" not in text
     assert "Prose stays as it is." in text and "| 3R | 1e+04 |" in text
     assert main(["report", "--root", str(tmp_path), "--results", str(res), "--check",
                  str(page)]) == 0
@@ -76,6 +79,8 @@ def test_publishing_held_out_results_keeps_the_earlier_files_in_the_manifest(tmp
     manifest = publish([held], to, ["ikgym heldout"])
     assert {"leaderboard-planar3r.json", "heldout.json"} <= set(manifest["files"])
     assert manifest["commands"] == ["ikgym bench", "ikgym heldout"]
+    assert manifest["made_by"] == {"leaderboard-planar3r.json": ["ikgym bench"],
+                                   "heldout.json": ["ikgym heldout"]}
     assert manifest["wall_seconds"] == {"leaderboard-planar3r": 9.0, "heldout/planar3r": 3.0}
 
 
@@ -83,13 +88,17 @@ def test_the_heldout_summary_keeps_the_references_and_every_rl_group(tmp_path):
     res = results(tmp_path / "res")
     held = json.loads((res / "heldout.json").read_text())
     rows = held["planar3r"]["sets"]["model"]["rows"]
-    rows += [{"method": "ppo-linear", "seeds": 10, "heldout_leakage": 3.0},
-             {"method": "amortized-knn", "seeds": None, "heldout_leakage": 9.0}]
+    rows += [{"method": "ppo-linear", "seeds": 10, "leakage_median": 3.0},
+             {"method": "amortized-knn", "seeds": None, "leakage_median": 9.0},
+             {"method": "amortized-knn+guard", "seeds": None, "leakage_median": 8.0},
+             {"method": "amortized-ridge+guard", "seeds": None, "leakage_median": 7.0}]
     (res / "heldout.json").write_text(json.dumps(held))
     text = regenerate("<!-- report:heldout-summary -->\n<!-- /report:heldout-summary -->\n", res)
-    assert "| planar3r | ej-ritz | - | 0 | - | - | 1.5 | [1, 2] |" in text
-    assert "| planar3r | ppo-linear | 10 | - | - | - | 3 | - |" in text
-    assert "amortized-knn" not in text
+    assert "| planar3r | ej-ritz | - | 0 | [0, 0] | 1.5 | [1, 2] | - | +1 (0:2, p 0.5) | - |" \
+        in text
+    assert "| planar3r | ppo-linear | 10 | - | - | 3 | - | - | - | - |" in text
+    assert "| amortized-knn |" in text and "| amortized-knn+guard |" in text  # the best
+    assert "amortized-ridge" not in text
 
 
 def test_the_perf_blocks_come_from_the_scripts_files_and_name_a_bad_one(tmp_path):

@@ -99,12 +99,12 @@ BLENDS = (0.25, 0.5, 0.75)
 TEST_SETS = {s.name: (s.seed, s.spread, s.families) for s in HELDOUT_SETS}  # heldout-v1
 #: each robot's least scale-invariant extended margin of the guard (:func:`extended_margin`),
 #: chosen on validation paths (:mod:`~..studies.validation`, ``docs/results/validation.json``)
-GUARD_MARGIN = {"planar3r": 0.0, "puma560": 0.02, "panda": 0.02}
+GUARD_MARGIN = {"planar3r": 0.0, "puma560": 0.02, "panda": 0.0}
 #: the guard's fallbacks, in order: untrained methods, the first whose rehearsal passes runs
 FALLBACKS = ("ej-ritz", "ej-ritz-poly2", "ej-ritz-pinv", "pinv")
 #: the guarded amortised model each robot's rows are compared with, chosen on the same paths
-BEST_AMORTIZED = {"planar3r": "amortized-knn+guard", "puma560": "amortized-knn+guard",
-                  "panda": "amortized-knn+guard"}
+BEST_AMORTIZED = {"planar3r": "amortized-knn+guard", "puma560": "amortized-grad+guard",
+                  "panda": "amortized-ridge+guard"}
 PROTOCOL = "ikgym.heldout/2"
 COLUMNS = ("method", "seeds", "failure_rate", "failure_ci95", "leakage_median",
            "median_ci95", "vs_ritz", "vs_planner", "vs_best_amortized", "leakage_closed",
@@ -560,7 +560,8 @@ class Endpoints:
                                        other.path_leakage, other.path_failed)
 
 
-def _finite(x) -> float | None:
+def finite_or_none(x) -> float | None:
+    """``x`` as a float, None if it is not finite (a JSON result holds finite numbers only)."""
     return float(x) if np.isfinite(x) else None
 
 
@@ -628,12 +629,13 @@ def summarise(per_path: dict[str, list[dict]], methods, path_index: np.ndarray,
         row = {"method": name, "seeds": len(units) if len(units) > 1 or
                name.split("+")[0] not in per_path else None,
                "failure_rate": rate, "failure_ci95": [f_lo, f_hi],
-               "leakage_median": _finite(np.median(L)), "median_ci95": [_finite(lo),
-                                                                        _finite(hi)],
+               "leakage_median": finite_or_none(np.median(L)),
+               "median_ci95": [finite_or_none(lo), finite_or_none(hi)],
                "leakage_closed": float(closed.mean()) if closed.size else None,
                "closed_runs": int(closed.size),
-               "drift_K_median": _finite(np.median(np.median(drift, axis=0))),
-               "gain_median": _finite(np.nanmedian(gain)) if (~np.isnan(gain)).any() else None,
+               "drift_K_median": finite_or_none(np.median(np.median(drift, axis=0))),
+               "gain_median": finite_or_none(np.nanmedian(gain)) if (~np.isnan(gain)).any()
+               else None,
                "leaves_box": float(np.mean([[u["leaves_box"] for u in s] for s in units]))}
         for column, ref in refs.items():
             if ref is not None and names[column] != name:

@@ -6,7 +6,8 @@ weights: those are listed with their SHA-256 and the command that trains them) f
 ``--run`` folder into ``--to``, merges their ``heldout.json`` files (one entry per robot) into
 one, and writes ``manifest.json`` last: the commit, the commands, package versions, the machine
 and the wall times the files record, added to the earlier manifest's (a file published again
-gets its new commit).
+gets its new commit), and per file the commands of the publish that wrote it
+(``made_by``).
 """
 
 from __future__ import annotations
@@ -60,6 +61,7 @@ def publish(runs: list[Path], to: Path, commands: list[str],
     earlier = json.loads((to / "manifest.json").read_text()) if (to / "manifest.json").exists() \
         else {}
     new = dict.fromkeys(copied, made)  # the files this publish wrote, and their commit
+    made_by = {**earlier.get("made_by", {}), **{f: list(commands) for f in new}}
     # every publish adds to the earlier manifest: the files it did not write keep their entries
     commands = list(dict.fromkeys([*earlier.get("commands", []), *commands]))
     copied = [*earlier.get("files", []), *copied]
@@ -67,7 +69,7 @@ def publish(runs: list[Path], to: Path, commands: list[str],
     walls = {**earlier.get("wall_seconds", {}), **walls}
     commits = {**earlier.get("commits", dict.fromkeys(earlier.get("files", []),
                                                       earlier.get("commit"))), **new}
-    manifest = {"commit": made, "commits": commits, "commands": commands,
+    manifest = {"commit": made, "commits": commits, "made_by": made_by, "commands": commands,
                 "files": list(dict.fromkeys(copied)), "agents": agents,
                 "agent_weights": "not tracked (regenerate with each agent's train command; "
                                  "the hash is that of policy.safetensors)",

@@ -74,14 +74,17 @@ def margin_table(data: dict, margins=MARGINS) -> list[dict]:
             "margin": m, "methods": len(chosen),
             "failures": int(round(sum(r["failure_rate"] * data["paths"] * (r["seeds"] or 1)
                                       for r in chosen))),
-            "leakage_median": float(np.median([np.inf if v is None else v for v in medians])),
+            "leakage_median": H.finite_or_none(np.median([np.inf if v is None else v
+                                                          for v in medians])),
             "fell_back": float(np.mean([r["fell_back"] for r in chosen]))})
     return out
 
 
 def choose_margin(table: list[dict]) -> float:
-    """The fewest failures, then the lowest median leakage, then the smallest margin."""
-    return min(table, key=lambda r: (r["failures"], r["leakage_median"], r["margin"]))["margin"]
+    """The fewest failures, then the lowest median leakage (none: every run stopped), then the
+    smallest margin."""
+    return min(table, key=lambda r: (r["failures"], np.inf if r["leakage_median"] is None
+                                     else r["leakage_median"], r["margin"]))["margin"]
 
 
 def best_amortized(rows: list[dict]) -> str:
