@@ -262,16 +262,16 @@ VALIDATION_COLUMNS = ("robot", "margin", "methods", "failures", "leakage_median"
                       "chosen")
 
 
-def heldout_summary(results: Path, test_set: str = "model") -> str:
-    """Each robot's ``test_set``: the planner, ej-ritz, pinv, the best amortised model (chosen
+def heldout_summary(results: Path, kind: str = "model") -> str:
+    """Each robot's ``kind`` of test set (model, shifted): the planner, ej-ritz, pinv, the best amortised model (chosen
     on validation paths) and every RL group (a row with seeds), as the README answers the
     study's question."""
     rows = []
     for robot, data in load(results, "heldout.json").items():
-        if isinstance(data, dict) and test_set in data.get("sets", {}):
+        if isinstance(data, dict) and kind in data.get("sets", {}):
             best = str(data["meta"].get("best_amortized"))
-            shown = {*SUMMARY_METHODS, best, best + "+guard"}
-            rows += [{"robot": robot, **r} for r in _rows(data["sets"][test_set], "rows",
+            shown = {*SUMMARY_METHODS, best, best.removesuffix("+guard")}
+            rows += [{"robot": robot, **r} for r in _rows(data["sets"][kind], "rows",
                                                           results / "heldout.json", ("method",))
                      if r["method"] in shown or isinstance(r.get("seeds"), int)]
     return "\n".join(table(SUMMARY_COLUMNS, rows))
