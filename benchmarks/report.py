@@ -17,6 +17,9 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``heldout-summary``, ``heldout-summary-shifted``
     ``heldout.json``: each robot's model (shifted) test set, the planner, ej-ritz, pinv, the
     best amortised model and every RL group, the primary endpoints and their paired tests;
+``mismatch-summary``, ``mismatch-summary-shifted``
+    ``heldout-mismatch.json`` (``python -m ikgym.benchmarks.studies.mismatch``): the same rows
+    with the env's dynamics off the model's;
 ``validation``
     ``validation.json`` (``python -m ikgym.benchmarks.studies.validation``): per robot, the
     guarded failures and median leakage at each candidate guard margin on the validation
@@ -84,13 +87,16 @@ from .leaderboard import Markdown, code, fmt, markdown, md
 
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
-          "heldout-summary", "heldout-summary-shifted", "validation", "speed", "core-speed",
+          "heldout-summary", "heldout-summary-shifted", "mismatch-summary",
+          "mismatch-summary-shifted", "validation", "speed", "core-speed",
           "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
           "start-time", "cold-start", "cold-start-summary")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "heldout-summary-shifted": "heldout.json", "validation": "validation.json",
+           "mismatch-summary": "heldout-mismatch.json",
+           "mismatch-summary-shifted": "heldout-mismatch.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
            "repeatability": "repeatability.json",
@@ -262,17 +268,17 @@ VALIDATION_COLUMNS = ("robot", "margin", "methods", "failures", "leakage_median"
                       "chosen")
 
 
-def heldout_summary(results: Path, kind: str = "model") -> str:
-    """Each robot's ``kind`` of test set (model, shifted): the planner, ej-ritz, pinv, the best amortised model (chosen
-    on validation paths) and every RL group (a row with seeds), as the README answers the
-    study's question."""
+def heldout_summary(results: Path, kind: str = "model", name: str = "heldout.json") -> str:
+    """Each robot's ``kind`` of test set (model, shifted) in the held-out file ``name``: the
+    planner, ej-ritz, pinv, the best amortised model (chosen on validation paths) and every RL
+    group (a row with seeds), as the README answers the study's question."""
     rows = []
-    for robot, data in load(results, "heldout.json").items():
+    for robot, data in load(results, name).items():
         if isinstance(data, dict) and kind in data.get("sets", {}):
             best = str(data["meta"].get("best_amortized"))
             shown = {*SUMMARY_METHODS, best, best.removesuffix("+guard")}
             rows += [{"robot": robot, **r} for r in _rows(data["sets"][kind], "rows",
-                                                          results / "heldout.json", ("method",))
+                                                          results / name, ("method",))
                      if r["method"] in shown or isinstance(r.get("seeds"), int)]
     return "\n".join(table(SUMMARY_COLUMNS, rows))
 
@@ -510,8 +516,9 @@ def render(name: str, results: Path) -> str:
         raise ValueError(f"unknown report block {printable(name)}; known: {', '.join(BLOCKS)}")
     kind, _, robot = name.partition("-")
     with _reading(results / SOURCES[name]):
-        if name.startswith("heldout-summary"):
-            body = heldout_summary(results, "shifted" if name.endswith("shifted") else "model")
+        if name.startswith(("heldout-summary", "mismatch-summary")):
+            body = heldout_summary(results, "shifted" if name.endswith("shifted") else "model",
+                                   SOURCES[name])
         elif name == "validation":
             body = validation_block(results)
         elif kind == "heldout":

@@ -29,6 +29,8 @@ READERS = {
     "rl/amortized_study.py": "measures the amortised models' choices on the published test set",
     "perf/blend_speed.py": "times the blend rows on the published test set",
     "studies/publish.py": "copies the published test sets",
+    "studies/label_sweep.py": "measures the amortised models against their label count",
+    "studies/mismatch.py": "scores every method on the test sets with the plant off the model",
 }
 
 

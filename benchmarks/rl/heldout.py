@@ -230,10 +230,12 @@ def score_unit(robot: str, method: HeldoutMethod, path: dict, cycles: int,
 
 
 def score_rows(robot: str, method: HeldoutMethod, paths: list[dict], cycles: int,
-               indices: list[int] | None = None) -> list[dict]:
+               indices: list[int] | None = None, plant: str | None = None) -> list[dict]:
     """:func:`score_unit` of (method, paths[j]) for every j, the paths as the rows of one
     vector env (:func:`~.batch.run_rows`); ``indices`` are the paths' places in the test set
-    (the ``chart`` residuals). ``seconds`` is the run's time per row. Picklable."""
+    (the ``chart`` residuals). ``seconds`` is the run's time per row. ``plant``: the robot the
+    env runs, when it is not the model ``robot`` the methods plan and were fitted with (model
+    mismatch: the leakage is the plant's). Picklable."""
     ps = [ClosedPath.from_dict(p) for p in paths]
     indices = list(range(len(ps))) if indices is None else list(indices)
     r = make_robot(robot)
@@ -278,7 +280,8 @@ def score_rows(robot: str, method: HeldoutMethod, paths: list[dict], cycles: int
     policy = None if model is None else (
         lambda obs: model.predict(obs, deterministic=True)[0])
     t0 = time.perf_counter()
-    found_rows = run_rows(r, rows, cycles, policy=policy, **kwargs)
+    found_rows = run_rows(make_robot(plant) if plant else r, rows, cycles, policy=policy,
+                          **kwargs)
     seconds = (time.perf_counter() - t0) / max(len(ps), 1)
     return [{**u, "z": None if z is None else np.asarray(z, dtype=float).tolist(), **e,
              "seconds": seconds} for u, z, e in zip(found_rows, zs, extra, strict=True)]
@@ -327,14 +330,17 @@ def guarded(unit: dict, chain: list[tuple[str, dict]], margin: float) -> dict:
 
 
 # -- the cache, read back as untrusted input ----------------------------------------------------
-def unit_key(kind: str, robot: str, spec: dict, path: dict, cycles: int, z=None) -> str:
+def unit_key(kind: str, robot: str, spec: dict, path: dict, cycles: int, z=None,
+             plant: str | None = None) -> str:
     """Everything a unit depends on: the protocol, robot, the method's definition (map, blend,
     box, the agent's card and weights), the path itself, the cycles and the residual; for the
     planner's units and labels also the planner's definition (:func:`~.planner.budget`, with
     its version :data:`~.planner.PLANNER`), so a cached plan of another definition is never
-    served."""
+    served; and the plant the env runs when it is not the model (model mismatch)."""
     data = {"protocol": PROTOCOL, "kind": kind, "robot": robot, "method": spec, "path": path,
             "cycles": cycles, "z": None if z is None else np.asarray(z, float).tolist()}
+    if plant is not None:
+        data["plant"] = plant
     if kind == "label" or spec.get("kind") == "planner":
         data["planner"] = budget()
     return hashlib.sha256(json.dumps(data, sort_keys=True).encode()).hexdigest()[:32]
@@ -689,11 +695,13 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
           executor: str = "local", workers: int | None = None, address: str | None = None,
           test_file=None, methods: list[str] | None = None, progress: bool = True,
           results: dict | None = None, checkpoint=None, skipped: dict | None = None,
-          sets: dict | None = None) -> tuple[list[dict], dict, dict]:
+          sets: dict | None = None, plant: str | None = None) -> tuple[list[dict], dict, dict]:
     """Score every method on both test sets without writing results: (rows of the ``model``
     set, meta, results); ``results`` (default :func:`read_results` of ``out``) updated.
     ``sets`` ({name: paths file}) scores those paths instead of the test sets (the validation
-    paths, :mod:`~..studies.validation`); the rows returned are the first set's.
+    paths, :mod:`~..studies.validation`); the rows returned are the first set's. ``plant``: the
+    robot every env runs while the methods plan, fit and learn with ``robot`` (model mismatch,
+    :mod:`~..studies.mismatch`).
     ``checkpoint(results)`` is called with what is computed so far (the labels, then each
     finished set, marked ``"partial"``), so an interrupted run resumes from it.
 
@@ -767,7 +775,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                 pending = []
                 for i, p in enumerate(paths):
                     key = unit_key("unit", robot, m.spec(), p.to_dict(), cycles,
-                                   None if m.z is None else m.z[i])
+                                   None if m.z is None else m.z[i], plant)
                     if key in cache:
                         per_path[m.name][i] = cache[key]
                     else:
@@ -776,7 +784,7 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
                 parts = [[t] for t in pending] if m.kind == "planner" else [pending]
                 for part in filter(None, parts):
                     jobs.append((score_rows, (robot, m, [paths[i].to_dict() for i, _ in part],
-                                              cycles, [i for i, _ in part])))
+                                              cycles, [i for i, _ in part], plant)))
                     where.append((m.name, part))
             agents = {m.name: m.agent for m in chosen if m.agent is not None}
             new = run_units(runner, jobs, progress, f"ikgym heldout {robot} {set_name}",
@@ -809,8 +817,8 @@ def score(robot: str, agents_dir, out: Path, count: int = TEST_PATHS, cycles: in
         workers = runner.workers
     meta: dict = {"robot": robot, "paths": count, "cycles": cycles, "protocol": PROTOCOL,
             "guard_margin": GUARD_MARGIN[robot], "fallbacks": list(FALLBACKS),
-            "best_amortized": BEST_AMORTIZED[robot], "closure": CLOSURE, "planner": budget(),
-            "kappa": planner.kappa,
+            "best_amortized": BEST_AMORTIZED[robot], "plant": plant, "closure": CLOSURE,
+            "planner": budget(), "kappa": planner.kappa,
             "chart_dimensions": chart.k, "fit_tol": FIT_TOL, "distribution_fits": fits,
             "label_paths": {"seed": LABEL_SEED, "paths": LABEL_PATHS,
                             "seconds": label_seconds,

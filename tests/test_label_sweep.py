@@ -1,0 +1,69 @@
+"""The label sweep keeps its labels as they finish (a rerun resumes) and draws its file."""
+
+from __future__ import annotations
+
+import json
+from concurrent.futures import Future
+
+import pytest
+
+from ikgym.benchmarks.rl import heldout as H
+from ikgym.benchmarks.studies import label_sweep as S
+
+
+class Inline:
+    """An executor that runs each job at submit (what run_units needs of one)."""
+
+    def __init__(self):
+        self.calls = 0
+
+    def submit(self, fn, *args):
+        self.calls += 1
+        f: Future = Future()
+        f.set_result(fn(*args))
+        return f
+
+
+def test_labels_are_written_as_they_finish_and_a_rerun_computes_none(tmp_path, monkeypatch):
+    import numpy as np
+
+    from ikgym.benchmarks.paths.closed import PathSampler
+
+    sampler3r = PathSampler("planar3r", criteria="map")
+    monkeypatch.setattr(S, "CHUNK", 2)
+    monkeypatch.setattr(H, "label_unit", lambda robot, ritz, kappa, path: {
+        "z": [path["q0"][0], 0.0], "seconds": 0.5})
+    train = sampler3r.sample(np.random.default_rng(3), 5)
+    planner = H.planner_method("planar3r", sampler3r.ritz_map)
+    file = tmp_path / "labels-planar3r.json"
+    runner = Inline()
+    first = S.labels_for("planar3r", train, planner, file, runner, False)
+    assert runner.calls == 5 and len(json.loads(file.read_text())) == 5
+    assert [u["z"][0] for u in first] == [p.q0[0] for p in train]
+    again = S.labels_for("planar3r", train[:3], planner, file, runner, False)
+    assert runner.calls == 5 and again == first[:3]  # served from the file
+
+
+def test_the_figure_draws_every_guarded_model_and_the_planner(tmp_path):
+    rows = [{"method": f"amortized-{m}{g}", "labels": n, "paths": n, "label_seconds": 0.3 * n,
+             "train_seconds": 0.1, "failure_rate": 0.1, "leakage_median": 1.0 / n}
+            for m in ("constant", "knn", "ridge", "mlp", "grad") for g in ("", "+guard")
+            for n in (32, 128)]
+    data = {"command": "c", "planar3r": {"rows": rows, "planner": {
+        "leakage_median": 0.25, "failure_rate": 0.0}}}
+    heldout = {"planar3r": {"sets": {"model": {"rows": [
+        {"method": "ppo-linear+guard", "seeds": 2, "leakage_median": 10.0,
+         "failure_rate": 0.0}]}}}}
+    agents = tmp_path / "agents"
+    agents.mkdir()
+    for s in (0, 1):
+        (agents / f"planar3r-ppo-linear-s{s}.json").write_text(json.dumps({"wall_time_s": 30}))
+    figure = S.plot(data, tmp_path / "sweep.png", heldout, agents)
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_the_command_bounds_its_label_counts(capsys):
+    for bad in ("0,32", "32,99999", "x"):
+        with pytest.raises(SystemExit):
+            S.main(["--out", "unused", "--labels", bad])
+        assert "--labels" in capsys.readouterr().err
