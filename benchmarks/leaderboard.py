@@ -12,7 +12,8 @@ from ..fitting.files import write_atomic
 
 #: the columns every row carries, in table order
 COLUMNS = ("robot", "method", "mode", "final_error", "time_to_1e-3", "leakage_mean",
-           "leakage_max", "repeatability_drift_1", "repeatability_drift_K", "hold_ee_displacement",
+           "leakage_max", "repeatability_drift_1", "repeatability_drift_K",
+           "repeatability_drift_last", "repeatability_drift_rest", "hold_ee_displacement",
            "hold_ee_displacement_pymunk", "heldout_failure_rate", "heldout_leakage_median",
            "heldout_drift_K_median",
            "pareto", "seconds")

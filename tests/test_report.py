@@ -2,6 +2,7 @@
 
 import json
 import shutil
+import subprocess
 from pathlib import Path
 
 import pytest
@@ -81,6 +82,12 @@ def test_publishing_held_out_results_keeps_the_earlier_files_in_the_manifest(tmp
     assert manifest["commands"] == ["ikgym bench", "ikgym heldout"]
     assert manifest["made_by"] == {"leaderboard-planar3r.json": ["ikgym bench"],
                                    "heldout.json": ["ikgym heldout"]}
+    head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
+                          text=True).stdout.strip()
+    again = publish([board], to, ["ikgym bench"], made_at="HEAD")  # made in a clean worktree
+    assert again["commits"]["leaderboard-planar3r.json"] == head
+    with pytest.raises(ValueError, match="no commit"):
+        publish([board], to, ["ikgym bench"], made_at="0" * 40)
     assert manifest["wall_seconds"] == {"leaderboard-planar3r": 9.0, "heldout/planar3r": 3.0}
 
 

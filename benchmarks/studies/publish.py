@@ -23,8 +23,11 @@ from ..provenance import commit, machine, versions
 
 
 def publish(runs: list[Path], to: Path, commands: list[str],
-            extra: list[Path] | None = None) -> dict:
-    made = commit()  # before the copies below make the checkout differ from it
+            extra: list[Path] | None = None, made_at: str | None = None) -> dict:
+    """Copy the runs' files into ``to`` and update its manifest (module docstring).
+    ``made_at``: the commit the files were made at, when that is not this checkout's (a clean
+    worktree of the same repository); it must name a commit of this repository."""
+    made = commit() if made_at is None else _known_commit(made_at)
     to.mkdir(parents=True, exist_ok=True)
     copied, walls, held = [], {}, {}
     for f in extra or []:  # a study's own result file, under its own name
@@ -80,6 +83,16 @@ def publish(runs: list[Path], to: Path, commands: list[str],
     return manifest
 
 
+def _known_commit(sha: str) -> str:
+    import subprocess
+
+    found = subprocess.run(["git", "rev-parse", "--verify", "--quiet", f"{sha}^{{commit}}"],
+                           cwd=Path(__file__).resolve().parent, capture_output=True, text=True)
+    if found.returncode or not found.stdout.strip():
+        raise ValueError(f"--made-at {sha!r} is no commit of this repository")
+    return found.stdout.strip()
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--run", action="append", help="a run folder (repeat; default "
@@ -89,9 +102,15 @@ def main(argv=None) -> int:
                    help="a command that produced the files (repeat)")
     p.add_argument("--file", action="append", default=[],
                    help="a study's result file to publish as it is named (repeat)")
+    p.add_argument("--made-at", metavar="SHA",
+                   help="the commit the files were made at, when it is not the checkout's (a "
+                        "clean worktree of this repository)")
     args = p.parse_args(argv)
-    m = publish([Path(r) for r in args.run or ["results/study"]], Path(args.to), args.command,
-                [Path(f) for f in args.file])
+    try:
+        m = publish([Path(r) for r in args.run or ["results/study"]], Path(args.to),
+                    args.command, [Path(f) for f in args.file], args.made_at)
+    except ValueError as err:
+        p.error(str(err))
     print(f"published {len(m['files'])} files and {len(m['agents'])} agent cards to {args.to}")
     return 0
 
