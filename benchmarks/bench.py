@@ -27,7 +27,7 @@ from .protocol.suites import SUITES
 from .rl.agents import AgentMethod, scan
 from .scenarios import scenarios_for
 
-ROBOT_CHOICES = ("planar3r", "puma560", "panda", "all")  # "all": the paper's two
+ROBOT_CHOICES = ("planar3r", "puma560", "panda", "panda-mjcf", "all")  # "all": the paper's two
 #: most closed cycles K one bench may ask for (one cycle of the 3R is ~0.3 s per method)
 MAX_CYCLES = 1000
 

@@ -273,7 +273,8 @@ def parser() -> argparse.ArgumentParser:
                        "agents) on the paper's IK run, closed cycles and hold (Section 5) and "
                        "write the leaderboard (md, csv, json) and figures to --out.")
     b.add_argument("--robot", default="all",
-                   help="planar3r, puma560, panda (robots extra) or all (default: the 3R and PUMA)")
+                   help="planar3r, puma560, panda, panda-mjcf (robots extra) or all (default: the "
+                        "3R and PUMA)")
     b.add_argument("--methods", help="comma-separated method names (default: all)")
     b.add_argument("--quick", action="store_true",
                    help="2 cycles, 2 s hold, coarser fits: well under a minute")
