@@ -20,6 +20,10 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``mismatch-summary``, ``mismatch-summary-shifted``
     ``heldout-mismatch.json`` (``python -m ikgym.benchmarks.studies.mismatch``): the same rows
     with the env's dynamics off the model's;
+``label-sweep``
+    ``label-sweep.json`` (``python -m ikgym.benchmarks.studies.label_sweep``): per robot and
+    label count, every guarded amortised model's primary endpoints on the model test set and the
+    compute before its first test path, then the planner's row;
 ``validation``
     ``validation.json`` (``python -m ikgym.benchmarks.studies.validation``): per robot, the
     guarded failures and median leakage at each candidate guard margin on the validation
@@ -88,14 +92,14 @@ from .leaderboard import Markdown, code, fmt, markdown, md
 ROBOTS = ("planar3r", "puma560", "panda")
 BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "heldout-summary-shifted", "mismatch-summary",
-          "mismatch-summary-shifted", "validation", "speed", "core-speed",
+          "mismatch-summary-shifted", "validation", "label-sweep", "speed", "core-speed",
           "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
           "start-time", "cold-start", "cold-start-summary")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "heldout-summary-shifted": "heldout.json", "validation": "validation.json",
-           "mismatch-summary": "heldout-mismatch.json",
+           "mismatch-summary": "heldout-mismatch.json", "label-sweep": "label-sweep.json",
            "mismatch-summary-shifted": "heldout-mismatch.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
@@ -264,6 +268,8 @@ SUMMARY_METHODS = ("planner", "ej-ritz", "ej-ritz+guard", "pinv")
 SUMMARY_COLUMNS = ("robot", "method", "seeds", "failure_rate", "failure_ci95",
                    "leakage_median", "median_ci95", "vs_ritz", "vs_planner", "vs_best_amortized",
                    "leakage_closed")
+SWEEP_COLUMNS = ("robot", "model", "labels", "label_seconds", "train_seconds", "failure_rate",
+                 "leakage_median", "median_ci95", "vs_ritz")
 VALIDATION_COLUMNS = ("robot", "margin", "methods", "failures", "leakage_median", "fell_back",
                       "chosen")
 
@@ -297,6 +303,19 @@ def validation_block(results: Path) -> str:
                           f"{fmt(found['seed'])})")
     return "\n".join([*table(VALIDATION_COLUMNS, rows), "", "Chosen: " + "; ".join(chosen)
                       + "."])
+
+
+def label_sweep_block(results: Path) -> str:
+    """The amortised models under the guard at every label count, robot by robot, each robot's
+    followed by the planner's row (its compute is per test path)."""
+    data, file = load(results, "label-sweep.json"), results / "label-sweep.json"
+    rows = []
+    for robot, found in data.items():
+        if isinstance(found, dict) and "rows" in found:
+            rows += [{"robot": robot, **r} for r in _rows(found, "rows", file, ("model",))
+                     if r.get("guarded") is True]
+            rows.append({"robot": robot, "model": "planner", **found["planner"]})
+    return "\n".join(table(SWEEP_COLUMNS, rows))
 
 
 def leaderboard_block(results: Path, robot: str) -> str:
@@ -521,6 +540,8 @@ def render(name: str, results: Path) -> str:
                                    SOURCES[name])
         elif name == "validation":
             body = validation_block(results)
+        elif name == "label-sweep":
+            body = label_sweep_block(results)
         elif kind == "heldout":
             body = heldout_block(results, robot)
         elif kind == "leaderboard":

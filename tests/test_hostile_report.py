@@ -28,6 +28,8 @@ SOAK = {"id": "ikgym/Planar3R-v0", "steps": 10, "asked": 10, "episodes": 1, "ter
 def files(method: str = "ej-ritz") -> dict[str, dict]:
     """A small, valid result file per block, with ``method`` as a method's (or env's) name."""
     row = {**ROW, "method": method, "seeds": 3}
+    sweep = {"model": method, "guarded": True, "labels": 32, "label_seconds": 9.0,
+             "train_seconds": 0.1, "failure_rate": 0.0, "leakage_median": 1.0}
     sets = {"model": {"paths": 2, "families": {"triangle": 1, "ellipse": 1},
                       "costs": {"planner": {"seconds_per_path": 3.0,
                                             "evaluations_per_path": 400.0, "on_box": 0.25},
@@ -52,6 +54,9 @@ def files(method: str = "ej-ritz") -> dict[str, dict]:
                                                             "converged": True}}}},
         "amortized-study.json": {"rows": [{"robot": "planar3r", "model": method,
                                            "mean": 0.5}]},
+        "heldout-mismatch.json": {"planar3r": {"meta": {"cycles": 3}, "sets": sets}},
+        "label-sweep.json": {"planar3r": {"rows": [sweep], "planner": {
+            "leakage_median": 0.25, "failure_rate": 0.0}}},
     }))
 
 
@@ -59,7 +64,8 @@ def files(method: str = "ej-ritz") -> dict[str, dict]:
 FILE_BLOCKS = {"heldout-planar3r": "heldout.json", "heldout-summary": "heldout.json",
                "leaderboard-planar3r": "leaderboard-planar3r.json", "peers": "peers.json",
                "soak": "soak.json", "speed": "speed.json", "fit-speed": "fit_speed.json",
-               "amortized": "amortized-study.json"}
+               "amortized": "amortized-study.json", "mismatch-summary": "heldout-mismatch.json",
+               "label-sweep": "label-sweep.json"}
 
 
 def write(folder, contents: dict[str, dict | str]):

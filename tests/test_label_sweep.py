@@ -45,7 +45,8 @@ def test_labels_are_written_as_they_finish_and_a_rerun_computes_none(tmp_path, m
 
 
 def test_the_figure_draws_every_guarded_model_and_the_planner(tmp_path):
-    rows = [{"method": f"amortized-{m}{g}", "labels": n, "paths": n, "label_seconds": 0.3 * n,
+    rows = [{"method": f"amortized-{m}{g}", "model": f"amortized-{m}", "guarded": g != "",
+             "labels": n, "paths": n, "label_seconds": 0.3 * n,
              "train_seconds": 0.1, "failure_rate": 0.1, "leakage_median": 1.0 / n}
             for m in ("constant", "knn", "ridge", "mlp", "grad") for g in ("", "+guard")
             for n in (32, 128)]

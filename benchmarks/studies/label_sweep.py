@@ -108,7 +108,8 @@ def sweep(robot: str, counts: list[int], folder: Path, against: Path, workers: i
                 for guarded in ("", "+guard"):
                     row = rows[f"amortized-{name}{guarded}"]
                     out["rows"].append({
-                        "method": row["method"], "labels": n if v["uses_labels"] else 0,
+                        "method": row["method"], "model": f"amortized-{name}",
+                        "guarded": bool(guarded), "labels": n if v["uses_labels"] else 0,
                         "paths": n, "label_seconds": label_seconds,
                         "train_seconds": v["train_seconds"],
                         **{k: row.get(k) for k in FIGURES}})
