@@ -6,7 +6,8 @@ which integrate the motion themselves, the controller's torque alone).
 Rows the kernel cannot finish cleanly (a vanishing pivot, a blown-up J#, a configuration below
 the conditioning floor or a joint step beyond MAX_JOINT_STEP) come back flagged; the core then
 steps them through the numpy path, which gives the value or the reason. Robots with a
-``compiled_model()`` (the planar arms, the PUMA, the URDF arms' kinematic tree) and the
+``compiled_model()`` (the planar arms, the PUMA, the URDF arms' kinematic tree; a kind of
+kernel and its parameters as data, so the model-mismatch robots run the same code) and the
 inverses pinv, dc, dls, ej with every Ritz basis (linear, polynomial, Fourier) and the blend of
 any two of them (its parts' codes are run-time arguments, ``inverse_codes``) run here;
 ``core.engine`` says which engine a configuration runs.

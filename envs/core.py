@@ -866,7 +866,7 @@ class DynamicCore(ArmCore):
             r = self.robot
             assert isinstance(r, PlanarArm)  # _configure admits planar arms only
             self.sim = PymunkPlanarArm(r.lengths, r.masses, r.g, self.q[0], self.qd[0],
-                                       substeps=1)
+                                       substeps=1, payload=r.payload)
         elif self.backend == "mujoco":
             from .mujoco_arm import MujocoArm
 

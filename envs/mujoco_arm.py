@@ -36,6 +36,10 @@ def physics_arm(robot) -> UrdfArm:
     if isinstance(robot, UrdfArm):
         return robot
     if isinstance(robot, Puma560):
+        if not robot.printed:  # the AKB arm is the printed model's twin, not a perturbed one's
+            raise ValueError(f"backend='mujoco' simulates the AKB link table of the printed "
+                             f"PUMA 560, not {robot!r} (other dynamics coefficients); use "
+                             f"backend='analytic'")
         return akb_puma()
     raise ValueError(f"backend='mujoco' needs a URDF arm (ikgym.robots.UrdfArm) or the PUMA 560, "
                      f"not {robot!r}; use backend='analytic'")

@@ -3,8 +3,10 @@
 The analytic model :class:`ikgym.robots.PlanarArm` and this class describe the same mechanism:
 link i is a rigid body of mass m_i and moment m_i l_i^2 / 12 about its centre, joint 1 pins
 link 1 to the ground at the origin, joint i pins the tip of link i-1 to the root of link i, and
-gravity acts along -y. pymunk solves the joints as constraints between free bodies (maximal
-coordinates), so agreement with the Lagrangian model in relative joint angles is a real check.
+gravity acts along -y. A payload (a point mass at the tip of link n) is part of the last body:
+its mass, centre of gravity and moment are those of the rod and the point together. pymunk
+solves the joints as constraints between free bodies (maximal coordinates), so agreement with
+the Lagrangian model in relative joint angles is a real check.
 
 Joint coordinates are relative, as in the model: with theta_i the absolute angle of link i,
 
@@ -31,6 +33,8 @@ class PymunkPlanarArm:
         Link lengths l_i and masses m_i, all positive.
     gravity : float
         g, gravity acts along -y.
+    payload : float
+        A point mass >= 0 at the tip of link n (default 0), as PlanarArm's ``payload``.
     q0, qd0 : sequence of float, length n, optional
         Initial relative joint angles and rates (default zero).
     substeps : int
@@ -48,7 +52,7 @@ class PymunkPlanarArm:
     """
 
     def __init__(self, lengths, masses, gravity: float = 9.81, q0=None, qd0=None,
-                 substeps: int = 10, iterations: int = 30):
+                 substeps: int = 10, iterations: int = 30, payload: float = 0.0):
         self.lengths = positive_vector(lengths, "lengths")
         if self.lengths.size < 2:
             raise ValueError(f"lengths must give at least 2 links, got {self.lengths.tolist()!r}")
@@ -58,6 +62,10 @@ class PymunkPlanarArm:
         if g.ndim != 0:
             raise ValueError(f"gravity must be a scalar, got {gravity!r}")
         self.g = float(g)
+        p = finite_array(payload, "payload")
+        if p.ndim != 0 or p < 0:
+            raise ValueError(f"payload must be a mass >= 0 (kg), got {payload!r}")
+        self.payload = float(p)
         if int(substeps) != substeps or substeps < 1:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         self.substeps = int(substeps)
@@ -80,12 +88,21 @@ class PymunkPlanarArm:
         self.joints: list[pymunk.PivotJoint] = []
         parent = self.space.static_body
         parent_anchor = (0.0, 0.0)
-        for li, mi, th, ui, ni, wi in zip(self.lengths, self.masses, theta, u, u_perp, omega,
-                                          strict=True):
-            body = pymunk.Body(float(mi), float(mi * li**2 / 12.0))
-            body.position = tuple(joint + 0.5 * li * ui)
+        for i, (li, mi, th, ui, ni, wi) in enumerate(zip(self.lengths, self.masses, theta, u,
+                                                         u_perp, omega, strict=True)):
+            # the body's origin at the rod's centre; with the payload (last link) its centre of
+            # gravity moves out by x_c = m_p (l / 2) / (m + m_p) and the moment is taken there
+            mp = self.payload if i == n - 1 else 0.0
+            x_c = mp * 0.5 * li / (mi + mp)
+            moment = mi * li**2 / 12.0 + mi * x_c**2 + mp * (0.5 * li - x_c) ** 2
+            body = pymunk.Body(float(mi + mp), float(moment))
+            if mp:
+                body.center_of_gravity = (float(x_c), 0.0)
             body.angle = float(th)  # continuous, never wrapped: q is read back from it
-            body.velocity = tuple(joint_vel + 0.5 * li * wi * ni)
+            body.position = tuple(joint + 0.5 * li * ui)  # after the angle: pymunk turns a
+            # body about its centre of gravity, which the payload moves off the origin
+            body.velocity = tuple(joint_vel + (0.5 * li + x_c) * wi * ni)  # of the centre of
+            # gravity, as pymunk keeps it
             body.angular_velocity = float(wi)
             pivot = pymunk.PivotJoint(parent, body, parent_anchor, (-0.5 * li, 0.0))
             pivot.collide_bodies = False
@@ -96,9 +113,10 @@ class PymunkPlanarArm:
             parent, parent_anchor = body, (0.5 * li, 0.0)
 
     def __repr__(self) -> str:
+        payload = f", payload={self.payload}" if self.payload else ""
         return (
             f"PymunkPlanarArm(lengths={self.lengths.tolist()}, masses={self.masses.tolist()}, "
-            f"gravity={self.g}, substeps={self.substeps})"
+            f"gravity={self.g}, substeps={self.substeps}{payload})"
         )
 
     @property

@@ -3,14 +3,16 @@ robot as a run-time argument (``kind, parameters = robot.compiled_model()``): ki
 planar arms (:func:`planar_model`), 1 the PUMA 560 (:func:`puma_model`), 2 the URDF arms'
 kinematic tree (:func:`~.tree.tree_model`). The planar and PUMA kernels are the formulas of
 :class:`~.planar.PlanarArm` and :class:`~.puma560.Puma560`, here apart from the classes so that
-a model (and the env's numpy path) loads without numba."""
+a model (and the env's numpy path) loads without numba. Their dynamics are data (the planar
+arms' inertia tensors, the PUMA's 21 inertia and 4 gravity coefficients): arms of one kind with
+other masses, payloads or coefficients run the same compiled code."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .inner import kernel
-from .puma560 import A2, A3, D4, D_OFFSET, G1, G2, G3, G4
+from .puma560 import A2, A3, D4, D_OFFSET
 from .tree import tree_dynamics, tree_model
 
 
@@ -104,9 +106,23 @@ def _puma_terms(q):
 
 
 @kernel
-def puma_model(q, y, J, M, need_M):
-    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the printed
-    formulas of :class:`~.puma560.Puma560`."""
+def _puma_inertia(P, s2, c2, s3, c3, s23, c23, M):
+    """M(q) from the coefficients P (in the order of :data:`~.puma560.INERTIA_TERMS`)."""
+    M[:, :] = 0.0
+    M[0, 0] = (P[0] + P[1] * c2**2 + P[2] * s23**2 + P[3] * c2 * s23
+               + P[4] * s2 * c2 + P[5] * s23 * c23 + P[6] * c2 * c23)
+    M[0, 1] = M[1, 0] = P[7] * s2 + P[8] * c23 + P[9] * c2 + P[10] * s23
+    M[0, 2] = M[2, 0] = P[11] * c23 + P[12] * s23
+    M[1, 1] = P[13] + P[14] * s3 + P[15] * c3
+    M[1, 2] = M[2, 1] = P[16] + P[17] * s3 + P[18] * c3
+    M[2, 2] = P[19]
+    M[3, 3] = P[20]
+
+
+@kernel
+def puma_model(q, P, y, J, M, need_M):
+    """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration: the formulas of
+    :class:`~.puma560.Puma560`, P its ``compiled_model()`` coefficients (21 of M, then g1..g4)."""
     s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3 = _puma_terms(q)
     y[0], y[1], y[2] = -D_OFFSET * s1 + c1 * r, D_OFFSET * c1 + s1 * r, q[3]
     J[:, :] = 0.0
@@ -114,24 +130,17 @@ def puma_model(q, y, J, M, need_M):
     J[1, 0], J[1, 1], J[1, 2] = -D_OFFSET * s1 + c1 * r, s1 * r2, s1 * r3
     J[2, 3] = 1.0
     if need_M:
-        M[:, :] = 0.0
-        M[0, 0] = 2.57 + 1.38 * c2**2 + 0.3 * s23**2 + 0.744 * c2 * s23
-        M[0, 1] = M[1, 0] = 0.69 * s2 - 0.134 * c23 + 0.0238 * c2
-        M[0, 2] = M[2, 0] = -0.134 * c23 - 0.00397 * s23
-        M[1, 1] = 6.79 + 0.744 * s3
-        M[1, 2] = M[2, 1] = 0.333 + 0.372 * s3 - 0.011 * c3
-        M[2, 2] = 1.16
-        M[3, 3] = 0.2
+        _puma_inertia(P, s2, c2, s3, c3, s23, c23, M)
 
 
 @kernel
-def puma_dynamics(q, qd, y, J, M, Jdq, bias, T):
+def puma_dynamics(q, qd, P, y, J, M, Jdq, bias, T):
     """Compiled :func:`puma_model` plus J'q' = sum_jr dJ_ij/dq_r q'_j q'_r and the bias
-    C(q, q')q' + D(q), (C q')_k = sum_lr (d_r M_kl - 1/2 d_k M_lr) q'_l q'_r: the printed
-    formulas of :class:`~.puma560.Puma560` (its ``_jacobian_derivative``,
-    ``_inertia_derivative`` and ``_gravity``). T: a work array of at least 64 floats
+    C(q, q')q' + D(q), (C q')_k = sum_lr (d_r M_kl - 1/2 d_k M_lr) q'_l q'_r: the formulas of
+    :class:`~.puma560.Puma560` (its ``_jacobian_derivative``, ``_inertia_derivative`` and
+    ``_gravity``) with the coefficients P. T: a work array of at least 64 floats
     (C-contiguous)."""
-    puma_model(q, y, J, M, True)
+    puma_model(q, P, y, J, M, True)
     s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3 = _puma_terms(q)
     r22 = -A2 * c2 - D4 * s23 + A3 * c23
     r23 = -D4 * s23 + A3 * c23
@@ -144,17 +153,21 @@ def puma_dynamics(q, qd, y, J, M, Jdq, bias, T):
     Jdq[2] = 0.0
     dM = T.reshape(T.size)[:64].reshape((4, 4, 4))
     dM[:, :, :] = 0.0
-    dM[0, 0, 1] = -2.76 * s2 * c2 + 0.6 * s23 * c23 + 0.744 * (-s2 * s23 + c2 * c23)
-    dM[0, 0, 2] = 0.6 * s23 * c23 + 0.744 * c2 * c23
-    d13 = 0.134 * s23 - 0.00397 * c23
-    dM[0, 1, 1] = dM[1, 0, 1] = 0.69 * c2 + 0.134 * s23 - 0.0238 * s2
-    dM[0, 1, 2] = dM[1, 0, 2] = 0.134 * s23
+    dM[0, 0, 1] = (-2.0 * P[1] * s2 * c2 + 2.0 * P[2] * s23 * c23
+                   + P[3] * (-s2 * s23 + c2 * c23) + P[4] * (c2 * c2 - s2 * s2)
+                   + P[5] * (c23 * c23 - s23 * s23) + P[6] * (-s2 * c23 - c2 * s23))
+    dM[0, 0, 2] = (2.0 * P[2] * s23 * c23 + P[3] * c2 * c23
+                   + P[5] * (c23 * c23 - s23 * s23) - P[6] * c2 * s23)
+    d13 = -P[11] * s23 + P[12] * c23
+    dM[0, 1, 1] = dM[1, 0, 1] = P[7] * c2 - P[8] * s23 - P[9] * s2 + P[10] * c23
+    dM[0, 1, 2] = dM[1, 0, 2] = -P[8] * s23 + P[10] * c23
     dM[0, 2, 1] = dM[2, 0, 1] = d13
     dM[0, 2, 2] = dM[2, 0, 2] = d13
-    dM[1, 1, 2] = 0.744 * c3
-    dM[1, 2, 2] = dM[2, 1, 2] = 0.372 * c3 + 0.011 * s3
-    d3 = G2 * s23 + G4 * c23
-    bias[0], bias[1], bias[2], bias[3] = 0.0, G1 * c2 + G3 * s2 + d3, d3, 0.0
+    dM[1, 1, 2] = P[14] * c3 - P[15] * s3
+    dM[1, 2, 2] = dM[2, 1, 2] = P[17] * c3 - P[18] * s3
+    g1, g2, g3, g4 = P[21], P[22], P[23], P[24]
+    d3 = g2 * s23 + g4 * c23
+    bias[0], bias[1], bias[2], bias[3] = 0.0, g1 * c2 + g3 * s2 + d3, d3, 0.0
     for k in range(4):
         acc = 0.0
         for l_ in range(4):
@@ -169,7 +182,7 @@ def model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     if kind == 0:
         planar_model(q, P1, P2, P3, y, J, M, need_M, T)
     elif kind == 1:
-        puma_model(q, y, J, M, need_M)
+        puma_model(q, P1, y, J, M, need_M)
     else:
         tree_model(q, P1, P2, y, J, M, need_M, T)
 
@@ -180,6 +193,6 @@ def dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
     if kind == 0:
         planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
     elif kind == 1:
-        puma_dynamics(q, qd, y, J, M, Jdq, bias, T)
+        puma_dynamics(q, qd, P1, y, J, M, Jdq, bias, T)
     else:
         tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias, T)

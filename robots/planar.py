@@ -1,11 +1,12 @@
-"""Planar n-link arm of uniform rods in a vertical plane (the paper's 3R for n = 3)."""
+"""Planar n-link arm of uniform rods in a vertical plane (the paper's 3R for n = 3), optionally
+with a point-mass payload at the hand."""
 
 from __future__ import annotations
 
 import numpy as np
 
 from .base import Manipulator
-from .validation import finite_array, positive_vector
+from .validation import finite_array, positive_vector, shown
 
 
 class PlanarArm(Manipulator):
@@ -18,7 +19,9 @@ class PlanarArm(Manipulator):
 
     Link i's centre of mass sits at sum_{j<i} l_j u(theta_j) + l_i/2 u(theta_i) and its moment
     of inertia about it is m_i l_i^2 / 12. For n = 3 the inertia matrix is the paper's (Section
-    5.1), including the entry M23 that the paper leaves out.
+    5.1), including the entry M23 that the paper leaves out. ``payload`` (default 0) is a point
+    mass [kg] at the hand, the end of link n (the task point): it adds to M and D as a body at
+    k(q) with no rotational inertia, and leaves the kinematics alone.
 
     >>> arm = PlanarArm(lengths=(1.0, 0.5), masses=(2.0, 1.0))
     >>> arm, arm.n, arm.s
@@ -27,7 +30,8 @@ class PlanarArm(Manipulator):
     [0.  1.5]
     """
 
-    def __init__(self, lengths=(1.0, 1.0, 1.0), masses=(1.0, 1.0, 1.0), gravity: float = 9.81):
+    def __init__(self, lengths=(1.0, 1.0, 1.0), masses=(1.0, 1.0, 1.0), gravity: float = 9.81,
+                 payload: float = 0.0):
         lengths = positive_vector(lengths, "lengths")
         if lengths.size < 2:
             raise ValueError(f"lengths must give at least 2 links, got {lengths.tolist()!r}")
@@ -37,6 +41,10 @@ class PlanarArm(Manipulator):
         if g.ndim != 0:
             raise ValueError(f"gravity must be a scalar, got {gravity!r}")
         self.g = float(g)
+        p = finite_array(payload, "payload")
+        if p.ndim != 0 or p < 0:
+            raise ValueError(f"payload must be a mass >= 0 (kg), got {shown(payload)}")
+        self.payload = float(p)
         self.n, self.m = lengths.size, 2
         n = self.n
         # S[j, r] = d theta_j / d q_r = [r <= j]
@@ -50,18 +58,22 @@ class PlanarArm(Manipulator):
         self._I = np.einsum("i,ik,il->kl", rot, self._S, self._S)
         # D_k = g sum_j G[j, k] l_j cos(theta_j)
         self._G = np.einsum("i,ijk->jk", self.masses, A)
+        if self.payload:  # a point mass at the tip: d(tip)/dq_k = sum_j S_jk l_j u_perp(theta_j)
+            self._B = self._B + self.payload * np.einsum("jk,Jl->jJkl", self._S, self._S)
+            self._G = self._G + self.payload * self._S
 
     def __repr__(self) -> str:
+        payload = f", payload={self.payload}" if self.payload else ""
         return (
             f"PlanarArm(lengths={self.lengths.tolist()}, masses={self.masses.tolist()}, "
-            f"gravity={self.g})"
+            f"gravity={self.g}{payload})"
         )
 
     def compiled_model(self) -> tuple[int, tuple]:
         """(kind, parameters) of this model for the compiled inner loops
         (:func:`~.compiled.planar_model`, :func:`~.compiled.planar_dynamics`, kind 0): the
         lengths, the flattened inertia tensor B, the rotational part I and g G (the gravity
-        torque D_k = g sum_j G_jk l_j cos theta_j).
+        torque D_k = g sum_j G_jk l_j cos theta_j); a payload is in B and G.
 
         >>> kind, (lengths, B, I, gG) = PlanarArm().compiled_model()
         >>> kind, lengths.tolist(), B.shape, I.shape, gG.shape

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import Manipulator
+from .validation import finite_array, shown
 
 # Printed kinematics: shoulder offset and the reach r(q2, q3) in the arm plane [m].
 D_OFFSET = 0.1501
@@ -12,6 +13,32 @@ A2, A3, D4 = 0.4318, 0.0203, 0.4331
 
 # Armstrong, Khatib and Burdick (1986) gravity constants [N m]: g1 C2 + g2 S23 + g3 S2 + g4 C23.
 G1, G2, G3, G4 = -37.2, -8.44, 1.02, 0.249
+
+#: the terms of the inertia matrix, entry by entry: M_ij(q) = sum_k a_k t_k(q) over the
+#: coefficients a_k of the entry, in this order (s23 = sin(q2 + q3), c23 = cos(q2 + q3));
+#: the other entries are zero (joint 4 dynamically decoupled) or follow by symmetry
+INERTIA_TERMS = (
+    ((0, 0), ("1", "c2^2", "s23^2", "c2 s23", "s2 c2", "s23 c23", "c2 c23")),
+    ((0, 1), ("s2", "c23", "c2", "s23")),
+    ((0, 2), ("c23", "s23")),
+    ((1, 1), ("1", "s3", "c3")),
+    ((1, 2), ("1", "s3", "c3")),
+    ((2, 2), ("1",)),
+    ((3, 3), ("1",)),
+)
+#: how many inertia coefficients the model takes (21)
+INERTIA_SIZE = sum(len(terms) for _, terms in INERTIA_TERMS)
+#: the printed inertia matrix (Armstrong, Khatib and Burdick 1986, as the paper prints it) in
+#: the order of INERTIA_TERMS [kg m^2]; the terms the paper drops have coefficient 0
+PRINTED_INERTIA = (2.57, 1.38, 0.3, 0.744, 0.0, 0.0, 0.0,
+                   0.69, -0.134, 0.0238, 0.0,
+                   -0.134, -0.00397,
+                   6.79, 0.744, 0.0,
+                   0.333, 0.372, -0.011,
+                   1.16,
+                   0.2)
+#: the printed gravity constants (g1, g2, g3, g4) [N m]
+PRINTED_GRAVITY = (G1, G2, G3, G4)
 
 
 class Puma560(Manipulator):
@@ -36,6 +63,13 @@ class Puma560(Manipulator):
     with g1 = -37.2, g2 = -8.44, g3 = 1.02, g4 = 0.249 N m. The source's wrist term
     (g5 = -0.028 N m, through joints 5 and 6) is outside the sub-manipulator and is dropped.
 
+    The dynamics are data: ``inertia`` gives the 21 coefficients of the terms of M(q) listed in
+    :data:`INERTIA_TERMS` (the printed matrix's and the terms of the same form it drops, such as
+    s2 c2 in M11 or c3 in M22), ``gravity`` the constants (g1, g2, g3, g4); the defaults are
+    the printed model (:data:`PRINTED_INERTIA`, :data:`PRINTED_GRAVITY`). The kinematics are
+    the same for every set of coefficients. ``make_robot("puma560-mismatch")`` is such a model
+    (:mod:`ikgym.robots.mismatch`).
+
     >>> puma = Puma560()
     >>> puma.n, puma.m, puma.s
     (4, 3, 1)
@@ -46,19 +80,47 @@ class Puma560(Manipulator):
     """
 
     n, m = 4, 3
+    #: the coefficients of M(q), in the order of INERTIA_TERMS (class defaults: the printed)
+    inertia_coefficients: tuple[float, ...] = PRINTED_INERTIA
+    #: the gravity constants (g1, g2, g3, g4) [N m]
+    gravity_coefficients: tuple[float, ...] = PRINTED_GRAVITY
+
+    def __init__(self, inertia=None, gravity=None):
+        if inertia is not None:
+            self.inertia_coefficients = _coefficients(inertia, "inertia", INERTIA_SIZE)
+        if gravity is not None:
+            self.gravity_coefficients = _coefficients(gravity, "gravity", 4)
+        if self.inertia_coefficients != PRINTED_INERTIA:
+            _check_positive_definite(self)
+
+    @property
+    def printed(self) -> bool:
+        """Whether this is the printed model (its inertia and gravity coefficients).
+
+        >>> Puma560().printed, Puma560(gravity=(-37.2, -8.44, 1.02, 0.0)).printed
+        (True, False)
+        """
+        return (self.inertia_coefficients == PRINTED_INERTIA
+                and self.gravity_coefficients == PRINTED_GRAVITY)
 
     def __repr__(self) -> str:
-        return "Puma560()"
+        parts = [] if self.inertia_coefficients == PRINTED_INERTIA else [
+            f"inertia={list(self.inertia_coefficients)}"]
+        if self.gravity_coefficients != PRINTED_GRAVITY:
+            parts.append(f"gravity={list(self.gravity_coefficients)}")
+        return f"Puma560({', '.join(parts)})"
 
     def compiled_model(self) -> tuple[int, tuple]:
         """(kind, parameters) for the compiled inner loops (:func:`~.compiled.puma_model`,
-        :func:`~.compiled.puma_dynamics`, kind 1): the printed model is fixed, so the
-        parameters are placeholders.
+        :func:`~.compiled.puma_dynamics`, kind 1): the inertia coefficients followed by the
+        gravity constants as the first parameter (25 numbers), placeholders for the others.
 
-        >>> Puma560().compiled_model()[0]
-        1
+        >>> kind, (P, *_) = Puma560().compiled_model()
+        >>> kind, P.shape
+        (1, (25,))
         """
-        return 1, (np.zeros(1), np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)))
+        P = np.array(self.inertia_coefficients + self.gravity_coefficients, dtype=np.float64)
+        return 1, (P, np.zeros((1, 1)), np.zeros((1, 1)), np.zeros((1, 1)))
 
     @staticmethod
     def _trig(q):
@@ -144,36 +206,63 @@ class Puma560(Manipulator):
 
     def _inertia(self, q):
         _, _, s2, c2, s3, c3, s23, c23 = self._trig(q)
+        a = self.inertia_coefficients  # in the order of INERTIA_TERMS
         M = np.zeros(q.shape[:-1] + (4, 4))
-        M[..., 0, 0] = 2.57 + 1.38 * c2**2 + 0.3 * s23**2 + 0.744 * c2 * s23
-        M[..., 0, 1] = M[..., 1, 0] = 0.69 * s2 - 0.134 * c23 + 0.0238 * c2
-        M[..., 0, 2] = M[..., 2, 0] = -0.134 * c23 - 0.00397 * s23
-        M[..., 1, 1] = 6.79 + 0.744 * s3
-        M[..., 1, 2] = M[..., 2, 1] = 0.333 + 0.372 * s3 - 0.011 * c3
-        M[..., 2, 2] = 1.16
-        M[..., 3, 3] = 0.2
+        M[..., 0, 0] = (a[0] + a[1] * c2**2 + a[2] * s23**2 + a[3] * c2 * s23
+                        + a[4] * s2 * c2 + a[5] * s23 * c23 + a[6] * c2 * c23)
+        M[..., 0, 1] = M[..., 1, 0] = a[7] * s2 + a[8] * c23 + a[9] * c2 + a[10] * s23
+        M[..., 0, 2] = M[..., 2, 0] = a[11] * c23 + a[12] * s23
+        M[..., 1, 1] = a[13] + a[14] * s3 + a[15] * c3
+        M[..., 1, 2] = M[..., 2, 1] = a[16] + a[17] * s3 + a[18] * c3
+        M[..., 2, 2] = a[19]
+        M[..., 3, 3] = a[20]
         return M
 
     def _inertia_derivative(self, q):
         _, _, s2, c2, s3, c3, s23, c23 = self._trig(q)
+        a = self.inertia_coefficients
         dM = np.zeros(q.shape[:-1] + (4, 4, 4))
         # d/dq2 and d/dq3 of M11
-        dM[..., 0, 0, 1] = (-2.76 * s2 * c2 + 0.6 * s23 * c23
-                            + 0.744 * (-s2 * s23 + c2 * c23))
-        dM[..., 0, 0, 2] = 0.6 * s23 * c23 + 0.744 * c2 * c23
+        dM[..., 0, 0, 1] = (-2.0 * a[1] * s2 * c2 + 2.0 * a[2] * s23 * c23
+                            + a[3] * (-s2 * s23 + c2 * c23) + a[4] * (c2 * c2 - s2 * s2)
+                            + a[5] * (c23 * c23 - s23 * s23) + a[6] * (-s2 * c23 - c2 * s23))
+        dM[..., 0, 0, 2] = (2.0 * a[2] * s23 * c23 + a[3] * c2 * c23
+                            + a[5] * (c23 * c23 - s23 * s23) - a[6] * c2 * s23)
         # M12
-        d12_2 = 0.69 * c2 + 0.134 * s23 - 0.0238 * s2
-        d12_3 = 0.134 * s23
+        d12_2 = a[7] * c2 - a[8] * s23 - a[9] * s2 + a[10] * c23
+        d12_3 = -a[8] * s23 + a[10] * c23
         # M13
-        d13 = 0.134 * s23 - 0.00397 * c23
+        d13 = -a[11] * s23 + a[12] * c23
         for i, j, r, val in ((0, 1, 1, d12_2), (0, 1, 2, d12_3), (0, 2, 1, d13), (0, 2, 2, d13)):
             dM[..., i, j, r] = dM[..., j, i, r] = val
-        dM[..., 1, 1, 2] = 0.744 * c3
-        dM[..., 1, 2, 2] = dM[..., 2, 1, 2] = 0.372 * c3 + 0.011 * s3
+        dM[..., 1, 1, 2] = a[14] * c3 - a[15] * s3
+        dM[..., 1, 2, 2] = dM[..., 2, 1, 2] = a[17] * c3 - a[18] * s3
         return dM
 
     def _gravity(self, q):
         _, _, s2, c2, _, _, s23, c23 = self._trig(q)
+        g1, g2, g3, g4 = self.gravity_coefficients
         z = np.zeros_like(s2)
-        d3 = G2 * s23 + G4 * c23
-        return np.stack([z, G1 * c2 + G3 * s2 + d3, d3, z], axis=-1)
+        d3 = g2 * s23 + g4 * c23
+        return np.stack([z, g1 * c2 + g3 * s2 + d3, d3, z], axis=-1)
+
+
+def _coefficients(values, name: str, size: int) -> tuple[float, ...]:
+    """``values`` as a tuple of ``size`` finite floats (a ValueError that names it otherwise)."""
+    arr = finite_array(values, name)
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must be {size} coefficients, got {shown(values)}")
+    return tuple(float(x) for x in arr)
+
+
+def _check_positive_definite(robot: Puma560, points: int = 24) -> None:
+    """ValueError unless M(q) is positive definite on a grid of (q2, q3) (M depends on them
+    alone, 2 pi-periodically); symmetric it is by construction."""
+    grid = np.linspace(-np.pi, np.pi, points, endpoint=False)
+    q = np.zeros((points, points, 4))
+    q[..., 1], q[..., 2] = np.meshgrid(grid, grid, indexing="ij")
+    smallest = np.linalg.eigvalsh(robot.inertia(q))[..., 0]
+    if not np.all(smallest > 0):
+        i = np.unravel_index(np.argmin(smallest), smallest.shape)
+        raise ValueError(f"inertia coefficients give an M(q) that is not positive definite "
+                         f"(smallest eigenvalue {smallest[i]:.3g} at q = {q[i].tolist()})")

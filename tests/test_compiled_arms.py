@@ -12,6 +12,9 @@ import ikgym.envs  # noqa: F401  (registers the ids)
 from ikgym.robots import Puma560
 from ikgym.robots.compiled import puma_dynamics
 
+#: the printed model's coefficients, as the kernel takes them
+PRINTED = Puma560().compiled_model()[1][0]
+
 angles = st.lists(st.floats(-np.pi, np.pi), min_size=4, max_size=4)
 rates = st.lists(st.floats(-8.0, 8.0), min_size=4, max_size=4)
 
@@ -20,7 +23,7 @@ rates = st.lists(st.floats(-8.0, 8.0), min_size=4, max_size=4)
 def test_puma_dynamics_equals_the_numpy_model(q, qd):
     q, qd = np.array(q), np.array(qd)
     y, J, M, Jdq, bias = np.empty(3), np.empty((3, 4)), np.empty((4, 4)), np.empty(3), np.empty(4)
-    puma_dynamics(q, qd, y, J, M, Jdq, bias, np.empty(64))
+    puma_dynamics(q, qd, PRINTED, y, J, M, Jdq, bias, np.empty(64))
     ref = Puma560().terms(q, qd)
     for got, want, name in ((y, ref.y, "y"), (J, ref.J, "J"), (M, ref.M, "M"),
                             (Jdq, ref.Jdot_qd, "J'q'"), (bias, ref.bias, "bias")):
@@ -37,7 +40,7 @@ def test_puma_dynamics_against_finite_differences():
     for q, qd in zip(rng.uniform(-2, 2, (5, 4)), rng.normal(size=(5, 4)) * 3, strict=True):
         y, J, M, Jdq, bias = (np.empty(3), np.empty((3, 4)), np.empty((4, 4)), np.empty(3),
                               np.empty(4))
-        puma_dynamics(q, qd, y, J, M, Jdq, bias, np.empty(64))
+        puma_dynamics(q, qd, PRINTED, y, J, M, Jdq, bias, np.empty(64))
         fd = (puma.jacobian(q + h * qd) - puma.jacobian(q - h * qd)) / (2 * h) @ qd
         np.testing.assert_allclose(Jdq, fd, atol=1e-7)
         Mdot = (puma.inertia(q + h * qd) - puma.inertia(q - h * qd)) / (2 * h)

@@ -9,8 +9,9 @@
   minimum-norm Newton steps q <- q - J^T (J J^T)^-1 (k(q) - y), clipped per joint.
 
 Each row is one small system solved by Gaussian elimination (:func:`ikgym.inverses.compiled.solve`)
-on the robots' compiled models (:func:`ikgym.robots.compiled.model`) and the compiled Ritz
-basis (:mod:`ikgym.fitting.compiled`); the tests hold both kernels to their numpy references.
+on the robots' compiled models (:func:`ikgym.robots.compiled.model`, the robot's kind and
+parameters as run-time arguments) and the compiled Ritz basis (:mod:`ikgym.fitting.compiled`);
+the tests hold both kernels to their numpy references.
 """
 
 from __future__ import annotations
