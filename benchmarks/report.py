@@ -90,13 +90,15 @@ from ..robots.validation import printable, shown
 from .leaderboard import Markdown, code, fmt, markdown, md
 
 ROBOTS = ("planar3r", "puma560", "panda")
-BLOCKS = (*(f"leaderboard-{r}" for r in ROBOTS), *(f"heldout-{r}" for r in ROBOTS),
+#: the robots with a published leaderboard: the held-out ones and the MJCF Panda
+BOARDS = (*ROBOTS, "panda-mjcf")
+BLOCKS = (*(f"leaderboard-{r}" for r in BOARDS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "heldout-summary-shifted", "mismatch-summary",
           "mismatch-summary-shifted", "validation", "label-sweep", "speed", "core-speed",
           "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
           "start-time", "cold-start", "cold-start-summary")
 #: the file each block reads, in the results folder
-SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in ROBOTS},
+SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in BOARDS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "heldout-summary-shifted": "heldout.json", "validation": "validation.json",
            "mismatch-summary": "heldout-mismatch.json", "label-sweep": "label-sweep.json",

@@ -17,6 +17,7 @@ from ..envs import DynamicEnv, KinematicEnv
 from ..envs.config import Integrator, Scenario
 from ..envs.scenarios_panda import HOLD_KWARGS
 from ..envs.tasks import CYCLE, REACH, Reference, robot_key
+from ..robots import make_robot
 from .methods import Method
 
 #: every scenario, in run order (``hold-pymunk`` for the 3R only: see ``scenarios_for``)
@@ -117,8 +118,9 @@ def make_env(scenario: str, robot, inverse, ritz_map, quick: bool, cycles: int,
     if scenario == "cycle":
         return KinematicEnv(robot, task="cycle", cycles=cycles, rest=rest, **common)
     backend = "pymunk" if scenario == "hold-pymunk" else "analytic"
+    # the hold's own settings by the robot's scenario (the MJCF Panda's is the Panda's)
     hold: dict = {"backend": backend, "duration": 2.0 if quick else 10.0,
-                  **HOLD_KWARGS.get(robot, {})}
+                  **HOLD_KWARGS.get(robot_key(make_robot(robot)), {})}
     return DynamicEnv(robot, task="hold", **hold, **common)
 
 

@@ -163,3 +163,14 @@ def test_ikgym_fit_fits_an_mjcf_file(tmp_path, capsys):
     np.testing.assert_allclose(fitted["coefficients"], expected, rtol=1e-12)
     assert main(["fit", "--mjcf", str(path), "--robot", "puma560", "--site", "x"]) != 0
     assert "--mjcf gives the arm: leave out --robot" in capsys.readouterr().err
+
+
+def test_the_benchs_hold_on_the_mujoco_panda_has_the_pinocchio_pandas_settings():
+    """The bench's hold scenario reads its settings by the robot's scenario, so
+    ``--robot panda-mjcf`` holds as ``--robot panda`` does."""
+    from ikgym.benchmarks.scenarios import make_env
+
+    urdf, mjcf = (make_env("hold", r, "pinv", None, quick=True, cycles=1).unwrapped
+                  for r in ("panda", "panda-mjcf"))
+    assert mjcf.core.gamma0_gain == urdf.core.gamma0_gain != 0.0
+    assert mjcf.core.q_ref.tolist() == urdf.core.q_ref.tolist()
