@@ -52,14 +52,10 @@ def test_the_figure_draws_every_guarded_model_and_the_planner(tmp_path):
             for n in (32, 128)]
     data = {"command": "c", "planar3r": {"rows": rows, "planner": {
         "leakage_median": 0.25, "failure_rate": 0.0}}}
-    heldout = {"planar3r": {"sets": {"model": {"rows": [
-        {"method": "ppo-linear+guard", "seeds": 2, "leakage_median": 10.0,
-         "failure_rate": 0.0}]}}}}
-    agents = tmp_path / "agents"
-    agents.mkdir()
-    for s in (0, 1):
-        (agents / f"planar3r-ppo-linear-s{s}.json").write_text(json.dumps({"wall_time_s": 30}))
-    figure = S.plot(data, tmp_path / "sweep.png", heldout, agents)
+    rl = {"planar3r": {"rows": [{"method": "ppo-linear+guard", "decisions": 1024,
+                                 "wall_time_s": 300.0, "leakage_median": 10.0,
+                                 "failure_rate": 0.0}]}}
+    figure = S.plot(data, tmp_path / "sweep.png", rl)
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 

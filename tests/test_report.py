@@ -91,6 +91,25 @@ def test_publishing_held_out_results_keeps_the_earlier_files_in_the_manifest(tmp
     assert manifest["wall_seconds"] == {"leaderboard-planar3r": 9.0, "heldout/planar3r": 3.0}
 
 
+def test_publishing_copies_an_agents_weights_beside_its_card(tmp_path):
+    from ikgym.benchmarks.studies.publish import publish
+
+    card = {"weights_sha256": "ab", "wall_time_s": 3.0, "decisions": 1024, "robot": "planar3r",
+            "algo": "ppo", "basis": "linear", "seed": 0}
+    for name, weights in (("with_1", b"safetensors bytes"), ("without_1", None)):
+        folder = tmp_path / "run" / "paths" / name
+        folder.mkdir(parents=True)
+        (folder / "card.json").write_text(json.dumps(card))
+        if weights:
+            (folder / "policy.safetensors").write_bytes(weights)
+    manifest = publish([tmp_path / "run"], tmp_path / "results", ["ikgym train-paths"])
+    agents = tmp_path / "results" / "agents"
+    assert (agents / "with_1.safetensors").read_bytes() == b"safetensors bytes"
+    assert manifest["agents"]["with_1"]["weights"] == "agents/with_1.safetensors"
+    assert manifest["agents"]["without_1"]["weights"] is None
+    assert not (agents / "without_1.safetensors").exists()
+
+
 def test_the_heldout_summary_keeps_the_references_and_every_rl_group(tmp_path):
     res = results(tmp_path / "res")
     held = json.loads((res / "heldout.json").read_text())

@@ -13,10 +13,10 @@ and the published units of the fallbacks and the planner). ``FOLDER/label-sweep.
 per robot and N each model's primary endpoints, unguarded and guarded, the label compute (the
 planner's seconds, summed) and the training time; the planner's row is the reference.
 
-``--plot FILE.json FIGURE.png`` draws the published file: median leakage and failure rate
-against the compute spent before the first test path (labels plus training), each model
-guarded, the planner's median and failure rate as lines, the RL groups as points at their
-training time (the agent cards' wall time, summed over a group's seeds).
+``--plot FILE.json FIGURE.png [--rl RL.json]`` draws the published file: median leakage and
+failure rate against the compute spent before the first test path (labels plus training), each
+model guarded, the planner's median and failure rate as lines, and the RL groups of an
+:mod:`.rl_budget` file as points at their training time (summed over a group's seeds).
 """
 
 from __future__ import annotations
@@ -123,8 +123,9 @@ def sweep(robot: str, counts: list[int], folder: Path, against: Path, workers: i
     return out
 
 
-def plot(data: dict, figure: Path, heldout: dict, agents: Path) -> Path:
-    """The figure of the module docstring, from a label-sweep.json ``data``."""
+def plot(data: dict, figure: Path, rl: dict | None = None) -> Path:
+    """The figure of the module docstring, from a label-sweep.json ``data`` and the RL groups
+    of an rl-budget.json ``rl`` (:mod:`.rl_budget`), guarded, at their training wall time."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -136,21 +137,19 @@ def plot(data: dict, figure: Path, heldout: dict, agents: Path) -> Path:
     for j, robot in enumerate(robots):
         d = data[robot]
         top, bottom = axes[0, j], axes[1, j]
-        for name in (f"amortized-{m}+guard" for m in MODELS):
-            rows = [row for row in d["rows"] if row["method"] == name]
+        for name in (f"amortized-{m}" for m in MODELS):
+            rows = [row for row in d["rows"] if row["model"] == name and row["guarded"]]
             x = [row["label_seconds"] + row["train_seconds"] for row in rows]
             top.plot(x, [np.nan if row["leakage_median"] is None else row["leakage_median"]
-                         for row in rows], "o-", label=name)
-            bottom.plot(x, [row["failure_rate"] for row in rows], "o-", label=name)
+                         for row in rows], "o-", label=f"{name}+guard")
+            bottom.plot(x, [row["failure_rate"] for row in rows], "o-", label=f"{name}+guard")
         for ax, key in ((top, "leakage_median"), (bottom, "failure_rate")):
             ax.axhline(d["planner"][key], color="k", ls="--", label="planner (per path)")
-        model = {row["method"]: row for row in heldout[robot]["sets"]["model"]["rows"]}
-        for group in sorted({m for m, row in model.items() if isinstance(row.get("seeds"), int)
-                             and m.endswith("+guard")}):
-            cards = sorted(agents.glob(f"{robot}-{group.removesuffix('+guard')}-s*.json"))
-            wall = sum(json.loads(c.read_text())["wall_time_s"] for c in cards)
-            top.plot([wall], [model[group]["leakage_median"]], "s", label=group)
-            bottom.plot([wall], [model[group]["failure_rate"]], "s", label=group)
+        groups = (rl or {}).get(robot, {}).get("rows", [])
+        for row in (r for r in groups if r["method"].endswith("+guard")):
+            label = f"{row['method']}@{row['decisions']}".replace("@1024@", "@")
+            top.plot([row["wall_time_s"]], [row["leakage_median"]], "s", label=label)
+            bottom.plot([row["wall_time_s"]], [row["failure_rate"]], "s", label=label)
         top.set(xscale="log", yscale="log", title=robot,
                 ylabel="held-out median leakage (model set)")
         bottom.set(xscale="log", xlabel="compute before the first test path [s]",
@@ -173,12 +172,13 @@ def main(argv=None) -> int:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("--plot", nargs=2, metavar=("JSON", "PNG"),
                    help="draw a label-sweep.json instead of running")
+    p.add_argument("--rl", metavar="JSON", help="with --plot: the RL groups of an "
+                   "rl-budget.json (studies.rl_budget) as points")
     args = p.parse_args(argv)
     against = Path(args.against)
     if args.plot:
-        data = json.loads(Path(args.plot[0]).read_text())
-        plot(data, Path(args.plot[1]), json.loads((against / "heldout.json").read_text()),
-             against / "agents")
+        plot(json.loads(Path(args.plot[0]).read_text()), Path(args.plot[1]),
+             json.loads(Path(args.rl).read_text()) if args.rl else None)
         return 0
     if not args.out:
         p.error("--out is required to run the sweep")

@@ -1,9 +1,10 @@
 """Publish a study's result files to ``docs/results/`` with a manifest.
 
 ``python -m ikgym.benchmarks.studies.publish --run results/study --command "ikgym ..."``
-copies the test sets, every ``leaderboard-<robot>.json`` and the path agents' cards (not their
-weights: those are listed with their SHA-256 and the command that trains them) from each
-``--run`` folder into ``--to``, merges their ``heldout.json`` files (one entry per robot) into
+copies the test sets, every ``leaderboard-<robot>.json`` and the path agents' cards with their
+weights (``policy.safetensors`` beside the card, as ``agents/<name>.safetensors``; each card
+lists its weights' SHA-256 and the command that trains it) from each ``--run`` folder into
+``--to``, merges their ``heldout.json`` files (one entry per robot) into
 one, and writes ``manifest.json`` last: the commit, the commands, package versions, the machine
 and the wall times the files record, added to the earlier manifest's (a file published again
 gets its new commit), and per file the commands of the publish that wrote it
@@ -56,7 +57,11 @@ def publish(runs: list[Path], to: Path, commands: list[str],
         name = card.parent.name
         (to / "agents").mkdir(exist_ok=True)
         shutil.copyfile(card, to / "agents" / f"{name}.json")
+        weights = card.parent / "policy.safetensors"
+        if weights.is_file():  # the weights beside their card: safetensors, data only
+            shutil.copyfile(weights, to / "agents" / f"{name}.safetensors")
         agents[name] = {"weights_sha256": data["weights_sha256"],
+                        "weights": f"agents/{name}.safetensors" if weights.is_file() else None,
                         "wall_time_s": data["wall_time_s"], "decisions": data["decisions"],
                         "train": f"ikgym train-paths --robot {data['robot']} --algo "
                                  f"{data['algo']} --basis {data['basis']} --seeds "
@@ -74,8 +79,9 @@ def publish(runs: list[Path], to: Path, commands: list[str],
                                                       earlier.get("commit"))), **new}
     manifest = {"commit": made, "commits": commits, "made_by": made_by, "commands": commands,
                 "files": list(dict.fromkeys(copied)), "agents": agents,
-                "agent_weights": "not tracked (regenerate with each agent's train command; "
-                                 "the hash is that of policy.safetensors)",
+                "agent_weights": "agents/<name>.safetensors beside the card where an agent's "
+                                 "'weights' names it; else not tracked (regenerate with its "
+                                 "train command; the hash is that of policy.safetensors)",
                 "versions": versions(), "machine": machine(),
                 "wall_seconds": walls,
                 "written": datetime.now(timezone.utc).isoformat(timespec="seconds")}

@@ -1,0 +1,120 @@
+"""Path agents trained at other budgets, scored beside the published ones.
+
+``python -m ikgym.benchmarks.studies.rl_budget --agents FOLDER [--agents FOLDER ...] --out FILE
+[--robot planar3r]`` scores every path agent of ``--robot`` in each folder (written by ``ikgym
+train-paths``; :func:`~..rl.generalize.scan`) on the published model test set with ``ikgym
+heldout``'s scoring (:func:`~..rl.heldout.score_rows`), groups the agents by algorithm, basis
+and budget (``<algo>-<basis>@<decisions>``) and summarises each group as the study does
+(:func:`~..rl.heldout.summarise`: the robot's guard margin and the published units of the
+fallbacks and the planner). Each row carries the group's seeds, decisions, env steps and
+training wall time summed over its seeds (the cards'); the published 1024-decision groups of
+``heldout.json`` join as they are, their compute from their published cards. The label sweep's
+figure (:mod:`.label_sweep`) draws these rows as the RL points.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from ...fitting.files import write_atomic
+from ..executors import make_executor
+from ..paths.closed import load_paths
+from ..pool import run_units
+from ..protocol import statistics
+from ..provenance import commit, machine
+from ..rl import heldout as H
+
+PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
+FIGURES = ("failure_rate", "failure_ci95", "leakage_median", "median_ci95", "leakage_closed",
+           "vs_ritz", "vs_best_amortized", "fell_back")
+
+
+def compute_of(cards: list[dict]) -> dict:
+    """A group's training compute from its seeds' cards."""
+    return {"seeds": len(cards), "decisions": cards[0]["decisions"],
+            "env_steps": sum(c["env_steps"] for c in cards),
+            "wall_time_s": round(sum(c["wall_time_s"] for c in cards), 2)}
+
+
+def published_rows(robot: str, against: Path) -> list[dict]:
+    """The published RL groups of the model set, with their cards' compute."""
+    model = json.loads((against / "heldout.json").read_text())[robot]["sets"]["model"]
+    out = []
+    for row in model["rows"]:
+        if isinstance(row.get("seeds"), int) and row["method"].endswith("+guard"):
+            group = row["method"].removesuffix("+guard")
+            cards = [json.loads(c.read_text()) for c in
+                     sorted((against / "agents").glob(f"{robot}-{group}-s*.json"))]
+            raw = next(r for r in model["rows"] if r["method"] == group)
+            for r in (raw, row):
+                out.append({"method": r["method"], "published": True, **compute_of(cards),
+                            **{k: r.get(k) for k in FIGURES}})
+    return out
+
+
+def study(robot: str, folders: list[Path], against: Path, workers: int, progress: bool) -> dict:
+    t0 = time.perf_counter()
+    published = json.loads((against / "heldout.json").read_text())[robot]
+    model_set = published["sets"]["model"]
+    paths = [p.to_dict() for p in load_paths(against / model_set["test_set"], robot)]
+    agents = [m for f in folders for m in H.agent_methods(f, robot, {})]
+    if not agents:
+        raise ValueError(f"no {robot} path agent in {', '.join(map(str, folders))}")
+    with make_executor("local", workers) as runner:
+        units = run_units(runner, [(H.score_rows, (robot, m, paths, published["meta"]["cycles"]))
+                                   for m in agents], progress, f"agents {robot}")
+    groups: dict[str, list] = {}
+    for m in agents:
+        assert m.agent is not None
+        groups.setdefault(f"{m.group}@{m.agent.card['decisions']}", []).append(m)
+    kept = {n: model_set["per_path"][n] for n in (*H.FALLBACKS, "planner",
+                                                   H.BEST_AMORTIZED[robot].removesuffix("+guard"))}
+    per_path = {**kept, **{m.name: u for m, u in zip(agents, units, strict=True)}}
+    named = [H.Named(k) for k in kept] + [H.Named(m.name, g) for g, ms in groups.items()
+                                          for m in ms]
+    rows = {r["method"]: r for r in H.summarise(
+        per_path, named, statistics.path_replicates(len(paths)), H.GUARD_MARGIN[robot],
+        H.BEST_AMORTIZED[robot])}
+    out = []
+    for g, ms in groups.items():
+        compute = compute_of([m.agent.card for m in ms if m.agent is not None])
+        for name in (g, g + "+guard"):
+            out.append({"method": name, "published": False, **compute,
+                        **{k: rows[name].get(k) for k in FIGURES}})
+    return {"test_set_sha256": model_set["test_set_sha256"],
+            "rows": published_rows(robot, against) + out,
+            "agents": {m.name: {"group": g, "weights_sha256": m.agent.card["weights_sha256"]}
+                       for g, ms in groups.items() for m in ms if m.agent is not None},
+            "seconds": round(time.perf_counter() - t0, 2)}
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--agents", action="append", required=True,
+                   help="a folder of ikgym train-paths (repeat)")
+    p.add_argument("--out", required=True, help="the JSON file to write")
+    p.add_argument("--robot", default="planar3r", choices=("planar3r", "puma560"))
+    p.add_argument("--against", default=str(PUBLISHED))
+    p.add_argument("--workers", type=int, default=2)
+    p.add_argument("--no-progress", action="store_true")
+    args = p.parse_args(argv)
+    command = "python -m ikgym.benchmarks.studies.rl_budget " + " ".join(
+        sys.argv[1:] if argv is None else argv)
+    made = commit()
+    try:
+        found = study(args.robot, [Path(f) for f in args.agents], Path(args.against),
+                      args.workers, not args.no_progress)
+    except ValueError as err:
+        p.error(str(err))
+    write_atomic(Path(args.out), json.dumps({"command": command, "commit": made,
+                                             "machine": machine(), args.robot: found},
+                                            indent=1) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
