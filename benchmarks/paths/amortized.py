@@ -32,6 +32,8 @@ LABELLED = ("constant", "knn", "ridge", "mlp")
 #: the grad model's cost of a path where z is infeasible, its weight decay on W (both in units
 #: of the Ritz map's mean training leakage) and its finite-difference step in z
 INFEASIBLE, DECAY, EPS = 10.0, 1e-3, 1e-5
+#: most candidates the constant model scores (the labels' median and the first labels)
+CONSTANT_CANDIDATES = 128
 
 
 def inputs(paths: list[ClosedPath]) -> np.ndarray:
@@ -42,8 +44,10 @@ def inputs(paths: list[ClosedPath]) -> np.ndarray:
 def best_constant(robot, residual_chart: ResidualChart, paths: list[ClosedPath], labels,
                   dt: float = 0.05) -> np.ndarray:
     """The label (or the labels' median) with the fewest infeasible training paths, then the
-    lowest mean surrogate leakage over them."""
-    candidates = np.vstack([np.median(labels, axis=0), labels])
+    lowest mean surrogate leakage over them; the candidates are the median and the first
+    :data:`CONSTANT_CANDIDATES` - 1 labels (every candidate is scored on every path: the cost
+    grows as paths x candidates)."""
+    candidates = np.vstack([np.median(labels, axis=0), labels[:CONSTANT_CANDIDATES - 1]])
     L = np.stack([surrogate(robot, residual_chart, p, dt)(candidates) for p in paths])  # (N, C)
     bad = (~np.isfinite(L)).sum(axis=0)
     mean = np.where(np.isfinite(L), L, 0.0).sum(axis=0) / np.maximum(len(paths) - bad, 1)
