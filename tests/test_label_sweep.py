@@ -64,3 +64,16 @@ def test_the_command_bounds_its_label_counts(capsys):
         with pytest.raises(SystemExit):
             S.main(["--out", "unused", "--labels", bad])
         assert "--labels" in capsys.readouterr().err
+
+
+def test_the_rl_budget_study_sums_its_groups_compute_and_refuses_an_empty_folder(tmp_path,
+                                                                                  capsys):
+    from ikgym.benchmarks.studies import rl_budget as B
+
+    cards = [{"decisions": 10240, "env_steps": 614400, "wall_time_s": w} for w in (80.0, 90.5)]
+    assert B.compute_of(cards) == {"seeds": 2, "decisions": 10240, "env_steps": 1228800,
+                                   "wall_time_s": 170.5}
+    with pytest.raises(SystemExit):
+        B.main(["--agents", str(tmp_path), "--out", str(tmp_path / "out.json")])
+    assert "no planar3r path agent" in capsys.readouterr().err
+    assert not (tmp_path / "out.json").exists()
