@@ -53,7 +53,7 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     kinematic tree's cost per configuration beside Pinocchio's and the numpy path's;
 ``agents``
     ``agents/*.json`` (the path agents' cards that ``studies.publish`` copies): per group of
-    robot, algorithm, basis and rows (``--n-envs``), the seeds, decisions, wall time per
+    robot, algorithm, basis, rows (``--n-envs``) and decisions, the seeds, the wall time per
     seed and the final validation return (the learning curve's last point);
 ``soak``
     ``soak.json`` (``python -m ikgym.benchmarks.perf.soak``): one long episode per env id, its
@@ -470,18 +470,19 @@ def agents_block(results: Path) -> str:
             raise ValueError(f"{_escaped(file)} must hold a learning_curve of [decisions, return] "
                              f"pairs")
         with _reading(file):
-            key = tuple(card.get(k) for k in ("robot", "algo", "basis")) + (card.get("n_envs", 1),)
+            key = (*(card.get(k) for k in ("robot", "algo", "basis")), card.get("n_envs", 1),
+                   card.get("decisions"))
             groups.setdefault(key, []).append({
-                "seed": card.get("seed"), "decisions": card.get("decisions"),
+                "seed": card.get("seed"),
                 "final": _number(curve[-1][1], "the learning curve's last return", file),
                 "wall": _number(card.get("wall_time_s"), "wall_time_s", file)})
     rows = []
-    for (robot, algo, basis, n_envs), members in groups.items():
+    for (robot, algo, basis, n_envs, decisions), members in groups.items():
         final = np.array([m["final"] for m in members])
         wall = np.array([m["wall"] for m in members])
         rows.append({"robot": robot, "algo": algo, "basis": basis, "n_envs": n_envs,
                      "seeds": len(members),
-                     "decisions": "/".join(map(str, sorted({m["decisions"] for m in members}))),
+                     "decisions": decisions,
                      "wall_s_mean": float(wall.mean()),
                      "wall_s_range": [float(wall.min()), float(wall.max())],
                      "final_return_mean": float(final.mean()),
