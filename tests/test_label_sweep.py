@@ -77,3 +77,31 @@ def test_the_rl_budget_study_sums_its_groups_compute_and_refuses_an_empty_folder
         B.main(["--agents", str(tmp_path), "--out", str(tmp_path / "out.json")])
     assert "no planar3r path agent" in capsys.readouterr().err
     assert not (tmp_path / "out.json").exists()
+
+
+def test_agents_of_two_budgets_are_scored_apart(monkeypatch):
+    """Seeds of one name in two budgets' folders are two agents, never one overwriting the
+    other's units."""
+    from ikgym.benchmarks.rl import heldout as H
+    from ikgym.benchmarks.studies import rl_budget as B
+
+    def agents(folder, robot, skipped):
+        card = {"decisions": int(folder), "env_steps": 1, "wall_time_s": 1.0,
+                "weights_sha256": folder}
+        agent = type("A", (), {"card": card, "group": "ppo-linear"})()
+        return [H.HeldoutMethod("ppo-linear-s0", "agent", agent=agent)]
+
+    class Scored(Exception):
+        """Raised where the units would be computed: the names are what this test checks."""
+
+    seen = []
+
+    def record(runner, jobs, *args):
+        seen.extend(job[1][1].name for job in jobs)
+        raise Scored
+
+    monkeypatch.setattr(H, "agent_methods", agents)
+    monkeypatch.setattr(B, "run_units", record)
+    with pytest.raises(Scored):
+        B.study("planar3r", ["1024", "10240"], B.PUBLISHED, 1, False)
+    assert seen == ["ppo-linear-s0@1024", "ppo-linear-s0@10240"]

@@ -18,6 +18,7 @@ import argparse
 import json
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 from ...fitting.files import write_atomic
@@ -61,7 +62,12 @@ def study(robot: str, folders: list[Path], against: Path, workers: int, progress
     published = json.loads((against / "heldout.json").read_text())[robot]
     model_set = published["sets"]["model"]
     paths = [p.to_dict() for p in load_paths(against / model_set["test_set"], robot)]
-    agents = [m for f in folders for m in H.agent_methods(f, robot, {})]
+    # a seed's name is unique within a budget only: <algo>-<basis>-s<seed>@<decisions>
+    agents = [replace(m, name=f"{m.name}@{m.agent.card['decisions']}")
+              for f in folders for m in H.agent_methods(f, robot, {}) if m.agent is not None]
+    if len({m.name for m in agents}) < len(agents):
+        raise ValueError("two agents of one algorithm, basis, seed and budget: give each "
+                         "budget's agents once")
     if not agents:
         raise ValueError(f"no {robot} path agent in {', '.join(map(str, folders))}")
     with make_executor("local", workers) as runner:
