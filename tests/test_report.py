@@ -191,3 +191,14 @@ def test_the_agents_block_groups_the_cards_and_names_a_bad_one(tmp_path):
     (agents / "a-s1.json").write_text(json.dumps({"robot": "planar3r", "learning_curve": []}))
     with pytest.raises(ValueError, match="a-s1.json must hold a learning_curve"):
         regenerate("<!-- report:agents -->\n<!-- /report:agents -->\n", tmp_path / "res")
+
+
+def test_every_published_agent_weights_file_is_its_cards():
+    import hashlib
+
+    agents = ROOT / "docs" / "results" / "agents"
+    weights = sorted(agents.glob("*.safetensors"))
+    assert weights  # the budget sweep's agents are published with their weights
+    for file in weights:
+        card = json.loads(file.with_suffix(".json").read_text())
+        assert hashlib.sha256(file.read_bytes()).hexdigest() == card["weights_sha256"], file

@@ -65,7 +65,9 @@ def publish(runs: list[Path], to: Path, commands: list[str],
                         "wall_time_s": data["wall_time_s"], "decisions": data["decisions"],
                         "train": f"ikgym train-paths --robot {data['robot']} --algo "
                                  f"{data['algo']} --basis {data['basis']} --seeds "
-                                 f"{data['seed']} --decisions {data['decisions']}"}
+                                 f"{data['seed']} --decisions {data['decisions']}"
+                                 + (f" --n-envs {data['n_envs']}"
+                                    if data.get("n_envs", 1) != 1 else "")}
     earlier = json.loads((to / "manifest.json").read_text()) if (to / "manifest.json").exists() \
         else {}
     new = dict.fromkeys(copied, made)  # the files this publish wrote, and their commit
