@@ -24,6 +24,9 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     ``label-sweep.json`` (``python -m ikgym.benchmarks.studies.label_sweep``): per robot and
     label count, every guarded amortised model's primary endpoints on the model test set and the
     compute before its first test path, then the planner's row;
+``rl-budget``
+    ``rl-budget.json`` (``python -m ikgym.benchmarks.studies.rl_budget``): per robot, each RL
+    group of each budget, its training compute and primary endpoints on the model test set;
 ``validation``
     ``validation.json`` (``python -m ikgym.benchmarks.studies.validation``): per robot, the
     guarded failures and median leakage at each candidate guard margin on the validation
@@ -94,7 +97,8 @@ ROBOTS = ("planar3r", "puma560", "panda")
 BOARDS = (*ROBOTS, "panda-mjcf")
 BLOCKS = (*(f"leaderboard-{r}" for r in BOARDS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "heldout-summary-shifted", "mismatch-summary",
-          "mismatch-summary-shifted", "validation", "label-sweep", "speed", "core-speed",
+          "mismatch-summary-shifted", "validation", "label-sweep", "rl-budget", "speed",
+          "core-speed",
           "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
           "start-time", "cold-start", "cold-start-summary")
 #: the file each block reads, in the results folder
@@ -102,6 +106,7 @@ SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in BOARDS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "heldout-summary-shifted": "heldout.json", "validation": "validation.json",
            "mismatch-summary": "heldout-mismatch.json", "label-sweep": "label-sweep.json",
+           "rl-budget": "rl-budget.json",
            "mismatch-summary-shifted": "heldout-mismatch.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
@@ -272,6 +277,9 @@ SUMMARY_COLUMNS = ("robot", "method", "seeds", "failure_rate", "failure_ci95",
                    "leakage_closed")
 SWEEP_COLUMNS = ("robot", "model", "labels", "label_seconds", "train_seconds", "failure_rate",
                  "leakage_median", "median_ci95", "vs_ritz")
+BUDGET_COLUMNS = ("robot", "method", "decisions", "seeds", "env_steps", "wall_time_s",
+                  "failure_rate", "leakage_median", "median_ci95", "vs_ritz", "vs_planner",
+                  "vs_best_amortized")
 VALIDATION_COLUMNS = ("robot", "margin", "methods", "failures", "leakage_median", "fell_back",
                       "chosen")
 
@@ -318,6 +326,15 @@ def label_sweep_block(results: Path) -> str:
                      if r.get("guarded") is True]
             rows.append({"robot": robot, "model": "planner", **found["planner"]})
     return "\n".join(table(SWEEP_COLUMNS, rows))
+
+
+def rl_budget_block(results: Path) -> str:
+    """Every RL group of every budget, guarded and not, robot by robot."""
+    data, file = load(results, "rl-budget.json"), results / "rl-budget.json"
+    rows = [{"robot": robot, **r} for robot, found in data.items()
+            if isinstance(found, dict) and "rows" in found
+            for r in _rows(found, "rows", file, ("method",))]
+    return "\n".join(table(BUDGET_COLUMNS, rows))
 
 
 def leaderboard_block(results: Path, robot: str) -> str:
@@ -545,6 +562,8 @@ def render(name: str, results: Path) -> str:
             body = validation_block(results)
         elif name == "label-sweep":
             body = label_sweep_block(results)
+        elif name == "rl-budget":
+            body = rl_budget_block(results)
         elif kind == "heldout":
             body = heldout_block(results, robot)
         elif kind == "leaderboard":

@@ -55,6 +55,10 @@ def files(method: str = "ej-ritz") -> dict[str, dict]:
         "amortized-study.json": {"rows": [{"robot": "planar3r", "model": method,
                                            "mean": 0.5}]},
         "heldout-mismatch.json": {"planar3r": {"meta": {"cycles": 3}, "sets": sets}},
+        "rl-budget.json": {"planar3r": {"rows": [{"method": method, "decisions": 1024,
+                                                  "seeds": 2, "wall_time_s": 30.0,
+                                                  "failure_rate": 0.0,
+                                                  "leakage_median": 2.0}]}},
         "label-sweep.json": {"planar3r": {"rows": [sweep], "planner": {
             "leakage_median": 0.25, "failure_rate": 0.0}}},
     }))
@@ -65,7 +69,7 @@ FILE_BLOCKS = {"heldout-planar3r": "heldout.json", "heldout-summary": "heldout.j
                "leaderboard-planar3r": "leaderboard-planar3r.json", "peers": "peers.json",
                "soak": "soak.json", "speed": "speed.json", "fit-speed": "fit_speed.json",
                "amortized": "amortized-study.json", "mismatch-summary": "heldout-mismatch.json",
-               "label-sweep": "label-sweep.json"}
+               "label-sweep": "label-sweep.json", "rl-budget": "rl-budget.json"}
 
 
 def write(folder, contents: dict[str, dict | str]):

@@ -31,7 +31,7 @@ from ..rl import heldout as H
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
 FIGURES = ("failure_rate", "failure_ci95", "leakage_median", "median_ci95", "leakage_closed",
-           "vs_ritz", "vs_best_amortized", "fell_back")
+           "vs_ritz", "vs_planner", "vs_best_amortized", "fell_back")
 
 
 def compute_of(cards: list[dict]) -> dict:
