@@ -275,8 +275,8 @@ SUMMARY_METHODS = ("planner", "ej-ritz", "ej-ritz+guard", "pinv")
 SUMMARY_COLUMNS = ("robot", "method", "seeds", "failure_rate", "failure_ci95",
                    "leakage_median", "median_ci95", "vs_ritz", "vs_planner", "vs_best_amortized",
                    "leakage_closed")
-SWEEP_COLUMNS = ("robot", "model", "labels", "label_seconds", "train_seconds", "failure_rate",
-                 "leakage_median", "median_ci95", "vs_ritz")
+SWEEP_COLUMNS = ("robot", "model", "labels", "paths", "label_seconds", "train_seconds",
+                 "failure_rate", "leakage_median", "median_ci95", "vs_ritz")
 BUDGET_COLUMNS = ("robot", "method", "decisions", "seeds", "env_steps", "wall_time_s",
                   "failure_rate", "leakage_median", "median_ci95", "vs_ritz", "vs_planner",
                   "vs_best_amortized")
