@@ -13,9 +13,9 @@ and the published units of the fallbacks and the planner). ``FOLDER/label-sweep.
 per robot and N each model's primary endpoints, unguarded and guarded, the label compute (the
 planner's seconds, summed) and the training time; the planner's row is the reference.
 
-``--plot FILE.json FIGURE.png [--rl RL.json]`` draws the published file: median leakage and
-failure rate against the compute spent before the first test path (labels plus training), each
-model guarded, the planner's median and failure rate as lines, and the RL groups of an
+``--plot FILE.json FIGURE.png [--rl RL.json]`` draws the published file against the compute
+spent before the first test path (labels plus training): each model's median leakage under the
+guard and its failure rate without it, the planner's as lines, and the RL groups of an
 :mod:`.rl_budget` file as points at their training time (summed over a group's seeds).
 """
 
@@ -132,29 +132,34 @@ def plot(data: dict, figure: Path, rl: dict | None = None) -> Path:
     import matplotlib.pyplot as plt
 
     robots = [r for r in data if isinstance(data[r], dict) and "rows" in data[r]]
-    fig, axes = plt.subplots(2, len(robots), figsize=(5.2 * len(robots), 6.4),
+    fig, axes = plt.subplots(2, len(robots), figsize=(5.2 * len(robots), 7.2),
                              layout="constrained", squeeze=False)
     for j, robot in enumerate(robots):
         d = data[robot]
         top, bottom = axes[0, j], axes[1, j]
         for name in (f"amortized-{m}" for m in MODELS):
-            rows = [row for row in d["rows"] if row["model"] == name and row["guarded"]]
-            x = [row["label_seconds"] + row["train_seconds"] for row in rows]
-            top.plot(x, [np.nan if row["leakage_median"] is None else row["leakage_median"]
-                         for row in rows], "o-", label=f"{name}+guard")
-            bottom.plot(x, [row["failure_rate"] for row in rows], "o-", label=f"{name}+guard")
+            for guarded, ax, key in ((True, top, "leakage_median"), (False, bottom,
+                                                                     "failure_rate")):
+                rows = [row for row in d["rows"] if row["model"] == name
+                        and row["guarded"] is guarded]
+                ax.plot([row["label_seconds"] + row["train_seconds"] for row in rows],
+                        [np.nan if row[key] is None else row[key] for row in rows], "o-",
+                        label=name)
         for ax, key in ((top, "leakage_median"), (bottom, "failure_rate")):
             ax.axhline(d["planner"][key], color="k", ls="--", label="planner (per path)")
-        groups = (rl or {}).get(robot, {}).get("rows", [])
-        for row in (r for r in groups if r["method"].endswith("+guard")):
-            label = f"{row['method']}@{row['decisions']}".replace("@1024@", "@")
-            top.plot([row["wall_time_s"]], [row["leakage_median"]], "s", label=label)
-            bottom.plot([row["wall_time_s"]], [row["failure_rate"]], "s", label=label)
+        for row in (rl or {}).get(robot, {}).get("rows", []):
+            base = row["method"].removesuffix("+guard")
+            label = base if "@" in base else f"{base}@{row['decisions']}"
+            guarded = row["method"].endswith("+guard")
+            ax, key = (top, "leakage_median") if guarded else (bottom, "failure_rate")
+            ax.plot([row["wall_time_s"]], [row[key]], "s", label=label)
         top.set(xscale="log", yscale="log", title=robot,
-                ylabel="held-out median leakage (model set)")
+                ylabel="median leakage, under the guard")
         bottom.set(xscale="log", xlabel="compute before the first test path [s]",
-                   ylabel="failure rate")
-    axes[0, -1].legend(fontsize=7)
+                   ylabel="failure rate, without the guard")
+    handles, labels = axes[0, 0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="outside lower center", ncols=3, fontsize=8)
+    fig.suptitle("Held-out model set: learning against its compute")
     fig.savefig(figure, dpi=110)
     plt.close(fig)
     return figure
