@@ -617,7 +617,7 @@ def summarise(per_path: dict[str, list[dict]], methods, path_index: np.ndarray,
              for i, u in enumerate(seed)] for seed in raw]
     ends = {name: Endpoints.of(units) for name, units in runs.items()}
     names = {column: best_amortized if ref is None else ref for column, ref in REFERENCES}
-    refs = {column: ends.get(name) for column, name in names.items()}
+    refs = {column: ends.get(name) if name else None for column, name in names.items()}
     L_ritz, L_plan = ends["ej-ritz"].path_leakage, ends["planner"].path_leakage
     rows = []
     for name, units in runs.items():
@@ -632,7 +632,7 @@ def summarise(per_path: dict[str, list[dict]], methods, path_index: np.ndarray,
             gain = np.where(den > 0, (L_ritz - L) / np.where(den > 0, den, 1), np.nan)
         drift = np.array([[math.inf if u["drift_K"] is None else u["drift_K"] for u in s]
                           for s in units])
-        row = {"method": name, "seeds": len(units) if len(units) > 1 or
+        row: dict = {"method": name, "seeds": len(units) if len(units) > 1 or
                name.split("+")[0] not in per_path else None,
                "failure_rate": rate, "failure_ci95": [f_lo, f_hi],
                "leakage_median": finite_or_none(np.median(L)),
