@@ -35,11 +35,12 @@ def train_seeds(args, train) -> list:
 MAX_DECISION_ROWS = 1024
 
 
-def train_path_unit(robot, algo, seed, basis, decisions, out, n_envs):
+def train_path_unit(robot, algo, seed, basis, decisions, out, n_envs, plant=None):
     """One ``ikgym train-paths`` agent (positional: the executors submit ``*args``)."""
     from .generalize import train_path_agent
 
-    return train_path_agent(robot, algo, seed, basis, decisions, out, n_envs=n_envs)
+    return train_path_agent(robot, algo, seed, basis, decisions, out, n_envs=n_envs,
+                            plant=plant)
 
 
 def _train_paths(args) -> int:
@@ -50,7 +51,7 @@ def _train_paths(args) -> int:
     require_rl()
     workers = check_workers(args.workers, args.force_workers)
     algos = args.algo.split(",")
-    units = [(args.robot, a, s, args.basis, args.decisions, args.out, args.n_envs)
+    units = [(args.robot, a, s, args.basis, args.decisions, args.out, args.n_envs, args.plant)
              for a in algos for s in seeds(args.seeds)]
     from concurrent.futures import as_completed
 
@@ -123,6 +124,10 @@ def add_commands(sub) -> None:
                    f"default: n_envs of hyperparams/<algo>.yml, else 1)")
     t.add_argument("--out", default="results/paths", type=out_folder,
                    help="agents folder (results/paths); each run a new numbered folder")
+    t.add_argument("--plant", choices=[f"{r}-mismatch" for r in PATH_ROBOTS],
+                   help="train on this plant (the robot's model mismatch: other masses and a "
+                        "payload, the same kinematics) while the residual stays on the model's "
+                        "Ritz map, as learning on the real system would")
     executor_options(t)
     t.set_defaults(run=_train_paths)
 

@@ -210,13 +210,15 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
                      hyperparams: dict | None = None, evals: int = 8,
                      report=None, save: bool = True,
                      validation: int = VALIDATION_PATHS,
-                     n_envs: int | None = None) -> tuple[dict, Path]:
+                     n_envs: int | None = None, plant: str | None = None) -> tuple[dict, Path]:
     """Train one path-conditioned agent; returns (card, folder). ``report(decisions,
     mean_validation_return)`` is called after each of the ``evals`` evaluations (the Optuna
     pruner's hook; returning False stops training); ``save=False`` writes nothing.
     ``n_envs`` (default: the hyperparameters' ``n_envs``, else 1) > 1 runs that many decisions
     per step as one batch (:func:`decision_envs`; linear and polynomial only); PPO's
-    ``n_steps`` then stays the decisions per update, split over the rows."""
+    ``n_steps`` then stays the decisions per update, split over the rows. ``plant``
+    (``<robot>-mismatch``): the envs run that robot while the residual, its box and the reward's
+    leakage weight stay the model's (learning on the real system); the card records it."""
     require_rl()
     st = require_extra("rl", "safetensors.torch")
     import torch
@@ -238,6 +240,9 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         raise ValueError(f"unknown basis {basis!r}; choose one of {', '.join(BASES)}")
     if robot not in PATH_ROBOTS:
         raise ValueError(f"path agents train on {', '.join(PATH_ROBOTS)}, not {robot!r}")
+    if plant is not None and plant != f"{robot}-mismatch":
+        raise ValueError(f"a {robot} agent trains on its own model or on {robot}-mismatch, not "
+                         f"{plant!r}")
     seed = positive_int(seed, "seed", minimum=0, maximum=2**32 - 1)
     if decisions is not None:  # checked before anything runs or is written (-5 was saved)
         decisions = positive_int(decisions, "decisions", maximum=10**8)
@@ -262,12 +267,13 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     ritz = base_map(robot, basis)
     sampler = PathSampler(make_robot(robot), ritz)
     kappa = None if blend or step else RESIDUAL_BOX[robot]
-    env = (decision_envs(robot, ritz, sampler, rows, kappa=kappa) if rows > 1 else
-           decision_env(robot, ritz, sampler, blend=blend, step=step, kappa=kappa))
+    w, runs = leakage_weight(robot), plant or robot  # the model's weight; the plant's envs
+    env = (decision_envs(runs, ritz, sampler, rows, kappa=kappa, w_leakage=w) if rows > 1 else
+           decision_env(runs, ritz, sampler, blend=blend, step=step, kappa=kappa, w_leakage=w))
     val_paths = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
-    timed = Timed(decision_env(robot, ritz, PathList(sampler, val_paths), blend=blend,
-                               step=step, kappa=kappa))
+    timed = Timed(decision_env(runs, ritz, PathList(sampler, val_paths), blend=blend,
+                               step=step, kappa=kappa, w_leakage=w))
     eval_env = Monitor(timed)
     model = build(algo, env, run_hp, seed)
     every = max(decisions // evals // rows, 1)  # EvalCallback counts steps of all rows
@@ -291,7 +297,7 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         "hyperparameters": hp, "n_envs": rows, "train_dt": TRAIN_DT, "kappa": kappa,
         "residual_scale": RESIDUAL_SCALE if kappa is None else
         ResidualChart(ritz, kappa).env_scale(),
-        "w_leakage": leakage_weight(robot),
+        "w_leakage": w, **({"plant": plant} if plant else {}),
         "observation": "sin q, cos q, e, y_d', 6 points along the path",
         "learning_curve": curve.points,  #: [decisions, mean validation return] (EvalCallback)
         "validation": {"seed": VALIDATION_SEED, "paths": len(val_paths)},
