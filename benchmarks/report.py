@@ -27,6 +27,9 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``rl-budget``
     ``rl-budget.json`` (``python -m ikgym.benchmarks.studies.rl_budget``): per robot, each RL
     group of each budget, its training compute and primary endpoints on the model test set;
+``rl-budget-mismatch``
+    ``rl-budget-mismatch.json`` (``rl_budget --plant``): the same on the mismatch plant, for
+    agents trained on the model and on the plant;
 ``validation``
     ``validation.json`` (``python -m ikgym.benchmarks.studies.validation``): per robot, the
     guarded failures and median leakage at each candidate guard margin on the validation
@@ -97,8 +100,8 @@ ROBOTS = ("planar3r", "puma560", "panda")
 BOARDS = (*ROBOTS, "panda-mjcf")
 BLOCKS = (*(f"leaderboard-{r}" for r in BOARDS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "heldout-summary-shifted", "mismatch-summary",
-          "mismatch-summary-shifted", "validation", "label-sweep", "rl-budget", "speed",
-          "core-speed",
+          "mismatch-summary-shifted", "validation", "label-sweep", "rl-budget",
+          "rl-budget-mismatch", "speed", "core-speed",
           "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
           "start-time", "cold-start", "cold-start-summary")
 #: the file each block reads, in the results folder
@@ -106,7 +109,7 @@ SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in BOARDS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
            "heldout-summary-shifted": "heldout.json", "validation": "validation.json",
            "mismatch-summary": "heldout-mismatch.json", "label-sweep": "label-sweep.json",
-           "rl-budget": "rl-budget.json",
+           "rl-budget": "rl-budget.json", "rl-budget-mismatch": "rl-budget-mismatch.json",
            "mismatch-summary-shifted": "heldout-mismatch.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
@@ -328,9 +331,9 @@ def label_sweep_block(results: Path) -> str:
     return "\n".join(table(SWEEP_COLUMNS, rows))
 
 
-def rl_budget_block(results: Path) -> str:
+def rl_budget_block(results: Path, name: str = "rl-budget.json") -> str:
     """Every RL group of every budget, guarded and not, robot by robot."""
-    data, file = load(results, "rl-budget.json"), results / "rl-budget.json"
+    data, file = load(results, name), results / name
     rows = [{"robot": robot, **r} for robot, found in data.items()
             if isinstance(found, dict) and "rows" in found
             for r in _rows(found, "rows", file, ("method",))]
@@ -562,8 +565,8 @@ def render(name: str, results: Path) -> str:
             body = validation_block(results)
         elif name == "label-sweep":
             body = label_sweep_block(results)
-        elif name == "rl-budget":
-            body = rl_budget_block(results)
+        elif name.startswith("rl-budget"):
+            body = rl_budget_block(results, SOURCES[name])
         elif kind == "heldout":
             body = heldout_block(results, robot)
         elif kind == "leaderboard":

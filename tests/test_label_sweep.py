@@ -80,14 +80,15 @@ def test_the_rl_budget_study_sums_its_groups_compute_and_refuses_an_empty_folder
 
 
 def test_agents_of_two_budgets_are_scored_apart(monkeypatch):
-    """Seeds of one name in two budgets' folders are two agents, never one overwriting the
-    other's units."""
+    """Seeds of one name in two budgets' folders (or trained on the plant) are two agents,
+    never one overwriting the other's units."""
     from ikgym.benchmarks.rl import heldout as H
     from ikgym.benchmarks.studies import rl_budget as B
 
     def agents(folder, robot, skipped):
-        card = {"decisions": int(folder), "env_steps": 1, "wall_time_s": 1.0,
-                "weights_sha256": folder}
+        decisions, _, plant = folder.partition("-")
+        card = {"decisions": int(decisions), "env_steps": 1, "wall_time_s": 1.0,
+                "weights_sha256": folder, **({"plant": "planar3r-mismatch"} if plant else {})}
         agent = type("A", (), {"card": card, "group": "ppo-linear"})()
         return [H.HeldoutMethod("ppo-linear-s0", "agent", agent=agent)]
 
@@ -103,5 +104,5 @@ def test_agents_of_two_budgets_are_scored_apart(monkeypatch):
     monkeypatch.setattr(H, "agent_methods", agents)
     monkeypatch.setattr(B, "run_units", record)
     with pytest.raises(Scored):
-        B.study("planar3r", ["1024", "10240"], B.PUBLISHED, 1, False)
-    assert seen == ["ppo-linear-s0@1024", "ppo-linear-s0@10240"]
+        B.study("planar3r", ["1024", "10240", "10240-plant"], B.PUBLISHED, 1, False)
+    assert seen == ["ppo-linear-s0@1024", "ppo-linear-s0@10240", "ppo-linear-s0@10240-plant"]

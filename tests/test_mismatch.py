@@ -307,3 +307,13 @@ def test_the_backends_simulate_the_perturbed_plant_or_refuse_it():
     pytest.importorskip("mujoco")
     with pytest.raises(ValueError, match="printed"):
         DynamicEnv("puma560-mismatch", "dc", "hold", backend="mujoco", kernel="numpy")
+
+
+def test_a_path_agent_trains_on_its_own_plant_only(tmp_path):
+    """``ikgym train-paths --plant``: the plant must be the robot's mismatch variant (the same
+    kinematics), checked before anything trains or is written."""
+    from ikgym.benchmarks.rl.generalize import train_path_agent
+
+    with pytest.raises(ValueError, match="planar3r-mismatch, not 'puma560-mismatch'"):
+        train_path_agent("planar3r", plant="puma560-mismatch", out=tmp_path / "agents")
+    assert not (tmp_path / "agents").exists()

@@ -8,7 +8,10 @@ and budget (``<algo>-<basis>@<decisions>``) and summarises each group as the stu
 (:func:`~..rl.heldout.summarise`: the robot's guard margin and the published units of the
 fallbacks and the planner). Each row carries the group's seeds, decisions, env steps and
 training wall time summed over its seeds (the cards'); the published 1024-decision groups of
-``heldout.json`` join as they are, their compute from their published cards. The label sweep's
+``heldout.json`` join as they are, their compute from their published cards. ``--plant``
+scores on the robot's mismatch plant against ``heldout-mismatch.json`` instead (agents trained
+on the model and agents trained on the plant, ``ikgym train-paths --plant``, named
+``...@<decisions>-plant``). The label sweep's
 figure (:mod:`.label_sweep`) draws these rows as the RL points.
 """
 
@@ -34,6 +37,12 @@ FIGURES = ("failure_rate", "failure_ci95", "leakage_median", "median_ci95", "lea
            "vs_ritz", "vs_planner", "vs_best_amortized", "fell_back")
 
 
+def budget(card: dict) -> str:
+    """An agent's budget in its name: its decisions, and ``-plant`` if it learned on the
+    plant (``ikgym train-paths --plant``)."""
+    return f"{card['decisions']}{'-plant' if card.get('plant') else ''}"
+
+
 def compute_of(cards: list[dict]) -> dict:
     """A group's training compute from its seeds' cards."""
     return {"seeds": len(cards), "decisions": cards[0]["decisions"],
@@ -57,13 +66,18 @@ def published_rows(robot: str, against: Path) -> list[dict]:
     return out
 
 
-def study(robot: str, folders: list[Path], against: Path, workers: int, progress: bool) -> dict:
+def study(robot: str, folders: list[Path], against: Path, workers: int, progress: bool,
+          plant: str | None = None) -> dict:
     t0 = time.perf_counter()
-    published = json.loads((against / "heldout.json").read_text())[robot]
+    name = "heldout.json" if plant is None else "heldout-mismatch.json"
+    published = json.loads((against / name).read_text())[robot]
+    if published["meta"].get("plant") != plant:
+        raise ValueError(f"{against / name} holds the plant {published['meta'].get('plant')!r}, "
+                         f"not {plant!r}")
     model_set = published["sets"]["model"]
     paths = [p.to_dict() for p in load_paths(against / model_set["test_set"], robot)]
-    # a seed's name is unique within a budget only: <algo>-<basis>-s<seed>@<decisions>
-    agents = [replace(m, name=f"{m.name}@{m.agent.card['decisions']}")
+    # a seed's name is unique within a budget and a training plant only
+    agents = [replace(m, name=f"{m.name}@{budget(m.agent.card)}")
               for f in folders for m in H.agent_methods(f, robot, {}) if m.agent is not None]
     if len({m.name for m in agents}) < len(agents):
         raise ValueError("two agents of one algorithm, basis, seed and budget: give each "
@@ -71,12 +85,13 @@ def study(robot: str, folders: list[Path], against: Path, workers: int, progress
     if not agents:
         raise ValueError(f"no {robot} path agent in {', '.join(map(str, folders))}")
     with make_executor("local", workers) as runner:
-        units = run_units(runner, [(H.score_rows, (robot, m, paths, published["meta"]["cycles"]))
-                                   for m in agents], progress, f"agents {robot}")
+        units = run_units(runner, [(H.score_rows, (robot, m, paths, published["meta"]["cycles"],
+                                                   None, plant)) for m in agents],
+                          progress, f"agents {robot}")
     groups: dict[str, list] = {}
     for m in agents:
         assert m.agent is not None
-        groups.setdefault(f"{m.group}@{m.agent.card['decisions']}", []).append(m)
+        groups.setdefault(f"{m.group}@{budget(m.agent.card)}", []).append(m)
     kept = {n: model_set["per_path"][n] for n in (*H.FALLBACKS, "planner",
                                                    H.BEST_AMORTIZED[robot].removesuffix("+guard"))}
     per_path = {**kept, **{m.name: u for m, u in zip(agents, units, strict=True)}}
@@ -91,8 +106,8 @@ def study(robot: str, folders: list[Path], against: Path, workers: int, progress
         for name in (g, g + "+guard"):
             out.append({"method": name, "published": False, **compute,
                         **{k: rows[name].get(k) for k in FIGURES}})
-    return {"test_set_sha256": model_set["test_set_sha256"],
-            "rows": published_rows(robot, against) + out,
+    return {"test_set_sha256": model_set["test_set_sha256"], "plant": plant,
+            "rows": (published_rows(robot, against) if plant is None else []) + out,
             "agents": {m.name: {"group": g, "weights_sha256": m.agent.card["weights_sha256"]}
                        for g, ms in groups.items() for m in ms if m.agent is not None},
             "seconds": round(time.perf_counter() - t0, 2)}
@@ -104,6 +119,8 @@ def main(argv=None) -> int:
                    help="a folder of ikgym train-paths (repeat)")
     p.add_argument("--out", required=True, help="the JSON file to write")
     p.add_argument("--robot", default="planar3r", choices=("planar3r", "puma560"))
+    p.add_argument("--plant", action="store_true",
+                   help="score on the robot's mismatch plant, against heldout-mismatch.json")
     p.add_argument("--against", default=str(PUBLISHED))
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--no-progress", action="store_true")
@@ -113,7 +130,8 @@ def main(argv=None) -> int:
     made = commit()
     try:
         found = study(args.robot, [Path(f) for f in args.agents], Path(args.against),
-                      args.workers, not args.no_progress)
+                      args.workers, not args.no_progress,
+                      f"{args.robot}-mismatch" if args.plant else None)
     except ValueError as err:
         p.error(str(err))
     write_atomic(Path(args.out), json.dumps({"command": command, "commit": made,
