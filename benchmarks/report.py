@@ -59,8 +59,8 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     kinematic tree's cost per configuration beside Pinocchio's and the numpy path's;
 ``agents``
     ``agents/*.json`` (the path agents' cards that ``studies.publish`` copies): per group of
-    robot, algorithm, basis, rows (``--n-envs``) and decisions, the seeds, the wall time per
-    seed and the final validation return (the learning curve's last point);
+    robot, plant (``--plant``), algorithm, basis, rows (``--n-envs``) and decisions, the seeds,
+    the wall time per seed and the final validation return (the learning curve's last point);
 ``soak``
     ``soak.json`` (``python -m ikgym.benchmarks.perf.soak``): one long episode per env id, its
     steps, episodes, non-finite values and resident memory;
@@ -143,7 +143,7 @@ URDF_KERNEL_COLUMNS = ("arm, task", "compiled tree [us/config]",
                        "numpy path terms [us/config]")
 AMORTIZED_COLUMNS = ("robot", "model", "infeasible", "paths", "mean", "median", "gain_median",
                      "train_seconds", "infer_seconds_per_path")
-AGENT_COLUMNS = ("robot", "algo", "basis", "n_envs", "seeds", "decisions", "wall_s_mean",
+AGENT_COLUMNS = ("robot", "plant", "algo", "basis", "n_envs", "seeds", "decisions", "wall_s_mean",
                  "wall_s_range", "final_return_mean", "final_return_sd", "final_return_range")
 #: most agent cards the agents block reads
 MAX_CARDS = 4096
@@ -491,16 +491,17 @@ def agents_block(results: Path) -> str:
                              f"pairs")
         with _reading(file):
             key = (*(card.get(k) for k in ("robot", "algo", "basis")), card.get("n_envs", 1),
-                   card.get("decisions"))
+                   card.get("decisions"), card.get("plant"))
             groups.setdefault(key, []).append({
                 "seed": card.get("seed"),
                 "final": _number(curve[-1][1], "the learning curve's last return", file),
                 "wall": _number(card.get("wall_time_s"), "wall_time_s", file)})
     rows = []
-    for (robot, algo, basis, n_envs, decisions), members in groups.items():
+    for (robot, algo, basis, n_envs, decisions, plant), members in groups.items():
         final = np.array([m["final"] for m in members])
         wall = np.array([m["wall"] for m in members])
-        rows.append({"robot": robot, "algo": algo, "basis": basis, "n_envs": n_envs,
+        rows.append({"robot": robot, "plant": plant, "algo": algo, "basis": basis,
+                     "n_envs": n_envs,
                      "seeds": len(members),
                      "decisions": decisions,
                      "wall_s_mean": float(wall.mean()),

@@ -186,8 +186,8 @@ def test_the_agents_block_groups_the_cards_and_names_a_bad_one(tmp_path):
             "decisions": 1024, "wall_time_s": wall,
             "learning_curve": [[512, -20.0], [1024, final]]}))
     text = regenerate("<!-- report:agents -->\n<!-- /report:agents -->\n", tmp_path / "res")
-    assert "| planar3r | sac | linear | 1 | 2 | 1024 | 40 | [30, 50] | -9 | 1.41 | [-10, -8] |" \
-        in text
+    assert ("| planar3r | - | sac | linear | 1 | 2 | 1024 | 40 | [30, 50] | -9 | 1.41 "
+            "| [-10, -8] |") in text
     (agents / "a-s1.json").write_text(json.dumps({"robot": "planar3r", "learning_curve": []}))
     with pytest.raises(ValueError, match="a-s1.json must hold a learning_curve"):
         regenerate("<!-- report:agents -->\n<!-- /report:agents -->\n", tmp_path / "res")
