@@ -61,10 +61,15 @@ def provenance(command: str, seconds: float | None = None, packages=PACKAGES) ->
     return out
 
 
+def command_line(module: str, argv=None) -> str:
+    """``python -m <module> <arguments>``: the command a script's results record, ``argv`` its
+    arguments (default: the process's)."""
+    return " ".join(["python -m", module, *(sys.argv[1:] if argv is None else argv)])
+
+
 def write_result(out, script: str, argv, seconds: float, results: dict) -> None:
     """``{"manifest", "results"}`` of ``python -m ikgym.benchmarks.perf.<script>`` into ``out``."""
-    command = f"python -m ikgym.benchmarks.perf.{script} " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line(f"ikgym.benchmarks.perf.{script}", argv)
     doc = {"manifest": provenance(command.strip(), seconds), "results": results}
     Path(out).parent.mkdir(parents=True, exist_ok=True)
     write_atomic(out, json.dumps(doc, indent=1) + "\n")  # a crash leaves the old file whole

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -33,7 +32,7 @@ from ...robots import make_robot
 from ..methods import BASELINES
 from ..paths.batch import Row, run_rows
 from ..paths.closed import load_paths
-from ..provenance import provenance
+from ..provenance import command_line, provenance
 from ..rl.blend import BLEND, blend_kwargs
 from ..rl.generalize import FIT_TOL
 from ..rl.heldout import BLENDS, CYCLES, HeldoutMethod, leakage_differences, score_rows
@@ -141,8 +140,7 @@ def main(argv=None) -> dict:
         print(f"{row['env']} {row['inverse']} x{row['num_envs']}: {row['steps_per_s']:.0f} "
               f"steps/s ({row['cpu_steps_per_s']:.0f} per CPU s, {row['engine']})", flush=True)
     if args.out:
-        command = "python -m ikgym.benchmarks.perf.blend_speed " + " ".join(
-            sys.argv[1:] if argv is None else argv)
+        command = command_line("ikgym.benchmarks.perf.blend_speed", argv)
         result["manifest"] = provenance(command.strip(), time.perf_counter() - start)
         Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
         print(f"wrote {args.out}")

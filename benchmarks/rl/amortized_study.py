@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import json
 import os
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -65,7 +64,7 @@ def main(argv=None) -> list[dict]:
     import time
 
     from ...fitting.files import write_atomic
-    from ..provenance import provenance
+    from ..provenance import command_line, provenance
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("robots", nargs="*", default=["planar3r", "puma560"])
@@ -78,8 +77,7 @@ def main(argv=None) -> list[dict]:
             print(json.dumps(rows[-1]), flush=True)
         loads.append(os.getloadavg()[0])
     if args.out:
-        command = "python -m ikgym.benchmarks.rl.amortized_study " + " ".join(
-            sys.argv[1:] if argv is None else argv)
+        command = command_line("ikgym.benchmarks.rl.amortized_study", argv)
         write_atomic(Path(args.out), json.dumps(
             {"rows": rows, "load_average": [min(loads), max(loads)],
              "provenance": provenance(command, time.perf_counter() - start)}, indent=1) + "\n")

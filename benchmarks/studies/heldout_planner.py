@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -36,7 +35,7 @@ import numpy as np
 from ...fitting.files import write_atomic
 from ..paths.amortized import LABELLED
 from ..protocol import statistics
-from ..provenance import commit
+from ..provenance import command_line, commit
 from ..rl import heldout as H
 
 #: the row figures that read the planner's units or the best amortised model's
@@ -128,8 +127,7 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    command = "python -m ikgym.benchmarks.studies.heldout_planner " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line("ikgym.benchmarks.studies.heldout_planner", argv)
     against = Path(args.against)
     results = json.loads((against / "heldout.json").read_text())
     if results.get("schema") != H.PROTOCOL:

@@ -15,13 +15,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 from pathlib import Path
 
 import numpy as np
 
 from ...fitting.files import write_atomic
-from ..provenance import provenance
+from ..provenance import command_line, provenance
 from ..rl.heldout import leakage_differences
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results" / "heldout.json"
@@ -71,8 +70,7 @@ def main(argv=None) -> dict:
     result: dict = {"agree_relative": AGREE, "robots": robots,
                     "fresh_seconds": {r: d["meta"].get("seconds") for r, d in fresh.items()
                                       if isinstance(d, dict) and "meta" in d}}
-    command = "python -m ikgym.benchmarks.studies.heldout_reproduce " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line("ikgym.benchmarks.studies.heldout_reproduce", argv)
     result["provenance"] = provenance(command)
     write_atomic(Path(args.out), json.dumps(result, indent=1) + "\n")
     for robot, sets in robots.items():

@@ -15,12 +15,11 @@ from __future__ import annotations
 import argparse
 import copy
 import json
-import sys
 from pathlib import Path
 
 from ...fitting.files import write_atomic
 from ..protocol import statistics
-from ..provenance import commit
+from ..provenance import command_line, commit
 from ..rl import heldout as H
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
@@ -45,8 +44,7 @@ def main(argv=None) -> int:
     p.add_argument("--against", default=str(PUBLISHED),
                    help="folder of the published heldout.json")
     args = p.parse_args(argv)
-    command = "python -m ikgym.benchmarks.studies.heldout_rows " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line("ikgym.benchmarks.studies.heldout_rows", argv)
     results = json.loads((Path(args.against) / "heldout.json").read_text())
     if results.get("schema") != H.PROTOCOL:
         p.error(f"{Path(args.against) / 'heldout.json'} is not of schema {H.PROTOCOL}")

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -39,7 +38,7 @@ from ..paths.chart import ResidualChart
 from ..paths.closed import PathSampler, load_paths
 from ..pool import run_units
 from ..protocol import statistics
-from ..provenance import commit, machine
+from ..provenance import command_line, commit, machine
 from ..rl import heldout as H
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
@@ -198,8 +197,7 @@ def main(argv=None) -> int:
         p.error("the label sweep runs on planar3r and puma560")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    command = "python -m ikgym.benchmarks.studies.label_sweep " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line("ikgym.benchmarks.studies.label_sweep", argv)
     result: dict = {"command": command, "commit": commit(), "machine": machine()}
     for robot in robots:
         result[robot] = sweep(robot, counts, out, against, args.workers, not args.no_progress)

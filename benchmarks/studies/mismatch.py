@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 from pathlib import Path
 
 from ...fitting.files import write_atomic
-from ..provenance import commit
+from ..provenance import command_line, commit
 from ..rl import heldout as H
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
@@ -47,8 +46,7 @@ def main(argv=None) -> int:
         p.error(f"the mismatch study runs on {', '.join(ROBOTS)}")
     against, out = Path(args.against), Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    command = "python -m ikgym.benchmarks.studies.mismatch " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line("ikgym.benchmarks.studies.mismatch", argv)
     made = commit()
     results: dict = {"schema": H.PROTOCOL}
     for robot in robots:

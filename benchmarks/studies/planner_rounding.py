@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from pathlib import Path
 
@@ -29,7 +28,7 @@ from ..paths.chart import ResidualChart
 from ..paths.closed import ClosedPath, load_paths
 from ..paths.planner import AT_BEST, budget, plan
 from ..pool import run_units
-from ..provenance import provenance
+from ..provenance import command_line, provenance
 from ..rl import heldout as H
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
@@ -98,8 +97,7 @@ def main(argv=None) -> int:
                 print(f"{robot} {name}: {len(paths) - len(moved)} of {len(paths)} agree to "
                       f"{AT_BEST:g}; moved {[m['path'] for m in moved]}; the best reached by "
                       f"one start only on {single}", flush=True)
-    command = "python -m ikgym.benchmarks.studies.planner_rounding " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line("ikgym.benchmarks.studies.planner_rounding", argv)
     out["provenance"] = provenance(command, time.perf_counter() - t0)
     write_atomic(Path(args.out), json.dumps(out, indent=1) + "\n")
     return 0

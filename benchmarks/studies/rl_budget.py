@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -29,7 +28,7 @@ from ..executors import make_executor
 from ..paths.closed import load_paths
 from ..pool import run_units
 from ..protocol import statistics
-from ..provenance import commit, machine
+from ..provenance import command_line, commit, machine
 from ..rl import heldout as H
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
@@ -125,8 +124,7 @@ def main(argv=None) -> int:
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--no-progress", action="store_true")
     args = p.parse_args(argv)
-    command = "python -m ikgym.benchmarks.studies.rl_budget " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line("ikgym.benchmarks.studies.rl_budget", argv)
     made = commit()
     try:
         found = study(args.robot, [Path(f) for f in args.agents], Path(args.against),

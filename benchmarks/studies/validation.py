@@ -24,7 +24,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -37,7 +36,7 @@ from ..paths.amortized import MODELS
 from ..paths.batch import fitting_box
 from ..paths.closed import VALIDATION_SEED, PathSampler, save_paths
 from ..protocol import statistics
-from ..provenance import commit
+from ..provenance import command_line, commit
 from ..rl import heldout as H
 
 #: the guard margins tried (the extended margin is scale-invariant, in [0, 1])
@@ -132,8 +131,7 @@ def main(argv=None) -> int:
         p.error(f"validation paths exist for {', '.join(H.ROBOTS)}, not {', '.join(unknown)}")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    command = "python -m ikgym.benchmarks.studies.validation " + " ".join(
-        sys.argv[1:] if argv is None else argv)
+    command = command_line("ikgym.benchmarks.studies.validation", argv)
     result: dict = {"command": command, "commit": commit(), "margins": list(MARGINS),
                     "fallbacks": list(H.FALLBACKS)}
     for robot in robots:
