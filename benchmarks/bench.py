@@ -12,7 +12,7 @@ from pathlib import Path
 from tqdm.auto import tqdm
 
 from ..envs.config import Scenario
-from ..envs.warmup import compile_missing
+from ..envs.warmup import compile_missing, entries_for
 from ..fitting.files import InterruptedAfterWriting, folder_lock, output_folder, stage_set
 from ..robots import make_robot, positive_int
 from ..robots.validation import positive, printable
@@ -212,7 +212,8 @@ def _bench(out, robots, chosen, units, skipped, quick, workers, cycles, seed, pr
     maps = {(r, m.name): m.ritz_map(make_robot(r), tol) for r, m in units}
     units = [(s, r, m) for r, m in units for s in scenarios_for(r)
              if s in (getattr(m, "scenarios", None) or (s,))]
-    compiled = compile_missing()  # here, once, not by every worker side by side
+    # here, once, not by every worker side by side; the kernels of these robots' families only
+    compiled = compile_missing(entries_for(robots))
     for name, seconds in compiled.items():
         print(f"ikgym bench: compiled the numba kernel {name} in {seconds:.1f} s (once; cached "
               f"for every later run)", file=sys.stderr, flush=True)

@@ -386,11 +386,14 @@ def _compile(args) -> int:
     from ..envs.warmup import compile_kernels
     from .paths import continuation
 
-    for k in compile_kernels() + continuation.compile_kernels():
+    skipped: dict[str, str] = {}
+    for k in compile_kernels(skipped=skipped) + continuation.compile_kernels():
         how = "loaded from the cache" if k.from_cache else "compiled"
         where = k.cache_folder or "no cache: every process compiles"
         print(f"{k.kernel}: {how} in {k.seconds:.1f} s ({k.specialisations} specialisation"
               f"{'s' * (k.specialisations != 1)}; {where})")
+    for name, why in skipped.items():
+        print(f"{name}: skipped ({why})")
     return 0
 
 

@@ -20,13 +20,13 @@ import numpy as np
 from ..fitting.compiled import augmenting_jacobian
 from ..inverses import CONDITION_FLOOR
 from ..inverses import compiled as inv
-from ..robots.compiled import dynamics as _dynamics
-from ..robots.compiled import model as _model
+from ..robots.compiled import family_dynamics as _dynamics
+from ..robots.compiled import family_model as _model
 from ..robots.inner import kernel
 from ..robots.tree import work_rows
 from .config import MAX_JOINT_STEP
-from .inverse_choice import BLEND
-from .jit import entry
+from .inverse_choice import BLEND, CODES
+from .jit import entry, rows
 
 #: the RK4 stage times as fractions of the step
 STAGE = np.array([0.0, 0.5, 0.5, 1.0])
@@ -65,6 +65,8 @@ def reference(wp, seg, ref, t, y_d, yd_dot):
         yd_dot[k] = d * ds / seg
 
 
+#: ej's code, at run time (robots.inner: a literal 0 would compile _regular twice)
+EJ = np.int64(CODES["ej"])
 #: a factored [J; Dh] whose Hadamard ratio clears the floor by this factor is regular without
 #: the Gram test (the two forms differ by rounding only, far below this factor)
 CLEAR_FACTOR = 1e3
@@ -84,7 +86,7 @@ def _factored_regular(J, Dh, W):
     n = J.shape[1]
     if inv.factored_conditioning(W[0, :n, :n], W[2, :n, :n]) >= CLEAR_FACTOR * CONDITION_FLOOR:
         return True
-    return _regular(0, J, Dh, W)
+    return _regular(EJ, J, Dh, W)
 
 
 @kernel
@@ -115,7 +117,7 @@ def _part(code, J, M, Dh, damping, Jinv, W, MJ, LL, factored):
 def inverse_matrix(codes, J, M, Dh, w, damping, Jinv, W, P):
     """J# into Jinv; for a blend (1 - w) J1# + w J2# of its parts codes[1], codes[2] (as
     Blend.matrix: each part with zero action and its own singular test), P the first part."""
-    return factored_matrix(codes, J, M, Dh, w, damping, Jinv, W, P, P, W[5], False)
+    return factored_matrix(codes, J, M, Dh, w, damping, Jinv, W, P, P, W[5], np.False_)
 
 
 @kernel
@@ -134,13 +136,13 @@ def factored_matrix(codes, J, M, Dh, w, damping, Jinv, W, P, MJ, LL, factored):
 
 
 @kernel
-def _qdot(kind, P1, P2, P3, codes, basis, E, C, Dh, a, null_scale, damping, gamma, wp, seg,
-          ref, t, q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
+def _qdot(tree, kind, P1, P2, P3, codes, basis, E, C, Dh, a, null_scale, damping, gamma, wp,
+          seg, ref, t, q, y, J, M, Jinv, y_d, yd_dot, out, W, P, T, v):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) [+ null_scale (I - J# J) a] into out (no
     null-space term for ej and the blend: their action acts through J#)."""
     m, n = J.shape
     code = codes[0]
-    _model(kind, q, P1, P2, P3, y, J, M, uses(codes, 2), T)
+    _model(tree, kind, q, P1, P2, P3, y, J, M, uses(codes, 2), T)
     if uses(codes, 0):
         augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, ref, t, y_d, yd_dot)
@@ -181,11 +183,13 @@ FPAR = ("null_scale", "damping", "gamma", "dt", "residual_scale", "segment_time"
         "w_error", "w_leakage")
 
 
-@entry
-def kinematic_step(kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, a_raw,
+@rows
+def kinematic_rows(tree, kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, a_raw,
                    waypoints, ref, y0, start_q, high, out):
-    """One env step of every row. ``out`` (N, 6 + n + m + D) receives per row: ok, |e|,
-    delta, drift, ee displacement, reward, q(t + dt), k(q), observation. ok 0: redo in numpy.
+    """One env step of every row, of the URDF arms' tree or (``tree`` False) of the
+    closed-form arms (a constant: :func:`~ikgym.robots.compiled.family_model`). ``out``
+    (N, 6 + n + m + D) receives per row: ok, |e|, delta, drift, ee displacement, reward,
+    q(t + dt), k(q), observation. ok 0: redo in numpy.
     ``codes`` is the inverse (``inverse_codes``). For "ej", C0 (p, s) is the Ritz baseline,
     C = C0 + residual_scale a and Dh = C^T D phi(q) for the Ritz basis ``basis`` (exponents E
     for the polynomial one); a blend's ej part runs C = C0."""
@@ -217,9 +221,9 @@ def kinematic_step(kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, 
                 c = STAGE[st]
                 for k in range(n):
                     x[k] = qi[k] + c * h * K[st - 1, k] if st else qi[k]
-                good = _qdot(kind, P1, P2, P3, codes, basis, E, Ci, Di, ai, null_scale, damping,
-                             gamma, wp, seg, ref, ti + c * h, x, y, J, M, Jinv, y_d, yd_dot,
-                             K[st], W, P, T, v)
+                good = _qdot(tree, kind, P1, P2, P3, codes, basis, E, Ci, Di, ai, null_scale,
+                             damping, gamma, wp, seg, ref, ti + c * h, x, y, J, M, Jinv, y_d,
+                             yd_dot, K[st], W, P, T, v)
                 if not good:
                     break
             if not good:
@@ -235,7 +239,7 @@ def kinematic_step(kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, 
         if not good:
             continue
         t_new = t[i] + dt
-        _model(kind, qi, P1, P2, P3, y, J, M, True, T)
+        _model(tree, kind, qi, P1, P2, P3, y, J, M, np.True_, T)
         if uses(codes, 0):
             augmenting_jacobian(basis, E, Ci, qi, Di)
         reference(wp, seg, ref, t_new, y_d, yd_dot)
@@ -272,12 +276,12 @@ MAX_FORCE = 1e12
 
 
 @kernel
-def _accel(kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping, kp, kd, gain,
-           q_ref, wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, B1,
-           B2_, B3):
+def _accel(tree, kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping, kp, kd,
+           gain, q_ref, wp, seg, ref, t, q, qd, qdd, y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P,
+           T, B1, B2_, B3):
     """q'' under Gamma = J^T F + (I - J^T J#^T)(Gamma_0 [+ null_scale a]) (DynamicCore)."""
     m, n = J.shape
-    _dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
+    _dynamics(tree, kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
     if uses(codes, 0):
         augmenting_jacobian(basis, E, C, q, Dh)
     reference(wp, seg, ref, t, y_d, yd_dot)
@@ -291,7 +295,7 @@ def _accel(kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping,
         for k in range(m):
             Jt[i, k] = J[k, i]
         Jt[i, m] = g[i] - bias[i]
-    if not inv.operational_factors(J, M, Jt, MJ, LM, Lam, LL, True):
+    if not inv.operational_factors(J, M, Jt, MJ, LM, Lam, LL, np.True_):
         return False
     for k in range(m):
         jq = 0.0
@@ -303,7 +307,7 @@ def _accel(kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping,
         rhs[k, 0] = r
     inv.cholesky_solve(LL, rhs, F)
     if not factored_matrix(codes, J, M, Dh, (1.0 + a[0]) / 2, damping, Jinv, W, P, MJ[:, :m],
-                           LL, True):
+                           LL, np.True_):
         return False
     for k in range(m):  # F - J#^T Gamma_0
         s_ = F[k, 0]
@@ -320,11 +324,12 @@ def _accel(kind, P1, P2, P3, P4, codes, basis, E, C, Dh, a, null_scale, damping,
     return True
 
 
-@entry
-def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q, qd, a_raw,
-                 waypoints, ref, y0, start_q, q_ref, high, out):
-    """One env step of every row (analytic backend). ``out`` (N, 6 + 2n + m +
-    D) per row: ok, |e|, delta, drift, ee displacement, reward, q, q', k(q), observation.
+@rows
+def dynamic_rows(tree, kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q, qd,
+                 a_raw, waypoints, ref, y0, start_q, q_ref, high, out):
+    """One env step of every row (analytic backend), ``tree`` as in :func:`kinematic_rows`.
+    ``out`` (N, 6 + 2n + m + D) per row: ok, |e|, delta, drift, ee displacement, reward, q,
+    q', k(q), observation.
     With ``torque_only`` set, no step: per row ok and, from index 6, the controller's torque
     Gamma = Gamma_0 + J^T (F - J#^T Gamma_0) at (t, q, q') (the pymunk and MuJoCo backends)."""
     N, n = q.shape
@@ -353,9 +358,9 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
         wp = waypoints[i]
         if fpar[12] > 0.0:  # the torque alone: _accel leaves Gamma_0 in g, F - J#^T Gamma_0 in r
             out[i, 0] = 0.0
-            if _accel(kind, P1, P2, P3, P4, codes, basis, E, Ci, Di, ai, null_scale, damping, kp,
-                      kd, gain, q_ref, wp, seg, ref, t[i], q[i], qd[i], KA[0], y, J, M, Jinv,
-                      y_d, yd_dot, Jdq, bias, W, P, T, B1, B2_, B3):
+            if _accel(tree, kind, P1, P2, P3, P4, codes, basis, E, Ci, Di, ai, null_scale,
+                      damping, kp, kd, gain, q_ref, wp, seg, ref, t[i], q[i], qd[i], KA[0], y, J,
+                      M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, B1, B2_, B3):
                 g, r, F = B3[3, :n, 0], B3[1, :m, 0], B3[2, :m, 0]
                 for j in range(n):
                     tau = g[j]
@@ -376,7 +381,7 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
                     else:
                         xq[k], xv[k] = Q[k], V[k]
                     KQ[st, k] = xv[k]
-                good = _accel(kind, P1, P2, P3, P4, codes, basis, E, Ci, Di, ai, null_scale,
+                good = _accel(tree, kind, P1, P2, P3, P4, codes, basis, E, Ci, Di, ai, null_scale,
                               damping, kp, kd, gain, q_ref, wp, seg, ref, ti + c * h, xq, xv,
                               KA[st], y, J, M, Jinv, y_d, yd_dot, Jdq, bias, W, P, T, B1, B2_, B3)
                 if not good:
@@ -397,7 +402,7 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
         if not good:
             continue
         t_new = t[i] + dt
-        _model(kind, Q, P1, P2, P3, y, J, M, True, T)
+        _model(tree, kind, Q, P1, P2, P3, y, J, M, np.True_, T)
         if uses(codes, 0):
             augmenting_jacobian(basis, E, Ci, Q, Di)
         reference(wp, seg, ref, t_new, y_d, yd_dot)
@@ -430,3 +435,39 @@ def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q
         for k in range(D):
             ob[k] = min(max(ob[k], -high[k]), high[k])
         o[0] = 1.0
+
+
+# The entry kernels, one per family of robot model: a kernel of the planar arms and the PUMA
+# does not compile the URDF tree, nor the tree's kernel the closed-form arms.
+
+
+@entry
+def kinematic_step(kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, a_raw,
+                   waypoints, ref, y0, start_q, high, out):
+    """:func:`kinematic_rows` of the planar arms and the PUMA."""
+    kinematic_rows(False, kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, a_raw,
+                   waypoints, ref, y0, start_q, high, out)
+
+
+@entry
+def kinematic_step_tree(kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, a_raw,
+                        waypoints, ref, y0, start_q, high, out):
+    """:func:`kinematic_rows` of the URDF arms."""
+    kinematic_rows(True, kind, P1, P2, P3, codes, basis, E, C0, fpar, substeps, t, q, a_raw,
+                   waypoints, ref, y0, start_q, high, out)
+
+
+@entry
+def dynamic_step(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q, qd, a_raw,
+                 waypoints, ref, y0, start_q, q_ref, high, out):
+    """:func:`dynamic_rows` of the planar arms and the PUMA."""
+    dynamic_rows(False, kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q, qd,
+                 a_raw, waypoints, ref, y0, start_q, q_ref, high, out)
+
+
+@entry
+def dynamic_step_tree(kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q, qd,
+                      a_raw, waypoints, ref, y0, start_q, q_ref, high, out):
+    """:func:`dynamic_rows` of the URDF arms."""
+    dynamic_rows(True, kind, P1, P2, P3, P4, codes, basis, E, C0, fpar, substeps, t, q, qd,
+                 a_raw, waypoints, ref, y0, start_q, q_ref, high, out)

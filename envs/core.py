@@ -17,6 +17,7 @@ import numpy as np
 from ..fitting.bases import compiled_basis
 from ..inverses import InverseError, full_row_rank, transpose
 from ..robots import PlanarArm, make_robot
+from ..robots.base import TREE
 from ..robots.validation import (
     choice,
     finite_number,
@@ -109,8 +110,9 @@ class ArmCore:
     tasks: tuple[str, ...] = KINEMATIC_TASKS
     observe_velocity = False
     defaults: dict[str, dict] = {"scenario": {}, "integrator": {}}
-    #: the name of this kind of arm's compiled entry kernel (in ikgym.envs.compiled)
-    entry_name = ""
+    #: the name of this kind of arm's compiled entry kernel (in ikgym.envs.compiled), to which
+    #: the URDF arms add "_tree" (:attr:`entry_name`)
+    entry_family = ""
 
     def __init__(self, num: int, robot="planar3r", inverse: str = "ej", task: str | None = None, *,
                  scenario: Scenario | None = None, integrator: Integrator | None = None,
@@ -229,6 +231,12 @@ class ArmCore:
     def _compiled(self) -> bool:
         """Whether this episode runs the compiled kernel where the configuration has one."""
         return self._live and (self.custom_reference is None or self._ref_points is not None)
+
+    @property
+    def entry_name(self) -> str:
+        """The name of the entry kernel of this arm's family of models (robots.base.TREE)."""
+        setup = self._kernel or getattr(self, "_torque_kernel", None)
+        return self.entry_family + ("_tree" if setup and setup[0] == TREE else "")
 
     @property
     def entry_kernel(self):
@@ -701,7 +709,7 @@ class KinematicCore(ArmCore):
     """q' = J#(q)(y_d' - gamma (k(q) - y_d)) integrated by RK4."""
 
     tasks = KINEMATIC_TASKS
-    entry_name = "kinematic_step"
+    entry_family = "kinematic_step"
     defaults = {"scenario": {}, "integrator": {"dt": 0.05, "substeps": 1}}
 
     def qdot(self, t, q, a, singular: dict) -> np.ndarray:
@@ -764,7 +772,7 @@ class DynamicCore(ArmCore):
     """M q'' + C q' + D = Gamma, Gamma = J^T F + (I - J^T J#^T) Gamma_0 (see DynamicEnv)."""
 
     tasks = DYNAMIC_TASKS
-    entry_name = "dynamic_step"
+    entry_family = "dynamic_step"
     observe_velocity = True
     defaults = {"scenario": {"task": "hold", "duration": 10.0},
                 "integrator": {"dt": 0.02, "substeps": 4}}

@@ -2,6 +2,9 @@
 
 Only the entry kernels (the functions the env calls from Python, :func:`entry`) are cached;
 the robot and inverse kernels they call are compiled into them and cached with them. numba
+checks a cached kernel against its own file only, so the cache index key here adds
+:func:`kernel_digest`, the code of every kernel the entry calls: an edited callee in another
+file recompiles the entry instead of loading the stale one. numba
 keeps the cache beside the package (``__pycache__``) or in the user's cache folder; where
 neither is writable (a read-only install and a read-only HOME) the kernels go to a private
 temporary folder, with one warning, or, where that fails too, compile in every process.
@@ -26,12 +29,14 @@ cores costs no second compilation.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import os
 import subprocess
 import sys
 import tempfile
 import warnings
 from concurrent.futures import ThreadPoolExecutor
+from types import CodeType, ModuleType
 
 #: the entry kernels, in the order they were defined
 ENTRIES: list = []
@@ -58,11 +63,72 @@ def _private_temp() -> str | None:
         return None
 
 
+def kernel_digest(fn) -> str:
+    """SHA-256 of the compiled behaviour of the Python function ``fn`` and of every numba kernel
+    it calls, transitively: their bytecode, names and constants (docstrings left out) and the
+    values of the plain constants they read from their modules (a bound, a code)."""
+    from numba.core.dispatcher import Dispatcher
+
+    h, seen = hashlib.sha256(), set()
+
+    def constant(value) -> None:
+        if isinstance(value, bool | int | float | str | tuple):
+            h.update(repr(value).encode())
+        elif type(value).__name__ == "ndarray":
+            h.update(f"{value.dtype}{value.shape}".encode() + value.tobytes())
+
+    def visit(func) -> None:
+        if func in seen:
+            return
+        seen.add(func)
+        codes = [func.__code__]
+        while codes:
+            code = codes.pop()
+            h.update(code.co_code + repr((code.co_names, code.co_varnames)).encode())
+            for c in code.co_consts:
+                if isinstance(c, CodeType):
+                    codes.append(c)
+                elif not (code is func.__code__ and c is func.__doc__ and c is not None):
+                    constant(c)
+            for name in code.co_names:
+                value = func.__globals__.get(name)
+                for v in ([getattr(value, n, None) for n in code.co_names]
+                          if isinstance(value, ModuleType) else [value]):
+                    if isinstance(v, Dispatcher):
+                        visit(v.py_func)
+                    else:
+                        constant(v)
+
+    visit(fn)
+    return h.hexdigest()
+
+
+_cache_class: list = []
+
+
+def _keyed_cache(py_func):
+    """numba's FunctionCache for ``py_func`` whose index key adds :func:`kernel_digest`."""
+    if not _cache_class:
+        from numba.core.caching import FunctionCache
+
+        class CalleeKeyedCache(FunctionCache):
+            _digest = ""  #: kernel_digest of the cached function
+
+            def _index_key(self, sig, codegen):
+                sig, magic, hashes = super()._index_key(sig, codegen)
+                return sig, magic, (*hashes, self._digest)
+
+        _cache_class.append(CalleeKeyedCache)
+    cache = _cache_class[0](py_func)
+    cache._digest = kernel_digest(py_func)
+    return cache
+
+
 def _enable_cache(kernel) -> None:
     import numba
 
     try:
-        kernel.enable_caching()
+        kernel._cache = _keyed_cache(kernel.py_func)  # what kernel.enable_caching() does
         return
     except RuntimeError:  # "no locator available": package folder and cache folder read-only
         pass
@@ -78,7 +144,7 @@ def _enable_cache(kernel) -> None:
                           "compile in every process (set NUMBA_CACHE_DIR to a writable folder)",
                           RuntimeWarning, stacklevel=3)
     if _fallback["dir"] is not None:
-        kernel.enable_caching()
+        kernel._cache = _keyed_cache(kernel.py_func)  # what kernel.enable_caching() does
 
 
 def cached(fn):
@@ -89,6 +155,14 @@ def cached(fn):
     kernel = njit(error_model="numpy", nogil=True)(fn)  # nogil: row blocks run on threads
     _enable_cache(kernel)
     return kernel
+
+
+def rows(fn):
+    """Compile ``fn`` as the body of entry kernels: not cached itself, compiled into each entry
+    that calls it (with the entry's constants)."""
+    from numba import njit
+
+    return njit(error_model="numpy", nogil=True, inline="always")(fn)
 
 
 def entry(fn):
@@ -105,12 +179,17 @@ def cache_folder(kernel) -> str | None:
 
 
 def is_cached(kernel) -> bool:
-    """Whether ``kernel`` has compiled code in this process or a fresh entry in its cache."""
+    """Whether ``kernel`` has compiled code in this process or a fresh entry in its cache, one
+    made from the kernels' present code (:func:`kernel_digest`)."""
     if kernel.signatures:
         return True
-    cache_file = getattr(kernel._cache, "_cache_file", None)
+    cache = kernel._cache
+    cache_file = getattr(cache, "_cache_file", None)
     try:
-        return bool(cache_file is not None and cache_file._load_index())
+        if cache_file is None:
+            return False
+        hashes = cache._index_key(None, kernel.targetctx.codegen())[2]
+        return any(key[2] == hashes for key in cache_file._load_index())
     except Exception:  # an unreadable index: numba recompiles, so the notice is right
         return False
 

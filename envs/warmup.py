@@ -2,8 +2,9 @@
 ``python -m ikgym.envs.warmup NAME ...``, the background compile of ``kernel="auto"``).
 
 One step of one small core per entry kernel compiles it (or loads it from numba's cache); the
-kernels take the robot, the inverse and the basis as run-time arguments, so these steps cover
-every env id, inverse and vector size.
+kernels take the robot of their family, the inverse and the basis as run-time arguments, so
+these steps cover every env id, inverse and vector size. The URDF arms' kernels (``*_tree``)
+warm on the Panda, which needs the robots extra; without it they are skipped.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..robots.base import TREE
+from ..robots.extras import MissingExtra
 from . import compiled as compiled  # defines the entry kernels (jit.ENTRIES)
 from . import jit
 from .core import DynamicCore, KinematicCore
@@ -28,9 +31,25 @@ class Compiled(NamedTuple):
     cache_folder: str | None
 
 
-#: the core whose first step compiles each entry kernel
-WARM_UP: dict[str, tuple[type, dict]] = {"kinematic_step": (KinematicCore, {}),
-                                         "dynamic_step": (DynamicCore, {})}
+#: the core and the robot whose first step compiles each entry kernel
+WARM_UP: dict[str, tuple[type, str]] = {
+    "kinematic_step": (KinematicCore, "planar3r"), "dynamic_step": (DynamicCore, "planar3r"),
+    "kinematic_step_tree": (KinematicCore, "panda"), "dynamic_step_tree": (DynamicCore, "panda")}
+
+
+def entries_for(robots) -> list[str]:
+    """The entry kernels the envs of ``robots`` (names or models) step with, in
+    ``jit.ENTRIES``' order."""
+    from ..robots import make_robot
+
+    names = set()
+    for robot in robots:
+        model = getattr(make_robot(robot) if isinstance(robot, str) else robot,
+                        "compiled_model", None)
+        if model is not None:
+            tree = "_tree" if model()[0] == TREE else ""
+            names |= {f"kinematic_step{tree}", f"dynamic_step{tree}"}
+    return [k.py_func.__name__ for k in jit.ENTRIES if k.py_func.__name__ in names]
 
 
 def warm(kernel, call) -> Compiled:
@@ -43,15 +62,22 @@ def warm(kernel, call) -> Compiled:
                     len(kernel.signatures), jit.cache_folder(kernel))
 
 
-def compile_kernels(names=None) -> list[Compiled]:
+def compile_kernels(names=None, skipped: dict | None = None) -> list[Compiled]:
     """Compile (or load) every entry kernel (those named in ``names``), each under the
-    machine's compile lock; one :class:`Compiled` per kernel."""
+    machine's compile lock; one :class:`Compiled` per kernel. A kernel whose warm-up robot
+    needs a missing extra is left out, with the reason in ``skipped``."""
     done = []
     for kernel in jit.ENTRIES:
-        if names is not None and kernel.py_func.__name__ not in names:
+        name = kernel.py_func.__name__
+        if names is not None and name not in names:
             continue
-        Core, kwargs = WARM_UP[kernel.py_func.__name__]
-        core = Core(1, "planar3r", "ej", kernel="numba", **kwargs)
+        Core, robot = WARM_UP[name]
+        try:
+            core = Core(1, robot, "pinv", kernel="numba")
+        except MissingExtra as e:
+            if skipped is not None:
+                skipped[name] = str(e)
+            continue
         core.reset_rows([0], [np.random.default_rng(0)])
         with jit.compile_lock(kernel):
             done.append(warm(kernel, lambda c=core: c.step(np.zeros((1, c.inverse.action_dim)))))

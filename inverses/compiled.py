@@ -179,7 +179,7 @@ def dynamically_consistent_inverse(J, M, out, W):
     m, n = J.shape
     Jt, MJ = W[0, :n, :m], W[1, :n, :m]
     _transpose_into(J, Jt)
-    return (operational_factors(J, M, Jt, MJ, W[2], W[3, :m, :m], W[4, :m, :m], True)
+    return (operational_factors(J, M, Jt, MJ, W[2], W[3, :m, :m], W[4, :m, :m], np.True_)
             and dynamically_consistent_factored(MJ, W[4, :m, :m], out))
 
 
@@ -244,7 +244,7 @@ def leakage(J, M, Jinv, W):
     m, n = J.shape
     Jt, MinvJt = W[0, :n, :m], W[1, :n, :m]
     _transpose_into(J, Jt)
-    if not operational_factors(J, M, Jt, MinvJt, W[2], W[3], W[3], False):
+    if not operational_factors(J, M, Jt, MinvJt, W[2], W[3], W[3], np.False_):
         return np.inf
     return factored_leakage(J, MinvJt, Jinv, W[3, :m, :m])
 

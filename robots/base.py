@@ -13,6 +13,10 @@ import numpy as np
 
 from .validation import finite_array
 
+#: the kind of ``compiled_model()`` of the URDF arms' kinematic tree (0 the planar arms, 1 the
+#: PUMA): the env kernels compile the tree apart from the closed-form arms
+TREE = 2
+
 
 class Terms(NamedTuple):
     """Every model quantity of one configuration (batch), computed once: :meth:`Manipulator.terms`.

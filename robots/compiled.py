@@ -5,13 +5,16 @@ kinematic tree (:func:`~.tree.tree_model`). The planar and PUMA kernels are the 
 :class:`~.planar.PlanarArm` and :class:`~.puma560.Puma560`, here apart from the classes so that
 a model (and the env's numpy path) loads without numba. Their dynamics are data (the planar
 arms' inertia tensors, the PUMA's 21 inertia and 4 gravity coefficients): arms of one kind with
-other masses, payloads or coefficients run the same compiled code."""
+other masses, payloads or coefficients run the same compiled code. The env kernels call
+:func:`family_model` and :func:`family_dynamics`, which fix at compile time whether the kernel
+runs the tree or the closed-form arms."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from .inner import kernel
+from .base import TREE
+from .inner import compile_time_choice, constant, kernel
 from .puma560 import A2, A3, D4, D_OFFSET
 from .tree import tree_dynamics, tree_model
 
@@ -56,7 +59,7 @@ def planar_dynamics(q, qd, lengths, B2, rot, gG, y, J, M, Jdq, bias, T):
                + 1/2 sum_{jj'} s_jj' (q'^T B[jj'] q') ([k <= j] - [k <= j']),
     D_k = sum_j gG_jk l_j cos theta_j.  T: work array (2n + 2, n)."""
     n = q.shape[0]
-    planar_model(q, lengths, B2, rot, y, J, M, True, T)  # T[0]: theta
+    planar_model(q, lengths, B2, rot, y, J, M, np.True_, T)  # T[0]: theta
     w = 0.0
     for j in range(n):
         w += qd[j]
@@ -140,7 +143,7 @@ def puma_dynamics(q, qd, P, y, J, M, Jdq, bias, T):
     :class:`~.puma560.Puma560` (its ``_jacobian_derivative``, ``_inertia_derivative`` and
     ``_gravity``) with the coefficients P. T: a work array of at least 64 floats
     (C-contiguous)."""
-    puma_model(q, P, y, J, M, True)
+    puma_model(q, P, y, J, M, np.True_)
     s1, c1, s2, c2, s3, c3, s23, c23, r, r2, r3 = _puma_terms(q)
     r22 = -A2 * c2 - D4 * s23 + A3 * c23
     r23 = -D4 * s23 + A3 * c23
@@ -177,22 +180,57 @@ def puma_dynamics(q, qd, P, y, J, M, Jdq, bias, T):
 
 
 @kernel
-def model(kind, q, P1, P2, P3, y, J, M, need_M, T):
-    """y = k(q), J(q) and, if ``need_M``, M(q) of the robot ``kind`` (T: its work rows)."""
+def closed_form_model(kind, q, P1, P2, P3, y, J, M, need_M, T):
+    """y = k(q), J(q) and, if ``need_M``, M(q) of the planar arms (kind 0) or the PUMA (1)."""
     if kind == 0:
         planar_model(q, P1, P2, P3, y, J, M, need_M, T)
-    elif kind == 1:
-        puma_model(q, P1, y, J, M, need_M)
     else:
-        tree_model(q, P1, P2, y, J, M, need_M, T)
+        puma_model(q, P1, y, J, M, need_M)
 
 
 @kernel
-def dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
-    """:func:`model` with M, J'q' and the bias C(q, q')q' + D(q)."""
+def closed_form_dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
+    """:func:`closed_form_model` with M, J'q' and the bias C(q, q')q' + D(q)."""
     if kind == 0:
         planar_dynamics(q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T)
-    elif kind == 1:
-        puma_dynamics(q, qd, P1, y, J, M, Jdq, bias, T)
     else:
-        tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias, T)
+        puma_dynamics(q, qd, P1, y, J, M, Jdq, bias, T)
+
+
+@kernel
+def model(kind, q, P1, P2, P3, y, J, M, need_M, T):
+    """y = k(q), J(q) and, if ``need_M``, M(q) of the robot ``kind`` (T: its work rows)."""
+    if kind == TREE:
+        tree_model(q, P1, P2, y, J, M, need_M, T)
+    else:
+        closed_form_model(kind, q, P1, P2, P3, y, J, M, need_M, T)
+
+
+def family_model(tree, kind, q, P1, P2, P3, y, J, M, need_M, T):
+    """:func:`model` of one family, fixed when the kernel compiles: ``tree`` (a constant) picks
+    :func:`~.tree.tree_model` or :func:`closed_form_model`, so an env kernel compiles the one
+    family it runs (the tree is a quarter of the compile)."""
+    raise TypeError("family_model runs in compiled kernels only; call model")
+
+
+def family_dynamics(tree, kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
+    """:func:`family_model` of :func:`closed_form_dynamics` and :func:`~.tree.tree_dynamics`."""
+    raise TypeError("family_dynamics runs in compiled kernels only")
+
+
+@compile_time_choice(family_model)
+def _family_model(tree, kind, q, P1, P2, P3, y, J, M, need_M, T):
+    if constant(tree, "tree"):
+        return lambda tree, kind, q, P1, P2, P3, y, J, M, need_M, T: tree_model(
+            q, P1, P2, y, J, M, need_M, T)
+    return lambda tree, kind, q, P1, P2, P3, y, J, M, need_M, T: closed_form_model(
+        kind, q, P1, P2, P3, y, J, M, need_M, T)
+
+
+@compile_time_choice(family_dynamics)
+def _family_dynamics(tree, kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
+    if constant(tree, "tree"):
+        return lambda tree, kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T: tree_dynamics(
+            q, qd, P1, P2, y, J, M, Jdq, bias, T)
+    return lambda tree, kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T: (
+        closed_form_dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T))

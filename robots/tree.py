@@ -500,13 +500,13 @@ def work_rows(n):
 def tree_model(q, P1, P2, y, J, M, need_M, T):
     """Compiled k(q), J(q) and (with ``need_M``) M(q) of one configuration into y, J, M; T a
     work array of at least :func:`work_rows` (n) rows of n."""
-    _tree(q, q, P1, P2, y, J, M, y, y, need_M, False, T)
+    _tree(q, q, P1, P2, y, J, M, y, y, need_M, np.False_, T)
 
 
 @kernel
 def tree_dynamics(q, qd, P1, P2, y, J, M, Jdq, bias, T):
     """Compiled :func:`tree_model` plus J'(q, q')q' and the bias C(q, q')q' + D(q)."""
-    _tree(q, qd, P1, P2, y, J, M, Jdq, bias, True, True, T)
+    _tree(q, qd, P1, P2, y, J, M, Jdq, bias, np.True_, np.True_, T)
 
 
 @njit(error_model="numpy")  # it allocates its work array: reference counted
@@ -516,4 +516,4 @@ def tree_terms(q, qd, P1, P2, y, J, M, Jdq, bias):
     n = q.shape[1]
     T = np.empty((work_rows(n), n))
     for k in range(q.shape[0]):
-        _tree(q[k], qd[k], P1, P2, y[k], J[k], M[k], Jdq[k], bias[k], True, True, T)
+        _tree(q[k], qd[k], P1, P2, y[k], J[k], M[k], Jdq[k], bias[k], np.True_, np.True_, T)

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .base import OneAtATime
+from .base import TREE, OneAtATime
 from .extras import require_extra
 from .validation import finite_array, read_bounded
 
@@ -219,7 +219,7 @@ class UrdfArm(OneAtATime):
             P1, P2 = tree_parameters(self._model, self._frame, self.task, self._rows,
                                      self._R_ref)
             self._compiled = (P1, P2, np.zeros((1, 1)), np.zeros((1, 1)))
-        return 2, self._compiled
+        return TREE, self._compiled
 
     #: key of the env scenarios (``ikgym.envs.tasks``) for this arm, set by the presets
     scenario: str | None = None

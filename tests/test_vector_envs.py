@@ -316,7 +316,6 @@ def test_compiled_step_agrees_with_numpy(robot, inverse, task):
 @pytest.mark.parametrize("robot", ["planar3r", "puma560"])
 def test_compiled_kernels_agree_with_numpy(robot):
     """Model, inverses and leakage of the numba kernels against the numpy ones."""
-    from ikgym.envs.compiled import _model
     from ikgym.inverses import compiled as C
     from ikgym.inverses import (
         damped_least_squares,
@@ -326,6 +325,7 @@ def test_compiled_kernels_agree_with_numpy(robot):
         pseudo_inverse,
     )
     from ikgym.robots import make_robot
+    from ikgym.robots.compiled import model as _model
 
     r = make_robot(robot)
     kind, (P1, P2, P3, _) = r.compiled_model()

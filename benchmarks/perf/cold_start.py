@@ -9,7 +9,10 @@ figure is the wall time of a fresh process (interpreter start included) with its
   to its first step, and ``compiled_after_s``: to the first reset whose episode runs compiled
   (the env resets and steps on numpy meanwhile, as a training loop would);
 * ``first_step_numba_s``: the same snippet with ``kernel="numba"``, which waits for the compiler;
-* ``bench_quick_s``: ``ikgym bench --quick``;
+* ``bench_quick_s``: ``ikgym bench --quick``, and ``bench_compile_s``: its compile of the
+  entry kernels it needs, side by side before its workers start (its meta's
+  ``compile_seconds``);
+* ``compile_s``: each entry kernel compiled alone (``python -m ikgym.envs.warmup NAME``);
 * ``warm_make_reset_step_s`` beside ``cartpole_make_reset_step_s``: a process that imports,
   makes, resets and steps once, on a filled cache, medians of ``--repeats`` runs (its first
   episode runs on numpy), and ``warm_compiled_after_s``: the snippet on a filled cache to its
@@ -56,6 +59,8 @@ print(json.dumps({{"first_step_s": first, "compiled_after_s": compiled, "resets"
 """
 CARTPOLE = ("import gymnasium as gym; env = gym.make('CartPole-v1'); env.reset(seed=0); "
             "env.step(env.action_space.sample())")
+#: the entry kernels (ikgym.envs.compiled), named here so that this script loads no numba
+ENTRIES = ("kinematic_step", "dynamic_step", "kinematic_step_tree", "dynamic_step_tree")
 WARM = ("import gymnasium as gym, ikgym.envs; env = gym.make('ikgym/Planar3R-v0', "
         "inverse='ej', task='cycle'); env.reset(seed=0); env.step(env.action_space.sample())")
 
@@ -85,6 +90,11 @@ def cold_start(repeats: int, wait: float) -> dict:
         ikgym = shutil.which("ikgym") or sys.exit("ikgym is not on PATH: pip install -e .")
         bench, _ = _run([ikgym, "bench", "--quick", "--out", fresh("bench-out")],
                         fresh("bench"), work)
+        with open(os.path.join(work, "bench-out", "leaderboard.json")) as f:
+            bench_compile = json.load(f)["meta"]["compile_seconds"]
+        alone = {name: round(_run([sys.executable, "-m", "ikgym.envs.warmup", name],
+                                  fresh(f"alone-{name}"), work)[0], 1)
+                 for name in ENTRIES}
         warm_cache = os.path.join(work, "numba")  # filled by the kernel="numba" run
         warm, cart = [], []
         for _ in range(repeats):
@@ -99,6 +109,8 @@ def cold_start(repeats: int, wait: float) -> dict:
                 "resets_before_compiled": auto["resets"],
                 "first_step_numba_s": round(numba["first_step_s"], 1),
                 "bench_quick_s": round(bench, 1),
+                "bench_compile_s": bench_compile,
+                "compile_s": alone,
                 "warm_make_reset_step_s": round(statistics.median(warm), 2),
                 "cartpole_make_reset_step_s": round(statistics.median(cart), 2),
                 "warm_compiled_after_s": (None if warm_auto["compiled_after_s"] is None
