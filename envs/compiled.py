@@ -22,7 +22,7 @@ from ..inverses import CONDITION_FLOOR
 from ..inverses import compiled as inv
 from ..robots.compiled import family_dynamics as _dynamics
 from ..robots.compiled import family_model as _model
-from ..robots.inner import kernel
+from ..robots.inner import inlined, kernel
 from ..robots.tree import work_rows
 from .config import MAX_JOINT_STEP
 from .inverse_choice import BLEND, CODES
@@ -72,13 +72,13 @@ EJ = np.int64(CODES["ej"])
 CLEAR_FACTOR = 1e3
 
 
-@kernel
+@inlined
 def _regular(code, J, Dh, W):
     """Whether the row clears the conditioning floor of its inverse (Inverse.matrix)."""
     return code == 3 or inv.conditioning(J, Dh, code == 0, W) >= CONDITION_FLOOR
 
 
-@kernel
+@inlined
 def _factored_regular(J, Dh, W):
     """:func:`_regular` for ej right after a solve with [J; Dh] (W[0] the matrix, W[2] its
     elimination): the pivots clear most rows; near the floor the Gram test decides, as in
@@ -89,7 +89,7 @@ def _factored_regular(J, Dh, W):
     return _regular(EJ, J, Dh, W)
 
 
-@kernel
+@inlined
 def uses(codes, code):
     """Whether the inverse ``codes`` (``inverse_codes``) is, or blends, inverse ``code``."""
     return codes[0] == code or (codes[0] == BLEND and (codes[1] == code or codes[2] == code))
@@ -113,7 +113,7 @@ def _part(code, J, M, Dh, damping, Jinv, W, MJ, LL, factored):
     return inv.damped_least_squares(J, damping, Jinv, W)
 
 
-@kernel
+@inlined
 def inverse_matrix(codes, J, M, Dh, w, damping, Jinv, W, P):
     """J# into Jinv; for a blend (1 - w) J1# + w J2# of its parts codes[1], codes[2] (as
     Blend.matrix: each part with zero action and its own singular test), P the first part."""
@@ -169,7 +169,7 @@ def _qdot(tree, kind, P1, P2, P3, codes, basis, E, C, Dh, a, null_scale, damping
     return True
 
 
-@kernel
+@inlined
 def _coefficients(codes, C0, rs, a, C):
     """The row's Ritz coefficients: c* + residual_scale a for ej, c* for a blend's ej part."""
     s_ = C.shape[1]

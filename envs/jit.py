@@ -65,8 +65,9 @@ def _private_temp() -> str | None:
 
 def kernel_digest(fn) -> str:
     """SHA-256 of the compiled behaviour of the Python function ``fn`` and of every numba kernel
-    it calls, transitively: their bytecode, names and constants (docstrings left out) and the
-    values of the plain constants they read from their modules (a bound, a code)."""
+    it calls, transitively (an overloaded stub by the function that compiles it): their
+    bytecode, names and constants (docstrings left out) and the values of the plain constants
+    they read from their modules (a bound, a code)."""
     from numba.core.dispatcher import Dispatcher
 
     h, seen = hashlib.sha256(), set()
@@ -96,6 +97,8 @@ def kernel_digest(fn) -> str:
                           if isinstance(value, ModuleType) else [value]):
                     if isinstance(v, Dispatcher):
                         visit(v.py_func)
+                    elif callable(choose := getattr(v, "compiled_by", None)):  # overloaded stub
+                        visit(choose)
                     else:
                         constant(v)
 

@@ -98,7 +98,7 @@ def pseudo_inverse(J, out, W):
     m, n = J.shape
     G, Xt = W[0, :m, :m], W[1, :m, :n]
     _gram(J, J, G)
-    if not solve(G, J, Xt, W[2]):
+    if not solve(G, J[:, :], Xt, W[2]):  # [:, :]: solve's one specialisation (A, A, A, C)
         return False
     _transpose_into(Xt, out)
     return _bounded(out)
@@ -191,7 +191,7 @@ def damped_least_squares(J, damping, out, W):
     _gram(J, J, G)
     for i in range(m):
         G[i, i] += damping * damping
-    if not solve(G, J, Xt, W[2]):
+    if not solve(G, J[:, :], Xt, W[2]):  # [:, :]: solve's one specialisation (A, A, A, C)
         return False
     _transpose_into(Xt, out)
     return True
@@ -216,7 +216,7 @@ def extended_jacobian_inverse(J, Dh, out, W):
     E[:, :] = 0.0
     for i in range(m):
         E[i, i] = 1.0
-    if not solve(Jbar, E, out, W[2]):
+    if not solve(Jbar, E, out[:, :], W[2]):  # as in pseudo_inverse
         return False
     return _bounded(out)
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .base import TREE
-from .inner import compile_time_choice, constant, kernel
+from .inner import compile_time_choice, constant, inlined, kernel
 from .puma560 import A2, A3, D4, D_OFFSET
 from .tree import tree_dynamics, tree_model
 
@@ -179,7 +179,7 @@ def puma_dynamics(q, qd, P, y, J, M, Jdq, bias, T):
         bias[k] += acc
 
 
-@kernel
+@inlined
 def closed_form_model(kind, q, P1, P2, P3, y, J, M, need_M, T):
     """y = k(q), J(q) and, if ``need_M``, M(q) of the planar arms (kind 0) or the PUMA (1)."""
     if kind == 0:
@@ -188,7 +188,7 @@ def closed_form_model(kind, q, P1, P2, P3, y, J, M, need_M, T):
         puma_model(q, P1, y, J, M, need_M)
 
 
-@kernel
+@inlined
 def closed_form_dynamics(kind, q, qd, P1, P2, P3, P4, y, J, M, Jdq, bias, T):
     """:func:`closed_form_model` with M, J'q' and the bias C(q, q')q' + D(q)."""
     if kind == 0:

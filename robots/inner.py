@@ -17,6 +17,9 @@ from numba import njit
 
 #: njit for a kernel that allocates no array (``_nrt=False``: no reference counting)
 kernel = njit(error_model="numpy", _nrt=False)  # type: ignore[call-overload]  # private option
+#: a :data:`kernel` that numba inlines where it is called: a small kernel or a wrapper costs no
+#: library of its own, which LLVM optimises again in every caller it is linked into
+inlined = njit(error_model="numpy", _nrt=False, inline="always")  # type: ignore[call-overload]
 
 
 def compile_time_choice(stub):
@@ -28,7 +31,8 @@ def compile_time_choice(stub):
 
     def register(choose):
         options = {"error_model": "numpy", "_nrt": False}  # kernel's options
-        overload(stub, prefer_literal=True, jit_options=options)(choose)  # type: ignore[arg-type]
+        overload(stub, prefer_literal=True, inline="always",
+                 jit_options=options)(choose)  # type: ignore[arg-type]
         stub.compiled_by = choose
         return choose
 

@@ -72,6 +72,15 @@ def test_the_digest_follows_the_entry_kernels_callees():
     assert jit.kernel_digest(compiled.kinematic_step.py_func) == kin  # deterministic
 
 
+def test_the_digest_follows_an_overloaded_stub_to_what_compiles_it(monkeypatch):
+    from ikgym.envs import compiled, jit
+    from ikgym.robots import compiled as models
+
+    kin = jit.kernel_digest(compiled.kinematic_step.py_func)
+    monkeypatch.setattr(models.family_model, "compiled_by", lambda *args: None)
+    assert jit.kernel_digest(compiled.kinematic_step.py_func) != kin
+
+
 def test_each_family_of_robot_models_has_its_own_entry_kernels():
     """The planar arms and the PUMA step in kernels that do not compile the URDF tree."""
     from ikgym.envs.core import DynamicCore, KinematicCore
