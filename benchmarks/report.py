@@ -51,6 +51,9 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
     the compiler, a cold ``ikgym bench --quick``; a warm process beside CartPole-v1's;
 ``cold-start-summary``
     ``cold-start.json``: the same figures as one sentence (the README's);
+``opt-levels``
+    ``opt-levels.json`` (``python -m ikgym.benchmarks.perf.opt_levels``): ``kinematic_step``'s
+    compile and the vector Planar3R-v0's steps/s at each ``NUMBA_OPT``;
 ``start-time``
     ``start-time.json`` (``python -m ikgym.benchmarks.perf.start_time``): the median start of
     ``ikgym --version`` and every ``COMMAND --help`` beside ``python -c "import gymnasium"``;
@@ -103,7 +106,7 @@ BLOCKS = (*(f"leaderboard-{r}" for r in BOARDS), *(f"heldout-{r}" for r in ROBOT
           "mismatch-summary-shifted", "validation", "label-sweep", "rl-budget",
           "rl-budget-mismatch", "speed", "core-speed",
           "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
-          "start-time", "cold-start", "cold-start-summary")
+          "start-time", "cold-start", "cold-start-summary", "opt-levels")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in BOARDS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
@@ -116,7 +119,7 @@ SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in BOARDS},
            "repeatability": "repeatability.json",
            "soak": "soak.json", "amortized": "amortized-study.json",
            "start-time": "start-time.json", "cold-start": "cold-start.json",
-           "cold-start-summary": "cold-start.json"}
+           "cold-start-summary": "cold-start.json", "opt-levels": "opt-levels.json"}
 #: a block's opening or closing marker; a name stops at a space or an angle bracket, so one
 #: pass over the page finds every marker (a lazy block pattern was quadratic in the markers)
 MARK = re.compile(r"<!-- (/?)report:([^\s<>]*) -->")
@@ -438,10 +441,20 @@ def cold_start_block(results: Path) -> str:
     if missing:
         raise ValueError(f"{_escaped(file)} has no {', '.join(missing)}")
     rows = [{"what": Markdown(what), "seconds": data[key]} for key, what in COLD_START.items()]
+    bench = _section(data, "bench_compile_s", file)
+    rows.insert(4, {"what": Markdown(f"its compile of {_names(bench)}, side by side before its "
+                                     f"workers start"), "seconds": max(bench.values())})
+    rows += [{"what": Markdown(f"compiling `{name}` alone (`python -m ikgym.envs.warmup "
+                               f"{name}`)"), "seconds": seconds}
+             for name, seconds in _section(data, "compile_s", file).items()]
     load = data.get("load_average")
     note = (f"\nLoad average {fmt(load[0])} at the start, {fmt(load[1])} at the end (2 cores)."
             if isinstance(load, list) and len(load) == 2 else "")
     return "\n".join(table(("what", "seconds"), rows)) + "\n" + note
+
+
+def _names(kernels: dict) -> str:
+    return " and ".join(f"`{name}`" for name in kernels)
 
 
 def cold_start_summary(results: Path) -> str:
@@ -450,10 +463,20 @@ def cold_start_summary(results: Path) -> str:
     return (f"With an empty numba cache the first step comes {fmt(d['first_step_auto_s'])} s "
             f"after the start of Python, on numpy, and the env runs compiled from "
             f"{fmt(d['compiled_after_s'])} s on (`kernel=\"numba\"` waits "
-            f"{fmt(d['first_step_numba_s'])} s for the compiler); a warm process takes "
+            f"{fmt(d['first_step_numba_s'])} s for the compiler, a cold `ikgym bench --quick` "
+            f"{fmt(d['bench_quick_s'])} s); a warm process takes "
             f"{fmt(d['warm_make_reset_step_s'])} s, CartPole-v1's "
             f"{fmt(d['cartpole_make_reset_step_s'])} s, and runs compiled from "
             f"{fmt(d['warm_compiled_after_s'])} s on.")
+
+
+OPT_LEVEL_COLUMNS = ("NUMBA_OPT", "compile_s", "steps_per_s")
+
+
+def opt_levels_block(results: Path) -> str:
+    data, file = _results(results, "opt-levels.json"), results / "opt-levels.json"
+    rows = _rows(data, "levels", file, OPT_LEVEL_COLUMNS)
+    return "\n".join(table(OPT_LEVEL_COLUMNS, rows)) + "\n"
 
 
 def start_time_block(results: Path) -> str:
@@ -579,7 +602,8 @@ def render(name: str, results: Path) -> str:
                     "repeatability": repeatability_block,
                     "speed": speed_block, "start-time": start_time_block,
                     "cold-start": cold_start_block,
-                    "cold-start-summary": cold_start_summary}[name](results)
+                    "cold-start-summary": cold_start_summary,
+                    "opt-levels": opt_levels_block}[name](results)
     return body if body.endswith("\n") else body + "\n"
 
 

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from ikgym.benchmarks.cli import main
-from ikgym.benchmarks.report import regenerate, report
+from ikgym.benchmarks.report import regenerate, render, report
 
 ROOT = Path(__file__).resolve().parents[1]
 FIXTURE = Path(__file__).parent / "fixtures" / "report_blocks.md"
@@ -140,6 +140,7 @@ def test_the_perf_blocks_come_from_the_scripts_files_and_name_a_bad_one(tmp_path
         "fit_speed.json": {"ikgym fit": {"threads": fit,
                                          "one BLAS thread": {"wall [s]": 9.0, "error": "boom"}}},
         "urdf_speed.json": {"kernel": {"panda pose": {"compiled tree [us/config]": 5.9}}},
+        "opt-levels.json": {"levels": [{"NUMBA_OPT": 1, "compile_s": 44.6, "steps_per_s": 300000}]},
     }
     for name, body in files.items():
         (res / name).write_text(json.dumps({"manifest": {}, "results": body}))
@@ -151,8 +152,10 @@ def test_the_perf_blocks_come_from_the_scripts_files_and_name_a_bad_one(tmp_path
     page = ("<!-- report:core-speed -->\n<!-- /report:core-speed -->\n"
             "<!-- report:fit-speed -->\n<!-- /report:fit-speed -->\n"
             "<!-- report:urdf-kernels -->\n<!-- /report:urdf-kernels -->\n"
-            "<!-- report:speed -->\n<!-- /report:speed -->\n")
+            "<!-- report:speed -->\n<!-- /report:speed -->\n"
+            "<!-- report:opt-levels -->\n<!-- /report:opt-levels -->\n")
     text = regenerate(page, res)
+    assert "| 1 | 44.6 | 300000 |" in text
     assert "| jacobian | 1.25 |" in text and "| 3R linear | 432 |" in text
     assert "| `ikgym fit` | threads | 4 | 0.1 | 2 | duffy | 2000 | yes |" in text
     assert "| `ikgym fit` | one BLAS thread | 9 | - | - | - | - | boom |" in text
@@ -163,6 +166,10 @@ def test_the_perf_blocks_come_from_the_scripts_files_and_name_a_bad_one(tmp_path
     (res / "urdf_speed.json").write_text(json.dumps({"manifest": {}, "results": {"kernel": []}}))
     with pytest.raises(ValueError, match="urdf_speed.json must hold an object under 'kernel'"):
         regenerate(page, res)
+    (res / "opt-levels.json").write_text(json.dumps({"manifest": {}, "results": {
+        "levels": [{"NUMBA_OPT": 1, "compile_s": 44.6}]}}))
+    with pytest.raises(ValueError, match=r"levels\[0\] has no steps_per_s"):
+        render("opt-levels", res)
 
 
 def test_a_publish_records_the_commit_before_its_copies_dirty_the_checkout(tmp_path, monkeypatch):
