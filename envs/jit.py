@@ -42,7 +42,7 @@ from types import CodeType, ModuleType
 ENTRIES: list = []
 #: what the notices say a cold compile of an entry kernel costs: docs/results/cold-start.json's
 #: first_step_numba_s, rounded (a test keeps them equal)
-COMPILE_SECONDS = "60 s on 2 cores"
+COMPILE_SECONDS = "20 s on 2 cores"
 _fallback: dict[str, str | None] = {}
 _ready: set = set()
 

@@ -33,6 +33,14 @@ REPEATS = 2
 SIZES = (1, 64, 1024, 4096)
 
 
+def compile_first() -> None:
+    """Fill numba's cache before timing: on an empty cache an env of ``kernel="auto"`` steps on
+    numpy while its kernel compiles, and its rate would be numpy's."""
+    from ikgym.envs.warmup import compile_missing
+
+    compile_missing()
+
+
 def zero_action(space):
     return 1 if isinstance(space, gym.spaces.Discrete) else np.zeros(space.shape, space.dtype)
 
@@ -80,6 +88,7 @@ def latency(fn) -> float:
 
 
 def main() -> None:
+    compile_first()
     first_make = latency(lambda: gym.make("ikgym/Puma560-v0"))
     later_make = min(latency(lambda: gym.make("ikgym/Puma560-v0")) for _ in range(5))
     make_vec = latency(lambda: native("ikgym/Puma560-v0")(8))
@@ -163,6 +172,7 @@ def _rates(env, steps: int) -> tuple[float, float]:
 
 def single_targets() -> list[dict]:
     """The target table's single envs beside Acrobot-v1 of the same run."""
+    compile_first()
     acrobot_env = gym.make("Acrobot-v1").unwrapped
     acrobot, acrobot_cpu = _rates(acrobot_env, 5000)
     single = [{"env": "Acrobot-v1", "steps_per_s": acrobot, "ratio": 1.0,
@@ -191,6 +201,7 @@ def step_profile() -> list[dict]:
     """What one step of each single env of the target table costs, in CPU microseconds: the
     step (zero action, resets included), the compiled kernel called alone on the env's own
     arguments (the numba dispatch included), the rest of the step (Python), and a reset."""
+    compile_first()
     acrobot = gym.make("Acrobot-v1").unwrapped
     rows = [{"env": "Acrobot-v1", "step_us": 1e6 / _rates(acrobot, 5000)[1]}]
     for label, make, steps, _ in _single_targets():
