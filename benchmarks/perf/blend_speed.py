@@ -114,10 +114,9 @@ def env_rates(quick: bool) -> list[dict]:
                 continue
             for n in sizes[:1] if quick else sizes:
                 make = native(env_id, **kwargs)
-                rate, cpu = vector_rates(make, n, 0.1 if quick else 0.5)
+                rate, cpu, engine = vector_rates(make, n, 0.1 if quick else 0.5)
                 rows.append({"env": env_id, "inverse": label, "num_envs": n,
-                             "steps_per_s": rate, "cpu_steps_per_s": cpu,
-                             "engine": make(1).core.engine})
+                             "steps_per_s": rate, "cpu_steps_per_s": cpu, "engine": engine})
     return rows
 
 

@@ -21,6 +21,7 @@ import os
 import sys
 import time
 from pathlib import Path
+from typing import NamedTuple
 
 import gymnasium as gym
 import numpy as np
@@ -56,8 +57,14 @@ def vector_rate(make, num: int, seconds: float = 0.5) -> float:
     return vector_rates(make, num, seconds)[0]
 
 
-def vector_rates(make, num: int, seconds: float = 0.5) -> tuple[float, float]:
-    """(steps/s of wall time, steps/s of this process's CPU time summed over its threads)."""
+class VectorRates(NamedTuple):
+    wall: float  #: steps/s of wall time
+    cpu: float  #: steps/s of this process's CPU time, summed over its threads
+    engine: str | None  #: the engine the timed env stepped with (None: not an ikgym env)
+
+
+def vector_rates(make, num: int, seconds: float = 0.5) -> VectorRates:
+    """The rates of ``make(num)``, the best of REPEATS rounds of ``seconds`` each."""
     env = make(num)
     env.reset(seed=0)
     a = np.zeros(env.action_space.shape, env.action_space.dtype)
@@ -73,7 +80,7 @@ def vector_rates(make, num: int, seconds: float = 0.5) -> tuple[float, float]:
         best = max(best, steps * num / (time.perf_counter() - t0))
         best_cpu = max(best_cpu, steps * num / max(time.process_time() - c0, 1e-9))
     env.close()
-    return best, best_cpu
+    return VectorRates(best, best_cpu, getattr(getattr(env, "core", None), "engine", None))
 
 
 def native(env_id: str, **kwargs):
@@ -232,10 +239,10 @@ def targets() -> dict:
                               ("ikgym/Planar3R-Dynamics-v0", 1024, 1e5),
                               ("ikgym/Panda-v0", 4096, mujoco)):
         make = native(env_id, inverse="ej")
-        rate, cpu = vector_rates(make, n)
+        rate, cpu, engine = vector_rates(make, n)
         vector.append({"env": f"{env_id} ej", "num_envs": n, "steps_per_s": rate,
                        "ratio": rate / cart[n][0], "cpu_steps_per_s": cpu,
-                       "target_steps_per_s": target, "engine": make(1).core.engine})
+                       "target_steps_per_s": target, "engine": engine})
     return {"single": single, "vector": vector}
 
 
