@@ -231,7 +231,7 @@ def targets() -> dict:
     single = single_targets()
     cart = {n: vector_rates(CartPoleVectorEnv, n) for n in (1024, 4096)}
     vector = [{"env": "CartPoleVectorEnv", "num_envs": n, "steps_per_s": r, "ratio": 1.0,
-               "cpu_steps_per_s": c} for n, (r, c) in cart.items()]
+               "cpu_steps_per_s": c} for n, (r, c, _) in cart.items()]
     mujoco = mujoco_rollout_rate(4096)
     vector.append({"env": "MuJoCo rollout, bare Panda", "num_envs": 4096, "steps_per_s": mujoco,
                    "ratio": mujoco / cart[4096][0]})
