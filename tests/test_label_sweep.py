@@ -76,6 +76,11 @@ def test_the_rl_budget_study_sums_its_groups_compute_and_refuses_an_empty_folder
     with pytest.raises(SystemExit):
         B.main(["--agents", str(tmp_path), "--out", str(tmp_path / "out.json")])
     assert "no planar3r path agent" in capsys.readouterr().err
+    for robots in ("panda", "planar3r,puma", ""):
+        with pytest.raises(SystemExit):
+            B.main(["--agents", str(tmp_path), "--out", str(tmp_path / "out.json"),
+                    "--robot", robots])
+        assert "robots are planar3r, puma560" in capsys.readouterr().err
     assert not (tmp_path / "out.json").exists()
 
 

@@ -108,6 +108,12 @@ def test_publishing_copies_an_agents_weights_beside_its_card(tmp_path):
     assert manifest["agents"]["with_1"]["weights"] == "agents/with_1.safetensors"
     assert manifest["agents"]["without_1"]["weights"] is None
     assert not (agents / "without_1.safetensors").exists()
+    manifest = publish([tmp_path / "run"], tmp_path / "results", ["ikgym train-paths"],
+                       agents_under="agents/retrain")
+    assert (agents / "retrain" / "with_1.safetensors").read_bytes() == b"safetensors bytes"
+    assert manifest["agents"]["with_1"]["weights"] == "agents/retrain/with_1.safetensors"
+    with pytest.raises(ValueError, match="must be a folder inside --to"):
+        publish([tmp_path / "run"], tmp_path / "results", [], agents_under="../elsewhere")
 
 
 def test_the_heldout_summary_keeps_the_references_and_every_rl_group(tmp_path):
@@ -204,7 +210,7 @@ def test_every_published_agent_weights_file_is_its_cards():
     import hashlib
 
     agents = ROOT / "docs" / "results" / "agents"
-    weights = sorted(agents.glob("*.safetensors"))
+    weights = sorted(agents.rglob("*.safetensors"))  # the retrained groups' in agents/retrain
     assert weights  # the budget sweep's agents are published with their weights
     for file in weights:
         card = json.loads(file.with_suffix(".json").read_text())

@@ -24,10 +24,15 @@ from ..provenance import commit, machine, versions
 
 
 def publish(runs: list[Path], to: Path, commands: list[str],
-            extra: list[Path] | None = None, made_at: str | None = None) -> dict:
+            extra: list[Path] | None = None, made_at: str | None = None,
+            agents_under: str = "agents") -> dict:
     """Copy the runs' files into ``to`` and update its manifest (module docstring).
     ``made_at``: the commit the files were made at, when that is not this checkout's (a clean
-    worktree of the same repository); it must name a commit of this repository."""
+    worktree of the same repository); it must name a commit of this repository.
+    ``agents_under``: the folder of ``to`` the agents go to (a study's own agents, such as the
+    published groups retrained, beside and not among the published groups' cards)."""
+    if Path(agents_under).is_absolute() or ".." in Path(agents_under).parts:
+        raise ValueError(f"--agents-under {agents_under!r} must be a folder inside --to")
     made = commit() if made_at is None else _known_commit(made_at)
     to.mkdir(parents=True, exist_ok=True)
     copied, walls, held = [], {}, {}
@@ -55,13 +60,14 @@ def publish(runs: list[Path], to: Path, commands: list[str],
     for card in sorted(c for run in runs for c in (run / "paths").glob("*/card.json")):
         data = json.loads(card.read_text())
         name = card.parent.name
-        (to / "agents").mkdir(exist_ok=True)
-        shutil.copyfile(card, to / "agents" / f"{name}.json")
+        (to / agents_under).mkdir(parents=True, exist_ok=True)
+        shutil.copyfile(card, to / agents_under / f"{name}.json")
         weights = card.parent / "policy.safetensors"
         if weights.is_file():  # the weights beside their card: safetensors, data only
-            shutil.copyfile(weights, to / "agents" / f"{name}.safetensors")
+            shutil.copyfile(weights, to / agents_under / f"{name}.safetensors")
         agents[name] = {"weights_sha256": data["weights_sha256"],
-                        "weights": f"agents/{name}.safetensors" if weights.is_file() else None,
+                        "weights": f"{Path(agents_under).as_posix()}/{name}.safetensors"
+                        if weights.is_file() else None,
                         "wall_time_s": data["wall_time_s"], "decisions": data["decisions"],
                         "train": f"ikgym train-paths --robot {data['robot']} --algo "
                                  f"{data['algo']} --basis {data['basis']} --seeds "
@@ -114,10 +120,13 @@ def main(argv=None) -> int:
     p.add_argument("--made-at", metavar="SHA",
                    help="the commit the files were made at, when it is not the checkout's (a "
                         "clean worktree of this repository)")
+    p.add_argument("--agents-under", default="agents", metavar="FOLDER",
+                   help="the folder of --to the runs' agents go to (default agents)")
     args = p.parse_args(argv)
     try:
         m = publish([Path(r) for r in args.run or ["results/study"]], Path(args.to),
-                    args.command, [Path(f) for f in args.file], args.made_at)
+                    args.command, [Path(f) for f in args.file], args.made_at,
+                    args.agents_under)
     except ValueError as err:
         p.error(str(err))
     print(f"published {len(m['files'])} files and {len(m['agents'])} agent cards to {args.to}")

@@ -1,17 +1,18 @@
 """Path agents trained at other budgets, scored beside the published ones.
 
 ``python -m ikgym.benchmarks.studies.rl_budget --agents FOLDER [--agents FOLDER ...] --out FILE
-[--robot planar3r]`` scores every path agent of ``--robot`` in each folder (written by ``ikgym
-train-paths``; :func:`~..rl.generalize.scan`) on the published model test set with ``ikgym
-heldout``'s scoring (:func:`~..rl.heldout.score_rows`), groups the agents by algorithm, basis
-and budget (``<algo>-<basis>@<decisions>``) and summarises each group as the study does
-(:func:`~..rl.heldout.summarise`: the robot's guard margin and the published units of the
-fallbacks and the planner). Each row carries the group's seeds, decisions, env steps and
-training wall time summed over its seeds (the cards'); the published 1024-decision groups of
-``heldout.json`` join as they are, their compute from their published cards. ``--plant``
-scores on the robot's mismatch plant against ``heldout-mismatch.json`` instead (agents trained
-on the model and agents trained on the plant, ``ikgym train-paths --plant``, named
-``...@<decisions>-plant``). The label sweep's
+[--robot planar3r[,puma560]]`` scores every path agent of each ``--robot`` in each folder
+(written by ``ikgym train-paths``; :func:`~..rl.generalize.scan`) on the published model test
+set with ``ikgym heldout``'s scoring (:func:`~..rl.heldout.score_rows`), groups the agents by
+algorithm, basis and budget (``<algo>-<basis>@<decisions>``) and summarises each group as the
+study does (:func:`~..rl.heldout.summarise`: the robot's guard margin and the published units
+of the fallbacks and the planner). Each row carries the group's seeds, decisions, env steps
+and training wall time summed over its seeds (the cards'); the published 1024-decision groups
+of ``heldout.json`` join as they are, their compute from their published cards, so the
+published groups retrained by their own commands (``rl-retrain.json``) read beside the
+published rows. ``--plant`` scores on the robot's mismatch plant against
+``heldout-mismatch.json`` instead (agents trained on the model and agents trained on the
+plant, ``ikgym train-paths --plant``, named ``...@<decisions>-plant``). The label sweep's
 figure (:mod:`.label_sweep`) draws these rows as the RL points.
 """
 
@@ -32,6 +33,7 @@ from ..provenance import command_line, commit, machine
 from ..rl import heldout as H
 
 PUBLISHED = Path(__file__).resolve().parents[2] / "docs" / "results"
+ROBOTS = ("planar3r", "puma560")  #: the robots with path agents
 FIGURES = ("failure_rate", "failure_ci95", "leakage_median", "median_ci95", "leakage_closed",
            "vs_ritz", "vs_planner", "vs_best_amortized", "fell_back")
 
@@ -112,12 +114,22 @@ def study(robot: str, folders: list[Path], against: Path, workers: int, progress
             "seconds": round(time.perf_counter() - t0, 2)}
 
 
+def _robots(text: str) -> list[str]:
+    robots = list(dict.fromkeys(text.split(",")))
+    if not robots or any(r not in ROBOTS for r in robots):
+        raise argparse.ArgumentTypeError(f"robots are {', '.join(ROBOTS)} (comma separated), "
+                                         f"not {text[:40]!r}")
+    return robots
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--agents", action="append", required=True,
                    help="a folder of ikgym train-paths (repeat)")
     p.add_argument("--out", required=True, help="the JSON file to write")
-    p.add_argument("--robot", default="planar3r", choices=("planar3r", "puma560"))
+    p.add_argument("--robot", default="planar3r", type=_robots,
+                   help="planar3r (default), puma560 or planar3r,puma560: each robot's agents "
+                   "of the folders, one entry per robot in --out")
     p.add_argument("--plant", action="store_true",
                    help="score on the robot's mismatch plant, against heldout-mismatch.json")
     p.add_argument("--against", default=str(PUBLISHED))
@@ -127,13 +139,14 @@ def main(argv=None) -> int:
     command = command_line("ikgym.benchmarks.studies.rl_budget", argv)
     made = commit()
     try:
-        found = study(args.robot, [Path(f) for f in args.agents], Path(args.against),
-                      args.workers, not args.no_progress,
-                      f"{args.robot}-mismatch" if args.plant else None)
+        found = {robot: study(robot, [Path(f) for f in args.agents], Path(args.against),
+                              args.workers, not args.no_progress,
+                              f"{robot}-mismatch" if args.plant else None)
+                 for robot in args.robot}
     except ValueError as err:
         p.error(str(err))
     write_atomic(Path(args.out), json.dumps({"command": command, "commit": made,
-                                             "machine": machine(), args.robot: found},
+                                             "machine": machine(), **found},
                                             indent=1) + "\n")
     return 0
 
