@@ -28,6 +28,7 @@ import numpy as np
 
 import ikgym.envs  # noqa: F401 (registers the ids)
 
+from ...fitting.files import write_atomic
 from ...robots import make_robot
 from ..methods import BASELINES
 from ..paths.batch import Row, run_rows
@@ -129,6 +130,8 @@ def main(argv=None) -> dict:
     count = 2 if args.quick else args.paths
     if not 1 <= count <= 64:
         raise SystemExit(f"--paths must be in [1, 64], got {args.paths}")
+    if args.out:  # a folder that cannot be made fails now, not after the run
+        Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     start = time.perf_counter()
     result: dict = {"heldout": {}, "envs": []}
     for robot in ROBOTS:
@@ -141,7 +144,7 @@ def main(argv=None) -> dict:
     if args.out:
         command = command_line("ikgym.benchmarks.perf.blend_speed", argv)
         result["manifest"] = provenance(command.strip(), time.perf_counter() - start)
-        Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+        write_atomic(args.out, json.dumps(result, indent=1) + "\n")
         print(f"wrote {args.out}")
     return result
 

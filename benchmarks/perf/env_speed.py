@@ -28,6 +28,7 @@ import numpy as np
 
 from ikgym.envs import ENV_IDS, INVERSES
 
+from ...fitting.files import write_atomic
 from ..provenance import provenance
 
 REPEATS = 2
@@ -274,11 +275,12 @@ def mujoco_rollout_rate(num: int, nstep: int = 10) -> float:
 
 
 def write_targets(path: str) -> dict:
+    Path(path).parent.mkdir(parents=True, exist_ok=True)  # fails now, not after the run
     start = time.perf_counter()
     result = targets()
     command = "python -m ikgym.benchmarks.perf.env_speed --targets " + path
     result["manifest"] = provenance(command, time.perf_counter() - start)
-    Path(path).write_text(json.dumps(result, indent=1) + "\n")
+    write_atomic(path, json.dumps(result, indent=1) + "\n")
     return result
 
 
