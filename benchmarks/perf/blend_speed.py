@@ -37,7 +37,7 @@ from ..provenance import command_line, provenance
 from ..rl.blend import BLEND, blend_kwargs
 from ..rl.generalize import FIT_TOL
 from ..rl.heldout import BLENDS, CYCLES, HeldoutMethod, leakage_differences, score_rows
-from .env_speed import _rates, native, vector_rates
+from .env_speed import _rates, compile_first, native, vector_rates
 
 RESULTS = Path(__file__).resolve().parents[2] / "docs" / "results"
 ROBOTS = ("planar3r", "puma560")
@@ -132,6 +132,7 @@ def main(argv=None) -> dict:
         raise SystemExit(f"--paths must be in [1, 64], got {args.paths}")
     if args.out:  # a folder that cannot be made fails now, not after the run
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    compile_first()  # on an empty cache the env rows would time numpy
     start = time.perf_counter()
     result: dict = {"heldout": {}, "envs": []}
     for robot in ROBOTS:
