@@ -446,8 +446,9 @@ def cold_start_block(results: Path) -> str:
         raise ValueError(f"{_escaped(file)} has no {', '.join(missing)}")
     rows = [{"what": Markdown(what), "seconds": data[key]} for key, what in COLD_START.items()]
     bench = _section(data, "bench_compile_s", file)
-    rows.insert(4, {"what": Markdown(f"its compile of {_names(bench)}, side by side before its "
-                                     f"workers start"), "seconds": max(bench.values())})
+    rows.insert(list(COLD_START).index("bench_quick_s") + 1, {"what": Markdown(
+        f"its compile of {_names(bench)}, side by side before its workers start"),
+        "seconds": max(bench.values())})
     rows += [{"what": Markdown(f"compiling `{name}` alone (`python -m ikgym.envs.warmup "
                                f"{name}`)"), "seconds": seconds}
              for name, seconds in _section(data, "compile_s", file).items()]

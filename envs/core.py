@@ -104,6 +104,12 @@ def rk4(f, t, x: tuple, h: float) -> tuple:
                  for xi, a, b, c, d in zip(x, k1, k2, k3, k4, strict=True))
 
 
+def entry_of(family: str, kind) -> str:
+    """The entry kernel of ``family`` (``kinematic_step``, ``dynamic_step``) for the compiled
+    model ``kind``: the URDF arms' tree (robots.base.TREE) has kernels of its own."""
+    return family + ("_tree" if kind == TREE else "")
+
+
 class ArmCore:
     """State and step of N arms. Subclasses give the physics (``_advance``) and ``tasks``."""
 
@@ -234,9 +240,9 @@ class ArmCore:
 
     @property
     def entry_name(self) -> str:
-        """The name of the entry kernel of this arm's family of models (robots.base.TREE)."""
+        """The name of the entry kernel of this arm's family of models."""
         setup = self._kernel or getattr(self, "_torque_kernel", None)
-        return self.entry_family + ("_tree" if setup and setup[0] == TREE else "")
+        return entry_of(self.entry_family, setup[0] if setup else None)
 
     @property
     def entry_kernel(self):

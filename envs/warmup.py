@@ -14,11 +14,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..robots.base import TREE
 from ..robots.extras import MissingExtra
 from . import compiled as compiled  # defines the entry kernels (jit.ENTRIES)
 from . import jit
-from .core import DynamicCore, KinematicCore
+from .core import DynamicCore, KinematicCore, entry_of
 
 
 class Compiled(NamedTuple):
@@ -47,8 +46,8 @@ def entries_for(robots) -> list[str]:
         model = getattr(make_robot(robot) if isinstance(robot, str) else robot,
                         "compiled_model", None)
         if model is not None:
-            tree = "_tree" if model()[0] == TREE else ""
-            names |= {f"kinematic_step{tree}", f"dynamic_step{tree}"}
+            names |= {entry_of(Core.entry_family, model()[0])
+                      for Core in (KinematicCore, DynamicCore)}
     return [k.py_func.__name__ for k in jit.ENTRIES if k.py_func.__name__ in names]
 
 
