@@ -92,6 +92,57 @@ def test_train_paths_runs_its_decisions_in_batches(tmp_path):
                              **kwargs)
 
 
+def test_the_metric_reward_is_the_heldout_tests_score_of_each_rows_z():
+    """reward="metric": row i earns what ``ikgym heldout`` scores its z by (score_rows of a
+    chart method, one single env per path): the floor where the test counts a failure, else
+    -w L T of the unit's leakage L."""
+    from dataclasses import replace
+
+    from ikgym.benchmarks.protocol.endpoints import failed
+    from ikgym.benchmarks.rl import heldout as H
+    from ikgym.benchmarks.rl.generalize import RETURN_FLOOR
+
+    ritz = base_map("planar3r", "linear")
+    venv = decision_envs("planar3r", ritz, PathSampler("planar3r", ritz), 6,
+                         kappa=RESIDUAL_BOX["planar3r"], reward="metric")
+    venv.seed(3)
+    starts = venv.reset()
+    z = np.random.default_rng(1).uniform(-1, 1, (6, venv.action_space.shape[0]))
+    z[0] = 0.0
+    rewards, last, infos = venv.decide(z)
+    np.testing.assert_array_equal(last, starts)  # the decision's start: nothing bootstraps
+    method = H.HeldoutMethod("z", "chart", ritz=ritz.to_dict(),
+                             kappa=RESIDUAL_BOX["planar3r"])
+    units = [H.score_rows("planar3r", replace(method, z=(tuple(zi),)), [p.to_dict()],
+                          H.CYCLES, [0])[0] for zi, p in zip(z, venv.paths, strict=True)]
+    fails = [failed(u) for u in units]
+    assert any(fails) and not all(fails)  # both branches of the score are exercised
+    for r, u, info in zip(rewards, units, infos, strict=True):
+        assert info["failed"] == failed(u)
+        want = RETURN_FLOOR if failed(u) else max(
+            -venv.w_leakage * u["leakage"] * venv.period, RETURN_FLOOR)
+        assert r == pytest.approx(want, rel=1e-9, abs=1e-12)
+    with pytest.raises(ValueError, match="reward must be one of return, metric"):
+        decision_envs("planar3r", ritz, None, 2, kappa=RESIDUAL_BOX["planar3r"], reward="x")
+
+
+def test_train_paths_with_the_metric_reward_records_it(tmp_path):
+    from ikgym.benchmarks.rl.generalize import read_agent, train_path_agent
+
+    card, folder = train_path_agent("planar3r", "ppo", 0, decisions=64, out=tmp_path, evals=1,
+                                    validation=4, n_envs=4, reward="metric")
+    assert card["reward"] == "metric" and card["train_dt"] == 0.05
+    assert card["env_steps"] == 64 * 3 * 120  # K = 3 cycles of 6 s at the test's 0.05 s
+    assert len(card["learning_curve"]) == 1 and card["learning_curve"][0][1] <= 0
+    assert read_agent(folder).card["reward"] == "metric"
+    with pytest.raises(ValueError, match="decides every step"):
+        train_path_agent("planar3r", "ppo", 0, decisions=64, out=tmp_path, save=False,
+                         basis="blend", reward="metric")
+    with pytest.raises(ValueError, match="unknown reward"):
+        train_path_agent("planar3r", "ppo", 0, decisions=64, out=tmp_path, save=False,
+                         reward="returns")
+
+
 @pytest.mark.parametrize("rows", ["0", "1025"])
 def test_train_paths_bounds_n_envs_before_training(tmp_path, capsys, rows):
     from ikgym.benchmarks.cli import main

@@ -7,6 +7,8 @@ import math
 
 import numpy as np
 
+#: the held-out run's K closed cycles of its path
+CYCLES = 3
 #: a path whose joint path ends further than this from q(0) after K cycles is unclosed
 UNCLOSED = 1e-3
 

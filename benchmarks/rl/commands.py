@@ -8,6 +8,7 @@ import sys
 from ..arguments import DECISIONS, N_TRIALS, SEED, bounded, executor_options, seed_list
 from ..arguments import folder as out_folder
 from . import PATH_ROBOTS
+from .agents import REWARDS
 
 #: the robots with held-out paths (the Panda's sampler exists; no path agent trains on it)
 HELDOUT_ROBOTS = (*PATH_ROBOTS, "panda")
@@ -35,12 +36,13 @@ def train_seeds(args, train) -> list:
 MAX_DECISION_ROWS = 1024
 
 
-def train_path_unit(robot, algo, seed, basis, decisions, out, n_envs, plant=None):
+def train_path_unit(robot, algo, seed, basis, decisions, out, n_envs, plant=None,
+                    reward="return"):
     """One ``ikgym train-paths`` agent (positional: the executors submit ``*args``)."""
     from .generalize import train_path_agent
 
     return train_path_agent(robot, algo, seed, basis, decisions, out, n_envs=n_envs,
-                            plant=plant)
+                            plant=plant, reward=reward)
 
 
 def _train_paths(args) -> int:
@@ -51,8 +53,8 @@ def _train_paths(args) -> int:
     require_rl()
     workers = check_workers(args.workers, args.force_workers)
     algos = args.algo.split(",")
-    units = [(args.robot, a, s, args.basis, args.decisions, args.out, args.n_envs, args.plant)
-             for a in algos for s in seeds(args.seeds)]
+    units = [(args.robot, a, s, args.basis, args.decisions, args.out, args.n_envs, args.plant,
+              args.reward) for a in algos for s in seeds(args.seeds)]
     from concurrent.futures import as_completed
 
     from tqdm.auto import tqdm
@@ -128,6 +130,11 @@ def add_commands(sub) -> None:
                    help="train on this plant (the robot's model mismatch: other masses and a "
                         "payload, the same kinematics) while the residual stays on the model's "
                         "Ritz map, as learning on the real system would")
+    t.add_argument("--reward", default="return", choices=REWARDS,
+                   help="what a decision earns: return (default), the cycle's tracking and "
+                   "leakage return at dt 0.1 s; metric, the held-out test's score at its step "
+                   "(3 cycles at 0.05 s; a failure to close earns -100, else the leakage "
+                   "term; linear/polynomial)")
     executor_options(t)
     t.set_defaults(run=_train_paths)
 

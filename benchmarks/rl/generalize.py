@@ -43,10 +43,12 @@ from ..paths.closed import VALIDATION_PATHS as VALIDATION_PATHS  # the learning 
 from ..paths.closed import VALIDATION_SEED as VALIDATION_SEED
 from ..paths.closed import PathSampler
 from ..paths.path_env import PERIOD, make_path_env
+from ..protocol.endpoints import CYCLES
 from . import PATH_ROBOTS
 from .agents import (
     ALGOS,
     CARD,
+    REWARDS,
     RUN,
     WEIGHTS,
     check_choice,
@@ -110,7 +112,7 @@ class PathList:
     def clear(self) -> None:
         self.i = 0
 
-    def sample(self, rng, count: int = 1):
+    def sample(self, rng, count: int = 1, batch: int = 16):
         out = [self.paths[(self.i + k) % len(self.paths)] for k in range(count)]
         self.i += count
         return out
@@ -155,17 +157,20 @@ def decision_env(robot, ritz_map, sampler=None, residual_scale=RESIDUAL_SCALE, d
 
 
 def decision_envs(robot, ritz_map, sampler, n_envs: int, dt=TRAIN_DT,
-                  w_leakage: float | None = None, kappa: float | None = None):
+                  w_leakage: float | None = None, kappa: float | None = None,
+                  reward: str = "return"):
     """``n_envs`` episode-mode decisions in the chart per step, as one SB3 VecEnv
     (:class:`~.decisions.DecisionVecEnv`): rewards, observations and spaces of
-    :func:`decision_env` with the same arguments, the rows' cycles run as batches."""
+    :func:`decision_env` with the same arguments, the rows' cycles run as batches;
+    ``reward="metric"``: the held-out test's score of each decision instead."""
     from .decisions import DecisionVecEnv
 
     kappa = RESIDUAL_BOX[robot] if kappa is None else kappa
     w = leakage_weight(robot) if w_leakage is None else w_leakage
     sampler = sampler or PathSampler(make_robot(robot))
     single = decision_env(robot, ritz_map, sampler, dt=dt, w_leakage=w, kappa=kappa)
-    return DecisionVecEnv(n_envs, single, robot, ritz_map, sampler, kappa, dt, w, RETURN_FLOOR)
+    return DecisionVecEnv(n_envs, single, robot, ritz_map, sampler, kappa, dt, w, RETURN_FLOOR,
+                          reward=reward)
 
 
 @lru_cache(maxsize=8)
@@ -210,7 +215,8 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
                      hyperparams: dict | None = None, evals: int = 8,
                      report=None, save: bool = True,
                      validation: int = VALIDATION_PATHS,
-                     n_envs: int | None = None, plant: str | None = None) -> tuple[dict, Path]:
+                     n_envs: int | None = None, plant: str | None = None,
+                     reward: str = "return") -> tuple[dict, Path]:
     """Train one path-conditioned agent; returns (card, folder). ``report(decisions,
     mean_validation_return)`` is called after each of the ``evals`` evaluations (the Optuna
     pruner's hook; returning False stops training); ``save=False`` writes nothing.
@@ -218,12 +224,18 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     per step as one batch (:func:`decision_envs`; linear and polynomial only); PPO's
     ``n_steps`` then stays the decisions per update, split over the rows. ``plant``
     (``<robot>-mismatch``): the envs run that robot while the residual, its box and the reward's
-    leakage weight stay the model's (learning on the real system); the card records it."""
+    leakage weight stay the model's (learning on the real system); the card records it.
+    ``reward="metric"`` (linear and polynomial): every decision, in training and on the
+    validation paths, earns the held-out test's score at its step
+    (:mod:`~.decisions`), not the cycle return at :data:`TRAIN_DT`."""
     require_rl()
     st = require_extra("rl", "safetensors.torch")
     import torch
     from stable_baselines3.common.callbacks import BaseCallback, EvalCallback
     from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import VecMonitor
+
+    from .decisions import TEST_DT, DecisionVecEnv
 
     class Curve(BaseCallback):  # after each evaluation: [decisions, mean validation return]
         def __init__(self):
@@ -238,6 +250,9 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     torch.set_num_threads(1)
     if basis not in BASES:
         raise ValueError(f"unknown basis {basis!r}; choose one of {', '.join(BASES)}")
+    if reward not in REWARDS:
+        raise ValueError(f"unknown reward {reward!r}; choose one of {', '.join(REWARDS)}")
+    metric = reward == "metric"
     if robot not in PATH_ROBOTS:
         raise ValueError(f"path agents train on {', '.join(PATH_ROBOTS)}, not {robot!r}")
     if plant is not None and plant != f"{robot}-mismatch":
@@ -253,10 +268,11 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     rows = positive_int(hp.pop("n_envs", 1) if n_envs is None else n_envs, "n_envs",
                         maximum=MAX_NUM_ENVS)
     run_hp = dict(hp)
-    if rows > 1:
+    if rows > 1 or metric:
         if blend or step:
-            raise ValueError(f"n_envs > 1 batches one-decision episodes; basis {basis!r} "
-                             f"decides every step: use n_envs 1")
+            raise ValueError(f"n_envs > 1 and reward 'metric' batch one-decision episodes; "
+                             f"basis {basis!r} decides every step: use n_envs 1, reward "
+                             f"'return'")
         if "n_steps" in hp and hp["n_steps"] % rows:
             raise ValueError(f"n_envs must divide n_steps ({hp['n_steps']}), got {rows}")
         if "n_steps" in hp:
@@ -268,13 +284,20 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     sampler = PathSampler(make_robot(robot), ritz)
     kappa = None if blend or step else RESIDUAL_BOX[robot]
     w, runs = leakage_weight(robot), plant or robot  # the model's weight; the plant's envs
-    env = (decision_envs(runs, ritz, sampler, rows, kappa=kappa, w_leakage=w) if rows > 1 else
+    env = (decision_envs(runs, ritz, sampler, rows, kappa=kappa, w_leakage=w, reward=reward)
+           if rows > 1 or metric else
            decision_env(runs, ritz, sampler, blend=blend, step=step, kappa=kappa, w_leakage=w))
     val_paths = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
-    timed = Timed(decision_env(runs, ritz, PathList(sampler, val_paths), blend=blend,
-                               step=step, kappa=kappa, w_leakage=w))
-    eval_env = Monitor(timed)
+    timed: Timed | DecisionVecEnv
+    if metric:  # every validation path a row: one step scores them all
+        timed = decision_envs(runs, ritz, PathList(sampler, val_paths), len(val_paths),
+                              kappa=kappa, w_leakage=w, reward=reward)
+        eval_env = VecMonitor(timed)
+    else:
+        timed = Timed(decision_env(runs, ritz, PathList(sampler, val_paths), blend=blend,
+                                   step=step, kappa=kappa, w_leakage=w))
+        eval_env = Monitor(timed)
     model = build(algo, env, run_hp, seed)
     every = max(decisions // evals // rows, 1)  # EvalCallback counts steps of all rows
     curve = Curve()
@@ -285,7 +308,9 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         warnings.filterwarnings("ignore", "Training and eval env are not of the same type")
         model.learn(decisions, callback=evaluation)
     wall = time.perf_counter() - t0
-    per = 1 if blend or step else int(round(PERIOD / TRAIN_DT))  # episode mode: a cycle each
+    dt = TEST_DT if metric else TRAIN_DT
+    per = 1 if blend or step else int(round(PERIOD / dt))  # episode mode: a cycle each
+    per *= CYCLES if metric else 1
     steps = int(model.num_timesteps) * per
     tensors = {k: v.detach().contiguous() for k, v in model.policy.state_dict().items()}
     data = st.save(tensors)
@@ -294,7 +319,8 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
         "basis": basis, "decisions": int(model.num_timesteps), "env_steps": steps,
         "wall_time_s": round(wall, 3), "eval_seconds": round(timed.seconds, 3),
         "steps_per_second": round(steps / max(wall - timed.seconds, 1e-9), 1),  # training only
-        "hyperparameters": hp, "n_envs": rows, "train_dt": TRAIN_DT, "kappa": kappa,
+        "hyperparameters": hp, "n_envs": rows, "train_dt": dt, "reward": reward,
+        "kappa": kappa,
         "residual_scale": RESIDUAL_SCALE if kappa is None else
         ResidualChart(ritz, kappa).env_scale(),
         "w_leakage": w, **({"plant": plant} if plant else {}),
@@ -398,6 +424,9 @@ def check_path_card(card) -> dict:
             raise ValueError(f"{key} must be a non-negative number")
     if not json_number(card.get("w_leakage", W_LEAKAGE), 0):
         raise ValueError("w_leakage must be a non-negative number")
+    if card.get("reward", "return") not in REWARDS:
+        raise ValueError(f"reward must be one of {', '.join(REWARDS)}, got "
+                         f"{printable(card['reward'], 40)}")
     digest = card.get("weights_sha256")
     if not isinstance(digest, str) or not re.fullmatch(r"[0-9a-f]{64}", digest):
         raise ValueError("weights_sha256 must be 64 hex digits")

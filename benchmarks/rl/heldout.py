@@ -82,7 +82,7 @@ from .agents import read_bounded
 from .blend import blend_kwargs
 from .generalize import FIT_TOL, PathAgent, load_policy, scan
 
-CYCLES = 3
+CYCLES = endpoints.CYCLES
 TEST_PATHS = 64
 #: most test paths and cycles one run may ask for (a 3R path-cycle is ~0.1 s per method)
 MAX_TEST_PATHS, MAX_CYCLES = 4096, 100
