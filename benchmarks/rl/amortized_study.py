@@ -69,10 +69,13 @@ def main(argv=None) -> list[dict]:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("robots", nargs="*", default=["planar3r", "puma560"])
     parser.add_argument("--out", help="write the rows and their provenance as JSON")
+    parser.add_argument("--against", default="docs/results",
+                        help="folder of the heldout.json whose labels are learned (default "
+                        "docs/results)")
     args = parser.parse_args(argv)
     start, loads, rows = time.perf_counter(), [os.getloadavg()[0]], []
     for name in args.robots:
-        for row in study(name):
+        for row in study(name, Path(args.against)):
             rows.append({"robot": name, **row})
             print(json.dumps(rows[-1]), flush=True)
         loads.append(os.getloadavg()[0])

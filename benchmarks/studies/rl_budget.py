@@ -8,7 +8,7 @@ algorithm, basis and budget (``<algo>-<basis>@<decisions>``) and summarises each
 study does (:func:`~..rl.heldout.summarise`: the robot's guard margin and the published units
 of the fallbacks and the planner). Each row carries the group's seeds, decisions, env steps
 and training wall time summed over its seeds (the cards'); the published 1024-decision groups
-of ``heldout.json`` join as they are, their compute from their published cards, so the
+of ``heldout.json`` join as they are, their compute from the set's ``costs``, so the
 published groups retrained by their own commands (``rl-retrain.json``) read beside the
 published rows. ``--plant`` scores on the robot's mismatch plant against
 ``heldout-mismatch.json`` instead (agents trained on the model and agents trained on the
@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import time
 from dataclasses import replace
 from pathlib import Path
@@ -39,9 +40,11 @@ FIGURES = ("failure_rate", "failure_ci95", "leakage_median", "median_ci95", "lea
 
 
 def budget(card: dict) -> str:
-    """An agent's budget in its name: its decisions, and ``-plant`` if it learned on the
-    plant (``ikgym train-paths --plant``)."""
-    return f"{card['decisions']}{'-plant' if card.get('plant') else ''}"
+    """An agent's budget in its name: its decisions, ``-plant`` if it learned on the plant
+    (``ikgym train-paths --plant``) and ``-metric`` if its reward was the held-out score
+    (``--reward metric``)."""
+    return (f"{card['decisions']}{'-plant' if card.get('plant') else ''}"
+            f"{'-metric' if card.get('reward') == 'metric' else ''}")
 
 
 def compute_of(cards: list[dict]) -> dict:
@@ -52,14 +55,15 @@ def compute_of(cards: list[dict]) -> dict:
 
 
 def published_rows(robot: str, against: Path) -> list[dict]:
-    """The published RL groups of the model set, with their cards' compute."""
+    """The published RL groups of the model set, with their agents' compute (the set's
+    ``costs``, from their cards)."""
     model = json.loads((against / "heldout.json").read_text())[robot]["sets"]["model"]
     out = []
     for row in model["rows"]:
         if isinstance(row.get("seeds"), int) and row["method"].endswith("+guard"):
             group = row["method"].removesuffix("+guard")
-            cards = [json.loads(c.read_text()) for c in
-                     sorted((against / "agents").glob(f"{robot}-{group}-s*.json"))]
+            cards = [c for name, c in sorted(model["costs"].items())
+                     if re.fullmatch(re.escape(group) + r"-s\d+", name)]
             raw = next(r for r in model["rows"] if r["method"] == group)
             for r in (raw, row):
                 out.append({"method": r["method"], "published": True, **compute_of(cards),
