@@ -99,6 +99,7 @@ import numpy as np
 
 from ..fitting.files import parse_json, read_bounded, write_atomic
 from ..robots.validation import printable, shown
+from .answer import answer
 from .leaderboard import Markdown, code, fmt, markdown, md
 
 ROBOTS = ("planar3r", "puma560", "panda")
@@ -109,7 +110,7 @@ BLOCKS = (*(f"leaderboard-{r}" for r in BOARDS), *(f"heldout-{r}" for r in ROBOT
           "mismatch-summary-shifted", "validation", "label-sweep", "rl-budget",
           "rl-budget-mismatch", "rl-retrain", "speed", "core-speed",
           "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
-          "start-time", "cold-start", "cold-start-summary", "opt-levels")
+          "start-time", "cold-start", "cold-start-summary", "opt-levels", "heldout-answer")
 #: the file each block reads, in the results folder
 SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in BOARDS},
            **{f"heldout-{r}": "heldout.json" for r in ROBOTS}, "heldout-summary": "heldout.json",
@@ -123,7 +124,11 @@ SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in BOARDS},
            "repeatability": "repeatability.json",
            "soak": "soak.json", "amortized": "amortized-study.json",
            "start-time": "start-time.json", "cold-start": "cold-start.json",
-           "cold-start-summary": "cold-start.json", "opt-levels": "opt-levels.json"}
+           "cold-start-summary": "cold-start.json", "opt-levels": "opt-levels.json",
+           "heldout-answer": "heldout.json"}
+#: the files the held-out answer reads (:func:`~.answer.answer`'s arguments)
+ANSWER_SOURCES = ("heldout.json", "rl-budget.json", "heldout-mismatch.json",
+                  "rl-budget-mismatch.json")
 #: a block's opening or closing marker; a name stops at a space or an angle bracket, so one
 #: pass over the page finds every marker (a lazy block pattern was quadratic in the markers)
 MARK = re.compile(r"<!-- (/?)report:([^\s<>]*) -->")
@@ -587,7 +592,9 @@ def render(name: str, results: Path) -> str:
         raise ValueError(f"unknown report block {printable(name)}; known: {', '.join(BLOCKS)}")
     kind, _, robot = name.partition("-")
     with _reading(results / SOURCES[name]):
-        if name.startswith(("heldout-summary", "mismatch-summary")):
+        if name == "heldout-answer":
+            body = answer(*(load(results, f) for f in ANSWER_SOURCES))
+        elif name.startswith(("heldout-summary", "mismatch-summary")):
             body = heldout_summary(results, "shifted" if name.endswith("shifted") else "model",
                                    SOURCES[name])
         elif name == "validation":
