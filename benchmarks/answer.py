@@ -81,20 +81,24 @@ def rl_sentence(held: dict, budget: dict) -> str:
                 f"{_sign(g['vs_best_amortized'])}" for g in groups]
     text = ("RL at the published budget (1024 decisions a seed, the cycle return at dt 0.1 s): "
             + "; ".join(out) + ".")
-    best = []
-    for r in (r for r in ("planar3r", "puma560") if r in budget):
-        rows = [x for x in budget[r]["rows"] if not x.get("published")
-                and x["method"].endswith("+guard")]
-        b = _best(rows)
-        if b is not None:
-            best.append(f"on the {NAMES[r]} `{b['method'].removesuffix('+guard')}` ({b['seeds']} "
-                        f"seeds, {fmt(b['wall_time_s'])} s of training in all), median "
-                        f"{fmt(b['leakage_median'])}, against the best amortised model "
-                        f"{_sign(b['vs_best_amortized'])} and against the planner "
-                        f"{_sign(b['vs_planner'])}")
-    if best:
-        text += (" The lowest guarded median of the budget sweep (up to 10^5 decisions, the "
-                 "cycle return or the test's own score as the reward): " + "; ".join(best) + ".")
+    for reward, label in (("return", "the cycle return as the reward"),
+                          ("metric", "the test's own score as the reward")):
+        best = []
+        for r in (r for r in ("planar3r", "puma560") if r in budget):
+            rows = [x for x in budget[r]["rows"] if not x.get("published")
+                    and x["method"].endswith("+guard")
+                    and x["method"].endswith("-metric+guard") == (reward == "metric")]
+            b = _best(rows)
+            if b is not None:
+                best.append(f"on the {NAMES[r]} `{b['method'].removesuffix('+guard')}` "
+                            f"({b['seeds']} seeds, {fmt(b['wall_time_s'])} s of training in "
+                            f"all), median {fmt(b['leakage_median'])} and "
+                            f"{_pct(b['failure_rate'])} failures, against the best amortised "
+                            f"model {_sign(b['vs_best_amortized'])} and against the planner "
+                            f"{_sign(b['vs_planner'])}")
+        if best:
+            text += (f" The lowest guarded median of the budget sweep with {label} (up to "
+                     f"10^5 decisions a seed): " + "; ".join(best) + ".")
     return text
 
 

@@ -30,9 +30,9 @@ and ``ikgym report`` rewrites every block from the files in ``docs/results/`` (`
 ``rl-budget-mismatch``
     ``rl-budget-mismatch.json`` (``rl_budget --plant``): the same on the mismatch plant, for
     agents trained on the model and on the plant;
-``rl-retrain``
-    ``rl-retrain.json`` (``rl_budget``): the published 1024-decision groups retrained by their
-    own commands at one commit, beside the published rows;
+``heldout-answer``
+    the README's answer in words (:mod:`.answer`), from ``heldout.json``, ``rl-budget.json``
+    and the two mismatch files;
 ``validation``
     ``validation.json`` (``python -m ikgym.benchmarks.studies.validation``): per robot, the
     guarded failures and median leakage at each candidate guard margin on the validation
@@ -108,7 +108,7 @@ BOARDS = (*ROBOTS, "panda-mjcf")
 BLOCKS = (*(f"leaderboard-{r}" for r in BOARDS), *(f"heldout-{r}" for r in ROBOTS),
           "heldout-summary", "heldout-summary-shifted", "mismatch-summary",
           "mismatch-summary-shifted", "validation", "label-sweep", "rl-budget",
-          "rl-budget-mismatch", "rl-retrain", "speed", "core-speed",
+          "rl-budget-mismatch", "speed", "core-speed",
           "fit-speed", "urdf-kernels", "agents", "peers", "repeatability", "soak", "amortized",
           "start-time", "cold-start", "cold-start-summary", "opt-levels", "heldout-answer")
 #: the file each block reads, in the results folder
@@ -117,7 +117,6 @@ SOURCES = {**{f"leaderboard-{r}": f"leaderboard-{r}.json" for r in BOARDS},
            "heldout-summary-shifted": "heldout.json", "validation": "validation.json",
            "mismatch-summary": "heldout-mismatch.json", "label-sweep": "label-sweep.json",
            "rl-budget": "rl-budget.json", "rl-budget-mismatch": "rl-budget-mismatch.json",
-           "rl-retrain": "rl-retrain.json",
            "mismatch-summary-shifted": "heldout-mismatch.json",
            "speed": "speed.json", "core-speed": "core-speed.json", "fit-speed": "fit_speed.json",
            "urdf-kernels": "urdf_speed.json", "agents": "agents", "peers": "peers.json",
@@ -293,8 +292,8 @@ SUMMARY_COLUMNS = ("robot", "method", "seeds", "failure_rate", "failure_ci95",
 SWEEP_COLUMNS = ("robot", "model", "labels", "paths", "label_seconds", "train_seconds",
                  "failure_rate", "leakage_median", "median_ci95", "vs_ritz")
 BUDGET_COLUMNS = ("robot", "method", "decisions", "seeds", "env_steps", "wall_time_s",
-                  "failure_rate", "leakage_median", "median_ci95", "vs_ritz", "vs_planner",
-                  "vs_best_amortized")
+                  "validation_final", "validation_change", "failure_rate", "leakage_median",
+                  "median_ci95", "vs_ritz", "vs_planner", "vs_best_amortized")
 VALIDATION_COLUMNS = ("robot", "margin", "methods", "failures", "leakage_median", "fell_back",
                       "chosen")
 
@@ -601,7 +600,7 @@ def render(name: str, results: Path) -> str:
             body = validation_block(results)
         elif name == "label-sweep":
             body = label_sweep_block(results)
-        elif name.startswith(("rl-budget", "rl-retrain")):
+        elif name.startswith("rl-budget"):
             body = rl_budget_block(results, SOURCES[name])
         elif kind == "heldout":
             body = heldout_block(results, robot)

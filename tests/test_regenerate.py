@@ -41,7 +41,7 @@ def test_every_step_is_a_command_whose_options_exist(tmp_path):
 def test_every_published_study_file_has_a_step():
     made = {f for s in G.STEPS for f in s.files} - set(G.FIGURES)
     study = {"heldout.json", "heldout-mismatch.json", "validation.json", "label-sweep.json",
-             "rl-budget.json", "rl-budget-mismatch.json", "rl-retrain.json",
+             "rl-budget.json", "rl-budget-mismatch.json",
              "amortized-study.json", "planner-rounding.json", "planner-rounding-numpy.json",
              "planner_gap.json", "heldout-reproduce.json"}
     assert study <= made

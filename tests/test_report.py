@@ -108,6 +108,15 @@ def test_publishing_copies_an_agents_weights_beside_its_card(tmp_path):
     assert manifest["agents"]["with_1"]["weights"] == "agents/with_1.safetensors"
     assert manifest["agents"]["without_1"]["weights"] is None
     assert not (agents / "without_1.safetensors").exists()
+    assert manifest["agents"]["with_1"]["train"] == (
+        "ikgym train-paths --robot planar3r --algo ppo --basis linear --seeds 0 --decisions 1024")
+    metric = tmp_path / "run" / "paths" / "metric_1"
+    metric.mkdir()
+    (metric / "card.json").write_text(json.dumps({**card, "n_envs": 8, "reward": "metric"}))
+    manifest = publish([tmp_path / "run"], tmp_path / "results", ["ikgym train-paths"])
+    assert manifest["agents"]["metric_1"]["train"].endswith("--n-envs 8 --reward metric")
+    metric.joinpath("card.json").unlink()
+    metric.rmdir()
     manifest = publish([tmp_path / "run"], tmp_path / "results", ["ikgym train-paths"],
                        agents_under="agents/retrain")
     assert (agents / "retrain" / "with_1.safetensors").read_bytes() == b"safetensors bytes"

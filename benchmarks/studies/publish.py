@@ -74,7 +74,9 @@ def publish(runs: list[Path], to: Path, commands: list[str],
                                  f"{data['seed']} --decisions {data['decisions']}"
                                  + (f" --n-envs {data['n_envs']}"
                                     if data.get("n_envs", 1) != 1 else "")
-                                 + (f" --plant {data['plant']}" if data.get("plant") else "")}
+                                 + (f" --plant {data['plant']}" if data.get("plant") else "")
+                                 + (f" --reward {data['reward']}"
+                                    if data.get("reward", "return") != "return" else "")}
     earlier = json.loads((to / "manifest.json").read_text()) if (to / "manifest.json").exists() \
         else {}
     new = dict.fromkeys(copied, made)  # the files this publish wrote, and their commit

@@ -8,9 +8,7 @@ algorithm, basis and budget (``<algo>-<basis>@<decisions>``) and summarises each
 study does (:func:`~..rl.heldout.summarise`: the robot's guard margin and the published units
 of the fallbacks and the planner). Each row carries the group's seeds, decisions, env steps
 and training wall time summed over its seeds (the cards'); the published 1024-decision groups
-of ``heldout.json`` join as they are, their compute from the set's ``costs``, so the
-published groups retrained by their own commands (``rl-retrain.json``) read beside the
-published rows. ``--plant`` scores on the robot's mismatch plant against
+of ``heldout.json`` join as they are, their compute from the set's ``costs``. ``--plant`` scores on the robot's mismatch plant against
 ``heldout-mismatch.json`` instead (agents trained on the model and agents trained on the
 plant, ``ikgym train-paths --plant``, named ``...@<decisions>-plant``). The label sweep's
 figure (:mod:`.label_sweep`) draws these rows as the RL points.
@@ -48,10 +46,18 @@ def budget(card: dict) -> str:
 
 
 def compute_of(cards: list[dict]) -> dict:
-    """A group's training compute from its seeds' cards."""
-    return {"seeds": len(cards), "decisions": cards[0]["decisions"],
-            "env_steps": sum(c["env_steps"] for c in cards),
-            "wall_time_s": round(sum(c["wall_time_s"] for c in cards), 2)}
+    """A group's training compute from its seeds' cards, and its convergence on the validation
+    paths where the cards hold their learning curves: the mean over seeds of the last
+    evaluation's validation return and of its change from the one before (in the group's own
+    reward: the cycle return or the test's score)."""
+    out = {"seeds": len(cards), "decisions": cards[0]["decisions"],
+           "env_steps": sum(c["env_steps"] for c in cards),
+           "wall_time_s": round(sum(c["wall_time_s"] for c in cards), 2)}
+    curves = [c.get("learning_curve") or [] for c in cards]
+    if all(len(curve) >= 2 for curve in curves):
+        out["validation_final"] = sum(c[-1][1] for c in curves) / len(curves)
+        out["validation_change"] = sum(c[-1][1] - c[-2][1] for c in curves) / len(curves)
+    return out
 
 
 def published_rows(robot: str, against: Path) -> list[dict]:
