@@ -52,9 +52,17 @@ def test_the_figure_draws_every_guarded_model_and_the_planner(tmp_path):
             for n in (32, 128)]
     data = {"command": "c", "planar3r": {"rows": rows, "planner": {
         "leakage_median": 0.25, "failure_rate": 0.0}}}
-    rl = {"planar3r": {"rows": [{"method": "ppo-linear+guard", "decisions": 1024,
-                                 "wall_time_s": 300.0, "leakage_median": 10.0,
-                                 "failure_rate": 0.0}]}}
+    rl = {"planar3r": {"rows": [
+        {"method": m, "decisions": d, "seeds": 2, "wall_time_s": w, "leakage_median": 10.0,
+         "failure_rate": 0.0} for m, d, w in (
+            ("ppo-linear+guard", 1024, 30.0), ("ppo-linear@102400+guard", 102400, 900.0),
+            ("ppo-linear@10240+guard", 10240, 300.0), ("ppo-linear@10240-metric", 10240, 9.0),
+            ("ppo-linear@10240-metric+guard", 10240, 9.0))]}}
+    families = S.rl_families(rl, "planar3r")
+    assert [r["decisions"] for r in families["ppo-linear (RL, return)", True]] == [
+        1024, 10240, 102400]  # one line over the budgets, in order
+    assert len(families["ppo-linear (RL, test score)", True]) == 1
+    assert len(families["ppo-linear (RL, test score)", False]) == 1
     figure = S.plot(data, tmp_path / "sweep.png", rl)
     assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
@@ -73,6 +81,11 @@ def test_the_rl_budget_study_sums_its_groups_compute_and_refuses_an_empty_folder
     cards = [{"decisions": 10240, "env_steps": 614400, "wall_time_s": w} for w in (80.0, 90.5)]
     assert B.compute_of(cards) == {"seeds": 2, "decisions": 10240, "env_steps": 1228800,
                                    "wall_time_s": 170.5}
+    curves = [[[5120, -9.0], [10240, -7.0]], [[5120, -6.0], [10240, -6.5]]]
+    for card, curve in zip(cards, curves, strict=True):
+        card["learning_curve"] = curve
+    assert B.compute_of(cards)["validation_final"] == pytest.approx(-6.75)
+    assert B.compute_of(cards)["validation_change"] == pytest.approx((2.0 - 0.5) / 2)
     with pytest.raises(SystemExit):
         B.main(["--agents", str(tmp_path), "--out", str(tmp_path / "out.json")])
     assert "no planar3r path agent" in capsys.readouterr().err

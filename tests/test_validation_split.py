@@ -32,6 +32,7 @@ READERS = {
     "studies/label_sweep.py": "measures the amortised models against their label count",
     "studies/mismatch.py": "scores every method on the test sets with the plant off the model",
     "studies/rl_budget.py": "scores agents of other budgets on the published test set",
+    "studies/regenerate.py": "names the test-set files ikgym heldout draws, to publish them",
 }
 
 

@@ -16,7 +16,8 @@ planner's seconds, summed) and the training time; the planner's row is the refer
 ``--plot FILE.json FIGURE.png [--rl RL.json]`` draws the published file against the compute
 spent before the first test path (labels plus training): each model's median leakage under the
 guard and its failure rate without it, the planner's as lines, and the RL groups of an
-:mod:`.rl_budget` file as points at their training time (summed over a group's seeds).
+:mod:`.rl_budget` file as one line per algorithm and reward over its budgets, each point at a
+seed's training time (the group's mean).
 """
 
 from __future__ import annotations
@@ -122,9 +123,22 @@ def sweep(robot: str, counts: list[int], folder: Path, against: Path, workers: i
     return out
 
 
+def rl_families(rl: dict | None, robot: str) -> dict[tuple[str, bool], list[dict]]:
+    """The RL rows of an rl-budget.json by (algorithm and basis, with the reward it learned
+    from; guarded), each family's rows in order of their budget: one line a family over its
+    budgets."""
+    out: dict[tuple[str, bool], list[dict]] = {}
+    for row in (rl or {}).get(robot, {}).get("rows", []):
+        base = row["method"].removesuffix("+guard")
+        name, _, budget = base.partition("@")
+        family = f"{name} (RL, {'test score' if budget.endswith('-metric') else 'return'})"
+        out.setdefault((family, row["method"].endswith("+guard")), []).append(row)
+    return {k: sorted(v, key=lambda row: row["decisions"]) for k, v in out.items()}
+
+
 def plot(data: dict, figure: Path, rl: dict | None = None) -> Path:
     """The figure of the module docstring, from a label-sweep.json ``data`` and the RL groups
-    of an rl-budget.json ``rl`` (:mod:`.rl_budget`), guarded, at their training wall time."""
+    of an rl-budget.json ``rl`` (:mod:`.rl_budget`) at a seed's training wall time."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -146,12 +160,11 @@ def plot(data: dict, figure: Path, rl: dict | None = None) -> Path:
                         label=name)
         for ax, key in ((top, "leakage_median"), (bottom, "failure_rate")):
             ax.axhline(d["planner"][key], color="k", ls="--", label="planner (per path)")
-        for row in (rl or {}).get(robot, {}).get("rows", []):
-            base = row["method"].removesuffix("+guard")
-            label = base if "@" in base else f"{base}@{row['decisions']}"
-            guarded = row["method"].endswith("+guard")
+        for (family, guarded), rows in rl_families(rl, robot).items():
             ax, key = (top, "leakage_median") if guarded else (bottom, "failure_rate")
-            ax.plot([row["wall_time_s"]], [row[key]], "s", label=label)
+            ax.plot([row["wall_time_s"] / row["seeds"] for row in rows],
+                    [np.nan if row[key] is None else row[key] for row in rows],
+                    "D--" if family.endswith("score") else "s-", label=family)
         top.set(xscale="log", yscale="log", title=robot,
                 ylabel="median leakage, under the guard")
         bottom.set(xscale="log", xlabel="compute before the first test path [s]",

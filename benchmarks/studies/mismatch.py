@@ -9,8 +9,8 @@ payload at the hand, the same kinematics) on both published test sets (``--again
 robot's ``meta.plant`` naming the plant. The kinematics are the model's, so every extended-
 Jacobian method moves the joints exactly as on the model: its closures and failures are the
 model's, and its leakage is the plant's. The inverses that read the inertia (``dc``, the
-blends) read the plant's. No agent is scored (the checkout holds their cards, not their
-weights). Publish the folder's file with :mod:`.publish` (``--file``).
+blends) read the plant's. No agent is scored here: :mod:`.rl_budget` ``--plant`` scores them
+against this file. Publish the folder's file with :mod:`.publish` (``--file``).
 """
 
 from __future__ import annotations

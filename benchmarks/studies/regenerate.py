@@ -102,7 +102,7 @@ STEPS = (
                 "--against", "{work}/heldout", "--out", "{work}/out/rl-budget.json",
                 "--no-progress"),
         _module("studies.rl_budget", "--plant", "--robot", "planar3r,puma560",
-                *_agents(*(g for g in GROUPS if not g.startswith("heldout-"))),
+                *_agents(*GROUPS),
                 "--against", "{work}/heldout", "--out", "{work}/out/rl-budget-mismatch.json",
                 "--no-progress")),
          ("rl-budget.json", "rl-budget-mismatch.json")),
