@@ -82,6 +82,8 @@ def test_publishing_held_out_results_keeps_the_earlier_files_in_the_manifest(tmp
     assert manifest["commands"] == ["ikgym bench", "ikgym heldout"]
     assert manifest["made_by"] == {"leaderboard-planar3r.json": ["ikgym bench"],
                                    "heldout.json": ["ikgym heldout"]}
+    assert set(manifest["made_on"]) == {"leaderboard-planar3r.json", "heldout.json"}
+    assert manifest["made_on"]["heldout.json"]["cpus"] >= 1
     head = subprocess.run(["git", "rev-parse", "HEAD"], cwd=ROOT, capture_output=True,
                           text=True).stdout.strip()
     again = publish([board], to, ["ikgym bench"], made_at="HEAD")  # made in a clean worktree

@@ -8,7 +8,7 @@ lists its weights' SHA-256 and the command that trains it) from each ``--run`` f
 one, and writes ``manifest.json`` last: the commit, the commands, package versions, the machine
 and the wall times the files record, added to the earlier manifest's (a file published again
 gets its new commit), and per file the commands of the publish that wrote it
-(``made_by``).
+(``made_by``) and the machine (``made_on``: platform, cores and load when it was published).
 """
 
 from __future__ import annotations
@@ -81,6 +81,8 @@ def publish(runs: list[Path], to: Path, commands: list[str],
         else {}
     new = dict.fromkeys(copied, made)  # the files this publish wrote, and their commit
     made_by = {**earlier.get("made_by", {}), **{f: list(commands) for f in new}}
+    here = machine()  # the files are published on the machine that made them
+    made_on = {**earlier.get("made_on", {}), **{f: here for f in new}}
     # every publish adds to the earlier manifest: the files it did not write keep their entries
     commands = list(dict.fromkeys([*earlier.get("commands", []), *commands]))
     copied = [*earlier.get("files", []), *copied]
@@ -88,12 +90,13 @@ def publish(runs: list[Path], to: Path, commands: list[str],
     walls = {**earlier.get("wall_seconds", {}), **walls}
     commits = {**earlier.get("commits", dict.fromkeys(earlier.get("files", []),
                                                       earlier.get("commit"))), **new}
-    manifest = {"commit": made, "commits": commits, "made_by": made_by, "commands": commands,
+    manifest = {"commit": made, "commits": commits, "made_by": made_by, "made_on": made_on,
+                "commands": commands,
                 "files": list(dict.fromkeys(copied)), "agents": agents,
                 "agent_weights": "agents/<name>.safetensors beside the card where an agent's "
                                  "'weights' names it; else not tracked (regenerate with its "
                                  "train command; the hash is that of policy.safetensors)",
-                "versions": versions(), "machine": machine(),
+                "versions": versions(), "machine": here,
                 "wall_seconds": walls,
                 "written": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     write_atomic(to / "manifest.json", json.dumps(manifest, indent=1) + "\n")

@@ -8,9 +8,10 @@ algorithm, basis and budget (``<algo>-<basis>@<decisions>``) and summarises each
 study does (:func:`~..rl.heldout.summarise`: the robot's guard margin and the published units
 of the fallbacks and the planner). Each row carries the group's seeds, decisions, env steps
 and training wall time summed over its seeds (the cards'); the published 1024-decision groups
-of ``heldout.json`` join as they are, their compute from the set's ``costs``. ``--plant`` scores on the robot's mismatch plant against
-``heldout-mismatch.json`` instead (agents trained on the model and agents trained on the
-plant, ``ikgym train-paths --plant``, named ``...@<decisions>-plant``). The label sweep's
+of ``heldout.json`` join as they are, their compute from the set's ``costs``. ``--plant``
+scores on the robot's mismatch plant against ``heldout-mismatch.json`` instead (agents
+trained on the model and agents trained on the plant, ``ikgym train-paths --plant``, named
+``...@<decisions>-plant``; ``--reward metric`` groups ``...-metric``). The label sweep's
 figure (:mod:`.label_sweep`) draws these rows as the RL points.
 """
 
