@@ -42,7 +42,7 @@ GROUPS = {
        for b in (10240, 102400)},
     **{f"{r}-sac-10240": f"{r}-sac-linear-d10240-s*" for r in ROBOTS},
     **{f"{r}-ppo-{b}-metric": f"metric/{r}-ppo-linear-n8-d{b}-metric-s*" for r in ROBOTS
-       for b in (1024, 10240)},
+       for b in (1024, 10240, 102400)},
 }
 RL_BUDGET = [g for g in GROUPS if not g.startswith("heldout-") and not g.endswith("-plant")]
 
