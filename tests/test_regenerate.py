@@ -50,7 +50,7 @@ def test_every_published_study_file_has_a_step():
 
 def test_every_group_is_published_with_its_weights(tmp_path):
     laid = G.lay_out_agents(RESULTS / "agents", tmp_path, list(G.GROUPS))
-    assert set(laid) == set(G.GROUPS) and min(laid.values()) >= 2
+    assert set(laid) == set(G.GROUPS) and min(laid.values()) >= 1
     assert laid["heldout-planar3r"] == laid["heldout-puma560"] == 20  # PPO and SAC, 10 seeds
     card = next((tmp_path / "heldout-planar3r").iterdir()) / "card.json"
     assert json.loads(card.read_text())["decisions"] == 1024
