@@ -21,6 +21,10 @@ def _pct(rate: float) -> str:
     return f"{fmt(100 * rate)} %"
 
 
+def _seeds(n: int) -> str:
+    return f"{n} seed{'' if n == 1 else 's'}"
+
+
 def _sign(versus: dict) -> str:
     """'lower on L and higher on H of N paths (sign test p P)'."""
     p = versus.get("p_sign")
@@ -76,7 +80,7 @@ def rl_sentence(held: dict, budget: dict) -> str:
     out = []
     for r in (r for r in ("planar3r", "puma560") if r in held):
         groups = _groups(_rows(held[r]))
-        out += [f"guarded `{g['method'].removesuffix('+guard')}` ({g['seeds']} seeds, "
+        out += [f"guarded `{g['method'].removesuffix('+guard')}` ({_seeds(g['seeds'])}, "
                 f"{NAMES[r]}) against the best amortised model is "
                 f"{_sign(g['vs_best_amortized'])}" for g in groups]
     text = ("RL at the published budget (1024 decisions a seed, the cycle return at dt 0.1 s): "
@@ -91,7 +95,7 @@ def rl_sentence(held: dict, budget: dict) -> str:
             b = _best(rows)
             if b is not None:
                 best.append(f"on the {NAMES[r]} `{b['method'].removesuffix('+guard')}` "
-                            f"({b['seeds']} seeds, {fmt(b['wall_time_s'])} s of training in "
+                            f"({_seeds(b['seeds'])}, {fmt(b['wall_time_s'])} s of training in "
                             f"all), median {fmt(b['leakage_median'])} and "
                             f"{_pct(b['failure_rate'])} failures, against the best amortised "
                             f"model {_sign(b['vs_best_amortized'])} and against the planner "

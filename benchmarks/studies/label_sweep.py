@@ -164,7 +164,7 @@ def plot(data: dict, figure: Path, rl: dict | None = None) -> Path:
             ax, key = (top, "leakage_median") if guarded else (bottom, "failure_rate")
             ax.plot([row["wall_time_s"] / row["seeds"] for row in rows],
                     [np.nan if row[key] is None else row[key] for row in rows],
-                    "D--" if family.endswith("score") else "s-", label=family)
+                    "D--" if "test score" in family else "s-", label=family)
         top.set(xscale="log", yscale="log", title=robot,
                 ylabel="median leakage, under the guard")
         bottom.set(xscale="log", xlabel="compute before the first test path [s]",
