@@ -68,9 +68,6 @@ from .weights import WEIGHTS, check_spec, rebuild
 CARD, MODEL = "card.json", "model.zip"
 SCHEMA = "ikgym.agent/2"
 ALGOS = {"ppo": "PPO", "sac": "SAC"}  #: algo key -> stable-baselines3 class name
-#: what a path agent's decision earns: the cycle's return at its training step, or the
-#: held-out test's score (:mod:`~.decisions`)
-REWARDS = ("return", "metric")
 TASKS = ("cycle", "reach")
 #: the evaluation settings a card may carry to the bench, each required, with its bounds
 EVAL_KWARGS = {"residual_mode": RESIDUAL_MODES, "residual_scale": (1e-6, 10.0)}

@@ -7,8 +7,7 @@ import sys
 
 from ..arguments import DECISIONS, N_TRIALS, SEED, bounded, executor_options, seed_list
 from ..arguments import folder as out_folder
-from . import PATH_ROBOTS
-from .agents import REWARDS
+from . import PATH_ROBOTS, REWARDS
 
 #: the robots with held-out paths (the Panda's sampler exists; no path agent trains on it)
 HELDOUT_ROBOTS = (*PATH_ROBOTS, "panda")

@@ -34,7 +34,7 @@ from ..paths.chart import ResidualChart
 from ..paths.closed import ClosedPath, PathSampler
 from ..paths.path_env import PERIOD
 from ..protocol.endpoints import CYCLES, failed
-from .agents import REWARDS
+from . import REWARDS
 
 #: the held-out test's step: the envs' default
 TEST_DT = Integrator.dt

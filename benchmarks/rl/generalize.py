@@ -44,11 +44,10 @@ from ..paths.closed import VALIDATION_SEED as VALIDATION_SEED
 from ..paths.closed import PathSampler
 from ..paths.path_env import PERIOD, make_path_env
 from ..protocol.endpoints import CYCLES
-from . import PATH_ROBOTS
+from . import PATH_ROBOTS, REWARDS
 from .agents import (
     ALGOS,
     CARD,
-    REWARDS,
     RUN,
     WEIGHTS,
     check_choice,
