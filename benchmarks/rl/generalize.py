@@ -289,14 +289,15 @@ def train_path_agent(robot: str = "planar3r", algo: str = "ppo", seed: int = 0,
     val_paths = sampler.sample(np.random.default_rng(VALIDATION_SEED), validation)
     sampler.clear()
     timed: Timed | DecisionVecEnv
+    eval_env: Monitor | VecMonitor
     if metric:  # every validation path a row: one step scores them all
-        timed = decision_envs(runs, ritz, PathList(sampler, val_paths), len(val_paths),
-                              kappa=kappa, w_leakage=w, reward=reward)
-        eval_env = VecMonitor(timed)
+        rows_env = decision_envs(runs, ritz, PathList(sampler, val_paths), len(val_paths),
+                                 kappa=kappa, w_leakage=w, reward=reward)
+        timed, eval_env = rows_env, VecMonitor(rows_env)
     else:
-        timed = Timed(decision_env(runs, ritz, PathList(sampler, val_paths), blend=blend,
-                                   step=step, kappa=kappa, w_leakage=w))
-        eval_env = Monitor(timed)
+        single = Timed(decision_env(runs, ritz, PathList(sampler, val_paths), blend=blend,
+                                    step=step, kappa=kappa, w_leakage=w))
+        timed, eval_env = single, Monitor(single)
     model = build(algo, env, run_hp, seed)
     every = max(decisions // evals // rows, 1)  # EvalCallback counts steps of all rows
     curve = Curve()

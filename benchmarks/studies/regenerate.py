@@ -169,7 +169,7 @@ def train_commands(source: Path) -> list[tuple[str, ...]]:
     out = []
     for group, pattern in GROUPS.items():
         cards = [json.loads(c.read_text()) for c in sorted(source.glob(pattern + ".json"))]
-        by = {}
+        by: dict[str, list[dict]] = {}
         for c in cards:
             by.setdefault(c["algo"], []).append(c)
         for algo, cs in by.items():
