@@ -69,14 +69,7 @@ def publish(runs: list[Path], to: Path, commands: list[str],
                         "weights": f"{Path(agents_under).as_posix()}/{name}.safetensors"
                         if weights.is_file() else None,
                         "wall_time_s": data["wall_time_s"], "decisions": data["decisions"],
-                        "train": f"ikgym train-paths --robot {data['robot']} --algo "
-                                 f"{data['algo']} --basis {data['basis']} --seeds "
-                                 f"{data['seed']} --decisions {data['decisions']}"
-                                 + (f" --n-envs {data['n_envs']}"
-                                    if data.get("n_envs", 1) != 1 else "")
-                                 + (f" --plant {data['plant']}" if data.get("plant") else "")
-                                 + (f" --reward {data['reward']}"
-                                    if data.get("reward", "return") != "return" else "")}
+                        "train": " ".join(train_argv(data, str(data["seed"])))}
     earlier = json.loads((to / "manifest.json").read_text()) if (to / "manifest.json").exists() \
         else {}
     new = dict.fromkeys(copied, made)  # the files this publish wrote, and their commit
@@ -101,6 +94,17 @@ def publish(runs: list[Path], to: Path, commands: list[str],
                 "written": datetime.now(timezone.utc).isoformat(timespec="seconds")}
     write_atomic(to / "manifest.json", json.dumps(manifest, indent=1) + "\n")
     return manifest
+
+
+def train_argv(card: dict, seeds: str, rows: bool = False) -> tuple[str, ...]:
+    """``ikgym train-paths`` with a path agent's card's settings for ``seeds``; ``--n-envs``
+    only where the card ran more than one row, or always with ``rows``."""
+    n = card.get("n_envs", 1)
+    return ("ikgym", "train-paths", "--robot", card["robot"], "--algo", card["algo"],
+            "--basis", card["basis"], "--seeds", seeds, "--decisions", str(card["decisions"]),
+            *(("--n-envs", str(n)) if rows or n != 1 else ()),
+            *(("--plant", card["plant"]) if card.get("plant") else ()),
+            *(("--reward", card["reward"]) if card.get("reward", "return") != "return" else ()))
 
 
 def _known_commit(sha: str) -> str:

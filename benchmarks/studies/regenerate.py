@@ -172,16 +172,10 @@ def train_commands(source: Path) -> list[tuple[str, ...]]:
         by: dict[str, list[dict]] = {}
         for c in cards:
             by.setdefault(c["algo"], []).append(c)
-        for algo, cs in by.items():
-            c = cs[0]
+        for cs in by.values():
             seeds = ",".join(str(x["seed"]) for x in cs)
-            out.append(_ikgym("train-paths", "--robot", c["robot"], "--algo", algo, "--basis",
-                              c["basis"], "--seeds", seeds, "--decisions", str(c["decisions"]),
-                              "--n-envs", str(c.get("n_envs", 1)),
-                              *(("--plant", c["plant"]) if c.get("plant") else ()),
-                              *(("--reward", c["reward"]) if c.get("reward", "return") !=
-                                "return" else ()),
-                              "--out", f"{{agents}}/{group}", "--workers", "2"))
+            out.append((*publish.train_argv(cs[0], seeds, rows=True),
+                        "--out", f"{{agents}}/{group}", "--workers", "2"))
     return out
 
 
